@@ -1,0 +1,47 @@
+# virtooair — `make run` starts the daemon on the embedded default; `make test` runs every test.
+# Both bootstrap what they need (a venv in .venv, apt packages when missing and root).
+SHELL := /bin/bash
+PYTHON ?= python3
+VENV := .venv
+PY := $(VENV)/bin/python
+STAMP := $(VENV)/.installed
+CMU ?= ../shared/data/cmu
+ARGS ?=
+
+.PHONY: help run test test-py test-unity bench train eval clean deps-apt
+
+help: ## list targets
+	@grep -E '^[a-z-]+:.*## ' $(MAKEFILE_LIST) | awk -F':.*## ' '{printf "  make %-12s %s\n", $$1, $$2}'
+
+$(STAMP): daemon/pyproject.toml
+	@command -v $(PYTHON) >/dev/null || { echo "python3 (>= 3.11) is required"; exit 2; }
+	@$(PYTHON) -c 'import sys; sys.exit(sys.version_info < (3, 11))' || { echo "python >= 3.11 is required"; exit 2; }
+	@$(PYTHON) -m venv --help >/dev/null 2>&1 || $(MAKE) deps-apt APT="python3-venv"
+	$(PYTHON) -m venv $(VENV)
+	$(PY) -m pip install -q --upgrade pip
+	$(PY) -m pip install -q -e 'daemon[test]'
+	@touch $@
+
+deps-apt: # install Debian packages named in APT when missing (needs root)
+	@missing=""; for p in $(APT); do dpkg -s $$p >/dev/null 2>&1 || missing="$$missing $$p"; done; \
+	if [ -n "$$missing" ]; then \
+	  if [ "$$(id -u)" = 0 ]; then apt-get update -q && DEBIAN_FRONTEND=noninteractive apt-get install -y -q $$missing; \
+	  else echo "please install:$$missing (apt-get install$$missing)"; exit 2; fi; fi
+
+run: $(STAMP) ## run the daemon on the embedded default (no VR hardware needed); ARGS=... for flags
+	$(VENV)/bin/virtooair run $(ARGS)
+
+test: test-py test-unity ## run all tests
+
+test-py: $(STAMP)
+	$(PY) -m pytest -q tests
+
+test-unity: $(STAMP) ## C# client tests (mono + NUnit 2.6.4)
+	@$(MAKE) --no-print-directory deps-apt APT="mono-devel nunit-console libnunit-cil-dev"
+	@if [ -x tests/unity/run.sh ]; then tests/unity/run.sh; else echo "tests/unity/run.sh missing"; exit 1; fi
+
+bench: $(STAMP) ## benchmarks: terminal tables + out/bench.json
+	$(VENV)/bin/virtooair bench --out out/bench.json $(ARGS)
+
+clean: ## remove the venv and build outputs
+	rm -rf $(VENV) out tests/unity/build

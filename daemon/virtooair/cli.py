@@ -1,0 +1,44 @@
+"""`virtooair` command line: one module per sub-command in virtooair/commands/.
+
+Each command module defines ``register(subparsers) -> None`` that adds its parser and
+sets ``func`` (args -> exit code).  Exit codes: 0 ok, 1 runtime failure, 2 bad
+configuration or usage (the message names the problem).
+"""
+from __future__ import annotations
+
+import argparse
+import importlib
+import logging
+import sys
+
+# Command modules, imported lazily by name so `virtooair listen` does not load onnxruntime.
+COMMANDS: tuple[str, ...] = (
+    "run", "listen", "bench", "stage",
+)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(prog="virtooair", description=__doc__.splitlines()[0])
+    p.add_argument("-v", "--verbose", action="store_true", help="debug logging")
+    sub = p.add_subparsers(dest="command", metavar="COMMAND")
+    for name in COMMANDS:
+        importlib.import_module(f"virtooair.commands.{name}").register(sub)
+    return p
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    logging.basicConfig(level=logging.DEBUG if args.verbose else logging.INFO,
+                        format="%(asctime)s %(levelname)s %(name)s: %(message)s", stream=sys.stderr)
+    if not getattr(args, "func", None):
+        parser.print_help()
+        return 2
+    try:
+        return int(args.func(args) or 0)
+    except KeyboardInterrupt:
+        return 130
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
