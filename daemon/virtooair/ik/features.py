@@ -1,0 +1,124 @@
+"""The network's inputs and outputs — one definition for training, evaluation and live.
+
+Inputs (paper §3.2): the headset's global quaternion and the two head→controller
+vectors divided by the user's arm span, 10 numbers ``[q_hmd(4), v_left(3), v_right(3)]``.
+
+Outputs: 8 quaternions ``TARGET_JOINTS``: spine3's global rotation, then the local
+rotations of neck, collars, shoulders and elbows (SMPL joint frames).
+
+Two input frames, recorded in each ONNX model's metadata (key ``input_frame``):
+
+- ``"world"`` (paper-exact): everything in the tracking frame; the network has to learn
+  that turning about the vertical turns the body (training uses random yaw).
+- ``"heading"``: the headset's yaw is removed from the inputs first and spine3's
+  predicted rotation is turned back by it afterwards (``spine3_to_world``); the network
+  never has to learn yaw equivariance.
+
+"Arm span" here is the controller-to-controller distance with the user in a T-pose,
+which is what calibration measures (issue 4, paper §3.2.2); ``default_arm_span()`` is
+its value for the default SMPL body the model was trained on.
+"""
+from __future__ import annotations
+
+from functools import lru_cache
+from typing import Final, Literal
+
+import numpy as np
+from numpy.typing import ArrayLike
+
+from ..core import fk, quat, rig, smpl
+
+InputFrame = Literal["world", "heading"]
+INPUT_FRAMES: Final[tuple[str, ...]] = ("world", "heading")
+N_INPUTS: Final[int] = 10
+TARGET_JOINTS: Final[tuple[str, ...]] = (
+    "spine3", "neck", "left_collar", "right_collar", "left_shoulder", "right_shoulder",
+    "left_elbow", "right_elbow")
+TARGET_INDICES: Final[tuple[int, ...]] = tuple(smpl.J[n] for n in TARGET_JOINTS)
+N_OUTPUTS: Final[int] = 4 * len(TARGET_JOINTS)
+_UP: Final = np.array([0.0, 1.0, 0.0])
+
+
+@lru_cache(maxsize=1)
+def _default_span() -> float:
+    p = fk.rest_positions()
+    ident = quat.identity()
+    left, _ = rig.attach(p[smpl.J["left_wrist"]], ident, rig.WRIST_TO_CONTROLLER_POS["left"],
+                         rig.WRIST_TO_CONTROLLER_ROT["left"])
+    right, _ = rig.attach(p[smpl.J["right_wrist"]], ident, rig.WRIST_TO_CONTROLLER_POS["right"],
+                          rig.WRIST_TO_CONTROLLER_ROT["right"])
+    return float(np.linalg.norm(left - right))
+
+
+def default_arm_span() -> float:
+    """Controller-to-controller distance in the T-pose of the default SMPL body (m)."""
+    return _default_span()
+
+
+def heading(hmd_rot: ArrayLike) -> np.ndarray:
+    """Yaw-only quaternion (about +y) of where the headset looks (OpenVR looks along −z).
+
+    Continuous through looking straight up or down (see below); never NaN.
+    """
+    q = quat.normalize(hmd_rot)
+    fwd = quat.rotate(q, np.array([0.0, 0.0, -1.0]))
+    up = quat.rotate(q, _UP)
+    # Pitched toward ±90° the forward vector loses its horizontal part; the head's up
+    # vector then points forward (looking down) or backward (looking up).  fwd − fwd_y·up
+    # keeps a horizontal component along the true heading for every pitch.
+    d = fwd - fwd[..., 1:2] * up
+    yaw = np.arctan2(d[..., 0], d[..., 2])
+    return quat.from_axis_angle(_UP, yaw)
+
+
+def build_inputs(hmd_pos: ArrayLike, hmd_rot: ArrayLike, left_pos: ArrayLike, right_pos: ArrayLike,
+                 arm_span: float | ArrayLike, frame: InputFrame = "world") -> tuple[np.ndarray, np.ndarray]:
+    """Network inputs (..., 10) float32 and the heading used (..., 4).
+
+    hmd_pos/left_pos/right_pos (..., 3) in metres (tracking frame, y up), hmd_rot (..., 4)
+    (x, y, z, w).  ``frame="world"`` returns the identity as heading.
+    """
+    if frame not in INPUT_FRAMES:
+        raise ValueError(f"unknown input frame {frame!r}; expected one of {INPUT_FRAMES}")
+    hmd_pos = np.asarray(hmd_pos, dtype=np.float64)
+    q = quat.normalize(hmd_rot)
+    span = np.asarray(arm_span, dtype=np.float64)
+    if np.any(~np.isfinite(span)) or np.any(span <= 0):
+        raise ValueError(f"arm span must be positive and finite, got {arm_span}")
+    vl = (np.asarray(left_pos, dtype=np.float64) - hmd_pos) / span[..., None] if span.ndim else \
+        (np.asarray(left_pos, dtype=np.float64) - hmd_pos) / float(span)
+    vr = (np.asarray(right_pos, dtype=np.float64) - hmd_pos) / span[..., None] if span.ndim else \
+        (np.asarray(right_pos, dtype=np.float64) - hmd_pos) / float(span)
+    if frame == "heading":
+        h = heading(q)
+        hi = quat.conj(h)
+        q = quat.mul(hi, q)
+        vl, vr = quat.rotate(hi, vl), quat.rotate(hi, vr)
+    else:
+        h = quat.identity(q.shape[:-1])
+    x = np.concatenate((quat.canonical(q), vl, vr), axis=-1).astype(np.float32)
+    return x, h
+
+
+def spine3_to_world(spine3_rot: ArrayLike, heading_q: ArrayLike) -> np.ndarray:
+    """Turn the network's spine3 rotation back into the tracking frame."""
+    return quat.normalize(quat.mul(heading_q, spine3_rot))
+
+
+def split_outputs(y: ArrayLike) -> np.ndarray:
+    """(…, 32) network output → (…, 8, 4) unit quaternions in ``TARGET_JOINTS`` order."""
+    y = np.asarray(y, dtype=np.float64)
+    return quat.normalize(y.reshape(y.shape[:-1] + (len(TARGET_JOINTS), 4)))
+
+
+def targets_from_pose(local_rot: ArrayLike, global_rot: ArrayLike, heading_q: ArrayLike | None = None) -> np.ndarray:
+    """Training targets (..., 8, 4), hemisphere-canonical (w ≥ 0), from an SMPL pose.
+
+    ``heading_q`` given → spine3's global rotation is expressed in the heading frame.
+    """
+    local_rot = np.asarray(local_rot, dtype=np.float64)
+    s3 = np.asarray(global_rot, dtype=np.float64)[..., smpl.J["spine3"], :]
+    if heading_q is not None:
+        s3 = quat.mul(quat.conj(heading_q), s3)
+    rest = local_rot[..., list(TARGET_INDICES[1:]), :]
+    return quat.canonical(quat.normalize(np.concatenate((s3[..., None, :], rest), axis=-2)))

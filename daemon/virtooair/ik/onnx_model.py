@@ -1,0 +1,84 @@
+"""onnxruntime wrapper for the IK model: one intra-op thread, warmed up, clear errors.
+
+Usage (live stage)::
+
+    model = IKModel("models/ik_upper.onnx")          # raises IKModelError if unusable
+    x, h = features.build_inputs(hmd_pos, hmd_rot, left_pos, right_pos, span, model.input_frame)
+    q = model.predict(x)                              # (8, 4) unit quaternions
+    spine3_world = features.spine3_to_world(q[0], h)  # q[1:] are SMPL local rotations
+
+Run-time dependencies: onnxruntime and numpy only.
+"""
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+
+from .features import INPUT_FRAMES, N_INPUTS, N_OUTPUTS, TARGET_JOINTS, InputFrame
+
+
+class IKModelError(RuntimeError):
+    """The model file is missing, unreadable, or not an IK model of this layout."""
+
+
+class IKModel:
+    def __init__(self, path: str | Path, warmup: int = 20, threads: int = 1) -> None:
+        self.path = Path(path)
+        if not self.path.is_file():
+            raise IKModelError(f"IK model {self.path} not found (expected models/ik_upper.onnx; "
+                               "re-create it with `make train`)")
+        try:
+            import onnxruntime as ort
+        except ImportError as e:                      # pragma: no cover - run-time dep
+            raise IKModelError(f"onnxruntime is not installed: {e}") from e
+        so = ort.SessionOptions()
+        so.intra_op_num_threads = threads
+        so.inter_op_num_threads = 1
+        so.execution_mode = ort.ExecutionMode.ORT_SEQUENTIAL
+        so.graph_optimization_level = ort.GraphOptimizationLevel.ORT_ENABLE_ALL
+        try:
+            self._sess = ort.InferenceSession(str(self.path), so, providers=["CPUExecutionProvider"])
+        except Exception as e:                        # ORT raises its own exception types
+            raise IKModelError(f"IK model {self.path} cannot be loaded: {e}") from e
+        ins, outs = self._sess.get_inputs(), self._sess.get_outputs()
+        if len(ins) != 1 or ins[0].shape[-1] != N_INPUTS or len(outs) != 1 or outs[0].shape[-1] != N_OUTPUTS:
+            raise IKModelError(f"IK model {self.path} has inputs {[(i.name, i.shape) for i in ins]} and "
+                               f"outputs {[(o.name, o.shape) for o in outs]}; expected (N, {N_INPUTS}) → "
+                               f"(N, {N_OUTPUTS})")
+        self._in, self._out = ins[0].name, outs[0].name
+        meta = self._sess.get_modelmeta().custom_metadata_map
+        self.metadata: dict[str, str] = dict(meta)
+        frame = meta.get("input_frame", "world")
+        frame = json.loads(frame) if frame.startswith('"') else frame
+        if frame not in INPUT_FRAMES:
+            raise IKModelError(f"IK model {self.path}: unknown input_frame {frame!r}")
+        self.input_frame: InputFrame = frame  # type: ignore[assignment]
+        joints = meta.get("joints", ",".join(TARGET_JOINTS)).split(",")
+        if tuple(joints) != TARGET_JOINTS:
+            raise IKModelError(f"IK model {self.path}: outputs joints {joints}, expected {TARGET_JOINTS}")
+        self.variant = meta.get("variant", "unknown").strip('"')
+        x = np.zeros((1, N_INPUTS), np.float32)
+        x[0, 3] = 1.0
+        for _ in range(warmup):
+            self._sess.run([self._out], {self._in: x})
+
+    def run(self, x: np.ndarray) -> np.ndarray:
+        """Raw ONNX call: (N, 10) float32 → (N, 32) float32 (already normalised)."""
+        return self._sess.run([self._out], {self._in: x})[0]
+
+    def predict(self, x: np.ndarray) -> np.ndarray:
+        """(10,) → (8, 4) or (N, 10) → (N, 8, 4) unit quaternions in TARGET_JOINTS order.
+
+        Non-finite inputs raise ValueError (the caller holds its last good pose).
+        """
+        x = np.asarray(x, dtype=np.float32)
+        single = x.ndim == 1
+        x2 = x.reshape(1, -1) if single else x
+        if x2.shape[-1] != N_INPUTS:
+            raise ValueError(f"IK inputs must have {N_INPUTS} values, got shape {x.shape}")
+        if not np.all(np.isfinite(x2)):
+            raise ValueError("IK inputs contain NaN/inf")
+        y = self.run(np.ascontiguousarray(x2)).reshape(x2.shape[0], len(TARGET_JOINTS), 4)
+        return y[0] if single else y

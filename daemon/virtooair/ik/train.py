@@ -1,0 +1,135 @@
+"""Seeded training of the IK variants (Adam, cosine learning rate, best-on-validation).
+
+World-frame variants see a fresh random yaw per frame every epoch (paper §3.2.1 draws
+one per frame; redrawing costs nothing and multiplies the data); heading-frame inputs
+are yaw-free by construction.
+"""
+from __future__ import annotations
+
+import math
+import sys
+import time
+from dataclasses import asdict, dataclass, field
+
+import numpy as np
+
+from ..core import quat
+from . import network
+from .features import InputFrame
+
+_UP = np.array([0.0, 1.0, 0.0])
+
+
+@dataclass(frozen=True)
+class Variant:
+    name: str
+    hidden: tuple[int, ...]
+    frame: InputFrame
+    epochs: int = 60
+    lr: float = 2e-3
+    batch: int = 256
+    description: str = ""
+
+
+VARIANTS: dict[str, Variant] = {
+    "paper": Variant("paper", (32, 32), "world", description="paper-exact: 10 → 32 → 32 → 32, world frame"),
+    "paper-heading": Variant("paper-heading", (32, 32), "heading",
+                             description="paper size, headset yaw removed from the inputs"),
+    "wide": Variant("wide", (128, 128, 128), "heading", description="10 → 128 → 128 → 128 → 32, heading frame"),
+}
+
+
+@dataclass
+class History:
+    variant: str
+    epochs: list[int] = field(default_factory=list)
+    train_deg: list[float] = field(default_factory=list)
+    val_deg: list[float] = field(default_factory=list)
+    best_epoch: int = -1
+    best_val_deg: float = math.inf
+    seconds: float = 0.0
+
+    def to_json(self) -> dict:
+        return asdict(self)
+
+
+def yaw_augment(x: np.ndarray, y: np.ndarray, rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
+    """Turn world-frame samples about +y by fresh random angles (inputs and spine3 target)."""
+    yaw = quat.from_axis_angle(_UP, rng.uniform(-np.pi, np.pi, size=x.shape[0]))
+    xo = x.astype(np.float64).copy()
+    xo[:, 0:4] = quat.canonical(quat.mul(yaw, xo[:, 0:4]))
+    xo[:, 4:7] = quat.rotate(yaw, xo[:, 4:7])
+    xo[:, 7:10] = quat.rotate(yaw, xo[:, 7:10])
+    yo = y.copy()
+    yo[:, 0] = quat.canonical(quat.mul(yaw, y[:, 0]))
+    return xo, yo
+
+
+def evaluate_deg(net: network.MLP, x: np.ndarray, y: np.ndarray, chunk: int = 8192) -> float:
+    total = 0.0
+    for i in range(0, x.shape[0], chunk):
+        ang, _ = network.geodesic_loss(network.forward(net, x[i:i + chunk]), y[i:i + chunk])
+        total += float(ang.sum())
+    return float(np.rad2deg(total / (x.shape[0] * y.shape[1])))
+
+
+def train(variant: Variant, x: np.ndarray, y: np.ndarray, xv: np.ndarray, yv: np.ndarray,
+          seed: int = 0, epochs: int | None = None, progress: bool = True) -> tuple[network.MLP, History]:
+    """Train one variant; returns the weights of the best validation epoch."""
+    epochs = epochs or variant.epochs
+    rng = np.random.default_rng(seed)
+    net = network.init_mlp(variant.hidden, seed)
+    mW = [np.zeros_like(w) for w in net.W]
+    vW = [np.zeros_like(w) for w in net.W]
+    mb = [np.zeros_like(b) for b in net.b]
+    vb = [np.zeros_like(b) for b in net.b]
+    b1, b2, eps = 0.9, 0.999, 1e-8
+    step = 0
+    hist = History(variant.name)
+    best = net.copy()
+    t0 = time.perf_counter()
+    n = x.shape[0]
+    steps_per_epoch = max(1, n // variant.batch)
+    total_steps = epochs * steps_per_epoch
+    for ep in range(1, epochs + 1):
+        xe, ye = (yaw_augment(x, y, rng) if variant.frame == "world" else (x, y))
+        order = rng.permutation(n)
+        run = 0.0
+        for k in range(steps_per_epoch):
+            idx = order[k * variant.batch:(k + 1) * variant.batch]
+            out, acts = network.forward(net, xe[idx], keep=True)
+            ang, g = network.geodesic_loss(out, ye[idx])
+            run += float(ang.mean())
+            gW, gb = network.backward(net, acts, g)
+            step += 1
+            lr = variant.lr * (0.02 + 0.98 * 0.5 * (1 + math.cos(math.pi * step / total_steps)))
+            c1, c2 = 1 - b1 ** step, 1 - b2 ** step
+            for i in range(len(net.W)):
+                for p, gp, m_, v_ in ((net.W[i], gW[i], mW[i], vW[i]), (net.b[i], gb[i], mb[i], vb[i])):
+                    m_ *= b1
+                    m_ += (1 - b1) * gp
+                    v_ *= b2
+                    v_ += (1 - b2) * gp * gp
+                    p -= lr * (m_ / c1) / (np.sqrt(v_ / c2) + eps)
+        tr = float(np.rad2deg(run / steps_per_epoch))
+        va = evaluate_deg(net, xv, yv)
+        hist.epochs.append(ep)
+        hist.train_deg.append(tr)
+        hist.val_deg.append(va)
+        if va < hist.best_val_deg:
+            hist.best_val_deg, hist.best_epoch, best = va, ep, net.copy()
+        if progress:
+            done = int(30 * ep / epochs)
+            sys.stderr.write(f"\r[{variant.name:>13}] [{'#' * done}{'.' * (30 - done)}] epoch {ep}/{epochs} "
+                             f"train {tr:6.2f}° val {va:6.2f}° (best {hist.best_val_deg:.2f}° @ {hist.best_epoch})"
+                             f" {time.perf_counter() - t0:5.0f}s")
+            sys.stderr.flush()
+    if progress:
+        sys.stderr.write("\n")
+    hist.seconds = time.perf_counter() - t0
+    # The shipped model stores float32 weights: make the returned network exactly that.
+    best.W = [w.astype(np.float32).astype(np.float64) for w in best.W]
+    best.b = [b.astype(np.float32).astype(np.float64) for b in best.b]
+    best.meta.update(variant=variant.name, input_frame=variant.frame, hidden=list(variant.hidden),
+                     best_epoch=hist.best_epoch, val_deg=hist.best_val_deg, seed=seed)
+    return best, hist

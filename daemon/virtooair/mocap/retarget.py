@@ -1,0 +1,180 @@
+"""Retarget a parsed source motion onto the SMPL skeleton at its default size.
+
+For every mapped SMPL joint j with source joint s(j):
+
+1. Rest alignment: A_j = shortest arc from SMPL's rest bone direction to the source
+   bone direction in the source reference pose (its T-pose frame, else its zero pose).
+2. Per frame: G_j = G_src,s(j)(t) · G_src,s(j)(ref)⁻¹ · A_j carries the source's bend
+   and twist; then a swing correction makes SMPL's bone point exactly along the source
+   segment (intermediate source joints, e.g. extra spine links, bend that segment).
+3. Pelvis and spine3 have several children: their global rotation is the frame spanned
+   by (up the spine, left − right hip/shoulder) in the source.
+
+Root translation is the source root scaled by SMPL / source leg length, so one fixed
+SMPL body follows every subject (paper §3.2.1).
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ..core import fk, quat, smpl
+from ..ik.geometry import align_two, angle_between, swing_to, unit
+from .profiles import Profile
+from .source import MocapError, SourceMotion
+
+J = smpl.J
+# Multi-child joints: primary child and the (left, right) pair that fixes their twist.
+_MULTI = {J["pelvis"]: (J["spine1"], J["left_hip"], J["right_hip"]),
+          J["spine3"]: (J["neck"], J["left_shoulder"], J["right_shoulder"])}
+# SMPL bones (joint, child) checked by the limb-direction test.
+LIMBS: tuple[tuple[str, str], ...] = (
+    ("left_hip", "left_knee"), ("right_hip", "right_knee"), ("left_knee", "left_ankle"),
+    ("right_knee", "right_ankle"), ("spine3", "neck"), ("neck", "head"),
+    ("left_collar", "left_shoulder"), ("right_collar", "right_shoulder"),
+    ("left_shoulder", "left_elbow"), ("right_shoulder", "right_elbow"),
+    ("left_elbow", "left_wrist"), ("right_elbow", "right_wrist"),
+    ("left_wrist", "left_hand"), ("right_wrist", "right_hand"),
+)
+
+
+@dataclass
+class Retargeted:
+    local: np.ndarray             # (T, 24, 4) SMPL local quaternions
+    root: np.ndarray              # (T, 3) pelvis position (m), SMPL default size
+    fps: float
+    limb_error_deg: dict[str, float] = field(default_factory=dict)    # per limb, mean over frames
+    rest_align_error_deg: float = 0.0   # mean direction error before the swing correction
+
+
+def _primary_child(j: int) -> int | None:
+    if j in _MULTI:
+        return _MULTI[j][0]
+    kids = smpl.children(j)
+    return kids[0] if len(kids) == 1 else None
+
+
+def _direction_targets(si: list[int], ref_pos: np.ndarray) -> dict[int, int]:
+    """For each SMPL joint, the descendant whose source segment gives its direction.
+
+    Walks down the primary-child chain past SMPL joints whose source position coincides
+    (zero-length source segments, e.g. ASF lowerback starts at the root).
+    """
+    out: dict[int, int] = {}
+    for j in range(smpl.NUM_JOINTS):
+        if si[j] < 0:
+            continue
+        c = _primary_child(j)
+        while c is not None:
+            if si[c] >= 0 and np.linalg.norm(ref_pos[si[c]] - ref_pos[si[j]]) > 1e-6:
+                out[j] = c
+                break
+            c = _primary_child(c)
+    return out
+
+
+def source_indices(motion: SourceMotion, profile: Profile) -> list[int]:
+    return [motion.index(n) if (n := profile.source(name)) else -1 for name in smpl.JOINT_NAMES]
+
+
+def is_tpose(pos: np.ndarray, si: list[int]) -> bool:
+    """Arms straight and horizontal along the hip line, legs pointing down (one frame)."""
+    def d(a: str, b: str) -> np.ndarray:
+        return unit(pos[si[J[b]]] - pos[si[J[a]]])
+    lateral = unit(pos[si[J["left_hip"]]] - pos[si[J["right_hip"]]])
+    for side, sgn in (("left", 1.0), ("right", -1.0)):
+        up, fore = d(f"{side}_shoulder", f"{side}_elbow"), d(f"{side}_elbow", f"{side}_wrist")
+        if abs(up[1]) > np.sin(np.deg2rad(20)) or sgn * float(up @ lateral) < np.cos(np.deg2rad(30)):
+            return False
+        if float(up @ fore) < np.cos(np.deg2rad(25)):
+            return False
+        if d(f"{side}_hip", f"{side}_knee")[1] > -np.cos(np.deg2rad(25)):
+            return False
+    return True
+
+
+def use_leading_tpose(motion: SourceMotion, profile: Profile) -> SourceMotion:
+    """If frame 1 is a T-pose, make it the retarget reference and drop it."""
+    si = source_indices(motion, profile)
+    if motion.frames >= 2 and is_tpose(motion.positions[0], si):
+        motion.ref_positions = motion.positions[0].copy()
+        motion.ref_rotations = motion.rotations[0].copy()
+        motion.positions = motion.positions[1:]
+        motion.rotations = motion.rotations[1:]
+        motion.dropped_tpose = True
+    elif not is_tpose(motion.ref_positions, si):
+        motion.notes.append("no T-pose frame and the zero pose is not a T-pose: twist reference approximate")
+    return motion
+
+
+def _leg_length(pos: np.ndarray, idx: list[int]) -> float:
+    total = 0.0
+    for side in ("left", "right"):
+        h, k, a = (idx[J[f"{side}_{n}"]] for n in ("hip", "knee", "ankle"))
+        total += np.linalg.norm(pos[k] - pos[h]) + np.linalg.norm(pos[a] - pos[k])
+    return total / 2.0
+
+
+def retarget(motion: SourceMotion, profile: Profile) -> Retargeted:
+    si = source_indices(motion, profile)
+    for need in ("pelvis", "spine3", "left_shoulder", "right_shoulder", "left_hip", "right_hip"):
+        if si[J[need]] < 0:
+            raise MocapError(f"{motion.path}: profile {profile.name!r} maps no joint to SMPL {need}")
+    rest = fk.rest_positions()
+    ref_p, ref_r = motion.ref_positions, motion.ref_rotations
+    P, G = motion.positions, motion.rotations
+    T = motion.frames
+    tgt = _direction_targets(si, ref_p)
+
+    out = np.empty((T, smpl.NUM_JOINTS, 4))
+    raw_err: list[np.ndarray] = []
+    for j in range(smpl.NUM_JOINTS):
+        p = smpl.PARENTS[j]
+        s = si[j]
+        if j in _MULTI and s >= 0:
+            c, l, r = _MULTI[j]
+            cs = tgt.get(j, c)
+            out[:, j] = align_two(rest[cs] - rest[j], rest[l] - rest[r],
+                                  P[:, si[cs]] - P[:, s], P[:, si[l]] - P[:, si[r]])
+            continue
+        if s < 0:
+            out[:, j] = out[:, p] if p >= 0 else quat.identity((T,))
+            continue
+        if j in tgt:
+            c = tgt[j]
+            d_rest = rest[c] - rest[j]
+            a = quat.from_two_vectors(d_rest, ref_p[si[c]] - ref_p[s])
+        else:
+            d_rest, a = None, quat.identity()
+        r0 = quat.mul(quat.mul(G[:, s], quat.conj(ref_r[s])), a)
+        if d_rest is not None:
+            d_src = P[:, si[c]] - P[:, s]
+            raw_err.append(angle_between(quat.rotate(r0, d_rest), d_src))
+            r0 = swing_to(r0, d_rest, d_src)
+        out[:, j] = r0
+    local = fk.local_from_global(out)
+    local = quat.canonical(local)
+
+    scale = _leg_length(rest, list(range(smpl.NUM_JOINTS))) / max(_leg_length(ref_p, si), 1e-9)
+    root = P[:, si[J["pelvis"]]] * scale
+    res = Retargeted(local, root, motion.fps)
+    res.limb_error_deg = limb_direction_errors(res, motion, si)
+    res.rest_align_error_deg = float(np.rad2deg(np.mean(np.concatenate(raw_err)))) if raw_err else 0.0
+    return res
+
+
+def limb_direction_errors(res: Retargeted, motion: SourceMotion, si: list[int]) -> dict[str, float]:
+    """Mean angle (deg) between each SMPL limb after FK and the same source limb."""
+    gpos, _ = fk.forward_kinematics(res.root, res.local)
+    out: dict[str, float] = {}
+    for a, b in LIMBS:
+        ia, ib = J[a], J[b]
+        if si[ia] < 0 or si[ib] < 0:
+            continue
+        src = motion.positions[:, si[ib]] - motion.positions[:, si[ia]]
+        if np.linalg.norm(src, axis=-1).min() < 1e-9:
+            continue
+        ang = angle_between(gpos[:, ib] - gpos[:, ia], src)
+        out[f"{a}->{b}"] = float(np.rad2deg(ang.mean()))
+    return out

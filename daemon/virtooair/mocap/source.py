@@ -1,0 +1,69 @@
+"""The common form every parser produces: global joint positions and rotations.
+
+Parsers differ in how local rotations are composed, so they hand the retargeter
+world-space results (y up, the rest pose faces +z, character's left = +x in every CMU
+flavour).  Rotations are relative to each parser's zero pose.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from ..core import quat
+
+_AXES = {"x": np.array([1.0, 0.0, 0.0]), "y": np.array([0.0, 1.0, 0.0]), "z": np.array([0.0, 0.0, 1.0])}
+
+
+class MocapError(ValueError):
+    """A mocap file that cannot be used; the message names the file and the reason."""
+
+
+@dataclass
+class SourceMotion:
+    """One parsed motion in its own skeleton's joints.
+
+    positions: (T, J, 3) global joint positions (file units); rotations: (T, J, 4)
+    global joint rotations (identity = the file's zero pose).  ``ref_positions`` /
+    ``ref_rotations`` (J, 3) / (J, 4) are the pose used as the T-pose reference for
+    retargeting (a leading T-pose frame when the file has one, else the zero pose).
+    """
+
+    path: Path
+    fmt: str                      # "asfamc" or "bvh"
+    names: tuple[str, ...]
+    parents: tuple[int, ...]
+    positions: np.ndarray
+    rotations: np.ndarray
+    ref_positions: np.ndarray
+    ref_rotations: np.ndarray
+    fps: float
+    dropped_tpose: bool = False
+    notes: list[str] = field(default_factory=list)
+
+    def index(self, name: str) -> int:
+        return self.names.index(name)
+
+    @property
+    def frames(self) -> int:
+        return int(self.positions.shape[0])
+
+
+def euler_to_quat(angles_deg: np.ndarray, order: str) -> np.ndarray:
+    """Intrinsic rotation product in the listed order: order "zyx" → Rz · Ry · Rx.
+
+    ``angles_deg`` (..., len(order)) in degrees, matching ``order`` position by position
+    (the BVH CHANNELS / ASF dof convention).
+    """
+    angles = np.deg2rad(np.asarray(angles_deg, dtype=np.float64))
+    q = quat.identity(angles.shape[:-1])
+    for k, ax in enumerate(order.lower()):
+        q = quat.mul(q, quat.from_axis_angle(_AXES[ax], angles[..., k]))
+    return q
+
+
+def check_finite(path: Path, values: np.ndarray, what: str) -> None:
+    if not np.all(np.isfinite(values)):
+        bad = int(np.argmax(~np.isfinite(values).reshape(values.shape[0], -1).all(axis=1)))
+        raise MocapError(f"{path}: NaN/inf {what} (first at frame {bad + 1})")
