@@ -1,0 +1,46 @@
+"""Config flags shared by commands that start a pipeline (run, replay, record)."""
+from __future__ import annotations
+
+import argparse
+import logging
+from pathlib import Path
+from typing import Any
+
+from .. import config
+
+log = logging.getLogger("virtooair")
+
+# flag -> (dotted config key, type, help)
+FLAGS: dict[str, tuple[str, type, str]] = {
+    "--source": ("source.kind", str, "tracking source: synthetic | openvr | replay"),
+    "--rate": ("source.rate_hz", float, "tracker sample rate (Hz)"),
+    "--seed": ("source.synthetic.seed", int, "seed of the synthetic motion"),
+    "--zmq-host": ("publish.host", str, "address the ZeroMQ publisher binds"),
+    "--zmq-port": ("publish.port", int, "ZeroMQ publisher port"),
+    "--metrics-host": ("metrics.host", str, "address of the Prometheus endpoint"),
+    "--metrics-port": ("metrics.port", int, "Prometheus endpoint port"),
+    "--instance": ("daemon.instance", str, "instance name (shared-memory namespace)"),
+    "--user": ("daemon.user", str, "user id in published frames"),
+}
+
+
+def add(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--config", type=Path, help="TOML config file (defaults: --print-config)")
+    p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
+                   help="override any config key, e.g. --set publish.send_hwm=4 (repeatable)")
+    for flag, (key, typ, help_) in FLAGS.items():
+        p.add_argument(flag, type=typ, dest="cfg_" + key.replace(".", "__"), help=f"{help_} [{key}]")
+    p.add_argument("--print-config", action="store_true", help="print the effective config and exit")
+
+
+def load(args: argparse.Namespace) -> config.Config:
+    """Config file + --set + flags; raises ConfigError."""
+    overrides: dict[str, Any] = {}
+    for text in args.set:
+        k, v = config.parse_override(text)
+        overrides[k] = v
+    for flag, (key, _, _) in FLAGS.items():
+        v = getattr(args, "cfg_" + key.replace(".", "__"))
+        if v is not None:
+            overrides[key] = v
+    return config.load(args.config, overrides)

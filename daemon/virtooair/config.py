@@ -1,0 +1,263 @@
+"""The one typed configuration of the daemon.
+
+Loaded from a TOML file (every key optional; defaults below are the documented
+defaults, `virtooair run --print-config` shows them), then CLI overrides.  Validation
+is strict: an unknown key, a wrong type or a value out of range raises ``ConfigError``
+naming the key, which the CLI turns into exit code 2.
+"""
+from __future__ import annotations
+
+import dataclasses
+import ipaddress
+import re
+import tomllib
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, get_args, get_origin, get_type_hints
+
+
+class ConfigError(ValueError):
+    """Bad configuration; the message names the key."""
+
+
+@dataclass
+class DaemonConfig:
+    instance: str = "default"
+    """Names the shared-memory segments; two daemons need different instances."""
+    user: str = "local"
+    """User id put in every published frame."""
+
+
+@dataclass
+class SyntheticConfig:
+    seed: int = 0
+    """Seed of the procedural motion (walk in place, turn, reach, wave)."""
+
+
+@dataclass
+class SourceConfig:
+    kind: str = "synthetic"
+    """synthetic | openvr | replay"""
+    rate_hz: float = 90.0
+    """Tracker sample rate."""
+    synthetic: SyntheticConfig = field(default_factory=SyntheticConfig)
+
+
+@dataclass
+class PublishConfig:
+    host: str = "127.0.0.1"
+    port: int = 5556
+    send_hwm: int = 8
+    """ZeroMQ send high-water mark (messages): a slow subscriber loses frames, never blocks us."""
+    status_hz: float = 1.0
+    allow_remote: bool = False
+    """Must be true to bind to a non-loopback address."""
+
+
+@dataclass
+class MetricsConfig:
+    enabled: bool = True
+    host: str = "127.0.0.1"
+    port: int = 9108
+
+
+@dataclass
+class RingsConfig:
+    tracker_slots: int = 256
+    pose_slots: int = 256
+
+
+@dataclass
+class SupervisorConfig:
+    restart_backoff_s: float = 0.2
+    """First restart delay; doubles per consecutive crash."""
+    restart_backoff_max_s: float = 5.0
+    stable_after_s: float = 10.0
+    """A stage running this long resets its backoff."""
+    stop_timeout_s: float = 1.5
+    """SIGTERM -> SIGKILL grace for stage processes."""
+
+
+@dataclass
+class Config:
+    daemon: DaemonConfig = field(default_factory=DaemonConfig)
+    source: SourceConfig = field(default_factory=SourceConfig)
+    publish: PublishConfig = field(default_factory=PublishConfig)
+    metrics: MetricsConfig = field(default_factory=MetricsConfig)
+    rings: RingsConfig = field(default_factory=RingsConfig)
+    supervisor: SupervisorConfig = field(default_factory=SupervisorConfig)
+
+
+_RANGES: dict[str, tuple[float, float]] = {
+    "source.rate_hz": (1.0, 1000.0),
+    "publish.port": (1, 65535),
+    "publish.send_hwm": (1, 100000),
+    "publish.status_hz": (0.0, 100.0),
+    "metrics.port": (1, 65535),
+    "rings.tracker_slots": (4, 1 << 16),
+    "rings.pose_slots": (4, 1 << 16),
+    "supervisor.restart_backoff_s": (0.0, 60.0),
+    "supervisor.restart_backoff_max_s": (0.0, 600.0),
+    "supervisor.stable_after_s": (0.0, 3600.0),
+    "supervisor.stop_timeout_s": (0.1, 10.0),
+}
+_CHOICES: dict[str, tuple[str, ...]] = {"source.kind": ("synthetic", "openvr", "replay")}
+_INSTANCE_RE = re.compile(r"^[a-z0-9][a-z0-9-]{0,30}$")
+
+
+def _build(cls: type, data: dict[str, Any], prefix: str) -> Any:
+    if not isinstance(data, dict):
+        raise ConfigError(f"{prefix.rstrip('.') or 'config'}: expected a table")
+    hints = get_type_hints(cls)
+    names = {f.name for f in dataclasses.fields(cls)}
+    unknown = sorted(set(data) - names)
+    if unknown:
+        raise ConfigError(f"unknown key {prefix}{unknown[0]}")
+    kwargs = {}
+    for name in names:
+        if name not in data:
+            continue
+        key, typ, val = prefix + name, hints[name], data[name]
+        if dataclasses.is_dataclass(typ):
+            kwargs[name] = _build(typ, val, key + ".")
+        else:
+            kwargs[name] = _coerce(key, typ, val)
+    return cls(**kwargs)
+
+
+def _coerce(key: str, typ: Any, val: Any) -> Any:
+    if typ is bool:
+        if not isinstance(val, bool):
+            raise ConfigError(f"{key}: expected true/false, got {val!r}")
+        return val
+    if typ is int:
+        if isinstance(val, bool) or not isinstance(val, int):
+            raise ConfigError(f"{key}: expected an integer, got {val!r}")
+        return val
+    if typ is float:
+        if isinstance(val, bool) or not isinstance(val, (int, float)):
+            raise ConfigError(f"{key}: expected a number, got {val!r}")
+        return float(val)
+    if typ is str:
+        if not isinstance(val, str):
+            raise ConfigError(f"{key}: expected a string, got {val!r}")
+        return val
+    if get_origin(typ) is list:
+        (inner,) = get_args(typ)
+        if not isinstance(val, list):
+            raise ConfigError(f"{key}: expected a list, got {val!r}")
+        return [_coerce(f"{key}[{i}]", inner, v) for i, v in enumerate(val)]
+    raise ConfigError(f"{key}: unsupported type {typ}")  # pragma: no cover
+
+
+def _flatten(obj: Any, prefix: str = "") -> dict[str, Any]:
+    out: dict[str, Any] = {}
+    for f in dataclasses.fields(obj):
+        v = getattr(obj, f.name)
+        if dataclasses.is_dataclass(v):
+            out.update(_flatten(v, prefix + f.name + "."))
+        else:
+            out[prefix + f.name] = v
+    return out
+
+
+def validate(cfg: Config) -> Config:
+    flat = _flatten(cfg)
+    for key, (lo, hi) in _RANGES.items():
+        if not lo <= flat[key] <= hi:
+            raise ConfigError(f"{key}: {flat[key]} is outside {lo:g}..{hi:g}")
+    for key, choices in _CHOICES.items():
+        if flat[key] not in choices:
+            raise ConfigError(f"{key}: {flat[key]!r} is not one of {', '.join(choices)}")
+    if not _INSTANCE_RE.match(cfg.daemon.instance):
+        raise ConfigError("daemon.instance: use 1-31 characters of a-z, 0-9 and '-'")
+    if not cfg.daemon.user or len(cfg.daemon.user.encode()) > 64:
+        raise ConfigError("daemon.user: must be 1-64 bytes")
+    for sect in ("publish", "metrics"):
+        host = flat[f"{sect}.host"]
+        try:
+            ip = ipaddress.ip_address(host)
+        except ValueError:
+            raise ConfigError(f"{sect}.host: {host!r} is not an IP address") from None
+        if not ip.is_loopback and not cfg.publish.allow_remote:
+            raise ConfigError(f"{sect}.host: {host} is not loopback; set publish.allow_remote = true "
+                              "to expose the daemon on the network")
+    if cfg.metrics.enabled and cfg.metrics.port == cfg.publish.port and cfg.metrics.host == cfg.publish.host:
+        raise ConfigError("metrics.port: same as publish.port")
+    if cfg.supervisor.restart_backoff_max_s < cfg.supervisor.restart_backoff_s:
+        raise ConfigError("supervisor.restart_backoff_max_s: smaller than restart_backoff_s")
+    return cfg
+
+
+def from_dict(data: dict[str, Any]) -> Config:
+    return validate(_build(Config, data, ""))
+
+
+def load(path: Path | None, overrides: dict[str, Any] | None = None) -> Config:
+    """Read ``path`` (None: defaults only), apply dotted-key overrides, validate."""
+    data: dict[str, Any] = {}
+    if path is not None:
+        try:
+            data = tomllib.loads(Path(path).read_text(encoding="utf-8"))
+        except FileNotFoundError:
+            raise ConfigError(f"config file {path} not found") from None
+        except PermissionError:
+            raise ConfigError(f"config file {path}: permission denied") from None
+        except (tomllib.TOMLDecodeError, UnicodeDecodeError) as e:
+            raise ConfigError(f"config file {path}: not valid TOML: {e}") from None
+    for key, val in (overrides or {}).items():
+        node = data
+        parts = key.split(".")
+        for p in parts[:-1]:
+            node = node.setdefault(p, {})
+            if not isinstance(node, dict):
+                raise ConfigError(f"{key}: {p} is not a table")
+        node[parts[-1]] = val
+    return from_dict(data)
+
+
+def parse_override(text: str) -> tuple[str, Any]:
+    """``key=value`` from the command line; the value is parsed as a TOML value when it
+    can be (numbers, booleans, quoted strings), else taken as a plain string."""
+    if "=" not in text:
+        raise ConfigError(f"--set {text!r}: expected key=value")
+    key, raw = text.split("=", 1)
+    try:
+        val = tomllib.loads(f"v = {raw}")["v"]
+    except tomllib.TOMLDecodeError:
+        val = raw
+    return key.strip(), val
+
+
+def to_dict(cfg: Config) -> dict[str, Any]:
+    return dataclasses.asdict(cfg)
+
+
+def to_toml(cfg: Config) -> str:
+    """Render the config (with every default) as TOML, for --print-config."""
+    lines: list[str] = []
+
+    def emit(obj: Any, prefix: str) -> None:
+        scalars = [(f.name, getattr(obj, f.name)) for f in dataclasses.fields(obj)
+                   if not dataclasses.is_dataclass(getattr(obj, f.name))]
+        if prefix:
+            lines.append(f"\n[{prefix}]")
+        for k, v in scalars:
+            lines.append(f"{k} = {_toml_value(v)}")
+        for f in dataclasses.fields(obj):
+            v = getattr(obj, f.name)
+            if dataclasses.is_dataclass(v):
+                emit(v, f"{prefix}.{f.name}" if prefix else f.name)
+
+    emit(cfg, "")
+    return "\n".join(lines).lstrip() + "\n"
+
+
+def _toml_value(v: Any) -> str:
+    if isinstance(v, bool):
+        return "true" if v else "false"
+    if isinstance(v, str):
+        return '"' + v.replace("\\", "\\\\").replace('"', '\\"') + '"'
+    if isinstance(v, list):
+        return "[" + ", ".join(_toml_value(x) for x in v) + "]"
+    return repr(v)

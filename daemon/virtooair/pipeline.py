@@ -1,0 +1,55 @@
+"""The daemon's topology in one place: which stage processes run and which rings
+connect them, given a config.
+
+    sources (tracking stage) --tracker ring--> [upper_body] --upper ring--> fusion -> ZeroMQ
+    camera stage --camera ring--> legs stage --legs ring--------------------^
+
+Stages that do not exist yet in a configuration are simply absent; fusion uses what
+is there (ground truth from a synthetic source when no IK stage runs).
+"""
+from __future__ import annotations
+
+import importlib
+from dataclasses import dataclass
+
+import numpy as np
+
+from .config import Config
+from .shm import layouts
+
+
+@dataclass(frozen=True)
+class RingSpec:
+    name: str
+    dtype: np.dtype
+    slots: int
+
+
+@dataclass(frozen=True)
+class StageSpec:
+    name: str
+    target: str  # "module:Class"
+    writes: tuple[str, ...]
+    reads: tuple[str, ...]
+
+    def load(self) -> type:
+        mod, cls = self.target.split(":")
+        return getattr(importlib.import_module(mod), cls)
+
+
+def rings(cfg: Config) -> list[RingSpec]:
+    return [RingSpec("tracker", layouts.TRACKER_SAMPLE, cfg.rings.tracker_slots)]
+
+
+def stages(cfg: Config) -> list[StageSpec]:
+    return [
+        StageSpec("tracking", "virtooair.stages.tracking:TrackingStage", writes=("tracker",), reads=()),
+        StageSpec("fusion", "virtooair.stages.fusion:FusionStage", writes=(), reads=("tracker",)),
+    ]
+
+
+def stage_spec(cfg: Config, name: str) -> StageSpec:
+    for s in stages(cfg):
+        if s.name == name:
+            return s
+    raise KeyError(f"no stage named {name!r} in this configuration")

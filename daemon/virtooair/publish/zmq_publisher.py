@@ -1,0 +1,81 @@
+"""ZeroMQ PUB side of proto v1.
+
+A PUB socket never blocks the sender: with a small send high-water mark a slow or dead
+subscriber just loses frames (counted as dropped by ZeroMQ, invisible to us), so the
+pipeline's timing cannot depend on any client.
+"""
+from __future__ import annotations
+
+import time
+
+import numpy as np
+import zmq
+
+from ..protocol import v1
+
+
+class BindError(RuntimeError):
+    """The endpoint cannot be bound (port in use, bad address, permission)."""
+
+
+def endpoint(host: str, port: int) -> str:
+    return f"tcp://[{host}]:{port}" if ":" in host else f"tcp://{host}:{port}"
+
+
+def check_bindable(host: str, port: int) -> None:
+    """Fail early, before any stage starts, if the endpoint is taken."""
+    ctx = zmq.Context.instance()
+    s = ctx.socket(zmq.PUB)
+    s.setsockopt(zmq.LINGER, 0)
+    try:
+        s.bind(endpoint(host, port))
+    except zmq.ZMQError as e:
+        raise BindError(f"cannot bind ZeroMQ publisher to {endpoint(host, port)}: {e.strerror}") from None
+    finally:
+        s.close(0)
+
+
+class PosePublisher:
+    def __init__(self, host: str, port: int, send_hwm: int, user: str) -> None:
+        self.user = user
+        self._ctx = zmq.Context(1)
+        self._sock = self._ctx.socket(zmq.PUB)
+        self._sock.setsockopt(zmq.SNDHWM, send_hwm)
+        self._sock.setsockopt(zmq.LINGER, 0)
+        if ":" in host:
+            self._sock.setsockopt(zmq.IPV6, 1)
+        try:
+            self._sock.bind(endpoint(host, port))
+        except zmq.ZMQError as e:
+            self.close()
+            raise BindError(f"cannot bind ZeroMQ publisher to {endpoint(host, port)}: {e.strerror}") from None
+        self.seq = 0
+        self.dropped = 0
+        self._status_seq = 0
+
+    def send_pose(self, t_sample: int, root: np.ndarray, quats: np.ndarray, src: np.ndarray,
+                  conf_u8: np.ndarray, flags: int, trackers: dict[str, np.ndarray] | None = None) -> int:
+        """Encode and send one frame; returns t_pub (CLOCK_MONOTONIC ns)."""
+        self.seq += 1
+        t_pub = time.monotonic_ns()
+        frame = v1.PoseFrame(seq=self.seq, t_sample=t_sample, t_pub=t_pub, t_wall=time.time_ns(),
+                             root=root, quats=quats, src=src, conf=conf_u8, flags=flags,
+                             user=self.user, trackers=trackers or {})
+        self._send(v1.POSE_TOPIC, v1.encode_pose(frame))
+        return t_pub
+
+    def send_status(self, stages: dict[str, dict]) -> None:
+        self._status_seq += 1
+        s = v1.StatusFrame(seq=self._status_seq, t_pub=time.monotonic_ns(), t_wall=time.time_ns(),
+                           stages=stages, user=self.user)
+        self._send(v1.STATUS_TOPIC, v1.encode_status(s))
+
+    def _send(self, topic: bytes, payload: bytes) -> None:
+        try:
+            self._sock.send_multipart((topic, payload), flags=zmq.NOBLOCK, copy=len(payload) < 4096)
+        except zmq.Again:
+            self.dropped += 1
+
+    def close(self) -> None:
+        self._sock.close(0)
+        self._ctx.term()

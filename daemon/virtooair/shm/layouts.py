@@ -1,0 +1,68 @@
+"""Record layouts (numpy structured dtypes) of the rings between stages.
+
+Times are CLOCK_MONOTONIC ns.  Positions metres, quaternions (x, y, z, w), all in the
+protocol frame (OpenVR standing universe, y up).  Every stage that writes or reads a
+ring uses these dtypes; ``Ring.attach`` refuses a segment whose layout differs.
+"""
+from __future__ import annotations
+
+from typing import Final
+
+import numpy as np
+
+MAX_DEVICES: Final[int] = 11
+"""Device slots in a tracker sample: 0 headset, 1 left controller, 2 right controller,
+3.. generic trackers (their role in ``dev_role``)."""
+HMD, LEFT, RIGHT = 0, 1, 2
+
+# Roles of generic trackers (dev_role); index 0 = unused slot.
+TRACKER_ROLES: Final[tuple[str, ...]] = (
+    "", "hip", "left_foot", "right_foot", "chest", "left_elbow", "right_elbow",
+    "left_knee", "right_knee", "camera",
+)
+
+# Button bits in ``buttons`` (per controller).
+BUTTON_TRIGGER: Final[int] = 1 << 0
+BUTTON_GRIP: Final[int] = 1 << 1
+BUTTON_MENU: Final[int] = 1 << 2
+BUTTON_TOUCHPAD: Final[int] = 1 << 3
+
+TRACKER_SAMPLE: Final[np.dtype] = np.dtype([
+    ("t_sample", "<i8"),
+    ("source_seq", "<u8"),          # the source's own sample counter
+    ("flags", "<u4"),               # protocol Flag bits the source knows (tracked, synthetic, replay)
+    ("dev_valid", "u1", (MAX_DEVICES,)),
+    ("dev_role", "u1", (MAX_DEVICES,)),
+    ("dev_pos", "<f8", (MAX_DEVICES, 3)),
+    ("dev_rot", "<f8", (MAX_DEVICES, 4)),
+    ("buttons", "<u4", (3,)),       # headset, left, right
+    ("arm_span", "<f4"),            # calibration carried with the sample (m); 0 = unknown
+    ("head_height", "<f4"),         # HMD height in a T-pose (m); 0 = unknown
+    ("has_gt", "u1"),               # ground truth present (synthetic / mocap replay)
+    ("gt_root", "<f8", (3,)),
+    ("gt_quats", "<f4", (24, 4)),
+], align=True)
+
+POSE: Final[np.dtype] = np.dtype([
+    ("t_sample", "<i8"),            # newest input sample used
+    ("t_out", "<i8"),               # when the stage wrote this pose
+    ("input_seq", "<u8"),           # seq of the input item this pose was made from
+    ("flags", "<u4"),
+    ("root", "<f8", (3,)),
+    ("quats", "<f4", (24, 4)),
+    ("src", "u1", (24,)),
+    ("conf", "<f4", (24,)),
+    ("valid", "u1", (24,)),         # which joints this stage set
+], align=True)
+
+
+def camera_frame(height: int, width: int, channels: int = 3) -> np.dtype:
+    """Camera ring record for frames of one size (BGR uint8, as OpenCV gives them)."""
+    return np.dtype([
+        ("t_capture", "<i8"),
+        ("frame_index", "<u8"),
+        ("flags", "<u4"),
+        ("height", "<u2"),
+        ("width", "<u2"),
+        ("pixels", "u1", (height, width, channels)),
+    ], align=True)

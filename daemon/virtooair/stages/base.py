@@ -1,0 +1,112 @@
+"""What every stage process shares: start-up, rings, telemetry, stopping.
+
+The supervisor runs each stage as ``python -m virtooair stage NAME --config-json F``.
+A stage subclass implements ``run()``: loop until ``self.stopping``, waiting on its
+input ring (never spinning), writing its output ring, updating its telemetry row.
+Exit codes: 0 clean stop, 2 configuration problem (the supervisor then stops the
+daemon instead of restarting forever), anything else is a crash and gets restarted.
+"""
+from __future__ import annotations
+
+import ctypes
+import json
+import logging
+import os
+import signal
+import sys
+import time
+from pathlib import Path
+
+from .. import config as config_mod
+from .. import pipeline
+from ..shm.ring import Ring, RingError, segment_name
+from ..shm.telemetry import StageStats, Telemetry
+
+EXIT_CONFIG = 2
+_PR_SET_PDEATHSIG = 1
+
+
+class StageConfigError(RuntimeError):
+    """The stage cannot run with this configuration (exit code 2)."""
+
+
+class Stage:
+    name = "?"
+
+    def __init__(self, cfg: config_mod.Config, stats: StageStats) -> None:
+        self.cfg = cfg
+        self.stats = stats
+        self.log = logging.getLogger(f"virtooair.stage.{self.name}")
+        self._stop = False
+        self._parent = os.getppid()
+        self._rings: list[Ring] = []
+
+    @property
+    def stopping(self) -> bool:
+        # Also stop if the supervisor vanished without signalling us (PDEATHSIG unsupported).
+        return self._stop or os.getppid() != self._parent
+
+    def request_stop(self, *_: object) -> None:
+        self._stop = True
+
+    def ring(self, name: str) -> Ring:
+        spec = next((r for r in pipeline.rings(self.cfg) if r.name == name), None)
+        if spec is None:
+            raise StageConfigError(f"ring {name!r} is not part of this configuration")
+        r = Ring.attach(segment_name(self.cfg.daemon.instance, name), spec.dtype, timeout_s=5.0)
+        self._rings.append(r)
+        return r
+
+    def run(self) -> int:  # pragma: no cover - abstract
+        raise NotImplementedError
+
+    def close(self) -> None:
+        for r in self._rings:
+            r.close()
+
+
+def _die_with_parent() -> None:
+    try:
+        libc = ctypes.CDLL(None, use_errno=True)
+        libc.prctl(_PR_SET_PDEATHSIG, signal.SIGTERM, 0, 0, 0)
+    except (OSError, AttributeError):  # pragma: no cover - non-Linux
+        pass
+
+
+def stage_main(name: str, config_json: Path) -> int:
+    """Entry point of a stage process."""
+    _die_with_parent()
+    log = logging.getLogger(f"virtooair.stage.{name}")
+    try:
+        cfg = config_mod.from_dict(json.loads(Path(config_json).read_text()))
+        spec = pipeline.stage_spec(cfg, name)
+        tel = Telemetry.attach(segment_name(cfg.daemon.instance, "telemetry"))
+    except (OSError, ValueError, KeyError) as e:
+        log.error("cannot start: %s", e)
+        return EXIT_CONFIG
+    stats = tel.stage(name)
+    stage: Stage | None = None
+    try:
+        stage = spec.load()(cfg, stats)
+        signal.signal(signal.SIGTERM, stage.request_stop)
+        signal.signal(signal.SIGINT, stage.request_stop)
+        stats.heartbeat()
+        return int(stage.run() or 0)
+    except StageConfigError as e:
+        log.error("%s", e)
+        return EXIT_CONFIG
+    except RingError as e:
+        log.error("%s", e)
+        return 1
+    finally:
+        if stage is not None:
+            stage.close()
+        del stats
+        tel.close()
+        sys.stdout.flush()
+
+
+def sleep_until(deadline_ns: int) -> None:
+    d = deadline_ns - time.monotonic_ns()
+    if d > 0:
+        time.sleep(d * 1e-9)

@@ -1,0 +1,64 @@
+"""Fusion + publisher stage: wakes on each new tracker sample, composes the pose and
+publishes it over ZeroMQ; sends a status frame at ``publish.status_hz``."""
+from __future__ import annotations
+
+import time
+
+from ..fusion.compose import compose
+from ..protocol.v1 import conf_to_u8
+from ..publish.zmq_publisher import BindError, PosePublisher
+from ..shm.ring import segment_name
+from ..shm.telemetry import State, Telemetry
+from .base import Stage, StageConfigError
+
+_STATE_NAMES = {s.value: s.name.lower() for s in State}
+
+
+class FusionStage(Stage):
+    name = "fusion"
+
+    def run(self) -> int:
+        p = self.cfg.publish
+        try:
+            pub = PosePublisher(p.host, p.port, p.send_hwm, self.cfg.daemon.user)
+        except BindError as e:
+            raise StageConfigError(str(e)) from None
+        tracker = self.ring("tracker")
+        tel = Telemetry.attach(segment_name(self.cfg.daemon.instance, "telemetry"))
+        status_period = 1e9 / p.status_hz if p.status_hz > 0 else None
+        next_status = time.monotonic_ns()
+        after = tracker.write_seq
+        try:
+            while not self.stopping:
+                res = tracker.next(after, timeout_s=0.1)
+                self.stats.heartbeat()
+                if res is not None:
+                    after = res.seq
+                    self.stats.inc("frames_in")
+                    if res.missed:
+                        self.stats.inc("overruns", res.missed)
+                    pose = compose(res.record)
+                    t_pub = pub.send_pose(pose.t_sample, pose.root, pose.quats, pose.src,
+                                          conf_to_u8(pose.conf), pose.flags, pose.trackers)
+                    self.stats.observe("publish", (t_pub - pose.t_sample) * 1e-9)
+                    self.stats.observe("stage", (t_pub - pose.t_sample) * 1e-9)
+                    self.stats.inc("published")
+                now = time.monotonic_ns()
+                if status_period is not None and now >= next_status:
+                    next_status = now + int(status_period)
+                    pub.send_status(self._stage_states(tel))
+                self.stats.set("dropped", pub.dropped)
+        finally:
+            pub.close()
+            tel.close()
+        return 0
+
+    @staticmethod
+    def _stage_states(tel: Telemetry) -> dict[str, dict]:
+        out = {}
+        for row in tel.rows:
+            name = bytes(row["name"]).decode()
+            if name:
+                out[name] = {"state": _STATE_NAMES.get(int(row["state"]), "unknown"),
+                             "restarts": int(row["restarts"]), "pid": int(row["pid"])}
+        return out

@@ -1,0 +1,216 @@
+"""`virtooair run`: start one process per stage, restart crashed ones, stop cleanly.
+
+Start-up order: take the instance lock (a second daemon with the same instance is
+refused), remove stale shared memory of a killed daemon, check the ports, create the
+rings and the telemetry table, serve /metrics, spawn the stages.  A stage that exits
+unexpectedly is restarted with exponential backoff while the others keep running; a
+stage that exits with code 2 (configuration problem) stops the daemon with code 2.
+SIGINT/SIGTERM stop everything within ``stop_timeout_s`` + a little, then the
+segments are unlinked.
+"""
+from __future__ import annotations
+
+import dataclasses
+import json
+import logging
+import os
+import signal
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+from . import pipeline
+from .config import Config, to_dict
+from .metrics import DaemonCollector, make_registry
+from .publish.zmq_publisher import BindError, check_bindable
+from .shm import registry
+from .shm.ring import Ring, RingError, segment_name
+from .shm.telemetry import State, Telemetry
+
+log = logging.getLogger("virtooair.supervisor")
+EXIT_OK, EXIT_FAIL, EXIT_CONFIG = 0, 1, 2
+
+
+class StartupError(RuntimeError):
+    """Cannot start (exit code 2): message says what to do."""
+
+
+@dataclasses.dataclass
+class _Child:
+    spec: pipeline.StageSpec
+    proc: subprocess.Popen | None = None
+    state: State = State.STOPPED
+    restarts: int = 0
+    consecutive: int = 0
+    started_at: float = 0.0
+    restart_at: float = 0.0
+
+
+def _describe_exit(code: int) -> str:
+    if code < 0:
+        try:
+            return f"killed by {signal.Signals(-code).name}"
+        except ValueError:
+            return f"killed by signal {-code}"
+    return f"exited with code {code}"
+
+
+class Supervisor:
+    def __init__(self, cfg: Config) -> None:
+        self.cfg = cfg
+        self.instance = cfg.daemon.instance
+        self._lock = registry.InstanceLock(self.instance)
+        self._rings: list[Ring] = []
+        self._tel: Telemetry | None = None
+        self._children: dict[str, _Child] = {}
+        self._stop = False
+        self._tmpdir: Path | None = None
+        self._http = None
+        self.exit_code = EXIT_OK
+
+    # ---- start-up -------------------------------------------------------------------
+    def _start(self) -> None:
+        try:
+            got = self._lock.acquire()
+        except PermissionError as e:
+            raise StartupError(f"cannot create the instance lock in {registry.SHM_DIR}: {e}") from None
+        if not got:
+            raise StartupError(f"another virtooair daemon (pid {self._lock.holder_pid()}) runs instance "
+                               f"{self.instance!r}; stop it or choose another daemon.instance")
+        registry.remove_stale(self.instance)
+        p, m = self.cfg.publish, self.cfg.metrics
+        try:
+            check_bindable(p.host, p.port)
+        except BindError as e:
+            raise StartupError(f"{e} (set publish.port or --zmq-port)") from None
+        specs = pipeline.stages(self.cfg)
+        try:
+            for r in pipeline.rings(self.cfg):
+                self._rings.append(Ring.create(segment_name(self.instance, r.name), r.dtype, r.slots))
+            self._tel = Telemetry.create(segment_name(self.instance, "telemetry"), [s.name for s in specs])
+        except (RingError, OSError) as e:
+            raise StartupError(f"cannot create shared memory: {e}") from None
+        if m.enabled:
+            from prometheus_client import start_http_server
+            reg = make_registry(DaemonCollector(self._tel, os.getpid(),
+                                                lambda: {n: c.restarts for n, c in self._children.items()}))
+            try:
+                self._http = start_http_server(m.port, addr=m.host, registry=reg)
+            except OSError as e:
+                raise StartupError(f"cannot serve metrics on {m.host}:{m.port}: {e.strerror or e} "
+                                   "(set metrics.port or --metrics-port)") from None
+        self._tmpdir = Path(tempfile.mkdtemp(prefix=f"virtooair-{self.instance}-"))
+        self._config_json = self._tmpdir / "config.json"
+        self._config_json.write_text(json.dumps(to_dict(self.cfg)))
+        for s in specs:
+            self._children[s.name] = _Child(s)
+        log.info("instance %r: publishing on tcp://%s:%d, metrics %s", self.instance, p.host, p.port,
+                 f"http://{m.host}:{m.port}/metrics" if m.enabled else "off")
+
+    def _spawn(self, c: _Child) -> None:
+        cmd = [sys.executable, "-m", "virtooair", "stage", c.spec.name, "--config-json", str(self._config_json)]
+        c.proc = subprocess.Popen(cmd, stdin=subprocess.DEVNULL)
+        c.started_at = time.monotonic()
+        c.state = State.RUNNING
+        self._row(c).set_state(State.RUNNING, c.proc.pid)
+        log.info("stage %s started (pid %d)", c.spec.name, c.proc.pid)
+
+    def _row(self, c: _Child):
+        assert self._tel is not None
+        return self._tel.stage(c.spec.name)
+
+    # ---- main loop ------------------------------------------------------------------
+    def _on_signal(self, signum: int, _frame: object) -> None:
+        if not self._stop:
+            log.info("%s: stopping", signal.Signals(signum).name)
+        self._stop = True
+
+    def run(self) -> int:
+        signal.signal(signal.SIGTERM, self._on_signal)
+        signal.signal(signal.SIGINT, self._on_signal)
+        try:
+            self._start()
+        except StartupError as e:
+            log.error("%s", e)
+            self._cleanup()
+            return EXIT_CONFIG
+        try:
+            for c in self._children.values():
+                self._spawn(c)
+            while not self._stop:
+                self._poll()
+                time.sleep(0.05)
+        finally:
+            self._shutdown()
+        return self.exit_code
+
+    def _poll(self) -> None:
+        sup = self.cfg.supervisor
+        now = time.monotonic()
+        for c in self._children.values():
+            if c.state == State.RUNNING and c.proc is not None:
+                code = c.proc.poll()
+                if code is None:
+                    if c.consecutive and now - c.started_at > sup.stable_after_s:
+                        c.consecutive = 0
+                    continue
+                if code == EXIT_CONFIG:
+                    log.error("stage %s cannot run with this configuration (see its message); stopping",
+                              c.spec.name)
+                    c.state = State.FAILED
+                    self._row(c).set_state(State.FAILED, 0)
+                    self.exit_code = EXIT_CONFIG
+                    self._stop = True
+                    return
+                delay = min(sup.restart_backoff_s * (2 ** c.consecutive), sup.restart_backoff_max_s)
+                c.consecutive += 1
+                c.restart_at = now + delay
+                c.state = State.RESTARTING
+                self._row(c).set_state(State.RESTARTING, 0)
+                log.warning("stage %s (pid %d) %s; restarting in %.1f s", c.spec.name, c.proc.pid,
+                            _describe_exit(code), delay)
+            elif c.state == State.RESTARTING and now >= c.restart_at:
+                c.restarts += 1
+                self._row(c).add_restart()
+                self._spawn(c)
+
+    def _shutdown(self) -> None:
+        procs = [c.proc for c in self._children.values() if c.proc is not None and c.proc.poll() is None]
+        for p in procs:
+            p.send_signal(signal.SIGTERM)
+        deadline = time.monotonic() + self.cfg.supervisor.stop_timeout_s
+        for p in procs:
+            try:
+                p.wait(max(0.0, deadline - time.monotonic()))
+            except subprocess.TimeoutExpired:
+                log.warning("stage pid %d did not stop in time; killing it", p.pid)
+                p.kill()
+                p.wait(1.0)
+        for c in self._children.values():
+            if self._tel is not None:
+                self._row(c).set_state(State.STOPPED, 0)
+        self._cleanup()
+        log.info("stopped")
+
+    def _cleanup(self) -> None:
+        if self._http is not None:
+            server, thread = self._http
+            server.shutdown()
+            server.server_close()
+            self._http = None
+        for r in self._rings:
+            r.unlink()
+            r.close()
+        self._rings.clear()
+        if self._tel is not None:
+            self._tel.unlink()
+            self._tel.close()
+            self._tel = None
+        if self._tmpdir is not None:
+            for f in self._tmpdir.iterdir():
+                f.unlink()
+            self._tmpdir.rmdir()
+            self._tmpdir = None
+        self._lock.release()
