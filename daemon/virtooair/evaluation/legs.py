@@ -1,0 +1,210 @@
+"""`virtooair eval legs --data DIR`: accuracy of the lower-body solver on held-out mocap.
+
+Protocol: CMU test subjects (01–30) retargeted to SMPL (virtooair.mocap) at 30 fps.
+Every 10 s a new virtual webcam is drawn in front of the user (±60° yaw, 2.2–4 m,
+0.8–2 m high, random focal length); landmarks are synthesised from the SMPL pose
+(legs.synthetic: joints, heel and toe on the foot), expressed as BlazePose world
+landmarks in that camera, and corrupted (image-plane / depth noise, per-window bias,
+self-occlusion, out-of-frame, 5 % dropouts with low visibility).  The solver then
+recovers the leg rotations, which are posed with the true bone lengths and the true
+root *position* (the headset gives it in the running system).  Two pelvis variants:
+
+* ``camera``: pelvis orientation from the landmarks too (the camera alone);
+* ``fused``: the true pelvis orientation (what the fusion stage supplies from the
+  headset side), related to the camera by extrinsics learned causally from the frames
+  so far of the current camera (legs.extrinsics) — what the running system does.
+
+Position error: mean Euclidean joint error (mm) over both sides, all frames with the
+person in view; rotation error: geodesic distance of the SMPL local rotations (°).
+The paper's 132 / 196 / 366 mm (hip / knee / foot) were measured with a real camera
+and a different setup, so the numbers are side by side, not comparable.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import logging
+import time
+from collections.abc import Iterable, Iterator
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from ..core import fk, quat, smpl
+from ..legs import extrinsics, solver
+from ..legs import synthetic as syn
+
+log = logging.getLogger(__name__)
+
+JOINT_TYPES = ("hip", "knee", "ankle", "foot")
+PAPER_MM = {"hip": 132.0, "knee": 196.0, "ankle": None, "foot": 366.0}
+TARGET_MM = {"hip": 50.0, "knee": 70.0, "ankle": None, "foot": 100.0}
+TEST_SUBJECTS = set(range(1, 31))
+WINDOW_S = 10.0
+
+
+@dataclass
+class Accumulator:
+    pos_camera: dict[str, list[np.ndarray]] = field(default_factory=lambda: {k: [] for k in JOINT_TYPES})
+    pos_fused: dict[str, list[np.ndarray]] = field(default_factory=lambda: {k: [] for k in JOINT_TYPES})
+    rot: dict[str, list[np.ndarray]] = field(default_factory=lambda: {k: [] for k in JOINT_TYPES})
+    conf: dict[str, list[np.ndarray]] = field(default_factory=lambda: {k: [] for k in JOINT_TYPES})
+    frames: int = 0
+    frames_in_view: int = 0
+    motions: int = 0
+
+
+def _joint_ids(kind: str) -> list[int]:
+    return [smpl.J[f"left_{kind}"], smpl.J[f"right_{kind}"]]
+
+
+def evaluate_motion(root: np.ndarray, local: np.ndarray, rng: np.random.Generator, acc: Accumulator,
+                    fps: float = 30.0, noise: syn.NoiseModel | None = syn.NoiseModel(),
+                    offsets: np.ndarray = smpl.DEFAULT_OFFSETS) -> None:
+    """Add one motion (root (T, 3), SMPL local quats (T, 24, 4)) to ``acc``."""
+    root = np.asarray(root, float)
+    local = quat.normalize(local)
+    pts, gpos, grot = syn.body_points(root, local, offsets)
+    win = max(1, int(round(WINDOW_S * fps)))
+    for s in range(0, len(root), win):
+        sl = slice(s, min(len(root), s + win))
+        fwd = quat.rotate(grot[s, 0], np.array([0.0, 0.0, 1.0]))
+        cam = syn.random_camera(rng, gpos[s, 0], facing_yaw=float(np.arctan2(fwd[0], fwd[2])))
+        world, vis = syn.observe(pts[sl], cam, rng, noise)
+        in_view = _in_view(cam, gpos[sl, 0])
+        sol = solver.solve(world, vis)
+        est = local[sl].copy()
+        for i, j in enumerate(solver.LEG_JOINTS):
+            est[:, j] = sol.local[:, i]
+        # Camera-only pelvis: pelvis->camera estimate brought back to the world.
+        r_world = cam.rotation.T @ quat.to_matrix(sol.pelvis_camera)
+        est_cam = est.copy()
+        est_cam[:, 0] = quat.from_matrix(r_world)
+        p_cam, _ = fk.forward_kinematics(root[sl], est_cam, offsets)
+        # Fused: the true pelvis, through causally learned camera extrinsics.
+        # Calibrate on the same construct both sides: the hips+shoulders frame of the
+        # landmarks (camera) and of the fused body's joints (world).
+        torso_world = quat.from_matrix(solver.pelvis_frame(pts[sl], np.ones(pts[sl].shape[:-1]))[0])
+        r_cw = extrinsics.batch_causal(sol.pelvis_camera, torso_world, sol.torso_confidence ** 2)
+        fused = solver.solve(world, vis, pelvis_camera=quat.mul(quat.conj(r_cw), grot[sl, 0]))
+        for i, j in enumerate(solver.LEG_JOINTS):
+            est[:, j] = fused.local[:, i]
+        p_fus, _ = fk.forward_kinematics(root[sl], est, offsets)
+        sol = fused
+        for kind in JOINT_TYPES:
+            ids = _joint_ids(kind)
+            acc.pos_camera[kind].append(np.linalg.norm(p_cam[:, ids] - gpos[sl][:, ids], axis=-1)[in_view])
+            acc.pos_fused[kind].append(np.linalg.norm(p_fus[:, ids] - gpos[sl][:, ids], axis=-1)[in_view])
+            acc.rot[kind].append(np.rad2deg(quat.geodesic_angle(est[:, ids], local[sl][:, ids]))[in_view])
+            ci = [solver.LEG_JOINTS.index(j) for j in ids]
+            acc.conf[kind].append(sol.confidence[:, ci][in_view])
+        acc.frames += sl.stop - sl.start
+        acc.frames_in_view += int(in_view.sum())
+    acc.motions += 1
+
+
+def _in_view(cam: syn.Camera, pelvis: np.ndarray) -> np.ndarray:
+    c = cam.to_camera(pelvis)
+    uv = cam.project(pelvis)
+    return (c[:, 2] > 0.5) & (uv[:, 0] >= 0) & (uv[:, 0] < cam.width) & (uv[:, 1] >= 0) & (uv[:, 1] < cam.height)
+
+
+def summarize(acc: Accumulator) -> dict:
+    out: dict = {"motions": acc.motions, "frames": acc.frames, "frames_in_view": acc.frames_in_view, "joints": {}}
+    for kind in JOINT_TYPES:
+        pc = np.concatenate(acc.pos_camera[kind]).ravel() * 1e3 if acc.pos_camera[kind] else np.zeros(0)
+        pf = np.concatenate(acc.pos_fused[kind]).ravel() * 1e3 if acc.pos_fused[kind] else np.zeros(0)
+        r = np.concatenate(acc.rot[kind]).ravel() if acc.rot[kind] else np.zeros(0)
+        c = np.concatenate(acc.conf[kind]).ravel() if acc.conf[kind] else np.zeros(0)
+        conf_ok = c >= 0.5
+        out["joints"][kind] = {
+            "pos_camera_mm": {"mean": _f(pc.mean()), "median": _f(np.median(pc)), "p95": _f(np.percentile(pc, 95))}
+            if pc.size else None,
+            "pos_fused_mm": {"mean": _f(pf.mean()), "median": _f(np.median(pf)), "p95": _f(np.percentile(pf, 95))}
+            if pf.size else None,
+            "pos_fused_confident_mm": _f(pf[conf_ok].mean()) if conf_ok.any() else None,
+            "confident_fraction": _f(conf_ok.mean()) if c.size else None,
+            "rot_deg": {"mean": _f(r.mean()), "median": _f(np.median(r))} if r.size else None,
+            "paper_mm": PAPER_MM[kind], "target_mm": TARGET_MM[kind],
+        }
+    return out
+
+
+def _f(x: float) -> float:
+    return round(float(x), 2)
+
+
+def _nan(x: float | None) -> float:
+    return float("nan") if x is None else float(x)
+
+
+def format_table(summary: dict) -> str:
+    lines = [f"legs eval: {summary['motions']} motions, {summary['frames']} frames "
+             f"({summary['frames_in_view']} with the person in view)",
+             f"{'joint':6} {'camera mm':>10} {'fused mm':>9} {'p95':>6} {'conf.mm':>8} {'conf%':>6} "
+             f"{'rot °':>6} {'paper mm':>9} {'target':>7}"]
+    for kind, j in summary["joints"].items():
+        if j["pos_fused_mm"] is None:
+            continue
+        lines.append(f"{kind:6} {j['pos_camera_mm']['mean']:>10.1f} {j['pos_fused_mm']['mean']:>9.1f} "
+                     f"{j['pos_fused_mm']['p95']:>6.0f} {_nan(j['pos_fused_confident_mm']):>8.1f} "
+                     f"{100 * (j['confident_fraction'] or 0):>6.1f} {j['rot_deg']['mean']:>6.1f} "
+                     f"{_nan(j['paper_mm']):>9.0f} {_nan(j['target_mm']):>7.0f}")
+    lines.append("paper: real camera, different protocol — not directly comparable. "
+                 "camera = pelvis orientation from landmarks; fused = true pelvis orientation.")
+    return "\n".join(lines)
+
+
+def cmu_sequences(data: Path, limit: int | None = None, fps: float = 30.0) -> Iterator[tuple[str, np.ndarray, np.ndarray]]:
+    """(motion id, root, local) of the CMU test subjects, one per motion id (the copy
+    holds some motions in several file formats)."""
+    from ..mocap.loader import LoadReport, load_all
+    report = LoadReport()
+    seen: set[str] = set()
+    for m in load_all(data, subjects=TEST_SUBJECTS, target_fps=fps, report=report):
+        if m.ref.motion_id in seen:
+            continue
+        seen.add(m.ref.motion_id)
+        yield m.ref.motion_id, m.data.root, m.data.local
+        if limit is not None and len(seen) >= limit:
+            break
+    if report.skipped:
+        log.warning("skipped %d files", len(report.skipped))
+
+
+def run(sequences: Iterable[tuple[str, np.ndarray, np.ndarray]], seed: int = 0,
+        noise: syn.NoiseModel | None = syn.NoiseModel(), fps: float = 30.0) -> dict:
+    rng = np.random.default_rng(seed)
+    acc = Accumulator()
+    for _, root, local in sequences:
+        evaluate_motion(root, local, rng, acc, fps=fps, noise=noise)
+    return summarize(acc)
+
+
+def add_arguments(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--data", type=Path, default=Path("../shared/data/cmu"), help="CMU mocap folder")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--limit", type=int, default=None, help="at most this many motions")
+    p.add_argument("--noise", choices=("realistic", "none"), default="realistic",
+                   help="landmark error model (none = exact landmarks, a solver self-check)")
+    p.add_argument("--json", type=Path, default=None, help="also write the summary here")
+
+
+def main(args: argparse.Namespace) -> int:
+    if not Path(args.data).is_dir():
+        print(f"eval legs: mocap folder {args.data} does not exist (pass --data DIR)")
+        return 2
+    t0 = time.perf_counter()
+    noise = None if args.noise == "none" else syn.NoiseModel()
+    summary = run(cmu_sequences(Path(args.data), args.limit), seed=args.seed, noise=noise)
+    if summary["motions"] == 0:
+        print(f"eval legs: no usable test-subject motions under {args.data}")
+        return 1
+    summary["noise"] = args.noise
+    summary["seconds"] = round(time.perf_counter() - t0, 1)
+    print(format_table(summary))
+    if args.json:
+        args.json.parent.mkdir(parents=True, exist_ok=True)
+        args.json.write_text(json.dumps(summary, indent=2))
+    return 0
