@@ -1,0 +1,222 @@
+using System;
+using System.Collections.Generic;
+
+namespace UnityEngine
+{
+    public class Object
+    {
+        public string name { get; set; }
+        public override string ToString() { return name; }
+    }
+
+    public class GameObject : Object
+    {
+        readonly List<Component> _components = new List<Component>();
+
+        public GameObject(string name)
+        {
+            this.name = name;
+            transform = new Transform();
+            Attach(transform);
+        }
+
+        public Transform transform { get; private set; }
+        public bool activeInHierarchy { get { return true; } }
+
+        void Attach(Component c)
+        {
+            c.gameObject = this;
+            _components.Add(c);
+        }
+
+        public T AddComponent<T>() where T : Component, new()
+        {
+            var c = new T();
+            Attach(c);
+            return c;
+        }
+
+        public T GetComponent<T>() where T : Component
+        {
+            foreach (var c in _components) if (c is T) return (T)c;
+            return null;
+        }
+    }
+
+    public class Component : Object
+    {
+        internal GameObject _go;
+        public GameObject gameObject { get { return _go; } internal set { _go = value; } }
+        public Transform transform { get { return _go.transform; } }
+        public new string name { get { return _go.name; } set { _go.name = value; } }
+        public T GetComponent<T>() where T : Component { return _go.GetComponent<T>(); }
+
+        public T[] GetComponentsInChildren<T>(bool includeInactive) where T : Component
+        {
+            var r = new List<T>();
+            Collect(transform, r);
+            return r.ToArray();
+        }
+
+        static void Collect<T>(Transform t, List<T> r) where T : Component
+        {
+            T c = t.gameObject.GetComponent<T>();
+            if (c != null) r.Add(c);
+            foreach (var ch in t.Children) Collect(ch, r);
+        }
+    }
+
+    public class Behaviour : Component
+    {
+        public bool enabled { get; set; } = true;
+        public bool isActiveAndEnabled { get { return enabled; } }
+    }
+
+    public class MonoBehaviour : Behaviour
+    {
+    }
+
+    public class Transform : Component
+    {
+        Transform _parent;
+        internal readonly List<Transform> Children = new List<Transform>();
+
+        public Vector3 localPosition { get; set; }
+        public Quaternion localRotation { get; set; } = Quaternion.identity;
+
+        public Transform parent
+        {
+            get { return _parent; }
+            set { SetParent(value); }
+        }
+
+        public void SetParent(Transform p)
+        {
+            SetParent(p, true);
+        }
+
+        public void SetParent(Transform p, bool worldPositionStays)
+        {
+            Vector3 wp = position;
+            Quaternion wr = rotation;
+            if (_parent != null) _parent.Children.Remove(this);
+            _parent = p;
+            if (p != null) p.Children.Add(this);
+            if (worldPositionStays)
+            {
+                position = wp;
+                rotation = wr;
+            }
+        }
+
+        public Quaternion rotation
+        {
+            get { return _parent == null ? localRotation : _parent.rotation * localRotation; }
+            set { localRotation = _parent == null ? value : Quaternion.Inverse(_parent.rotation) * value; }
+        }
+
+        public Vector3 position
+        {
+            get { return _parent == null ? localPosition : _parent.TransformPoint(localPosition); }
+            set { localPosition = _parent == null ? value : _parent.InverseTransformPoint(value); }
+        }
+
+        public Vector3 TransformPoint(Vector3 p) { return position + rotation * p; }
+        public Vector3 InverseTransformPoint(Vector3 p) { return Quaternion.Inverse(rotation) * (p - position); }
+        public int childCount { get { return Children.Count; } }
+        public Transform GetChild(int i) { return Children[i]; }
+    }
+
+    public enum HumanBodyBones
+    {
+        Hips = 0, LeftUpperLeg = 1, RightUpperLeg = 2, LeftLowerLeg = 3, RightLowerLeg = 4, LeftFoot = 5, RightFoot = 6,
+        Spine = 7, Chest = 8, Neck = 9, Head = 10, LeftShoulder = 11, RightShoulder = 12, LeftUpperArm = 13,
+        RightUpperArm = 14, LeftLowerArm = 15, RightLowerArm = 16, LeftHand = 17, RightHand = 18, LeftToes = 19,
+        RightToes = 20, LeftEye = 21, RightEye = 22, Jaw = 23, UpperChest = 54, LastBone = 55,
+    }
+
+    public struct SkeletonBone
+    {
+        public string name;
+        public Vector3 position;
+        public Quaternion rotation;
+        public Vector3 scale;
+    }
+
+    public struct HumanDescription
+    {
+        public SkeletonBone[] skeleton;
+    }
+
+    public class Avatar : Object
+    {
+        public bool isHuman { get; set; }
+        public bool isValid { get; set; }
+        public HumanDescription humanDescription { get; set; }
+    }
+
+    public class Animator : Behaviour
+    {
+        internal readonly Dictionary<HumanBodyBones, Transform> Map = new Dictionary<HumanBodyBones, Transform>();
+        public Avatar avatar { get; set; }
+        public bool isHuman { get { return avatar != null && avatar.isHuman; } }
+
+        public Transform GetBoneTransform(HumanBodyBones b)
+        {
+            Transform t;
+            return Map.TryGetValue(b, out t) ? t : null;
+        }
+
+        /// <summary>Stub only: what Unity's Avatar would map.</summary>
+        public void StubMapBone(HumanBodyBones b, Transform t) { Map[b] = t; }
+    }
+
+    public static class Debug
+    {
+        public static readonly List<string> Logged = new List<string>();
+        public static void Log(object m) { Logged.Add(m.ToString()); }
+        public static void LogWarning(object m) { Logged.Add(m.ToString()); }
+        public static void LogWarning(object m, Object context) { Logged.Add(m.ToString()); }
+    }
+
+    public static class Application
+    {
+        public static bool isPlaying { get; set; }
+        public static event Action quitting;
+        public static void StubQuit() { var q = quitting; if (q != null) q(); }
+    }
+
+    public static class GUI
+    {
+        public static void Label(Rect r, string text) { }
+    }
+
+    public static class GUILayout
+    {
+        public static bool Button(string text) { return false; }
+    }
+
+    public enum RuntimeInitializeLoadType { AfterSceneLoad, BeforeSceneLoad, AfterAssembliesLoaded, BeforeSplashScreen, SubsystemRegistration }
+
+    [AttributeUsage(AttributeTargets.Method)]
+    public sealed class RuntimeInitializeOnLoadMethodAttribute : Attribute
+    {
+        public RuntimeInitializeOnLoadMethodAttribute() { }
+        public RuntimeInitializeOnLoadMethodAttribute(RuntimeInitializeLoadType t) { }
+    }
+
+    [AttributeUsage(AttributeTargets.Field)]
+    public sealed class TooltipAttribute : Attribute { public TooltipAttribute(string t) { } }
+
+    [AttributeUsage(AttributeTargets.Field)]
+    public sealed class HeaderAttribute : Attribute { public HeaderAttribute(string t) { } }
+
+    [AttributeUsage(AttributeTargets.Field)]
+    public sealed class RangeAttribute : Attribute { public RangeAttribute(float min, float max) { } }
+
+    [AttributeUsage(AttributeTargets.Class)]
+    public sealed class DisallowMultipleComponent : Attribute { }
+
+    [AttributeUsage(AttributeTargets.Class)]
+    public sealed class AddComponentMenu : Attribute { public AddComponentMenu(string path) { } }
+}

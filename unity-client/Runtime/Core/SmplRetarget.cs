@@ -1,0 +1,114 @@
+// Retargeting by rotations: an SMPL pose drives any rig whose bones were captured in a
+// T-pose. For joint i with global SMPL rotation G_i (converted to Unity) and the rig bone's
+// T-pose rotation R_i relative to the avatar root, the bone's rotation relative to the
+// tracking space is  G_i · A · R_i,  where A turns the SMPL rest facing (−z in Unity) into
+// the Unity rig facing (+z). With all SMPL rotations identity the rig is in its T-pose,
+// turned to face like SMPL's rest pose.
+using System;
+
+namespace Virtooair.Core
+{
+    public static class SmplBoneNames
+    {
+        // Accepted spellings (normalised: lower case, letters and digits only) for each joint, e.g.
+        // "left_hip", "L_Hip" (SMPL's Unity FBX: "m_avg_L_Hip", "f_avg_L_Hip").
+        static readonly string[][] Forms = Build();
+
+        static string[][] Build()
+        {
+            var f = new string[ProtocolV1.NumJoints][];
+            for (int i = 0; i < f.Length; i++)
+            {
+                string n = Normalise(ProtocolV1.JointNames[i]);
+                if (n.StartsWith("left")) f[i] = new[] { n, "l" + n.Substring(4) };
+                else if (n.StartsWith("right")) f[i] = new[] { n, "r" + n.Substring(5) };
+                else f[i] = new[] { n };
+            }
+            return f;
+        }
+
+        public static string Normalise(string s)
+        {
+            var b = new System.Text.StringBuilder(s.Length);
+            foreach (char c in s)
+                if (char.IsLetterOrDigit(c)) b.Append(char.ToLowerInvariant(c));
+            return b.ToString();
+        }
+
+        /// <summary>SMPL joint index a bone name refers to (any prefix allowed, longest match wins), or -1.</summary>
+        public static int Match(string boneName)
+        {
+            if (string.IsNullOrEmpty(boneName)) return -1;
+            string n = Normalise(boneName);
+            int best = -1, bestLen = 0;
+            for (int i = 0; i < Forms.Length; i++)
+                foreach (string form in Forms[i])
+                    if (form.Length > bestLen && n.EndsWith(form, StringComparison.Ordinal))
+                    {
+                        // the character before the match must not be a letter that makes it another word
+                        // (e.g. "spine1" inside "xspine1" is fine, "lhip" inside "...hip" is not an issue)
+                        best = i;
+                        bestLen = form.Length;
+                    }
+            return best;
+        }
+    }
+
+    public sealed class SmplRetarget
+    {
+        readonly Quat[] _rest = new Quat[ProtocolV1.NumJoints];
+        readonly bool[] _has = new bool[ProtocolV1.NumJoints];
+        readonly Quat[] _global = new Quat[ProtocolV1.NumJoints];
+
+        /// <summary>
+        /// <paramref name="restRelativeToRoot"/>: per SMPL joint, the rig bone's T-pose rotation relative
+        /// to the avatar root in Unity coordinates; <paramref name="hasBone"/> false where the rig has no bone.
+        /// </summary>
+        public SmplRetarget(Quat[] restRelativeToRoot, bool[] hasBone)
+        {
+            if (restRelativeToRoot == null || restRelativeToRoot.Length != ProtocolV1.NumJoints ||
+                hasBone == null || hasBone.Length != ProtocolV1.NumJoints)
+                throw new ArgumentException("need 24 rest rotations and 24 flags");
+            for (int i = 0; i < _rest.Length; i++)
+            {
+                _rest[i] = restRelativeToRoot[i].Normalized;
+                _has[i] = hasBone[i];
+            }
+        }
+
+        public bool HasBone(int joint) { return _has[joint]; }
+
+        /// <summary>
+        /// Global joint rotations in Unity coordinates from a frame's local ones (normalised on the way:
+        /// float32 on the wire is not exactly unit).
+        /// </summary>
+        public static void GlobalRotations(float[] quats, Quat[] globalsUnity)
+        {
+            for (int i = 0; i < ProtocolV1.NumJoints; i++)
+            {
+                var local = CoordinateConversion.Rotation(
+                    new Quat(quats[4 * i], quats[4 * i + 1], quats[4 * i + 2], quats[4 * i + 3]).Normalized);
+                int p = ProtocolV1.Parents[i];
+                globalsUnity[i] = p < 0 ? local : (globalsUnity[p] * local).Normalized;
+            }
+        }
+
+        /// <summary>Each bone's rotation relative to the tracking space (valid where <see cref="HasBone"/>).</summary>
+        public void Solve(PoseFrame f, Quat[] boneRotations)
+        {
+            GlobalRotations(f.Quats, _global);
+            for (int i = 0; i < ProtocolV1.NumJoints; i++)
+                boneRotations[i] = _has[i]
+                    ? (_global[i] * CoordinateConversion.SmplRestToUnityRig * _rest[i]).Normalized
+                    : _global[i];
+        }
+
+        /// <summary>Pelvis position in Unity coordinates, with its height scaled by <paramref name="heightScale"/>.</summary>
+        public static Vec3 RootPosition(PoseFrame f, double heightScale)
+        {
+            Vec3 p = CoordinateConversion.Position(new Vec3(f.Root[0], f.Root[1], f.Root[2]));
+            p.Y *= heightScale;
+            return p;
+        }
+    }
+}

@@ -1,0 +1,175 @@
+// Subscribes to pose.v1 and status.v1, decodes on the receive thread and hands the newest
+// frame to the main thread; keeps the numbers the inspector shows (rate, latency, gaps).
+using System;
+using System.Threading;
+
+namespace Virtooair.Core
+{
+    public sealed class VirtooairClientOptions
+    {
+        public ZmtpSubscriberOptions Transport = new ZmtpSubscriberOptions();
+        /// <summary>Only frames of this user id are used; null or empty accepts every user.</summary>
+        public string User;
+        /// <summary>Also fill an <see cref="InterpolationBuffer"/> (for rendering at a fixed delay).</summary>
+        public bool Interpolation;
+        public int InterpolationCapacity = 64;
+    }
+
+    /// <summary>A consistent snapshot of the client's counters.</summary>
+    public struct ClientStatus
+    {
+        public ConnectionState State;
+        public string LastError;
+        /// <summary>Why the previous connection ended (kept after a successful reconnect).</summary>
+        public string LastDisconnectReason;
+        public long Frames, DecodeErrors, OtherUsers, SeqGaps, DroppedFrames, SeqRestarts, StatusFrames;
+        public double FramesPerSecond;
+        /// <summary>Local wall clock at decode minus the daemon's t_pub (ms; needs synchronised clocks across hosts).</summary>
+        public double TransportLatencyMs;
+        /// <summary>Local wall clock at decode minus the sensor sample time (ms).</summary>
+        public double SampleLatencyMs;
+        public ulong LastSeq;
+        public uint LastFlags;
+        public ZmtpStats Transport;
+        public ProtocolErrorKind? LastDecodeErrorKind;
+    }
+
+    public sealed class VirtooairClient : IDisposable
+    {
+        readonly VirtooairClientOptions _o;
+        readonly ZmtpSubscriber _sub;
+        readonly LatestFrameSlot<PoseFrame> _pose = new LatestFrameSlot<PoseFrame>();
+        readonly LatestFrameSlot<StatusFrame> _status = new LatestFrameSlot<StatusFrame>();
+        readonly InterpolationBuffer _interp;
+        readonly object _lock = new object();
+        readonly long[] _times = new long[128]; // receive times for the rate
+        int _timesCount, _timesNext;
+        ClientStatus _s;
+        bool _haveSeq;
+        double _latEwma, _sampleEwma;
+
+        /// <summary>Called on the receive thread after each good PoseFrame (the frame must not be modified).</summary>
+        public Action<PoseFrame> OnPoseReceived;
+
+        public VirtooairClient(VirtooairClientOptions options)
+        {
+            _o = options ?? new VirtooairClientOptions();
+            _sub = new ZmtpSubscriber(_o.Transport, new[] { ProtocolV1.PoseTopic, ProtocolV1.StatusTopic }, OnMessage);
+            if (_o.Interpolation) _interp = new InterpolationBuffer(_o.InterpolationCapacity);
+        }
+
+        public LatestFrameSlot<PoseFrame> LatestPose { get { return _pose; } }
+        public LatestFrameSlot<StatusFrame> LatestStatus { get { return _status; } }
+        /// <summary>Null unless <see cref="VirtooairClientOptions.Interpolation"/> is set.</summary>
+        public InterpolationBuffer Interpolation { get { return _interp; } }
+
+        public void Start() { _sub.Start(); }
+        public bool Stop(int joinTimeoutMs = 2000) { return _sub.Stop(joinTimeoutMs); }
+        public void Dispose() { Stop(); }
+
+        public ClientStatus Status
+        {
+            get
+            {
+                ClientStatus s;
+                lock (_lock)
+                {
+                    s = _s;
+                    s.FramesPerSecond = Rate(MonoClock.NowNs());
+                }
+                s.State = _sub.State;
+                s.Transport = _sub.Stats;
+                s.LastDisconnectReason = _sub.LastDisconnectReason;
+                if (s.State != ConnectionState.Connected || s.LastError == null) s.LastError = _sub.LastError ?? s.LastError;
+                return s;
+            }
+        }
+
+        // Frames received during the last second, divided by the span they cover.
+        double Rate(long now)
+        {
+            int n = 0;
+            long oldest = 0, newest = 0;
+            for (int i = 0; i < _timesCount; i++)
+            {
+                long t = _times[(_timesNext - 1 - i + _times.Length) % _times.Length];
+                if (now - t > 1000000000L) break;
+                if (n == 0) newest = t;
+                oldest = t;
+                n++;
+            }
+            if (n < 2 || newest <= oldest) return n;
+            return (n - 1) / ((newest - oldest) / 1e9);
+        }
+
+        void OnMessage(int topicIndex, byte[] payload, int length)
+        {
+            if (topicIndex == 0) OnPose(payload, length);
+            else OnStatus(payload, length);
+        }
+
+        void OnPose(byte[] payload, int length)
+        {
+            PoseFrame f;
+            try
+            {
+                f = ProtocolV1Decoder.DecodePose(payload, 0, length);
+            }
+            catch (ProtocolException e)
+            {
+                lock (_lock) { _s.DecodeErrors++; _s.LastDecodeErrorKind = e.Kind; _s.LastError = "bad pose.v1 frame: " + e.Message; }
+                return;
+            }
+            if (!string.IsNullOrEmpty(_o.User) && f.User != _o.User)
+            {
+                lock (_lock) _s.OtherUsers++;
+                return;
+            }
+            long now = MonoClock.NowNs();
+            long wall = MonoClock.WallNowNs();
+            lock (_lock)
+            {
+                if (_haveSeq)
+                {
+                    if (f.Seq > _s.LastSeq + 1 && _s.LastSeq != ulong.MaxValue)
+                    {
+                        _s.SeqGaps++;
+                        _s.DroppedFrames += (long)Math.Min((ulong)long.MaxValue, f.Seq - _s.LastSeq - 1);
+                    }
+                    else if (f.Seq <= _s.LastSeq) _s.SeqRestarts++; // a restarted daemon counts from 0 again
+                }
+                _haveSeq = true;
+                _s.LastSeq = f.Seq;
+                _s.LastFlags = f.Flags;
+                _s.Frames++;
+                double lat = (wall - f.TWall) / 1e6;
+                double sampleLat = (wall - f.WallOf(f.TSample)) / 1e6;
+                _latEwma = _s.Frames == 1 ? lat : _latEwma + 0.1 * (lat - _latEwma);
+                _sampleEwma = _s.Frames == 1 ? sampleLat : _sampleEwma + 0.1 * (sampleLat - _sampleEwma);
+                _s.TransportLatencyMs = _latEwma;
+                _s.SampleLatencyMs = _sampleEwma;
+                _times[_timesNext] = now;
+                _timesNext = (_timesNext + 1) % _times.Length;
+                if (_timesCount < _times.Length) _timesCount++;
+            }
+            if (_interp != null) _interp.Add(f, now);
+            _pose.Publish(f);
+            Action<PoseFrame> cb = OnPoseReceived;
+            if (cb != null) cb(f);
+        }
+
+        void OnStatus(byte[] payload, int length)
+        {
+            try
+            {
+                StatusFrame s = ProtocolV1Decoder.DecodeStatus(payload, 0, length);
+                lock (_lock) _s.StatusFrames++;
+                _status.Publish(s);
+            }
+            catch (ProtocolException e)
+            {
+                lock (_lock) { _s.DecodeErrors++; _s.LastDecodeErrorKind = e.Kind; _s.LastError = "bad status.v1 frame: " + e.Message; }
+            }
+        }
+    }
+}

@@ -1,0 +1,51 @@
+using System.IO;
+using System.Runtime.CompilerServices;
+using NUnit.Framework;
+
+namespace Virtooair.Tests
+{
+    /// <summary>
+    /// Finds proto/v1 of the repository the package lives in (walking up from this source file), or
+    /// VIRTOOAIR_PROTO_DIR. A package installed without its repository has no vectors: tests are ignored.
+    /// </summary>
+    public static class ProtoFiles
+    {
+        static string _dir;
+        static bool _searched;
+
+        public static string Dir
+        {
+            get
+            {
+                if (_searched) return _dir;
+                _searched = true;
+                string env = System.Environment.GetEnvironmentVariable("VIRTOOAIR_PROTO_DIR");
+                if (!string.IsNullOrEmpty(env) && File.Exists(Path.Combine(env, "schema.json"))) return _dir = env;
+                string d = Path.GetDirectoryName(ThisFile());
+                while (!string.IsNullOrEmpty(d))
+                {
+                    string c = Path.Combine(Path.Combine(d, "proto"), "v1");
+                    if (File.Exists(Path.Combine(c, "schema.json"))) return _dir = c;
+                    d = Path.GetDirectoryName(d);
+                }
+                return null;
+            }
+        }
+
+        static string ThisFile([CallerFilePath] string path = "")
+        {
+            return path;
+        }
+
+        public static string Require()
+        {
+            if (Dir == null) Assert.Ignore("proto/v1 not found (set VIRTOOAIR_PROTO_DIR); the package was installed without its repository");
+            return Dir;
+        }
+
+        public static string Vector(string name)
+        {
+            return Path.Combine(Path.Combine(Require(), "vectors"), name + ".msgpack");
+        }
+    }
+}
