@@ -51,7 +51,17 @@ class PublishConfig:
     """ZeroMQ send high-water mark (messages): a slow subscriber loses frames, never blocks us."""
     status_hz: float = 1.0
     allow_remote: bool = False
-    """Must be true to bind to a non-loopback address."""
+    """Must be true to bind to a non-loopback address (which then also needs ``auth``)."""
+    auth: str = "none"
+    """none | curve | ip.  curve: CURVE encryption + client public keys from
+    ``curve_clients_dir`` (daemon-to-daemon, relays); ip: NULL mechanism with a ZAP IP
+    allow-list (clients that cannot do CURVE, e.g. the Unity package)."""
+    curve_secret_key: str = ""
+    """Server key file made by `virtooair keys` (the ``.key_secret`` file)."""
+    curve_clients_dir: str = ""
+    """Directory of allowed clients' public ``.key`` files."""
+    allow_ips: list[str] = field(default_factory=list)
+    """Client addresses accepted with auth = "ip"."""
 
 
 @dataclass
@@ -101,7 +111,10 @@ _RANGES: dict[str, tuple[float, float]] = {
     "supervisor.stable_after_s": (0.0, 3600.0),
     "supervisor.stop_timeout_s": (0.1, 10.0),
 }
-_CHOICES: dict[str, tuple[str, ...]] = {"source.kind": ("synthetic", "openvr", "replay")}
+_CHOICES: dict[str, tuple[str, ...]] = {
+    "source.kind": ("synthetic", "openvr", "replay"),
+    "publish.auth": ("none", "curve", "ip"),
+}
 _INSTANCE_RE = re.compile(r"^[a-z0-9][a-z0-9-]{0,30}$")
 
 
@@ -182,11 +195,37 @@ def validate(cfg: Config) -> Config:
         if not ip.is_loopback and not cfg.publish.allow_remote:
             raise ConfigError(f"{sect}.host: {host} is not loopback; set publish.allow_remote = true "
                               "to expose the daemon on the network")
+    _validate_auth(cfg.publish)
     if cfg.metrics.enabled and cfg.metrics.port == cfg.publish.port and cfg.metrics.host == cfg.publish.host:
         raise ConfigError("metrics.port: same as publish.port")
     if cfg.supervisor.restart_backoff_max_s < cfg.supervisor.restart_backoff_s:
         raise ConfigError("supervisor.restart_backoff_max_s: smaller than restart_backoff_s")
     return cfg
+
+
+def _validate_auth(p: PublishConfig) -> None:
+    remote = not ipaddress.ip_address(p.host).is_loopback
+    if remote and p.auth == "none":
+        raise ConfigError(f"publish.auth: binding {p.host} needs authentication: set publish.auth = "
+                          "\"curve\" (with curve_secret_key and curve_clients_dir) or \"ip\" (with allow_ips)")
+    if p.auth == "curve":
+        for key in ("curve_secret_key", "curve_clients_dir"):
+            val = getattr(p, key)
+            if not val:
+                raise ConfigError(f"publish.{key}: required with publish.auth = \"curve\"")
+        if not Path(p.curve_secret_key).is_file():
+            raise ConfigError(f"publish.curve_secret_key: {p.curve_secret_key} is not a file "
+                              "(create one with `virtooair keys`)")
+        if not Path(p.curve_clients_dir).is_dir():
+            raise ConfigError(f"publish.curve_clients_dir: {p.curve_clients_dir} is not a directory")
+    if p.auth == "ip":
+        if not p.allow_ips:
+            raise ConfigError("publish.allow_ips: list at least one client address with publish.auth = \"ip\"")
+        for i, ip in enumerate(p.allow_ips):
+            try:
+                ipaddress.ip_address(ip)
+            except ValueError:
+                raise ConfigError(f"publish.allow_ips[{i}]: {ip!r} is not an IP address") from None
 
 
 def from_dict(data: dict[str, Any]) -> Config:

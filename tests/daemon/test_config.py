@@ -29,7 +29,10 @@ def test_invalid_values_name_the_key(data, key):
 
 
 def test_remote_bind_needs_explicit_opt_in():
-    c = config.from_dict({"publish": {"host": "0.0.0.0", "allow_remote": True}})
+    with pytest.raises(config.ConfigError, match="publish.auth"):
+        config.from_dict({"publish": {"host": "0.0.0.0", "allow_remote": True}})
+    c = config.from_dict({"publish": {"host": "0.0.0.0", "allow_remote": True, "auth": "ip",
+                                      "allow_ips": ["192.168.1.20"]}})
     assert c.publish.host == "0.0.0.0"
 
 

@@ -12,6 +12,7 @@ import numpy as np
 import zmq
 
 from ..protocol import v1
+from . import security
 
 
 class BindError(RuntimeError):
@@ -36,16 +37,24 @@ def check_bindable(host: str, port: int) -> None:
 
 
 class PosePublisher:
-    def __init__(self, host: str, port: int, send_hwm: int, user: str) -> None:
+    def __init__(self, host: str, port: int, send_hwm: int, user: str, auth: str = "none",
+                 curve_secret_key: str = "", curve_clients_dir: str = "",
+                 allow_ips: list[str] | None = None) -> None:
         self.user = user
         self._ctx = zmq.Context(1)
         self._sock = self._ctx.socket(zmq.PUB)
         self._sock.setsockopt(zmq.SNDHWM, send_hwm)
         self._sock.setsockopt(zmq.LINGER, 0)
+        self._auth = None
         if ":" in host:
             self._sock.setsockopt(zmq.IPV6, 1)
         try:
+            self._auth = security.apply_server_auth(self._sock, self._ctx, auth, curve_secret_key,
+                                                    curve_clients_dir, allow_ips or [])
             self._sock.bind(endpoint(host, port))
+        except security.KeyError_ as e:
+            self.close()
+            raise BindError(str(e)) from None
         except zmq.ZMQError as e:
             self.close()
             raise BindError(f"cannot bind ZeroMQ publisher to {endpoint(host, port)}: {e.strerror}") from None
@@ -77,5 +86,8 @@ class PosePublisher:
             self.dropped += 1
 
     def close(self) -> None:
+        if self._auth is not None:
+            self._auth.stop()
+            self._auth = None
         self._sock.close(0)
         self._ctx.term()

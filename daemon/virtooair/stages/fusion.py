@@ -20,7 +20,9 @@ class FusionStage(Stage):
     def run(self) -> int:
         p = self.cfg.publish
         try:
-            pub = PosePublisher(p.host, p.port, p.send_hwm, self.cfg.daemon.user)
+            pub = PosePublisher(p.host, p.port, p.send_hwm, self.cfg.daemon.user, auth=p.auth,
+                                curve_secret_key=p.curve_secret_key, curve_clients_dir=p.curve_clients_dir,
+                                allow_ips=p.allow_ips)
         except BindError as e:
             raise StageConfigError(str(e)) from None
         tracker = self.ring("tracker")

@@ -1,0 +1,62 @@
+"""`virtooair relay`: forward several daemons' streams to every client (multi-user)."""
+from __future__ import annotations
+
+import argparse
+import ipaddress
+import logging
+import signal
+from pathlib import Path
+
+import zmq
+
+log = logging.getLogger("virtooair.relay")
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser("relay", help="XSUB/XPUB relay so every client sees every daemon's user")
+    p.add_argument("--upstream", action="append", required=True, metavar="ENDPOINT",
+                   help="a daemon's publisher, e.g. tcp://127.0.0.1:5556 (repeatable)")
+    p.add_argument("--host", default="127.0.0.1", help="address clients connect to")
+    p.add_argument("--port", type=int, default=5560)
+    p.add_argument("--allow-remote", action="store_true", help="allow binding a non-loopback address")
+    p.add_argument("--auth", choices=("none", "curve", "ip"), default="none")
+    p.add_argument("--curve-secret-key", default="", help="this relay's .key_secret (auth curve)")
+    p.add_argument("--curve-clients-dir", default="", help="allowed clients' public keys (auth curve)")
+    p.add_argument("--allow-ip", action="append", default=[], help="allowed client address (auth ip)")
+    p.add_argument("--upstream-server-key", type=Path, help="daemons' public .key when they use CURVE")
+    p.add_argument("--client-secret", type=Path, help="this relay's .key_secret for CURVE upstreams")
+    p.set_defaults(func=main)
+
+
+def main(args: argparse.Namespace) -> int:
+    from ..publish.relay import Relay
+    from ..publish.security import KeyError_
+    from ..publish.zmq_publisher import endpoint
+    try:
+        remote = not ipaddress.ip_address(args.host).is_loopback
+    except ValueError:
+        log.error("--host %r is not an IP address", args.host)
+        return 2
+    if remote and not args.allow_remote:
+        log.error("--host %s is not loopback: add --allow-remote (and --auth curve|ip)", args.host)
+        return 2
+    if remote and args.auth == "none":
+        log.error("binding %s needs --auth curve or --auth ip", args.host)
+        return 2
+    try:
+        relay = Relay(args.upstream, endpoint(args.host, args.port), auth=args.auth,
+                      curve_secret_key=args.curve_secret_key, curve_clients_dir=args.curve_clients_dir,
+                      allow_ips=args.allow_ip, upstream_server_key=args.upstream_server_key,
+                      client_secret=args.client_secret)
+    except (KeyError_, zmq.ZMQError, ValueError) as e:
+        log.error("relay: %s", e)
+        return 2
+    signal.signal(signal.SIGTERM, relay.stop)
+    signal.signal(signal.SIGINT, relay.stop)
+    log.info("relaying %s -> %s", ", ".join(args.upstream), endpoint(args.host, args.port))
+    try:
+        relay.run()
+    finally:
+        relay.close()
+    log.info("relay stopped after %d messages", relay.forwarded)
+    return 0
