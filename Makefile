@@ -43,5 +43,12 @@ test-unity: $(STAMP) ## C# client tests (mono + NUnit 2.6.4)
 bench: $(STAMP) ## benchmarks: terminal tables + out/bench.json
 	$(VENV)/bin/virtooair bench --out out/bench.json $(ARGS)
 
+train: $(STAMP) ## train the upper-body IK variants on $(CMU) → models/ik_upper*.onnx (numpy, ~2 min)
+	$(PY) -m pip install -q -e 'daemon[train]'
+	$(VENV)/bin/virtooair train ik --data $(CMU) --out out/train --models models $(ARGS)
+
+eval: $(STAMP) ## Table 1 (upper-body IK) on the CMU test subjects → out/eval/eval_ik.{md,json}
+	$(VENV)/bin/virtooair eval ik --data $(CMU) --subjects 1-30 --out out/eval $(ARGS)
+
 clean: ## remove the venv and build outputs
 	rm -rf $(VENV) out tests/unity/build

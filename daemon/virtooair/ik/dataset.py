@@ -31,6 +31,11 @@ DEFAULT_FPS = 30.0
 _UP = np.array([0.0, 1.0, 0.0])
 
 
+MIRROR_PERM = tuple(
+    smpl.J[n.replace("left_", "right_") if n.startswith("left_") else n.replace("right_", "left_")]
+    for n in smpl.JOINT_NAMES)
+
+
 def parse_subjects(spec: str) -> set[int]:
     """"1-30", "31-144", "1,2,5-9" → set of subject numbers."""
     out: set[int] = set()
@@ -99,6 +104,17 @@ class IKData:
     def of_subjects(self, subjects: set[int] | frozenset[int]) -> "IKData":
         return self.subset(np.isin(self.subject, sorted(subjects)))
 
+    def mirrored(self) -> "IKData":
+        """Left/right mirror image (x → −x): doubles the data, exact on the symmetric body."""
+        local = self.local[:, list(MIRROR_PERM)] * np.array([1.0, -1.0, -1.0, 1.0])
+        return IKData(self.subject, self.motion, self.root * np.array([-1.0, 1.0, 1.0]),
+                      quat.canonical(local), self.motion_ids, self.meta)
+
+    def concat(self, other: "IKData") -> "IKData":
+        return IKData(np.concatenate((self.subject, other.subject)), np.concatenate((self.motion, other.motion)),
+                      np.concatenate((self.root, other.root)), np.concatenate((self.local, other.local)),
+                      self.motion_ids, self.meta)
+
     def signals(self) -> Signals:
         return virtual_vive(self.root, self.local)
 
@@ -164,7 +180,7 @@ def load_cached(data_dir: Path, cache_dir: Path = Path(".cache/ik"), subjects: s
     f = Path(cache_dir) / f"cmu-{key}.npz"
     if f.is_file():
         z = np.load(f, allow_pickle=False)
-        meta = json.loads(str(z["meta"]))
+        meta = dict(json.loads(str(z["meta"])), key=key)
         return IKData(z["subject"], z["motion"], z["root"], z["local"], list(meta["motion_ids"]), meta)
     data = build(data_dir, subjects, fps, seed)
     f.parent.mkdir(parents=True, exist_ok=True)
@@ -174,5 +190,5 @@ def load_cached(data_dir: Path, cache_dir: Path = Path(".cache/ik"), subjects: s
                         local=data.local.astype(np.float64), meta=json.dumps(meta))
     tmp.replace(f)
     log.info("cached %d frames from %d motions in %s", len(data), len(data.motion_ids), f)
-    data.meta = meta
+    data.meta = dict(meta, key=key)
     return data

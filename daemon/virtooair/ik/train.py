@@ -28,6 +28,8 @@ class Variant:
     epochs: int = 60
     lr: float = 2e-3
     batch: int = 256
+    weight_decay: float = 0.0      # decoupled (AdamW), per step, times lr
+    input_noise: float = 0.0       # std of Gaussian noise on the inputs while training
     description: str = ""
 
 
@@ -35,7 +37,8 @@ VARIANTS: dict[str, Variant] = {
     "paper": Variant("paper", (32, 32), "world", description="paper-exact: 10 → 32 → 32 → 32, world frame"),
     "paper-heading": Variant("paper-heading", (32, 32), "heading",
                              description="paper size, headset yaw removed from the inputs"),
-    "wide": Variant("wide", (128, 128, 128), "heading", description="10 → 128 → 128 → 128 → 32, heading frame"),
+    "wide": Variant("wide", (128, 128, 128), "heading", epochs=20, lr=1e-3, weight_decay=0.05, input_noise=0.02,
+                    description="10 → 128 → 128 → 128 → 32, heading frame, weight decay + input noise"),
 }
 
 
@@ -97,7 +100,10 @@ def train(variant: Variant, x: np.ndarray, y: np.ndarray, xv: np.ndarray, yv: np
         run = 0.0
         for k in range(steps_per_epoch):
             idx = order[k * variant.batch:(k + 1) * variant.batch]
-            out, acts = network.forward(net, xe[idx], keep=True)
+            xb = xe[idx]
+            if variant.input_noise > 0:
+                xb = xb + rng.normal(0.0, variant.input_noise, size=xb.shape)
+            out, acts = network.forward(net, xb, keep=True)
             ang, g = network.geodesic_loss(out, ye[idx])
             run += float(ang.mean())
             gW, gb = network.backward(net, acts, g)
@@ -111,6 +117,8 @@ def train(variant: Variant, x: np.ndarray, y: np.ndarray, xv: np.ndarray, yv: np
                     v_ *= b2
                     v_ += (1 - b2) * gp * gp
                     p -= lr * (m_ / c1) / (np.sqrt(v_ / c2) + eps)
+                    if variant.weight_decay > 0 and p.ndim == 2:
+                        p -= lr * variant.weight_decay * p
         tr = float(np.rad2deg(run / steps_per_epoch))
         va = evaluate_deg(net, xv, yv)
         hist.epochs.append(ep)

@@ -1,0 +1,66 @@
+"""`virtooair eval <what>`: accuracy evaluations on held-out data.
+
+Each evaluation is a module ``virtooair.evaluation.<name>``; this command only wires
+its sub-command (add ``legs`` etc. by adding a ``_register_<name>`` here).
+"""
+from __future__ import annotations
+
+import argparse
+import logging
+from pathlib import Path
+
+import numpy as np
+
+log = logging.getLogger(__name__)
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser("eval", help="accuracy evaluations (ik: the paper's Table 1)")
+    esub = p.add_subparsers(dest="what", metavar="EVAL")
+    _register_ik(esub)
+    p.set_defaults(func=lambda a: (p.print_help(), 2)[1])
+
+
+def _register_ik(esub: argparse._SubParsersAction) -> None:
+    ik = esub.add_parser("ik", help="upper-body IK: Limb, CCD, FABRIK, learned (+CCD) on CMU test subjects")
+    ik.add_argument("--data", type=Path, default=Path("../shared/data/cmu"), help="mocap folder")
+    ik.add_argument("--subjects", default="1-30", help="test subjects, e.g. 1-30 or 1,2,5-9")
+    ik.add_argument("--out", type=Path, default=Path("out/eval"), help="folder for eval_ik.json / eval_ik.md")
+    ik.add_argument("--model", type=Path, default=Path("models/ik_upper.onnx"), help="best model")
+    ik.add_argument("--paper-model", type=Path, default=Path("models/ik_upper_paper.onnx"))
+    ik.add_argument("--cache", type=Path, default=Path(".cache/ik"))
+    ik.add_argument("--stride", type=int, default=1, help="use every n-th frame (quick looks)")
+    ik.set_defaults(func=_run_ik)
+
+
+def _run_ik(args: argparse.Namespace) -> int:
+    from ..evaluation import ik as evik
+    from ..ik import dataset
+    from ..ik.onnx_model import IKModel, IKModelError
+    try:
+        subjects = dataset.parse_subjects(args.subjects)
+        data = dataset.load_cached(args.data, args.cache).of_subjects(subjects)
+    except (FileNotFoundError, ValueError) as e:
+        log.error("%s", e)
+        return 2
+    if len(data) == 0:
+        log.error("no frames for subjects %s under %s", args.subjects, args.data)
+        return 2
+    if args.stride > 1:
+        data = data.subset(np.arange(len(data)) % args.stride == 0)
+    try:
+        best_name = IKModel(args.model, warmup=0).variant
+        paper_name = IKModel(args.paper_model, warmup=0).variant
+    except IKModelError as e:
+        log.error("%s", e)
+        return 2
+    models = {paper_name: args.paper_model}
+    if best_name != paper_name:
+        models[best_name] = args.model
+    res = evik.evaluate(data, models, best=best_name, paper=paper_name)
+    res["skipped_files"] = data.meta.get("skipped", [])
+    print(evik.terminal(res))
+    j, m = evik.write(res, args.out)
+    print(f"\nwrote {j} and {m}")
+    return 0
+

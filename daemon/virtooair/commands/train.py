@@ -1,0 +1,47 @@
+"""`virtooair train ik`: train the upper-body IK variants on CMU mocap, export ONNX."""
+from __future__ import annotations
+
+import argparse
+import logging
+from pathlib import Path
+
+log = logging.getLogger(__name__)
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser("train", help="train models (ik: upper-body IK on CMU mocap)")
+    tsub = p.add_subparsers(dest="what", metavar="MODEL")
+    ik = tsub.add_parser("ik", help="upper-body IK network (paper §3.2)")
+    ik.add_argument("--data", type=Path, default=Path("../shared/data/cmu"), help="mocap folder (CMU ASF/AMC, BVH)")
+    ik.add_argument("--variants", default="paper,paper-heading,wide", help="comma list of variants")
+    ik.add_argument("--out", type=Path, default=Path("out/train"), help="work folder (ONNX per variant, JSON)")
+    ik.add_argument("--models", type=Path, default=Path("models"),
+                    help="where ik_upper.onnx / ik_upper_paper.onnx are written ('' = don't ship)")
+    ik.add_argument("--cache", type=Path, default=Path(".cache/ik"), help="npz dataset cache folder")
+    ik.add_argument("--seed", type=int, default=0)
+    ik.add_argument("--epochs", type=int, default=None, help="override every variant's epoch count")
+    ik.set_defaults(func=_run_ik)
+    p.set_defaults(func=lambda a: (p.print_help(), 2)[1])
+
+
+def _run_ik(args: argparse.Namespace) -> int:
+    from ..ik import dataset, pipeline, train
+    names = [v.strip() for v in args.variants.split(",") if v.strip()]
+    unknown = [v for v in names if v not in train.VARIANTS]
+    if unknown:
+        log.error("unknown variant(s) %s; known: %s", unknown, ", ".join(train.VARIANTS))
+        return 2
+    try:
+        data = dataset.load_cached(args.data, args.cache)
+    except FileNotFoundError as e:
+        log.error("%s", e)
+        return 2
+    skipped = data.meta.get("skipped", [])
+    log.info("data: %d frames, %d motions, %d files skipped", len(data), len(data.motion_ids), len(skipped))
+    ship = Path(args.models) if str(args.models) else None
+    s = pipeline.run(data, names, args.out, seed=args.seed, epochs=args.epochs, ship_dir=ship)
+    for k, v in s["variants"].items():
+        print(f"{k:>14}: best val {v['history']['best_val_deg']:.2f}° (epoch {v['history']['best_epoch']}), "
+              f"{v['params']} params, |ORT−numpy| {v['ort_max_diff']:.1e}")
+    print(f"best on validation: {s['best']}" + (f" → {ship}/ik_upper.onnx" if ship else ""))
+    return 0

@@ -1,0 +1,212 @@
+"""Table 1 of the paper on the CMU test subjects: upper-body IK methods side by side.
+
+Every method sees the same frames and the same virtual Vive signals; spine3 is aligned
+to ground truth (paper §4).  Metrics over neck, head, collars, shoulders, elbows and
+wrists: MPJPE (mm, joint positions) and MPJRE (degrees, eq. 1 on local rotations).
+Time per frame: wall time of the method's single-frame call (mean and p99, this machine).
+The root table compares spine3 position/rotation from the learned models with the
+head-rotation heuristic (spine3 turned like the head, neck straight).
+"""
+from __future__ import annotations
+
+import json
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from ..core import quat, smpl
+from ..ik import assemble as asm
+from ..ik import ccd, fabrik, limb
+from ..ik import chain as ch
+from ..ik.dataset import IKData, Signals
+from ..ik.features import build_inputs, default_arm_span
+from ..ik.onnx_model import IKModel
+
+J = smpl.J
+
+
+@dataclass
+class Row:
+    method: str
+    mpjpe_mm: float
+    mpjre_deg: float
+    ms_mean: float
+    ms_p99: float
+    per_joint_mpjpe_mm: dict[str, float]
+    per_joint_mpjre_deg: dict[str, float]
+    note: str = ""
+
+
+class _Frame:
+    """One test frame's inputs, handed to a method."""
+
+    def __init__(self, sig: Signals, i: int) -> None:
+        self.hmd_pos, self.hmd_rot = sig.hmd_pos[i], sig.hmd_rot[i]
+        self.ctrl_pos, self.ctrl_rot = sig.ctrl_pos[i], sig.ctrl_rot[i]
+        self.s3_pos, self.s3_rot = sig.gpos[i, J["spine3"]], sig.grot[i, J["spine3"]]
+        self.t = asm.device_targets(self.hmd_pos, self.hmd_rot, self.ctrl_pos, self.ctrl_rot)
+
+
+Method = Callable[[_Frame, np.ndarray | None], asm.UpperBody]   # (frame, previous local or None)
+
+
+def _aim_neck(ub: asm.UpperBody, t: asm.Targets) -> None:
+    r = ccd.solve(asm.NECK, ub.spine3_pos, ub.spine3_rot, ub.local[[J["neck"]]], t.head_pos, max_iter=1)
+    ub.local[J["neck"]] = r.local[0]
+
+
+def _solver_method(kind: str) -> Method:
+    """Limb / CCD / FABRIK on both arms (+ a one-joint aim of the neck at the head)."""
+    def run(f: _Frame, prev: np.ndarray | None) -> asm.UpperBody:
+        local = quat.identity((smpl.NUM_JOINTS,))
+        if prev is not None and kind != "limb":
+            local[:] = prev                                 # warm start from the last frame
+        else:
+            for c in asm.ARMS.values():
+                local[list(c.joints)] = ch.rest_bent(c)
+        ub = asm.UpperBody(f.s3_pos, f.s3_rot, local)
+        _aim_neck(ub, f.t)
+        for side, c in asm.ARMS.items():
+            idx = list(c.joints)
+            if kind == "limb":
+                r = limb.solve(c, side, f.s3_pos, f.s3_rot, local[idx], f.t.wrist_pos[side])
+            elif kind == "ccd":
+                r = ccd.solve(c, f.s3_pos, f.s3_rot, local[idx], f.t.wrist_pos[side])
+            else:
+                r = fabrik.solve(c, f.s3_pos, f.s3_rot, local[idx], f.t.wrist_pos[side])
+            local[idx] = r.local
+        return asm.finish(ub, f.t)
+    return run
+
+
+def _learned_method(model: IKModel, with_ccd: bool) -> Method:
+    span = default_arm_span()
+
+    def run(f: _Frame, prev: np.ndarray | None) -> asm.UpperBody:
+        x, h = build_inputs(f.hmd_pos, f.hmd_rot, f.ctrl_pos[0], f.ctrl_pos[1], span, model.input_frame)
+        q = model.predict(x)
+        ub = asm.from_network(q, h, f.t, spine3_rot=f.s3_rot, spine3_pos=f.s3_pos)
+        return asm.refine(ub, f.t) if with_ccd else ub
+    return run
+
+
+def _metrics(pred_local: np.ndarray, data: IKData, sig: Signals) -> tuple[np.ndarray, np.ndarray]:
+    s3p, s3r = sig.gpos[:, J["spine3"]], sig.grot[:, J["spine3"]]
+    pos = asm.upper_fk(s3p, s3r, pred_local)
+    idx = list(asm.EVAL_INDICES)
+    pe = np.linalg.norm(pos[:, idx] - sig.gpos[:, idx], axis=-1) * 1000.0
+    re = np.rad2deg(quat.geodesic_angle(pred_local[:, idx], data.local[:, idx]))
+    return pe, re
+
+
+def run_method(name: str, method: Method, data: IKData, sig: Signals, note: str = "") -> Row:
+    n = len(data)
+    out = np.empty((n, smpl.NUM_JOINTS, 4))
+    times = np.empty(n)
+    prev = None
+    for i in range(n):
+        if i > 0 and data.motion[i] != data.motion[i - 1]:
+            prev = None
+        f = _Frame(sig, i)
+        t0 = time.perf_counter()
+        ub = method(f, prev)
+        times[i] = time.perf_counter() - t0
+        out[i] = ub.local
+        prev = ub.local
+    pe, re = _metrics(out, data, sig)
+    return Row(name, float(pe.mean()), float(re.mean()), float(times.mean() * 1e3),
+               float(np.percentile(times, 99) * 1e3),
+               {j: float(v) for j, v in zip(asm.EVAL_JOINTS, pe.mean(axis=0))},
+               {j: float(v) for j, v in zip(asm.EVAL_JOINTS, re.mean(axis=0))}, note)
+
+
+def root_rows(models: dict[str, IKModel], data: IKData, sig: Signals) -> list[dict]:
+    """spine3 position (mm) and rotation (deg) error: learned models vs head heuristic."""
+    s3p, s3r = sig.gpos[:, J["spine3"]], sig.grot[:, J["spine3"]]
+    t = asm.device_targets(sig.hmd_pos, sig.hmd_rot, sig.ctrl_pos, sig.ctrl_rot)
+    rows = []
+    for name, model in models.items():
+        x, h = build_inputs(sig.hmd_pos, sig.hmd_rot, sig.ctrl_pos[:, 0], sig.ctrl_pos[:, 1],
+                            default_arm_span(), model.input_frame)
+        q = model.predict(x).astype(np.float64)
+        rot = quat.normalize(quat.mul(h, q[:, 0]))
+        pos = asm.spine3_from_head(t.head_pos, rot, q[:, 1])
+        rows.append(_root_row(name, pos, rot, s3p, s3r))
+    # Heuristic: spine3 turned like the head, neck straight.
+    rot = t.head_rot
+    pos = asm.spine3_from_head(t.head_pos, rot, quat.identity((len(data),)))
+    rows.append(_root_row("head-rotation heuristic", pos, rot, s3p, s3r))
+    return rows
+
+
+def _root_row(name: str, pos: np.ndarray, rot: np.ndarray, gp: np.ndarray, gr: np.ndarray) -> dict:
+    return {"method": name, "spine3_pos_mm": float(np.linalg.norm(pos - gp, axis=-1).mean() * 1000),
+            "spine3_mpjre_deg": float(np.rad2deg(quat.geodesic_angle(rot, gr)).mean())}
+
+
+def evaluate(data: IKData, models: dict[str, Path], best: str, paper: str = "paper") -> dict:
+    """Full Table 1 + root table as a JSON-able dict.  ``models``: name → ONNX path."""
+    sig = data.signals()
+    loaded = {k: IKModel(p) for k, p in models.items()}
+    rows = [
+        run_method("Limb (analytic two-bone)", _solver_method("limb"), data, sig,
+                   "closed form; pole down/back/out in the torso frame"),
+        run_method("CCD", _solver_method("ccd"), data, sig,
+                   f"tol {ccd.DEFAULT_TOL * 1e3:g} mm, ≤ {ccd.DEFAULT_MAX_ITER} sweeps, warm start"),
+        run_method("FABRIK", _solver_method("fabrik"), data, sig,
+                   f"tol {fabrik.DEFAULT_TOL * 1e3:g} mm, ≤ {fabrik.DEFAULT_MAX_ITER} passes, warm start"),
+        run_method(f"learned ({paper})", _learned_method(loaded[paper], False), data, sig),
+        run_method(f"learned ({paper}) + CCD", _learned_method(loaded[paper], True), data, sig),
+    ]
+    if best != paper:
+        rows.append(run_method(f"best ({best})", _learned_method(loaded[best], False), data, sig))
+        rows.append(run_method(f"best ({best}) + CCD", _learned_method(loaded[best], True), data, sig))
+    return {"frames": len(data), "motions": int(len(np.unique(data.motion))),
+            "subjects": sorted(int(s) for s in np.unique(data.subject)),
+            "joints": list(asm.EVAL_JOINTS),
+            "table1": [r.__dict__ for r in rows], "root": root_rows(loaded, data, sig),
+            "models": {k: str(p) for k, p in models.items()}}
+
+
+def markdown(res: dict) -> str:
+    lines = [f"Test frames: {res['frames']} from {res['motions']} motions, subjects "
+             f"{', '.join(str(s) for s in res['subjects'])} (spine3 aligned to ground truth).", "",
+             "| Method | MPJPE (mm) | MPJRE (°) | ms/frame (mean) | ms/frame (p99) | notes |",
+             "|---|---:|---:|---:|---:|---|"]
+    for r in res["table1"]:
+        lines.append(f"| {r['method']} | {r['mpjpe_mm']:.1f} | {r['mpjre_deg']:.1f} | {r['ms_mean']:.3f} | "
+                     f"{r['ms_p99']:.3f} | {r['note']} |")
+    lines += ["", "| Root (spine3) | position error (mm) | MPJRE (°) |", "|---|---:|---:|"]
+    for r in res["root"]:
+        lines.append(f"| {r['method']} | {r['spine3_pos_mm']:.1f} | {r['spine3_mpjre_deg']:.1f} |")
+    lines += ["", "Per-joint MPJRE (°):", "",
+              "| Method | " + " | ".join(res["joints"]) + " |", "|---|" + "---:|" * len(res["joints"])]
+    for r in res["table1"]:
+        lines.append(f"| {r['method']} | " + " | ".join(f"{r['per_joint_mpjre_deg'][j]:.1f}" for j in res["joints"]) + " |")
+    lines += ["", "Per-joint MPJPE (mm):", "",
+              "| Method | " + " | ".join(res["joints"]) + " |", "|---|" + "---:|" * len(res["joints"])]
+    for r in res["table1"]:
+        lines.append(f"| {r['method']} | " + " | ".join(f"{r['per_joint_mpjpe_mm'][j]:.1f}" for j in res["joints"]) + " |")
+    return "\n".join(lines) + "\n"
+
+
+def terminal(res: dict) -> str:
+    w = max(len(r["method"]) for r in res["table1"] + res["root"]) + 2
+    out = [f"{'method':<{w}}{'MPJPE mm':>10}{'MPJRE °':>10}{'ms mean':>10}{'ms p99':>10}"]
+    for r in res["table1"]:
+        out.append(f"{r['method']:<{w}}{r['mpjpe_mm']:>10.1f}{r['mpjre_deg']:>10.1f}{r['ms_mean']:>10.3f}{r['ms_p99']:>10.3f}")
+    out += ["", f"{'root (spine3)':<{w}}{'pos mm':>10}{'MPJRE °':>10}"]
+    for r in res["root"]:
+        out.append(f"{r['method']:<{w}}{r['spine3_pos_mm']:>10.1f}{r['spine3_mpjre_deg']:>10.1f}")
+    return "\n".join(out)
+
+
+def write(res: dict, out_dir: Path) -> tuple[Path, Path]:
+    out_dir.mkdir(parents=True, exist_ok=True)
+    j, m = out_dir / "eval_ik.json", out_dir / "eval_ik.md"
+    j.write_text(json.dumps(res, indent=1))
+    m.write_text(markdown(res))
+    return j, m
