@@ -1,0 +1,134 @@
+import numpy as np
+import pytest
+
+from virtooair.core import fk, quat, smpl
+from virtooair.legs import extrinsics, solver
+from virtooair.legs import synthetic as syn
+
+
+def _poses(n, seed=0):
+    rng = np.random.default_rng(seed)
+    local = syn.random_leg_pose(rng, n)
+    local[:, 0] = quat.from_axis_angle([0, 1.0, 0], rng.uniform(-3, 3, n))
+    root = np.tile([0.0, 0.95, 0.0], (n, 1))
+    return rng, root, local
+
+
+def _observe_each(rng, pts, gpos, noise, **cam_kw):
+    w = np.zeros_like(pts)
+    v = np.zeros(pts.shape[:-1])
+    cams = []
+    for i in range(len(pts)):
+        cam = syn.random_camera(rng, gpos[i, 0], **cam_kw)
+        w[i], v[i] = (a[0] for a in syn.observe(pts[i:i + 1], cam, rng, noise))
+        cams.append(cam)
+    return w, v, cams
+
+
+def _posed(root, local, sol, cams):
+    """Pose the solution with the true root position and the camera-derived pelvis."""
+    est = local.copy()
+    for i, j in enumerate(solver.LEG_JOINTS):
+        est[:, j] = sol.local[:, i]
+    est[:, 0] = [quat.from_matrix(c.rotation.T @ quat.to_matrix(q)) for c, q in zip(cams, sol.pelvis_camera)]
+    return fk.forward_kinematics(root, est)[0], est
+
+
+def test_exact_landmarks_recover_leg_poses():
+    rng, root, local = _poses(400)
+    pts, gpos, _ = syn.body_points(root, local)
+    w, v, cams = _observe_each(rng, pts, gpos, None, distance=(4.0, 5.0))  # whole body in frame
+    sol = solver.solve(w, v)
+    p, est = _posed(root, local, sol, cams)
+    for name in ("knee", "ankle"):
+        ids = [smpl.J[f"left_{name}"], smpl.J[f"right_{name}"]]
+        assert np.max(np.linalg.norm(p[:, ids] - gpos[:, ids], axis=-1)) < 1e-6, name
+    # Bent knees: the knee plane fixes the hip twist exactly; hinge knees are exact.
+    bent = sol.knee_bend[:, 0] > np.deg2rad(35)
+    j = smpl.J["left_hip"]
+    assert np.max(np.rad2deg(quat.geodesic_angle(est[bent, j], local[bent, j]))) < 0.01
+    # Straighter legs take the twist from the foot, leaving the knee a small residual swing.
+    j = smpl.J["left_knee"]
+    knee_err = np.rad2deg(quat.geodesic_angle(est[:, j], local[:, j]))
+    assert np.median(knee_err) < 0.05 and np.max(knee_err) < 1.0
+    assert np.all(sol.confidence > 0.8)
+
+
+def test_independent_of_camera_placement():
+    rng, root, local = _poses(50, seed=3)
+    pts, gpos, _ = syn.body_points(root, local)
+    a = solver.solve(*_observe_each(rng, pts, gpos, None, distance=(4.0, 5.0))[:2])
+    b = solver.solve(*_observe_each(rng, pts, gpos, None, distance=(4.0, 5.0))[:2])
+    d = quat.geodesic_angle(a.local, b.local)
+    assert np.max(d) < 1e-6
+
+
+def test_degrades_gracefully_with_noise():
+    errs = []
+    for scale in (0.0, 0.5, 1.0, 2.0):
+        rng, root, local = _poses(300, seed=5)
+        pts, gpos, _ = syn.body_points(root, local)
+        base = syn.NoiseModel()
+        noise = syn.NoiseModel(base.sigma_xy * scale, base.sigma_z * scale, base.bias * scale, 0.0,
+                               0.0, base.occluded_sigma * scale) if scale else None
+        w, v, cams = _observe_each(rng, pts, gpos, noise, distance=(4.0, 5.0))
+        sol = solver.solve(w, v)
+        p, _ = _posed(root, local, sol, cams)
+        ids = [smpl.J["left_knee"], smpl.J["right_knee"]]
+        errs.append(float(np.median(np.linalg.norm(p[:, ids] - gpos[:, ids], axis=-1))))
+        assert np.all(np.isfinite(sol.local)) and np.all(quat.is_unit(sol.local))
+    assert errs[0] < 1e-6
+    assert errs[1] < errs[2] < errs[3]
+    assert errs[2] < 0.08        # realistic noise: knee within 8 cm (median)
+
+
+def test_bad_inputs_give_zero_confidence_not_nan():
+    w = np.full((3, 33, 3), np.nan)
+    w[1] = 0.0                           # every landmark on one point
+    w[2] = np.random.default_rng(0).normal(size=(33, 3))
+    vis = np.ones((3, 33))
+    vis[2] = 0.0                         # nothing visible
+    sol = solver.solve(w, vis)
+    assert np.all(np.isfinite(sol.local)) and np.all(quat.is_unit(sol.local))
+    assert np.all(sol.confidence[0] == 0) and np.all(sol.confidence[2] == 0)
+    assert np.all(sol.confidence[1] == 0)  # zero-length bones are implausible
+    with pytest.raises(ValueError):
+        solver.solve(np.zeros((17, 3)))
+
+
+def test_partial_body_lowers_only_affected_joints():
+    rng, root, local = _poses(1, seed=7)
+    pts, gpos, _ = syn.body_points(root, local)
+    w, v = syn.observe(pts, syn.look_at(np.array([0, 1.0, 4.0]), gpos[0, 0]), rng, None)
+    v[0, [27, 29, 31]] = 0.05            # left ankle, heel, toe out of frame
+    sol = solver.solve(w, v)
+    c = dict(zip(solver.LEG_JOINTS, sol.confidence[0]))
+    assert c[smpl.J["left_ankle"]] < 0.1 and c[smpl.J["left_knee"]] < 0.1
+    assert c[smpl.J["left_hip"]] > 0.8 and c[smpl.J["right_ankle"]] > 0.8
+
+
+def test_write_into_respects_confidence():
+    rng, root, local = _poses(2, seed=8)
+    pts, gpos, _ = syn.body_points(root, local)
+    w, v = syn.observe(pts, syn.look_at(np.array([0, 1.0, 4.0]), gpos[0, 0]), rng, None)
+    v[1] = 0.0
+    sol = solver.solve(w, v)
+    base = quat.identity((2, 24))
+    out = sol.write_into(base, min_confidence=0.5)
+    assert not np.allclose(out[0, list(solver.LEG_JOINTS)], base[0, list(solver.LEG_JOINTS)])
+    np.testing.assert_array_equal(out[1], base[1])
+
+
+def test_extrinsics_converge_from_noisy_samples():
+    rng = np.random.default_rng(1)
+    truth = quat.normalize(rng.normal(size=4))
+    ext = extrinsics.CameraExtrinsics()
+    assert ext.camera_to_world is None and not ext.converged
+    for _ in range(300):
+        world = quat.normalize(rng.normal(size=4))
+        noise = quat.from_rotvec(rng.normal(0, np.deg2rad(15), 3))
+        cam = quat.mul(quat.conj(truth), quat.mul(world, noise))
+        ext.update(cam, world, 1.0)
+    ext.update([np.nan] * 4, [0, 0, 0, 1.0])   # ignored
+    assert ext.converged
+    assert np.rad2deg(quat.geodesic_angle(ext.camera_to_world, truth)) < 3.0
