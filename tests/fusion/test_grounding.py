@@ -1,0 +1,109 @@
+import numpy as np
+import pytest
+
+from virtooair.core import fk, quat, smpl
+from virtooair.fusion import grounding, spine, stance
+from virtooair.fusion.one_euro import OneEuro, QuatOneEuro, lag_seconds
+
+J = smpl.J
+
+
+def _standing(root_y=smpl.PELVIS_HEIGHT):
+    local = quat.identity((24,))
+    local[0] = quat.from_axis_angle([0, 1, 0], np.pi)
+    return np.array([0.0, root_y, 0.0]), local
+
+
+def test_two_bone_reaches_and_keeps_knee_side():
+    hip, knee, ankle = np.zeros(3), np.array([0, -0.4, 0.05]), np.array([0, -0.8, 0.0])
+    for target in ([0, -0.6, 0.1], [0.1, -0.7, 0.0], [0.0, -0.5, -0.2]):
+        k, a, ok = grounding.two_bone(hip, knee, ankle, np.array(target), np.array([0, 0, 1.0]))
+        assert ok and np.allclose(a, target, atol=1e-6)
+        assert np.isclose(np.linalg.norm(k - hip), np.linalg.norm(knee - hip))
+        assert np.isclose(np.linalg.norm(a - k), np.linalg.norm(ankle - knee))
+    k, a, ok = grounding.two_bone(hip, knee, ankle, np.array([0, -2.0, 0]), np.array([0, 0, 1.0]))
+    assert not ok and np.linalg.norm(a - hip) < 0.81  # out of reach: as far as the leg goes
+
+
+def test_low_pelvis_bends_knees_instead_of_penetrating_floor():
+    g = grounding.Grounding()
+    root, local = _standing(smpl.PELVIS_HEIGHT - 0.15)  # crouch: the root is 15 cm lower
+    out, planted = g(root, local, 0.0)
+    gpos, _ = fk.forward_kinematics(root, out)
+    ankles = gpos[[J["left_ankle"], J["right_ankle"]], 1]
+    assert np.allclose(ankles, grounding.ANKLE_REST_HEIGHT, atol=1e-4)
+    knee_flex = [np.degrees(quat.geodesic_angle(out[J[f"{s}_knee"]], quat.identity())) for s in ("left", "right")]
+    assert min(knee_flex) > 20  # the knees bend
+    assert all(planted.values())
+    # knees bend forward (toward the facing direction, -z for this pelvis)
+    assert gpos[J["left_knee"], 2] < gpos[J["left_ankle"], 2]
+
+
+def test_planted_foot_does_not_slide_while_body_sways():
+    g = grounding.Grounding()
+    root, local = _standing()
+    locks = []
+    for i in range(90):
+        r = root + np.array([0.06 * np.sin(i / 10), -0.04 - 0.03 * abs(np.sin(i / 7)), 0.04 * np.cos(i / 13) - 0.04])
+        out, planted = g(r, local, i / 90)
+        assert planted["left"] and planted["right"]
+        gpos, _ = fk.forward_kinematics(r, out)
+        locks.append(gpos[J["left_ankle"]])
+    locks = np.array(locks)
+    assert np.ptp(locks, axis=0).max() < 1e-3  # the foot stayed put (sub-mm)
+
+
+def test_lifted_foot_is_released_and_stepping_replants():
+    g = grounding.Grounding()
+    root, local = _standing()
+    g(root, local, 0.0)
+    lifted = local.copy()
+    lifted[J["left_hip"]] = quat.from_axis_angle([1, 0, 0], -0.6)
+    lifted[J["left_knee"]] = quat.from_axis_angle([1, 0, 0], 1.0)
+    out, planted = g(root, lifted, 0.1)
+    assert not planted["left"] and planted["right"]
+    gpos, _ = fk.forward_kinematics(root, out)
+    assert gpos[J["left_ankle"], 1] > grounding.ANKLE_REST_HEIGHT + 0.05  # stays lifted
+
+
+def test_spine_split_reaches_spine3():
+    rng = np.random.default_rng(0)
+    for _ in range(20):
+        s3 = quat.normalize(rng.normal(size=4))
+        pelvis = spine.heading_of(s3)
+        s1, s2, s3l = spine.split_spine(pelvis, s3)
+        got = quat.mul(quat.mul(quat.mul(pelvis, s1), s2), s3l)
+        assert quat.geodesic_angle(got, s3) < 1e-9
+        assert abs(quat.geodesic_angle(s1, quat.identity()) - quat.geodesic_angle(s2, quat.identity())) < 1e-9
+    # the heading is a pure rotation about y
+    h = spine.heading_of(quat.mul(quat.from_axis_angle([0, 1, 0], 0.7), quat.from_axis_angle([1, 0, 0], 0.4)))
+    assert np.allclose(h[[0, 2]], 0, atol=1e-12) and np.isclose(quat.to_rotvec(h)[1], 0.7)
+
+
+def test_loss_blend_reaches_stance_within_half_a_second():
+    b = stance.LossBlend(0.5)
+    legs = quat.normalize(np.random.default_rng(1).normal(size=(8, 4)))
+    for i in range(-10, 10):  # camera legs fade in over 0.5 s too
+        out, w = b(legs, i / 30)
+    assert w == 0 and np.allclose(np.abs(quat.dot(out, legs)), 1)
+    ts = np.arange(10, 30) / 30
+    weights = [b(None, t)[1] for t in ts]
+    assert weights[0] < 0.2 and all(np.diff(weights) >= 0)
+    t_full = ts[np.argmax(np.array(weights) >= 1.0)] - 9 / 30
+    assert t_full <= 0.5 + 1e-9
+    out, w = b(None, 2.0)
+    assert w == 1 and np.allclose(np.abs(quat.dot(out, stance.stance_legs())), 1)
+
+
+def test_one_euro_smooths_jitter_and_bounds_lag():
+    rng = np.random.default_rng(2)
+    f = OneEuro(min_cutoff=1.5, beta=0.5)
+    t = np.arange(300) / 30
+    still = np.array([f(np.array([1.0, 2.0, 3.0]) + rng.normal(0, 0.01, 3), ti) for ti in t])
+    assert still[100:].std(axis=0).max() < 0.005  # jitter at least halved
+    q = QuatOneEuro()
+    axis = np.array([0.0, 1.0, 0.0])
+    out = [q(quat.from_axis_angle(axis, 3.0 * ti), ti) for ti in t]  # 3 rad/s turn
+    lag_rad = quat.geodesic_angle(out[-1], quat.from_axis_angle(axis, 3.0 * t[-1]))
+    assert lag_rad / 3.0 <= lag_seconds(1.5, 0.5, 3.0) * 1.5 + 1 / 30
+    assert np.allclose(np.linalg.norm(out, axis=-1), 1.0)
