@@ -32,7 +32,7 @@ srcs() { find "$@" -name '*.cs' | LC_ALL=C sort; }
 # 3. Tests: the package's own (Tests/Runtime, Tests/Editor) and the repo-only integration tests.
 "${MCS[@]}" -target:library -r:$B/UnityEngine.dll -r:$B/UnityEditor.dll -r:$B/Virtooair.Runtime.dll -r:$B/Virtooair.Editor.dll \
   -r:"$NUNIT_DLL" -r:System.Xml.Linq.dll -out:$B/Virtooair.Tests.dll \
-  $(srcs $PKG/Tests/Runtime $PKG/Tests/Editor tests/unity/integration) || fail_compile "Tests"
+  $(srcs $PKG/Tests/Runtime $PKG/Tests/Editor tests/unity/tests) || fail_compile "Tests"
 cp "$NUNIT_DLL" $B/
 
 export VIRTOOAIR_PROTO_DIR="$ROOT/proto/v1"

@@ -6,6 +6,7 @@ namespace UnityEngine
     public class Object
     {
         public string name { get; set; }
+        public static void DestroyImmediate(Object o) { }
         public override string ToString() { return name; }
     }
 
