@@ -132,3 +132,13 @@ def test_extrinsics_converge_from_noisy_samples():
     ext.update([np.nan] * 4, [0, 0, 0, 1.0])   # ignored
     assert ext.converged
     assert np.rad2deg(quat.geodesic_angle(ext.camera_to_world, truth)) < 3.0
+
+
+def test_torso_frame_is_camera_independent():
+    rng, root, local = _poses(5, seed=9)
+    pts, gpos, _ = syn.body_points(root, local)
+    cam = syn.look_at(np.array([1.0, 1.5, 3.0]), gpos[0, 0])
+    w, _ = syn.observe(pts, cam, rng, None)
+    r = quat.mul(extrinsics.torso_frame(pts), quat.conj(extrinsics.torso_frame(w)))
+    truth = quat.from_matrix(cam.rotation.T)
+    assert np.max(np.rad2deg(quat.geodesic_angle(r, truth))) < 1e-6

@@ -18,6 +18,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("eval", help="accuracy evaluations (ik: the paper's Table 1)")
     esub = p.add_subparsers(dest="what", metavar="EVAL")
     _register_ik(esub)
+    _register_legs(esub)
     p.set_defaults(func=lambda a: (p.print_help(), 2)[1])
 
 
@@ -31,6 +32,13 @@ def _register_ik(esub: argparse._SubParsersAction) -> None:
     ik.add_argument("--cache", type=Path, default=Path(".cache/ik"))
     ik.add_argument("--stride", type=int, default=1, help="use every n-th frame (quick looks)")
     ik.set_defaults(func=_run_ik)
+
+
+def _register_legs(esub: argparse._SubParsersAction) -> None:
+    from ..evaluation import legs as evlegs
+    p = esub.add_parser("legs", help="lower-body solver on CMU test subjects through random virtual cameras")
+    evlegs.add_arguments(p)
+    p.set_defaults(func=evlegs.main)
 
 
 def _run_ik(args: argparse.Namespace) -> int:

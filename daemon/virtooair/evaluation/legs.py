@@ -1,8 +1,8 @@
 """`virtooair eval legs --data DIR`: accuracy of the lower-body solver on held-out mocap.
 
 Protocol: CMU test subjects (01–30) retargeted to SMPL (virtooair.mocap) at 30 fps.
-Every 10 s a new virtual webcam is drawn in front of the user (±60° yaw, 2.2–4 m,
-0.8–2 m high, random focal length); landmarks are synthesised from the SMPL pose
+Every 10 s a new virtual webcam is drawn in front of the user (±60° yaw, 2.5–4 m,
+0.8–2 m high, 56–77° horizontal field of view, 640 x 480); landmarks are synthesised from the SMPL pose
 (legs.synthetic: joints, heel and toe on the foot), expressed as BlazePose world
 landmarks in that camera, and corrupted (image-plane / depth noise, per-window bias,
 self-occlusion, out-of-frame, 5 % dropouts with low visibility).  The solver then
@@ -85,8 +85,8 @@ def evaluate_motion(root: np.ndarray, local: np.ndarray, rng: np.random.Generato
         # Fused: the true pelvis, through causally learned camera extrinsics.
         # Calibrate on the same construct both sides: the hips+shoulders frame of the
         # landmarks (camera) and of the fused body's joints (world).
-        torso_world = quat.from_matrix(solver.pelvis_frame(pts[sl], np.ones(pts[sl].shape[:-1]))[0])
-        r_cw = extrinsics.batch_causal(sol.pelvis_camera, torso_world, sol.torso_confidence ** 2)
+        r_cw = extrinsics.batch_causal(extrinsics.torso_frame(world), extrinsics.torso_frame(pts[sl]),
+                                       sol.torso_confidence ** 2)
         fused = solver.solve(world, vis, pelvis_camera=quat.mul(quat.conj(r_cw), grot[sl, 0]))
         for i, j in enumerate(solver.LEG_JOINTS):
             est[:, j] = fused.local[:, i]
@@ -188,7 +188,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--limit", type=int, default=None, help="at most this many motions")
     p.add_argument("--noise", choices=("realistic", "none"), default="realistic",
                    help="landmark error model (none = exact landmarks, a solver self-check)")
-    p.add_argument("--json", type=Path, default=None, help="also write the summary here")
+    p.add_argument("--out", type=Path, default=Path("out/eval"), help="folder for eval_legs.json")
 
 
 def main(args: argparse.Namespace) -> int:
@@ -204,7 +204,8 @@ def main(args: argparse.Namespace) -> int:
     summary["noise"] = args.noise
     summary["seconds"] = round(time.perf_counter() - t0, 1)
     print(format_table(summary))
-    if args.json:
-        args.json.parent.mkdir(parents=True, exist_ok=True)
-        args.json.write_text(json.dumps(summary, indent=2))
+    args.out.mkdir(parents=True, exist_ok=True)
+    out = args.out / "eval_legs.json"
+    out.write_text(json.dumps(summary, indent=2))
+    print(f"\nwrote {out}")
     return 0

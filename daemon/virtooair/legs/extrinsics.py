@@ -1,10 +1,12 @@
 """Camera orientation in the tracking universe, learned online.
 
 The webcam does not move during a session, so ``camera -> world`` is a constant
-rotation: each frame where the landmark torso frame (camera axes; solver.pelvis_frame
-on hips + shoulders) and the same frame built from the fused body's joints (world) are
-both known gives one noisy sample ``R = torso_world · torso_camera⁻¹``.  Using the same
-construct on both sides keeps spine bending out of the estimate.  Their weighted quaternion mean (Markley's eigenvector method) with
+rotation: each frame where the landmark torso frame (camera axes, ``torso_frame``) and
+the same frame built from the fused body's joints (world) are both known gives one
+noisy sample ``R = torso_world · torso_camera⁻¹``.  Using the same construct on both
+sides keeps spine bending and twist out of the estimate; the frame leans on the long
+baselines (hips -> shoulders 0.5 m, shoulder width 0.35 m) rather than the 14 cm
+between the hips.  Their weighted quaternion mean (Markley's eigenvector method) with
 exponential forgetting (so a bumped camera re-converges) averages the per-frame
 landmark noise away; the solver then takes the pelvis from the headset side.
 """
@@ -14,6 +16,21 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from ..core import quat
+from . import landmarks as lm
+
+
+def torso_frame(points: np.ndarray) -> np.ndarray:
+    """(..., 33, 3) landmark-ordered points -> (..., 4) orientation of the torso frame:
+    y = mid-hip -> mid-shoulder, x = left-right of hips and shoulders together, ⊥ y."""
+    p = np.asarray(points, float)
+    mid_hip = 0.5 * (p[..., lm.LEFT_HIP, :] + p[..., lm.RIGHT_HIP, :])
+    mid_sh = 0.5 * (p[..., lm.LEFT_SHOULDER, :] + p[..., lm.RIGHT_SHOULDER, :])
+    y = mid_sh - mid_hip
+    y = y / np.maximum(np.linalg.norm(y, axis=-1, keepdims=True), 1e-9)
+    x = (p[..., lm.LEFT_HIP, :] - p[..., lm.RIGHT_HIP, :]) + (p[..., lm.LEFT_SHOULDER, :] - p[..., lm.RIGHT_SHOULDER, :])
+    x = x - np.sum(x * y, axis=-1, keepdims=True) * y
+    x = x / np.maximum(np.linalg.norm(x, axis=-1, keepdims=True), 1e-9)
+    return quat.from_matrix(np.stack((x, y, np.cross(x, y)), axis=-1))
 
 
 class CameraExtrinsics:

@@ -45,7 +45,7 @@ def look_at(position: np.ndarray, target: np.ndarray, world_up=(0.0, 1.0, 0.0), 
 
 
 def random_camera(rng: np.random.Generator, target: np.ndarray, max_yaw_deg: float = 60.0,
-                  distance=(2.2, 4.0), height=(0.8, 2.0), facing_yaw: float = 0.0) -> Camera:
+                  distance=(2.5, 4.0), height=(0.8, 2.0), facing_yaw: float = 0.0) -> Camera:
     """A webcam somewhere in front of the user (yaw within ±max_yaw of the body's
     facing direction, ``facing_yaw`` = atan2(fwd_x, fwd_z)), at a random height and
     distance, aimed at ``target`` with a little roll."""
@@ -54,7 +54,7 @@ def random_camera(rng: np.random.Generator, target: np.ndarray, max_yaw_deg: flo
     pos = np.array([target[0] + d * np.sin(yaw), rng.uniform(*height), target[2] + d * np.cos(yaw)])
     roll = np.deg2rad(rng.normal(0.0, 3.0))
     up = np.array([np.sin(roll) * np.cos(yaw), np.cos(roll), -np.sin(roll) * np.sin(yaw)])
-    return look_at(pos, target, world_up=up, focal_px=rng.uniform(450.0, 700.0))
+    return look_at(pos, target, world_up=up, focal_px=rng.uniform(400.0, 600.0))  # 56-77° horizontal FOV
 
 
 def body_points(root: np.ndarray, local: np.ndarray, offsets: np.ndarray = smpl.DEFAULT_OFFSETS
