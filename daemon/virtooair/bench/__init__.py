@@ -11,7 +11,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-MODULES: tuple[str, ...] = ("ring", "pipeline", "idle")
+MODULES: tuple[str, ...] = ("ring", "pipeline", "idle", "vision")
 
 
 @dataclass

@@ -63,6 +63,9 @@ class EmptySceneModel:
         self.threshold = threshold
         self.k_sigma = k_sigma
         self._thr = np.maximum(threshold, k_sigma * self.std.max(axis=2))
+        self._thr_u8 = np.minimum(self._thr, 255).astype(np.uint8)
+        self._median_u8 = np.clip(np.rint(self.median), 0, 255).astype(np.uint8)
+        self._grey = self.median.mean(axis=2)
 
     @classmethod
     def record(cls, frames: list[np.ndarray], **kw) -> EmptySceneModel:
@@ -91,20 +94,28 @@ class EmptySceneModel:
         the gain estimate so the person's clothes do not bias it."""
         if frame.shape != self.median.shape:
             raise ValueError(f"frame {frame.shape} does not match the background {self.median.shape}")
-        f = frame.astype(np.float32)
-        grey_f, grey_b = f.mean(axis=2), self.median.mean(axis=2)
-        sel = np.ones(grey_f.shape, bool)
-        if exclude is not None:
-            x0, y0, x1, y1 = exclude
-            sel[max(0, y0):max(0, y1), max(0, x0):max(0, x1)] = False
-        sel &= grey_b > 20
-        gain = float(np.median(grey_f[sel] / grey_b[sel])) if np.count_nonzero(sel) > 100 else 1.0
-        gain = float(np.clip(gain, 0.25, 4.0))
-        diff = np.abs(f - self.median * gain).max(axis=2)
-        raw = np.where(diff > self._thr * max(1.0, gain), 255, 0).astype(np.uint8)
+        gain = self._gain(frame, exclude)
+        # uint8 OpenCV arithmetic: ~10x cheaper than float numpy at 640x480.
+        bg = cv2.convertScaleAbs(self._median_u8, alpha=gain) if abs(gain - 1.0) > 1e-3 else self._median_u8
+        c0, c1, c2 = cv2.split(cv2.absdiff(frame, bg))
+        diff = cv2.max(cv2.max(c0, c1), c2)          # numpy's max(axis=2) on uint8 is ~20x slower
+        thr = self._thr_u8 if gain <= 1.0 else np.minimum(self._thr * gain, 255).astype(np.uint8)
+        raw = np.where(diff > thr, 255, 0).astype(np.uint8)
         m = clean(raw)
         box, area, blob = largest_blob(m)
         return MaskResult(blob, box, area, gain)
+
+    def _gain(self, frame: np.ndarray, exclude: Box | None, step: int = 4) -> float:
+        """Median brightness ratio frame / background on a sparse grid, person excluded."""
+        f = frame[::step, ::step].astype(np.float32).mean(axis=2)
+        b = self._grey[::step, ::step]
+        sel = b > 20
+        if exclude is not None:
+            x0, y0, x1, y1 = (max(0, v) // step for v in exclude)
+            sel[y0:y1 + 1, x0:x1 + 1] = False
+        if np.count_nonzero(sel) <= 100:
+            return 1.0
+        return float(np.clip(np.median(f[sel] / b[sel]), 0.25, 4.0))
 
 
 class AdaptiveBackground:

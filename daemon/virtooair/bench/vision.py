@@ -1,0 +1,98 @@
+"""Camera-side per-frame costs at 640 x 480: BlazePose detector and landmark model
+(ONNX Runtime, 1 and 2 intra-op threads; 1 thread is the baseline), the whole
+tracking-path step (crop -> landmarks -> heatmap refinement -> back-projection ->
+segmentation warp), the leg solver, frame-quality and background masks.
+
+The frame is the bus.jpg photograph when tests have fetched it (.cache/test-assets),
+else a synthetic frame — inference cost does not depend on the content.
+"""
+from __future__ import annotations
+
+import time
+from pathlib import Path
+
+import cv2
+import numpy as np
+
+from . import BenchOptions, Result
+
+GROUP = "vision (640x480)"
+_PHOTO = Path(__file__).resolve().parents[3] / ".cache" / "test-assets" / "bus.jpg"
+
+
+def _frame() -> np.ndarray:
+    img = cv2.imread(str(_PHOTO)) if _PHOTO.is_file() else None
+    if img is None:
+        rng = np.random.default_rng(0)
+        img = rng.integers(0, 255, (480, 640, 3), dtype=np.uint8)
+    # Letterbox the portrait photo into a 640x480 webcam frame.
+    h, w = img.shape[:2]
+    s = 480 / h
+    small = cv2.resize(img, (int(w * s), 480), interpolation=cv2.INTER_AREA)
+    out = np.zeros((480, 640, 3), np.uint8)
+    x0 = (640 - small.shape[1]) // 2
+    out[:, x0:x0 + small.shape[1]] = small
+    return out
+
+
+def _time(fn, n: int, warmup: int = 3) -> np.ndarray:
+    for _ in range(warmup):
+        fn()
+    out = np.empty(n)
+    for i in range(n):
+        t = time.perf_counter()
+        fn()
+        out[i] = (time.perf_counter() - t) * 1e3
+    return out
+
+
+def run(opts: BenchOptions) -> list[Result]:
+    from ..legs import solver
+    from ..vision.background import AdaptiveBackground, EmptySceneModel
+    from ..vision.blazepose import BlazePose
+    from ..vision.frame_quality import FrameQuality
+    from ..vision.roi_tracker import RoiTracker
+
+    n = 20 if opts.quick else max(50, min(300, opts.samples // 10))
+    frame = _frame()
+    results: list[Result] = []
+    for threads in (1, 2):
+        bp = BlazePose(intra_op_threads=threads)
+        tag = f"{threads} thread{'s' if threads > 1 else ''}"
+        det_x, _ = bp.detector_input(frame)
+        dets = bp.detect(frame)
+        if not dets:
+            from ..vision.roi import RotatedRect
+            roi = RotatedRect(320, 240, 400, 400)
+        else:
+            roi = bp.roi_from_detection(dets[0])
+        lmk_x, _ = bp.landmark_input(frame, roi)
+        base = None if threads == 1 else "1 thread"
+        results += [
+            Result(GROUP, f"detector inference, {tag}", "ms",
+                   _time(lambda: bp.detector.run(None, {"input_1": det_x}), n),
+                   baseline=None if threads == 1 else "detector inference, 1 thread"),
+            Result(GROUP, f"detector + decode + NMS, {tag}", "ms", _time(lambda: bp.detect(frame), n),
+                   baseline=None if threads == 1 else "detector + decode + NMS, 1 thread"),
+            Result(GROUP, f"landmark inference, {tag}", "ms",
+                   _time(lambda: bp.landmarker.run(None, {"input_1": lmk_x}), n),
+                   baseline=None if threads == 1 else "landmark inference, 1 thread"),
+        ]
+        tracker = RoiTracker(bp)
+        tracker.step(frame)
+        step = _time(lambda: tracker.step(frame), n)
+        results.append(Result(GROUP, f"tracking step (landmarks+post), {tag}", "ms", step,
+                              target="p50 <= 25 ms (frame -> legs budget)",
+                              target_ok=bool(np.median(step) <= 25.0),
+                              baseline=None if base is None else "tracking step (landmarks+post), 1 thread",
+                              extra={"source": tracker.step(frame).source}))
+    res = bp.landmarks(frame, roi)
+    results.append(Result(GROUP, "leg solver (1 frame)", "ms",
+                          _time(lambda: solver.solve(res.world, res.visibility), n * 5)))
+    fq = FrameQuality()
+    results.append(Result(GROUP, "frame quality check", "ms", _time(lambda: fq.check(frame), n * 5)))
+    empty = EmptySceneModel.record([frame, frame, frame])
+    results.append(Result(GROUP, "empty-scene mask + morphology + blob", "ms", _time(lambda: empty.mask(frame), n)))
+    mog = AdaptiveBackground()
+    results.append(Result(GROUP, "MOG2 mask + morphology + blob", "ms", _time(lambda: mog.mask(frame), n)))
+    return results
