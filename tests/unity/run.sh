@@ -29,6 +29,8 @@ srcs() { find "$@" -name '*.cs' | LC_ALL=C sort; }
 "${MCS[@]}" -target:library -r:$B/UnityEngine.dll -out:$B/Virtooair.Runtime.dll $(srcs $PKG/Runtime) || fail_compile "Runtime"
 "${MCS[@]}" -target:library -r:$B/UnityEngine.dll -r:$B/UnityEditor.dll -r:$B/Virtooair.Runtime.dll \
   -out:$B/Virtooair.Editor.dll $(srcs $PKG/Editor) || fail_compile "Editor"
+"${MCS[@]}" -target:library -r:$B/UnityEngine.dll -r:$B/Virtooair.Runtime.dll \
+  -out:$B/Virtooair.Samples.dll $(srcs "$PKG/Samples~") || fail_compile "Samples~"
 # 3. Tests: the package's own (Tests/Runtime, Tests/Editor) and the repo-only integration tests.
 "${MCS[@]}" -target:library -r:$B/UnityEngine.dll -r:$B/UnityEditor.dll -r:$B/Virtooair.Runtime.dll -r:$B/Virtooair.Editor.dll \
   -r:"$NUNIT_DLL" -r:System.Xml.Linq.dll -out:$B/Virtooair.Tests.dll \
@@ -38,7 +40,12 @@ cp "$NUNIT_DLL" $B/
 export VIRTOOAIR_PROTO_DIR="$ROOT/proto/v1"
 export VIRTOOAIR_PYTHON="${VIRTOOAIR_PYTHON:-$ROOT/.venv/bin/python}"
 export VIRTOOAIR_PUBLISHER="$ROOT/tests/unity/publisher.py"
-export VIRTOOAIR_DAEMON_SRC="$ROOT/daemon"
+# Differential corpus: mutants of the golden vectors with the Python codec's verdicts.
+if [ -x "$VIRTOOAIR_PYTHON" ] && "$VIRTOOAIR_PYTHON" tests/unity/make_corpus.py --vectors proto/v1/vectors --out $B/corpus.jsonl; then
+  export VIRTOOAIR_CORPUS="$ROOT/$B/corpus.jsonl"
+else
+  echo "warning: no differential corpus (python venv missing?)"
+fi
 
 # nunit-console's own summary is not used; its exit code is not trusted either (TestResult.xml is).
 timeout -k 10 300 nunit-console -nologo -noshadow -labels ${NUNIT_RUN:+-run=$NUNIT_RUN} \
