@@ -142,3 +142,9 @@ def test_torso_frame_is_camera_independent():
     r = quat.mul(extrinsics.torso_frame(pts), quat.conj(extrinsics.torso_frame(w)))
     truth = quat.from_matrix(cam.rotation.T)
     assert np.max(np.rad2deg(quat.geodesic_angle(r, truth))) < 1e-6
+
+
+def test_torso_frame_from_smpl_matches_landmark_layout():
+    rng, root, local = _poses(4, seed=11)
+    pts, gpos, _ = syn.body_points(root, local)
+    np.testing.assert_allclose(extrinsics.torso_frame_from_smpl(gpos), extrinsics.torso_frame(pts), atol=1e-12)

@@ -33,7 +33,26 @@ def torso_frame(points: np.ndarray) -> np.ndarray:
     return quat.from_matrix(np.stack((x, y, np.cross(x, y)), axis=-1))
 
 
+def torso_frame_from_smpl(joint_positions: np.ndarray) -> np.ndarray:
+    """The same frame from SMPL global joint positions (..., 24, 3) — the fusion side."""
+    from ..core import smpl
+    j = np.asarray(joint_positions, float)
+    pts = np.zeros(j.shape[:-2] + (lm.NUM_LANDMARKS, 3))
+    for li, name in ((lm.LEFT_HIP, "left_hip"), (lm.RIGHT_HIP, "right_hip"),
+                     (lm.LEFT_SHOULDER, "left_shoulder"), (lm.RIGHT_SHOULDER, "right_shoulder")):
+        pts[..., li, :] = j[..., smpl.J[name], :]
+    return torso_frame(pts)
+
+
 class CameraExtrinsics:
+    """Usage per frame (fusion side)::
+
+        ext.update(torso_frame(landmarks.world), torso_frame_from_smpl(fused_joint_positions),
+                   solution.torso_confidence ** 2)
+        if ext.converged:
+            legs = solver.solve(world, vis, pelvis_camera=ext.pelvis_in_camera(pelvis_world_rot))
+    """
+
     def __init__(self, half_life_frames: float = 900.0, min_weight: float = 30.0) -> None:
         self.decay = 0.5 ** (1.0 / max(1.0, half_life_frames))
         self.min_weight = min_weight
