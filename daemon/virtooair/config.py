@@ -35,12 +35,36 @@ class SyntheticConfig:
 
 
 @dataclass
+class ReplayConfig:
+    file: str = ""
+    """Session file (proto/session_v1.md) that source.kind = "replay" plays; "demo" = the embedded demo."""
+    speed: float = 1.0
+    """1 = the recording's own timing, N = N times faster, 0 = as fast as the stages go (lossless)."""
+    loop: bool = False
+
+
+@dataclass
+class RecordConfig:
+    file: str = ""
+    """Record every tracker sample (and camera frame) to this session file; "" = off."""
+    duration_s: float = 0.0
+    """Stop the daemon after recording this long; 0 = until stopped."""
+    fsync: str = "interval"
+    """chunk | interval (at most 1/s) | never; a clean stop always fsyncs."""
+    overwrite: bool = False
+    camera_codec: str = "jpeg"
+    """jpeg | png (lossless)."""
+    jpeg_quality: int = 90
+
+
+@dataclass
 class SourceConfig:
     kind: str = "synthetic"
     """synthetic | openvr | replay"""
     rate_hz: float = 90.0
     """Tracker sample rate."""
     synthetic: SyntheticConfig = field(default_factory=SyntheticConfig)
+    replay: ReplayConfig = field(default_factory=ReplayConfig)
 
 
 @dataclass
@@ -96,6 +120,7 @@ class Config:
     metrics: MetricsConfig = field(default_factory=MetricsConfig)
     rings: RingsConfig = field(default_factory=RingsConfig)
     supervisor: SupervisorConfig = field(default_factory=SupervisorConfig)
+    record: RecordConfig = field(default_factory=RecordConfig)
 
 
 _RANGES: dict[str, tuple[float, float]] = {
@@ -110,6 +135,9 @@ _RANGES: dict[str, tuple[float, float]] = {
     "supervisor.restart_backoff_max_s": (0.0, 600.0),
     "supervisor.stable_after_s": (0.0, 3600.0),
     "supervisor.stop_timeout_s": (0.1, 10.0),
+    "source.replay.speed": (0.0, 1000.0),
+    "record.duration_s": (0.0, 7 * 86400.0),
+    "record.jpeg_quality": (1, 100),
 }
 _CHOICES: dict[str, tuple[str, ...]] = {
     "source.kind": ("synthetic", "openvr", "replay"),
@@ -200,6 +228,7 @@ def validate(cfg: Config) -> Config:
         raise ConfigError("metrics.port: same as publish.port")
     if cfg.supervisor.restart_backoff_max_s < cfg.supervisor.restart_backoff_s:
         raise ConfigError("supervisor.restart_backoff_max_s: smaller than restart_backoff_s")
+    _validate_session(cfg)
     return cfg
 
 
@@ -226,6 +255,15 @@ def _validate_auth(p: PublishConfig) -> None:
                 ipaddress.ip_address(ip)
             except ValueError:
                 raise ConfigError(f"publish.allow_ips[{i}]: {ip!r} is not an IP address") from None
+
+
+def _validate_session(cfg: Config) -> None:
+    if cfg.source.kind == "replay" and not cfg.source.replay.file:
+        raise ConfigError('source.replay.file: required when source.kind = "replay" (a session file or "demo")')
+    if cfg.record.fsync not in ("chunk", "interval", "never"):
+        raise ConfigError(f"record.fsync: {cfg.record.fsync!r} is not one of chunk, interval, never")
+    if cfg.record.camera_codec not in ("jpeg", "png"):
+        raise ConfigError(f"record.camera_codec: {cfg.record.camera_codec!r} is not one of jpeg, png")
 
 
 def from_dict(data: dict[str, Any]) -> Config:

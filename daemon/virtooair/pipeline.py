@@ -42,10 +42,23 @@ def rings(cfg: Config) -> list[RingSpec]:
 
 
 def stages(cfg: Config) -> list[StageSpec]:
+    return _processing_stages(cfg) + _session_stages(cfg)
+
+
+def _processing_stages(cfg: Config) -> list[StageSpec]:
     return [
         StageSpec("tracking", "virtooair.stages.tracking:TrackingStage", writes=("tracker",), reads=()),
         StageSpec("fusion", "virtooair.stages.fusion:FusionStage", writes=(), reads=("tracker",)),
     ]
+
+
+def _session_stages(cfg: Config) -> list[StageSpec]:
+    """The recorder (record.file set) reads the sensor rings: tracker samples and camera frames."""
+    if not cfg.record.file:
+        return []
+    have = {r.name for r in rings(cfg)}
+    reads = tuple(n for n in ("tracker", "camera") if n in have)
+    return [StageSpec("recorder", "virtooair.stages.recorder:RecorderStage", writes=(), reads=reads)]
 
 
 def stage_spec(cfg: Config, name: str) -> StageSpec:

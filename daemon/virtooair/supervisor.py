@@ -28,6 +28,7 @@ from .publish.zmq_publisher import BindError, check_bindable
 from .shm import registry
 from .shm.ring import Ring, RingError, segment_name
 from .shm.telemetry import State, Telemetry
+from .stages.base import EXIT_FINISHED
 
 log = logging.getLogger("virtooair.supervisor")
 EXIT_OK, EXIT_FAIL, EXIT_CONFIG = 0, 1, 2
@@ -162,6 +163,12 @@ class Supervisor:
                     c.state = State.FAILED
                     self._row(c).set_state(State.FAILED, 0)
                     self.exit_code = EXIT_CONFIG
+                    self._stop = True
+                    return
+                if code == EXIT_FINISHED:
+                    log.info("stage %s finished (end of replay / recording); stopping", c.spec.name)
+                    c.state = State.STOPPED
+                    self._row(c).set_state(State.STOPPED, 0)
                     self._stop = True
                     return
                 delay = min(sup.restart_backoff_s * (2 ** c.consecutive), sup.restart_backoff_max_s)

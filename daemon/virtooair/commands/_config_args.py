@@ -33,8 +33,8 @@ def add(p: argparse.ArgumentParser) -> None:
     p.add_argument("--print-config", action="store_true", help="print the effective config and exit")
 
 
-def load(args: argparse.Namespace) -> config.Config:
-    """Config file + --set + flags; raises ConfigError."""
+def load(args: argparse.Namespace, extra: dict[str, Any] | None = None) -> config.Config:
+    """Config file + --set + flags + ``extra`` (a command's own options); raises ConfigError."""
     overrides: dict[str, Any] = {}
     for text in args.set:
         k, v = config.parse_override(text)
@@ -43,4 +43,5 @@ def load(args: argparse.Namespace) -> config.Config:
         v = getattr(args, "cfg_" + key.replace(".", "__"))
         if v is not None:
             overrides[key] = v
+    overrides.update(extra or {})
     return config.load(args.config, overrides)

@@ -23,6 +23,8 @@ from ..shm.ring import Ring, RingError, segment_name
 from ..shm.telemetry import StageStats, Telemetry
 
 EXIT_CONFIG = 2
+EXIT_FINISHED = 10
+"""A finite stage is done (end of a replay, recording duration reached): the supervisor stops the daemon."""
 _PR_SET_PDEATHSIG = 1
 
 

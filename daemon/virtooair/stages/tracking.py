@@ -4,7 +4,7 @@ from __future__ import annotations
 import time
 
 from ..sources.base import TrackerSource
-from .base import Stage, StageConfigError, sleep_until
+from .base import EXIT_FINISHED, Stage, StageConfigError, sleep_until
 
 
 def make_source(cfg) -> TrackerSource:
@@ -12,6 +12,9 @@ def make_source(cfg) -> TrackerSource:
     if kind == "synthetic":
         from ..sources.driver_synthetic import SyntheticSource
         return SyntheticSource(seed=cfg.source.synthetic.seed, rate_hz=cfg.source.rate_hz)
+    if kind == "replay":
+        from ..sources.driver_replay import ReplaySource
+        return ReplaySource.from_config(cfg)
     raise StageConfigError(f"source.kind {kind!r} is not available in this build")
 
 
@@ -22,6 +25,12 @@ class TrackingStage(Stage):
         source = make_source(self.cfg)
         source.open()
         out = self.ring("tracker")
+        if getattr(source, "self_timed", False):  # a replay keeps the recording's own timing
+            from .timed import run_timed
+            try:
+                return run_timed(self, source, out)
+            finally:
+                source.close()
         period = int(1e9 / self.cfg.source.rate_hz)
         nxt = time.monotonic_ns()
         try:
@@ -42,4 +51,4 @@ class TrackingStage(Stage):
                 source.idle()
         finally:
             source.close()
-        return 0
+        return EXIT_FINISHED if source.finished else 0

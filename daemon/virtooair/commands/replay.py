@@ -1,0 +1,121 @@
+"""`virtooair replay [FILE]`: feed a session through the pipeline, report latency, gate on budgets."""
+from __future__ import annotations
+
+import argparse
+import logging
+import threading
+import time
+from pathlib import Path
+
+from .. import config
+from . import _config_args
+
+log = logging.getLogger("virtooair")
+EXIT_BUDGET = 3
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser(
+        "replay", help="replay a session file through the pipeline headless; latency report; budget gate",
+        description="Feeds the recorded tracker samples into the same stage processes as `run`, with their "
+                    "original timing (or faster), publishes over ZeroMQ as usual, then prints a latency report. "
+                    f"Exit code {EXIT_BUDGET} when a --budget is exceeded, 2 for an unusable file or config.")
+    p.add_argument("file", nargs="?", default="demo", help="session file (.vts); default: the embedded demo")
+    p.add_argument("--speed", default="1", help="1 = recorded timing, N = N times faster, max = as fast as the "
+                                                "stages go without dropping a sample (default 1)")
+    p.add_argument("--loop", action="store_true", help="start over at the end (stop with Ctrl-C or --duration)")
+    p.add_argument("--duration", type=float, default=0.0, help="stop after this many seconds (0: end of file)")
+    p.add_argument("--report", type=Path, help="write the report as JSON here (and HTML beside it)")
+    p.add_argument("--html", type=Path, help="write the HTML report here (default: --report with .html)")
+    p.add_argument("--budget", action="append", default=[],
+                   help="fail (exit 3) when exceeded: p99=1ms, max=5ms, fusion.p99=500us, camera.p90=40ms, "
+                        "dropped=0 (comma-separated or repeated)")
+    p.add_argument("--strict", action="store_true", help="refuse a damaged file instead of skipping bad chunks")
+    _config_args.add(p)
+    p.set_defaults(func=main)
+
+
+def parse_speed(text: str) -> float:
+    if text.strip().lower() == "max":
+        return 0.0
+    try:
+        v = float(text.rstrip("xX"))
+    except ValueError:
+        raise ValueError(f"--speed {text!r}: expected a number > 0 or 'max'") from None
+    if not 0 < v <= 1000:
+        raise ValueError(f"--speed {text!r}: must be > 0 and <= 1000 (or 'max')")
+    return v
+
+
+def main(args: argparse.Namespace) -> int:
+    from ..session import SessionError, latency_report as lr, load
+    from ..sources.driver_replay import resolve
+    try:
+        speed = parse_speed(args.speed)
+        budgets = lr.parse_budgets(args.budget)
+    except ValueError as e:
+        log.error("%s", e)
+        return 2
+    extra = {"source.kind": "replay", "source.replay.file": args.file, "source.replay.speed": speed,
+             "source.replay.loop": args.loop}
+    try:
+        cfg = _config_args.load(args, extra)
+    except config.ConfigError as e:
+        log.error("config: %s", e)
+        return 2
+    if cfg.daemon.instance == "default":  # do not collide with a daemon running beside the replay
+        cfg.daemon.instance = "replay"
+    if args.print_config:
+        print(config.to_toml(cfg), end="")
+        return 0
+    path = resolve(args.file)
+    try:
+        session = load(path, strict=args.strict)
+    except SessionError as e:
+        log.error("%s", e)
+        return 2
+    if len(session.samples) == 0:
+        log.error("%s: no tracker samples to replay", path)
+        return 2
+    from ..session.collect import FrameCollector
+    from ..session.run import ReportingSupervisor
+    collector = FrameCollector(cfg.publish.host, cfg.publish.port)
+    collector.start()
+    sup = ReportingSupervisor(cfg)
+    timer = None
+    if args.duration > 0:
+        timer = threading.Timer(args.duration, sup.request_stop)
+        timer.daemon = True
+        timer.start()
+    t0 = time.monotonic()
+    code = sup.run()
+    wall = time.monotonic() - t0
+    if timer is not None:
+        timer.cancel()
+    frames = collector.stop()
+    if sup.telemetry_rows is None:
+        return code or 1
+    if frames.t_pub.size > 1:
+        wall = float(frames.t_pub.max() - frames.t_sample.min()) * 1e-9
+    info = {"file": str(path), "samples": int(len(session.samples)), "duration_s": session.duration_s,
+            "camera_frames": len(session.camera), "speed": "max" if speed == 0 else speed, "loop": args.loop,
+            "created_by": session.metadata.get("created_by"), "warnings": session.warnings}
+    rep = lr.build(frames, sup.telemetry_rows, info, wall)
+    checks = lr.check(rep, budgets)
+    rep["budget"] = {"checks": checks, "ok": all(c["ok"] for c in checks)}
+    print(lr.table(rep), flush=True)
+    html_path = args.html or (args.report.with_suffix(".html") if args.report else None)
+    if args.report:
+        args.report.parent.mkdir(parents=True, exist_ok=True)
+        args.report.write_text(lr.to_json(rep))
+        log.info("wrote %s", args.report)
+    if html_path:
+        html_path.parent.mkdir(parents=True, exist_ok=True)
+        html_path.write_text(lr.to_html(rep))
+        log.info("wrote %s", html_path)
+    if code != 0:
+        return code
+    if not rep["budget"]["ok"]:
+        log.error("latency budget exceeded: %s", ", ".join(c["budget"] for c in checks if not c["ok"]))
+        return EXIT_BUDGET
+    return 0

@@ -1,0 +1,92 @@
+"""Replay source: the tracker samples of a session file (proto/session_v1.md), fed into
+the tracking stage with the recording's own timing.
+
+Sample i is due at ``t0 + (t_i - t_0) / speed`` on this host's monotonic clock; it is
+published with ``t_sample`` = the moment it is injected (so every latency the pipeline
+measures is this run's own), its recorded ``source_seq`` and the REPLAY flag.  Speed 0
+means "as fast as the stages go": the stage then injects a sample only after the
+previous one was published (``stages/timed.py``), so nothing is dropped.
+"""
+from __future__ import annotations
+
+from importlib import resources
+from pathlib import Path
+
+import numpy as np
+
+from ..protocol.v1 import Flag
+from ..session import Session, SessionError, load
+from .base import TrackerSource
+
+DEMO = "demo"
+
+
+def demo_path() -> Path:
+    """The embedded demo session (package data, made by `virtooair record`, see data/README.md)."""
+    return Path(str(resources.files("virtooair") / "data" / "demo_session.vts"))
+
+
+def resolve(file: str) -> Path:
+    return demo_path() if file == DEMO else Path(file).expanduser()
+
+
+class ReplaySource(TrackerSource):
+    name = "replay"
+    self_timed = True
+
+    def __init__(self, session: Session, speed: float = 1.0, loop: bool = False) -> None:
+        if len(session.samples) == 0:
+            raise SessionError(f"{session.path}: no tracker samples to replay")
+        self.session = session
+        self.samples = session.samples
+        self.speed = float(speed)
+        self.loop = loop
+        t = self.samples["t_sample"].astype(np.int64)
+        self._rel = t - t[0]
+        # A loop restarts one median sample period after the last sample.
+        gaps = np.diff(self._rel)
+        self._cycle = int(self._rel[-1] + (np.median(gaps) if gaps.size else 11_111_111))
+        self._i = 0
+        self._lap = 0
+        self._t0 = 0
+
+    @classmethod
+    def from_config(cls, cfg) -> "ReplaySource":
+        from ..stages.base import StageConfigError
+        r = cfg.source.replay
+        try:
+            return cls(load(resolve(r.file)), r.speed, r.loop)
+        except SessionError as e:
+            raise StageConfigError(f"source.replay.file: {e}") from None
+
+    @property
+    def lossless(self) -> bool:
+        return self.speed == 0
+
+    @property
+    def injected(self) -> int:
+        return self._lap * len(self.samples) + self._i
+
+    def start(self, t0_ns: int) -> None:
+        self._t0 = t0_ns
+
+    def due_ns(self) -> int | None:
+        """When the next sample is due (monotonic ns); None when the replay is over."""
+        if self._i >= len(self.samples):
+            if not self.loop:
+                return None
+            self._i, self._lap = 0, self._lap + 1
+        if self.lossless:
+            return 0
+        return self._t0 + int((self._lap * self._cycle + int(self._rel[self._i])) / self.speed)
+
+    def read(self, rec: np.ndarray, now_ns: int) -> bool:
+        rec[...] = self.samples[self._i]
+        rec["t_sample"] = now_ns
+        rec["flags"] = int(rec["flags"]) | int(Flag.REPLAY)
+        self._i += 1
+        return True
+
+    @property
+    def finished(self) -> bool:
+        return not self.loop and self._i >= len(self.samples)
