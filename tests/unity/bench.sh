@@ -61,5 +61,6 @@ for name, r in (("C# managed ZMTP (mono)", cs), ("pyzmq + Python decoder", pz)):
     print(f"{name:<28}{r['p50_ms']:>9.3f}{r['p90_ms']:>9.3f}{r['p99_ms']:>9.3f}{r['max_ms']:>9.3f}{r['lost_frames']:>6}{r['decode_us_median']:>11.2f}")
 ra = res["ratio_csharp_vs_baseline"]
 print(f"{'ratio C# / baseline':<28}{ra.get('p50_ms', 0):>9.2f}{'':>9}{ra.get('p99_ms', 0):>9.2f}{'':>9}{'':>6}{ra.get('decode_us_median', 0):>11.2f}")
+print(f"C# client's own share (socket read -> decoded): p50 {cs['read_to_decoded_p50_ms']:.3f} ms, p99 {cs['read_to_decoded_p99_ms']:.3f} ms")
 print(f"target p99 <= {target} ms: {'met' if res['meets_target'] else 'NOT met'}   -> {out}")
 PY

@@ -40,6 +40,7 @@ static class Bench
         double decodeUs = DecodeMicros(File.ReadAllBytes(vector));
 
         var lat = new List<double>(frames + warmup);
+        var local = new List<double>(frames + warmup); // socket read -> decoded: the client's own share
         var done = new ManualResetEvent(false);
         ulong firstSeq = 0, lastSeq = 0;
         int seen = 0;
@@ -50,12 +51,14 @@ static class Bench
         client.OnPoseReceived = f =>
         {
             long now = MonoClock.WallNowNs();
+            long mono = MonoClock.NowNs();
             if (seen == 0) firstSeq = f.Seq;
             lastSeq = f.Seq;
             seen++;
             if (seen > warmup && lat.Count < frames)
             {
                 lat.Add((now - f.TWall) / 1e6);
+                local.Add((mono - client.LastSocketReadNs) / 1e6);
                 if (lat.Count == frames) done.Set();
             }
         };
@@ -69,6 +72,7 @@ static class Bench
             return 1;
         }
         lat.Sort();
+        local.Sort();
         long received = seen;
         long expected = (long)(lastSeq - firstSeq + 1);
         var sb = new StringBuilder();
@@ -81,6 +85,8 @@ static class Bench
         sb.Append(Kv("mean_ms", lat.Average())).Append(",");
         sb.Append(Kv("lost_frames", expected - received)).Append(",");
         sb.Append(Kv("decode_us_median", decodeUs)).Append(",");
+        sb.Append(Kv("read_to_decoded_p50_ms", Pct(local, 50))).Append(",");
+        sb.Append(Kv("read_to_decoded_p99_ms", Pct(local, 99))).Append(",");
         sb.Append("\"runtime\":\"mono " + Environment.Version + "\"");
         sb.Append("}");
         File.WriteAllText(outPath, sb.ToString() + "\n");

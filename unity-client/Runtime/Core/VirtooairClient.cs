@@ -63,6 +63,9 @@ namespace Virtooair.Core
         /// <summary>Null unless <see cref="VirtooairClientOptions.Interpolation"/> is set.</summary>
         public InterpolationBuffer Interpolation { get { return _interp; } }
 
+        /// <summary>Local monotonic ns of the socket read that delivered the current message (valid inside <see cref="OnPoseReceived"/>).</summary>
+        public long LastSocketReadNs { get { return _sub.LastReadNs; } }
+
         public void Start() { _sub.Start(); }
         public bool Stop(int joinTimeoutMs = 2000) { return _sub.Stop(joinTimeoutMs); }
         public void Dispose() { Stop(); }

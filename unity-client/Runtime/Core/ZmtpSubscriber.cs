@@ -79,6 +79,9 @@ namespace Virtooair.Core
         }
 
         public ConnectionState State { get { return _state; } }
+
+        /// <summary>Local monotonic time (ns) of the last socket read; read it on the receive thread (in the handler).</summary>
+        public long LastReadNs { get { return Interlocked.Read(ref _lastRxNs); } }
         public bool IsRunning { get { var t = _thread; return t != null && t.IsAlive; } }
 
         public string LastError

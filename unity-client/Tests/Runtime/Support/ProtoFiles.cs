@@ -21,12 +21,17 @@ namespace Virtooair.Tests
                 _searched = true;
                 string env = System.Environment.GetEnvironmentVariable("VIRTOOAIR_PROTO_DIR");
                 if (!string.IsNullOrEmpty(env) && File.Exists(Path.Combine(env, "schema.json"))) return _dir = env;
-                string d = Path.GetDirectoryName(ThisFile());
-                while (!string.IsNullOrEmpty(d))
+                // This source file's compile-time path (absolute under mcs and for embedded packages), then the
+                // working directory (a Unity project kept inside the repository).
+                foreach (string start in new[] { Path.GetDirectoryName(ThisFile()), Directory.GetCurrentDirectory() })
                 {
-                    string c = Path.Combine(Path.Combine(d, "proto"), "v1");
-                    if (File.Exists(Path.Combine(c, "schema.json"))) return _dir = c;
-                    d = Path.GetDirectoryName(d);
+                    string d = string.IsNullOrEmpty(start) ? null : Path.GetFullPath(start);
+                    while (!string.IsNullOrEmpty(d))
+                    {
+                        string c = Path.Combine(Path.Combine(d, "proto"), "v1");
+                        if (File.Exists(Path.Combine(c, "schema.json"))) return _dir = c;
+                        d = Path.GetDirectoryName(d);
+                    }
                 }
                 return null;
             }
