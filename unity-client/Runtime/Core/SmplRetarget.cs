@@ -45,8 +45,6 @@ namespace Virtooair.Core
                 foreach (string form in Forms[i])
                     if (form.Length > bestLen && n.EndsWith(form, StringComparison.Ordinal))
                     {
-                        // the character before the match must not be a letter that makes it another word
-                        // (e.g. "spine1" inside "xspine1" is fine, "lhip" inside "...hip" is not an issue)
                         best = i;
                         bestLen = form.Length;
                     }
