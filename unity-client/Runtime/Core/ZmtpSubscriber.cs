@@ -110,7 +110,7 @@ namespace Virtooair.Core
                 _thread = new Thread(Run) { IsBackground = true, Name = "virtooair-zmtp-sub" };
                 _thread.Start();
             }
-            lock (Active) Active.Add(this);
+            lock (Active) if (!Active.Contains(this)) Active.Add(this);
         }
 
         /// <summary>Stops the thread; returns false when it did not end within the timeout (it is a background thread).</summary>

@@ -49,6 +49,7 @@ namespace Virtooair.Unity
         public float interpolationDelayMs = 16f;
 
         VirtooairClient _client;
+        string _clientKey; // the settings the running client was made with
         readonly Transform[] _bones = new Transform[ProtocolV1.NumJoints];
         readonly Quat[] _solved = new Quat[ProtocolV1.NumJoints];
         readonly PoseFrame _sampled = new PoseFrame();
@@ -87,6 +88,17 @@ namespace Virtooair.Unity
         }
 
         void OnDisable() { StopClient(); }
+
+        // Editing connection fields in the inspector during Play Mode reconnects with the new values.
+        void OnValidate()
+        {
+            if (_client != null && _clientKey != ClientKey()) Restart();
+        }
+
+        string ClientKey()
+        {
+            return address + "|" + user + "|" + receiveTimeoutMs + "|" + maxReconnectDelayMs + "|" + interpolate;
+        }
         void OnDestroy() { StopClient(); }
         void OnApplicationQuit() { StopClient(); }
 
@@ -111,6 +123,7 @@ namespace Virtooair.Unity
                 },
             };
             _client = new VirtooairClient(o);
+            _clientKey = ClientKey();
             _seen = 0;
             _client.Start();
         }
