@@ -58,12 +58,44 @@ class RecordConfig:
 
 
 @dataclass
+class OpenVRConfig:
+    trackers: list[str] = field(default_factory=list)
+    """Vive trackers by serial number: "SERIAL=role", role one of hip, left_foot, right_foot,
+    chest, left_elbow, right_elbow, left_knee, right_knee, camera (`virtooair doctor` lists serials)."""
+    retry_max_s: float = 10.0
+    """SteamVR not running: reconnect attempts back off from 0.5 s up to this."""
+
+
+@dataclass
+class CalibrationConfig:
+    file: str = ""
+    """Per-user calibration JSON; "" = $XDG_CONFIG_HOME/virtooair/calibration/<daemon.user>.json."""
+    live: bool = True
+    """Both triggers held 1 s in a T-pose re-calibrate while the daemon runs (and save the file)."""
+
+
+@dataclass
+class UpperBodyConfig:
+    enabled: bool = True
+    """Run the learned upper-body stage (ONNX IK + CCD).  With the synthetic source it only
+    runs when the model file exists; with openvr a missing model stops the daemon (exit 2)."""
+    model: str = "ik_upper.onnx"
+    """ONNX model; a relative path is looked up in $VIRTOOAIR_MODELS, else the repository's models/."""
+    ccd_tol_mm: float = 0.5
+    ccd_max_iter: int = 40
+    hold_decay_s: float = 0.5
+    """Held pose (bad input): confidence decays as exp(-t / hold_decay_s)."""
+
+
+
+@dataclass
 class SourceConfig:
     kind: str = "synthetic"
     """synthetic | openvr | replay"""
     rate_hz: float = 90.0
     """Tracker sample rate."""
     synthetic: SyntheticConfig = field(default_factory=SyntheticConfig)
+    openvr: OpenVRConfig = field(default_factory=OpenVRConfig)
     replay: ReplayConfig = field(default_factory=ReplayConfig)
 
 
@@ -120,6 +152,8 @@ class Config:
     metrics: MetricsConfig = field(default_factory=MetricsConfig)
     rings: RingsConfig = field(default_factory=RingsConfig)
     supervisor: SupervisorConfig = field(default_factory=SupervisorConfig)
+    calibration: CalibrationConfig = field(default_factory=CalibrationConfig)
+    upper_body: UpperBodyConfig = field(default_factory=UpperBodyConfig)
     record: RecordConfig = field(default_factory=RecordConfig)
 
 
@@ -135,6 +169,10 @@ _RANGES: dict[str, tuple[float, float]] = {
     "supervisor.restart_backoff_max_s": (0.0, 600.0),
     "supervisor.stable_after_s": (0.0, 3600.0),
     "supervisor.stop_timeout_s": (0.1, 10.0),
+    "source.openvr.retry_max_s": (0.5, 600.0),
+    "upper_body.ccd_tol_mm": (0.01, 50.0),
+    "upper_body.ccd_max_iter": (1, 1000),
+    "upper_body.hold_decay_s": (0.01, 60.0),
     "source.replay.speed": (0.0, 1000.0),
     "record.duration_s": (0.0, 7 * 86400.0),
     "record.jpeg_quality": (1, 100),
@@ -228,6 +266,7 @@ def validate(cfg: Config) -> Config:
         raise ConfigError("metrics.port: same as publish.port")
     if cfg.supervisor.restart_backoff_max_s < cfg.supervisor.restart_backoff_s:
         raise ConfigError("supervisor.restart_backoff_max_s: smaller than restart_backoff_s")
+    _validate_trackers(cfg.source.openvr.trackers)
     _validate_session(cfg)
     return cfg
 
@@ -264,6 +303,23 @@ def _validate_session(cfg: Config) -> None:
         raise ConfigError(f"record.fsync: {cfg.record.fsync!r} is not one of chunk, interval, never")
     if cfg.record.camera_codec not in ("jpeg", "png"):
         raise ConfigError(f"record.camera_codec: {cfg.record.camera_codec!r} is not one of jpeg, png")
+
+
+def _validate_trackers(entries: list[str]) -> None:
+    from .shm.layouts import MAX_DEVICES, TRACKER_ROLES
+    seen: dict[str, str] = {}
+    for i, e in enumerate(entries):
+        key = f"source.openvr.trackers[{i}]"
+        serial, sep, role = (x.strip() for x in e.partition("="))
+        if not sep or not serial:
+            raise ConfigError(f"{key}: {e!r}: expected \"SERIAL=role\"")
+        if role not in TRACKER_ROLES[1:]:
+            raise ConfigError(f"{key}: role {role!r} is not one of {', '.join(TRACKER_ROLES[1:])}")
+        if serial in seen or role in seen.values():
+            raise ConfigError(f"{key}: serial {serial} or role {role} listed twice")
+        seen[serial] = role
+    if len(entries) > MAX_DEVICES - 3:
+        raise ConfigError(f"source.openvr.trackers: at most {MAX_DEVICES - 3} trackers")
 
 
 def from_dict(data: dict[str, Any]) -> Config:

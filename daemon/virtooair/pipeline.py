@@ -16,6 +16,7 @@ import numpy as np
 
 from .config import Config
 from .shm import layouts
+from .upper.paths import stage_enabled
 
 
 @dataclass(frozen=True)
@@ -38,7 +39,10 @@ class StageSpec:
 
 
 def rings(cfg: Config) -> list[RingSpec]:
-    return [RingSpec("tracker", layouts.TRACKER_SAMPLE, cfg.rings.tracker_slots)]
+    out = [RingSpec("tracker", layouts.TRACKER_SAMPLE, cfg.rings.tracker_slots)]
+    if stage_enabled(cfg):
+        out.append(RingSpec("upper", layouts.POSE, cfg.rings.pose_slots))
+    return out
 
 
 def stages(cfg: Config) -> list[StageSpec]:
@@ -46,10 +50,14 @@ def stages(cfg: Config) -> list[StageSpec]:
 
 
 def _processing_stages(cfg: Config) -> list[StageSpec]:
-    return [
-        StageSpec("tracking", "virtooair.stages.tracking:TrackingStage", writes=("tracker",), reads=()),
-        StageSpec("fusion", "virtooair.stages.fusion:FusionStage", writes=(), reads=("tracker",)),
-    ]
+    out = [StageSpec("tracking", "virtooair.stages.tracking:TrackingStage", writes=("tracker",), reads=())]
+    fusion_reads: tuple[str, ...] = ("tracker",)
+    if stage_enabled(cfg):
+        out.append(StageSpec("upper_body", "virtooair.stages.upper_body:UpperBodyStage", writes=("upper",),
+                             reads=("tracker",)))
+        fusion_reads = ("upper", "tracker")
+    out.append(StageSpec("fusion", "virtooair.stages.fusion:FusionStage", writes=(), reads=fusion_reads))
+    return out
 
 
 def _session_stages(cfg: Config) -> list[StageSpec]:

@@ -41,7 +41,9 @@ def scrape(port: int) -> dict:
 
 
 def test_publishes_metrics_restarts_and_stops_cleanly(daemon):
-    d = daemon()
+    # The ground-truth path (no learned upper body): tests/stages/test_upper_body_daemon.py
+    # covers the daemon with the upper-body stage.
+    d = daemon("--set", "upper_body.enabled=false")
     sub = harness.Subscriber(d.zmq_port)
     try:
         assert sub.wait_first(20), d.log()

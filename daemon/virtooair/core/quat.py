@@ -7,6 +7,8 @@ arrays of shape ``(..., 4)`` / ``(..., 3)`` and broadcast over leading axes.
 """
 from __future__ import annotations
 
+import math
+
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
@@ -24,6 +26,12 @@ def identity(shape: tuple[int, ...] = (), dtype: type = np.float64) -> F:
 def normalize(q: ArrayLike) -> F:
     """Unit quaternion; a zero quaternion becomes the identity (never NaN)."""
     q = np.asarray(q, dtype=np.float64)
+    if q.shape == (4,):                               # single quaternion: plain floats (fast path)
+        x, y, z, w = q.tolist()
+        n1 = math.sqrt(x * x + y * y + z * z + w * w)
+        if not n1 >= _EPS:                            # zero (or NaN norm, as the array path gives)
+            return np.array((0.0, 0.0, 0.0, 1.0)) if n1 < _EPS else q / n1
+        return np.array((x / n1, y / n1, z / n1, w / n1))
     n = np.linalg.norm(q, axis=-1, keepdims=True)
     bad = n[..., 0] < _EPS
     out = q / np.where(n < _EPS, 1.0, n)
@@ -55,27 +63,31 @@ def mul(a: ArrayLike, b: ArrayLike) -> F:
     """Hamilton product a ⊗ b (apply b, then a)."""
     a = np.asarray(a, dtype=np.float64)
     b = np.asarray(b, dtype=np.float64)
-    ax, ay, az, aw = np.moveaxis(a, -1, 0)
-    bx, by, bz, bw = np.moveaxis(b, -1, 0)
-    return np.stack(
-        (
-            aw * bx + ax * bw + ay * bz - az * by,
-            aw * by - ax * bz + ay * bw + az * bx,
-            aw * bz + ax * by - ay * bx + az * bw,
-            aw * bw - ax * bx - ay * by - az * bz,
-        ),
-        axis=-1,
-    )
+    ax, ay, az, aw = a[..., 0], a[..., 1], a[..., 2], a[..., 3]
+    bx, by, bz, bw = b[..., 0], b[..., 1], b[..., 2], b[..., 3]
+    out = np.empty(np.broadcast_shapes(a.shape, b.shape))
+    out[..., 0] = aw * bx + ax * bw + ay * bz - az * by
+    out[..., 1] = aw * by - ax * bz + ay * bw + az * bx
+    out[..., 2] = aw * bz + ax * by - ay * bx + az * bw
+    out[..., 3] = aw * bw - ax * bx - ay * by - az * bz
+    return out
 
 
 def rotate(q: ArrayLike, v: ArrayLike) -> F:
     """Rotate vectors v by unit quaternions q (v' = q v q*)."""
     q = np.asarray(q, dtype=np.float64)
     v = np.asarray(v, dtype=np.float64)
-    u = q[..., :3]
-    w = q[..., 3:4]
-    t = 2.0 * np.cross(u, v)
-    return v + w * t + np.cross(u, t)
+    x, y, z, w = q[..., 0], q[..., 1], q[..., 2], q[..., 3]
+    vx, vy, vz = v[..., 0], v[..., 1], v[..., 2]
+    # t = 2 (u x v); v' = v + w t + u x t   (written out: np.cross is slow on tiny arrays)
+    tx = 2.0 * (y * vz - z * vy)
+    ty = 2.0 * (z * vx - x * vz)
+    tz = 2.0 * (x * vy - y * vx)
+    out = np.empty(np.broadcast_shapes(q.shape[:-1], v.shape[:-1]) + (3,))
+    out[..., 0] = vx + w * tx + (y * tz - z * ty)
+    out[..., 1] = vy + w * ty + (z * tx - x * tz)
+    out[..., 2] = vz + w * tz + (x * ty - y * tx)
+    return out
 
 
 def to_matrix(q: ArrayLike) -> F:

@@ -1,9 +1,11 @@
 """Compose the published SMPL pose from what the pipeline has for one tracker sample.
 
-Today: the ground truth carried by synthetic/mocap samples (flagged GROUND_TRUTH per
-joint) — the learned upper body and camera legs are merged here as their stages land.
-A sample without ground truth and without model output gives a flagged fallback
-T-pose standing under the headset rather than nothing.
+Without the upper-body stage: the ground truth carried by synthetic/mocap samples
+(flagged GROUND_TRUTH per joint).  With it (``compose_upper``): the learned upper body
+from the "upper" ring, re-parented onto a lower body — the sample's ground truth when it
+has one, else a fallback stance under the torso (LEGS_FALLBACK); the camera legs will
+replace that fallback.  A sample with neither gives a flagged fallback T-pose standing
+under the headset rather than nothing.
 """
 from __future__ import annotations
 
@@ -12,6 +14,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..core import quat, smpl
+from ..ik.features import heading
 from ..protocol.v1 import Flag, JointSource
 from ..shm import layouts
 
@@ -53,3 +56,65 @@ def compose(sample: np.ndarray) -> ComposedPose:
     return ComposedPose(t_sample=int(sample["t_sample"]), root=root, quats=q,
                         src=np.full(24, JointSource.FALLBACK, np.uint8), conf=np.zeros(24),
                         flags=flags | Flag.DEGRADED, trackers=_trackers(sample))
+
+
+_OFF = smpl.DEFAULT_OFFSETS
+_J = smpl.J
+_TORSO = (_J["spine1"], _J["spine2"], _J["spine3"])
+_UP = np.array([0.0, 1.0, 0.0])
+
+
+def _spine3_world(root: np.ndarray, quats: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """World position and rotation of spine3 from a pose's root and torso rotations."""
+    g, p = quats[0].astype(np.float64), np.asarray(root, np.float64)
+    for j in _TORSO:
+        p = p + quat.rotate(g, _OFF[j])
+        g = quat.mul(g, quats[j])
+    return p, g
+
+
+def compose_upper(sample: np.ndarray | None, upper: np.ndarray) -> ComposedPose:
+    """Learned upper body (a POSE record of the upper stage) on the best lower body we have.
+
+    The upper record's spine3 world pose is kept exactly (so head and hands stay on the
+    devices); the pelvis is placed so that the lower body's torso reaches it.
+    """
+    if not upper["valid"][_J["spine3"]]:          # the stage has no estimate (yet)
+        if sample is None:
+            sample = np.zeros((), layouts.TRACKER_SAMPLE)
+            sample["t_sample"] = upper["t_sample"]
+        pose = compose(sample)
+        pose.flags |= int(upper["flags"]) | Flag.DEGRADED
+        return pose
+    s3_pos, s3_rot = _spine3_world(upper["root"], upper["quats"])
+    flags = int(upper["flags"]) | (int(sample["flags"]) if sample is not None else 0)
+    quats = quat.identity((smpl.NUM_JOINTS,))
+    src = np.full(smpl.NUM_JOINTS, JointSource.FALLBACK, np.uint8)
+    conf = np.zeros(smpl.NUM_JOINTS)
+    if sample is not None and sample["has_gt"]:
+        quats[:] = sample["gt_quats"]
+        src[:] = JointSource.GROUND_TRUTH
+        conf[:] = 1.0
+        flags |= Flag.GROUND_TRUTH
+    else:
+        # Stand upright under the torso, facing where the chest faces.
+        quats[0] = heading(quat.mul(s3_rot, np.array([0.0, 1.0, 0.0, 0.0])))
+        flags |= Flag.LEGS_FALLBACK
+    g = quats[0]
+    off = np.zeros(3)
+    for j in _TORSO[:2]:
+        off = off + quat.rotate(g, _OFF[j])
+        g = quat.mul(g, quats[j])
+    off = off + quat.rotate(g, _OFF[_J["spine3"]])
+    root = s3_pos - off
+    quats[_J["spine3"]] = quat.mul(quat.conj(g), s3_rot)
+    v = upper["valid"].astype(bool)
+    v[_J["spine3"]] = False
+    quats[v] = upper["quats"][v]
+    src[v] = upper["src"][v]
+    conf[v] = upper["conf"][v]
+    src[_J["spine3"]] = upper["src"][_J["spine3"]]
+    conf[_J["spine3"]] = upper["conf"][_J["spine3"]]
+    return ComposedPose(t_sample=int(upper["t_sample"]), root=root,
+                        quats=quat.canonical(quat.normalize(quats)).astype(np.float32), src=src, conf=conf,
+                        flags=flags, trackers=_trackers(sample) if sample is not None else {})

@@ -1,10 +1,12 @@
-"""Fusion + publisher stage: wakes on each new tracker sample, composes the pose and
-publishes it over ZeroMQ; sends a status frame at ``publish.status_hz``."""
+"""Fusion + publisher stage: wakes on each new tracker sample (or upper-body result when
+that stage runs, ``fusion.inputs``), composes the pose and publishes it over ZeroMQ;
+sends a status frame at ``publish.status_hz``."""
 from __future__ import annotations
 
 import time
 
-from ..fusion.compose import compose
+from .. import pipeline
+from ..fusion.inputs import make_input
 from ..protocol.v1 import conf_to_u8
 from ..publish.zmq_publisher import BindError, PosePublisher
 from ..shm.ring import segment_name
@@ -25,21 +27,20 @@ class FusionStage(Stage):
                                 allow_ips=p.allow_ips)
         except BindError as e:
             raise StageConfigError(str(e)) from None
-        tracker = self.ring("tracker")
+        spec = pipeline.stage_spec(self.cfg, self.name)
+        source = make_input({name: self.ring(name) for name in spec.reads})
         tel = Telemetry.attach(segment_name(self.cfg.daemon.instance, "telemetry"))
         status_period = 1e9 / p.status_hz if p.status_hz > 0 else None
         next_status = time.monotonic_ns()
-        after = tracker.write_seq
         try:
             while not self.stopping:
-                res = tracker.next(after, timeout_s=0.1)
+                got = source.next(timeout_s=0.1)
                 self.stats.heartbeat()
-                if res is not None:
-                    after = res.seq
+                if got is not None:
+                    missed, pose = got
                     self.stats.inc("frames_in")
-                    if res.missed:
-                        self.stats.inc("overruns", res.missed)
-                    pose = compose(res.record)
+                    if missed:
+                        self.stats.inc("overruns", missed)
                     t_pub = pub.send_pose(pose.t_sample, pose.root, pose.quats, pose.src,
                                           conf_to_u8(pose.conf), pose.flags, pose.trackers)
                     self.stats.observe("publish", (t_pub - pose.t_sample) * 1e-9)

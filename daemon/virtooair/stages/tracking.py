@@ -12,6 +12,12 @@ def make_source(cfg) -> TrackerSource:
     if kind == "synthetic":
         from ..sources.driver_synthetic import SyntheticSource
         return SyntheticSource(seed=cfg.source.synthetic.seed, rate_hz=cfg.source.rate_hz)
+    if kind == "openvr":
+        from ..sources.driver_openvr import OpenVRSource, load_user_calibration
+        cal, path = load_user_calibration(cfg)
+        return OpenVRSource(rate_hz=cfg.source.rate_hz, trackers=cfg.source.openvr.trackers, calibration=cal,
+                            calibration_path=path, live_calibration=cfg.calibration.live, user=cfg.daemon.user,
+                            retry_max_s=cfg.source.openvr.retry_max_s)
     if kind == "replay":
         from ..sources.driver_replay import ReplaySource
         return ReplaySource.from_config(cfg)

@@ -1,0 +1,96 @@
+"""What the fusion stage waits on: the tracker ring alone, or the upper-body ring.
+
+With the upper-body stage, fusion wakes on its results and pairs each with the tracker
+sample it was made from (by ``input_seq``: ground truth, trackers and flags live
+there).  If the upper stage goes silent while samples keep coming (it crashed and is
+being restarted), fusion publishes from the samples alone, flagged DEGRADED, so clients
+never see the stream stop.
+"""
+from __future__ import annotations
+
+import time
+
+from ..protocol.v1 import Flag
+from ..shm.ring import Overrun, Ring
+from .compose import ComposedPose, compose, compose_upper
+
+UPPER_SILENT_S = 0.1       # a sample waiting this long for its upper result → publish it without
+
+
+class TrackerInput:
+    def __init__(self, tracker: Ring) -> None:
+        self.tracker = tracker
+        self.after = tracker.write_seq
+
+    def next(self, timeout_s: float) -> tuple[int, ComposedPose] | None:
+        """(items missed, pose) or None on timeout."""
+        res = self.tracker.next(self.after, timeout_s=timeout_s)
+        if res is None:
+            return None
+        self.after = res.seq
+        return res.missed, compose(res.record)
+
+
+class UpperInput:
+    def __init__(self, upper: Ring, tracker: Ring, silent_s: float = UPPER_SILENT_S) -> None:
+        self.upper, self.tracker = upper, tracker
+        self.after = upper.write_seq
+        self.tracker_after = tracker.write_seq   # newest sample already published (either way)
+        self.silent_s = silent_s
+        self._last_upper = time.monotonic()
+        self.degraded_frames = 0
+
+    def _from_upper(self, res) -> tuple[int, ComposedPose] | None:
+        self.after = res.seq
+        self._last_upper = time.monotonic()
+        seq = int(res.record["input_seq"])
+        if seq <= self.tracker_after:            # already published without it while it was down
+            return None
+        self.tracker_after = seq
+        sample = self.tracker.read(seq)           # None if lapped (never with default ring sizes)
+        return res.missed, compose_upper(sample, res.record)
+
+    def _upper_down(self) -> bool:
+        """A sample has waited ``silent_s`` for its upper-body result (not: no samples came)."""
+        if time.monotonic() - self._last_upper < self.silent_s:
+            return False
+        try:
+            rec = self.tracker.read(self.tracker_after + 1)
+        except Overrun:
+            return True
+        return rec is not None and time.monotonic_ns() - int(rec["t_sample"]) > self.silent_s * 1e9
+
+    def next(self, timeout_s: float) -> tuple[int, ComposedPose] | None:
+        deadline = time.monotonic() + timeout_s
+        while True:
+            remaining = deadline - time.monotonic()
+            if not self._upper_down():
+                res = self.upper.next(self.after, timeout_s=max(0.0, min(remaining, self.silent_s / 4)))
+                if res is not None:
+                    got = self._from_upper(res)
+                    if got is not None:
+                        return got
+                    continue
+            else:
+                # The upper stage is down: publish the samples themselves until it is back.
+                res = self.upper.next(self.after, timeout_s=0.0)
+                if res is not None:
+                    got = self._from_upper(res)
+                    if got is not None:
+                        return got
+                    continue
+                t = self.tracker.next(self.tracker_after, timeout_s=max(0.0, min(remaining, 0.02)))
+                if t is not None:
+                    self.tracker_after = t.seq
+                    self.degraded_frames += 1
+                    pose = compose(t.record)
+                    pose.flags |= Flag.DEGRADED
+                    return t.missed, pose
+            if time.monotonic() >= deadline:
+                return None
+
+
+def make_input(rings: dict[str, Ring]) -> TrackerInput | UpperInput:
+    if "upper" in rings:
+        return UpperInput(rings["upper"], rings["tracker"])
+    return TrackerInput(rings["tracker"])

@@ -1,0 +1,92 @@
+"""Upper-body stage: wakes on each tracker sample, runs the learned IK + CCD
+(``upper.solver``) and writes a POSE record to the "upper" ring.
+
+The model is loaded (one intra-op thread) and warmed up — ONNX and the whole numpy
+path — before the first frame.  A missing or unusable model exits with code 2 (the
+supervisor stops the daemon with the message: without it there is no body to publish
+from live hardware).  When the stage is behind it skips to the newest sample: latency
+matters more than completeness.
+"""
+from __future__ import annotations
+
+import time
+
+import numpy as np
+
+from ..ik.onnx_model import IKModel, IKModelError
+from ..shm import layouts
+from ..sources.driver_synthetic import SyntheticSource
+from ..upper.paths import model_path
+from ..upper.solver import UpperBodySolver
+from .base import Stage, StageConfigError
+
+WARMUP_FRAMES = 60
+_LOG_EVERY_NS = 5_000_000_000
+
+
+class UpperBodyStage(Stage):
+    name = "upper_body"
+
+    def load(self) -> UpperBodySolver:
+        ub = self.cfg.upper_body
+        path = model_path(ub.model)
+        try:
+            model = IKModel(path, warmup=200, threads=1)
+        except IKModelError as e:
+            raise StageConfigError(f"upper_body: {e} (set upper_body.model, or upper_body.enabled = false "
+                                   "to publish without the learned upper body)") from None
+        solver = UpperBodySolver(model, ub.ccd_tol_mm * 1e-3, ub.ccd_max_iter, ub.hold_decay_s)
+        warm(solver)
+        self.log.info("model %s (%s, %s frame) loaded and warmed up", path, model.variant, model.input_frame)
+        return solver
+
+    def run(self) -> int:
+        solver = self.load()
+        tracker = self.ring("tracker")
+        out = self.ring("upper")
+        after = tracker.write_seq
+        last_log = 0
+        while not self.stopping:
+            res = tracker.next(after, timeout_s=0.1, copy=True)
+            self.stats.heartbeat()
+            if res is None:
+                continue
+            if res.missed:
+                self.stats.inc("overruns", res.missed)
+            newest = tracker.latest()
+            if newest is not None and newest.seq > res.seq:      # behind: take the newest
+                self.stats.inc("overruns", newest.seq - res.seq)
+                res = newest
+            after = res.seq
+            self.stats.inc("frames_in")
+            rec = out.claim()
+            try:
+                info = solver.solve(res.record, rec)
+                errors = info.errors
+            except (ValueError, FloatingPointError, np.linalg.LinAlgError) as e:
+                errors = [f"solver failed: {e}"]
+                solver.hold_into(res.record, rec)
+            rec["input_seq"] = res.seq
+            rec["t_out"] = time.monotonic_ns()
+            out.commit()
+            self.stats.inc("frames_out")
+            self.stats.observe("stage", (int(rec["t_out"]) - int(rec["t_sample"])) * 1e-9)
+            if errors:
+                self.stats.inc("errors", len(errors))
+                now = time.monotonic_ns()
+                if now - last_log > _LOG_EVERY_NS:       # bad input can last: log it at most every 5 s
+                    last_log = now
+                    self.log.warning("bad input (holding the last good pose): %s", "; ".join(errors))
+        return 0
+
+
+def warm(solver: UpperBodySolver, frames: int = WARMUP_FRAMES) -> None:
+    """Run the whole solve path on synthetic samples so first real frames are not slow."""
+    src = SyntheticSource(seed=1)
+    rec = np.zeros((), layouts.TRACKER_SAMPLE)
+    out = np.zeros((), layouts.POSE)
+    for _ in range(frames):
+        src.read(rec, 0)
+        src.idle()
+        solver.solve(rec, out)
+    solver.reset()

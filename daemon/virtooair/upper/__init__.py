@@ -1,0 +1,1 @@
+"""The live upper-body estimate: inputs checks, learned IK + CCD, held poses."""

@@ -1,0 +1,132 @@
+"""The daemon with the upper-body stage: real processes, rings and ZeroMQ."""
+import os
+import signal
+import time
+
+import numpy as np
+import pytest
+
+import harness
+from virtooair.core import fk, rig, smpl
+from virtooair.protocol import v1
+from virtooair.shm import layouts
+from virtooair.shm.ring import Ring, segment_name
+from virtooair.upper import paths
+
+pytestmark = [pytest.mark.timeout(120),
+              pytest.mark.skipif(not paths.model_path("ik_upper.onnx").is_file(), reason="no IK model")]
+J = smpl.J
+
+
+@pytest.fixture
+def daemon(tmp_path):
+    started = []
+
+    def make(*extra, **kw):
+        d = harness.start(tmp_path, *extra, **kw)
+        started.append(d)
+        return d
+    yield make
+    for d in started:
+        d.stop(signal.SIGKILL if d.proc.poll() is None else signal.SIGTERM)
+        for name in d.segments():
+            try:
+                os.unlink(f"/dev/shm/{name}")
+            except FileNotFoundError:
+                pass
+
+
+def _samples_by_time(instance: str) -> dict[int, np.ndarray]:
+    ring = Ring.attach(segment_name(instance, "tracker"), layouts.TRACKER_SAMPLE)
+    try:
+        out = {}
+        w = ring.write_seq
+        for s in range(max(1, w - ring.slots + 2), w + 1):
+            rec = ring.read(s)
+            if rec is not None:
+                out[int(rec["t_sample"])] = rec
+        return out
+    finally:
+        ring.close()
+
+
+def _wait_learned(sub, timeout: float) -> bool:
+    end = time.monotonic() + timeout
+    while time.monotonic() < end:
+        p, _ = sub.frames(0.2)
+        if any(f.src[J["spine3"]] == v1.JointSource.LEARNED_IK for f in p):
+            return True
+    return False
+
+
+def test_frames_carry_learned_upper_body_with_hands_on_controllers(daemon):
+    d = daemon()
+    sub = harness.Subscriber(d.zmq_port)
+    try:
+        assert _wait_learned(sub, 30), d.log()     # before: ground truth while the model loads
+        poses, statuses = sub.frames(1.5)
+        samples = _samples_by_time(d.instance)
+    finally:
+        sub.close()
+    assert "upper_body" in statuses[-1].stages and statuses[-1].stages["upper_body"]["state"] == "running"
+    assert len(poses) >= 90, f"only {len(poses)} frames in 1.5 s"
+    learned = [f for f in poses if f.src[J["spine3"]] == v1.JointSource.LEARNED_IK]
+    # The rest are published without the upper body (flagged DEGRADED) when a sample waited
+    # > 0.1 s for it — only under heavy CPU contention.
+    assert len(learned) >= 0.9 * len(poses), (len(learned), len(poses))
+    assert all(f.flags & v1.Flag.DEGRADED for f in poses if f not in learned)
+    matched = 0
+    resid = []
+    for f in learned:
+        assert f.src[J["head"]] == v1.JointSource.HEADSET
+        assert set(f.src[[J["left_elbow"], J["right_elbow"]]]) <= {v1.JointSource.LEARNED_IK, v1.JointSource.CCD}
+        assert f.src[J["left_wrist"]] == v1.JointSource.CONTROLLER
+        assert f.src[J["left_knee"]] == v1.JointSource.GROUND_TRUTH        # lower body: synthetic GT
+        s = samples.get(f.t_sample)
+        if s is None:
+            continue
+        matched += 1
+        gp, gr = fk.forward_kinematics(np.array(f.root), f.quats.astype(np.float64))
+        for side, slot in (("left", layouts.LEFT), ("right", layouts.RIGHT)):
+            cp, _ = rig.attach(gp[J[f"{side}_wrist"]], gr[J[f"{side}_wrist"]], rig.WRIST_TO_CONTROLLER_POS[side],
+                               rig.WRIST_TO_CONTROLLER_ROT[side])
+            resid.append(np.linalg.norm(cp - s["dev_pos"][slot]))
+    assert matched >= 50
+    resid = np.array(resid)
+    assert np.mean(resid <= 1.5e-3) >= 0.95, np.percentile(resid, [50, 95, 100])   # float32 wire quats
+    assert any((f.src == v1.JointSource.CCD).any() for f in learned)
+
+
+def test_upper_stage_crash_keeps_frames_coming(daemon):
+    d = daemon()
+    sub = harness.Subscriber(d.zmq_port)
+    try:
+        assert _wait_learned(sub, 30), d.log()
+        _, st = sub.frames(1.2)
+        pid = st[-1].stages["upper_body"]["pid"]
+        os.kill(pid, signal.SIGKILL)
+        poses, _ = sub.frames(0.6)
+        assert len(poses) >= 25, "frames stopped while the upper stage was down"
+        assert any(f.flags & v1.Flag.DEGRADED for f in poses)
+        deadline = time.monotonic() + 20
+        back = False
+        while time.monotonic() < deadline and not back:
+            p, _ = sub.frames(0.5)
+            back = any(f.src[J["spine3"]] == v1.JointSource.LEARNED_IK for f in p)
+        assert back, d.log()
+    finally:
+        sub.close()
+
+
+def test_openvr_without_steamvr_runs_and_reports_stale(daemon, tmp_path):
+    d = daemon("--source", "openvr", "--set", f"calibration.file='{tmp_path / 'none.json'}'")
+    sub = harness.Subscriber(d.zmq_port)
+    try:
+        poses, statuses = sub.frames(4.0)
+    finally:
+        sub.close()
+    assert d.proc.poll() is None, d.log()
+    assert statuses and all(s["state"] == "running" for s in statuses[-1].stages.values()), statuses[-1].stages
+    assert poses, d.log()                                  # heartbeat frames at 2 Hz
+    assert all(f.flags & v1.Flag.STALE_INPUT and not f.flags & v1.Flag.HMD_TRACKED for f in poses)
+    assert d.log().count("SteamVR not available") == 1
