@@ -35,29 +35,6 @@ class SyntheticConfig:
 
 
 @dataclass
-class ReplayConfig:
-    file: str = ""
-    """Session file (proto/session_v1.md) that source.kind = "replay" plays; "demo" = the embedded demo."""
-    speed: float = 1.0
-    """1 = the recording's own timing, N = N times faster, 0 = as fast as the stages go (lossless)."""
-    loop: bool = False
-
-
-@dataclass
-class RecordConfig:
-    file: str = ""
-    """Record every tracker sample (and camera frame) to this session file; "" = off."""
-    duration_s: float = 0.0
-    """Stop the daemon after recording this long; 0 = until stopped."""
-    fsync: str = "interval"
-    """chunk | interval (at most 1/s) | never; a clean stop always fsyncs."""
-    overwrite: bool = False
-    camera_codec: str = "jpeg"
-    """jpeg | png (lossless)."""
-    jpeg_quality: int = 90
-
-
-@dataclass
 class OpenVRConfig:
     trackers: list[str] = field(default_factory=list)
     """Vive trackers by serial number: "SERIAL=role", role one of hip, left_foot, right_foot,
@@ -87,6 +64,75 @@ class UpperBodyConfig:
     """Held pose (bad input): confidence decays as exp(-t / hold_decay_s)."""
 
 
+@dataclass
+class ReplayConfig:
+    file: str = ""
+    """Session file (proto/session_v1.md) that source.kind = "replay" plays; "demo" = the embedded demo."""
+    speed: float = 1.0
+    """1 = the recording's own timing, N = N times faster, 0 = as fast as the stages go (lossless)."""
+    loop: bool = False
+
+
+@dataclass
+class RecordConfig:
+    file: str = ""
+    """Record every tracker sample (and camera frame) to this session file; "" = off."""
+    duration_s: float = 0.0
+    """Stop the daemon after recording this long; 0 = until stopped."""
+    fsync: str = "interval"
+    """chunk | interval (at most 1/s) | never; a clean stop always fsyncs."""
+    overwrite: bool = False
+    camera_codec: str = "jpeg"
+    """jpeg | png (lossless)."""
+    jpeg_quality: int = 90
+
+
+@dataclass
+class CameraConfig:
+    enabled: bool = False
+    """Run the camera and legs stages (a webcam pointed at the user drives the legs)."""
+    source: str = "v4l2"
+    """v4l2 (a webcam) | video (a file, for tests and demos)."""
+    device: str = "0"
+    """/dev/videoN, /dev/v4l/by-id/..., or an index."""
+    width: int = 640
+    height: int = 480
+    fps: float = 30.0
+    fourcc: str = "MJPG"
+    buffer_size: int = 1
+    """Frames queued in the driver; 1 = lowest latency."""
+    exposure: float = -1.0
+    """-1 = auto; else the driver's exposure_absolute units."""
+    focus: float = -1.0
+    """-1 = autofocus; else the driver's focus units."""
+    video_path: str = ""
+    video_loop: bool = True
+    background: str = "adaptive"
+    """adaptive (MOG2, learns while running) | recorded (needs background_file) | none."""
+    background_file: str = ""
+    """Empty-scene model from `virtooair camera background` (used when it exists)."""
+    model_dir: str = ""
+    """Directory of pose_detection.onnx and pose_landmark_full.onnx; "" = the repository's models/."""
+    threads: int = 1
+    """onnxruntime intra-op threads of the legs stage."""
+    slots: int = 4
+
+
+@dataclass
+class FusionConfig:
+    floor_y: float = 0.0
+    """Floor height in the standing universe (m)."""
+    ground_feet: bool = True
+    """Foot-contact IK: planted feet do not slide, no foot goes through the floor."""
+    legs_max_age_s: float = 0.25
+    """Camera legs older than this count as lost."""
+    legs_min_confidence: float = 0.3
+    legs_blend_s: float = 0.5
+    """Lost legs blend to a standing pose (and found ones back) within this time."""
+    smoothing_min_cutoff_hz: float = 1.5
+    """One-Euro filter of the camera joints: added latency ~ 1/(2 pi f) at rest (106 ms)."""
+    smoothing_beta: float = 0.5
+
 
 @dataclass
 class SourceConfig:
@@ -95,8 +141,8 @@ class SourceConfig:
     rate_hz: float = 90.0
     """Tracker sample rate."""
     synthetic: SyntheticConfig = field(default_factory=SyntheticConfig)
-    openvr: OpenVRConfig = field(default_factory=OpenVRConfig)
     replay: ReplayConfig = field(default_factory=ReplayConfig)
+    openvr: OpenVRConfig = field(default_factory=OpenVRConfig)
 
 
 @dataclass
@@ -152,9 +198,11 @@ class Config:
     metrics: MetricsConfig = field(default_factory=MetricsConfig)
     rings: RingsConfig = field(default_factory=RingsConfig)
     supervisor: SupervisorConfig = field(default_factory=SupervisorConfig)
+    record: RecordConfig = field(default_factory=RecordConfig)
     calibration: CalibrationConfig = field(default_factory=CalibrationConfig)
     upper_body: UpperBodyConfig = field(default_factory=UpperBodyConfig)
-    record: RecordConfig = field(default_factory=RecordConfig)
+    camera: CameraConfig = field(default_factory=CameraConfig)
+    fusion: FusionConfig = field(default_factory=FusionConfig)
 
 
 _RANGES: dict[str, tuple[float, float]] = {
@@ -169,17 +217,31 @@ _RANGES: dict[str, tuple[float, float]] = {
     "supervisor.restart_backoff_max_s": (0.0, 600.0),
     "supervisor.stable_after_s": (0.0, 3600.0),
     "supervisor.stop_timeout_s": (0.1, 10.0),
+    "camera.width": (16, 4096),
+    "camera.height": (16, 4096),
+    "camera.fps": (1.0, 480.0),
+    "camera.buffer_size": (1, 16),
+    "camera.threads": (1, 16),
+    "camera.slots": (2, 64),
+    "fusion.floor_y": (-5.0, 5.0),
+    "fusion.legs_max_age_s": (0.01, 5.0),
+    "fusion.legs_min_confidence": (0.0, 1.0),
+    "fusion.legs_blend_s": (0.0, 5.0),
+    "fusion.smoothing_min_cutoff_hz": (0.01, 100.0),
+    "fusion.smoothing_beta": (0.0, 100.0),
+    "source.replay.speed": (0.0, 1000.0),
+    "record.duration_s": (0.0, 7 * 86400.0),
+    "record.jpeg_quality": (1, 100),
     "source.openvr.retry_max_s": (0.5, 600.0),
     "upper_body.ccd_tol_mm": (0.01, 50.0),
     "upper_body.ccd_max_iter": (1, 1000),
     "upper_body.hold_decay_s": (0.01, 60.0),
-    "source.replay.speed": (0.0, 1000.0),
-    "record.duration_s": (0.0, 7 * 86400.0),
-    "record.jpeg_quality": (1, 100),
 }
 _CHOICES: dict[str, tuple[str, ...]] = {
     "source.kind": ("synthetic", "openvr", "replay"),
     "publish.auth": ("none", "curve", "ip"),
+    "camera.source": ("v4l2", "video"),
+    "camera.background": ("adaptive", "recorded", "none"),
 }
 _INSTANCE_RE = re.compile(r"^[a-z0-9][a-z0-9-]{0,30}$")
 
@@ -266,9 +328,27 @@ def validate(cfg: Config) -> Config:
         raise ConfigError("metrics.port: same as publish.port")
     if cfg.supervisor.restart_backoff_max_s < cfg.supervisor.restart_backoff_s:
         raise ConfigError("supervisor.restart_backoff_max_s: smaller than restart_backoff_s")
-    _validate_trackers(cfg.source.openvr.trackers)
     _validate_session(cfg)
+    _validate_camera(cfg.camera)
+    _validate_trackers(cfg.source.openvr.trackers)
     return cfg
+
+
+def _validate_trackers(entries: list[str]) -> None:
+    from .shm.layouts import MAX_DEVICES, TRACKER_ROLES
+    seen: dict[str, str] = {}
+    for i, e in enumerate(entries):
+        key = f"source.openvr.trackers[{i}]"
+        serial, sep, role = (x.strip() for x in e.partition("="))
+        if not sep or not serial:
+            raise ConfigError(f"{key}: {e!r}: expected \"SERIAL=role\"")
+        if role not in TRACKER_ROLES[1:]:
+            raise ConfigError(f"{key}: role {role!r} is not one of {', '.join(TRACKER_ROLES[1:])}")
+        if serial in seen or role in seen.values():
+            raise ConfigError(f"{key}: serial {serial} or role {role} listed twice")
+        seen[serial] = role
+    if len(entries) > MAX_DEVICES - 3:
+        raise ConfigError(f"source.openvr.trackers: at most {MAX_DEVICES - 3} trackers")
 
 
 def _validate_auth(p: PublishConfig) -> None:
@@ -296,6 +376,20 @@ def _validate_auth(p: PublishConfig) -> None:
                 raise ConfigError(f"publish.allow_ips[{i}]: {ip!r} is not an IP address") from None
 
 
+def _validate_camera(c: CameraConfig) -> None:
+    if c.fourcc and len(c.fourcc) != 4:
+        raise ConfigError(f"camera.fourcc: {c.fourcc!r} must be 4 characters (or \"\" for the driver default)")
+    if c.enabled and c.source == "video" and not c.video_path:
+        raise ConfigError('camera.video_path: required with camera.source = "video"')
+    if c.enabled and c.source == "video" and not Path(c.video_path).is_file():
+        raise ConfigError(f"camera.video_path: {c.video_path} is not a file")
+    if c.enabled and c.background == "recorded" and not Path(c.background_file).is_file():
+        raise ConfigError("camera.background_file: record the empty scene first "
+                          "(`virtooair camera background`), or use camera.background = \"adaptive\"")
+    if c.model_dir and not Path(c.model_dir).is_dir():
+        raise ConfigError(f"camera.model_dir: {c.model_dir} is not a directory")
+
+
 def _validate_session(cfg: Config) -> None:
     if cfg.source.kind == "replay" and not cfg.source.replay.file:
         raise ConfigError('source.replay.file: required when source.kind = "replay" (a session file or "demo")')
@@ -303,23 +397,6 @@ def _validate_session(cfg: Config) -> None:
         raise ConfigError(f"record.fsync: {cfg.record.fsync!r} is not one of chunk, interval, never")
     if cfg.record.camera_codec not in ("jpeg", "png"):
         raise ConfigError(f"record.camera_codec: {cfg.record.camera_codec!r} is not one of jpeg, png")
-
-
-def _validate_trackers(entries: list[str]) -> None:
-    from .shm.layouts import MAX_DEVICES, TRACKER_ROLES
-    seen: dict[str, str] = {}
-    for i, e in enumerate(entries):
-        key = f"source.openvr.trackers[{i}]"
-        serial, sep, role = (x.strip() for x in e.partition("="))
-        if not sep or not serial:
-            raise ConfigError(f"{key}: {e!r}: expected \"SERIAL=role\"")
-        if role not in TRACKER_ROLES[1:]:
-            raise ConfigError(f"{key}: role {role!r} is not one of {', '.join(TRACKER_ROLES[1:])}")
-        if serial in seen or role in seen.values():
-            raise ConfigError(f"{key}: serial {serial} or role {role} listed twice")
-        seen[serial] = role
-    if len(entries) > MAX_DEVICES - 3:
-        raise ConfigError(f"source.openvr.trackers: at most {MAX_DEVICES - 3} trackers")
 
 
 def from_dict(data: dict[str, Any]) -> Config:

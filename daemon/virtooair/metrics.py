@@ -14,7 +14,7 @@ from prometheus_client.core import (CounterMetricFamily, GaugeMetricFamily,
                                     HistogramMetricFamily)
 from prometheus_client.registry import Collector, CollectorRegistry
 
-from .shm.telemetry import BUCKETS, COUNTERS, HISTOGRAMS, State, Telemetry
+from .shm.telemetry import BUCKETS, COUNTERS, HISTOGRAMS, STATUS_NAMES, State, Telemetry
 
 _CLK_TCK = os.sysconf("SC_CLK_TCK") if hasattr(os, "sysconf") else 100
 _PAGE = os.sysconf("SC_PAGE_SIZE") if hasattr(os, "sysconf") else 4096
@@ -30,7 +30,10 @@ _COUNTER_META = {
     "overruns": ("virtooair_ring_overruns_total", "Ring items a slow reader missed (writer lapped it)"),
     "errors": ("virtooair_stage_errors_total", "Recoverable errors inside a stage (bad input, device loss)"),
     "published": ("virtooair_frames_published_total", "Pose frames handed to ZeroMQ"),
-    "dropped": ("virtooair_frames_dropped_total", "Pose frames ZeroMQ refused (send high-water mark reached)"),
+    "dropped": ("virtooair_frames_dropped_total", "Frames a stage let go: ZeroMQ send high-water mark "
+                "(fusion), camera frames skipped to stay current (legs)"),
+    "frames_bad": ("virtooair_camera_frames_bad_total", "Camera frames that were black, overexposed, frozen or invalid"),
+    "person_missing": ("virtooair_camera_person_missing_total", "Usable camera frames without a person found"),
 }
 
 
@@ -91,6 +94,14 @@ class DaemonCollector(Collector):
                 st.add_metric([stage, s.name.lower()], 1.0 if s == state else 0.0)
         yield up
         yield st
+        status = GaugeMetricFamily("virtooair_stage_status", "A stage's own state (1 for the current one)",
+                                   labels=["stage", "status"])
+        for stage, r in rows:
+            names = STATUS_NAMES.get(stage)
+            if names:
+                for i, n in enumerate(names):
+                    status.add_metric([stage, n], 1.0 if int(r["status"]) == i else 0.0)
+        yield status
         cpu = CounterMetricFamily("virtooair_process_cpu_seconds", "CPU time of each daemon process",
                                   labels=["process"])
         rss = GaugeMetricFamily("virtooair_process_resident_memory_bytes", "Resident memory of each daemon process",

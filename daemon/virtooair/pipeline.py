@@ -42,6 +42,11 @@ def rings(cfg: Config) -> list[RingSpec]:
     out = [RingSpec("tracker", layouts.TRACKER_SAMPLE, cfg.rings.tracker_slots)]
     if stage_enabled(cfg):
         out.append(RingSpec("upper", layouts.POSE, cfg.rings.pose_slots))
+    if cfg.camera.enabled:
+        out.append(RingSpec("camera", layouts.camera_frame(cfg.camera.height, cfg.camera.width),
+                            cfg.camera.slots))
+        out.append(RingSpec("legs", layouts.POSE, cfg.rings.pose_slots))
+        out.append(RingSpec("fused", layouts.POSE, cfg.rings.pose_slots))
     return out
 
 
@@ -56,7 +61,15 @@ def _processing_stages(cfg: Config) -> list[StageSpec]:
         out.append(StageSpec("upper_body", "virtooair.stages.upper_body:UpperBodyStage", writes=("upper",),
                              reads=("tracker",)))
         fusion_reads = ("upper", "tracker")
-    out.append(StageSpec("fusion", "virtooair.stages.fusion:FusionStage", writes=(), reads=fusion_reads))
+    if cfg.camera.enabled:
+        out.append(StageSpec("camera", "virtooair.stages.camera:CameraStage", writes=("camera",), reads=()))
+        # legs also reads the published body ("fused") to learn where the camera looks from
+        out.append(StageSpec("legs", "virtooair.stages.legs:LegsStage", writes=("legs",),
+                             reads=("camera", "fused")))
+        fusion_reads = fusion_reads + ("legs",)
+    fusion_writes = ("fused",) if cfg.camera.enabled else ()
+    out.append(StageSpec("fusion", "virtooair.stages.fusion:FusionStage", writes=fusion_writes,
+                         reads=fusion_reads))
     return out
 
 

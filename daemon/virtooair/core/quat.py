@@ -172,21 +172,24 @@ def from_two_vectors(a: ArrayLike, b: ArrayLike) -> F:
     """Shortest-arc rotation taking direction a onto direction b."""
     a = np.asarray(a, dtype=np.float64)
     b = np.asarray(b, dtype=np.float64)
-    a = a / np.maximum(np.linalg.norm(a, axis=-1, keepdims=True), _EPS)
-    b = b / np.maximum(np.linalg.norm(b, axis=-1, keepdims=True), _EPS)
-    d = np.sum(a * b, axis=-1, keepdims=True)
-    c = np.cross(a, b)
-    q = np.concatenate((c, 1.0 + d), axis=-1)
+    a = a / np.maximum(np.sqrt(np.sum(a * a, axis=-1, keepdims=True)), _EPS)
+    b = b / np.maximum(np.sqrt(np.sum(b * b, axis=-1, keepdims=True)), _EPS)
+    ax, ay, az = a[..., 0], a[..., 1], a[..., 2]
+    bx, by, bz = b[..., 0], b[..., 1], b[..., 2]
+    q = np.empty(np.broadcast_shapes(a.shape, b.shape)[:-1] + (4,))
+    q[..., 0] = ay * bz - az * by
+    q[..., 1] = az * bx - ax * bz
+    q[..., 2] = ax * by - ay * bx
+    q[..., 3] = 1.0 + ax * bx + ay * by + az * bz
     # Opposite vectors: rotate 180 degrees about any axis perpendicular to a.
-    opp = (1.0 + d[..., 0]) < 1e-9
+    opp = q[..., 3] < 1e-9
     if np.any(opp):
         ao = np.broadcast_to(a, q.shape[:-1] + (3,))[opp]
         perp = np.cross(ao, np.array([1.0, 0.0, 0.0]))
         weak = np.linalg.norm(perp, axis=-1) < 1e-6
         perp[weak] = np.cross(ao[weak], np.array([0.0, 1.0, 0.0]))
-        q = np.array(q, copy=True)
         q[opp] = np.concatenate((perp, np.zeros(perp.shape[:-1] + (1,))), axis=-1)
-    return normalize(q)
+    return q / np.sqrt(np.sum(q * q, axis=-1, keepdims=True))
 
 
 def dot(a: ArrayLike, b: ArrayLike) -> F:

@@ -20,6 +20,9 @@ _REST = fk.rest_positions()
 ANKLE_REST_HEIGHT = float(_REST[J["left_ankle"], 1] + smpl.PELVIS_HEIGHT)
 TOE_REST_HEIGHT = float(_REST[J["left_foot"], 1] + smpl.PELVIS_HEIGHT)
 SIDES = ("left", "right")
+_LEGS = tuple(J[f"{s}_{n}"] for s in SIDES for n in ("hip", "knee", "ankle", "foot"))
+_LEG_IDX = np.array(_LEGS)
+_LEG_PARENTS = np.array([smpl.PARENTS[j] for j in _LEGS])
 
 
 @dataclass
@@ -74,7 +77,7 @@ class Grounding:
     def __call__(self, root: np.ndarray, local: np.ndarray, t: float) -> tuple[np.ndarray, dict[str, bool]]:
         """Grounded local rotations (24, 4) and which feet are planted."""
         local = quat.normalize(np.array(local, dtype=np.float64, copy=True))
-        gpos, grot = fk.forward_kinematics(root, local, self.offsets)
+        gpos, grot = fk.forward_kinematics(root, local, self.offsets, joints=_LEGS)
         forward = quat.rotate(grot[J["pelvis"]], np.array([0.0, 0.0, 1.0]))
         planted = {}
         for s in SIDES:
@@ -97,7 +100,10 @@ class Grounding:
             # the toe joint keeps its local rotation; everything below is re-derived
             for j in (J[f"{s}_foot"],):
                 grot[j] = quat.mul(grot[ankle], local[j])
-        return quat.canonical(fk.local_from_global(grot)), planted
+        out = local.copy()
+        # only the legs changed: re-derive their local rotations
+        out[_LEG_IDX] = quat.mul(quat.conj(grot[_LEG_PARENTS]), grot[_LEG_IDX])
+        return quat.canonical(out), planted
 
     def _target(self, f: _Foot, ankle: np.ndarray, t: float) -> np.ndarray | None:
         """Where the ankle must be, or None when it is free (in the air, above the floor)."""

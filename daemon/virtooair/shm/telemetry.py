@@ -25,7 +25,13 @@ HISTOGRAMS: Final[tuple[str, ...]] = ("stage", "publish", "camera", "spare")
 """stage: input sample -> this stage's output; publish: sensor sample -> ZeroMQ send;
 camera: camera frame capture -> legs published."""
 MAX_STAGES: Final[int] = 16
-COUNTERS: Final[tuple[str, ...]] = ("frames_in", "frames_out", "overruns", "errors", "published", "dropped")
+COUNTERS: Final[tuple[str, ...]] = ("frames_in", "frames_out", "overruns", "errors", "published", "dropped",
+                                    "frames_bad", "person_missing")
+STATUS_NAMES: Final[dict[str, tuple[str, ...]]] = {
+    # stage -> names of its ``status`` values (exported as virtooair_stage_status{stage,status})
+    "camera": ("closed", "streaming", "reconnecting", "ended", "failed"),
+    "legs": ("ok", "no_person", "lost", "black", "overexposed", "frozen", "invalid", "no_frames"),
+}
 
 
 class State(enum.IntEnum):
@@ -41,6 +47,7 @@ ROW: Final[np.dtype] = np.dtype([
     ("pid", "<u4"),
     ("state", "u1"),
     ("restarts", "<u4"),
+    ("status", "u1"),
     ("heartbeat_ns", "<i8"),
     ("counters", "<u8", (len(COUNTERS),)),
     ("hist_buckets", "<u8", (len(HISTOGRAMS), len(BUCKETS) + 1)),
@@ -125,6 +132,10 @@ class StageStats:
         self._row["state"] = int(state)
         if pid is not None:
             self._row["pid"] = pid
+
+    def set_status(self, stage: str, status: str) -> None:
+        """A stage's own state (STATUS_NAMES[stage]), e.g. the camera reconnecting."""
+        self._row["status"] = STATUS_NAMES[stage].index(status)
 
     def add_restart(self) -> None:
         self._row["restarts"] += 1

@@ -7,6 +7,7 @@ import time
 
 from .. import pipeline
 from ..fusion.inputs import make_input
+from ..fusion.lower_body import LowerBodyFuser
 from ..protocol.v1 import conf_to_u8
 from ..publish.zmq_publisher import BindError, PosePublisher
 from ..shm.ring import segment_name
@@ -14,6 +15,15 @@ from ..shm.telemetry import State, Telemetry
 from .base import Stage, StageConfigError
 
 _STATE_NAMES = {s.value: s.name.lower() for s in State}
+
+
+def write_pose(ring, pose) -> None:
+    """The published pose, for stages that learn from it (the legs stage's camera extrinsics)."""
+    v = ring.claim()
+    v["t_sample"], v["t_out"], v["input_seq"] = pose.t_sample, time.monotonic_ns(), 0
+    v["flags"], v["root"], v["quats"] = pose.flags, pose.root, pose.quats
+    v["src"], v["conf"], v["valid"] = pose.src, pose.conf, 1
+    ring.commit()
 
 
 class FusionStage(Stage):
@@ -28,7 +38,10 @@ class FusionStage(Stage):
         except BindError as e:
             raise StageConfigError(str(e)) from None
         spec = pipeline.stage_spec(self.cfg, self.name)
-        source = make_input({name: self.ring(name) for name in spec.reads})
+        rings = {name: self.ring(name) for name in spec.reads}
+        source = make_input(rings)
+        lower = LowerBodyFuser(self.cfg.fusion, rings.get("legs"))
+        fused = self.ring("fused") if "fused" in spec.writes else None
         tel = Telemetry.attach(segment_name(self.cfg.daemon.instance, "telemetry"))
         status_period = 1e9 / p.status_hz if p.status_hz > 0 else None
         next_status = time.monotonic_ns()
@@ -38,6 +51,9 @@ class FusionStage(Stage):
                 self.stats.heartbeat()
                 if got is not None:
                     missed, pose = got
+                    pose = lower(pose)
+                    if fused is not None:
+                        write_pose(fused, pose)
                     self.stats.inc("frames_in")
                     if missed:
                         self.stats.inc("overruns", missed)

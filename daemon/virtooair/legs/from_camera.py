@@ -1,0 +1,115 @@
+"""One camera frame -> leg rotations: frame quality, background mask, person ROI,
+BlazePose landmarks, lower-body solver.  The legs stage runs this per frame; the
+evaluation on real photographs runs the same code.
+
+States (``LegsEstimate.state``) say why legs are missing — a black, overexposed or
+frozen frame, nobody in view, a person being re-acquired — so the published frame and
+the metrics can show it; nothing here raises for bad images.
+"""
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import cv2
+import numpy as np
+
+from ..shm.telemetry import STATUS_NAMES
+from ..vision import background as bg
+from ..vision.blazepose import BlazePose
+from ..vision.frame_quality import FrameQuality, FrameState
+from ..vision.roi_tracker import RoiTracker, TrackState
+from . import landmarks as lm
+from . import solver
+from .extrinsics import CameraExtrinsics, torso_frame, torso_frame_from_smpl
+
+STATES: tuple[str, ...] = STATUS_NAMES["legs"]
+
+
+@dataclass
+class LegsEstimate:
+    state: str                        # one of STATES
+    local: np.ndarray | None          # (8, 4) SMPL local rotations of smpl.LOWER_BODY, or None
+    confidence: np.ndarray            # (8,)
+    people: int = -1                  # detections this frame (-1: detector not run)
+    box: tuple[float, float, float, float] | None = None
+    timings_ms: dict[str, float] = field(default_factory=dict)
+
+    @property
+    def ok(self) -> bool:
+        return self.state == "ok"
+
+
+class CameraLegs:
+    def __init__(self, model_dir: Path | None = None, threads: int = 1, background: str = "adaptive",
+                 background_file: Path | None = None, min_visibility: float = 0.5) -> None:
+        self.model = BlazePose(model_dir, intra_op_threads=threads)
+        self.tracker = RoiTracker(self.model)
+        self.quality = FrameQuality()
+        self.min_visibility = min_visibility
+        self.empty: bg.EmptySceneModel | None = None
+        self.adaptive: bg.AdaptiveBackground | None = None
+        if background_file is not None and Path(background_file).is_file():
+            self.empty = bg.EmptySceneModel.load(Path(background_file))
+        if background in ("adaptive", "auto"):
+            self.adaptive = bg.AdaptiveBackground("mog2")
+        self._tracked = False
+        self._n = 0
+        self.extrinsics = CameraExtrinsics()
+
+    BG_SCALE = 4            # the adaptive model runs on a 1/4-size image: a box is all we need
+    BG_EVERY_TRACKED = 5    # while the person is tracked, update it every 5th frame only
+
+    def _prior_box(self, frame: np.ndarray) -> tuple[float, float, float, float] | None:
+        """Box of the largest foreground blob (the person, usually), or None.  Only needed
+        when the landmark ROI is lost, but the adaptive model must keep learning."""
+        self._n += 1
+        if self.empty is not None and self.empty.median.shape == frame.shape:
+            if self._tracked:
+                return None
+            m = self.empty.mask(frame)
+            return None if m.box is None else tuple(float(v) for v in m.box)
+        if self.adaptive is None or (self._tracked and self._n % self.BG_EVERY_TRACKED):
+            return None
+        h, w = frame.shape[:2]
+        small = cv2.resize(frame, (w // self.BG_SCALE, h // self.BG_SCALE), interpolation=cv2.INTER_AREA)
+        m = self.adaptive.mask(small, person_tracked=self._tracked)
+        if m.box is None or self._tracked:
+            return None
+        return tuple(float(v) * self.BG_SCALE for v in m.box)
+
+    def __call__(self, frame: np.ndarray, body: tuple[np.ndarray, np.ndarray] | None = None) -> LegsEstimate:
+        """Legs of one frame.  ``body`` = (global joint positions (24, 3), pelvis global
+        rotation (4,)) of the fused avatar at the frame's capture time, when known: it
+        teaches the camera's orientation (legs.extrinsics), after which the pelvis comes
+        from the headset side instead of the 14 cm between the landmark hips."""
+        t0 = time.perf_counter()
+        q = self.quality.check(frame)
+        none = np.zeros(len(solver.LEG_JOINTS))
+        if not q.usable:
+            self.tracker.reset()
+            self._tracked = False
+            return LegsEstimate(q.state.value if q.state is not FrameState.OK else "invalid", None, none)
+        box = self._prior_box(frame)
+        t1 = time.perf_counter()
+        tr = self.tracker.step(frame, box)
+        t2 = time.perf_counter()
+        timings = {"background": (t1 - t0) * 1e3, "pose": (t2 - t1) * 1e3}
+        timings.update(tr.pose.timings_ms if tr.pose is not None else {})
+        if tr.pose is None:
+            self._tracked = False
+            state = "lost" if tr.state is TrackState.LOST else "no_person"
+            return LegsEstimate(state, None, none, tr.people, box, timings)
+        self._tracked = True
+        world, vis = tr.pose.world, tr.pose.visibility
+        pelvis_camera = None
+        if body is not None:
+            gpos, pelvis_world = body
+            torso_vis = float(np.min(vis[[lm.LEFT_HIP, lm.RIGHT_HIP, lm.LEFT_SHOULDER, lm.RIGHT_SHOULDER]]))
+            self.extrinsics.update(torso_frame(world), torso_frame_from_smpl(gpos), torso_vis ** 2)
+            if self.extrinsics.converged:
+                pelvis_camera = self.extrinsics.pelvis_in_camera(pelvis_world)
+        sol = solver.solve(world, vis, pelvis_camera=pelvis_camera)
+        timings["solver"] = (time.perf_counter() - t2) * 1e3
+        return LegsEstimate("ok", sol.local, sol.confidence, tr.people, tuple(tr.pose.roi.bounds()), timings)

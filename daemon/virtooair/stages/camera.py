@@ -1,0 +1,79 @@
+"""Camera stage: one process owning the webcam (or a video file / recorded session),
+writing every frame into the camera ring, with its capture timestamp.
+
+The device may vanish and come back: the source reconnects with backoff and this
+stage keeps heart-beating and reports ``reconnecting``; it never exits for that.
+Frames of another size than configured (a device that ignored the request) are
+resized so the ring layout stays fixed.
+"""
+from __future__ import annotations
+
+import time
+
+import cv2
+import numpy as np
+
+from ..sources.camera_base import CameraSettings, CameraSource, CameraState
+from .base import Stage, StageConfigError
+
+
+def make_camera(cfg) -> CameraSource:
+    c = cfg.camera
+    if c.source == "v4l2":
+        from ..sources.driver_camera import V4L2Camera
+        dev: str | int = int(c.device) if c.device.isdigit() else c.device
+        settings = CameraSettings(device=dev, width=c.width, height=c.height, fps=c.fps, fourcc=c.fourcc,
+                                  buffer_size=c.buffer_size, exposure=c.exposure if c.exposure >= 0 else None,
+                                  focus=c.focus if c.focus >= 0 else None)
+        try:
+            settings.validate()
+        except ValueError as e:
+            raise StageConfigError(str(e)) from None
+        return V4L2Camera(settings)
+    if c.source == "video":
+        from ..sources.driver_video import VideoFileSource
+        return VideoFileSource(c.video_path, loop=c.video_loop, realtime=True)
+    raise StageConfigError(f"camera.source {c.source!r} is not available")
+
+
+class CameraStage(Stage):
+    name = "camera"
+
+    def run(self) -> int:
+        src = make_camera(self.cfg)
+        out = self.ring("camera")
+        h, w = self.cfg.camera.height, self.cfg.camera.width
+        src.open()
+        last_state = None
+        try:
+            while not self.stopping:
+                frame = src.read()
+                self.stats.heartbeat()
+                state = src.state
+                if state != last_state:
+                    self.log.info("camera %s%s", state.value, f": {src.status.message}" if src.status.message else "")
+                    last_state = state
+                self.stats.set_status("camera", state.value)
+                if frame is None:
+                    if state is CameraState.ENDED and not self.cfg.camera.video_loop:
+                        time.sleep(0.1)
+                    else:
+                        time.sleep(min(max(src.retry_in_s, 0.002), 0.1))
+                    continue
+                img = frame.image
+                if img.shape[:2] != (h, w) or img.ndim != 3:
+                    if img.ndim == 2:
+                        img = cv2.cvtColor(img, cv2.COLOR_GRAY2BGR)
+                    img = cv2.resize(img, (w, h), interpolation=cv2.INTER_AREA)
+                v = out.claim()
+                np.copyto(v["pixels"], img)
+                v["t_capture"] = frame.t_capture_ns
+                v["frame_index"] = frame.seq
+                v["flags"] = int(frame.flags)
+                v["height"], v["width"] = h, w
+                out.commit()
+                self.stats.inc("frames_out")
+                self.stats.observe("stage", (time.monotonic_ns() - frame.t_capture_ns) * 1e-9)
+        finally:
+            src.close()
+        return 0

@@ -1,0 +1,98 @@
+"""Legs stage: newest camera frame -> BlazePose -> lower-body rotations -> legs ring.
+
+It always takes the newest frame (older ones are counted as dropped): the avatar wants
+the present, not a backlog.  Frames are read zero-copy and discarded if the camera
+overwrote them while they were processed.
+"""
+from __future__ import annotations
+
+import time
+from pathlib import Path
+
+import numpy as np
+
+from ..core import fk, quat, smpl
+from ..shm.ring import Overrun
+from ..protocol.v1 import Flag, JointSource
+from ..vision.blazepose import ModelMissingError
+from .base import Stage, StageConfigError
+
+LEG = np.array(smpl.LOWER_BODY)
+
+
+def body_at(fused, t_ns: int, search: int = 64) -> tuple[np.ndarray, np.ndarray] | None:
+    """Joint positions and pelvis rotation of the published body nearest before ``t_ns``."""
+    s = fused.write_seq
+    best = None
+    for k in range(s, max(0, s - search), -1):
+        try:
+            r = fused.read(k)
+        except Overrun:
+            break
+        if r is None:
+            break
+        best = r
+        if int(r["t_sample"]) <= t_ns:
+            break
+    if best is None or abs(int(best["t_sample"]) - t_ns) > 100_000_000:
+        return None
+    gpos, grot = fk.forward_kinematics(best["root"], best["quats"])
+    return gpos, grot[0]
+
+
+class LegsStage(Stage):
+    name = "legs"
+
+    def run(self) -> int:
+        from ..legs.from_camera import CameraLegs
+        c = self.cfg.camera
+        try:
+            est = CameraLegs(Path(c.model_dir) if c.model_dir else None, threads=c.threads,
+                             background=c.background, background_file=Path(c.background_file) if c.background_file else None)
+        except (ModelMissingError, OSError, ValueError) as e:
+            raise StageConfigError(f"legs: cannot load the pose model: {e}") from None
+        cam = self.ring("camera")
+        out = self.ring("legs")
+        fused = self.ring("fused")
+        after = cam.write_seq
+        while not self.stopping:
+            self.stats.heartbeat()
+            if not cam.wait_newer(after, 0.2):
+                self.stats.set_status("legs", "no_frames")
+                continue
+            res = cam.latest(copy=False)
+            if res is None:
+                continue
+            if after and res.seq > after + 1:
+                self.stats.inc("dropped", res.seq - after - 1)
+            after = res.seq
+            self.stats.inc("frames_in")
+            rec = res.record
+            t_capture = int(rec["t_capture"])
+            e = est(rec["pixels"], body_at(fused, t_capture))
+            if not cam.still_valid(res.seq):  # lapped while we looked at it
+                self.stats.inc("overruns")
+                continue
+            self.stats.set_status("legs", e.state)
+            if e.state in ("black", "overexposed", "frozen", "invalid"):
+                self.stats.inc("frames_bad")
+            elif not e.ok:
+                self.stats.inc("person_missing")
+            v = out.claim()
+            v[...] = np.zeros((), v.dtype)
+            v["t_sample"] = t_capture
+            v["input_seq"] = res.seq
+            v["quats"] = quat.identity((smpl.NUM_JOINTS,))
+            flags = 0 if e.state in ("black", "overexposed", "frozen", "invalid") else int(Flag.CAMERA_OK)
+            if e.ok:
+                flags |= int(Flag.PERSON_VISIBLE)
+                v["quats"][LEG] = e.local
+                v["conf"][LEG] = e.confidence
+                v["valid"][LEG] = 1
+                v["src"][LEG] = JointSource.CAMERA
+            v["flags"] = flags
+            v["t_out"] = time.monotonic_ns()
+            out.commit()
+            self.stats.inc("frames_out")
+            self.stats.observe("stage", (int(v["t_out"]) - t_capture) * 1e-9)
+        return 0

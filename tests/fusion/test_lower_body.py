@@ -1,0 +1,121 @@
+"""Lower-body fusion: camera legs, loss blending, spine/pelvis placement, grounding."""
+import uuid
+from types import SimpleNamespace
+
+import numpy as np
+import pytest
+
+from virtooair.config import FusionConfig
+from virtooair.core import fk, quat, smpl
+from virtooair.fusion.compose import ComposedPose
+from virtooair.fusion.grounding import ANKLE_REST_HEIGHT
+from virtooair.fusion.lower_body import LEG, LegsTimeline, LowerBodyFuser
+from virtooair.fusion.stance import stance_legs
+from virtooair.protocol.v1 import Flag, JointSource
+from virtooair.shm import layouts
+from virtooair.shm.ring import Ring
+
+J = smpl.J
+
+
+@pytest.fixture
+def legs_ring():
+    r = Ring.create(f"vt_t{uuid.uuid4().hex[:8]}_legs", layouts.POSE, 16)
+    yield r
+    r.unlink()
+    r.close()
+
+
+def upper_pose(t_ns: int, lean: float = 0.3) -> ComposedPose:
+    """An upper-body-only pose (as compose_upper makes without ground truth)."""
+    q = quat.identity((24,))
+    q[0] = quat.from_axis_angle([0, 1, 0], np.pi)
+    q[J["spine3"]] = quat.from_axis_angle([1, 0, 0], lean)  # leaning forward
+    q[J["left_shoulder"]] = quat.from_axis_angle([0, 0, 1], -1.2)
+    src = np.full(24, JointSource.LEARNED_IK, np.uint8)
+    src[LEG] = JointSource.FALLBACK
+    return ComposedPose(t_sample=t_ns, root=np.array([0.1, smpl.PELVIS_HEIGHT - 0.02, 0.3]),
+                        quats=q.astype(np.float32), src=src, conf=np.ones(24), flags=int(Flag.HMD_TRACKED))
+
+
+def write_legs(r: Ring, t_ns: int, legs: np.ndarray, visible: bool = True, conf: float = 0.9) -> None:
+    v = r.claim()
+    v[...] = np.zeros((), v.dtype)
+    v["t_sample"] = t_ns
+    v["quats"][:, 3] = 1
+    v["quats"][LEG] = legs
+    v["valid"][LEG] = 1
+    v["conf"][LEG] = conf
+    v["flags"] = int(Flag.CAMERA_OK | (Flag.PERSON_VISIBLE if visible else 0))
+    r.commit()
+
+
+def test_ground_truth_without_camera_is_untouched():
+    f = LowerBodyFuser(FusionConfig(), None)
+    p = upper_pose(0)
+    p.src[:] = JointSource.GROUND_TRUTH
+    assert f(p) is p
+
+
+def test_spine3_head_and_hands_stay_put_and_feet_on_floor():
+    f = LowerBodyFuser(FusionConfig(), None)
+    p = upper_pose(10**9)
+    g0, r0 = fk.forward_kinematics(p.root, p.quats)
+    out = f(p)
+    g1, r1 = fk.forward_kinematics(out.root, out.quats)
+    for j in ("spine3", "head", "left_wrist", "right_wrist"):
+        assert np.allclose(g0[J[j]], g1[J[j]], atol=1e-5), j
+    assert quat.geodesic_angle(r0[J["spine3"]], r1[J["spine3"]]) < 1e-5
+    # the pelvis is upright with spine3's heading; the spine shares the lean
+    up = quat.rotate(r1[0], [0, 1, 0])
+    assert up[1] > 0.9999
+    assert quat.geodesic_angle(out.quats[J["spine1"]], quat.identity()) > 0.05
+    assert g1[[J["left_ankle"], J["right_ankle"]], 1].min() >= ANKLE_REST_HEIGHT - 1e-4
+    assert out.flags & Flag.LEGS_FALLBACK and (out.src[LEG] == JointSource.FALLBACK).all()
+
+
+def test_camera_legs_used_then_blend_to_stance_when_lost(legs_ring):
+    cfg = FusionConfig(ground_feet=False)
+    f = LowerBodyFuser(cfg, legs_ring)
+    legs = stance_legs()
+    legs[smpl.LOWER_BODY.index(J["left_knee"])] = quat.from_axis_angle([1, 0, 0], 0.8)
+    legs[smpl.LOWER_BODY.index(J["left_hip"])] = quat.from_axis_angle([1, 0, 0], -0.5)
+    t = 10**9
+    for i in range(30):  # 1 s of camera at 30 fps, 3 pose frames per camera frame
+        write_legs(legs_ring, t - 40_000_000, legs)
+        for _ in range(3):
+            out = f(upper_pose(t))
+            t += 11_111_111
+    assert (out.src[LEG] == JointSource.CAMERA).all() and out.flags & Flag.PERSON_VISIBLE
+    assert not out.flags & Flag.LEGS_FALLBACK
+    assert np.all(quat.geodesic_angle(out.quats[LEG], legs) < np.deg2rad(2))
+    # the camera loses the person: within 0.5 s the legs are the stance
+    write_legs(legs_ring, t, legs, visible=False)
+    t_lost = t
+    while t - t_lost < 0.55e9:
+        out = f(upper_pose(t))
+        t += 11_111_111
+    assert out.flags & Flag.LEGS_FALLBACK and (out.src[LEG] == JointSource.FALLBACK).all()
+    assert np.all(quat.geodesic_angle(out.quats[LEG], stance_legs()) < 1e-5)
+
+
+def test_stale_legs_count_as_lost(legs_ring):
+    f = LowerBodyFuser(FusionConfig(ground_feet=False, legs_max_age_s=0.1), legs_ring)
+    write_legs(legs_ring, 0, stance_legs())
+    out = f(upper_pose(int(0.5e9)))
+    assert (out.src[LEG] == JointSource.FALLBACK).all()
+
+
+def test_timeline_extrapolates_at_most_one_interval():
+    tl = LegsTimeline()
+    a = quat.identity((8,))
+    b = quat.from_axis_angle(np.tile([1.0, 0, 0], (8, 1)), np.full(8, 0.1))
+    tl.add(0, a)
+    tl.add(33, b)
+    assert np.allclose(quat.geodesic_angle(tl.at(33), b), 0)
+    assert np.allclose(quat.geodesic_angle(tl.at(50), quat.from_axis_angle(np.tile([1.0, 0, 0], (8, 1)),
+                                                                       np.full(8, 0.1 + 0.1 * 17 / 33))), 0,
+                       atol=1e-9)
+    far = tl.at(10_000)
+    assert np.allclose(quat.geodesic_angle(far, quat.from_axis_angle(np.tile([1.0, 0, 0], (8, 1)),
+                                                                     np.full(8, 0.2))), 0, atol=1e-9)
