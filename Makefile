@@ -34,6 +34,7 @@ run: $(STAMP) ## run the daemon on the embedded default (no VR hardware needed);
 test: test-py test-unity ## run all tests
 
 test-py: $(STAMP)
+	@$(MAKE) --no-print-directory deps-apt APT="prometheus" || echo "prometheus not installed: tests/integration/test_prometheus.py skips"
 	$(PY) -m pytest -q tests
 
 test-unity: $(STAMP) ## C# client tests (mono + NUnit 2.6.4)
@@ -49,6 +50,13 @@ train: $(STAMP) ## train the upper-body IK variants on $(CMU) → models/ik_uppe
 
 eval: $(STAMP) ## Table 1 (upper-body IK) on the CMU test subjects → out/eval/eval_ik.{md,json}
 	$(VENV)/bin/virtooair eval ik --data $(CMU) --subjects 1-30 --out out/eval $(ARGS)
+
+replay: $(STAMP) ## replay the embedded demo session headless, latency report in out/replay.{json,html}
+	$(VENV)/bin/virtooair replay --report out/replay.json $(ARGS)
+
+demo-session: $(STAMP) # re-record the embedded demo session (synthetic source, 10 s)
+	$(VENV)/bin/virtooair record --out daemon/virtooair/data/demo_session.vts --duration 10 --seed 0 --force \
+	  --instance demo-rec --set upper_body.enabled=false $(ARGS)
 
 clean: ## remove the venv and build outputs
 	rm -rf $(VENV) out tests/unity/build

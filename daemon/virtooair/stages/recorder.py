@@ -31,6 +31,23 @@ def session_metadata(cfg: config_mod.Config) -> dict:
     return meta
 
 
+_PRIVATE = ("secret", "key", "allow_ips", "password", "token")
+
+
+def redacted(d: dict) -> dict:
+    """The config as stored in a session: key files, secrets and client addresses are
+    replaced by "<redacted>" so a session can be shared."""
+    out = {}
+    for k, v in d.items():
+        if isinstance(v, dict):
+            out[k] = redacted(v)
+        elif any(p in k for p in _PRIVATE) and v:
+            out[k] = "<redacted>"
+        else:
+            out[k] = v
+    return out
+
+
 def write_camera_record(w: SessionWriter, rec: np.ndarray, codec: str, quality: int) -> None:
     """One camera-ring record (layouts.camera_frame) -> a camera chunk."""
     h, wd = int(rec["height"]), int(rec["width"])
@@ -54,7 +71,7 @@ class RecorderStage(Stage):
         try:
             w: SessionWriter | None = SessionWriter(self._path(), session_metadata(self.cfg), fsync=rc.fsync,
                                                     overwrite=rc.overwrite)
-            w.write_config(config_mod.to_dict(self.cfg))
+            w.write_config(redacted(config_mod.to_dict(self.cfg)))
         except RecordingError as e:
             raise StageConfigError(str(e)) from None
         self.log.info("recording to %s", w.path)

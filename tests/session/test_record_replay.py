@@ -1,0 +1,181 @@
+"""record -> replay through the real daemon processes: round trip, determinism of two
+replays, the latency report and its budget exit code, bad files, and a recording that
+hits a write error while the pipeline keeps running."""
+import json
+import os
+import resource
+import signal
+import subprocess
+import sys
+import time
+import uuid
+
+import numpy as np
+import pytest
+
+import harness
+from virtooair.protocol import v1
+from virtooair.session import load
+from virtooair.session import format as fmt
+
+pytestmark = pytest.mark.timeout(120)
+ENV = {**os.environ, "PYTHONUNBUFFERED": "1"}
+
+
+def _cli(*args, timeout=90, **kw):
+    return subprocess.run([sys.executable, "-m", "virtooair", *args], capture_output=True, text=True,
+                          timeout=timeout, env=ENV, **kw)
+
+
+def _ports():
+    return ["--instance", "t-" + uuid.uuid4().hex[:8], "--zmq-port", str(harness.free_port()),
+            "--metrics-port", str(harness.free_port())]
+
+
+@pytest.fixture(scope="module")
+def recorded(tmp_path_factory):
+    path = tmp_path_factory.mktemp("rec") / "synthetic.vts"
+    r = _cli("record", "--out", str(path), "--duration", "1.5", *_ports())
+    assert r.returncode == 0, r.stderr
+    return path, r
+
+
+def test_record_synthetic_session(recorded):
+    path, r = recorded
+    s = load(path)
+    assert s.warnings == [], s.warnings
+    assert 120 <= len(s.samples) <= 150  # 1.5 s at 90 Hz
+    assert s.end["reason"] == "duration reached" and s.end["tracker_samples"] == len(s.samples)
+    assert s.metadata["source"] == "synthetic" and s.metadata["rate_hz"] == 90.0
+    assert s.config["source"]["kind"] == "synthetic" and s.calibrations
+    dt = np.diff(s.samples["t_sample"]) * 1e-9
+    assert abs(np.median(dt) - 1 / 90) < 1e-3
+    assert (s.samples["has_gt"] == 1).all()
+    assert "tracker samples" in r.stderr
+    # the file exists now: recording again is refused (exit 2), with --force it is not
+    r2 = _cli("record", "--out", str(path), "--duration", "0.1", *_ports())
+    assert r2.returncode == 2 and "exists" in r2.stderr
+
+
+def _replay_frames(path, *extra):
+    """Run a replay while subscribed; the frames it published and the CLI result."""
+    ports = _ports()
+    sub = harness.Subscriber(int(ports[3]))
+    try:
+        proc = subprocess.Popen([sys.executable, "-m", "virtooair", "replay", str(path), *ports, *extra],
+                                stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=ENV)
+        poses = []
+        while proc.poll() is None:
+            p, _ = sub.frames(0.2)
+            poses += p
+        p, _ = sub.frames(0.3)
+        poses += p
+        out, err = proc.communicate(timeout=30)
+    finally:
+        sub.close()
+    return proc.returncode, out, err, poses
+
+
+def _content(f: v1.PoseFrame):
+    # everything but the timestamps and seq
+    return (f.root.tobytes(), f.quats.tobytes(), f.src.tobytes(), f.conf.tobytes(), f.flags,
+            tuple(sorted((k, v.tobytes()) for k, v in f.trackers.items())))
+
+
+def test_two_replays_publish_identical_frames(recorded):
+    path, _ = recorded
+    n = len(load(path).samples)
+    runs = []
+    for _ in range(2):
+        code, out, err, poses = _replay_frames(path, "--speed", "max")
+        assert code == 0, err
+        assert all(f.flags & v1.Flag.REPLAY for f in poses)
+        # DEGRADED frames are the fusion stage's timing fallback (upper body late), not replayed data
+        runs.append([_content(f) for f in poses if not f.flags & v1.Flag.DEGRADED])
+    assert len(runs[0]) == n and len(runs[1]) == n, (len(runs[0]), len(runs[1]), n)
+    assert runs[0] == runs[1]
+
+
+def test_replay_report_and_budget_exit_code(recorded, tmp_path):
+    path, _ = recorded
+    n = len(load(path).samples)
+    rep = tmp_path / "r.json"
+    code, out, err, poses = _replay_frames(path, "--speed", "4", "--report", str(rep),
+                                           "--budget", "p99=10s,dropped=100000")
+    assert code == 0, err
+    d = json.loads(rep.read_text())
+    e2e = d["end_to_end"]["sample_to_publish_ms"]
+    assert d["run"]["samples_injected"] == n
+    # every published frame reached the report's subscriber and is in the numbers
+    assert e2e["n"] == d["run"]["frames_published"] == d["run"]["frames_received"] == len(poses)
+    assert 0 < e2e["p50"] <= e2e["p90"] <= e2e["p99"] <= e2e["max"]
+    assert d["budget"]["ok"] and {"tracking", "fusion"} <= set(d["stages"])
+    # at 4x a slow stage may skip samples (its policy when behind); the report must say so
+    skipped = n - sum(1 for f in poses if not f.flags & v1.Flag.DEGRADED)
+    assert d["dropped"]["not_published"] >= 0 and d["dropped"]["ring_overruns"] >= skipped
+    # 4x speed: the replay took about a quarter of the recording
+    assert d["run"]["wall_s"] < load(path).duration_s / 2
+    html = rep.with_suffix(".html").read_text()
+    assert html.startswith("<!doctype html>") and "<svg" in html and "<polyline" in html and "<rect" in html
+    assert "http" not in html.replace('xmlns="http://www.w3.org/2000/svg"', "")  # no external assets
+    assert "sample -> publish" in out and "p99" in out
+    # a budget nobody meets: exit code 3, named in the message
+    code, out, err, _ = _replay_frames(path, "--speed", "max", "--budget", "p99=1ns")
+    assert code == 3, err
+    assert "EXCEEDED" in out and "p99=1ns" in err
+
+
+def test_replay_bad_inputs(recorded, tmp_path):
+    path, _ = recorded
+    data = path.read_bytes()
+    newer = tmp_path / "newer.vts"
+    import struct, zlib
+    head = struct.pack("<8sHH", fmt.MAGIC, 7, 0)
+    newer.write_bytes(head + struct.pack("<I", zlib.crc32(head)) + data[16:])
+    r = _cli("replay", str(newer), *_ports())
+    assert r.returncode == 2 and "newer virtooair" in r.stderr
+    r = _cli("replay", str(tmp_path / "missing.vts"), *_ports())
+    assert r.returncode == 2 and "not found" in r.stderr
+    r = _cli("replay", str(path), "--speed", "fast", *_ports())
+    assert r.returncode == 2 and "--speed" in r.stderr
+    r = _cli("replay", str(path), "--budget", "p99=1", *_ports())
+    assert r.returncode == 2 and "unit" in r.stderr
+    # cut by a crash: replays what is complete, says so
+    cut = tmp_path / "cut.vts"
+    cut.write_bytes(data[: len(data) * 2 // 3 + 7])
+    n = len(load(cut).samples)
+    code, out, err, poses = _replay_frames(cut, "--speed", "max", "--set", "upper_body.enabled=false")
+    assert code == 0, err
+    assert "file ends inside" in err
+    assert len(poses) == n
+
+
+def test_write_error_stops_recording_not_the_pipeline(tmp_path):
+    out = tmp_path / "big.vts"
+    limit = 48 * 1024  # RLIMIT_FSIZE: writes past it fail with EFBIG (Python ignores SIGXFSZ)
+    ports = _ports()
+    log = tmp_path / "log.txt"
+    with open(log, "wb") as lf:
+        # small rings: the shared-memory segments must fit under the file-size limit too
+        proc = subprocess.Popen([sys.executable, "-m", "virtooair", "record", "--out", str(out), *ports,
+                                 "--set", "rings.tracker_slots=16", "--set", "rings.pose_slots=16"],
+                                stdout=lf, stderr=subprocess.STDOUT, env=ENV,
+                                preexec_fn=lambda: resource.setrlimit(resource.RLIMIT_FSIZE, (limit, limit)))
+    sub = harness.Subscriber(int(ports[3]))
+    try:
+        deadline = time.monotonic() + 30
+        while ("recording stopped" not in log.read_text() and time.monotonic() < deadline
+               and proc.poll() is None):
+            sub.frames(0.2)
+        assert "recording stopped" in log.read_text(), log.read_text()
+        poses, _ = sub.frames(1.0)
+        assert len(poses) >= 60, "the pipeline must keep publishing after the recording stopped"
+        assert proc.poll() is None
+    finally:
+        sub.close()
+        proc.send_signal(signal.SIGTERM)
+        proc.wait(10)
+    assert proc.returncode == 0, log.read_text()
+    s = load(out)
+    assert 10 < len(s.samples) and out.stat().st_size <= limit
+    assert any("no end marker" in w or "file ends inside" in w for w in s.warnings)
