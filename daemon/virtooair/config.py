@@ -108,7 +108,9 @@ class CameraConfig:
     video_path: str = ""
     video_loop: bool = True
     background: str = "adaptive"
-    """adaptive (MOG2, learns while running) | recorded (needs background_file) | none."""
+    """adaptive (MOG2, learns while running) | recorded (background_file) | startup (the
+    first ``startup_background_s`` of frames, nobody in view) | none."""
+    startup_background_s: float = 2.0
     background_file: str = ""
     """Empty-scene model from `virtooair camera background` (used when it exists)."""
     model_dir: str = ""
@@ -223,6 +225,7 @@ _RANGES: dict[str, tuple[float, float]] = {
     "camera.buffer_size": (1, 16),
     "camera.threads": (1, 16),
     "camera.slots": (2, 64),
+    "camera.startup_background_s": (0.2, 60.0),
     "fusion.floor_y": (-5.0, 5.0),
     "fusion.legs_max_age_s": (0.01, 5.0),
     "fusion.legs_min_confidence": (0.0, 1.0),
@@ -241,7 +244,7 @@ _CHOICES: dict[str, tuple[str, ...]] = {
     "source.kind": ("synthetic", "openvr", "replay"),
     "publish.auth": ("none", "curve", "ip"),
     "camera.source": ("v4l2", "video"),
-    "camera.background": ("adaptive", "recorded", "none"),
+    "camera.background": ("adaptive", "recorded", "startup", "none"),
 }
 _INSTANCE_RE = re.compile(r"^[a-z0-9][a-z0-9-]{0,30}$")
 

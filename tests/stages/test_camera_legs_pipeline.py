@@ -74,3 +74,25 @@ def test_black_video_degrades_to_stance_without_crashing(tmp_path):
     assert all(f.flags & v1.Flag.LEGS_FALLBACK for f in poses[-50:])
     assert "Traceback" not in log, log
     assert d.proc.returncode == 0
+
+
+def test_camera_commands_record_background_and_probe(tmp_path):
+    import subprocess
+    import sys
+    from virtooair.vision.background import EmptySceneModel
+    video = _video(tmp_path / "empty.avi", [np.full((480, 640, 3), 100, np.uint8)] * 20)
+    common = ["--set", 'camera.source="video"', "--set", f'camera.video_path="{video}"']
+    out = tmp_path / "bg.npz"
+    r = subprocess.run([sys.executable, "-m", "virtooair", "camera", "background", "--delay", "0",
+                        "--out", str(out), *common], capture_output=True, text=True, timeout=60)
+    assert r.returncode == 0, r.stderr
+    m = EmptySceneModel.load(out)
+    assert m.median.shape == (480, 640, 3)
+    r = subprocess.run([sys.executable, "-m", "virtooair", "camera", "probe", *common],
+                       capture_output=True, text=True, timeout=60)
+    assert r.returncode == 0 and "640x480" in r.stdout, r.stdout + r.stderr
+    t0 = time.monotonic()
+    r = subprocess.run([sys.executable, "-m", "virtooair", "camera", "probe", "--seconds", "1",
+                        "--set", 'camera.device="/dev/video99"'], capture_output=True, text=True, timeout=60)
+    assert r.returncode == 1 and "not present" in r.stdout + r.stderr
+    assert time.monotonic() - t0 < 30

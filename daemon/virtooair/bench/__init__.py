@@ -11,7 +11,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-MODULES: tuple[str, ...] = ("ring", "pipeline", "idle", "vision")
+MODULES: tuple[str, ...] = ("ring", "pipeline", "idle", "vision", "camera")
 
 
 @dataclass
@@ -33,6 +33,8 @@ class Result:
     extra: dict = field(default_factory=dict)
 
     def stats(self) -> dict:
+        if "quantiles" in self.extra:  # computed elsewhere (e.g. from a histogram)
+            return dict(self.extra["quantiles"])
         s = np.asarray(self.samples, dtype=np.float64)
         if s.size == 0:
             return {"n": 0}

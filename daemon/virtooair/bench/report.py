@@ -21,7 +21,7 @@ def to_dict(results: list[Result]) -> dict:
     for r in results:
         st = r.stats()
         d = {"group": r.group, "name": r.name, "unit": r.unit, **st, "target": r.target,
-             "target_ok": r.target_ok, **r.extra}
+             "target_ok": r.target_ok, **{k: v for k, v in r.extra.items() if k != "quantiles"}}
         if r.baseline and (r.group, r.baseline) in by_name and st.get("n"):
             b = by_name[(r.group, r.baseline)].stats()
             if b.get("n") and st["median"] > 0 and st["p99"] > 0:

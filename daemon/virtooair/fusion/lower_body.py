@@ -65,6 +65,9 @@ class LowerBodyFuser:
         self._legs_flags = 0
         self._legs_conf = np.zeros(len(LEG))
         self._legs_t = 0
+        self.new_legs_t: int | None = None
+        """Capture time of a camera estimate used for the first time by the last call."""
+        self._used_t = 0
 
     def _poll_legs(self) -> None:
         if self.legs is None:
@@ -95,6 +98,9 @@ class LowerBodyFuser:
                  and self._legs_flags & Flag.PERSON_VISIBLE
                  and float(self._legs_conf.min()) >= self.cfg.legs_min_confidence)
         legs = self.smooth(self.timeline.at(t), t * 1e-9) if fresh else None
+        self.new_legs_t = None
+        if fresh and self._legs_t != self._used_t:
+            self.new_legs_t = self._used_t = self._legs_t
         if not fresh:
             self.smooth.reset()
         shown, w = self.blend(legs, t * 1e-9)

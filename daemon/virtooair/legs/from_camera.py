@@ -61,6 +61,10 @@ class CameraLegs:
     BG_SCALE = 4            # the adaptive model runs on a 1/4-size image: a box is all we need
     BG_EVERY_TRACKED = 5    # while the person is tracked, update it every 5th frame only
 
+    def learn_empty_scene(self, frames: list[np.ndarray]) -> None:
+        """Use these frames (nobody in view) as the paper's recorded background."""
+        self.empty = bg.EmptySceneModel.record(frames)
+
     def _prior_box(self, frame: np.ndarray) -> tuple[float, float, float, float] | None:
         """Box of the largest foreground blob (the person, usually), or None.  Only needed
         when the landmark ROI is lost, but the adaptive model must keep learning."""

@@ -17,8 +17,8 @@ import numpy as np
 from .ring import open_segment, unlink_segment
 
 BUCKETS: Final[tuple[float, ...]] = (
-    10e-6, 20e-6, 50e-6, 100e-6, 200e-6, 500e-6, 1e-3, 2e-3, 5e-3, 10e-3, 20e-3, 50e-3,
-    0.1, 0.25, 1.0,
+    10e-6, 20e-6, 50e-6, 100e-6, 200e-6, 500e-6, 1e-3, 2e-3, 5e-3, 10e-3, 15e-3, 20e-3,
+    25e-3, 30e-3, 40e-3, 50e-3, 75e-3, 0.1, 0.25, 1.0,
 )
 _EDGES: Final[np.ndarray] = np.array(BUCKETS)
 HISTOGRAMS: Final[tuple[str, ...]] = ("stage", "publish", "camera", "spare")

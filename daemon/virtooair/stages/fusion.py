@@ -60,6 +60,8 @@ class FusionStage(Stage):
                     t_pub = pub.send_pose(pose.t_sample, pose.root, pose.quats, pose.src,
                                           conf_to_u8(pose.conf), pose.flags, pose.trackers)
                     self.stats.observe("publish", (t_pub - pose.t_sample) * 1e-9)
+                    if lower.new_legs_t is not None:  # camera frame capture -> its legs published
+                        self.stats.observe("camera", (t_pub - lower.new_legs_t) * 1e-9)
                     self.stats.observe("stage", (t_pub - pose.t_sample) * 1e-9)
                     self.stats.inc("published")
                 now = time.monotonic_ns()

@@ -43,6 +43,26 @@ def body_at(fused, t_ns: int, search: int = 64) -> tuple[np.ndarray, np.ndarray]
 class LegsStage(Stage):
     name = "legs"
 
+    def _learn_background(self, est, cam, after: int) -> int:
+        """The first seconds of frames are the empty scene (the user steps in later)."""
+        frames: list[np.ndarray] = []
+        end = time.monotonic() + self.cfg.camera.startup_background_s
+        self.log.info("recording the empty scene for %.1f s: stay out of the camera's view",
+                      self.cfg.camera.startup_background_s)
+        while time.monotonic() < end and not self.stopping:
+            self.stats.heartbeat()
+            res = cam.next(after, timeout_s=0.2)
+            if res is not None:
+                after = res.seq
+                frames.append(np.array(res.record["pixels"]))
+        if len(frames) >= 3:
+            est.learn_empty_scene(frames)
+            self.log.info("empty scene learnt from %d frames", len(frames))
+        else:
+            self.log.warning("only %d frames while learning the empty scene; using the adaptive model",
+                             len(frames))
+        return after
+
     def run(self) -> int:
         from ..legs.from_camera import CameraLegs
         c = self.cfg.camera
@@ -55,6 +75,8 @@ class LegsStage(Stage):
         out = self.ring("legs")
         fused = self.ring("fused")
         after = cam.write_seq
+        if c.background == "startup":
+            after = self._learn_background(est, cam, after)
         while not self.stopping:
             self.stats.heartbeat()
             if not cam.wait_newer(after, 0.2):

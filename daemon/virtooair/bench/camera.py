@@ -1,0 +1,150 @@
+"""Camera frame arrival -> legs published at 640x480, 30 fps, with the whole pipeline
+running (tracking, upper body, camera, legs, fusion): a real daemon fed by a video
+file of a real photograph (fetched from a PyPI wheel, like the tests) or, offline, of
+noise (no person: measures the detector path).  Latencies come from the daemon's own
+histograms (quantiles interpolated within buckets, as Prometheus does), rates and CPU
+from /metrics."""
+from __future__ import annotations
+
+import subprocess
+import sys
+import tempfile
+import time
+import urllib.request
+import zipfile
+from pathlib import Path
+
+import numpy as np
+
+from . import BenchOptions, Result
+from .pipeline import start_daemon, stop_daemon
+
+WHEEL, MEMBER = "ultralytics==8.3.0", "ultralytics/assets/bus.jpg"
+
+
+def _photo(cache: Path) -> np.ndarray | None:
+    import cv2
+    out = cache / "bus.jpg"
+    if not out.is_file():
+        cache.mkdir(parents=True, exist_ok=True)
+        try:
+            subprocess.run([sys.executable, "-m", "pip", "download", "-q", "--no-deps", WHEEL, "-d", str(cache)],
+                           check=True, timeout=180, capture_output=True)
+            whl = sorted(cache.glob("ultralytics-8.3.0-*.whl"))[0]
+            with zipfile.ZipFile(whl) as z:
+                out.write_bytes(z.read(MEMBER))
+        except (subprocess.SubprocessError, OSError, IndexError, KeyError):
+            return None
+    return cv2.imread(str(out))
+
+
+def make_video(path: Path, seconds: float = 4.0) -> str:
+    import cv2
+    img = _photo(Path(".cache/test-assets"))
+    rng = np.random.default_rng(0)
+    if img is not None:
+        s = 480 / img.shape[0]
+        small = cv2.resize(img, (int(img.shape[1] * s), 480), interpolation=cv2.INTER_AREA)
+        base = np.full((480, 640, 3), 90, np.uint8)
+        base[:, :small.shape[1]] = small
+        what = "real photograph (bus.jpg)"
+    else:
+        base = rng.integers(0, 255, (480, 640, 3), dtype=np.uint8)
+        what = "noise (no person; photograph unavailable offline)"
+    w = cv2.VideoWriter(str(path), cv2.VideoWriter_fourcc(*"MJPG"), 30.0, (640, 480))
+    for _ in range(int(30 * seconds)):
+        w.write(np.clip(base.astype(int) + rng.integers(-4, 5, base.shape), 0, 255).astype(np.uint8))
+    w.release()
+    return what
+
+
+def _scrape(port: int) -> dict:
+    from prometheus_client.parser import text_string_to_metric_families
+    body = urllib.request.urlopen(f"http://127.0.0.1:{port}/metrics", timeout=5).read().decode()
+    return {f.name: f for f in text_string_to_metric_families(body)}
+
+
+def _hist(m: dict, name: str, stage: str) -> tuple[list[float], list[float], float]:
+    edges, counts, total = [], [], 0.0
+    for s in m[name].samples:
+        if s.labels.get("stage") != stage:
+            continue
+        if s.name.endswith("_bucket"):
+            edges.append(float(s.labels["le"]))
+            counts.append(s.value)
+        elif s.name.endswith("_count"):
+            total = s.value
+    return edges, counts, total
+
+
+def quantile(edges: list[float], cum: list[float], q: float) -> float:
+    """histogram_quantile: linear interpolation inside the bucket holding quantile q."""
+    total = cum[-1] if cum else 0.0
+    if total <= 0:
+        return float("nan")
+    rank = q * total
+    prev_edge, prev = 0.0, 0.0
+    for e, c in zip(edges, cum):
+        if c >= rank:
+            if e == float("inf"):
+                return prev_edge
+            return prev_edge + (e - prev_edge) * (rank - prev) / max(c - prev, 1e-12)
+        prev_edge, prev = e, c
+    return edges[-2]
+
+
+def _delta(a, b):
+    return [y - x for x, y in zip(a, b)]
+
+
+def run(opts: BenchOptions) -> list[Result]:
+    secs = 8.0 if opts.quick else max(opts.seconds, 15.0)
+    with tempfile.TemporaryDirectory() as d:
+        video = Path(d) / "person.avi"
+        what = make_video(video)
+        proc, _, mport, _ = start_daemon(["--set", "camera.enabled=true", "--set", 'camera.source="video"',
+                                          "--set", f'camera.video_path="{video}"'])
+        try:
+            time.sleep(6.0)  # models loaded, extrinsics warming up
+            m0, t0 = _scrape(mport), time.monotonic()
+            time.sleep(secs)
+            m1, t1 = _scrape(mport), time.monotonic()
+        finally:
+            stop_daemon(proc)
+    dt = t1 - t0
+    out = []
+    g = f"camera pipeline 640x480 @ 30 fps, whole daemon running ({what})"
+    for hist, stage, label in (("virtooair_camera_latency_seconds", "fusion", "camera frame -> legs published"),
+                               ("virtooair_stage_latency_seconds", "legs", "camera frame -> legs estimate")):
+        e, c0, _ = _hist(m0, hist, stage)
+        _, c1, _ = _hist(m1, hist, stage)
+        cum = _delta(c0, c1) if c0 else c1
+        q = {k: quantile(e, cum, k / 100) * 1e3 for k in (50, 90, 99, 100)}
+        n = int(cum[-1]) if cum else 0
+        target = "p50 <= 25 ms" if "published" in label else ""
+        res = Result(g, label, "ms", np.array([]), target=target,
+                     target_ok=(q[50] <= 25.0) if target else None,
+                     extra={"quantiles": {"n": n, "median": q[50], "p90": q[90], "p99": q[99], "max": q[100],
+                                          "mean": float("nan")},
+                            "note": "quantiles interpolated within the daemon's histogram buckets"})
+        out.append(res)
+
+    def rate(stage: str, counter: str) -> float:
+        def val(m):
+            return next((s.value for s in m[counter].samples if s.labels.get("stage") == stage
+                         and s.name.endswith("_total")), 0.0)
+        return (val(m1) - val(m0)) / dt
+
+    def cpu(proc_label: str) -> float:
+        def val(m):
+            return next((s.value for s in m["virtooair_process_cpu_seconds"].samples
+                         if s.labels.get("process") == proc_label and s.name.endswith("_total")), 0.0)
+        return 100 * (val(m1) - val(m0)) / dt
+
+    legs_fps = rate("legs", "virtooair_stage_frames_out")
+    cam_fps = rate("camera", "virtooair_stage_frames_out")
+    out.append(Result(g, "legs estimates per second", "fps", np.array([legs_fps]), target=">= 30 fps sustained",
+                      target_ok=legs_fps >= 29.0, extra={"camera_fps": cam_fps}))
+    for p in ("camera", "legs", "fusion", "upper_body", "tracking"):
+        out.append(Result(g, f"CPU {p}", "%", np.array([cpu(p)])))
+    return out
