@@ -76,6 +76,10 @@ class FakeIVRSystem:
         d = self.rt.devices.get(deviceIndex)
         return openvr.TrackedDeviceClass_Invalid if d is None else d.cls
 
+    def isTrackedDeviceConnected(self, deviceIndex):
+        d = self.rt.devices.get(deviceIndex)
+        return d is not None and d.connected
+
     def getControllerRoleForTrackedDeviceIndex(self, deviceIndex):
         d = self.rt.devices.get(deviceIndex)
         return openvr.TrackedControllerRole_Invalid if d is None else d.role

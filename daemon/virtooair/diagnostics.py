@@ -1,0 +1,293 @@
+"""What `virtooair doctor` checks: each check returns Findings (status, what, what to do).
+
+A finding is ``required`` when the configured pipeline cannot work without it (the
+OpenVR runtime for ``source.kind = "openvr"``, the IK model for the upper-body stage,
+the camera for ``camera.enabled``, free ports always); doctor's exit code is 1 iff a
+required finding failed.  Everything is probed read-only: SteamVR is opened as a
+background app and shut down again, ports are bound and released, models are loaded
+into a throwaway onnxruntime session.
+"""
+from __future__ import annotations
+
+import contextlib
+import ctypes
+import hashlib
+import os
+import socket
+import sys
+import tempfile
+from dataclasses import dataclass, field
+from pathlib import Path
+from types import ModuleType
+from typing import Any
+
+from . import calibration as calib
+from .upper.paths import model_path, models_dir, stage_enabled
+
+OK, WARN, FAIL, INFO = "ok", "warn", "FAIL", "info"
+
+
+@dataclass
+class Finding:
+    section: str
+    status: str                 # ok | warn | FAIL | info
+    message: str
+    fix: str = ""
+    required: bool = False
+    details: list[str] = field(default_factory=list)
+
+    def to_dict(self) -> dict:
+        return {"section": self.section, "status": self.status, "message": self.message, "fix": self.fix,
+                "required": self.required, "details": self.details}
+
+
+# ---- OpenVR -----------------------------------------------------------------------
+@contextlib.contextmanager
+def _captured_stderr():
+    """The OpenVR client library prints its reasons to the C stderr: collect them instead."""
+    lines: list[str] = []
+    sys.stderr.flush()
+    try:
+        saved = os.dup(2)
+    except OSError:
+        yield lines
+        return
+    with tempfile.TemporaryFile() as tmp:
+        os.dup2(tmp.fileno(), 2)
+        try:
+            yield lines
+        finally:
+            try:
+                ctypes.CDLL(None).fflush(None)
+            except (OSError, AttributeError):
+                pass
+            os.dup2(saved, 2)
+            os.close(saved)
+            tmp.seek(0)
+            lines += tmp.read().decode(errors="replace").splitlines()
+
+
+_INIT_ADVICE = {
+    "InitError_Init_PathRegistryNotFound": "SteamVR is not installed for this user: install Steam and SteamVR "
+                                           "and start SteamVR once",
+    "InitError_Init_InstallationNotFound": "SteamVR is not installed: install Steam and SteamVR",
+    "InitError_Init_InstallationCorrupt": "the SteamVR installation is broken: verify it in Steam",
+    "InitError_Init_NoServerForBackgroundApp": "SteamVR is installed but not running: start SteamVR",
+    "InitError_Init_HmdNotFound": "SteamVR runs but finds no headset: check the headset's cables / link box "
+                                  "and the USB devices below",
+    "InitError_Init_HmdNotFoundPresenceFailed": "SteamVR finds no headset: check cables / link box",
+    "InitError_Init_VRClientDLLNotFound": "the SteamVR client library is missing: reinstall SteamVR",
+}
+
+
+def check_openvr(cfg: Any, vr: ModuleType | None = None) -> list[Finding]:
+    need = cfg.source.kind == "openvr"
+    if vr is None:
+        try:
+            import openvr as vr
+        except Exception as e:       # package missing or its native library fails to load
+            return [Finding("OpenVR", FAIL if need else WARN, f"the openvr package cannot be imported: {e}",
+                            "pip install openvr (it is a run-time dependency)", need)]
+    try:
+        with _captured_stderr() as said:
+            system = vr.init(vr.VRApplication_Background)
+    except vr.error_code.OpenVRError as e:
+        name = type(e).__name__
+        return [Finding("OpenVR", FAIL if need else INFO, f"SteamVR not available ({name})",
+                        _INIT_ADVICE.get(name, "start SteamVR and check its status window") +
+                        ("" if need else " (only needed with --source openvr)"), need,
+                        [f"openvr: {line}" for line in said if line.strip()])]
+    try:
+        details = []
+        counts = {"hmd": 0, "controller": 0, "tracker": 0}
+        names = {vr.TrackedDeviceClass_HMD: "headset", vr.TrackedDeviceClass_Controller: "controller",
+                 vr.TrackedDeviceClass_GenericTracker: "tracker",
+                 vr.TrackedDeviceClass_TrackingReference: "base station"}
+        roles = {vr.TrackedControllerRole_LeftHand: "left", vr.TrackedControllerRole_RightHand: "right"}
+        for i in range(vr.k_unMaxTrackedDeviceCount):
+            cls = int(system.getTrackedDeviceClass(i))
+            if cls == vr.TrackedDeviceClass_Invalid:
+                continue
+            try:
+                serial = system.getStringTrackedDeviceProperty(i, vr.Prop_SerialNumber_String)
+            except vr.error_code.OpenVRError:
+                serial = "?"
+            extra = ""
+            if cls == vr.TrackedDeviceClass_Controller:
+                extra = " " + roles.get(int(system.getControllerRoleForTrackedDeviceIndex(i)), "no hand yet")
+                counts["controller"] += 1
+            elif cls == vr.TrackedDeviceClass_HMD:
+                counts["hmd"] += 1
+            elif cls == vr.TrackedDeviceClass_GenericTracker:
+                counts["tracker"] += 1
+            connected = "" if system.isTrackedDeviceConnected(i) else " (not connected)"
+            details.append(f"#{i} {names.get(cls, f'class {cls}')}{extra} serial {serial}{connected}")
+    finally:
+        try:
+            vr.shutdown()
+        except Exception:
+            pass
+    out = [Finding("OpenVR", OK, "SteamVR is running", details=details)]
+    if counts["hmd"] == 0:
+        out.append(Finding("OpenVR", FAIL if need else WARN, "SteamVR sees no headset",
+                           "connect the headset (link box power, USB, HDMI/DP) and wait for SteamVR to show it",
+                           need))
+    if counts["controller"] < 2:
+        out.append(Finding("OpenVR", FAIL if need else WARN, f"SteamVR sees {counts['controller']} of 2 controllers",
+                           "switch the controllers on (hold the system button) and pair them in SteamVR",
+                           need))
+    configured = {e.partition("=")[0].strip() for e in cfg.source.openvr.trackers}
+    seen = {d.split("serial ")[1].split(" ")[0] for d in details if " tracker " in f" {d} "}
+    for s in sorted(configured - seen):
+        out.append(Finding("OpenVR", WARN, f"configured tracker {s} is not seen by SteamVR",
+                           "switch it on and pair it, or remove it from source.openvr.trackers"))
+    for s in sorted(seen - configured):
+        out.append(Finding("OpenVR", INFO, f"tracker {s} has no role and is ignored",
+                           f'add "{s}=hip" (or another role) to source.openvr.trackers to publish it'))
+    return out
+
+
+# ---- USB HID ------------------------------------------------------------------------
+def check_hid(cfg: Any, enum=None) -> list[Finding]:
+    from .sources.hid_discovery import enumerate_vive
+    devs, problem = enumerate_vive(enum)
+    if problem:
+        return [Finding("USB (HID)", WARN, problem, "install hidapi (pip install hidapi)")]
+    if not devs:
+        return [Finding("USB (HID)", WARN if cfg.source.kind == "openvr" else INFO,
+                        "no HTC (0bb4) or Valve (28de) HID devices",
+                        "plug in the headset's link box and the controllers' Watchman dongles; on Linux "
+                        "non-root access needs the udev rules of the steam-devices package")]
+    return [Finding("USB (HID)", OK, f"{len(devs)} Vive-family device(s)", details=[d.describe() for d in devs])]
+
+
+# ---- cameras ------------------------------------------------------------------------
+def v4l2_devices(dev_dir: Path = Path("/dev"), sys_dir: Path = Path("/sys/class/video4linux")) -> list[tuple[str, str, bool]]:
+    """(device path, name, accessible) for every /dev/video*."""
+    out = []
+    for p in sorted(dev_dir.glob("video*"), key=lambda x: (len(x.name), x.name)):
+        try:
+            name = (sys_dir / p.name / "name").read_text().strip()
+        except OSError:
+            name = "?"
+        out.append((str(p), name, os.access(p, os.R_OK | os.W_OK)))
+    return out
+
+
+def check_cameras(cfg: Any, dev_dir: Path = Path("/dev"), sys_dir: Path = Path("/sys/class/video4linux")) -> list[Finding]:
+    cam = getattr(cfg, "camera", None)
+    need = bool(cam is not None and getattr(cam, "enabled", False) and getattr(cam, "source", "v4l2") == "v4l2")
+    devs = v4l2_devices(dev_dir, sys_dir)
+    if not devs:
+        return [Finding("Cameras (V4L2)", FAIL if need else INFO, "no /dev/video* devices",
+                        "plug in a USB webcam (UVC); in a container pass --device /dev/video0" +
+                        ("" if need else " (only needed with camera.enabled)"), need)]
+    out = [Finding("Cameras (V4L2)", OK, f"{len(devs)} video device(s)",
+                   details=[f"{p}: {n}" + ("" if ok else " (no permission)") for p, n, ok in devs])]
+    if not any(ok for _, _, ok in devs):
+        out.append(Finding("Cameras (V4L2)", FAIL if need else WARN, "no video device is accessible",
+                           "add your user to the 'video' group and log in again", need))
+    return out
+
+
+# ---- models -------------------------------------------------------------------------
+def _sha256(path: Path) -> str:
+    h = hashlib.sha256()
+    with open(path, "rb") as f:
+        for chunk in iter(lambda: f.read(1 << 20), b""):
+            h.update(chunk)
+    return h.hexdigest()
+
+
+def check_model(section: str, path: Path, required: bool, what: str, ik: bool = False) -> Finding:
+    if not path.is_file():
+        return Finding(section, FAIL if required else WARN, f"{what}: {path} is missing",
+                       "restore it from git (git checkout -- models/) or rebuild it (make train for the IK)",
+                       required)
+    digest = _sha256(path)
+    try:
+        if ik:
+            from .ik.onnx_model import IKModel
+            m = IKModel(path, warmup=1)
+            desc = f"{m.variant} variant, {m.input_frame} frame"
+        else:
+            import onnxruntime as ort
+            sess = ort.InferenceSession(str(path), providers=["CPUExecutionProvider"])
+            desc = f"inputs {[i.name for i in sess.get_inputs()]}"
+    except Exception as e:          # onnxruntime / IKModelError: the file is unusable
+        return Finding(section, FAIL if required else WARN, f"{what}: {path} cannot be loaded: {e}",
+                       "the file is corrupt or from another version: git checkout -- models/, or make train",
+                       required, [f"sha256 {digest}"])
+    return Finding(section, OK, f"{what}: {path.name} loads ({desc})", details=[f"sha256 {digest}", str(path)])
+
+
+def check_models(cfg: Any) -> list[Finding]:
+    ub = cfg.upper_body
+    need_ik = ub.enabled and cfg.source.kind == "openvr"
+    out = [check_model("Models", model_path(ub.model), need_ik, "upper-body IK", ik=True)]
+    if ub.enabled and not stage_enabled(cfg):
+        out[-1].fix = (out[-1].fix + "; until then " if out[-1].fix else "") + \
+            "the synthetic source publishes ground truth without the learned upper body"
+    cam = getattr(cfg, "camera", None)
+    need_cam = bool(cam is not None and getattr(cam, "enabled", False))
+    cdir = Path(cam.model_dir) if cam is not None and getattr(cam, "model_dir", "") else models_dir()
+    for name in ("pose_detection.onnx", "pose_landmark_full.onnx"):
+        out.append(check_model("Models", cdir / name, need_cam, f"camera pose model ({name})"))
+    return out
+
+
+# ---- ports --------------------------------------------------------------------------
+def _port_free(host: str, port: int) -> str | None:
+    fam = socket.AF_INET6 if ":" in host else socket.AF_INET
+    with socket.socket(fam, socket.SOCK_STREAM) as s:
+        try:
+            s.bind((host, port))
+        except OSError as e:
+            return e.strerror or str(e)
+    return None
+
+
+def check_ports(cfg: Any) -> list[Finding]:
+    out = []
+    items = [("ZeroMQ publisher", cfg.publish.host, cfg.publish.port, "publish.port / --zmq-port")]
+    if cfg.metrics.enabled:
+        items.append(("Prometheus metrics", cfg.metrics.host, cfg.metrics.port, "metrics.port / --metrics-port"))
+    for what, host, port, key in items:
+        err = _port_free(host, port)
+        if err is None:
+            out.append(Finding("Ports", OK, f"{what} {host}:{port} is free"))
+        else:
+            out.append(Finding("Ports", FAIL, f"{what} {host}:{port} is not free ({err})",
+                               f"a daemon may already run (`virtooair listen` shows it); stop it or set {key}",
+                               True))
+    return out
+
+
+# ---- calibration --------------------------------------------------------------------
+def check_calibration(cfg: Any) -> list[Finding]:
+    path = calib.resolve_path(cfg.calibration.file, cfg.daemon.user)
+    live = cfg.source.kind == "openvr"
+    if not path.exists():
+        return [Finding("Calibration", WARN if live else INFO, f"no calibration for user {cfg.daemon.user!r} ({path})",
+                        "run `virtooair calibrate` with SteamVR running (or, while the daemon runs, stand in "
+                        "a T-pose and hold both triggers for 1 s); until then the default arm span is used")]
+    try:
+        c = calib.load(path)
+    except calib.CalibrationError as e:
+        return [Finding("Calibration", FAIL if live else WARN, str(e), "run `virtooair calibrate` again", live)]
+    return [Finding("Calibration", OK, f"arm span {c.arm_span:.3f} m, head height {c.head_height:.3f} m",
+                    details=[str(path), f"measured {c.measured_at or '?'} ({c.source or '?'})"])]
+
+
+def run_all(cfg: Any) -> list[Finding]:
+    out: list[Finding] = []
+    for check in (check_openvr, check_hid, check_cameras, check_models, check_ports, check_calibration):
+        try:
+            out += check(cfg)
+        except Exception as e:      # a broken probe must not hide the other checks
+            out.append(Finding(check.__name__.removeprefix("check_"), WARN, f"check failed: {e!r}"))
+    return out
+
+
+def exit_code(findings: list[Finding]) -> int:
+    return 1 if any(f.required and f.status == FAIL for f in findings) else 0
