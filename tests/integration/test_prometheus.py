@@ -6,12 +6,14 @@ import shutil
 import signal
 import subprocess
 import time
+import urllib.error
 import urllib.parse
 import urllib.request
 
 import pytest
 
 import harness
+from conftest import ROOT
 
 pytestmark = pytest.mark.timeout(120)
 PROMETHEUS = shutil.which("prometheus") or ("/usr/bin/prometheus" if shutil.os.path.exists("/usr/bin/prometheus")
@@ -22,6 +24,8 @@ def _get(url: str, timeout: float = 5.0) -> tuple[int, bytes]:
     try:
         with urllib.request.urlopen(url, timeout=timeout) as r:
             return r.status, r.read()
+    except urllib.error.HTTPError as e:
+        return e.code, e.read()
     except OSError:
         return 0, b""
 
@@ -46,6 +50,33 @@ def _wait_value(port: int, q: str, ok, timeout: float) -> float:
                 return last
         time.sleep(0.5)
     raise AssertionError(f"{q}: last value {last}")
+
+
+def _check_dashboard(port: int) -> None:
+    """Every query of the Grafana dashboard is valid PromQL on this Prometheus, and the
+    panels about the pose stream show data."""
+    dash = json.loads((ROOT / "docker" / "grafana" / "dashboards" / "virtooair.json").read_text())
+    with_data = 0
+    for panel in dash["panels"]:
+        for t in panel["targets"]:
+            status, body = _get(f"http://127.0.0.1:{port}/api/v1/query?" + urllib.parse.urlencode({"query": t["expr"]}))
+            assert status == 200, (panel["title"], t["expr"], body[:300])
+            res = json.loads(body)["data"]["result"]
+            with_data += bool(res)
+            if "published" in t["expr"] or "publish_latency" in t["expr"] or "stage_up" in t["expr"]:
+                assert res, (panel["title"], t["expr"])
+    assert with_data >= 10
+
+
+def _check_readme_documents(metrics_text: str) -> None:
+    """Every metric family the daemon exports has a row in README.md's Metrics table."""
+    import re
+    from prometheus_client.parser import text_string_to_metric_families
+    readme = (ROOT / "README.md").read_text()
+    documented = {t.removesuffix("_total") for t in re.findall(r"virtooair_\w+", readme)}
+    documented |= {("virtooair_stage" + t).removesuffix("_total") for t in re.findall(r"`(_\w+)`", readme)}
+    exported = {f.name.removesuffix("_total") for f in text_string_to_metric_families(metrics_text)}
+    assert exported and exported <= documented, f"not in README: {sorted(exported - documented)}"
 
 
 @pytest.fixture
@@ -105,6 +136,8 @@ scrape_configs:
         assert published < later <= direct
         states = _query(port, 'virtooair_stage_up')
         assert {r["metric"]["stage"] for r in states} >= {"tracking", "fusion"}
+        _check_dashboard(port)
+        _check_readme_documents(body)
     finally:
         prom.send_signal(signal.SIGTERM)
         try:

@@ -65,6 +65,10 @@ def main(args: argparse.Namespace) -> int:
         return 2
     if cfg.daemon.instance == "default":  # do not collide with a daemon running beside the replay
         cfg.daemon.instance = "replay"
+    if cfg.publish.send_hwm == config.PublishConfig.send_hwm:
+        # Live, a slow client must lose frames rather than stall us; headless at --speed max the
+        # report's own subscriber must get every frame, so queue instead.
+        cfg.publish.send_hwm = 100_000
     if args.print_config:
         print(config.to_toml(cfg), end="")
         return 0

@@ -1,0 +1,30 @@
+# virtooair daemon image: `docker build -f docker/Dockerfile -t virtooair .` from the repository root.
+# No Docker engine runs on the project's machines: this file is linted in `make test` (hadolint), not built.
+
+FROM python:3.11-slim-bookworm AS build
+WORKDIR /src
+COPY daemon/ daemon/
+RUN pip wheel --no-cache-dir --wheel-dir /wheels ./daemon
+
+FROM python:3.11-slim-bookworm
+LABEL org.opencontainers.image.title="virtooair" \
+      org.opencontainers.image.description="Real-time full-body SMPL avatar tracking daemon (Vive + webcam)" \
+      org.opencontainers.image.licenses="Apache-2.0"
+# Non-root; in the video group so --device /dev/video0 is readable.
+RUN groupadd --system --gid 10001 virtooair \
+    && useradd --system --uid 10001 --gid virtooair --groups video --create-home virtooair
+COPY --from=build /wheels /wheels
+RUN pip install --no-cache-dir /wheels/*.whl && rm -rf /wheels
+# The ONNX models (upper-body IK, BlazePose) and their model cards travel with the image.
+COPY models/*.onnx models/*.md models/NOTICE.blazepose.txt /opt/virtooair/models/
+COPY LICENSE NOTICE /opt/virtooair/
+ENV VIRTOOAIR_MODELS=/opt/virtooair/models \
+    PYTHONUNBUFFERED=1
+USER 10001:10001
+WORKDIR /home/virtooair
+# 5556 ZeroMQ pose stream, 9108 Prometheus /metrics (both loopback by default: use host networking).
+EXPOSE 5556 9108
+HEALTHCHECK --interval=15s --timeout=5s --start-period=30s --retries=3 \
+    CMD ["python", "-c", "import urllib.request; urllib.request.urlopen('http://127.0.0.1:9108/metrics', timeout=4)"]
+ENTRYPOINT ["virtooair"]
+CMD ["run"]
