@@ -62,15 +62,15 @@ _OFF = smpl.DEFAULT_OFFSETS
 _J = smpl.J
 _TORSO = (_J["spine1"], _J["spine2"], _J["spine3"])
 _UP = np.array([0.0, 1.0, 0.0])
+_LIFT = _OFF[_J["spine1"]] + _OFF[_J["spine2"]] + _OFF[_J["spine3"]]
+_TORSO_OFF = _OFF[list(_TORSO)]
 
 
 def _spine3_world(root: np.ndarray, quats: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """World position and rotation of spine3 from a pose's root and torso rotations."""
-    g, p = quats[0].astype(np.float64), np.asarray(root, np.float64)
-    for j in _TORSO:
-        p = p + quat.rotate(g, _OFF[j])
-        g = quat.mul(g, quats[j])
-    return p, g
+    """World pose of spine3 in an upper-stage record: its torso below spine3 is the rigid
+    stand-in of ``upper.solver`` (pelvis = spine3's world rotation, spine1..3 identity)."""
+    g = quats[0].astype(np.float64)
+    return np.asarray(root, np.float64) + quat.rotate(g, _LIFT), g
 
 
 def compose_upper(sample: np.ndarray | None, upper: np.ndarray) -> ComposedPose:
@@ -100,13 +100,9 @@ def compose_upper(sample: np.ndarray | None, upper: np.ndarray) -> ComposedPose:
         # Stand upright under the torso, facing where the chest faces.
         quats[0] = heading(quat.mul(s3_rot, np.array([0.0, 1.0, 0.0, 0.0])))
         flags |= Flag.LEGS_FALLBACK
-    g = quats[0]
-    off = np.zeros(3)
-    for j in _TORSO[:2]:
-        off = off + quat.rotate(g, _OFF[j])
-        g = quat.mul(g, quats[j])
-    off = off + quat.rotate(g, _OFF[_J["spine3"]])
-    root = s3_pos - off
+    g1 = quat.mul(quats[0], quats[_J["spine1"]])
+    g = quat.mul(g1, quats[_J["spine2"]])
+    root = s3_pos - quat.rotate(np.stack((quats[0], g1, g)), _TORSO_OFF).sum(axis=0)
     quats[_J["spine3"]] = quat.mul(quat.conj(g), s3_rot)
     v = upper["valid"].astype(bool)
     v[_J["spine3"]] = False

@@ -43,6 +43,8 @@ _LIFT = smpl.DEFAULT_OFFSETS[J["spine1"]] + smpl.DEFAULT_OFFSETS[J["spine2"]] + 
 _MAX_ABS_POS = 100.0          # m: anything farther from the play-area origin is garbage
 _UNIT_TOL = 0.1               # |q| within 1 ± this is renormalised; beyond it the pose is rejected
 CCD_CHANGED_RAD = 1e-3        # a joint CCD moved more than this is reported as CCD, else LEARNED_IK
+_COS_HALF_CHANGED = math.cos(CCD_CHANGED_RAD / 2)
+_CCD_JOINTS = [J["neck"], *ARM_JOINTS["left"][:3], *ARM_JOINTS["right"][:3]]
 
 
 def _rest_hand_in_hmd() -> dict[str, tuple[np.ndarray, np.ndarray]]:
@@ -66,14 +68,15 @@ REST_HAND_IN_HMD = _rest_hand_in_hmd()
 
 def check_device(pos: np.ndarray, rot: np.ndarray) -> tuple[np.ndarray, np.ndarray] | None:
     """(pos, unit rot) if the device pose is usable, else None (NaN/inf, absurd, zero/non-unit q)."""
-    if not (np.all(np.isfinite(pos)) and np.all(np.isfinite(rot))):
+    p, q = pos.tolist(), rot.tolist()           # plain floats: this runs 3x per frame
+    if not all(math.isfinite(v) and abs(v) <= _MAX_ABS_POS for v in p):
         return None
-    if float(np.max(np.abs(pos))) > _MAX_ABS_POS:
+    if not all(math.isfinite(v) for v in q):
         return None
-    n = math.sqrt(float(rot @ rot))
+    n = math.sqrt(q[0] * q[0] + q[1] * q[1] + q[2] * q[2] + q[3] * q[3])
     if abs(n - 1.0) > _UNIT_TOL:
         return None
-    return np.asarray(pos, np.float64), np.asarray(rot, np.float64) / n
+    return np.array(p), np.array(q) / n
 
 
 @dataclass
@@ -190,9 +193,9 @@ class UpperBodySolver:
         src = out["src"]
         src[:] = S.FALLBACK
         src[J["spine3"]] = S.LEARNED_IK
-        moved = quat.geodesic_angle(ub.local, net_local) > CCD_CHANGED_RAD
-        for j in (J["neck"],) + tuple(ARM_JOINTS["left"][:3]) + tuple(ARM_JOINTS["right"][:3]):
-            src[j] = S.CCD if moved[j] else S.LEARNED_IK
+        # |q1·q2| = cos(angle / 2): moved by more than CCD_CHANGED_RAD → reported as CCD.
+        moved = np.abs(np.sum(ub.local[_CCD_JOINTS] * net_local[_CCD_JOINTS], axis=-1)) < _COS_HALF_CHANGED
+        src[_CCD_JOINTS] = np.where(moved, S.CCD, S.LEARNED_IK)
         src[J["head"]] = S.HEADSET
         for s in SIDES:
             src[J[f"{s}_wrist"]] = src[J[f"{s}_hand"]] = S.CONTROLLER

@@ -1,0 +1,156 @@
+"""Upper-body stage benchmarks: the IK network, CCD, one whole solve, and the live
+daemon (sample → upper-body result → published at 90 Hz with every stage running).
+
+Baselines in the same run: CCD from a relaxed start pose (what the network saves it),
+and the daemon without the upper-body stage (ground truth published straight from the
+sample) for the end-to-end latency.
+"""
+from __future__ import annotations
+
+import time
+
+import numpy as np
+
+from ..ik import assemble, ccd, features
+from ..ik import chain as ch
+from ..ik.onnx_model import IKModel
+from ..shm import layouts
+from ..shm.ring import Ring, RingError, segment_name
+from ..sources.driver_synthetic import SyntheticSource
+from ..upper.paths import model_path
+from ..upper.solver import UpperBodySolver
+from . import BenchOptions, Result
+from .pipeline import collect, start_daemon, stop_daemon
+
+G_NET = "upper body: IK network (onnxruntime, 1 thread, batch 1)"
+G_CCD = "upper body: CCD per arm (from the network's pose)"
+G_SOLVE = "upper body: one sample in-process (inputs + network + assembly + CCD)"
+G_LIVE = "upper body: live daemon at 90 Hz (synthetic source, all stages)"
+
+
+def _samples(n: int, seed: int = 0) -> list[np.ndarray]:
+    src = SyntheticSource(seed)
+    out = []
+    for _ in range(n):
+        r = np.zeros((), layouts.TRACKER_SAMPLE)
+        src.read(r, 0)
+        src.idle()
+        out.append(r)
+    return out
+
+
+def bench_network(model: IKModel, recs: list[np.ndarray]) -> list[Result]:
+    xs = [features.build_inputs(r["dev_pos"][0], r["dev_rot"][0], r["dev_pos"][1], r["dev_pos"][2],
+                                float(r["arm_span"]), model.input_frame)[0].reshape(1, -1) for r in recs]
+    raw, pred = np.empty(len(xs)), np.empty(len(xs))
+    for i, x in enumerate(xs):
+        t0 = time.perf_counter_ns()
+        model.run(x)
+        t1 = time.perf_counter_ns()
+        model.predict(x[0])
+        t2 = time.perf_counter_ns()
+        raw[i], pred[i] = (t1 - t0) * 1e-3, (t2 - t1) * 1e-3
+    p50 = float(np.median(raw))
+    return [Result(G_NET, "session.run (10 → 32)", "us", raw, target="p50 <= 30 us", target_ok=p50 <= 30.0),
+            Result(G_NET, "predict (+ checks, reshape)", "us", pred)]
+
+
+def bench_ccd(model: IKModel, recs: list[np.ndarray]) -> list[Result]:
+    t_net, t_rest, res_net, res_rest, it_net = [], [], [], [], []
+    unconverged = unreachable = 0
+    for r in recs:
+        x, h = features.build_inputs(r["dev_pos"][0], r["dev_rot"][0], r["dev_pos"][1], r["dev_pos"][2],
+                                     float(r["arm_span"]), model.input_frame)
+        t = assemble.device_targets(r["dev_pos"][0], r["dev_rot"][0], r["dev_pos"][1:3], r["dev_rot"][1:3])
+        ub = assemble.from_network(model.predict(x), h, t)
+        for side, c in assemble.ARMS.items():
+            idx = list(c.joints)
+            t0 = time.perf_counter_ns()
+            a = ccd.solve(c, ub.spine3_pos, ub.spine3_rot, ub.local[idx], t.wrist_pos[side])
+            t1 = time.perf_counter_ns()
+            b = ccd.solve(c, ub.spine3_pos, ub.spine3_rot, ch.rest_bent(c), t.wrist_pos[side])
+            t2 = time.perf_counter_ns()
+            t_net.append((t1 - t0) * 1e-3)
+            t_rest.append((t2 - t1) * 1e-3)
+            res_net.append(a.residual * 1e3)
+            res_rest.append(b.residual * 1e3)
+            it_net.append(a.iterations)
+            unconverged += a.reachable and not a.converged
+            unreachable += not a.reachable
+    t_net_a = np.array(t_net)
+    p99 = float(np.percentile(t_net_a, 99))
+    rn = np.array(res_net)
+    return [
+        Result(G_CCD, "CCD from the network's pose", "us", t_net_a, target="p99 <= 100 us", target_ok=p99 <= 100.0,
+               baseline="CCD from a relaxed pose",
+               extra={"iterations_median": float(np.median(it_net)), "iterations_max": int(np.max(it_net)),
+                      "not_converged": int(unconverged), "unreachable": int(unreachable), "arms": len(t_net)}),
+        Result(G_CCD, "CCD from a relaxed pose", "us", np.array(t_rest)),
+        Result(G_CCD, "final residual (network start)", "mm", rn, target="<= 1 mm when reachable",
+               target_ok=bool(np.mean(rn <= 1.0) >= 0.99)),
+        Result(G_CCD, "final residual (relaxed start)", "mm", np.array(res_rest)),
+    ]
+
+
+def bench_solve(model: IKModel, recs: list[np.ndarray]) -> list[Result]:
+    solver = UpperBodySolver(model)
+    out = np.zeros((), layouts.POSE)
+    for r in recs[:30]:
+        solver.solve(r, out)
+    ts = np.empty(len(recs))
+    for i, r in enumerate(recs):
+        t0 = time.perf_counter_ns()
+        solver.solve(r, out)
+        ts[i] = (time.perf_counter_ns() - t0) * 1e-6
+    return [Result(G_SOLVE, "solve (whole upper body)", "ms", ts)]
+
+
+def _upper_ring_latency(instance: str) -> np.ndarray:
+    try:
+        ring = Ring.attach(segment_name(instance, "upper"), layouts.POSE)
+    except RingError:
+        return np.array([])
+    try:
+        w = ring.write_seq
+        lat = []
+        for s in range(max(1, w - ring.slots + 2), w + 1):
+            rec = ring.read(s)
+            if rec is not None and rec["valid"].any():
+                lat.append((int(rec["t_out"]) - int(rec["t_sample"])) * 1e-6)
+        return np.array(lat)
+    finally:
+        ring.close()
+
+
+def bench_live(secs: float) -> list[Result]:
+    out: list[Result] = []
+    proc, zport, _, _ = start_daemon(["--set", "upper_body.enabled=false"])
+    try:
+        base, _, _, _ = collect(zport, secs, warmup=2.0)
+    finally:
+        stop_daemon(proc)
+    proc, zport, _, instance = start_daemon()
+    try:
+        pub, _, gaps, n = collect(zport, secs, warmup=4.0)     # model load + warm-up
+        upper = _upper_ring_latency(instance)
+    finally:
+        stop_daemon(proc)
+    p99 = float(np.percentile(pub, 99)) if pub.size else float("inf")
+    out.append(Result(G_LIVE, "sample -> upper-body result (ring)", "ms", upper))
+    out.append(Result(G_LIVE, "sample -> published, with upper body", "ms", pub, target="p99 <= 1 ms",
+                      target_ok=p99 <= 1.0, baseline="sample -> published, ground truth only",
+                      extra={"seq_gaps": gaps, "frames_per_s": n / secs}))
+    out.append(Result(G_LIVE, "sample -> published, ground truth only", "ms", base))
+    return out
+
+
+def run(opts: BenchOptions) -> list[Result]:
+    path = model_path("ik_upper.onnx")
+    model = IKModel(path, warmup=200)
+    n = 300 if opts.quick else min(opts.samples, 1500)
+    recs = _samples(n)
+    results = bench_network(model, recs)
+    results += bench_ccd(model, recs[: max(50, n // 3)])
+    results += bench_solve(model, recs)
+    results += bench_live(5.0 if opts.quick else opts.seconds)
+    return results
