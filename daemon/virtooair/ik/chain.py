@@ -14,6 +14,7 @@ from typing import Final
 import numpy as np
 
 from ..core import quat, smpl
+from . import scalar as s
 
 HINGE_AXIS: Final[dict[str, np.ndarray]] = {"left": np.array([0.0, -1.0, 0.0]),
                                             "right": np.array([0.0, 1.0, 0.0])}
@@ -59,6 +60,44 @@ def forward(chain: Chain, base_pos: np.ndarray, base_rot: np.ndarray,
         g = quat.mul(g, local[i])
         rot[i] = g
         pos[i + 1] = pos[i] + quat.rotate(g, chain.offsets[i])
+    return pos, rot
+
+
+@dataclass(frozen=True)
+class ScalarChain:
+    """A chain's constants as float tuples, for the scalar solvers (``scalar_chain``)."""
+    root_offset: s.Vec
+    offsets: tuple[s.Vec, ...]
+    hinge: dict[int, s.Vec]
+
+
+_SCALAR: dict[int, tuple[Chain, ScalarChain]] = {}
+
+
+def scalar_chain(c: Chain) -> ScalarChain:
+    """``c`` as tuples, built once per Chain object."""
+    hit = _SCALAR.get(id(c))
+    if hit is not None and hit[0] is c:
+        return hit[1]
+    sc = ScalarChain(s.vec(c.root_offset), tuple(s.vec(o) for o in c.offsets),
+                     {i: s.unit(s.vec(a)) for i, a in c.hinge.items()})
+    if len(_SCALAR) > 64:               # chains are module constants; this only bounds tests
+        _SCALAR.clear()
+    _SCALAR[id(c)] = (c, sc)            # holding c keeps its id from being reused
+    return sc
+
+
+def forward_scalar(sc: ScalarChain, base_pos: s.Vec, base_rot: s.Quat,
+                   local: list[s.Quat]) -> tuple[list[s.Vec], list[s.Quat]]:
+    """``forward`` on tuples: joint positions (k+1) and global rotations (k)."""
+    p = s.add(base_pos, s.rotate(base_rot, sc.root_offset))
+    pos, rot = [p], []
+    g = base_rot
+    for q, off in zip(local, sc.offsets):
+        g = s.mul(g, q)
+        rot.append(g)
+        p = s.add(p, s.rotate(g, off))
+        pos.append(p)
     return pos, rot
 
 
