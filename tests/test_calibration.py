@@ -134,3 +134,17 @@ def test_calibrate_guided_times_out_without_steamvr():
     cal = guided(config.from_dict({}), 3.0, vr=fv.make_module(rt), clock=lambda: clock[0], write=out.append,
                  sleep=lambda s: clock.__setitem__(0, clock[0] + int(s * 1e9)))
     assert cal is None and "waiting for SteamVR" in "".join(out) and rt.inits >= 2
+
+
+def test_daemon_source_loads_calibration_or_refuses_a_bad_file(tmp_path):
+    from virtooair.sources.driver_openvr import load_user_calibration
+    from virtooair.stages.base import StageConfigError
+    p = tmp_path / "c.json"
+    cfg = config.from_dict({"source": {"kind": "openvr"}, "calibration": {"file": str(p)}})
+    assert load_user_calibration(cfg) == (None, p)                   # none yet: default span, not fatal
+    calib.save(calib.Calibration(1.8, 1.7), p)
+    cal, path = load_user_calibration(cfg)
+    assert cal.arm_span == 1.8 and path == p
+    p.write_text('{"format": "virtooair-calibration-1", "arm_span_m": 0.4, "head_height_m": 1.7}')
+    with pytest.raises(StageConfigError, match="1.2–2.3"):
+        load_user_calibration(cfg)
