@@ -17,6 +17,9 @@ reachable target is met in one sweep.  Without it the damped collar crawled towa
 such targets and 18 % of the network-started arms on the CMU test frames ran all 40
 sweeps, ending up to 4 cm off (``ccd_reference`` keeps that first version).
 
+The elbow's reach is that of its current rotation (the network's may swing a little off
+the hinge, which shortens the straight arm); when only the pure hinge reaches, the
+off-hinge part is dropped (the wrist's own rotation comes from the controller anyway).
 A target beyond the chain's reach (collar bone + the elbow's longest reach) is not
 chased: the arm is set straight toward it (elbow flexion removed, shoulder aimed) and
 the result is flagged ``reachable=False``.
@@ -206,6 +209,15 @@ def solve(c: ch.Chain, base_pos: np.ndarray, base_rot: np.ndarray, local0: np.nd
     # Reach from the first joint that moves the end effector's distance (the collar's
     # own position is fixed by the base).
     reach, geoms = _max_reach(sc, local)
+    if s.dist(t, pos[0]) > reach - 1e-6 and sc.hinge:
+        # The network's elbow may carry some swing off the hinge, which shortens the
+        # straight arm; if the target needs that length, keep only the hinge flexion.
+        hinged = [s.from_axis_angle(sc.hinge[i], s.twist_angle(q, sc.hinge[i])) if i in sc.hinge else q
+                  for i, q in enumerate(local)]
+        reach_h, geoms_h = _max_reach(sc, hinged)
+        if s.dist(t, pos[0]) <= reach_h - 1e-6:
+            local, reach, geoms = hinged, reach_h, geoms_h
+            pos, rot = ch.forward_scalar(sc, bp, br, local)
     if s.dist(t, pos[0]) > reach - 1e-6:
         local = _straighten(sc, bp, br, local, t)
         pos, _ = ch.forward_scalar(sc, bp, br, local)
