@@ -48,6 +48,7 @@ WINDOW_S = 10.0
 class Accumulator:
     pos_camera: dict[str, list[np.ndarray]] = field(default_factory=lambda: {k: [] for k in JOINT_TYPES})
     pos_fused: dict[str, list[np.ndarray]] = field(default_factory=lambda: {k: [] for k in JOINT_TYPES})
+    pos_stage: dict[str, list[np.ndarray]] = field(default_factory=lambda: {k: [] for k in JOINT_TYPES})
     rot: dict[str, list[np.ndarray]] = field(default_factory=lambda: {k: [] for k in JOINT_TYPES})
     conf: dict[str, list[np.ndarray]] = field(default_factory=lambda: {k: [] for k in JOINT_TYPES})
     frames: int = 0
@@ -67,6 +68,7 @@ def evaluate_motion(root: np.ndarray, local: np.ndarray, rng: np.random.Generato
     local = quat.normalize(local)
     pts, gpos, grot = syn.body_points(root, local, offsets)
     win = max(1, int(round(WINDOW_S * fps)))
+    stage = _StageFusion(fps)
     for s in range(0, len(root), win):
         sl = slice(s, min(len(root), s + win))
         fwd = quat.rotate(grot[s, 0], np.array([0.0, 0.0, 1.0]))
@@ -91,17 +93,58 @@ def evaluate_motion(root: np.ndarray, local: np.ndarray, rng: np.random.Generato
         for i, j in enumerate(solver.LEG_JOINTS):
             est[:, j] = fused.local[:, i]
         p_fus, _ = fk.forward_kinematics(root[sl], est, offsets)
+        p_stage = stage.run(root[sl], local[sl], grot[sl], world, vis, r_cw, s)
         sol = fused
         for kind in JOINT_TYPES:
             ids = _joint_ids(kind)
             acc.pos_camera[kind].append(np.linalg.norm(p_cam[:, ids] - gpos[sl][:, ids], axis=-1)[in_view])
             acc.pos_fused[kind].append(np.linalg.norm(p_fus[:, ids] - gpos[sl][:, ids], axis=-1)[in_view])
+            acc.pos_stage[kind].append(np.linalg.norm(p_stage[:, ids] - gpos[sl][:, ids], axis=-1)[in_view])
             acc.rot[kind].append(np.rad2deg(quat.geodesic_angle(est[:, ids], local[sl][:, ids]))[in_view])
             ci = [solver.LEG_JOINTS.index(j) for j in ids]
             acc.conf[kind].append(sol.confidence[:, ci][in_view])
         acc.frames += sl.stop - sl.start
         acc.frames_in_view += int(in_view.sum())
     acc.motions += 1
+
+
+class _StageFusion:
+    """The daemon's lower-body fusion (fusion.lower_body: time alignment, One-Euro
+    smoothing, stance fallback, pelvis from spine3's heading, spine split, foot
+    grounding) on the solver output, with the true upper body: what a user would see.
+    Camera estimates arrive at 30 fps and ~40 ms after the pose they show.  The root
+    position is the true one (the headset gives it), the floor is each motion's own
+    (CMU floors differ by up to 0.3 m, so grounding is evaluated only where it fits)."""
+
+    LATENCY_NS = 40_000_000
+
+    def __init__(self, fps: float) -> None:
+        from ..config import FusionConfig
+        from ..fusion.lower_body import LowerBodyFuser
+        self.fuser = LowerBodyFuser(FusionConfig(), None, always=True)
+        self.dt_ns = int(1e9 / fps)
+
+    def run(self, root: np.ndarray, local: np.ndarray, grot: np.ndarray, world: np.ndarray, vis: np.ndarray,
+            r_cw: np.ndarray, start: int) -> np.ndarray:
+        from ..fusion.compose import ComposedPose
+        from ..fusion.spine import heading_of
+        from ..protocol.v1 import Flag, JointSource
+        # As the legs stage does: the legs relative to the pelvis of the *published* body
+        # (upright under spine3's heading), brought into the camera by the learned extrinsics.
+        shown_pelvis = heading_of(grot[:, smpl.J["spine3"]])
+        sol = solver.solve(world, vis, pelvis_camera=quat.mul(quat.conj(r_cw), shown_pelvis))
+        out = np.empty(root.shape[:-1] + (24, 3))
+        src = np.full(24, JointSource.LEARNED_IK, np.uint8)
+        for i in range(len(root)):
+            t = (start + i) * self.dt_ns + 10**9
+            visible = float(sol.confidence[i].min()) > 0.0
+            self.fuser.push_legs(t - self.LATENCY_NS, sol.local[i] if visible else None, sol.confidence[i],
+                                 int(Flag.CAMERA_OK | (Flag.PERSON_VISIBLE if visible else 0)))
+            p = ComposedPose(t_sample=t, root=root[i], quats=local[i].astype(np.float32), src=src.copy(),
+                             conf=np.ones(24), flags=0)
+            f = self.fuser(p)
+            out[i], _ = fk.forward_kinematics(f.root, f.quats)
+        return out
 
 
 def _in_view(cam: syn.Camera, pelvis: np.ndarray) -> np.ndarray:
@@ -115,6 +158,7 @@ def summarize(acc: Accumulator) -> dict:
     for kind in JOINT_TYPES:
         pc = np.concatenate(acc.pos_camera[kind]).ravel() * 1e3 if acc.pos_camera[kind] else np.zeros(0)
         pf = np.concatenate(acc.pos_fused[kind]).ravel() * 1e3 if acc.pos_fused[kind] else np.zeros(0)
+        ps = np.concatenate(acc.pos_stage[kind]).ravel() * 1e3 if acc.pos_stage[kind] else np.zeros(0)
         r = np.concatenate(acc.rot[kind]).ravel() if acc.rot[kind] else np.zeros(0)
         c = np.concatenate(acc.conf[kind]).ravel() if acc.conf[kind] else np.zeros(0)
         conf_ok = c >= 0.5
@@ -123,6 +167,8 @@ def summarize(acc: Accumulator) -> dict:
             if pc.size else None,
             "pos_fused_mm": {"mean": _f(pf.mean()), "median": _f(np.median(pf)), "p95": _f(np.percentile(pf, 95))}
             if pf.size else None,
+            "pos_stage_mm": {"mean": _f(ps.mean()), "median": _f(np.median(ps)), "p95": _f(np.percentile(ps, 95))}
+            if ps.size else None,
             "pos_fused_confident_mm": _f(pf[conf_ok].mean()) if conf_ok.any() else None,
             "confident_fraction": _f(conf_ok.mean()) if c.size else None,
             "rot_deg": {"mean": _f(r.mean()), "median": _f(np.median(r))} if r.size else None,
@@ -142,17 +188,20 @@ def _nan(x: float | None) -> float:
 def format_table(summary: dict) -> str:
     lines = [f"legs eval: {summary['motions']} motions, {summary['frames']} frames "
              f"({summary['frames_in_view']} with the person in view)",
-             f"{'joint':6} {'camera mm':>10} {'fused mm':>9} {'p95':>6} {'conf.mm':>8} {'conf%':>6} "
-             f"{'rot °':>6} {'paper mm':>9} {'target':>7}"]
+             f"{'joint':6} {'camera mm':>10} {'fused mm':>9} {'p95':>6} {'stage mm':>9} {'conf.mm':>8} "
+             f"{'conf%':>6} {'rot °':>6} {'paper mm':>9} {'target':>7}"]
     for kind, j in summary["joints"].items():
         if j["pos_fused_mm"] is None:
             continue
         lines.append(f"{kind:6} {j['pos_camera_mm']['mean']:>10.1f} {j['pos_fused_mm']['mean']:>9.1f} "
-                     f"{j['pos_fused_mm']['p95']:>6.0f} {_nan(j['pos_fused_confident_mm']):>8.1f} "
+                     f"{j['pos_fused_mm']['p95']:>6.0f} {_nan((j.get('pos_stage_mm') or {}).get('mean')):>9.1f} "
+                     f"{_nan(j['pos_fused_confident_mm']):>8.1f} "
                      f"{100 * (j['confident_fraction'] or 0):>6.1f} {j['rot_deg']['mean']:>6.1f} "
                      f"{_nan(j['paper_mm']):>9.0f} {_nan(j['target_mm']):>7.0f}")
     lines.append("paper: real camera, different protocol — not directly comparable. "
-                 "camera = pelvis orientation from landmarks; fused = true pelvis orientation.")
+                 "camera = pelvis orientation from landmarks; fused = true pelvis orientation; "
+                 "stage = the daemon's fusion (40 ms camera latency aligned, One-Euro, stance fallback, "
+                 "pelvis from spine3 heading, grounded feet) on the true upper body.")
     return "\n".join(lines)
 
 

@@ -54,9 +54,10 @@ class LegsTimeline:
 
 
 class LowerBodyFuser:
-    def __init__(self, fusion_cfg, legs: Ring | None) -> None:
+    def __init__(self, fusion_cfg, legs: Ring | None, always: bool = False) -> None:
         self.cfg = fusion_cfg
         self.legs = legs
+        self.always = always  # fuse even without a legs ring (evaluation feeds push_legs)
         self.timeline = LegsTimeline()
         self.smooth = QuatOneEuro(fusion_cfg.smoothing_min_cutoff_hz, fusion_cfg.smoothing_beta)
         self.blend = LossBlend(fusion_cfg.legs_blend_s)
@@ -77,15 +78,20 @@ class LowerBodyFuser:
             return
         self._legs_seq = res.seq
         r = res.record
-        self._legs_flags = int(r["flags"])
-        if r["valid"][LEG].all():
-            self._legs_t = int(r["t_sample"])
-            self._legs_conf = np.array(r["conf"][LEG], dtype=np.float64)
-            self.timeline.add(self._legs_t, np.array(r["quats"][LEG], dtype=np.float64))
+        valid = bool(r["valid"][LEG].all())
+        self.push_legs(int(r["t_sample"]), r["quats"][LEG] if valid else None, r["conf"][LEG], int(r["flags"]))
+
+    def push_legs(self, t_ns: int, legs: np.ndarray | None, conf: np.ndarray, flags: int) -> None:
+        """One camera estimate (what the legs ring carries); the evaluation calls it directly."""
+        self._legs_flags = flags
+        if legs is not None:
+            self._legs_t = t_ns
+            self._legs_conf = np.array(conf, dtype=np.float64)
+            self.timeline.add(t_ns, np.array(legs, dtype=np.float64))
 
     def __call__(self, pose: ComposedPose) -> ComposedPose:
         gt_lower = bool(np.all(pose.src[LEG] == JointSource.GROUND_TRUTH))
-        if gt_lower and self.legs is None:
+        if gt_lower and self.legs is None and not self.always:
             return pose  # a ground-truth body (synthetic demo, mocap replay) is already complete
         self._poll_legs()
         t = pose.t_sample
@@ -93,7 +99,7 @@ class LowerBodyFuser:
         gpos0, grot0 = fk.forward_kinematics(pose.root, quats, joints=_SPINE3)
         s3_pos, s3_rot = gpos0[J["spine3"]], grot0[J["spine3"]]
 
-        fresh = (self.legs is not None and self._legs_t > 0
+        fresh = ((self.legs is not None or self.always) and self._legs_t > 0
                  and (t - self._legs_t) <= self.cfg.legs_max_age_s * 1e9
                  and self._legs_flags & Flag.PERSON_VISIBLE
                  and float(self._legs_conf.min()) >= self.cfg.legs_min_confidence)
@@ -115,7 +121,9 @@ class LowerBodyFuser:
         else:
             flags &= ~int(Flag.LEGS_FALLBACK)
 
-        # pelvis upright under spine3's heading; spine1..3 share the bend
+        # pelvis upright under spine3's heading (evaluation: 16 deg mean error on CMU test
+        # subjects, against 25 deg for the pelvis the camera landmarks give); spine1..3
+        # share the bend.  The legs stage solves the legs relative to this same pelvis.
         pelvis = heading_of(s3_rot)
         quats[0] = pelvis
         s1, s2, s3 = split_spine(pelvis, s3_rot)
