@@ -72,8 +72,10 @@ def bench_ccd(model: IKModel, recs: list[np.ndarray]) -> list[Result]:
             t2 = time.perf_counter_ns()
             t_net.append((t1 - t0) * 1e-3)
             t_rest.append((t2 - t1) * 1e-3)
-            res_net.append(a.residual * 1e3)
-            res_rest.append(b.residual * 1e3)
+            if a.reachable:                  # out of reach: straightened, residual = the gap
+                res_net.append(a.residual * 1e3)
+            if b.reachable:
+                res_rest.append(b.residual * 1e3)
             it_net.append(a.iterations)
             unconverged += a.reachable and not a.converged
             unreachable += not a.reachable
@@ -86,9 +88,9 @@ def bench_ccd(model: IKModel, recs: list[np.ndarray]) -> list[Result]:
                extra={"iterations_median": float(np.median(it_net)), "iterations_max": int(np.max(it_net)),
                       "not_converged": int(unconverged), "unreachable": int(unreachable), "arms": len(t_net)}),
         Result(G_CCD, "CCD from a relaxed pose", "us", np.array(t_rest)),
-        Result(G_CCD, "final residual (network start)", "mm", rn, target="<= 1 mm when reachable",
+        Result(G_CCD, "final residual, reachable (network start)", "mm", rn, target="<= 1 mm when reachable",
                target_ok=bool(np.mean(rn <= 1.0) >= 0.99)),
-        Result(G_CCD, "final residual (relaxed start)", "mm", np.array(res_rest)),
+        Result(G_CCD, "final residual, reachable (relaxed start)", "mm", np.array(res_rest)),
     ]
 
 

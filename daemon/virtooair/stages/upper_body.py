@@ -9,6 +9,7 @@ matters more than completeness.
 """
 from __future__ import annotations
 
+import gc
 import time
 
 import numpy as np
@@ -37,6 +38,10 @@ class UpperBodyStage(Stage):
                                    "to publish without the learned upper body)") from None
         solver = UpperBodySolver(model, ub.ccd_tol_mm * 1e-3, ub.ccd_max_iter, ub.hold_decay_s)
         warm(solver)
+        # Everything allocated so far (onnxruntime, numpy, modules) goes to the permanent
+        # generation: the cyclic GC then never walks it between frames (fewer ms spikes).
+        gc.collect()
+        gc.freeze()
         self.log.info("model %s (%s, %s frame) loaded and warmed up", path, model.variant, model.input_frame)
         return solver
 

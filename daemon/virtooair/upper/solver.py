@@ -47,6 +47,20 @@ _COS_HALF_CHANGED = math.cos(CCD_CHANGED_RAD / 2)
 _CCD_JOINTS = [J["neck"], *ARM_JOINTS["left"][:3], *ARM_JOINTS["right"][:3]]
 
 
+def _templates() -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    src = np.full(smpl.NUM_JOINTS, S.FALLBACK, np.uint8)
+    src[J["spine3"]] = S.LEARNED_IK
+    src[J["head"]] = S.HEADSET
+    for side in SIDES:
+        src[[J[f"{side}_wrist"], J[f"{side}_hand"]]] = S.CONTROLLER
+    valid = np.zeros(smpl.NUM_JOINTS, np.uint8)
+    valid[list(ESTIMATED)] = 1
+    return src, valid, valid.astype(np.float32)
+
+
+_SRC_TEMPLATE, _VALID_TEMPLATE, _CONF_TEMPLATE = _templates()
+
+
 def _rest_hand_in_hmd() -> dict[str, tuple[np.ndarray, np.ndarray]]:
     """Controller pose relative to the headset with the arms hanging (never-seen controller)."""
     from ..core import fk
@@ -98,7 +112,9 @@ class UpperBodySolver:
         self.default_span = features.default_arm_span()
         self._last: np.ndarray | None = None            # last good POSE record
         self._last_t = 0
-        self._hand_in_hmd: dict[str, tuple[np.ndarray, np.ndarray, int] | None] = {s: None for s in SIDES}
+        # Last good controller pose with the headset pose of the same sample, per side.
+        self._last_hand: dict[str, tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, int] | None] = \
+            {s: None for s in SIDES}
 
     # ---- helpers --------------------------------------------------------------------
     def _decay(self, t_ns: int, since_ns: int) -> float:
@@ -115,11 +131,20 @@ class UpperBodySolver:
         out["conf"][v] = self._last["conf"][v] * self._decay(t_sample, self._last_t)
         out["flags"] = (flags | Flag.DEGRADED | Flag.STALE_INPUT) & ~(Flag.LEFT_OUT_OF_REACH | Flag.RIGHT_OUT_OF_REACH)
 
+    def _hand_in_hmd(self, side: str) -> tuple[np.ndarray, np.ndarray, int] | None:
+        """Last good controller pose relative to the headset (position, rotation, time)."""
+        last = self._last_hand[side]
+        if last is None:
+            return None
+        cp, cr, hp, hr, t = last
+        inv = quat.conj(hr)
+        return quat.rotate(inv, cp - hp), quat.mul(inv, cr), t
+
     def reset(self) -> None:
         """Forget held state (after the warm-up)."""
         self._last = None
         self._last_t = 0
-        self._hand_in_hmd = {s: None for s in SIDES}
+        self._last_hand = {s: None for s in SIDES}
 
     def hold_into(self, sample: np.ndarray, out: np.ndarray) -> None:
         """Write the held pose for ``sample`` (when solving it failed)."""
@@ -161,11 +186,10 @@ class UpperBodySolver:
                 info.errors.append(f"{s} controller pose is not finite / not a unit quaternion")
             if dev is not None:
                 ctrl_pos[k], ctrl_rot[k] = dev
-                inv = quat.conj(hmd_rot)
-                self._hand_in_hmd[s] = (quat.rotate(inv, dev[0] - hmd_pos), quat.mul(inv, dev[1]), t)
+                self._last_hand[s] = (dev[0], dev[1], hmd_pos, hmd_rot, t)
             else:
                 held_hands.append(s)
-                rel = self._hand_in_hmd[s]
+                rel = self._hand_in_hmd(s)
                 rp, rr = (rel[0], rel[1]) if rel is not None else REST_HAND_IN_HMD[s]
                 ctrl_pos[k] = hmd_pos + quat.rotate(hmd_rot, rp)
                 ctrl_rot[k] = quat.normalize(quat.mul(hmd_rot, rr))
@@ -185,24 +209,16 @@ class UpperBodySolver:
             return info
 
         out["root"] = ub.spine3_pos - quat.rotate(ub.spine3_rot, _LIFT)
-        quats = quat.identity((smpl.NUM_JOINTS,))
+        quats = ub.local                                  # identity wherever the IK set nothing
         quats[0] = ub.spine3_rot
-        for j in ESTIMATED[1:]:
-            quats[j] = ub.local[j]
-        out["quats"] = quat.canonical(quats)
-        src = out["src"]
-        src[:] = S.FALLBACK
-        src[J["spine3"]] = S.LEARNED_IK
+        quats[J["spine3"]] = (0.0, 0.0, 0.0, 1.0)
+        out["quats"] = np.where(quats[:, 3:4] < 0.0, -quats, quats)    # canonical (w >= 0)
+        src = _SRC_TEMPLATE.copy()
         # |q1·q2| = cos(angle / 2): moved by more than CCD_CHANGED_RAD → reported as CCD.
-        moved = np.abs(np.sum(ub.local[_CCD_JOINTS] * net_local[_CCD_JOINTS], axis=-1)) < _COS_HALF_CHANGED
+        moved = np.abs(np.sum(quats[_CCD_JOINTS] * net_local[_CCD_JOINTS], axis=-1)) < _COS_HALF_CHANGED
         src[_CCD_JOINTS] = np.where(moved, S.CCD, S.LEARNED_IK)
-        src[J["head"]] = S.HEADSET
-        for s in SIDES:
-            src[J[f"{s}_wrist"]] = src[J[f"{s}_hand"]] = S.CONTROLLER
-        out["valid"][:] = 0
-        out["valid"][list(ESTIMATED)] = 1
-        out["conf"][:] = 0.0
-        out["conf"][list(ESTIMATED)] = 1.0
+        conf = _CONF_TEMPLATE.copy()
+        out["valid"] = _VALID_TEMPLATE
         for s in SIDES:
             if ub.flags.get(f"{s}_unreachable"):
                 flags |= OUT_OF_REACH[s]
@@ -213,10 +229,12 @@ class UpperBodySolver:
             flags |= Flag.DEGRADED
         out["flags"] = flags
         for s in held_hands:
-            rel = self._hand_in_hmd[s]
-            for j in ARM_JOINTS[s]:
-                src[j] = S.HELD if rel is not None else S.FALLBACK
-                out["conf"][j] = self._decay(t, rel[2]) if rel is not None else 0.0
+            last = self._last_hand[s]
+            arm = list(ARM_JOINTS[s])
+            src[arm] = S.HELD if last is not None else S.FALLBACK
+            conf[arm] = self._decay(t, last[4]) if last is not None else 0.0
+        out["src"] = src
+        out["conf"] = conf
         # Held joints keep decaying from here (conf_then · exp(−Δt/τ) = exp(−t_total/τ)).
         self._last = out.copy()
         self._last_t = t
