@@ -9,7 +9,6 @@ import argparse
 import logging
 from pathlib import Path
 
-import numpy as np
 
 log = logging.getLogger(__name__)
 
@@ -54,8 +53,6 @@ def _run_ik(args: argparse.Namespace) -> int:
     if len(data) == 0:
         log.error("no frames for subjects %s under %s", args.subjects, args.data)
         return 2
-    if args.stride > 1:
-        data = data.subset(np.arange(len(data)) % args.stride == 0)
     try:
         best_name = IKModel(args.model, warmup=0).variant
         paper_name = IKModel(args.paper_model, warmup=0).variant
@@ -65,7 +62,11 @@ def _run_ik(args: argparse.Namespace) -> int:
     models = {paper_name: args.paper_model}
     if best_name != paper_name:
         models[best_name] = args.model
-    res = evik.evaluate(data, models, best=best_name, paper=paper_name)
+    try:
+        res = evik.evaluate(data, models, best=best_name, paper=paper_name, stride=args.stride)
+    except (IKModelError, ValueError) as e:
+        log.error("%s", e)
+        return 2
     res["skipped_files"] = data.meta.get("skipped", [])
     print(evik.terminal(res))
     j, m = evik.write(res, args.out)

@@ -20,6 +20,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     ik.add_argument("--cache", type=Path, default=Path(".cache/ik"), help="npz dataset cache folder")
     ik.add_argument("--seed", type=int, default=0)
     ik.add_argument("--epochs", type=int, default=None, help="override every variant's epoch count")
+    ik.add_argument("--fps", type=float, default=30.0, help="resample every motion to this rate (dataset cache per rate)")
+    ik.add_argument("--no-mirror", action="store_true", help="do not add the left/right mirrored training frames")
     ik.set_defaults(func=_run_ik)
     p.set_defaults(func=lambda a: (p.print_help(), 2)[1])
 
@@ -32,14 +34,15 @@ def _run_ik(args: argparse.Namespace) -> int:
         log.error("unknown variant(s) %s; known: %s", unknown, ", ".join(train.VARIANTS))
         return 2
     try:
-        data = dataset.load_cached(args.data, args.cache)
+        data = dataset.load_cached(args.data, args.cache, fps=args.fps)
     except FileNotFoundError as e:
         log.error("%s", e)
         return 2
     skipped = data.meta.get("skipped", [])
     log.info("data: %d frames, %d motions, %d files skipped", len(data), len(data.motion_ids), len(skipped))
     ship = Path(args.models) if str(args.models) else None
-    s = pipeline.run(data, names, args.out, seed=args.seed, epochs=args.epochs, ship_dir=ship)
+    s = pipeline.run(data, names, args.out, seed=args.seed, epochs=args.epochs, ship_dir=ship,
+                     mirror=not args.no_mirror)
     for k, v in s["variants"].items():
         print(f"{k:>14}: best val {v['history']['best_val_deg']:.2f}° (epoch {v['history']['best_epoch']}), "
               f"{v['params']} params, |ORT−numpy| {v['ort_max_diff']:.1e}")

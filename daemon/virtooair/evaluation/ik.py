@@ -22,7 +22,7 @@ from ..ik import assemble as asm
 from ..ik import ccd, fabrik, limb
 from ..ik import chain as ch
 from ..ik.dataset import IKData, Signals
-from ..ik.features import build_inputs, default_arm_span
+from ..ik.features import build_inputs, default_arm_span, stack_window
 from ..ik.onnx_model import IKModel
 
 J = smpl.J
@@ -44,6 +44,7 @@ class _Frame:
     """One test frame's inputs, handed to a method."""
 
     def __init__(self, sig: Signals, i: int) -> None:
+        self.index = i
         self.hmd_pos, self.hmd_rot = sig.hmd_pos[i], sig.hmd_rot[i]
         self.ctrl_pos, self.ctrl_rot = sig.ctrl_pos[i], sig.ctrl_rot[i]
         self.s3_pos, self.s3_rot = sig.gpos[i, J["spine3"]], sig.grot[i, J["spine3"]]
@@ -82,12 +83,13 @@ def _solver_method(kind: str) -> Method:
     return run
 
 
-def _learned_method(model: IKModel, with_ccd: bool) -> Method:
+def _learned_method(model: IKModel, with_ccd: bool, windows: np.ndarray | None = None) -> Method:
+    """``windows``: a window model's inputs per evaluated frame (``window_inputs``)."""
     span = default_arm_span()
 
     def run(f: _Frame, prev: np.ndarray | None) -> asm.UpperBody:
         x, h = build_inputs(f.hmd_pos, f.hmd_rot, f.ctrl_pos[0], f.ctrl_pos[1], span, model.input_frame)
-        q = model.predict(x)
+        q = model.predict(x if windows is None else windows[f.index])
         ub = asm.from_network(q, h, f.t, spine3_rot=f.s3_rot, spine3_pos=f.s3_pos)
         return asm.refine(ub, f.t) if with_ccd else ub
     return run
@@ -123,7 +125,22 @@ def run_method(name: str, method: Method, data: IKData, sig: Signals, note: str 
                {j: float(v) for j, v in zip(asm.EVAL_JOINTS, re.mean(axis=0))}, note)
 
 
-def root_rows(models: dict[str, IKModel], data: IKData, sig: Signals) -> list[dict]:
+def window_inputs(model: IKModel, full: IKData) -> np.ndarray:
+    """A window model's inputs for every frame of ``full`` (all frames of each motion at
+    the data rate, before any stride), from the same per-frame builder."""
+    fps = float(full.meta.get("fps", 30.0))
+    step = int(round(model.window_dt_s * fps))
+    if step < 1 or abs(step / fps - model.window_dt_s) > 1e-3:
+        raise ValueError(f"{model.path}: window step {model.window_dt_s} s is not a whole number of "
+                         f"frames at the data's {fps:g} fps")
+    sig = full.signals()
+    x, _ = build_inputs(sig.hmd_pos, sig.hmd_rot, sig.ctrl_pos[:, 0], sig.ctrl_pos[:, 1], default_arm_span(),
+                        model.input_frame)
+    return stack_window(x, full.motion, model.window, step)
+
+
+def root_rows(models: dict[str, IKModel], data: IKData, sig: Signals,
+              windows: dict[str, np.ndarray] | None = None) -> list[dict]:
     """spine3 position (mm) and rotation (deg) error: learned models vs head heuristic."""
     s3p, s3r = sig.gpos[:, J["spine3"]], sig.grot[:, J["spine3"]]
     t = asm.device_targets(sig.hmd_pos, sig.hmd_rot, sig.ctrl_pos, sig.ctrl_rot)
@@ -131,6 +148,8 @@ def root_rows(models: dict[str, IKModel], data: IKData, sig: Signals) -> list[di
     for name, model in models.items():
         x, h = build_inputs(sig.hmd_pos, sig.hmd_rot, sig.ctrl_pos[:, 0], sig.ctrl_pos[:, 1],
                             default_arm_span(), model.input_frame)
+        if windows and name in windows:
+            x = windows[name]
         q = model.predict(x).astype(np.float64)
         rot = quat.normalize(quat.mul(h, q[:, 0]))
         pos = asm.spine3_from_head(t.head_pos, rot, q[:, 1])
@@ -147,10 +166,16 @@ def _root_row(name: str, pos: np.ndarray, rot: np.ndarray, gp: np.ndarray, gr: n
             "spine3_mpjre_deg": float(np.rad2deg(quat.geodesic_angle(rot, gr)).mean())}
 
 
-def evaluate(data: IKData, models: dict[str, Path], best: str, paper: str = "paper") -> dict:
-    """Full Table 1 + root table as a JSON-able dict.  ``models``: name → ONNX path."""
-    sig = data.signals()
+def evaluate(data: IKData, models: dict[str, Path], best: str, paper: str = "paper", stride: int = 1) -> dict:
+    """Full Table 1 + root table as a JSON-able dict.  ``models``: name → ONNX path.
+
+    ``stride`` > 1 evaluates every stride-th frame (window models still see their past
+    frames at the data rate)."""
     loaded = {k: IKModel(p) for k, p in models.items()}
+    keep = np.arange(len(data)) % max(1, stride) == 0
+    windows = {k: window_inputs(m, data)[keep] for k, m in loaded.items() if m.window > 1}
+    data = data.subset(keep) if stride > 1 else data
+    sig = data.signals()
     rows = [
         run_method("Limb (analytic two-bone)", _solver_method("limb"), data, sig,
                    "closed form; pole down/back/out in the torso frame"),
@@ -158,21 +183,23 @@ def evaluate(data: IKData, models: dict[str, Path], best: str, paper: str = "pap
                    f"tol {ccd.DEFAULT_TOL * 1e3:g} mm, ≤ {ccd.DEFAULT_MAX_ITER} sweeps, warm start"),
         run_method("FABRIK", _solver_method("fabrik"), data, sig,
                    f"tol {fabrik.DEFAULT_TOL * 1e3:g} mm, ≤ {fabrik.DEFAULT_MAX_ITER} passes, warm start"),
-        run_method(f"learned ({paper})", _learned_method(loaded[paper], False), data, sig),
-        run_method(f"learned ({paper}) + CCD", _learned_method(loaded[paper], True), data, sig),
+        run_method(f"learned ({paper})", _learned_method(loaded[paper], False, windows.get(paper)), data, sig),
+        run_method(f"learned ({paper}) + CCD", _learned_method(loaded[paper], True, windows.get(paper)), data, sig),
     ]
     if best != paper:
-        rows.append(run_method(f"best ({best})", _learned_method(loaded[best], False), data, sig))
-        rows.append(run_method(f"best ({best}) + CCD", _learned_method(loaded[best], True), data, sig))
+        rows.append(run_method(f"best ({best})", _learned_method(loaded[best], False, windows.get(best)), data, sig))
+        rows.append(run_method(f"best ({best}) + CCD", _learned_method(loaded[best], True, windows.get(best)),
+                               data, sig))
     return {"frames": len(data), "motions": int(len(np.unique(data.motion))),
             "subjects": sorted(int(s) for s in np.unique(data.subject)),
             "joints": list(asm.EVAL_JOINTS),
-            "table1": [r.__dict__ for r in rows], "root": root_rows(loaded, data, sig),
+            "table1": [r.__dict__ for r in rows], "root": root_rows(loaded, data, sig, windows), "stride": stride,
             "models": {k: str(p) for k, p in models.items()}}
 
 
 def markdown(res: dict) -> str:
-    lines = [f"Test frames: {res['frames']} from {res['motions']} motions, subjects "
+    every = f" (every {res['stride']}-th frame)" if res.get("stride", 1) > 1 else " (all frames)"
+    lines = [f"Test frames: {res['frames']}{every} from {res['motions']} motions, subjects "
              f"{', '.join(str(s) for s in res['subjects'])} (spine3 aligned to ground truth).", "",
              "| Method | MPJPE (mm) | MPJRE (°) | ms/frame (mean) | ms/frame (p99) | notes |",
              "|---|---:|---:|---:|---:|---|"]

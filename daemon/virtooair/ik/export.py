@@ -10,7 +10,7 @@ import onnx
 from onnx import TensorProto, helper, numpy_helper
 
 from . import network
-from .features import N_INPUTS, N_OUTPUTS, TARGET_JOINTS
+from .features import N_OUTPUTS, TARGET_JOINTS
 
 OPSET = 17
 INPUT_NAME = "inputs"
@@ -18,7 +18,7 @@ OUTPUT_NAME = "rotations"
 
 
 def to_onnx(net: network.MLP, metadata: dict[str, object] | None = None) -> onnx.ModelProto:
-    """inputs (N, 10) float32 → rotations (N, 32) float32, 8 unit quaternions (x, y, z, w)."""
+    """inputs (N, 10·window) float32 → rotations (N, 32) float32, 8 unit quaternions (x, y, z, w)."""
     nodes, inits = [], []
     h = INPUT_NAME
     for k, (w, b) in enumerate(zip(net.W, net.b)):
@@ -44,7 +44,7 @@ def to_onnx(net: network.MLP, metadata: dict[str, object] | None = None) -> onnx
     ]
     graph = helper.make_graph(
         nodes, "virtooair_ik_upper",
-        [helper.make_tensor_value_info(INPUT_NAME, TensorProto.FLOAT, ["batch", N_INPUTS])],
+        [helper.make_tensor_value_info(INPUT_NAME, TensorProto.FLOAT, ["batch", int(net.W[0].shape[0])])],
         [helper.make_tensor_value_info(OUTPUT_NAME, TensorProto.FLOAT, ["batch", N_OUTPUTS])], inits)
     model = helper.make_model(graph, opset_imports=[helper.make_opsetid("", OPSET)],
                               producer_name="virtooair.ik.export")

@@ -14,6 +14,11 @@ Two input frames, recorded in each ONNX model's metadata (key ``input_frame``):
   predicted rotation is turned back by it afterwards (``spine3_to_world``); the network
   never has to learn yaw equivariance.
 
+Temporal-window models (``window`` > 1 in the ONNX metadata) take the per-frame inputs
+of the current frame and of ``window − 1`` earlier frames, ``window_dt_s`` apart, side by
+side: ``[x(t), x(t − dt), x(t − 2dt), …]`` (``stack_window`` in training, ``InputHistory``
+live), each frame built by ``build_inputs`` in its own input frame.
+
 "Arm span" here is the controller-to-controller distance with the user in a T-pose,
 which is what calibration measures (issue 4, paper §3.2.2); ``default_arm_span()`` is
 its value for the default SMPL body the model was trained on.
@@ -122,3 +127,58 @@ def targets_from_pose(local_rot: ArrayLike, global_rot: ArrayLike, heading_q: Ar
         s3 = quat.mul(quat.conj(heading_q), s3)
     rest = local_rot[..., list(TARGET_INDICES[1:]), :]
     return quat.canonical(quat.normalize(np.concatenate((s3[..., None, :], rest), axis=-2)))
+
+
+def stack_window(x: ArrayLike, motion: ArrayLike, window: int, step: int) -> np.ndarray:
+    """Per-frame inputs (N, 10) in time order → window inputs (N, 10·window).
+
+    Row i gets ``[x[i], x[i − step], …]``; before a motion's first frame (``motion``
+    labels each row) the first frame is repeated, as ``InputHistory`` does at start.
+    """
+    x = np.asarray(x)
+    if window < 1 or step < 1:
+        raise ValueError(f"window and step must be >= 1, got {window}, {step}")
+    motion = np.asarray(motion)
+    n = x.shape[0]
+    idx = np.arange(n)
+    change = np.r_[True, motion[1:] != motion[:-1]]
+    first = np.maximum.accumulate(np.where(change, idx, 0))        # first row of each row's motion
+    cols = [x[np.maximum(idx - k * step, first)] for k in range(window)]
+    return np.concatenate(cols, axis=-1)
+
+
+class InputHistory:
+    """Live feeding of a window model: ``push`` each sample's per-frame inputs with its
+    time and get the window inputs, past frames taken from the stored sample nearest to
+    ``t − k·dt`` (the first sample is repeated until the history is long enough)."""
+
+    def __init__(self, window: int, dt_s: float, keep_s: float | None = None) -> None:
+        if window < 1 or (window > 1 and not dt_s > 0):
+            raise ValueError(f"bad window {window} / dt {dt_s}")
+        self.window, self.dt_ns = window, int(round(dt_s * 1e9))
+        self.keep_ns = int(round((keep_s if keep_s is not None else (window - 1) * dt_s + 0.1) * 1e9))
+        self._t: list[int] = []
+        self._x: list[np.ndarray] = []
+
+    def reset(self) -> None:
+        self._t.clear()
+        self._x.clear()
+
+    def push(self, t_ns: int, x: ArrayLike) -> np.ndarray:
+        x = np.asarray(x, dtype=np.float32).reshape(-1)
+        if self._t and t_ns < self._t[-1]:
+            self.reset()                                   # time went backwards: start over
+        self._t.append(int(t_ns))
+        self._x.append(x)
+        while len(self._t) > 2 and self._t[1] < t_ns - self.keep_ns:
+            del self._t[0], self._x[0]
+        if self.window == 1:
+            return x
+        out = [x]
+        j = len(self._t) - 1
+        for k in range(1, self.window):
+            want = t_ns - k * self.dt_ns
+            while j > 0 and abs(self._t[j - 1] - want) <= abs(self._t[j] - want):
+                j -= 1
+            out.append(self._x[j])
+        return np.concatenate(out)

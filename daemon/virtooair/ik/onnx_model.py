@@ -5,6 +5,8 @@ Usage (live stage)::
     model = IKModel("models/ik_upper.onnx")          # raises IKModelError if unusable
     x, h = features.build_inputs(hmd_pos, hmd_rot, left_pos, right_pos, span, model.input_frame)
     q = model.predict(x)                              # (8, 4) unit quaternions
+    # window models (model.window > 1): feed features.InputHistory(model.window,
+    # model.window_dt_s).push(t_ns, x) instead of x
     spine3_world = features.spine3_to_world(q[0], h)  # q[1:] are SMPL local rotations
 
 Run-time dependencies: onnxruntime and numpy only.
@@ -43,13 +45,20 @@ class IKModel:
         except Exception as e:                        # ORT raises its own exception types
             raise IKModelError(f"IK model {self.path} cannot be loaded: {e}") from e
         ins, outs = self._sess.get_inputs(), self._sess.get_outputs()
-        if len(ins) != 1 or ins[0].shape[-1] != N_INPUTS or len(outs) != 1 or outs[0].shape[-1] != N_OUTPUTS:
-            raise IKModelError(f"IK model {self.path} has inputs {[(i.name, i.shape) for i in ins]} and "
-                               f"outputs {[(o.name, o.shape) for o in outs]}; expected (N, {N_INPUTS}) → "
-                               f"(N, {N_OUTPUTS})")
-        self._in, self._out = ins[0].name, outs[0].name
         meta = self._sess.get_modelmeta().custom_metadata_map
         self.metadata: dict[str, str] = dict(meta)
+        try:
+            # Temporal models: window frames of N_INPUTS side by side (features.InputHistory).
+            self.window = int(meta.get("window", "1"))
+            self.window_dt_s = float(meta.get("window_dt_s", "0"))
+        except ValueError as e:
+            raise IKModelError(f"IK model {self.path}: bad window metadata: {e}") from e
+        self.n_inputs = N_INPUTS * self.window
+        if len(ins) != 1 or ins[0].shape[-1] != self.n_inputs or len(outs) != 1 or outs[0].shape[-1] != N_OUTPUTS:
+            raise IKModelError(f"IK model {self.path} has inputs {[(i.name, i.shape) for i in ins]} and "
+                               f"outputs {[(o.name, o.shape) for o in outs]}; expected (N, {self.n_inputs}) → "
+                               f"(N, {N_OUTPUTS})")
+        self._in, self._out = ins[0].name, outs[0].name
         frame = meta.get("input_frame", "world")
         frame = json.loads(frame) if frame.startswith('"') else frame
         if frame not in INPUT_FRAMES:
@@ -59,25 +68,26 @@ class IKModel:
         if tuple(joints) != TARGET_JOINTS:
             raise IKModelError(f"IK model {self.path}: outputs joints {joints}, expected {TARGET_JOINTS}")
         self.variant = meta.get("variant", "unknown").strip('"')
-        x = np.zeros((1, N_INPUTS), np.float32)
-        x[0, 3] = 1.0
+        x = np.zeros((1, self.n_inputs), np.float32)
+        x[0, 3::N_INPUTS] = 1.0
         for _ in range(warmup):
             self._sess.run([self._out], {self._in: x})
 
     def run(self, x: np.ndarray) -> np.ndarray:
-        """Raw ONNX call: (N, 10) float32 → (N, 32) float32 (already normalised)."""
+        """Raw ONNX call: (N, n_inputs) float32 → (N, 32) float32 (already normalised)."""
         return self._sess.run([self._out], {self._in: x})[0]
 
     def predict(self, x: np.ndarray) -> np.ndarray:
-        """(10,) → (8, 4) or (N, 10) → (N, 8, 4) unit quaternions in TARGET_JOINTS order.
+        """(n_inputs,) → (8, 4) or (N, n_inputs) → (N, 8, 4) unit quaternions in TARGET_JOINTS order
+        (n_inputs = 10 · window; 10 for frame-by-frame models).
 
         Non-finite inputs raise ValueError (the caller holds its last good pose).
         """
         x = np.asarray(x, dtype=np.float32)
         single = x.ndim == 1
         x2 = x.reshape(1, -1) if single else x
-        if x2.shape[-1] != N_INPUTS:
-            raise ValueError(f"IK inputs must have {N_INPUTS} values, got shape {x.shape}")
+        if x2.shape[-1] != self.n_inputs:
+            raise ValueError(f"IK inputs must have {self.n_inputs} values, got shape {x.shape}")
         if not np.all(np.isfinite(x2)):
             raise ValueError("IK inputs contain NaN/inf")
         y = self.run(np.ascontiguousarray(x2)).reshape(x2.shape[0], len(TARGET_JOINTS), 4)

@@ -31,6 +31,12 @@ class Variant:
     weight_decay: float = 0.0      # decoupled (AdamW), per step, times lr
     input_noise: float = 0.0       # std of Gaussian noise on the inputs while training
     description: str = ""
+    window: int = 1                # frames of inputs (1 = frame by frame; see features.stack_window)
+    window_step: int = 1           # data frames between them (at the dataset's fps)
+
+    def __post_init__(self) -> None:
+        if self.window > 1 and self.frame != "heading":
+            raise ValueError(f"{self.name}: temporal windows need the heading input frame")
 
 
 VARIANTS: dict[str, Variant] = {
@@ -39,6 +45,10 @@ VARIANTS: dict[str, Variant] = {
                              description="paper size, headset yaw removed from the inputs"),
     "wide": Variant("wide", (128, 128, 128), "heading", epochs=20, lr=1e-3, weight_decay=0.05, input_noise=0.02,
                     description="10 → 128 → 128 → 128 → 32, heading frame, weight decay + input noise"),
+    "temporal3": Variant("temporal3", (64, 64), "heading", window=3, window_step=3,
+                         description="AvatarPoser-style window: inputs of now, −0.1 s, −0.2 s (30 → 64 → 64 → 32)"),
+    "mid": Variant("mid", (64, 64), "heading", input_noise=0.01,
+                   description="10 → 64 → 64 → 32, heading frame, input noise"),
 }
 
 
@@ -81,7 +91,7 @@ def train(variant: Variant, x: np.ndarray, y: np.ndarray, xv: np.ndarray, yv: np
     """Train one variant; returns the weights of the best validation epoch."""
     epochs = epochs or variant.epochs
     rng = np.random.default_rng(seed)
-    net = network.init_mlp(variant.hidden, seed)
+    net = network.init_mlp(variant.hidden, seed, n_in=x.shape[1])
     mW = [np.zeros_like(w) for w in net.W]
     vW = [np.zeros_like(w) for w in net.W]
     mb = [np.zeros_like(b) for b in net.b]
