@@ -211,3 +211,32 @@ def test_stage_enabled_rules(tmp_path):
     missing = {"upper_body": {"model": str(tmp_path / "x.onnx")}}
     assert not paths.stage_enabled(config.from_dict(missing))                       # synthetic: GT instead
     assert paths.stage_enabled(config.from_dict({**missing, "source": {"kind": "openvr"}}))  # live: needs it
+
+
+def test_ccd_stays_close_to_the_network_and_never_flips_elbows(model):
+    from virtooair.ik import assemble
+    from virtooair.ik import chain as ch
+    solver = UpperBodySolver(model)
+    worst = 0.0
+    for r in samples(40, seed=5, every=5):
+        out, info = solve(solver, r)
+        x, h = features.build_inputs(r["dev_pos"][0], r["dev_rot"][0], r["dev_pos"][1], r["dev_pos"][2],
+                                     float(r["arm_span"]), model.input_frame)
+        t = assemble.device_targets(r["dev_pos"][0], r["dev_rot"][0], r["dev_pos"][1:3], r["dev_rot"][1:3])
+        net = assemble.from_network(model.predict(x), h, t).local
+        for side in ("left", "right"):
+            e = J[f"{side}_elbow"]
+            f = ch.flexion(out["quats"][e].astype(np.float64), ch.HINGE_AXIS[side])
+            assert -1e-3 <= f <= ch.ELBOW_MAX_FLEX + 1e-3
+            for j in ARM_JOINTS[side][:3]:
+                worst = max(worst, float(np.rad2deg(quat.geodesic_angle(out["quats"][j], net[j]))))
+    assert worst < 60.0, worst
+
+
+def test_trackers_pass_through_with_the_upper_body(model):
+    r = samples(1)[0]
+    r["dev_valid"][3], r["dev_role"][3] = 1, layouts.TRACKER_ROLES.index("left_foot")
+    r["dev_pos"][3] = (0.1, 0.05, 0.2)
+    out, _ = solve(UpperBodySolver(model), r)
+    p = compose_upper(r, out)
+    assert set(p.trackers) == {"left_foot"} and np.allclose(p.trackers["left_foot"][:3], (0.1, 0.05, 0.2))

@@ -122,7 +122,7 @@ def test_openvr_without_steamvr_runs_and_reports_stale(daemon, tmp_path):
     d = daemon("--source", "openvr", "--set", f"calibration.file='{tmp_path / 'none.json'}'")
     sub = harness.Subscriber(d.zmq_port)
     try:
-        poses, statuses = sub.frames(4.0)
+        poses, statuses = sub.frames(2.6)
     finally:
         sub.close()
     assert d.proc.poll() is None, d.log()
@@ -130,3 +130,12 @@ def test_openvr_without_steamvr_runs_and_reports_stale(daemon, tmp_path):
     assert poses, d.log()                                  # heartbeat frames at 2 Hz
     assert all(f.flags & v1.Flag.STALE_INPUT and not f.flags & v1.Flag.HMD_TRACKED for f in poses)
     assert d.log().count("SteamVR not available") == 1
+
+
+def test_openvr_with_missing_model_stops_with_exit_2(daemon, tmp_path):
+    d = daemon("--source", "openvr", "--set", f"upper_body.model='{tmp_path / 'missing.onnx'}'",
+               "--set", f"calibration.file='{tmp_path / 'c.json'}'")
+    d.proc.wait(60)
+    assert d.proc.returncode == 2, d.log()
+    assert "missing.onnx not found" in d.log() and "upper_body.enabled = false" in d.log()
+    assert d.segments() == []
