@@ -240,3 +240,33 @@ def test_trackers_pass_through_with_the_upper_body(model):
     out, _ = solve(UpperBodySolver(model), r)
     p = compose_upper(r, out)
     assert set(p.trackers) == {"left_foot"} and np.allclose(p.trackers["left_foot"][:3], (0.1, 0.05, 0.2))
+
+
+def test_fusion_input_pairs_results_with_samples_and_survives_lapped_samples(model):
+    import uuid
+    from virtooair.fusion.inputs import UpperInput
+    from virtooair.shm.ring import Ring
+    name = "vt_t-" + uuid.uuid4().hex[:8]
+    tracker = Ring.create(name + "_tracker", layouts.TRACKER_SAMPLE, 4)
+    upper = Ring.create(name + "_upper", layouts.POSE, 4)
+    try:
+        inp = UpperInput(upper, tracker)
+        solver = UpperBodySolver(model)
+        recs = samples(8)
+        seqs = []
+        for r in recs:                             # 8 samples into 4 slots: the first ones are lapped
+            r["dev_valid"][4], r["dev_role"][4] = 1, layouts.TRACKER_ROLES.index("hip")
+            seqs.append(tracker.write(r))
+        for s in (seqs[0], seqs[-1]):
+            out = np.zeros((), layouts.POSE)
+            solver.solve(recs[s - 1], out)
+            out["input_seq"] = s
+            upper.write(out)
+        got = [inp.next(0.05) for _ in range(2)]
+        lapped, fresh = got[0][1], got[1][1]
+        assert lapped.trackers == {} and lapped.src[J["spine3"]] == S.LEARNED_IK     # no sample: no crash
+        assert "hip" in fresh.trackers and fresh.flags & Flag.GROUND_TRUTH
+    finally:
+        for r in (tracker, upper):
+            r.unlink()
+            r.close()

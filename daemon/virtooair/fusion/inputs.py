@@ -47,7 +47,10 @@ class UpperInput:
         if seq <= self.tracker_after:            # already published without it while it was down
             return None
         self.tracker_after = seq
-        sample = self.tracker.read(seq)           # None if lapped (never with default ring sizes)
+        try:
+            sample = self.tracker.read(seq)
+        except Overrun:                           # the sample was overwritten (upper stage stalled)
+            sample = None
         return res.missed, compose_upper(sample, res.record)
 
     def _upper_down(self) -> bool:
