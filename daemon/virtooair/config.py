@@ -134,6 +134,11 @@ class FusionConfig:
     smoothing_min_cutoff_hz: float = 1.5
     """One-Euro filter of the camera joints: added latency ~ 1/(2 pi f) at rest (106 ms)."""
     smoothing_beta: float = 0.5
+    hold_publish: bool = True
+    """When input stops (a stage restarting, a stalled source), keep publishing the last
+    pose at the sample rate, flagged STALE_INPUT | DEGRADED, joints HELD."""
+    hold_decay_s: float = 0.5
+    """Confidence of a held pose decays as exp(-age / hold_decay_s)."""
 
 
 @dataclass
@@ -232,6 +237,7 @@ _RANGES: dict[str, tuple[float, float]] = {
     "fusion.legs_blend_s": (0.0, 5.0),
     "fusion.smoothing_min_cutoff_hz": (0.01, 100.0),
     "fusion.smoothing_beta": (0.0, 100.0),
+    "fusion.hold_decay_s": (0.01, 60.0),
     "source.replay.speed": (0.0, 1000.0),
     "record.duration_s": (0.0, 7 * 86400.0),
     "record.jpeg_quality": (1, 100),
@@ -243,7 +249,7 @@ _RANGES: dict[str, tuple[float, float]] = {
 _CHOICES: dict[str, tuple[str, ...]] = {
     "source.kind": ("synthetic", "openvr", "replay"),
     "publish.auth": ("none", "curve", "ip"),
-    "camera.source": ("v4l2", "video"),
+    "camera.source": ("v4l2", "video", "session"),
     "camera.background": ("adaptive", "recorded", "startup", "none"),
 }
 _INSTANCE_RE = re.compile(r"^[a-z0-9][a-z0-9-]{0,30}$")
@@ -396,6 +402,9 @@ def _validate_camera(c: CameraConfig) -> None:
 def _validate_session(cfg: Config) -> None:
     if cfg.source.kind == "replay" and not cfg.source.replay.file:
         raise ConfigError('source.replay.file: required when source.kind = "replay" (a session file or "demo")')
+    if getattr(cfg, "camera", None) is not None and cfg.camera.source == "session" and cfg.source.kind != "replay":
+        raise ConfigError('camera.source: "session" replays the camera frames of source.replay.file; '
+                          'it needs source.kind = "replay"')
     if cfg.record.fsync not in ("chunk", "interval", "never"):
         raise ConfigError(f"record.fsync: {cfg.record.fsync!r} is not one of chunk, interval, never")
     if cfg.record.camera_codec not in ("jpeg", "png"):

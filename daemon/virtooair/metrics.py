@@ -34,6 +34,7 @@ _COUNTER_META = {
                 "(fusion), camera frames skipped to stay current (legs)"),
     "frames_bad": ("virtooair_camera_frames_bad_total", "Camera frames that were black, overexposed, frozen or invalid"),
     "person_missing": ("virtooair_camera_person_missing_total", "Usable camera frames without a person found"),
+    "held": ("virtooair_frames_held_total", "Frames re-published from the last pose while input stopped (STALE_INPUT)"),
 }
 
 

@@ -73,6 +73,8 @@ def _replay_frames(path, *extra):
         out, err = proc.communicate(timeout=30)
     finally:
         sub.close()
+    # the fusion stage re-sends its last pose (STALE_INPUT) once the replayed samples end
+    poses = [f for f in poses if not f.flags & v1.Flag.STALE_INPUT]
     return proc.returncode, out, err, poses
 
 

@@ -24,6 +24,7 @@ class Frames:
     t_recv: np.ndarray
     poses: list[v1.PoseFrame]
     bad: int = 0
+    held: int = 0  # STALE_INPUT frames (the fusion stage holding the last pose), left out of the numbers
 
 
 class FrameCollector(threading.Thread):
@@ -57,13 +58,18 @@ class FrameCollector(threading.Thread):
         self.join(5)
         self._sock.close(0)
         self._ctx.term()
-        poses, recv, bad = [], [], 0
+        poses, recv, bad, held = [], [], 0, 0
         for t, payload in self._raw:
             try:
-                poses.append(v1.decode_pose(payload))
-                recv.append(t)
+                p = v1.decode_pose(payload)
             except v1.ProtocolError:
                 bad += 1
+                continue
+            if p.flags & v1.Flag.STALE_INPUT:  # re-sent held pose (input stopped): not a sample's latency
+                held += 1
+                continue
+            poses.append(p)
+            recv.append(t)
         arr = lambda xs: np.array(xs, dtype=np.int64)  # noqa: E731
         return Frames(arr([p.seq for p in poses]), arr([p.t_sample for p in poses]), arr([p.t_pub for p in poses]),
-                      arr(recv), poses, bad)
+                      arr(recv), poses, bad, held)

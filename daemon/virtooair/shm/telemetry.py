@@ -26,7 +26,7 @@ HISTOGRAMS: Final[tuple[str, ...]] = ("stage", "publish", "camera", "spare")
 camera: camera frame capture -> legs published."""
 MAX_STAGES: Final[int] = 16
 COUNTERS: Final[tuple[str, ...]] = ("frames_in", "frames_out", "overruns", "errors", "published", "dropped",
-                                    "frames_bad", "person_missing")
+                                    "frames_bad", "person_missing", "held")
 STATUS_NAMES: Final[dict[str, tuple[str, ...]]] = {
     # stage -> names of its ``status`` values (exported as virtooair_stage_status{stage,status})
     "camera": ("closed", "streaming", "reconnecting", "ended", "failed"),

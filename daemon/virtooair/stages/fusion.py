@@ -3,12 +3,16 @@ that stage runs, ``fusion.inputs``), composes the pose and publishes it over Zer
 sends a status frame at ``publish.status_hz``."""
 from __future__ import annotations
 
+import dataclasses
 import time
+
+import numpy as np
 
 from .. import pipeline
 from ..fusion.inputs import make_input
 from ..fusion.lower_body import LowerBodyFuser
-from ..protocol.v1 import conf_to_u8
+from ..fusion.compose import ComposedPose
+from ..protocol.v1 import Flag, JointSource, conf_to_u8
 from ..publish.zmq_publisher import BindError, PosePublisher
 from ..shm.ring import segment_name
 from ..shm.telemetry import State, Telemetry
@@ -24,6 +28,21 @@ def write_pose(ring, pose) -> None:
     v["flags"], v["root"], v["quats"] = pose.flags, pose.root, pose.quats
     v["src"], v["conf"], v["valid"] = pose.src, pose.conf, 1
     ring.commit()
+
+
+class _Hold:
+    """The last published pose, re-sent with decaying confidence when input stops."""
+
+    def __init__(self, decay_s: float) -> None:
+        self.decay_s = decay_s
+        self.last: ComposedPose | None = None
+
+    def frame(self, now_ns: int) -> ComposedPose:
+        p = self.last
+        assert p is not None
+        k = float(np.exp(-max(0.0, (now_ns - p.t_sample) * 1e-9) / self.decay_s))
+        return dataclasses.replace(p, conf=p.conf * k, src=np.full_like(p.src, JointSource.HELD),
+                                   flags=int(p.flags) | int(Flag.STALE_INPUT | Flag.DEGRADED))
 
 
 class FusionStage(Stage):
@@ -45,13 +64,25 @@ class FusionStage(Stage):
         tel = Telemetry.attach(segment_name(self.cfg.daemon.instance, "telemetry"))
         status_period = 1e9 / p.status_hz if p.status_hz > 0 else None
         next_status = time.monotonic_ns()
+        period_s = 1.0 / self.cfg.source.rate_hz
+        hold = _Hold(self.cfg.fusion.hold_decay_s) if self.cfg.fusion.hold_publish else None
         try:
             while not self.stopping:
-                got = source.next(timeout_s=0.1)
+                # With a pose to hold, wait at most 2.5 sample periods: clients keep getting
+                # frames (flagged STALE_INPUT) while an input stage restarts or a device stalls.
+                wait = 2.5 * period_s if hold is not None and hold.last is not None else 0.1
+                got = source.next(timeout_s=wait)
                 self.stats.heartbeat()
+                if got is None and hold is not None and hold.last is not None:
+                    held = hold.frame(time.monotonic_ns())
+                    pub.send_pose(held.t_sample, held.root, held.quats, held.src, conf_to_u8(held.conf),
+                                  held.flags, held.trackers)
+                    self.stats.inc("held")
                 if got is not None:
                     missed, pose = got
                     pose = lower(pose)
+                    if hold is not None:
+                        hold.last = pose
                     if fused is not None:
                         write_pose(fused, pose)
                     self.stats.inc("frames_in")
