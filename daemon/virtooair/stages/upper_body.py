@@ -58,10 +58,11 @@ class UpperBodyStage(Stage):
                 continue
             if res.missed:
                 self.stats.inc("overruns", res.missed)
-            newest = tracker.latest()
-            if newest is not None and newest.seq > res.seq:      # behind: take the newest
-                self.stats.inc("overruns", newest.seq - res.seq)
-                res = newest
+            if tracker.write_seq > res.seq:                      # behind: take the newest
+                newest = tracker.latest()
+                if newest is not None and newest.seq > res.seq:
+                    self.stats.inc("overruns", newest.seq - res.seq)
+                    res = newest
             after = res.seq
             self.stats.inc("frames_in")
             rec = out.claim()
