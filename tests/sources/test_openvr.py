@@ -216,3 +216,37 @@ def test_real_package_without_steamvr_is_handled():
     rec = np.zeros((), layouts.TRACKER_SAMPLE)
     assert s.read(rec, 10**12) and rec["flags"] & Flag.STALE_INPUT and rec["dev_valid"].sum() == 0
     s.close()
+
+
+def test_openvr_samples_drive_the_upper_body_like_synthetic_ones():
+    """Devices of a synthetic body reported through the (fake) OpenVR API → upper body on them."""
+    from virtooair.core import fk, rig, smpl
+    from virtooair.fusion.compose import compose_upper
+    from virtooair.ik.onnx_model import IKModel
+    from virtooair.sources.driver_synthetic import SyntheticSource
+    from virtooair.upper import paths
+    from virtooair.upper.solver import UpperBodySolver
+    if not paths.model_path("ik_upper.onnx").is_file():
+        pytest.skip("no IK model")
+    syn = SyntheticSource(2)
+    gt = np.zeros((), layouts.TRACKER_SAMPLE)
+    for _ in range(40):
+        syn.read(gt, 0)
+        syn.idle()
+    rt = fv.Runtime(devices={
+        0: fv.Device(openvr.TrackedDeviceClass_HMD, "H", pos=tuple(gt["dev_pos"][0]), rot=tuple(gt["dev_rot"][0])),
+        1: fv.Device(openvr.TrackedDeviceClass_Controller, "L", role=openvr.TrackedControllerRole_LeftHand,
+                     pos=tuple(gt["dev_pos"][1]), rot=tuple(gt["dev_rot"][1])),
+        2: fv.Device(openvr.TrackedDeviceClass_Controller, "R", role=openvr.TrackedControllerRole_RightHand,
+                     pos=tuple(gt["dev_pos"][2]), rot=tuple(gt["dev_rot"][2])),
+    })
+    ok, rec = read(source(rt, trackers=[]))
+    out = np.zeros((), layouts.POSE)
+    UpperBodySolver(IKModel(paths.model_path("ik_upper.onnx"))).solve(rec, out)
+    p = compose_upper(rec, out)
+    assert p.flags & Flag.LEGS_FALLBACK and not p.flags & Flag.GROUND_TRUTH
+    gp, gr = fk.forward_kinematics(p.root, p.quats.astype(np.float64))
+    gtp, _ = fk.forward_kinematics(gt["gt_root"], gt["gt_quats"])
+    J = smpl.J
+    for j in ("head", "left_wrist", "right_wrist"):          # float32 matrices: sub-millimetre
+        assert np.linalg.norm(gp[J[j]] - gtp[J[j]]) < 1.5e-3, j
