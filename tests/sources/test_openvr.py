@@ -220,7 +220,7 @@ def test_real_package_without_steamvr_is_handled():
 
 def test_openvr_samples_drive_the_upper_body_like_synthetic_ones():
     """Devices of a synthetic body reported through the (fake) OpenVR API → upper body on them."""
-    from virtooair.core import fk, rig, smpl
+    from virtooair.core import fk, smpl
     from virtooair.fusion.compose import compose_upper
     from virtooair.ik.onnx_model import IKModel
     from virtooair.sources.driver_synthetic import SyntheticSource
