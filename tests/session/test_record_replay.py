@@ -181,3 +181,62 @@ def test_write_error_stops_recording_not_the_pipeline(tmp_path):
     s = load(out)
     assert 10 < len(s.samples) and out.stat().st_size <= limit
     assert any("no end marker" in w or "file ends inside" in w for w in s.warnings)
+
+
+def _camera_session(path, n_samples=90, n_frames=30):
+    from virtooair.session import SessionWriter
+    from virtooair.shm import layouts
+    from virtooair.sources.driver_synthetic import SyntheticSource
+    src = SyntheticSource(seed=1)
+    rec = np.zeros((), layouts.TRACKER_SAMPLE)
+    t0, k = 10_000_000_000, 0
+    with SessionWriter(path, {"source": "synthetic"}) as w:
+        for i in range(n_samples):
+            t = t0 + i * 11_111_111
+            while k < n_frames and t0 + k * 33_333_333 <= t:  # 30 Hz camera between 90 Hz samples
+                img = np.full((120, 160, 3), 60, np.uint8)
+                img[40:80, 10 + 4 * k: 40 + 4 * k] = 220
+                w.write_frame(img, t0 + k * 33_333_333, k)
+                k += 1
+            src.read(rec, 0)
+            rec["t_sample"] = t
+            w.write_sample(rec)
+
+
+def test_camera_frames_replay_through_camera_and_legs_losslessly(tmp_path):
+    path = tmp_path / "cam.vts"
+    _camera_session(path)
+    rep = tmp_path / "r.json"
+    r = _cli("replay", str(path), "--speed", "max", "--report", str(rep), *_ports())
+    assert r.returncode == 0, r.stderr
+    assert "replaying 30 camera frames" in r.stderr
+    st = json.loads(rep.read_text())["stages"]
+    assert st["camera"]["counters"]["frames_out"] == 30
+    legs = st["legs"]["counters"]
+    assert legs["frames_in"] == legs["frames_out"] == 30 and legs["dropped"] == 0 and legs["overruns"] == 0
+    assert st["tracking"]["counters"]["errors"] == 0, "a pacing gate timed out"
+    assert st["tracking"]["counters"]["frames_out"] == 90
+    r = _cli("replay", str(path), "--speed", "max", "--no-camera", "--report", str(rep), *_ports())
+    assert r.returncode == 0 and "camera" not in json.loads(rep.read_text())["stages"]
+
+
+def test_recorder_writes_camera_ring_records(tmp_path):
+    from virtooair.session import SessionWriter
+    from virtooair.shm import layouts
+    from virtooair.stages.recorder import write_camera_record
+    rec = np.zeros((), layouts.camera_frame(48, 64))
+    rec["pixels"] = np.random.default_rng(2).integers(0, 255, (48, 64, 3), dtype=np.uint8)
+    rec["t_capture"], rec["frame_index"], rec["height"], rec["width"] = 77, 5, 48, 64
+    with SessionWriter(tmp_path / "c.vts") as w:
+        write_camera_record(w, rec, "png", 90)
+    s = load(tmp_path / "c.vts")
+    img, t, idx, _ = s.frame(0)
+    assert (t, idx) == (77, 5) and np.array_equal(img, rec["pixels"])
+
+
+def test_recorded_config_has_no_secrets():
+    from virtooair.stages.recorder import redacted
+    d = redacted({"publish": {"curve_secret_key": "/home/u/.virtooair/server.key_secret", "allow_ips": ["10.0.0.2"],
+                              "port": 5556, "curve_clients_dir": ""}, "daemon": {"user": "local"}})
+    assert d == {"publish": {"curve_secret_key": "<redacted>", "allow_ips": "<redacted>", "port": 5556,
+                             "curve_clients_dir": ""}, "daemon": {"user": "local"}}

@@ -31,6 +31,8 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="fail (exit 3) when exceeded: p99=1ms, max=5ms, fusion.p99=500us, camera.p90=40ms, "
                         "dropped=0 (comma-separated or repeated)")
     p.add_argument("--strict", action="store_true", help="refuse a damaged file instead of skipping bad chunks")
+    p.add_argument("--no-camera", action="store_true",
+                   help="ignore the session's camera frames (by default they drive the camera and legs stages)")
     _config_args.add(p)
     p.set_defaults(func=main)
 
@@ -45,6 +47,24 @@ def parse_speed(text: str) -> float:
     if not 0 < v <= 1000:
         raise ValueError(f"--speed {text!r}: must be > 0 and <= 1000 (or 'max')")
     return v
+
+
+def _camera_configured(args: argparse.Namespace) -> bool:
+    return args.config is not None or any(t.strip().startswith("camera.") for t in args.set)
+
+
+def _use_session_camera(cfg: config.Config, session) -> None:
+    """Replay the recorded camera frames through the camera and legs stages."""
+    from ..session import SessionError
+    try:
+        img = session.frame(0)[0]
+    except SessionError as e:
+        log.warning("camera frames not replayed: %s", e)
+        return
+    cfg.camera.enabled, cfg.camera.source = True, "session"
+    cfg.camera.height, cfg.camera.width = int(img.shape[0]), int(img.shape[1])
+    log.info("replaying %d camera frames (%dx%d) through the camera and legs stages", len(session.camera),
+             cfg.camera.width, cfg.camera.height)
 
 
 def main(args: argparse.Namespace) -> int:
@@ -81,6 +101,8 @@ def main(args: argparse.Namespace) -> int:
     if len(session.samples) == 0:
         log.error("%s: no tracker samples to replay", path)
         return 2
+    if session.camera and not args.no_camera and not _camera_configured(args):
+        _use_session_camera(cfg, session)
     from ..session.collect import FrameCollector
     from ..session.run import ReportingSupervisor
     collector = FrameCollector(cfg.publish.host, cfg.publish.port)

@@ -84,14 +84,16 @@ def build(frames: Frames, rows: np.ndarray, session: dict[str, Any], wall_s: flo
     published = sum(s["counters"]["published"] for s in stages.values())
     order = np.argsort(frames.seq, kind="stable")
     seq = frames.seq[order]
-    gaps = int(np.clip(np.diff(seq) - 1, 0, None).sum()) if seq.size > 1 else 0
+    held = int(getattr(frames, "held", 0))
+    # seq numbers of held (STALE_INPUT) frames are not gaps: those frames arrived, left out on purpose
+    gaps = max(0, (int(np.clip(np.diff(seq) - 1, 0, None).sum()) if seq.size > 1 else 0) - held)
     pub_ms = (frames.t_pub - frames.t_sample)[order] * 1e-6
     recv_ms = (frames.t_recv - frames.t_sample)[order] * 1e-6
     cam = [s["latency_ms"]["camera"] for s in stages.values() if "camera" in s["latency_ms"]]
     return {
         "session": session,
         "run": {"wall_s": wall_s, "samples_injected": injected, "frames_published": published,
-                "frames_received": int(seq.size), "undecodable": frames.bad,
+                "frames_received": int(seq.size), "held_frames": held, "undecodable": frames.bad,
                 "publish_rate_hz": published / wall_s if wall_s > 0 else 0.0},
         "end_to_end": {"sample_to_publish_ms": exact_stats(pub_ms), "sample_to_subscriber_ms": exact_stats(recv_ms)},
         "camera_to_legs_ms": cam[0] if cam else None,
@@ -185,7 +187,8 @@ def table(rep: dict[str, Any]) -> str:
     s, r = rep["session"], rep["run"]
     lines.append(f"replay of {s.get('file')} ({s.get('samples')} samples, {s.get('duration_s', 0):.1f} s recorded) "
                  f"at speed {s.get('speed')}: {r['wall_s']:.2f} s, {r['frames_published']} published "
-                 f"({r['publish_rate_hz']:.0f}/s), {r['frames_received']} received")
+                 f"({r['publish_rate_hz']:.0f}/s), {r['frames_received']} received"
+                 + (f" (+{r['held_frames']} held re-sends, not counted)" if r.get("held_frames") else ""))
     head = f"{'latency (ms)':<44} {'n':>7} {'p50':>8} {'p90':>8} {'p99':>8} {'max':>8}"
     lines += [head, "-" * len(head)]
 

@@ -49,6 +49,7 @@ class ReplaySource(TrackerSource):
         self._i = 0
         self._lap = 0
         self._t0 = 0
+        self.camera_times = np.array(sorted(t for t, _ in session.camera), dtype=np.int64)
 
     @classmethod
     def from_config(cls, cfg) -> "ReplaySource":
@@ -66,6 +67,15 @@ class ReplaySource(TrackerSource):
     @property
     def injected(self) -> int:
         return self._lap * len(self.samples) + self._i
+
+    def camera_frames_due(self) -> int:
+        """Camera frames recorded up to the last injected sample, over all laps."""
+        if self._i == 0 and self._lap == 0:
+            return 0
+        if self._i == 0:  # just wrapped: the whole previous lap
+            return self._lap * len(self.camera_times)
+        t_last = int(self.samples["t_sample"][self._i - 1])  # recorded time (read() stamps only the copy)
+        return self._lap * len(self.camera_times) + int(np.searchsorted(self.camera_times, t_last, side="right"))
 
     def start(self, t0_ns: int) -> None:
         self._t0 = t0_ns

@@ -33,6 +33,9 @@ def make_camera(cfg) -> CameraSource:
     if c.source == "video":
         from ..sources.driver_video import VideoFileSource
         return VideoFileSource(c.video_path, loop=c.video_loop, realtime=True)
+    if c.source == "session":
+        from ..sources.driver_session_camera import SessionCamera
+        return SessionCamera.from_config(cfg)
     raise StageConfigError(f"camera.source {c.source!r} is not available")
 
 

@@ -29,13 +29,15 @@ LEAD_IN_S = 0.5
 START_TIMEOUT_S = 20.0
 GATE_TIMEOUT_S = 1.0
 _POLL_S = 50e-6
-_PUB, _OUT, _OVR = (COUNTERS.index(c) for c in ("published", "frames_out", "overruns"))
+_PUB, _OUT, _OVR, _DROP = (COUNTERS.index(c) for c in ("published", "frames_out", "overruns", "dropped"))
 
 
-def _downstream(stage: Stage) -> dict[str, bool]:
-    """Stages fed (transitively) by the tracker ring -> whether they publish (write no ring)."""
+def downstream(cfg) -> dict[str, bool]:
+    """Stages fed (transitively) by the tracker ring, one item per sample -> whether they
+    publish (write no ring).  Stages reading the camera ring go at the camera's pace and
+    are gated separately (``camera_consumers``)."""
     from .. import pipeline
-    specs = [s for s in pipeline.stages(stage.cfg) if s.name not in ("tracking", "recorder")]
+    specs = [s for s in pipeline.stages(cfg) if s.name not in ("tracking", "recorder") and "camera" not in s.reads]
     fed, out = {"tracker"}, {}
     for _ in specs:
         for s in specs:
@@ -45,17 +47,23 @@ def _downstream(stage: Stage) -> dict[str, bool]:
     return out
 
 
-class _Progress:
-    """Samples each downstream stage is done with, counted from when the replay started."""
+def camera_consumers(cfg) -> dict[str, bool]:
+    from .. import pipeline
+    return {s.name: not s.writes for s in pipeline.stages(cfg) if "camera" in s.reads and s.name != "recorder"}
+
+
+class Progress:
+    """Items each given stage is done with, counted from when this object was made."""
 
     def __init__(self, tel: Telemetry, stages: dict[str, bool]) -> None:
         self.tel = tel
-        self.rows = [(tel.index(n), pub) for n, pub in stages.items()]
+        self.rows = [tel.index(n) for n in stages]
         self.base = self._now()
 
     def _now(self) -> list[int]:
         c = self.tel.rows["counters"]
-        return [int(c[i, _PUB]) if pub else int(c[i, _OUT]) + int(c[i, _OVR]) for i, pub in self.rows]
+        # one of these moves per item: published (fusion), written, skipped or lost
+        return [int(c[i, _PUB]) + int(c[i, _OUT]) + int(c[i, _OVR]) + int(c[i, _DROP]) for i in self.rows]
 
     def done(self) -> int:
         return min((n - b for n, b in zip(self._now(), self.base)), default=1 << 62)
@@ -65,17 +73,29 @@ class _Progress:
 
 
 def _wait_consumers(stage: Stage, tel: Telemetry, names: list[str]) -> None:
+    """Until every named stage runs its main loop: a stage heartbeats once before its
+    set-up (model loading, binding) and then every loop turn, so two fresh heartbeats
+    mean it is past set-up and reading its rings."""
     t_start = time.monotonic_ns()
+    seen = {n: (0, 0) for n in names}  # last heartbeat, fresh heartbeats counted
     deadline = time.monotonic() + START_TIMEOUT_S
     while not stage.stopping and time.monotonic() < deadline:
-        rows = [tel.rows[tel.index(n)] for n in names]
-        if all(int(r["state"]) == State.RUNNING and int(r["heartbeat_ns"]) > t_start for r in rows):
+        for n in names:
+            r = tel.rows[tel.index(n)]
+            hb, count = int(r["heartbeat_ns"]), seen[n][1]
+            if int(r["state"]) == State.RUNNING and hb > t_start and hb != seen[n][0]:
+                seen[n] = (hb, count + 1)
+        if all(c >= 2 for _, c in seen.values()):
             break
         time.sleep(0.01)
+    else:
+        if not stage.stopping:
+            late = [n for n, (_, c) in seen.items() if c < 2]
+            stage.log.warning("stages %s not ready after %.0f s; replaying anyway", late, START_TIMEOUT_S)
     time.sleep(LEAD_IN_S)
 
 
-def _wait_done(stage: Stage, prog: _Progress, target: int) -> bool:
+def _wait_done(stage: Stage, prog: Progress, target: int) -> bool:
     """Until every downstream stage is done with ``target`` samples; False on timeout."""
     deadline = time.monotonic() + GATE_TIMEOUT_S
     while prog.done() < target:
@@ -100,10 +120,12 @@ def _sleep_interruptible(stage: Stage, due_ns: int) -> None:
 def run_timed(stage: Stage, source, out) -> int:
     tel = Telemetry.attach(segment_name(stage.cfg.daemon.instance, "telemetry"))
     try:
-        down = _downstream(stage)
+        down = downstream(stage.cfg)
+        cams = camera_consumers(stage.cfg)
         names = list(down)
-        _wait_consumers(stage, tel, names)
-        prog = _Progress(tel, down)
+        _wait_consumers(stage, tel, names + list(cams) + (["camera"] if cams else []))
+        prog = Progress(tel, down)
+        cam_prog = Progress(tel, cams) if cams and source.lossless else None
         source.start(time.monotonic_ns())
         written = 0
         warned = False
@@ -119,6 +141,15 @@ def run_timed(stage: Stage, source, out) -> int:
                                           GATE_TIMEOUT_S)
                         warned = True
                     prog.rebase(written)  # so one stall does not stall every later sample
+                if cam_prog is not None:  # camera frames recorded before this sample are processed
+                    want = source.camera_frames_due()
+                    if not _wait_done(stage, cam_prog, want) and not stage.stopping:
+                        stage.stats.inc("errors")
+                        if not warned:
+                            stage.log.warning("the camera stages made no progress for %.1f s; not waiting for them",
+                                              GATE_TIMEOUT_S)
+                            warned = True
+                        cam_prog.rebase(want)
             else:
                 _sleep_interruptible(stage, due)
             if stage.stopping:
