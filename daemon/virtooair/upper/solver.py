@@ -158,9 +158,9 @@ class UpperBodySolver:
         t = int(sample["t_sample"])
         flags = int(sample["flags"]) & ~int(Flag.GROUND_TRUTH)
         out["t_sample"] = t
-        valid = sample["dev_valid"]
-        hmd = check_device(sample["dev_pos"][layouts.HMD], sample["dev_rot"][layouts.HMD]) \
-            if valid[layouts.HMD] else None
+        valid = sample["dev_valid"].tolist()
+        dev_pos, dev_rot = sample["dev_pos"], sample["dev_rot"]
+        hmd = check_device(dev_pos[layouts.HMD], dev_rot[layouts.HMD]) if valid[layouts.HMD] else None
         if hmd is None:
             if valid[layouts.HMD]:
                 info.errors.append("headset pose is not finite / not a unit quaternion")
@@ -181,7 +181,7 @@ class UpperBodySolver:
         held_hands = []
         for k, s in enumerate(SIDES):
             slot = SLOT[s]
-            dev = check_device(sample["dev_pos"][slot], sample["dev_rot"][slot]) if valid[slot] else None
+            dev = check_device(dev_pos[slot], dev_rot[slot]) if valid[slot] else None
             if dev is None and valid[slot]:
                 info.errors.append(f"{s} controller pose is not finite / not a unit quaternion")
             if dev is not None:
@@ -202,7 +202,7 @@ class UpperBodySolver:
         ub = assemble.from_network(q, heading, targets)
         net_local = ub.local.copy()
         assemble.refine(ub, targets, self.tol, self.max_iter)
-        if not (np.all(np.isfinite(ub.local)) and np.all(np.isfinite(ub.spine3_pos))):
+        if not math.isfinite(float(ub.local.sum()) + float(ub.spine3_pos.sum())):     # NaN/inf anywhere
             info.errors.append("solver produced non-finite values")
             info.held = True
             self._hold(out, t, flags)
