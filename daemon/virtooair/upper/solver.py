@@ -26,6 +26,7 @@ import numpy as np
 from ..calibration import ARM_SPAN_RANGE
 from ..core import quat, rig, smpl
 from ..ik import assemble, features
+from ..ik import scalar as sc
 from ..ik.onnx_model import IKModel
 from ..protocol.v1 import Flag, JointSource as S
 from ..shm import layouts
@@ -44,7 +45,8 @@ _MAX_ABS_POS = 100.0          # m: anything farther from the play-area origin is
 _UNIT_TOL = 0.1               # |q| within 1 ± this is renormalised; beyond it the pose is rejected
 CCD_CHANGED_RAD = 1e-3        # a joint CCD moved more than this is reported as CCD, else LEARNED_IK
 _COS_HALF_CHANGED = math.cos(CCD_CHANGED_RAD / 2)
-_CCD_JOINTS = [J["neck"], *ARM_JOINTS["left"][:3], *ARM_JOINTS["right"][:3]]
+_CCD_JOINTS = np.array([J["neck"], *ARM_JOINTS["left"][:3], *ARM_JOINTS["right"][:3]])
+_LIFT_T = tuple(_LIFT.tolist())
 
 
 def _templates() -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -197,7 +199,9 @@ class UpperBodySolver:
 
         x, heading = features.build_inputs(hmd_pos, hmd_rot, ctrl_pos[0], ctrl_pos[1], span,
                                            self.model.input_frame)
-        q = self.model.predict(x)
+        # Inputs are finite by construction (devices and span checked above): the raw call
+        # skips predict()'s re-checks.  The graph normalises the quaternions.
+        q = self.model.run(x.reshape(1, -1))[0].reshape(-1, 4)
         targets = assemble.device_targets(hmd_pos, hmd_rot, ctrl_pos, ctrl_rot)
         ub = assemble.from_network(q, heading, targets)
         net_local = ub.local.copy()
@@ -208,7 +212,7 @@ class UpperBodySolver:
             self._hold(out, t, flags)
             return info
 
-        out["root"] = ub.spine3_pos - quat.rotate(ub.spine3_rot, _LIFT)
+        out["root"] = sc.sub(sc.vec(ub.spine3_pos), sc.rotate(sc.quat(ub.spine3_rot), _LIFT_T))
         quats = ub.local                                  # identity wherever the IK set nothing
         quats[0] = ub.spine3_rot
         quats[J["spine3"]] = (0.0, 0.0, 0.0, 1.0)
