@@ -99,7 +99,8 @@ def check_openvr(cfg: Any, vr: ModuleType | None = None) -> list[Finding]:
                         [f"openvr: {line}" for line in said if line.strip()])]
     try:
         details = []
-        counts = {"hmd": 0, "controller": 0, "tracker": 0}
+        counts = {"hmd": 0, "controller": 0}
+        tracker_serials: set[str] = set()
         names = {vr.TrackedDeviceClass_HMD: "headset", vr.TrackedDeviceClass_Controller: "controller",
                  vr.TrackedDeviceClass_GenericTracker: "tracker",
                  vr.TrackedDeviceClass_TrackingReference: "base station"}
@@ -119,7 +120,7 @@ def check_openvr(cfg: Any, vr: ModuleType | None = None) -> list[Finding]:
             elif cls == vr.TrackedDeviceClass_HMD:
                 counts["hmd"] += 1
             elif cls == vr.TrackedDeviceClass_GenericTracker:
-                counts["tracker"] += 1
+                tracker_serials.add(serial)
             connected = "" if system.isTrackedDeviceConnected(i) else " (not connected)"
             details.append(f"#{i} {names.get(cls, f'class {cls}')}{extra} serial {serial}{connected}")
     finally:
@@ -137,7 +138,7 @@ def check_openvr(cfg: Any, vr: ModuleType | None = None) -> list[Finding]:
                            "switch the controllers on (hold the system button) and pair them in SteamVR",
                            need))
     configured = {e.partition("=")[0].strip() for e in cfg.source.openvr.trackers}
-    seen = {d.split("serial ")[1].split(" ")[0] for d in details if " tracker " in f" {d} "}
+    seen = tracker_serials
     for s in sorted(configured - seen):
         out.append(Finding("OpenVR", WARN, f"configured tracker {s} is not seen by SteamVR",
                            "switch it on and pair it, or remove it from source.openvr.trackers"))
