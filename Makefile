@@ -8,7 +8,7 @@ STAMP := $(VENV)/.installed
 CMU ?= ../shared/data/cmu
 ARGS ?=
 
-.PHONY: help run test test-py test-unity bench train eval clean deps-apt
+.PHONY: help run test test-py test-unity bench train eval replay demo-session soak fuzz clean deps-apt
 
 help: ## list targets
 	@grep -E '^[a-z-]+:.*## ' $(MAKEFILE_LIST) | awk -F':.*## ' '{printf "  make %-12s %s\n", $$1, $$2}'
@@ -57,6 +57,12 @@ replay: $(STAMP) ## replay the embedded demo session headless, latency report in
 demo-session: $(STAMP) # re-record the embedded demo session (synthetic source, 10 s)
 	$(VENV)/bin/virtooair record --out daemon/virtooair/data/demo_session.vts --duration 10 --seed 0 --force \
 	  --instance demo-rec --set upper_body.enabled=false $(ARGS)
+
+soak: $(STAMP) ## 30-minute soak: replay 90 Hz + camera 30 fps; RSS, drops, p99 drift → out/soak.json
+	$(VENV)/bin/virtooair soak --minutes 30 --report out/soak.json $(ARGS)
+
+fuzz: $(STAMP) ## long fuzz of the protocol, session and config parsers (Python) and the C# decoder corpus
+	VIRTOOAIR_FUZZ_EXAMPLES=20000 $(PY) -m pytest -q tests/fuzz tests/session $(ARGS)
 
 clean: ## remove the venv and build outputs
 	rm -rf $(VENV) out tests/unity/build

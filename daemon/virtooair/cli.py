@@ -14,7 +14,7 @@ import sys
 # Command modules, imported lazily by name so `virtooair listen` does not load onnxruntime.
 COMMANDS: tuple[str, ...] = (
     "run", "stage", "listen", "bench", "record", "replay", "eval", "train", "keys", "relay",
-    "doctor", "calibrate", "camera",
+    "doctor", "calibrate", "camera", "soak",
 )
 
 
