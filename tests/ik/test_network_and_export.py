@@ -99,3 +99,29 @@ def test_shipped_models_load_and_match_their_card(name):
     m = IKModel(path)
     assert m.input_frame in features.INPUT_FRAMES
     assert m.variant in (ROOT / "models" / "ik_upper.md").read_text()
+
+
+def test_ensemble_as_one_mlp_is_the_mean_of_scaled_members():
+    rng = np.random.default_rng(5)
+    nets = [network.init_mlp((6, 5), seed=s) for s in range(3)]
+    for n in nets:
+        n.W[-1] = n.W[-1] + rng.normal(0, 0.3, size=n.W[-1].shape)
+    x = rng.normal(size=(40, 10))
+    ens = network.combine(nets, x)
+    assert ens.hidden == (18, 15)
+    want = 0.0
+    for n in nets:
+        raw = network.forward(n, x).reshape(40, 8, 4)
+        want = want + raw / np.linalg.norm(raw, axis=-1).mean(axis=0)[None, :, None]
+    assert np.allclose(network.forward(ens, x).reshape(40, 8, 4), want / 3, atol=1e-10)
+
+
+def test_training_an_ensemble_variant_gives_one_exportable_network(tmp_path):
+    data = random_poses(300, seed=7)
+    x, y = data.arrays("heading")
+    v = train.Variant("ens", (8,), "heading", epochs=2, batch=64, members=2)
+    net, hist = train.train(v, x[:250], y[:250], x[250:], y[250:], progress=False)
+    assert net.hidden == (16,) and np.isfinite(hist.best_val_deg) and len(hist.val_deg) == 2
+    assert abs(train.evaluate_deg(net, x[250:], y[250:]) - hist.best_val_deg) < 1e-9
+    path = export.save(net, tmp_path / "e.onnx", {"variant": "ens", "input_frame": "heading"})
+    assert export.max_difference(net, path, x[250:]) <= 1e-5

@@ -106,3 +106,43 @@ def backward(net: MLP, acts: list[np.ndarray], grad_out: np.ndarray) -> tuple[li
         if k > 0:
             g = (g @ net.W[k].T) * (acts[k] > 0)
     return gW, gb
+
+
+def combine(nets: list[MLP], x_ref: np.ndarray) -> MLP:
+    """One MLP computing the mean of ``nets``' outputs (an ensemble as a single graph).
+
+    Hidden layers side by side (the first concatenated, the rest block-diagonal), the
+    output layer stacked and averaged.  Each member's raw quaternions are first scaled to
+    unit mean length on ``x_ref`` so that no member dominates the average by its output
+    scale (the loss only sees directions, so the scales drift freely in training).
+    """
+    if len(nets) == 1:
+        return nets[0].copy()
+    depth = len(nets[0].W)
+    if any(len(n.W) != depth or n.W[0].shape[0] != nets[0].W[0].shape[0] for n in nets):
+        raise ValueError("ensemble members must have the same depth and inputs")
+    W: list[np.ndarray] = []
+    b: list[np.ndarray] = []
+    W.append(np.concatenate([n.W[0] for n in nets], axis=1))
+    b.append(np.concatenate([n.b[0] for n in nets]))
+    for k in range(1, depth - 1):
+        rows = sum(n.W[k].shape[0] for n in nets)
+        cols = sum(n.W[k].shape[1] for n in nets)
+        blk = np.zeros((rows, cols))
+        r = c = 0
+        for n in nets:
+            h, w = n.W[k].shape
+            blk[r:r + h, c:c + w] = n.W[k]
+            r, c = r + h, c + w
+        W.append(blk)
+        b.append(np.concatenate([n.b[k] for n in nets]))
+    outs_W, out_b = [], np.zeros_like(nets[0].b[-1])
+    for n in nets:
+        raw = forward(n, x_ref).reshape(x_ref.shape[0], -1, 4)
+        scale = 1.0 / np.maximum(np.linalg.norm(raw, axis=-1).mean(axis=0), _EPS)     # per quaternion
+        s = np.repeat(scale, 4) / len(nets)
+        outs_W.append(n.W[-1] * s)
+        out_b = out_b + n.b[-1] * s
+    W.append(np.concatenate(outs_W, axis=0))
+    b.append(out_b)
+    return MLP(W, b, dict(nets[0].meta, members=len(nets)))

@@ -33,6 +33,7 @@ class Variant:
     description: str = ""
     window: int = 1                # frames of inputs (1 = frame by frame; see features.stack_window)
     window_step: int = 1           # data frames between them (at the dataset's fps)
+    members: int = 1               # > 1: an ensemble of that many seeds, exported as one MLP
 
     def __post_init__(self) -> None:
         if self.window > 1 and self.frame != "heading":
@@ -88,7 +89,10 @@ def evaluate_deg(net: network.MLP, x: np.ndarray, y: np.ndarray, chunk: int = 81
 
 def train(variant: Variant, x: np.ndarray, y: np.ndarray, xv: np.ndarray, yv: np.ndarray,
           seed: int = 0, epochs: int | None = None, progress: bool = True) -> tuple[network.MLP, History]:
-    """Train one variant; returns the weights of the best validation epoch."""
+    """Train one variant; returns the weights of the best validation epoch (ensembles:
+    each member's best epoch, members seeded ``seed``, ``seed + 1``, …)."""
+    if variant.members > 1:
+        return _train_ensemble(variant, x, y, xv, yv, seed, epochs, progress)
     epochs = epochs or variant.epochs
     rng = np.random.default_rng(seed)
     net = network.init_mlp(variant.hidden, seed, n_in=x.shape[1])
@@ -151,3 +155,32 @@ def train(variant: Variant, x: np.ndarray, y: np.ndarray, xv: np.ndarray, yv: np
     best.meta.update(variant=variant.name, input_frame=variant.frame, hidden=list(variant.hidden),
                      best_epoch=hist.best_epoch, val_deg=hist.best_val_deg, seed=seed)
     return best, hist
+
+
+def _train_ensemble(variant: Variant, x: np.ndarray, y: np.ndarray, xv: np.ndarray, yv: np.ndarray,
+                    seed: int, epochs: int | None, progress: bool) -> tuple[network.MLP, History]:
+    """Members trained one after the other; history = the members' mean curves, best =
+    the combined network's validation angle."""
+    from dataclasses import replace
+    single = replace(variant, members=1)
+    nets, hists = [], []
+    for k in range(variant.members):
+        net, h = train(single, x, y, xv, yv, seed=seed + k, epochs=epochs, progress=progress)
+        nets.append(net)
+        hists.append(h)
+    ref = x[np.random.default_rng(seed).choice(x.shape[0], size=min(8192, x.shape[0]), replace=False)]
+    ens = network.combine(nets, ref)
+    ens.W = [w.astype(np.float32).astype(np.float64) for w in ens.W]
+    ens.b = [b.astype(np.float32).astype(np.float64) for b in ens.b]
+    hist = History(variant.name, hists[0].epochs, list(np.mean([h.train_deg for h in hists], axis=0)),
+                   list(np.mean([h.val_deg for h in hists], axis=0)))
+    hist.best_val_deg = evaluate_deg(ens, xv, yv)
+    hist.best_epoch = int(round(np.mean([h.best_epoch for h in hists])))
+    hist.seconds = float(sum(h.seconds for h in hists))
+    ens.meta.update(variant=variant.name, input_frame=variant.frame, hidden=list(ens.hidden),
+                    best_epoch=hist.best_epoch, val_deg=hist.best_val_deg, seed=seed,
+                    members_val_deg=[h.best_val_deg for h in hists])
+    if progress:
+        sys.stderr.write(f"[{variant.name:>13}] ensemble of {variant.members}: val {hist.best_val_deg:.2f}° "
+                         f"(members {', '.join(f'{h.best_val_deg:.2f}' for h in hists)})\n")
+    return ens, hist
