@@ -16,7 +16,7 @@ RUN groupadd --system --gid 10001 virtooair \
 COPY --from=build /wheels /wheels
 RUN pip install --no-cache-dir /wheels/*.whl && rm -rf /wheels
 # The ONNX models (upper-body IK, BlazePose) and their model cards travel with the image.
-COPY models/*.onnx models/*.md models/NOTICE.blazepose.txt /opt/virtooair/models/
+COPY models/*.onnx models/*.md /opt/virtooair/models/
 COPY LICENSE NOTICE /opt/virtooair/
 ENV VIRTOOAIR_MODELS=/opt/virtooair/models \
     PYTHONUNBUFFERED=1

@@ -48,6 +48,7 @@ def test_dockerfile_matches_the_daemon():
     for src in re.findall(r"^COPY (?!--from)(.+) \S+$", text, re.M):
         for p in src.split():
             assert f"!{p.split('/')[0]}" in keep.replace("/\n", "\n"), f"{p} is excluded from the build context"
+            assert list(ROOT.glob(p.rstrip("/"))), f"COPY {p}: nothing in the repository matches"
 
 
 def test_grafana_dashboard_and_provisioning():

@@ -240,3 +240,14 @@ def test_recorded_config_has_no_secrets():
                               "port": 5556, "curve_clients_dir": ""}, "daemon": {"user": "local"}})
     assert d == {"publish": {"curve_secret_key": "<redacted>", "allow_ips": "<redacted>", "port": 5556,
                              "curve_clients_dir": ""}, "daemon": {"user": "local"}}
+
+
+def test_loop_until_duration(recorded, tmp_path):
+    path, _ = recorded
+    n = len(load(path).samples)
+    rep = tmp_path / "loop.json"
+    r = _cli("replay", str(path), "--speed", "4", "--loop", "--duration", "1.5", "--report", str(rep),
+             "--set", "upper_body.enabled=false", *_ports())
+    assert r.returncode == 0, r.stderr
+    injected = json.loads(rep.read_text())["run"]["samples_injected"]
+    assert injected > n, f"--loop: {injected} samples injected from a {n}-sample file"

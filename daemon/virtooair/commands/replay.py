@@ -24,7 +24,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--speed", default="1", help="1 = recorded timing, N = N times faster, max = as fast as the "
                                                 "stages go without dropping a sample (default 1)")
     p.add_argument("--loop", action="store_true", help="start over at the end (stop with Ctrl-C or --duration)")
-    p.add_argument("--duration", type=float, default=0.0, help="stop after this many seconds (0: end of file)")
+    p.add_argument("--duration", type=float, default=0.0,
+                   help="stop this many seconds after the first frame (0: at the end of the file)")
     p.add_argument("--report", type=Path, help="write the report as JSON here (and HTML beside it)")
     p.add_argument("--html", type=Path, help="write the HTML report here (default: --report with .html)")
     p.add_argument("--budget", action="append", default=[],
@@ -108,16 +109,15 @@ def main(args: argparse.Namespace) -> int:
     collector = FrameCollector(cfg.publish.host, cfg.publish.port)
     collector.start()
     sup = ReportingSupervisor(cfg)
-    timer = None
     if args.duration > 0:
-        timer = threading.Timer(args.duration, sup.request_stop)
-        timer.daemon = True
-        timer.start()
+        def stop_later() -> None:  # --duration counts from the first published frame, not start-up
+            collector.first.wait(60.0)
+            time.sleep(args.duration)
+            sup.request_stop()
+        threading.Thread(target=stop_later, name="replay-duration", daemon=True).start()
     t0 = time.monotonic()
     code = sup.run()
     wall = time.monotonic() - t0
-    if timer is not None:
-        timer.cancel()
     frames = collector.stop()
     if sup.telemetry_rows is None:
         return code or 1

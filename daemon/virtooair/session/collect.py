@@ -38,6 +38,7 @@ class FrameCollector(threading.Thread):
         self._sock.connect(endpoint(host, port))
         self._raw: list[tuple[int, bytes]] = []
         self._halt = threading.Event()
+        self.first = threading.Event()  # set when the first pose frame arrived
 
     def run(self) -> None:
         s = self._sock
@@ -51,6 +52,7 @@ class FrameCollector(threading.Thread):
                     break
                 if len(parts) == 2 and parts[0] == v1.POSE_TOPIC:
                     self._raw.append((time.monotonic_ns(), parts[1]))
+                    self.first.set()
 
     def stop(self, drain_s: float = 0.3) -> Frames:
         time.sleep(drain_s)  # frames still in flight on loopback
