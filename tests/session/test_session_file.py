@@ -269,3 +269,19 @@ def test_nothing_executable_in_the_format():
         fmt.decode_payload(0, msgpack.packb([1, 2]))
     with pytest.raises(SessionError, match="unknown chunk flags"):
         fmt.decode_payload(0x80, body)
+
+
+def test_camera_frame_claiming_a_huge_image_is_refused_before_decoding(tmp_path):
+    from virtooair.session.records import encode_frame, image_size
+    img = np.zeros((30, 40, 3), np.uint8)
+    for codec in ("jpeg", "png"):
+        assert image_size(encode_frame(img, codec), codec) == (40, 30)
+    png = bytearray(encode_frame(img, "png"))
+    png[16:24] = (60000).to_bytes(4, "big") + (60000).to_bytes(4, "big")  # IHDR says 60000 x 60000
+    path = tmp_path / "huge.vts"
+    with SessionWriter(path) as w:
+        w.write_chunk(fmt.ChunkType.CAMERA, 0, {"codec": "png", "width": 40, "height": 30, "channels": 3,
+                                                "t_capture": 0, "frame_index": 0, "data": bytes(png)})
+    s = load(path)
+    with pytest.raises(SessionError, match="does not declare the stated size"):
+        s.frame(0)

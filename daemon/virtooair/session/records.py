@@ -104,6 +104,30 @@ def frame_to_map(bgr: np.ndarray, t_capture: int, frame_index: int, flags: int =
 MAX_PIXELS = 8192 * 8192
 
 
+def image_size(data: bytes, codec: str) -> tuple[int, int] | None:
+    """(width, height) an encoded PNG/JPEG declares, read from its header without decoding,
+    so a frame cannot make the decoder allocate more than it says; None if not found."""
+    if codec == "png":
+        if data[:8] == b"\x89PNG\r\n\x1a\n" and data[12:16] == b"IHDR" and len(data) >= 24:
+            return int.from_bytes(data[16:20], "big"), int.from_bytes(data[20:24], "big")
+        return None
+    i = 2 if data[:2] == b"\xff\xd8" else len(data)
+    while i + 9 <= len(data):  # JPEG: walk the marker segments up to a start-of-frame
+        if data[i] != 0xFF:
+            return None
+        marker = data[i + 1]
+        if marker == 0xFF:
+            i += 1
+            continue
+        seg = int.from_bytes(data[i + 2:i + 4], "big")
+        if 0xC0 <= marker <= 0xCF and marker not in (0xC4, 0xC8, 0xCC):
+            return int.from_bytes(data[i + 7:i + 9], "big"), int.from_bytes(data[i + 5:i + 7], "big")
+        if seg < 2:
+            return None
+        i += 2 + seg
+    return None
+
+
 def map_to_frame(m: dict[str, Any]) -> tuple[np.ndarray, int, int, int]:
     """(BGR image, t_capture, frame_index, flags); raises SessionError for bad frames."""
     import cv2
@@ -116,6 +140,8 @@ def map_to_frame(m: dict[str, Any]) -> tuple[np.ndarray, int, int, int]:
         raise SessionError(f"camera frame: unknown codec {codec!r}")
     if not (isinstance(w, int) and isinstance(h, int) and 0 < w * h <= MAX_PIXELS and c in (1, 3)):
         raise SessionError(f"camera frame: bad size {w}x{h}x{c}")
+    if image_size(data, codec) != (w, h):
+        raise SessionError(f"camera frame: the {codec} data does not declare the stated size {w}x{h}")
     img = cv2.imdecode(np.frombuffer(data, np.uint8), cv2.IMREAD_UNCHANGED)
     if img is None or img.shape[:2] != (h, w) or (1 if img.ndim == 2 else img.shape[2]) != c:
         raise SessionError("camera frame: image data does not decode to the stated size")
