@@ -229,11 +229,11 @@ def to_json(rep: dict[str, Any]) -> str:
 
 
 def _svg_series(t: np.ndarray, y: np.ndarray, w: int = 860, h: int = 260) -> str:
-    pad_l, pad_b, pad_t = 56, 30, 12
+    pad_l, pad_b, pad_t, pad_r = 56, 30, 12, 30
     if t.size == 0:
         return f'<svg width="{w}" height="{h}"><text x="20" y="40">no frames</text></svg>'
     # Keep spikes when downsampling: min and max of each pixel column.
-    cols = min(t.size, w - pad_l - 10)
+    cols = min(t.size, w - pad_l - pad_r)
     idx = np.minimum(((t - t.min()) / max(np.ptp(t), 1e-9) * (cols - 1)).astype(int), cols - 1)
     lo = np.full(cols, np.inf)
     hi = np.full(cols, -np.inf)
@@ -242,36 +242,37 @@ def _svg_series(t: np.ndarray, y: np.ndarray, w: int = 860, h: int = 260) -> str
     keep = np.isfinite(lo)
     ymax = float(np.percentile(y, 99.9)) * 1.15 or 1.0
     ymax = max(ymax, float(y.max()) if y.max() < 3 * ymax else ymax)
-    X = lambda c: pad_l + c * (w - pad_l - 10) / max(cols - 1, 1)  # noqa: E731
+    X = lambda c: pad_l + c * (w - pad_l - pad_r) / max(cols - 1, 1)  # noqa: E731
     Y = lambda v: pad_t + (h - pad_t - pad_b) * (1 - min(v, ymax) / ymax)  # noqa: E731
     pts = []
     for c in np.flatnonzero(keep):
         pts.append(f"{X(c):.1f},{Y(lo[c]):.1f}")
         pts.append(f"{X(c):.1f},{Y(hi[c]):.1f}")
-    grid = "".join(f'<line x1="{pad_l}" x2="{w - 10}" y1="{Y(v):.1f}" y2="{Y(v):.1f}" stroke="#ddd"/>'
+    grid = "".join(f'<line x1="{pad_l}" x2="{w - pad_r}" y1="{Y(v):.1f}" y2="{Y(v):.1f}" stroke="#ddd"/>'
                    f'<text x="{pad_l - 6}" y="{Y(v) + 4:.1f}" text-anchor="end" font-size="11">{v:.3g}</text>'
                    for v in np.linspace(0, ymax, 5))
     t_end = float(np.ptp(t))
-    xt = "".join(f'<text x="{pad_l + f * (w - pad_l - 10):.1f}" y="{h - 8}" text-anchor="middle" '
+    xt = "".join(f'<text x="{pad_l + f * (w - pad_l - pad_r):.1f}" y="{h - 8}" text-anchor="middle" '
                  f'font-size="11">{f * t_end:.1f} s</text>' for f in (0, .25, .5, .75, 1))
     return (f'<svg xmlns="http://www.w3.org/2000/svg" width="{w}" height="{h}" role="img" '
             f'aria-label="latency over time">{grid}{xt}'
             f'<polyline fill="none" stroke="#1565c0" stroke-width="1" points="{" ".join(pts)}"/>'
-            f'<text x="12" y="{pad_t + 4}" font-size="11" transform="rotate(-90 12,{h / 2})">ms</text></svg>')
+            f'<text x="14" y="{h / 2}" font-size="11" text-anchor="middle" '
+            f'transform="rotate(-90 14,{h / 2})">ms</text></svg>')
 
 
 def _svg_hist(y: np.ndarray, w: int = 860, h: int = 220, bins: int = 60) -> str:
-    pad_l, pad_b = 56, 30
+    pad_l, pad_b, pad_r = 56, 30, 30
     if y.size == 0:
         return f'<svg width="{w}" height="{h}"><text x="20" y="40">no frames</text></svg>'
     hi = float(np.percentile(y, 99.9)) or float(y.max()) or 1.0
     counts, edges = np.histogram(np.minimum(y, hi), bins=bins, range=(0, hi))
     top = counts.max() or 1
-    bw = (w - pad_l - 10) / bins
+    bw = (w - pad_l - pad_r) / bins
     bars = "".join(f'<rect x="{pad_l + i * bw:.1f}" y="{10 + (h - pad_b - 10) * (1 - c / top):.1f}" '
                    f'width="{max(bw - 1, 1):.1f}" height="{(h - pad_b - 10) * c / top:.1f}" fill="#43a047">'
                    f'<title>{edges[i]:.3f}-{edges[i + 1]:.3f} ms: {c}</title></rect>' for i, c in enumerate(counts))
-    xt = "".join(f'<text x="{pad_l + f * (w - pad_l - 10):.1f}" y="{h - 8}" text-anchor="middle" '
+    xt = "".join(f'<text x="{pad_l + f * (w - pad_l - pad_r):.1f}" y="{h - 8}" text-anchor="middle" '
                  f'font-size="11">{f * hi:.3g} ms</text>' for f in (0, .25, .5, .75, 1))
     return (f'<svg xmlns="http://www.w3.org/2000/svg" width="{w}" height="{h}" role="img" '
             f'aria-label="latency histogram">{bars}{xt}<text x="{pad_l}" y="10" font-size="11">{top} frames</text></svg>')
