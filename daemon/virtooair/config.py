@@ -402,6 +402,9 @@ def _validate_camera(c: CameraConfig) -> None:
 def _validate_session(cfg: Config) -> None:
     if cfg.source.kind == "replay" and not cfg.source.replay.file:
         raise ConfigError('source.replay.file: required when source.kind = "replay" (a session file or "demo")')
+    if cfg.source.kind == "replay" and cfg.source.replay.file != "demo" \
+            and not Path(cfg.source.replay.file).expanduser().is_file():
+        raise ConfigError(f"source.replay.file: {cfg.source.replay.file} is not a file")
     if getattr(cfg, "camera", None) is not None and cfg.camera.source == "session" and cfg.source.kind != "replay":
         raise ConfigError('camera.source: "session" replays the camera frames of source.replay.file; '
                           'it needs source.kind = "replay"')

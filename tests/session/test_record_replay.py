@@ -137,7 +137,7 @@ def test_replay_bad_inputs(recorded, tmp_path):
     r = _cli("replay", str(newer), *_ports())
     assert r.returncode == 2 and "newer virtooair" in r.stderr
     r = _cli("replay", str(tmp_path / "missing.vts"), *_ports())
-    assert r.returncode == 2 and "not found" in r.stderr
+    assert r.returncode == 2 and "source.replay.file" in r.stderr and "is not a file" in r.stderr
     r = _cli("replay", str(path), "--speed", "fast", *_ports())
     assert r.returncode == 2 and "--speed" in r.stderr
     r = _cli("replay", str(path), "--budget", "p99=1", *_ports())
@@ -251,3 +251,11 @@ def test_loop_until_duration(recorded, tmp_path):
     assert r.returncode == 0, r.stderr
     injected = json.loads(rep.read_text())["run"]["samples_injected"]
     assert injected > n, f"--loop: {injected} samples injected from a {n}-sample file"
+
+
+def test_run_with_replay_source_plays_the_demo_and_stops(tmp_path):
+    # the daemon itself (not the replay command): source.kind = "replay", the embedded demo, as fast as lossless
+    r = _cli("run", "--source", "replay", "--set", 'source.replay.file="demo"', "--set", "source.replay.speed=0",
+             "--set", "upper_body.enabled=false", *_ports())
+    assert r.returncode == 0, r.stderr
+    assert "replay finished: 901 samples injected" in r.stderr and "stopping" in r.stderr
