@@ -259,3 +259,31 @@ def test_run_with_replay_source_plays_the_demo_and_stops(tmp_path):
              "--set", "upper_body.enabled=false", *_ports())
     assert r.returncode == 0, r.stderr
     assert "replay finished: 901 samples injected" in r.stderr and "stopping" in r.stderr
+
+
+def test_record_camera_frames_from_a_video_source_then_replay_them(tmp_path):
+    import cv2
+    video = tmp_path / "v.avi"
+    vw = cv2.VideoWriter(str(video), cv2.VideoWriter_fourcc(*"MJPG"), 30.0, (160, 120))
+    assert vw.isOpened()
+    for k in range(60):
+        img = np.full((120, 160, 3), 50, np.uint8)
+        img[30:90, k:k + 40] = 200
+        vw.write(img)
+    vw.release()
+    out = tmp_path / "cam.vts"
+    cam = ["--set", "camera.enabled=true", "--set", 'camera.source="video"', "--set", f'camera.video_path="{video}"',
+           "--set", "camera.width=160", "--set", "camera.height=120", "--set", "upper_body.enabled=false"]
+    r = _cli("record", "--out", str(out), "--duration", "1.5", *cam, *_ports())
+    assert r.returncode == 0, r.stderr
+    s = load(out)
+    assert len(s.camera) >= 20 and len(s.samples) >= 100, (len(s.camera), len(s.samples))
+    img, t, idx, _ = s.frame(0)
+    assert img.shape == (120, 160, 3) and s.samples["t_sample"][0] - 2e9 < t
+    rep = tmp_path / "r.json"
+    r = _cli("replay", str(out), "--speed", "max", "--report", str(rep), "--set", "upper_body.enabled=false",
+             *_ports())
+    assert r.returncode == 0, r.stderr
+    st = json.loads(rep.read_text())["stages"]
+    assert st["camera"]["counters"]["frames_out"] == len(s.camera)
+    assert st["legs"]["counters"]["frames_in"] == len(s.camera)

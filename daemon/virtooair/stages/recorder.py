@@ -96,6 +96,8 @@ class RecorderStage(Stage):
                     cres = camera.next(after_c, timeout_s=0)
                     if cres is not None:
                         after_c = cres.seq
+                        if cres.missed:
+                            self.stats.inc("overruns", cres.missed)
                         if w is not None:
                             w = self._guard(w, lambda: write_camera_record(w, cres.record, rc.camera_codec,
                                                                            rc.jpeg_quality))
