@@ -105,8 +105,9 @@ def test_upper_stage_crash_keeps_frames_coming(daemon):
         _, st = sub.frames(1.2)
         pid = st[-1].stages["upper_body"]["pid"]
         os.kill(pid, signal.SIGKILL)
-        poses, _ = sub.frames(0.6)
-        assert len(poses) >= 25, "frames stopped while the upper stage was down"
+        poses, _ = sub.frames(1.0)
+        # 90 Hz after at most 0.1 s (the stale backlog is skipped); half of that on this shared machine
+        assert len(poses) >= 40, f"{len(poses)} frames in 1 s while the upper stage was down"
         assert any(f.flags & v1.Flag.DEGRADED for f in poses)
         deadline = time.monotonic() + 20
         back = False

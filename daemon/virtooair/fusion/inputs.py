@@ -83,6 +83,8 @@ class UpperInput:
                         return got
                     continue
                 t = self.tracker.next(self.tracker_after, timeout_s=max(0.0, min(remaining, 0.02)))
+                if t is not None and self.tracker.write_seq > t.seq:   # stale backlog: newest only
+                    t = self.tracker.latest() or t
                 if t is not None:
                     self.tracker_after = t.seq
                     self.degraded_frames += 1
