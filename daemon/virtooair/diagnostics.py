@@ -9,19 +9,16 @@ into a throwaway onnxruntime session.
 """
 from __future__ import annotations
 
-import contextlib
-import ctypes
 import hashlib
 import os
 import socket
-import sys
-import tempfile
 from dataclasses import dataclass, field
 from pathlib import Path
 from types import ModuleType
 from typing import Any
 
 from . import calibration as calib
+from .sources.driver_openvr import captured_stderr
 from .upper.paths import model_path, models_dir, stage_enabled
 
 OK, WARN, FAIL, INFO = "ok", "warn", "FAIL", "info"
@@ -42,31 +39,6 @@ class Finding:
 
 
 # ---- OpenVR -----------------------------------------------------------------------
-@contextlib.contextmanager
-def _captured_stderr():
-    """The OpenVR client library prints its reasons to the C stderr: collect them instead."""
-    lines: list[str] = []
-    sys.stderr.flush()
-    try:
-        saved = os.dup(2)
-    except OSError:
-        yield lines
-        return
-    with tempfile.TemporaryFile() as tmp:
-        os.dup2(tmp.fileno(), 2)
-        try:
-            yield lines
-        finally:
-            try:
-                ctypes.CDLL(None).fflush(None)
-            except (OSError, AttributeError):
-                pass
-            os.dup2(saved, 2)
-            os.close(saved)
-            tmp.seek(0)
-            lines += tmp.read().decode(errors="replace").splitlines()
-
-
 _INIT_ADVICE = {
     "InitError_Init_PathRegistryNotFound": "SteamVR is not installed for this user: install Steam and SteamVR "
                                            "and start SteamVR once",
@@ -89,7 +61,7 @@ def check_openvr(cfg: Any, vr: ModuleType | None = None) -> list[Finding]:
             return [Finding("OpenVR", FAIL if need else WARN, f"the openvr package cannot be imported: {e}",
                             "pip install openvr (it is a run-time dependency)", need)]
     try:
-        with _captured_stderr() as said:
+        with captured_stderr() as said:
             system = vr.init(vr.VRApplication_Background)
     except vr.error_code.OpenVRError as e:
         name = type(e).__name__

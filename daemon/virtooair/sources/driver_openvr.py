@@ -18,8 +18,12 @@ see the state, and retries with exponential backoff (0.5 s doubling to
 """
 from __future__ import annotations
 
+import contextlib
 import ctypes
 import logging
+import os
+import sys
+import tempfile
 import time
 from pathlib import Path
 from types import ModuleType
@@ -39,6 +43,31 @@ log = logging.getLogger("virtooair.source.openvr")
 TRIGGER_AXIS_PRESSED = 0.9      # analogue trigger value counted as "pressed"
 HEARTBEAT_NS = 500_000_000      # empty sample rate while disconnected
 _TRACKED_FLAG = (Flag.HMD_TRACKED, Flag.LEFT_CONTROLLER_TRACKED, Flag.RIGHT_CONTROLLER_TRACKED)
+
+
+@contextlib.contextmanager
+def captured_stderr():
+    """The OpenVR client library prints its reasons to the C stderr: collect them instead."""
+    lines: list[str] = []
+    sys.stderr.flush()
+    try:
+        saved = os.dup(2)
+    except OSError:
+        yield lines
+        return
+    with tempfile.TemporaryFile() as tmp:
+        os.dup2(tmp.fileno(), 2)
+        try:
+            yield lines
+        finally:
+            try:
+                ctypes.CDLL(None).fflush(None)
+            except (OSError, AttributeError):
+                pass
+            os.dup2(saved, 2)
+            os.close(saved)
+            tmp.seek(0)
+            lines += tmp.read().decode(errors="replace").splitlines()
 
 
 def pose_dtype(vr: ModuleType) -> np.dtype:
@@ -119,14 +148,18 @@ class OpenVRSource(TrackerSource):
             self._schedule_retry(now_ns)
             return False
         try:
-            self.system = vr.init(vr.VRApplication_Background)
+            # The runtime prints its reason to stderr on every attempt: log it once instead.
+            with captured_stderr() as said:
+                self.system = vr.init(vr.VRApplication_Background)
         except vr.error_code.OpenVRError as e:
             self.system = None
             self.state = "not running"
             self.error = f"{type(e).__name__}"
+            said_text = "; ".join(x.strip() for x in said if x.strip())
             self._once("init:" + self.error, logging.WARNING,
-                       "SteamVR not available (%s); retrying in the background — start SteamVR "
-                       "(and run room setup) to get tracking", self.error)
+                       "SteamVR not available (%s%s); retrying in the background — start SteamVR "
+                       "(and run room setup) to get tracking", self.error,
+                       f": {said_text}" if said_text else "")
             self._schedule_retry(now_ns)
             return False
         self.state, self.error = "connected", None
