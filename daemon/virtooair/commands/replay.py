@@ -102,6 +102,9 @@ def main(args: argparse.Namespace) -> int:
     if len(session.samples) == 0:
         log.error("%s: no tracker samples to replay", path)
         return 2
+    rate = session.metadata.get("rate_hz")
+    if args.cfg_source__rate_hz is None and isinstance(rate, (int, float)) and 1 <= rate <= 1000:
+        cfg.source.rate_hz = float(rate)  # stages that pace by the sample rate (fusion's hold) follow the recording
     if session.camera and not args.no_camera and not _camera_configured(args):
         _use_session_camera(cfg, session)
     from ..session.collect import FrameCollector
