@@ -9,11 +9,14 @@ injects the next sample once every stage downstream of the tracker ring (transit
 is done with the previous one — a stage that writes a ring has written (or skipped) it,
 the publishing stage has published it (counters in the telemetry table).  Nothing is
 dropped, every stage sees every sample, and each measured latency is pure processing
-time without queueing.  If a stage makes no progress for ``GATE_TIMEOUT_S`` (it crashed
-and restarts, or emits less than one item per sample), the stage goes on and counts an
-error instead of hanging.
+time without queueing.  With recorded camera frames, a sample is injected only once the
+stages reading the camera ring are done with every frame recorded before the previous
+sample (and the session camera source waits for them frame by frame), so both streams
+keep their recorded interleaving.  If a stage makes no progress for ``GATE_TIMEOUT_S``
+(it crashed and restarts, or emits less than one item per sample), the stage goes on
+and counts an error instead of hanging.
 
-Before the first sample it waits until every consumer of the tracker ring runs, plus a
+Before the first sample it waits until every consumer runs its main loop, plus a
 short lead-in so subscribers that connect at start-up see the first frame; at the end
 it waits for the last frame to be published and exits with EXIT_FINISHED.
 """
@@ -32,30 +35,29 @@ _POLL_S = 50e-6
 _PUB, _OUT, _OVR, _DROP = (COUNTERS.index(c) for c in ("published", "frames_out", "overruns", "dropped"))
 
 
-def downstream(cfg) -> dict[str, bool]:
-    """Stages fed (transitively) by the tracker ring, one item per sample -> whether they
-    publish (write no ring).  Stages reading the camera ring go at the camera's pace and
-    are gated separately (``camera_consumers``)."""
+def downstream(cfg) -> list[str]:
+    """Stages fed (transitively) by the tracker ring, one item per sample.  Stages reading
+    the camera ring go at the camera's pace and are gated separately (``camera_consumers``)."""
     from .. import pipeline
     specs = [s for s in pipeline.stages(cfg) if s.name not in ("tracking", "recorder") and "camera" not in s.reads]
-    fed, out = {"tracker"}, {}
+    fed, out = {"tracker"}, []
     for _ in specs:
         for s in specs:
             if s.name not in out and fed & set(s.reads):
-                out[s.name] = not s.writes
+                out.append(s.name)
                 fed |= set(s.writes)
     return out
 
 
-def camera_consumers(cfg) -> dict[str, bool]:
+def camera_consumers(cfg) -> list[str]:
     from .. import pipeline
-    return {s.name: not s.writes for s in pipeline.stages(cfg) if "camera" in s.reads and s.name != "recorder"}
+    return [s.name for s in pipeline.stages(cfg) if "camera" in s.reads and s.name != "recorder"]
 
 
 class Progress:
     """Items each given stage is done with, counted from when this object was made."""
 
-    def __init__(self, tel: Telemetry, stages: dict[str, bool]) -> None:
+    def __init__(self, tel: Telemetry, stages: list[str]) -> None:
         self.tel = tel
         self.rows = [tel.index(n) for n in stages]
         self.base = self._now()
@@ -122,8 +124,8 @@ def run_timed(stage: Stage, source, out) -> int:
     try:
         down = downstream(stage.cfg)
         cams = camera_consumers(stage.cfg)
-        names = list(down)
-        _wait_consumers(stage, tel, names + list(cams) + (["camera"] if cams else []))
+        names = down
+        _wait_consumers(stage, tel, names + cams + (["camera"] if cams else []))
         prog = Progress(tel, down)
         cam_prog = Progress(tel, cams) if cams and source.lossless else None
         source.start(time.monotonic_ns())
