@@ -123,6 +123,9 @@ def test_openvr_without_steamvr_runs_and_reports_stale(daemon, tmp_path):
     d = daemon("--source", "openvr", "--set", f"calibration.file='{tmp_path / 'none.json'}'")
     sub = harness.Subscriber(d.zmq_port)
     try:
+        end = time.monotonic() + 30
+        while time.monotonic() < end and not sub.frames(0.3)[1]:     # until the daemon is up
+            pass
         poses, statuses = sub.frames(2.6)
     finally:
         sub.close()

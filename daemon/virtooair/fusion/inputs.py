@@ -38,11 +38,13 @@ class UpperInput:
         self.tracker_after = tracker.write_seq   # newest sample already published (either way)
         self.silent_s = silent_s
         self._last_upper = time.monotonic()
+        self._down = False                        # publishing samples without the upper body
         self.degraded_frames = 0
 
     def _from_upper(self, res) -> tuple[int, ComposedPose] | None:
         self.after = res.seq
         self._last_upper = time.monotonic()
+        self._down = False
         seq = int(res.record["input_seq"])
         if seq <= self.tracker_after:            # already published without it while it was down
             return None
@@ -54,14 +56,20 @@ class UpperInput:
         return res.missed, compose_upper(sample, res.record)
 
     def _upper_down(self) -> bool:
-        """A sample has waited ``silent_s`` for its upper-body result (not: no samples came)."""
+        """A sample has waited ``silent_s`` for its upper-body result (not: no samples came);
+        stays true until the next upper-body result."""
+        if self._down:
+            return True
         if time.monotonic() - self._last_upper < self.silent_s:
             return False
         try:
             rec = self.tracker.read(self.tracker_after + 1)
         except Overrun:
-            return True
-        return rec is not None and time.monotonic_ns() - int(rec["t_sample"]) > self.silent_s * 1e9
+            rec = None
+            self._down = True
+        if rec is not None and time.monotonic_ns() - int(rec["t_sample"]) > self.silent_s * 1e9:
+            self._down = True
+        return self._down
 
     def next(self, timeout_s: float) -> tuple[int, ComposedPose] | None:
         deadline = time.monotonic() + timeout_s
