@@ -41,8 +41,10 @@ test-unity: $(STAMP) ## C# client tests (mono + NUnit 2.6.4)
 	@$(MAKE) --no-print-directory deps-apt APT="mono-devel nunit-console libnunit-cil-dev"
 	@if [ -x tests/unity/run.sh ]; then tests/unity/run.sh; else echo "tests/unity/run.sh missing"; exit 1; fi
 
-bench: $(STAMP) ## benchmarks: terminal tables + out/bench.json
+bench: $(STAMP) ## benchmarks: terminal tables + out/bench.json (+ C# client: out/bench_unity.json)
 	$(VENV)/bin/virtooair bench --out out/bench.json $(ARGS)
+	@$(MAKE) --no-print-directory deps-apt APT="mono-devel nunit-console libnunit-cil-dev"
+	VIRTOOAIR_PYTHON=$(abspath $(PY)) tests/unity/bench.sh out/bench_unity.json
 
 train: $(STAMP) ## train the upper-body IK variants on $(CMU) → models/ik_upper*.onnx (numpy, ~2 min)
 	$(PY) -m pip install -q -e 'daemon[train]'
