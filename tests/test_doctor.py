@@ -105,3 +105,12 @@ def test_invalid_calibration_file_fails_for_openvr(tmp_path):
     cfg = config.from_dict({"source": {"kind": "openvr"}, "calibration": {"file": str(p)}})
     f = dg.check_calibration(cfg)
     assert f[0].status == dg.FAIL and "3.4" in f[0].message and "1.2–2.3" in f[0].message
+
+
+def test_corrupt_ik_model_is_required_even_for_synthetic(tmp_path):
+    bad = tmp_path / "ik.onnx"
+    bad.write_bytes(b"garbage")
+    f = dg.check_models(config.from_dict({"upper_body": {"model": str(bad)}}))
+    assert f[0].status == dg.FAIL and f[0].required        # the daemon would stop on it (exit 2)
+    f = dg.check_models(config.from_dict({"upper_body": {"model": str(tmp_path / "none.onnx")}}))
+    assert f[0].status == dg.WARN and not f[0].required    # synthetic publishes ground truth instead

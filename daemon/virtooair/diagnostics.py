@@ -196,7 +196,7 @@ def check_model(section: str, path: Path, required: bool, what: str, ik: bool = 
 
 def check_models(cfg: Any) -> list[Finding]:
     ub = cfg.upper_body
-    need_ik = ub.enabled and cfg.source.kind == "openvr"
+    need_ik = stage_enabled(cfg)          # openvr: always; synthetic/replay: when the file exists
     out = [check_model("Models", model_path(ub.model), need_ik, "upper-body IK", ik=True)]
     if ub.enabled and not stage_enabled(cfg):
         out[-1].fix = (out[-1].fix + "; until then " if out[-1].fix else "") + \
