@@ -117,6 +117,7 @@ def test_bad_headset_holds_last_pose_with_decaying_confidence(model, bad):
     assert np.all(out["src"][v] == S.HELD)
     assert np.allclose(out["conf"][v], np.exp(-0.5), atol=1e-3)
     assert np.array_equal(out["quats"], good["quats"])
+    assert out["t_sample"] == r["t_sample"]                     # this sample's frame, flagged stale
     assert bool(info.errors) == (bad != "invalid")
 
 

@@ -125,9 +125,12 @@ class UpperBodySolver:
     def _hold(self, out: np.ndarray, t_sample: int, flags: int) -> None:
         if self._last is None:
             out["valid"][:] = 0
+            out["t_sample"] = t_sample
             out["flags"] = flags | Flag.DEGRADED | Flag.STALE_INPUT
             return
         out[...] = self._last
+        # The frame is this sample's (latency is measured from it); STALE_INPUT says the body is old.
+        out["t_sample"] = t_sample
         v = out["valid"].astype(bool)
         out["src"][v] = S.HELD
         out["conf"][v] = self._last["conf"][v] * self._decay(t_sample, self._last_t)
