@@ -13,7 +13,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     tsub = p.add_subparsers(dest="what", metavar="MODEL")
     ik = tsub.add_parser("ik", help="upper-body IK network (paper §3.2)")
     ik.add_argument("--data", type=Path, default=Path("../shared/data/cmu"), help="mocap folder (CMU ASF/AMC, BVH)")
-    ik.add_argument("--variants", default="paper,paper-heading,wide", help="comma list of variants")
+    ik.add_argument("--variants", default="paper,ensemble4",
+                    help="comma list of variants: paper, paper-heading, wide, mid, temporal3, world64, "
+                         "world128, ensemble4 (virtooair.ik.train.VARIANTS)")
     ik.add_argument("--out", type=Path, default=Path("out/train"), help="work folder (ONNX per variant, JSON)")
     ik.add_argument("--models", type=Path, default=Path("models"),
                     help="where ik_upper.onnx / ik_upper_paper.onnx are written ('' = don't ship)")

@@ -46,10 +46,19 @@ VARIANTS: dict[str, Variant] = {
                              description="paper size, headset yaw removed from the inputs"),
     "wide": Variant("wide", (128, 128, 128), "heading", epochs=20, lr=1e-3, weight_decay=0.05, input_noise=0.02,
                     description="10 → 128 → 128 → 128 → 32, heading frame, weight decay + input noise"),
-    "temporal3": Variant("temporal3", (64, 64), "heading", window=3, window_step=3,
-                         description="AvatarPoser-style window: inputs of now, −0.1 s, −0.2 s (30 → 64 → 64 → 32)"),
     "mid": Variant("mid", (64, 64), "heading", input_noise=0.01,
                    description="10 → 64 → 64 → 32, heading frame, input noise"),
+    "temporal3": Variant("temporal3", (64, 64), "heading", epochs=30, weight_decay=0.05, input_noise=0.04,
+                         window=3, window_step=3,
+                         description="AvatarPoser-style window: inputs of now, −0.1 s, −0.2 s at 30 fps "
+                                     "(30 → 64 → 64 → 32), heading frame, weight decay + input noise"),
+    "world64": Variant("world64", (64, 64), "world", epochs=40, input_noise=0.02,
+                       description="10 → 64 → 64 → 32, world frame (yaw redrawn every epoch), input noise"),
+    "world128": Variant("world128", (128, 128), "world", epochs=30, lr=1e-3, weight_decay=0.05, input_noise=0.02,
+                        description="10 → 128 → 128 → 32, world frame, weight decay + input noise"),
+    "ensemble4": Variant("ensemble4", (64, 64), "world", epochs=40, input_noise=0.02, members=4,
+                         description="4 × world64 (seeds 0–3) averaged, exported as one 10 → 256 → 256 → 32 MLP "
+                                     "(block-diagonal middle layer)"),
 }
 
 
