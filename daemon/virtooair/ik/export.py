@@ -65,9 +65,11 @@ def save(net: network.MLP, path: Path, metadata: dict[str, object] | None = None
 
 
 def max_difference(net: network.MLP, path: Path, x: np.ndarray) -> float:
-    """Largest |onnxruntime − numpy| over the normalised outputs for inputs x."""
+    """Largest |onnxruntime − numpy| over the normalised outputs for inputs x, both in
+    float32 (the graph's precision: what is left is summation order; a float64 reference
+    would mostly measure float32 rounding, which grows with the layer width)."""
     from .onnx_model import IKModel
     model = IKModel(path, warmup=0)
     ort_out = model.run(np.asarray(x, np.float32))
-    ref = network.normalise(network.forward(net, np.asarray(x, np.float32).astype(np.float64)))
+    ref = network.normalise(network.forward(net, np.asarray(x, np.float32), dtype=np.float32))
     return float(np.max(np.abs(ort_out - ref.reshape(ref.shape[0], -1))))

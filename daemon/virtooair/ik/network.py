@@ -48,12 +48,14 @@ def init_mlp(hidden: tuple[int, ...], seed: int, n_in: int = N_INPUTS, n_out: in
     return MLP(W, b)
 
 
-def forward(net: MLP, x: np.ndarray, keep: bool = False):
-    """Raw outputs (N, 32) (before normalisation); with ``keep`` also the activations."""
-    acts = [np.asarray(x, dtype=np.float64)]
+def forward(net: MLP, x: np.ndarray, keep: bool = False, dtype: type = np.float64):
+    """Raw outputs (N, 32) (before normalisation); with ``keep`` also the activations.
+
+    ``dtype=np.float32`` computes as the exported graph does (float32 weights and sums)."""
+    acts = [np.asarray(x, dtype=dtype)]
     h = acts[0]
     for k, (w, b) in enumerate(zip(net.W, net.b)):
-        h = h @ w + b
+        h = h @ w.astype(dtype, copy=False) + b.astype(dtype, copy=False)
         if k < len(net.W) - 1:
             h = np.maximum(h, 0.0)
         acts.append(h)
