@@ -74,12 +74,14 @@ def collect(port: int, seconds: float, warmup: float = 1.0) -> tuple[np.ndarray,
 
 def run(opts: BenchOptions) -> list[Result]:
     secs = 5.0 if opts.quick else opts.seconds
-    proc, zport, _, _ = start_daemon()
+    # The core path (tracking -> fusion -> ZeroMQ, ground truth published); the learned
+    # upper body's extra hop is measured by bench/upper_body.py.
+    proc, zport, _, _ = start_daemon(["--set", "upper_body.enabled=false"])
     try:
         pub, recv, gaps, n = collect(zport, secs, warmup=2.0)
     finally:
         stop_daemon(proc)
-    g = "pipeline at 90 Hz (synthetic source, real daemon)"
+    g = "core pipeline at 90 Hz (synthetic source -> fusion -> ZeroMQ, real daemon, upper body off)"
     p99 = float(np.percentile(pub, 99)) if pub.size else float("inf")
     return [
         Result(g, "sample -> published (t_pub - t_sample)", "ms", pub, target="p99 <= 1 ms",
