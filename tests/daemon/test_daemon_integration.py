@@ -16,25 +16,6 @@ from virtooair.protocol import v1
 pytestmark = pytest.mark.timeout(120)
 
 
-@pytest.fixture
-def daemon(tmp_path):
-    started = []
-
-    def make(*extra, **kw):
-        d = harness.start(tmp_path, *extra, **kw)
-        started.append(d)
-        return d
-    yield make
-    for d in started:
-        d.stop(signal.SIGKILL if d.proc.poll() is None else signal.SIGTERM)
-        # never leave segments behind, even when a test failed
-        for name in d.segments():
-            try:
-                os.unlink(f"/dev/shm/{name}")
-            except FileNotFoundError:
-                pass
-
-
 def scrape(port: int) -> dict:
     body = urllib.request.urlopen(f"http://127.0.0.1:{port}/metrics", timeout=5).read().decode()
     return {f.name: f for f in text_string_to_metric_families(body)}

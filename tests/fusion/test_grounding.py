@@ -1,5 +1,4 @@
 import numpy as np
-import pytest
 
 from virtooair.core import fk, quat, smpl
 from virtooair.fusion import grounding, spine, stance

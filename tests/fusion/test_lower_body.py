@@ -1,6 +1,5 @@
 """Lower-body fusion: camera legs, loss blending, spine/pelvis placement, grounding."""
 import uuid
-from types import SimpleNamespace
 
 import numpy as np
 import pytest

@@ -17,19 +17,6 @@ pytestmark = pytest.mark.timeout(240)
 RESTART_BUDGET_S = 1.0
 
 
-@pytest.fixture
-def daemon(tmp_path):
-    made = []
-
-    def make(*extra):
-        d = harness.start(tmp_path, *extra)
-        made.append(d)
-        return d
-    yield make
-    for d in made:
-        d.stop(signal.SIGKILL if d.proc.poll() is None else signal.SIGTERM)
-
-
 def _pids(sub: harness.Subscriber) -> dict[str, int]:
     for _ in range(30):
         _, st = sub.frames(0.2)
@@ -60,7 +47,7 @@ def test_each_stage_killed_recovers_within_1s_and_stream_never_stops(daemon):
             sub.frames(0.3)
             t_kill = time.monotonic()
             os.kill(pids[stage], signal.SIGKILL)
-            frames, recovered, degraded_seen = [], None, 0
+            recovered, degraded_seen = None, 0
             while time.monotonic() - t_kill < 10 and recovered is None:
                 p, _ = sub.frames(0.02)
                 for f in p:

@@ -1,6 +1,5 @@
 """Shared-memory ring: torn reads, overruns, waiting without spinning, re-attach."""
 import multiprocessing as mp
-import os
 import time
 import uuid
 
@@ -20,7 +19,6 @@ def _name() -> str:
 
 def _hammer(name: str, n: int) -> None:
     r = Ring.attach(name, BIG)
-    rec = np.zeros((), BIG)
     for s in range(1, n + 1):
         v = r.claim()
         v["seq"] = s

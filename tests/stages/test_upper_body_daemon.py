@@ -18,24 +18,6 @@ pytestmark = [pytest.mark.timeout(120),
 J = smpl.J
 
 
-@pytest.fixture
-def daemon(tmp_path):
-    started = []
-
-    def make(*extra, **kw):
-        d = harness.start(tmp_path, *extra, **kw)
-        started.append(d)
-        return d
-    yield make
-    for d in started:
-        d.stop(signal.SIGKILL if d.proc.poll() is None else signal.SIGTERM)
-        for name in d.segments():
-            try:
-                os.unlink(f"/dev/shm/{name}")
-            except FileNotFoundError:
-                pass
-
-
 def _samples_by_time(instance: str) -> dict[int, np.ndarray]:
     ring = Ring.attach(segment_name(instance, "tracker"), layouts.TRACKER_SAMPLE)
     try:

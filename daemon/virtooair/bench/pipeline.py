@@ -3,7 +3,6 @@ measured from the frames themselves (t_pub - t_sample, both CLOCK_MONOTONIC on t
 host) and at a subscriber (receive - t_sample)."""
 from __future__ import annotations
 
-import os
 import signal
 import socket
 import subprocess

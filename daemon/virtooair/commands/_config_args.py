@@ -45,3 +45,17 @@ def load(args: argparse.Namespace, extra: dict[str, Any] | None = None) -> confi
             overrides[key] = v
     overrides.update(extra or {})
     return config.load(args.config, overrides)
+
+
+def resolve(args: argparse.Namespace, extra: dict[str, Any] | None = None) -> tuple[config.Config | None, int]:
+    """The config for a command, or why to stop: (cfg, 0) to go on; (None, 2) after
+    logging a config error; (None, 0) after printing it for --print-config."""
+    try:
+        cfg = load(args, extra)
+    except config.ConfigError as e:
+        log.error("config: %s", e)
+        return None, 2
+    if getattr(args, "print_config", False):
+        print(config.to_toml(cfg), end="")
+        return None, 0
+    return cfg, 0

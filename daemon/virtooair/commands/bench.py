@@ -3,8 +3,6 @@ from __future__ import annotations
 
 import argparse
 import importlib
-import os
-import subprocess
 from pathlib import Path
 
 

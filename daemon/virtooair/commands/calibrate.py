@@ -95,11 +95,9 @@ def guided(cfg: config.Config, timeout_s: float, vr: ModuleType | None = None,
 
 
 def main(args: argparse.Namespace) -> int:
-    try:
-        cfg = _config_args.load(args)
-    except config.ConfigError as e:
-        log.error("config: %s", e)
-        return 2
+    cfg, code = _config_args.resolve(args)
+    if cfg is None:
+        return code
     path = calib.resolve_path(cfg.calibration.file, cfg.daemon.user)
     if args.show:
         try:

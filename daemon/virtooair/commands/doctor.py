@@ -5,7 +5,6 @@ import argparse
 import json
 import logging
 
-from .. import config
 from . import _config_args
 
 log = logging.getLogger("virtooair")
@@ -37,14 +36,9 @@ def render(findings, source: str) -> str:
 
 
 def main(args: argparse.Namespace) -> int:
-    try:
-        cfg = _config_args.load(args)
-    except config.ConfigError as e:
-        log.error("config: %s", e)
-        return 2
-    if args.print_config:
-        print(config.to_toml(cfg), end="")
-        return 0
+    cfg, code = _config_args.resolve(args)
+    if cfg is None:
+        return code
     from .. import diagnostics
     findings = diagnostics.run_all(cfg)
     code = diagnostics.exit_code(findings)

@@ -5,7 +5,6 @@ import argparse
 import logging
 from pathlib import Path
 
-from .. import config
 from . import _config_args
 
 log = logging.getLogger("virtooair")
@@ -35,14 +34,9 @@ def main(args: argparse.Namespace) -> int:
         extra["record.fsync"] = args.fsync
     if args.camera_codec:
         extra["record.camera_codec"] = args.camera_codec
-    try:
-        cfg = _config_args.load(args, extra)
-    except config.ConfigError as e:
-        log.error("config: %s", e)
-        return 2
-    if args.print_config:
-        print(config.to_toml(cfg), end="")
-        return 0
+    cfg, code = _config_args.resolve(args, extra)
+    if cfg is None:
+        return code
     from ..supervisor import Supervisor
     code = Supervisor(cfg).run()
     if code == 0 and args.out.exists():

@@ -4,7 +4,6 @@ from __future__ import annotations
 import argparse
 import logging
 
-from .. import config
 from . import _config_args
 
 log = logging.getLogger("virtooair")
@@ -17,13 +16,8 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def main(args: argparse.Namespace) -> int:
-    try:
-        cfg = _config_args.load(args)
-    except config.ConfigError as e:
-        log.error("config: %s", e)
-        return 2
-    if args.print_config:
-        print(config.to_toml(cfg), end="")
-        return 0
+    cfg, code = _config_args.resolve(args)
+    if cfg is None:
+        return code
     from ..supervisor import Supervisor
     return Supervisor(cfg).run()
