@@ -26,6 +26,7 @@ from . import BenchOptions, Result
 
 GROUP = "upper-body IK (one frame, 1 thread)"
 MODEL = Path(__file__).resolve().parents[3] / "models" / "ik_upper.onnx"
+PAPER = MODEL.with_name("ik_upper_paper.onnx")
 _UP = np.array([0.0, 1.0, 0.0])
 
 
@@ -53,16 +54,27 @@ def run(opts: BenchOptions) -> list[Result]:
         model: IKModel | None = IKModel(MODEL, warmup=200)
     except IKModelError as e:
         model, missing = None, str(e)
-    net_t, starts = [], []
+    try:
+        paper: IKModel | None = IKModel(PAPER, warmup=200)
+    except IKModelError:
+        paper = None
+    net_t, paper_t, starts = [], [], []
     for i in range(n):
         x, h = build_inputs(sig.hmd_pos[i], sig.hmd_rot[i], sig.ctrl_pos[i, 0], sig.ctrl_pos[i, 1], span,
                             model.input_frame if model else "world")
         t = asm.device_targets(sig.hmd_pos[i], sig.hmd_rot[i], sig.ctrl_pos[i], sig.ctrl_rot[i])
         if model is not None:
             x1 = np.ascontiguousarray(x.reshape(1, -1))
-            t0 = time.perf_counter()
-            model.run(x1)                               # the session call itself
-            net_t.append((time.perf_counter() - t0) * 1e6)
+            calls = [(model, x1, net_t)]
+            if paper is not None:                       # interleaved, order alternating: same machine state
+                xp = x1 if paper.input_frame == model.input_frame else np.ascontiguousarray(
+                    build_inputs(sig.hmd_pos[i], sig.hmd_rot[i], sig.ctrl_pos[i, 0], sig.ctrl_pos[i, 1], span,
+                                 paper.input_frame)[0].reshape(1, -1))
+                calls.append((paper, xp, paper_t))
+            for m, xi, out in (calls if i % 2 == 0 else calls[::-1]):
+                t0 = time.perf_counter()
+                m.run(xi)                               # the session call itself
+                out.append((time.perf_counter() - t0) * 1e6)
             q = model.predict(x)
         else:                                           # no model: start from the rest pose
             q = np.tile(quat.identity(), (8, 1))
@@ -70,6 +82,7 @@ def run(opts: BenchOptions) -> list[Result]:
 
     arm_t: dict[str, list[float]] = {"fast": [], "ref": []}
     res: dict[str, list[float]] = {"fast": [], "ref": []}
+    far: dict[str, list[float]] = {"fast": [], "ref": []}        # residuals of out-of-reach targets
     sweeps: dict[str, list[int]] = {"fast": [], "ref": []}
     for k, (ub, t, _, _) in enumerate(starts):
         for side, c in asm.ARMS.items():
@@ -80,7 +93,7 @@ def run(opts: BenchOptions) -> list[Result]:
                 t0 = time.perf_counter()
                 r = mod.solve(c, ub.spine3_pos, ub.spine3_rot, ub.local[idx], t.wrist_pos[side])
                 arm_t[name].append((time.perf_counter() - t0) * 1e6)
-                res[name].append(r.residual * 1e3)
+                (res if r.reachable else far)[name].append(r.residual * 1e3)
                 sweeps[name].append(r.iterations)
     frame_t, full_t = [], []
     for ub, t, _, _ in starts:
@@ -99,8 +112,9 @@ def run(opts: BenchOptions) -> list[Result]:
             full_t.append((time.perf_counter() - t0) * 1e6)
 
     def ccd_extra(name: str) -> dict:
-        return {"residual_mm": _stats(res[name]), "sweeps": _stats(sweeps[name]),
+        return {"residual_mm": _stats(res[name]) if res[name] else {}, "sweeps": _stats(sweeps[name]),
                 "unconverged": int(np.sum(np.asarray(res[name]) > ccd.DEFAULT_TOL * 1e3)),
+                "out_of_reach": len(far[name]), "out_of_reach_residual_mm": _stats(far[name]) if far[name] else {},
                 "start": "network pose" if model else "rest pose (model missing)",
                 "tol_mm": ccd.DEFAULT_TOL * 1e3, "max_sweeps": ccd.DEFAULT_MAX_ITER}
 
@@ -109,7 +123,10 @@ def run(opts: BenchOptions) -> list[Result]:
         Result(GROUP, "network (onnxruntime run, 1 thread)", "us", np.asarray(net_t),
                target="p50 <= 30 us, p99 <= 50 us",
                target_ok=bool(np.median(net_t) <= 30 and np.percentile(net_t, 99) <= 50) if net_t else None,
-               extra={"model": str(MODEL)} if model else {"missing": missing}),
+               baseline="network, paper model (onnxruntime run)" if paper_t else None,
+               extra={"model": str(MODEL), "variant": model.variant} if model else {"missing": missing}),
+        Result(GROUP, "network, paper model (onnxruntime run)", "us", np.asarray(paper_t),
+               extra={"model": str(PAPER)}),
         Result(GROUP, "CCD one arm (scalar)", "us", np.asarray(arm_t["fast"]), target="p99 <= 100 us",
                target_ok=fast_p99 <= 100.0, baseline="CCD one arm (numpy reference)", extra=ccd_extra("fast")),
         Result(GROUP, "CCD one arm (numpy reference)", "us", np.asarray(arm_t["ref"]), extra=ccd_extra("ref")),

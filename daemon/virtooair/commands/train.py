@@ -17,7 +17,7 @@ def register(sub: argparse._SubParsersAction) -> None:
                     help="comma list of variants: paper, paper-heading, wide, mid, temporal3, world64, "
                          "world128, ensemble4 (virtooair.ik.train.VARIANTS)")
     ik.add_argument("--out", type=Path, default=Path("out/train"), help="work folder (ONNX per variant, JSON)")
-    ik.add_argument("--models", type=Path, default=Path("models"),
+    ik.add_argument("--models", default="models",
                     help="where ik_upper.onnx / ik_upper_paper.onnx are written ('' = don't ship)")
     ik.add_argument("--cache", type=Path, default=Path(".cache/ik"), help="npz dataset cache folder")
     ik.add_argument("--seed", type=int, default=0)
@@ -42,7 +42,7 @@ def _run_ik(args: argparse.Namespace) -> int:
         return 2
     skipped = data.meta.get("skipped", [])
     log.info("data: %d frames, %d motions, %d files skipped", len(data), len(data.motion_ids), len(skipped))
-    ship = Path(args.models) if str(args.models) else None
+    ship = Path(args.models) if args.models else None     # Path("") would be "." (the cwd)
     s = pipeline.run(data, names, args.out, seed=args.seed, epochs=args.epochs, ship_dir=ship,
                      mirror=not args.no_mirror)
     for k, v in s["variants"].items():

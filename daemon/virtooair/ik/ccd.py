@@ -21,8 +21,8 @@ The elbow's reach is that of its current rotation (the network's may swing a lit
 the hinge, which shortens the straight arm); when only the pure hinge reaches, the
 off-hinge part is dropped (the wrist's own rotation comes from the controller anyway).
 A target beyond the chain's reach (collar bone + the elbow's longest reach) is not
-chased: the arm is set straight toward it (elbow flexion removed, shoulder aimed) and
-the result is flagged ``reachable=False``.
+chased: the collar leans toward it (≤ 30°), the arm is set straight (elbow flexion
+removed, shoulder aimed) and the result is flagged ``reachable=False``.
 
 Run time: scalar Python on float tuples (``scalar``), ~20–40 µs per arm and sweep;
 ``ccd_reference`` is the numpy original (the benchmark's baseline).
@@ -40,6 +40,7 @@ from . import scalar as s
 DEFAULT_TOL = 5e-4          # m: half the 1 mm the live stage promises
 DEFAULT_MAX_ITER = 40
 COLLAR_WEIGHT = 0.2         # fraction of the collar's full CCD step (collars move little)
+COLLAR_MAX_TURN = math.radians(30.0)   # out of reach: the collar leans toward the target at most this
 _REACH_MARGIN = 1e-7        # m: the collar step aims this far inside the elbow's range
 _EXACT = 1e-9               # m: end this close to the target → the sweep's remaining steps are no-ops
 _TWO_PI = 2.0 * math.pi
@@ -161,9 +162,17 @@ def _collar_reach_step(q: s.Quat, parent: s.Quat, pc: s.Vec, ps: s.Vec, t: s.Vec
 
 
 def _straighten(sc: ch.ScalarChain, bp: s.Vec, br: s.Quat, local: list[s.Quat], t: s.Vec) -> list[s.Quat]:
-    """Out of reach: remove hinge flexion, then aim the chain's second joint (or the
-    first for one-joint chains) straight at the target."""
+    """Out of reach: turn the collar toward the target (at most ``COLLAR_MAX_TURN``),
+    remove hinge flexion, then aim the chain's second joint (or the first for one-joint
+    chains) straight at the target."""
     local = list(local)
+    if len(local) > 2:
+        pos, _ = ch.forward_scalar(sc, bp, br, local)
+        r = s.from_two_vectors(s.sub(pos[1], pos[0]), s.sub(t, pos[0]))
+        ang = 2.0 * math.acos(min(1.0, abs(r[3])))
+        if ang > COLLAR_MAX_TURN:
+            r = s.slerp_from_identity(r, COLLAR_MAX_TURN / ang)
+        local[0] = _world_turn(local[0], br, r)
     for i, ax in sc.hinge.items():
         local[i] = s.mul(local[i], s.from_axis_angle(ax, -s.twist_angle(local[i], ax)))
     i = 1 if len(local) > 1 else 0
