@@ -12,7 +12,9 @@ Two input frames, recorded in each ONNX model's metadata (key ``input_frame``):
   that turning about the vertical turns the body (training uses random yaw).
 - ``"heading"``: the headset's yaw is removed from the inputs first and spine3's
   predicted rotation is turned back by it afterwards (``spine3_to_world``); the network
-  never has to learn yaw equivariance.
+  never has to learn yaw equivariance.  The rotation input is the head's (headset offset
+  ``core.rig.HEAD_TO_HMD_ROT`` removed) relative to the heading: close to the identity,
+  far from the q/−q hemisphere boundary.
 
 Temporal-window models (``window`` > 1 in the ONNX metadata) take the per-frame inputs
 of the current frame and of ``window − 1`` earlier frames, ``window_dt_s`` apart, side by
@@ -42,6 +44,7 @@ TARGET_JOINTS: Final[tuple[str, ...]] = (
 TARGET_INDICES: Final[tuple[int, ...]] = tuple(smpl.J[n] for n in TARGET_JOINTS)
 N_OUTPUTS: Final[int] = 4 * len(TARGET_JOINTS)
 _UP: Final = np.array([0.0, 1.0, 0.0])
+_HMD_OFF_INV: Final = quat.conj(rig.HEAD_TO_HMD_ROT)
 
 
 @lru_cache(maxsize=1)
@@ -97,7 +100,10 @@ def build_inputs(hmd_pos: ArrayLike, hmd_rot: ArrayLike, left_pos: ArrayLike, ri
     if frame == "heading":
         h = heading(q)
         hi = quat.conj(h)
-        q = quat.mul(hi, q)
+        # The head's rotation relative to the heading (headset offset taken off): near the
+        # identity, so w ≥ 0 canonicalisation never flips it.  The headset's own rotation
+        # here sits at w ≈ 0 (a 180° turn about y) and flipped sign on ~half the frames.
+        q = quat.mul(quat.mul(hi, q), _HMD_OFF_INV)
         vl, vr = quat.rotate(hi, vl), quat.rotate(hi, vr)
     else:
         h = quat.identity(q.shape[:-1])
