@@ -182,6 +182,17 @@ def _straighten(sc: ch.ScalarChain, bp: s.Vec, br: s.Quat, local: list[s.Quat], 
     return local
 
 
+def straighten(c: ch.Chain, base_pos: np.ndarray, base_rot: np.ndarray, local: np.ndarray,
+               target: np.ndarray) -> np.ndarray:
+    """Out-of-reach pose of chain ``c`` toward ``target`` (see ``_straighten``), numpy in/out."""
+    sc = ch.scalar_chain(c)
+    out = _straighten(sc, s.vec(np.asarray(base_pos, dtype=np.float64).tolist()),
+                      s.quat(np.asarray(base_rot, dtype=np.float64).tolist()),
+                      [s.canonical(s.normalize(tuple(q))) for q in np.asarray(local, dtype=np.float64).tolist()],
+                      s.vec(np.asarray(target, dtype=np.float64).tolist()))
+    return np.array(out)
+
+
 def _max_reach(sc: ch.ScalarChain, local: list[s.Quat]) -> tuple[float, dict[int, tuple]]:
     """Farthest the end can get from the first joint — rigid bones, plus each hinge's
     longest reach over its allowed flexion (hinges keep their swing during CCD) — and
