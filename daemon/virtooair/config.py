@@ -62,6 +62,9 @@ class UpperBodyConfig:
     ccd_max_iter: int = 40
     hold_decay_s: float = 0.5
     """Held pose (bad input): confidence decays as exp(-t / hold_decay_s)."""
+    prewarm_lead_ms: float = 1.0
+    """Re-run the solve on the previous sample this long before the next is due, so the real
+    one finds warm caches (0 = off)."""
 
 
 @dataclass
@@ -139,6 +142,9 @@ class FusionConfig:
     pose at the sample rate, flagged STALE_INPUT | DEGRADED, joints HELD."""
     hold_decay_s: float = 0.5
     """Confidence of a held pose decays as exp(-age / hold_decay_s)."""
+    prewarm_lead_ms: float = 3.0
+    """Warm the composition and encoder this long before the next input is due (0 = off);
+    earlier than upper_body's, so the two never compete for the CPU."""
 
 
 @dataclass
@@ -238,6 +244,7 @@ _RANGES: dict[str, tuple[float, float]] = {
     "fusion.smoothing_min_cutoff_hz": (0.01, 100.0),
     "fusion.smoothing_beta": (0.0, 100.0),
     "fusion.hold_decay_s": (0.01, 60.0),
+    "fusion.prewarm_lead_ms": (0.0, 20.0),
     "source.replay.speed": (0.0, 1000.0),
     "record.duration_s": (0.0, 7 * 86400.0),
     "record.jpeg_quality": (1, 100),
@@ -245,6 +252,7 @@ _RANGES: dict[str, tuple[float, float]] = {
     "upper_body.ccd_tol_mm": (0.01, 50.0),
     "upper_body.ccd_max_iter": (1, 1000),
     "upper_body.hold_decay_s": (0.01, 60.0),
+    "upper_body.prewarm_lead_ms": (0.0, 20.0),
 }
 _CHOICES: dict[str, tuple[str, ...]] = {
     "source.kind": ("synthetic", "openvr", "replay"),

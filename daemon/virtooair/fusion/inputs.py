@@ -10,6 +10,8 @@ from __future__ import annotations
 
 import time
 
+import numpy as np
+
 from ..protocol.v1 import Flag
 from ..shm.ring import Overrun, Ring
 from .compose import ComposedPose, compose, compose_upper
@@ -21,6 +23,7 @@ class TrackerInput:
     def __init__(self, tracker: Ring) -> None:
         self.tracker = tracker
         self.after = tracker.write_seq
+        self._last: np.ndarray | None = None
 
     def next(self, timeout_s: float) -> tuple[int, ComposedPose] | None:
         """(items missed, pose) or None on timeout."""
@@ -28,7 +31,13 @@ class TrackerInput:
         if res is None:
             return None
         self.after = res.seq
+        self._last = res.record
         return res.missed, compose(res.record)
+
+    def rewarm(self) -> None:
+        """Run the (pure) composition on the last input again: warms caches, no output."""
+        if self._last is not None:
+            compose(self._last)
 
 
 class UpperInput:
@@ -40,6 +49,7 @@ class UpperInput:
         self._last_upper = time.monotonic()
         self._down = False                        # publishing samples without the upper body
         self.degraded_frames = 0
+        self._last: tuple | None = None
 
     def _from_upper(self, res) -> tuple[int, ComposedPose] | None:
         self.after = res.seq
@@ -53,7 +63,13 @@ class UpperInput:
             sample = self.tracker.read(seq)
         except Overrun:                           # the sample was overwritten (upper stage stalled)
             sample = None
+        self._last = (sample, res.record)
         return res.missed, compose_upper(sample, res.record)
+
+    def rewarm(self) -> None:
+        """Run the (pure) composition on the last pair again: warms caches, no output."""
+        if self._last is not None:
+            compose_upper(*self._last)
 
     def _upper_down(self) -> bool:
         """A sample has waited ``silent_s`` for its upper-body result (not: no samples came);

@@ -12,11 +12,13 @@ from .. import pipeline
 from ..fusion.inputs import make_input
 from ..fusion.lower_body import LowerBodyFuser
 from ..fusion.compose import ComposedPose
+from ..protocol import v1
 from ..protocol.v1 import Flag, JointSource, conf_to_u8
 from ..publish.zmq_publisher import BindError, PosePublisher
 from ..shm.ring import segment_name
 from ..shm.telemetry import State, Telemetry
 from .base import Stage, StageConfigError
+from .prewarm import Prewarm
 
 _STATE_NAMES = {s.value: s.name.lower() for s in State}
 
@@ -66,19 +68,33 @@ class FusionStage(Stage):
         next_status = time.monotonic_ns()
         period_s = 1.0 / self.cfg.source.rate_hz
         hold = _Hold(self.cfg.fusion.hold_decay_s) if self.cfg.fusion.hold_publish else None
+        warm_up = Prewarm(self.cfg.fusion.prewarm_lead_ms * 1e-3)
+        last_input = time.monotonic()
         try:
             while not self.stopping:
                 # With a pose to hold, wait at most 2.5 sample periods: clients keep getting
                 # frames (flagged STALE_INPUT) while an input stage restarts or a device stalls.
-                wait = 2.5 * period_s if hold is not None and hold.last is not None else 0.1
-                got = source.next(timeout_s=wait)
+                holding = hold is not None and hold.last is not None
+                wait = max(0.0, last_input + 2.5 * period_s - time.monotonic()) if holding else 0.1
+                got = source.next(timeout_s=warm_up.timeout(wait))
                 self.stats.heartbeat()
-                if got is None and hold is not None and hold.last is not None:
+                if got is None and warm_up.due():
+                    source.rewarm()  # the next input is due: warm the composition and the encoder
+                    if hold is not None and hold.last is not None:
+                        p_ = hold.last
+                        v1.encode_pose(v1.PoseFrame(seq=0, t_sample=p_.t_sample, t_pub=0, t_wall=0, root=p_.root,
+                                                    quats=p_.quats, src=p_.src, conf=conf_to_u8(p_.conf),
+                                                    flags=p_.flags, trackers=p_.trackers))
+                    continue
+                if got is None and holding and time.monotonic() >= last_input + 2.5 * period_s:
                     held = hold.frame(time.monotonic_ns())
                     pub.send_pose(held.t_sample, held.root, held.quats, held.src, conf_to_u8(held.conf),
                                   held.flags, held.trackers)
                     self.stats.inc("held")
+                    last_input = time.monotonic() - 1.5 * period_s  # then one every sample period
                 if got is not None:
+                    warm_up.arrived()
+                    last_input = time.monotonic()
                     missed, pose = got
                     pose = lower(pose)
                     if hold is not None:

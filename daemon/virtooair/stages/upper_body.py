@@ -20,6 +20,7 @@ from ..sources.driver_synthetic import SyntheticSource
 from ..upper.paths import model_path
 from ..upper.solver import UpperBodySolver
 from .base import Stage, StageConfigError
+from .prewarm import Prewarm
 
 WARMUP_FRAMES = 60
 _LOG_EVERY_NS = 5_000_000_000
@@ -38,6 +39,10 @@ class UpperBodyStage(Stage):
                                    "to publish without the learned upper body)") from None
         solver = UpperBodySolver(model, ub.ccd_tol_mm * 1e-3, ub.ccd_max_iter, ub.hold_decay_s)
         warm(solver)
+        # A twin with its own state, only ever run on the previous sample just before the
+        # next one is due (see run()); it shares the model.
+        self.twin = UpperBodySolver(model, ub.ccd_tol_mm * 1e-3, ub.ccd_max_iter, ub.hold_decay_s)
+        warm(self.twin, 5)
         # Everything allocated so far (onnxruntime, numpy, modules) goes to the permanent
         # generation: the cyclic GC then never walks it between frames (fewer ms spikes).
         gc.collect()
@@ -51,11 +56,21 @@ class UpperBodyStage(Stage):
         out = self.ring("upper")
         after = tracker.write_seq
         last_log = 0
+        warm_up = Prewarm(self.cfg.upper_body.prewarm_lead_ms * 1e-3)
+        scratch = np.zeros((), layouts.POSE)
+        last: np.ndarray | None = None
         while not self.stopping:
-            res = tracker.next(after, timeout_s=0.1, copy=True)
+            res = tracker.next(after, timeout_s=warm_up.timeout(0.1), copy=True)
             self.stats.heartbeat()
             if res is None:
+                if last is not None and warm_up.due():  # the twin, on the previous sample
+                    try:
+                        self.twin.solve(last, scratch)
+                    except (ValueError, FloatingPointError, np.linalg.LinAlgError):
+                        pass
                 continue
+            warm_up.arrived()
+            last = res.record
             if res.missed:
                 self.stats.inc("overruns", res.missed)
             if tracker.write_seq > res.seq:                      # behind: take the newest
