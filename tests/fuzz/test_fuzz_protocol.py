@@ -14,6 +14,7 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
+from mutate import mutate
 from virtooair import config
 from virtooair.protocol import v1
 
@@ -60,20 +61,7 @@ def test_structured_maps(m):
 def test_mutated_golden_vectors(data):
     seeds = sorted(VECTORS.glob("*.msgpack"))
     raw = bytearray(seeds[data.draw(st.integers(0, len(seeds) - 1))].read_bytes())
-    for _ in range(data.draw(st.integers(1, 8))):
-        if not raw:
-            break
-        op = data.draw(st.sampled_from(["flip", "cut", "dup", "insert"]))
-        i = data.draw(st.integers(0, len(raw) - 1))
-        if op == "flip":
-            raw[i] ^= 1 << data.draw(st.integers(0, 7))
-        elif op == "cut":
-            del raw[i:]
-        elif op == "dup":
-            raw[i:i] = raw[i:i + data.draw(st.integers(1, 64))]
-        else:
-            raw.insert(i, data.draw(st.integers(0, 255)))
-    _decode_all(bytes(raw))
+    _decode_all(mutate(data, raw))
 
 
 def test_corpus_replays():

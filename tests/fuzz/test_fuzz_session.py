@@ -9,6 +9,7 @@ from pathlib import Path
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
+from mutate import mutate
 from virtooair.session import format as fmt
 from virtooair.session.reader import load
 
@@ -38,22 +39,7 @@ def _load_bytes(data: bytes) -> None:
 @given(st.data())
 def test_mutated_sessions(data):
     raw = bytearray(SEEDS[data.draw(st.integers(0, len(SEEDS) - 1))].read_bytes())
-    for _ in range(data.draw(st.integers(1, 10))):
-        if not raw:
-            break
-        op = data.draw(st.sampled_from(["flip", "cut", "dup", "insert", "big"]))
-        i = data.draw(st.integers(0, len(raw) - 1))
-        if op == "flip":
-            raw[i] ^= 1 << data.draw(st.integers(0, 7))
-        elif op == "cut":
-            del raw[i:]
-        elif op == "dup":
-            raw[i:i] = raw[i:i + data.draw(st.integers(1, 256))]
-        elif op == "insert":
-            raw[i:i] = data.draw(st.binary(min_size=1, max_size=32))
-        else:  # a huge length field somewhere
-            raw[i:i + 4] = (0xFFFFFFF0).to_bytes(4, "little")
-    _load_bytes(bytes(raw))
+    _load_bytes(mutate(data, raw, max_ops=10, max_dup=256))
 
 
 @FUZZ

@@ -77,6 +77,17 @@ class CameraStatus:
     unsupported: list[str] = field(default_factory=list)   # settings the device refused
 
 
+def release_capture(cap) -> None:
+    """Release a cv2.VideoCapture, ignoring the errors a vanished device raises."""
+    if cap is None:
+        return
+    import cv2
+    try:
+        cap.release()
+    except (cv2.error, OSError, RuntimeError):
+        pass
+
+
 class CameraSource(abc.ABC):
     name: str = "?"
 

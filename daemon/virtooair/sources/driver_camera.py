@@ -17,7 +17,7 @@ from typing import Any
 import cv2
 import numpy as np
 
-from .camera_base import CameraFrame, CameraSettings, CameraSource, CameraState, FrameFlag
+from .camera_base import CameraFrame, CameraSettings, CameraSource, CameraState, FrameFlag, release_capture
 
 log = logging.getLogger(__name__)
 
@@ -128,11 +128,7 @@ class V4L2Camera(CameraSource):
             log.warning("camera delivers %dx%d instead of %dx%d", st.width, st.height, s.width, s.height)
 
     def _release(self) -> None:
-        if self._cap is not None:
-            try:
-                self._cap.release()
-            except (cv2.error, OSError, RuntimeError):
-                pass
+        release_capture(self._cap)
         self._cap = None
 
     def _schedule_retry(self, why: str) -> bool:

@@ -16,7 +16,7 @@ from typing import Any
 import cv2
 import numpy as np
 
-from .camera_base import CameraFrame, CameraSource, CameraState, FrameFlag
+from .camera_base import CameraFrame, CameraSource, CameraState, FrameFlag, release_capture
 
 log = logging.getLogger(__name__)
 
@@ -71,11 +71,7 @@ class VideoFileSource(CameraSource):
         return False
 
     def close(self) -> None:
-        if self._cap is not None:
-            try:
-                self._cap.release()
-            except (cv2.error, OSError, RuntimeError):
-                pass
+        release_capture(self._cap)
         self._cap = None
         if self.status.state is not CameraState.FAILED:
             self.status.state = CameraState.CLOSED
