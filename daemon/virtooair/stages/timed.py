@@ -97,6 +97,18 @@ def _wait_consumers(stage: Stage, tel: Telemetry, names: list[str]) -> None:
     time.sleep(LEAD_IN_S)
 
 
+def _gate(stage, prog, target: int, what: str, warned: bool) -> bool:
+    """Wait until ``prog`` reaches ``target``; on a stall count an error, warn once, and
+    rebase so one stall does not stall every later sample.  Returns the new ``warned``."""
+    if _wait_done(stage, prog, target) or stage.stopping:
+        return warned
+    stage.stats.inc("errors")
+    if not warned:
+        stage.log.warning("%s made no progress for %.1f s; not waiting for it", what, GATE_TIMEOUT_S)
+    prog.rebase(target)
+    return True
+
+
 def _wait_done(stage: Stage, prog: Progress, target: int) -> bool:
     """Until every downstream stage is done with ``target`` samples; False on timeout."""
     deadline = time.monotonic() + GATE_TIMEOUT_S
@@ -136,22 +148,9 @@ def run_timed(stage: Stage, source, out) -> int:
             if due is None:
                 break
             if source.lossless and written and names:
-                if not _wait_done(stage, prog, written) and not stage.stopping:
-                    stage.stats.inc("errors")
-                    if not warned:
-                        stage.log.warning("a downstream stage made no progress for %.1f s; not waiting for it",
-                                          GATE_TIMEOUT_S)
-                        warned = True
-                    prog.rebase(written)  # so one stall does not stall every later sample
+                warned = _gate(stage, prog, written, "a downstream stage", warned)
                 if cam_prog is not None:  # camera frames recorded before this sample are processed
-                    want = source.camera_frames_due()
-                    if not _wait_done(stage, cam_prog, want) and not stage.stopping:
-                        stage.stats.inc("errors")
-                        if not warned:
-                            stage.log.warning("the camera stages made no progress for %.1f s; not waiting for them",
-                                              GATE_TIMEOUT_S)
-                            warned = True
-                        cam_prog.rebase(want)
+                    warned = _gate(stage, cam_prog, source.camera_frames_due(), "the camera stages", warned)
             else:
                 _sleep_interruptible(stage, due)
             if stage.stopping:
