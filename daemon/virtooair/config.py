@@ -134,9 +134,12 @@ class FusionConfig:
     legs_min_confidence: float = 0.3
     legs_blend_s: float = 0.5
     """Lost legs blend to a standing pose (and found ones back) within this time."""
-    smoothing_min_cutoff_hz: float = 1.5
-    """One-Euro filter of the camera joints: added latency ~ 1/(2 pi f) at rest (106 ms)."""
-    smoothing_beta: float = 0.5
+    predict_alpha: float = 0.5
+    """Alpha-beta filter of the camera joints (fusion.predict): rotation gain ..."""
+    predict_beta: float = 0.1
+    """... and angular-velocity gain; a still joint's noise variance falls to 38 %."""
+    predict_horizon_s: float = 0.1
+    """Camera joints are extrapolated to the tracker sample's time, at most this far."""
     hold_publish: bool = True
     """When input stops (a stage restarting, a stalled source), keep publishing the last
     pose at the sample rate, flagged STALE_INPUT | DEGRADED, joints HELD."""
@@ -241,8 +244,9 @@ _RANGES: dict[str, tuple[float, float]] = {
     "fusion.legs_max_age_s": (0.01, 5.0),
     "fusion.legs_min_confidence": (0.0, 1.0),
     "fusion.legs_blend_s": (0.0, 5.0),
-    "fusion.smoothing_min_cutoff_hz": (0.01, 100.0),
-    "fusion.smoothing_beta": (0.0, 100.0),
+    "fusion.predict_alpha": (0.01, 1.0),
+    "fusion.predict_beta": (0.0, 1.0),
+    "fusion.predict_horizon_s": (0.0, 0.5),
     "fusion.hold_decay_s": (0.01, 60.0),
     "fusion.prewarm_lead_ms": (0.0, 20.0),
     "source.replay.speed": (0.0, 1000.0),

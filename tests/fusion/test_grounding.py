@@ -2,7 +2,6 @@ import numpy as np
 
 from virtooair.core import fk, quat, smpl
 from virtooair.fusion import grounding, spine, stance
-from virtooair.fusion.one_euro import OneEuro, QuatOneEuro, lag_seconds
 
 J = smpl.J
 
@@ -84,25 +83,25 @@ def test_loss_blend_reaches_stance_within_half_a_second():
     legs = quat.normalize(np.random.default_rng(1).normal(size=(8, 4)))
     for i in range(-10, 10):  # camera legs fade in over 0.5 s too
         out, w = b(legs, i / 30)
-    assert w == 0 and np.allclose(np.abs(quat.dot(out, legs)), 1)
+    assert w.max() == 0 and np.allclose(np.abs(quat.dot(out, legs)), 1)
     ts = np.arange(10, 30) / 30
-    weights = [b(None, t)[1] for t in ts]
+    weights = [b(None, t)[1].min() for t in ts]
     assert weights[0] < 0.2 and all(np.diff(weights) >= 0)
     t_full = ts[np.argmax(np.array(weights) >= 1.0)] - 9 / 30
     assert t_full <= 0.5 + 1e-9
     out, w = b(None, 2.0)
-    assert w == 1 and np.allclose(np.abs(quat.dot(out, stance.stance_legs())), 1)
+    assert w.min() == 1 and np.allclose(np.abs(quat.dot(out, stance.stance_legs())), 1)
 
 
-def test_one_euro_smooths_jitter_and_bounds_lag():
-    rng = np.random.default_rng(2)
-    f = OneEuro(min_cutoff=1.5, beta=0.5)
-    t = np.arange(300) / 30
-    still = np.array([f(np.array([1.0, 2.0, 3.0]) + rng.normal(0, 0.01, 3), ti) for ti in t])
-    assert still[100:].std(axis=0).max() < 0.005  # jitter at least halved
-    q = QuatOneEuro()
-    axis = np.array([0.0, 1.0, 0.0])
-    out = [q(quat.from_axis_angle(axis, 3.0 * ti), ti) for ti in t]  # 3 rad/s turn
-    lag_rad = quat.geodesic_angle(out[-1], quat.from_axis_angle(axis, 3.0 * t[-1]))
-    assert lag_rad / 3.0 <= lag_seconds(1.5, 0.5, 3.0) * 1.5 + 1 / 30
-    assert np.allclose(np.linalg.norm(out, axis=-1), 1.0)
+def test_loss_blend_is_per_joint():
+    b = stance.LossBlend(0.5)
+    legs = quat.normalize(np.random.default_rng(3).normal(size=(8, 4)))
+    for i in range(30):
+        b(legs, i / 30)
+    ok = np.ones(8, bool)
+    ok[3] = False  # one ankle leaves the frame for a second
+    for i in range(30, 60):
+        out, w = b(legs, i / 30, ok)
+    assert w[3] == 1 and np.all(w[ok] == 0)
+    assert np.allclose(np.abs(quat.dot(out[ok], legs[ok])), 1)
+    assert np.isclose(abs(quat.dot(out[3], stance.stance_legs()[3])), 1)

@@ -8,7 +8,7 @@ from virtooair.config import FusionConfig
 from virtooair.core import fk, quat, smpl
 from virtooair.fusion.compose import ComposedPose
 from virtooair.fusion.grounding import ANKLE_REST_HEIGHT
-from virtooair.fusion.lower_body import LEG, LegsTimeline, LowerBodyFuser
+from virtooair.fusion.lower_body import LEG, LowerBodyFuser
 from virtooair.fusion.stance import stance_legs
 from virtooair.protocol.v1 import Flag, JointSource
 from virtooair.shm import layouts
@@ -103,18 +103,3 @@ def test_stale_legs_count_as_lost(legs_ring):
     write_legs(legs_ring, 0, stance_legs())
     out = f(upper_pose(int(0.5e9)))
     assert (out.src[LEG] == JointSource.FALLBACK).all()
-
-
-def test_timeline_extrapolates_at_most_one_interval():
-    tl = LegsTimeline()
-    a = quat.identity((8,))
-    b = quat.from_axis_angle(np.tile([1.0, 0, 0], (8, 1)), np.full(8, 0.1))
-    tl.add(0, a)
-    tl.add(33, b)
-    assert np.allclose(quat.geodesic_angle(tl.at(33), b), 0)
-    assert np.allclose(quat.geodesic_angle(tl.at(50), quat.from_axis_angle(np.tile([1.0, 0, 0], (8, 1)),
-                                                                       np.full(8, 0.1 + 0.1 * 17 / 33))), 0,
-                       atol=1e-9)
-    far = tl.at(10_000)
-    assert np.allclose(quat.geodesic_angle(far, quat.from_axis_angle(np.tile([1.0, 0, 0], (8, 1)),
-                                                                     np.full(8, 0.2))), 0, atol=1e-9)

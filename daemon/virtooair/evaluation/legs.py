@@ -68,7 +68,7 @@ def evaluate_motion(root: np.ndarray, local: np.ndarray, rng: np.random.Generato
     local = quat.normalize(local)
     pts, gpos, grot = syn.body_points(root, local, offsets)
     win = max(1, int(round(WINDOW_S * fps)))
-    stage = _StageFusion(fps)
+    stage = _StageFusion(fps, floor_y=_floor_of(gpos))
     for s in range(0, len(root), win):
         sl = slice(s, min(len(root), s + win))
         fwd = quat.rotate(grot[s, 0], np.array([0.0, 0.0, 1.0]))
@@ -109,19 +109,19 @@ def evaluate_motion(root: np.ndarray, local: np.ndarray, rng: np.random.Generato
 
 
 class _StageFusion:
-    """The daemon's lower-body fusion (fusion.lower_body: time alignment, One-Euro
-    smoothing, stance fallback, pelvis from spine3's heading, spine split, foot
-    grounding) on the solver output, with the true upper body: what a user would see.
-    Camera estimates arrive at 30 fps and ~40 ms after the pose they show.  The root
-    position is the true one (the headset gives it), the floor is each motion's own
-    (CMU floors differ by up to 0.3 m, so grounding is evaluated only where it fits)."""
+    """The daemon's lower-body fusion (fusion.lower_body: alpha-beta
+    prediction, per-joint stance fallback, pelvis from spine3's heading, spine split,
+    foot grounding) on the solver output, with the true upper body: what a user would
+    see.  Camera estimates arrive at 30 fps and ~40 ms after the pose they show.  The
+    root position is the true one (the headset gives it); the floor is each motion's own
+    (CMU floors differ by up to 0.3 m; SteamVR's room setup gives the user's)."""
 
     LATENCY_NS = 40_000_000
 
-    def __init__(self, fps: float) -> None:
+    def __init__(self, fps: float, floor_y: float = 0.0) -> None:
         from ..config import FusionConfig
         from ..fusion.lower_body import LowerBodyFuser
-        self.fuser = LowerBodyFuser(FusionConfig(), None, always=True)
+        self.fuser = LowerBodyFuser(FusionConfig(floor_y=floor_y), None, always=True)
         self.dt_ns = int(1e9 / fps)
 
     def run(self, root: np.ndarray, local: np.ndarray, grot: np.ndarray, world: np.ndarray, vis: np.ndarray,
@@ -145,6 +145,14 @@ class _StageFusion:
             f = self.fuser(p)
             out[i], _ = fk.forward_kinematics(f.root, f.quats)
         return out
+
+
+def _floor_of(gpos: np.ndarray) -> float:
+    """The motion's floor height: where the lower ankle sits when standing (5th
+    percentile), minus the ankle's rest height above the sole."""
+    from ..fusion.grounding import ANKLE_REST_HEIGHT
+    low = np.minimum(gpos[:, smpl.J["left_ankle"], 1], gpos[:, smpl.J["right_ankle"], 1])
+    return float(np.percentile(low, 5) - ANKLE_REST_HEIGHT)
 
 
 def _in_view(cam: syn.Camera, pelvis: np.ndarray) -> np.ndarray:
@@ -200,8 +208,8 @@ def format_table(summary: dict) -> str:
                      f"{_nan(j['paper_mm']):>9.0f} {_nan(j['target_mm']):>7.0f}")
     lines.append("paper: real camera, different protocol — not directly comparable. "
                  "camera = pelvis orientation from landmarks; fused = true pelvis orientation; "
-                 "stage = the daemon's fusion (40 ms camera latency aligned, One-Euro, stance fallback, "
-                 "pelvis from spine3 heading, grounded feet) on the true upper body.")
+                 "stage = the daemon's fusion (40 ms camera latency predicted away, per-joint stance fallback, "
+                 "pelvis from spine3 heading, feet grounded on the motion's floor) on the true upper body.")
     return "\n".join(lines)
 
 

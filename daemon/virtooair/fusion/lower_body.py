@@ -2,12 +2,12 @@
 
 Runs after ``compose`` on every frame that is not pure ground truth:
 
-1. Camera legs (the legs ring) are aligned to the pose's sample time — the camera
-   frame is older than the tracker sample, so the last two leg estimates are
-   extrapolated at constant angular velocity, at most one camera interval ahead — and
-   smoothed with a One-Euro filter.  Legs older than ``legs_max_age_s``, without a
-   person, or below ``legs_min_confidence`` count as lost: the legs blend to a standing
-   pose within ``legs_blend_s`` (and back when the person returns).
+1. Camera legs (the legs ring) are smoothed and brought to the pose's sample time by
+   an alpha-beta filter (``fusion.predict``): the camera frame is older than the
+   tracker sample, so the filtered rotation is extrapolated at the filtered angular
+   velocity.  Legs older than ``legs_max_age_s`` or without a person count as lost;
+   a joint below ``legs_min_confidence`` counts as lost on its own: lost joints blend
+   to a standing pose within ``legs_blend_s`` (and back when they return).
 2. The pelvis stands upright with spine3's heading, and spine1..3 share the bend; the
    root moves so spine3 — hence head and hands — stays exactly where the upper body
    put it.
@@ -22,7 +22,7 @@ from ..protocol.v1 import Flag, JointSource
 from ..shm.ring import Ring
 from .compose import ComposedPose
 from .grounding import Grounding
-from .one_euro import QuatOneEuro
+from .predict import RotationPredictor
 from .spine import heading_of, split_spine
 from .stance import LossBlend
 
@@ -31,35 +31,13 @@ J = smpl.J
 _SPINE3 = (J["spine3"],)
 
 
-class LegsTimeline:
-    """The last two camera leg estimates, queried at any (later) time."""
-
-    def __init__(self) -> None:
-        self._a: tuple[int, np.ndarray] | None = None
-        self._b: tuple[int, np.ndarray] | None = None
-
-    def add(self, t_ns: int, q: np.ndarray) -> None:
-        if self._b is not None and t_ns <= self._b[0]:
-            return
-        self._a, self._b = self._b, (t_ns, quat.normalize(q))
-
-    def at(self, t_ns: int) -> np.ndarray | None:
-        if self._b is None:
-            return None
-        if self._a is None or t_ns <= self._b[0]:
-            return self._b[1]
-        (ta, qa), (tb, qb) = self._a, self._b
-        k = min((t_ns - tb) / max(tb - ta, 1), 1.0)  # never more than one interval ahead
-        return quat.slerp(qb, quat.mul(quat.mul(qb, quat.conj(qa)), qb), np.full(qb.shape[:-1], k)) if k > 0 else qb
-
-
 class LowerBodyFuser:
     def __init__(self, fusion_cfg, legs: Ring | None, always: bool = False) -> None:
         self.cfg = fusion_cfg
         self.legs = legs
         self.always = always  # fuse even without a legs ring (evaluation feeds push_legs)
-        self.timeline = LegsTimeline()
-        self.smooth = QuatOneEuro(fusion_cfg.smoothing_min_cutoff_hz, fusion_cfg.smoothing_beta)
+        self.predict = RotationPredictor(fusion_cfg.predict_alpha, fusion_cfg.predict_beta,
+                                         fusion_cfg.predict_horizon_s, fusion_cfg.legs_max_age_s)
         self.blend = LossBlend(fusion_cfg.legs_blend_s)
         self.ground = Grounding(fusion_cfg.floor_y)
         self._legs_seq = 0
@@ -87,7 +65,7 @@ class LowerBodyFuser:
         if legs is not None:
             self._legs_t = t_ns
             self._legs_conf = np.array(conf, dtype=np.float64)
-            self.timeline.add(t_ns, np.array(legs, dtype=np.float64))
+            self.predict.add(t_ns, np.array(legs, dtype=np.float64))
 
     def __call__(self, pose: ComposedPose) -> ComposedPose:
         gt_lower = bool(np.all(pose.src[LEG] == JointSource.GROUND_TRUTH))
@@ -99,24 +77,28 @@ class LowerBodyFuser:
         gpos0, grot0 = fk.forward_kinematics(pose.root, quats, joints=_SPINE3)
         s3_pos, s3_rot = gpos0[J["spine3"]], grot0[J["spine3"]]
 
+        # Fresh = a recent estimate with the person in view; each joint is then shown from
+        # the camera when its own confidence is high enough, else it alone blends to the
+        # stance (an ankle out of frame leaves the well-seen hip and knee alone).
         fresh = ((self.legs is not None or self.always) and self._legs_t > 0
                  and (t - self._legs_t) <= self.cfg.legs_max_age_s * 1e9
-                 and self._legs_flags & Flag.PERSON_VISIBLE
-                 and float(self._legs_conf.min()) >= self.cfg.legs_min_confidence)
-        legs = self.smooth(self.timeline.at(t), t * 1e-9) if fresh else None
+                 and bool(self._legs_flags & Flag.PERSON_VISIBLE))
+        ok = self._legs_conf >= self.cfg.legs_min_confidence
+        fresh = fresh and bool(ok.any())
+        legs = self.predict.at(t) if fresh else None
         self.new_legs_t = None
         if fresh and self._legs_t != self._used_t:
             self.new_legs_t = self._used_t = self._legs_t
         if not fresh:
-            self.smooth.reset()
-        shown, w = self.blend(legs, t * 1e-9)
+            self.predict.reset()
+        shown, w = self.blend(legs, t * 1e-9, ok)
         quats[LEG] = shown
         src, conf, flags = pose.src.copy(), pose.conf.copy(), pose.flags
-        src[LEG] = JointSource.CAMERA if w < 0.5 else JointSource.FALLBACK
+        src[LEG] = np.where(w < 0.5, JointSource.CAMERA, JointSource.FALLBACK)
         conf[LEG] = (1.0 - w) * (self._legs_conf if fresh else 0.0) + w * 0.3
         flags &= ~int(Flag.GROUND_TRUTH) if not gt_lower else ~0
         flags |= self._legs_flags & int(Flag.CAMERA_OK | Flag.PERSON_VISIBLE)
-        if w > 0:
+        if w.max() > 0:
             flags |= int(Flag.LEGS_FALLBACK)
         else:
             flags &= ~int(Flag.LEGS_FALLBACK)

@@ -22,27 +22,34 @@ def stance_legs() -> np.ndarray:
 
 
 class LossBlend:
-    """Tracks how long the camera legs have been missing and blends toward the stance
-    over ``blend_s`` (and back when they return)."""
+    """Tracks, per leg joint, how long the camera estimate has been missing and blends
+    that joint toward the stance over ``blend_s`` (and back when it returns).  Joints
+    are independent: an ankle out of frame must not drag a well-seen knee to the
+    stance."""
 
     def __init__(self, blend_s: float = 0.5) -> None:
         self.blend_s = blend_s
-        self.weight = 1.0  # 1 = stance, 0 = camera legs
+        n = len(smpl.LOWER_BODY)
+        self.weights = np.ones(n)  # per joint: 1 = stance, 0 = camera legs
         self._t: float | None = None
-        self._last_good: np.ndarray | None = None
         self._stance = stance_legs()
+        self._last_good = self._stance.copy()
 
-    def __call__(self, legs: np.ndarray | None, t: float) -> tuple[np.ndarray, float]:
-        """Legs to show at time t (seconds) and the stance weight; ``legs`` None = lost."""
+    @property
+    def weight(self) -> float:
+        """The largest stance weight over the joints (1 = all lost)."""
+        return float(self.weights.max())
+
+    def __call__(self, legs: np.ndarray | None, t: float, ok: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+        """Legs to show at time t (seconds) and the per-joint stance weights; ``legs``
+        None = all lost, else ``ok`` (bool per joint, default all) marks the usable ones."""
         dt = 0.0 if self._t is None else max(0.0, t - self._t)
         self._t = t
         step = dt / self.blend_s if self.blend_s > 0 else 1.0
+        good = np.zeros(len(self.weights), bool) if legs is None else (
+            np.ones(len(self.weights), bool) if ok is None else np.asarray(ok, bool))
         if legs is not None:
-            self._last_good = np.asarray(legs, dtype=np.float64)
-            self.weight = max(0.0, self.weight - step)
-            base = self._last_good
-        else:
-            self.weight = min(1.0, self.weight + step)
-            base = self._last_good if self._last_good is not None else self._stance
-        w = self.weight
-        return quat.slerp(base, self._stance, np.full(base.shape[:-1], w)), w
+            self._last_good[good] = np.asarray(legs, dtype=np.float64)[good]
+        self.weights = np.clip(np.where(good, self.weights - step, self.weights + step), 0.0, 1.0)
+        w = self.weights
+        return quat.slerp(self._last_good, self._stance, w), w.copy()

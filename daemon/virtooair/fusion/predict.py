@@ -1,0 +1,61 @@
+"""Latency-compensating smoother for the camera joints: an alpha-beta filter on SO(3).
+
+A camera estimate shows the body ~40 ms before the tracker sample it is fused with
+(exposure, transfer, inference).  Per joint the filter keeps a rotation and an angular
+velocity; each new estimate corrects both by its residual (``alpha`` for the rotation,
+``beta`` for the velocity), and a query at a later time extrapolates at that velocity,
+at most ``horizon_s`` ahead.  Why this and not a low-pass: a low-pass adds lag on top
+of the camera's, while an alpha-beta filter follows constant-velocity motion without
+steady-state lag and still averages noise — with the defaults (alpha 0.5, beta 0.1)
+a still joint's noise variance falls to 38 % (``variance_ratio``).  The defaults were
+chosen on the CMU *training* subjects (`models/legs.md`).
+"""
+from __future__ import annotations
+
+import numpy as np
+
+from ..core import quat
+
+
+def variance_ratio(alpha: float, beta: float) -> float:
+    """Steady-state output / input noise variance of an alpha-beta filter (Kalata 1984)."""
+    return (2 * alpha**2 + 2 * beta - 3 * alpha * beta) / (alpha * (4 - 2 * alpha - beta))
+
+
+class RotationPredictor:
+    """Per-joint rotation + angular velocity (..., 4) / (..., 3); world-side velocity,
+    i.e. q(t + h) = exp(omega h) q(t)."""
+
+    def __init__(self, alpha: float = 0.5, beta: float = 0.1, horizon_s: float = 0.1,
+                 max_gap_s: float = 0.3) -> None:
+        self.alpha, self.beta, self.horizon_s, self.max_gap_s = alpha, beta, horizon_s, max_gap_s
+        self._q: np.ndarray | None = None
+        self._w: np.ndarray | None = None
+        self._t = 0.0
+
+    def reset(self) -> None:
+        self._q = self._w = None
+
+    def add(self, t_ns: int, q: np.ndarray) -> None:
+        """One estimate captured at ``t_ns``; older or equal times are ignored, and a gap
+        longer than ``max_gap_s`` restarts the filter (no velocity across a loss)."""
+        t = t_ns * 1e-9
+        q = quat.normalize(np.asarray(q, dtype=np.float64))
+        if self._q is not None and t <= self._t:
+            return
+        if self._q is None or t - self._t > self.max_gap_s or self._q.shape != q.shape:
+            self._q, self._w, self._t = q, np.zeros(q.shape[:-1] + (3,)), t
+            return
+        dt = t - self._t
+        pred = quat.mul(quat.from_rotvec(self._w * dt), self._q)
+        r = quat.to_rotvec(quat.canonical(quat.mul(q, quat.conj(pred))))
+        self._q = quat.normalize(quat.mul(quat.from_rotvec(self.alpha * r), pred))
+        self._w = self._w + (self.beta / dt) * r
+        self._t = t
+
+    def at(self, t_ns: int) -> np.ndarray | None:
+        """The rotations predicted for time ``t_ns`` (None before the first estimate)."""
+        if self._q is None:
+            return None
+        h = min(max(t_ns * 1e-9 - self._t, 0.0), self.horizon_s)
+        return quat.normalize(quat.mul(quat.from_rotvec(self._w * h), self._q))
