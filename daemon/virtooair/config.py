@@ -32,6 +32,10 @@ class DaemonConfig:
 class SyntheticConfig:
     seed: int = 0
     """Seed of the procedural motion (walk in place, turn, reach, wave)."""
+    ground_truth: bool = True
+    """Carry the body's ground truth with each sample.  false: devices only, as a real
+    Vive gives them — the fusion stage then does all it does on real hardware (legs
+    fallback or camera, spine, grounding); the latency benchmarks use that."""
 
 
 @dataclass

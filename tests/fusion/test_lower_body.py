@@ -103,3 +103,22 @@ def test_stale_legs_count_as_lost(legs_ring):
     write_legs(legs_ring, 0, stance_legs())
     out = f(upper_pose(int(0.5e9)))
     assert (out.src[LEG] == JointSource.FALLBACK).all()
+
+
+def test_rewarm_leaves_no_trace(legs_ring):
+    """The pre-warm run before the next input must not change what that input gives."""
+    a = LowerBodyFuser(FusionConfig(), legs_ring)
+    b = LowerBodyFuser(FusionConfig(), legs_ring)
+    prev = None
+    for i in range(1, 60):
+        if i % 3 == 0:  # camera legs at 30 Hz, moving
+            legs = stance_legs()
+            legs[0] = quat.from_axis_angle([1, 0, 0], 0.4 * np.sin(i / 10))
+            write_legs(legs_ring, int((i - 3) / 90 * 1e9), legs)
+        p = upper_pose(int(i / 90 * 1e9), lean=0.3 + 0.1 * np.sin(i / 7))
+        if prev is not None:
+            b.rewarm(prev)  # as the fusion stage does before each frame, on the last input
+        x, y = a(p), b(p)
+        prev = p
+        assert np.array_equal(x.quats, y.quats) and np.array_equal(x.root, y.root) and x.flags == y.flags
+        assert np.array_equal(x.src, y.src) and np.allclose(x.conf, y.conf)

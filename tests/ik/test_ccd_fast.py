@@ -6,7 +6,7 @@ from virtooair.core import fk, quat
 from virtooair.ik import assemble as asm
 from virtooair.ik import ccd, ccd_reference
 from virtooair.ik import chain as ch
-from virtooair.ik import scalar as s
+from virtooair.core import scalar as s
 
 from .helpers import random_poses
 

@@ -97,37 +97,58 @@ def _delta(a, b):
     return [y - x for x, y in zip(a, b)]
 
 
+def _measure(video: Path, secs: float, threads: int) -> tuple[dict, dict, float]:
+    proc, _, mport, _ = start_daemon(["--set", "camera.enabled=true", "--set", 'camera.source="video"',
+                                      "--set", f'camera.video_path="{video}"', "--set", f"camera.threads={threads}"])
+    try:
+        time.sleep(6.0)  # models loaded, extrinsics warming up
+        m0, t0 = _scrape(mport), time.monotonic()
+        time.sleep(secs)
+        m1, t1 = _scrape(mport), time.monotonic()
+    finally:
+        stop_daemon(proc)
+    return m0, m1, t1 - t0
+
+
+def _quantiles(m0: dict, m1: dict, hist: str, stage: str) -> tuple[dict, int]:
+    e, c0, _ = _hist(m0, hist, stage)
+    _, c1, _ = _hist(m1, hist, stage)
+    cum = _delta(c0, c1) if c0 else c1
+    q = {k: quantile(e, cum, k / 100) * 1e3 for k in (50, 90, 99, 100)}
+    return q, int(cum[-1]) if cum else 0
+
+
 def run(opts: BenchOptions) -> list[Result]:
+    """The whole daemon with the legs stage on 1 intra-op thread (the default: the other
+    core is left to the 90 Hz path), then on 2 threads, same video, same run."""
     secs = 8.0 if opts.quick else max(opts.seconds, 15.0)
+    out = []
     with tempfile.TemporaryDirectory() as d:
         video = Path(d) / "person.avi"
         what = make_video(video)
-        proc, _, mport, _ = start_daemon(["--set", "camera.enabled=true", "--set", 'camera.source="video"',
-                                          "--set", f'camera.video_path="{video}"'])
-        try:
-            time.sleep(6.0)  # models loaded, extrinsics warming up
-            m0, t0 = _scrape(mport), time.monotonic()
-            time.sleep(secs)
-            m1, t1 = _scrape(mport), time.monotonic()
-        finally:
-            stop_daemon(proc)
-    dt = t1 - t0
+        for threads in (1, 2):
+            out += _one(video, secs, threads, what)
+    return out
+
+
+def _one(video: Path, secs: float, threads: int, what: str) -> list[Result]:
+    m0, m1, dt = _measure(video, secs, threads)
     out = []
-    g = f"camera pipeline 640x480 @ 30 fps, whole daemon running ({what})"
+    g = f"camera pipeline 640x480 @ 30 fps, whole daemon running, legs on {threads} thread(s) ({what})"
+    base = ""
     for hist, stage, label in (("virtooair_camera_latency_seconds", "fusion", "camera frame -> legs published"),
-                               ("virtooair_stage_latency_seconds", "legs", "camera frame -> legs estimate")):
-        e, c0, _ = _hist(m0, hist, stage)
-        _, c1, _ = _hist(m1, hist, stage)
-        cum = _delta(c0, c1) if c0 else c1
-        q = {k: quantile(e, cum, k / 100) * 1e3 for k in (50, 90, 99, 100)}
-        n = int(cum[-1]) if cum else 0
-        target = "p50 <= 25 ms" if "published" in label else ""
-        res = Result(g, label, "ms", np.array([]), target=target,
-                     target_ok=(q[50] <= 25.0) if target else None,
-                     extra={"quantiles": {"n": n, "median": q[50], "p90": q[90], "p99": q[99], "max": q[100],
-                                          "mean": float("nan")},
-                            "note": "quantiles interpolated within the daemon's histogram buckets"})
-        out.append(res)
+                               ("virtooair_stage_latency_seconds", "legs", "camera frame -> legs estimate"),
+                               ("virtooair_publish_latency_seconds", "fusion", "tracker sample -> published")):
+        q, n = _quantiles(m0, m1, hist, stage)
+        target = {"camera frame -> legs published": "p50 <= 25 ms",
+                  "tracker sample -> published": "p99 <= 1 ms"}.get(label, "")
+        ok = None
+        if target:
+            ok = q[50] <= 25.0 if "legs" in label else q[99] <= 1.0
+        out.append(Result(g, label + base, "ms", np.array([]), target=target, target_ok=ok,
+                          extra={"quantiles": {"n": n, "median": q[50], "p90": q[90], "p99": q[99], "max": q[100],
+                                               "mean": float("nan")},
+                                 "note": "quantiles interpolated within the daemon's histogram buckets"}))
 
     def rate(stage: str, counter: str) -> float:
         def val(m):

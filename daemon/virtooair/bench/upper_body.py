@@ -125,6 +125,10 @@ def _upper_ring_latency(instance: str) -> np.ndarray:
 
 
 def bench_live(secs: float) -> list[Result]:
+    """Three daemons in turn: without the upper-body stage (ground truth published), with
+    it on samples that carry ground truth (legs from the truth: the fusion stage only
+    composes), and with it on devices-only samples, as a real Vive gives them (the
+    fusion stage does everything: stance legs, spine, grounding) — the target's case."""
     out: list[Result] = []
     proc, zport, _, _ = start_daemon(["--set", "upper_body.enabled=false"])
     try:
@@ -133,15 +137,22 @@ def bench_live(secs: float) -> list[Result]:
         stop_daemon(proc)
     proc, zport, _, instance = start_daemon()
     try:
-        pub, _, gaps, n = collect(zport, secs, warmup=4.0)     # model load + warm-up
+        pub_gt, _, _, _ = collect(zport, secs, warmup=4.0)     # model load + warm-up
+    finally:
+        stop_daemon(proc)
+    proc, zport, _, instance = start_daemon(["--set", "source.synthetic.ground_truth=false"])
+    try:
+        pub, _, gaps, n = collect(zport, secs, warmup=4.0)
         upper = _upper_ring_latency(instance)
     finally:
         stop_daemon(proc)
     p99 = float(np.percentile(pub, 99)) if pub.size else float("inf")
     out.append(Result(G_LIVE, "sample -> upper-body result (ring)", "ms", upper))
-    out.append(Result(G_LIVE, "sample -> published, with upper body", "ms", pub, target="p99 <= 1 ms",
+    out.append(Result(G_LIVE, "sample -> published, upper body, devices only", "ms", pub, target="p99 <= 1 ms",
                       target_ok=p99 <= 1.0, baseline="sample -> published, ground truth only",
                       extra={"seq_gaps": gaps, "frames_per_s": n / secs}))
+    out.append(Result(G_LIVE, "sample -> published, upper body, legs from ground truth", "ms", pub_gt,
+                      baseline="sample -> published, ground truth only"))
     out.append(Result(G_LIVE, "sample -> published, ground truth only", "ms", base))
     return out
 

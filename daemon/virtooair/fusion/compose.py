@@ -9,12 +9,14 @@ under the headset rather than nothing.
 """
 from __future__ import annotations
 
+import math
+
 from dataclasses import dataclass, field
 
 import numpy as np
 
 from ..core import quat, smpl
-from ..ik.features import heading
+from ..core import scalar as S
 from ..protocol.v1 import Flag, JointSource
 from ..shm import layouts
 
@@ -61,23 +63,33 @@ def compose(sample: np.ndarray) -> ComposedPose:
 _OFF = smpl.DEFAULT_OFFSETS
 _J = smpl.J
 _TORSO = (_J["spine1"], _J["spine2"], _J["spine3"])
-_UP = np.array([0.0, 1.0, 0.0])
-_LIFT = _OFF[_J["spine1"]] + _OFF[_J["spine2"]] + _OFF[_J["spine3"]]
-_TORSO_OFF = _OFF[list(_TORSO)]
+_LIFT = S.vec(_OFF[_J["spine1"]] + _OFF[_J["spine2"]] + _OFF[_J["spine3"]])
+_TORSO_OFF = [S.vec(_OFF[j]) for j in _TORSO]
+_TORSO_PARENTS = (0, _J["spine1"], _J["spine2"])  # the joints whose rotations carry spine1..3
 
 
-def _spine3_world(root: np.ndarray, quats: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def _spine3_world(root: np.ndarray, quats: np.ndarray) -> tuple[S.Vec, S.Quat]:
     """World pose of spine3 in an upper-stage record: its torso below spine3 is the rigid
     stand-in of ``upper.solver`` (pelvis = spine3's world rotation, spine1..3 identity)."""
-    g = quats[0].astype(np.float64)
-    return np.asarray(root, np.float64) + quat.rotate(g, _LIFT), g
+    g = S.quat(quats[0])
+    return S.add(S.vec(root), S.rotate(g, _LIFT)), g
+
+
+def _facing(q: S.Quat) -> S.Quat:
+    """``ik.features.heading`` of q rotated 180° about y (the chest faces +z, a headset
+    looks along -z), on floats."""
+    qq = S.mul(q, (0.0, 1.0, 0.0, 0.0))
+    fwd, up = S.rotate(qq, (0.0, 0.0, -1.0)), S.rotate(qq, (0.0, 1.0, 0.0))
+    d = S.sub(fwd, S.scale(up, fwd[1]))
+    return S.from_axis_angle((0.0, 1.0, 0.0), math.atan2(d[0], d[2]))
 
 
 def compose_upper(sample: np.ndarray | None, upper: np.ndarray) -> ComposedPose:
     """Learned upper body (a POSE record of the upper stage) on the best lower body we have.
 
     The upper record's spine3 world pose is kept exactly (so head and hands stay on the
-    devices); the pelvis is placed so that the lower body's torso reaches it.
+    devices); the pelvis is placed so that the lower body's torso reaches it.  Single
+    quaternions are handled on floats (``core.scalar``): this runs on every published frame.
     """
     if not upper["valid"][_J["spine3"]]:          # the stage has no estimate (yet)
         if sample is None:
@@ -96,14 +108,17 @@ def compose_upper(sample: np.ndarray | None, upper: np.ndarray) -> ComposedPose:
         src[:] = JointSource.GROUND_TRUTH
         conf[:] = 1.0
         flags |= Flag.GROUND_TRUTH
+        q0, q1, q2 = (S.normalize(S.quat(quats[j])) for j in _TORSO_PARENTS)
     else:
         # Stand upright under the torso, facing where the chest faces.
-        quats[0] = heading(quat.mul(s3_rot, np.array([0.0, 1.0, 0.0, 0.0])))
+        q0, q1, q2 = _facing(s3_rot), S.IDENTITY, S.IDENTITY
+        quats[0] = q0
         flags |= Flag.LEGS_FALLBACK
-    g1 = quat.mul(quats[0], quats[_J["spine1"]])
-    g = quat.mul(g1, quats[_J["spine2"]])
-    root = s3_pos - quat.rotate(np.stack((quats[0], g1, g)), _TORSO_OFF).sum(axis=0)
-    quats[_J["spine3"]] = quat.mul(quat.conj(g), s3_rot)
+    g1 = S.mul(q0, q1)
+    g = S.mul(g1, q2)
+    reach = S.add(S.add(S.rotate(q0, _TORSO_OFF[0]), S.rotate(g1, _TORSO_OFF[1])), S.rotate(g, _TORSO_OFF[2]))
+    root = np.subtract(s3_pos, reach)
+    quats[_J["spine3"]] = S.mul(S.conj(g), s3_rot)
     v = upper["valid"].astype(bool)
     v[_J["spine3"]] = False
     quats[v] = upper["quats"][v]

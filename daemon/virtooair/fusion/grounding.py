@@ -9,20 +9,19 @@ the plane y = ``floor_y`` of the standing universe.
 """
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+import math
+from dataclasses import dataclass
 
 import numpy as np
 
 from ..core import fk, quat, smpl
+from ..core import scalar as S
 
 J = smpl.J
 _REST = fk.rest_positions()
 ANKLE_REST_HEIGHT = float(_REST[J["left_ankle"], 1] + smpl.PELVIS_HEIGHT)
 TOE_REST_HEIGHT = float(_REST[J["left_foot"], 1] + smpl.PELVIS_HEIGHT)
 SIDES = ("left", "right")
-_LEGS = tuple(J[f"{s}_{n}"] for s in SIDES for n in ("hip", "knee", "ankle", "foot"))
-_LEG_IDX = np.array(_LEGS)
-_LEG_PARENTS = np.array([smpl.PARENTS[j] for j in _LEGS])
 
 
 @dataclass
@@ -36,9 +35,28 @@ class ContactParams:
 @dataclass
 class _Foot:
     planted: bool = False
-    lock: np.ndarray = field(default_factory=lambda: np.zeros(3))
-    last_xz: np.ndarray | None = None
+    lock: S.Vec = (0.0, 0.0, 0.0)
+    last_xz: tuple[float, float] | None = None
     last_t: float | None = None
+
+
+def _two_bone(hip: S.Vec, knee: S.Vec, ankle: S.Vec, target: S.Vec, forward: S.Vec) -> tuple[S.Vec, S.Vec, bool]:
+    a = S.dist(knee, hip)
+    b = S.dist(ankle, knee)
+    d_vec = S.sub(target, hip)
+    d = S.norm(d_vec)
+    u = S.scale(d_vec, 1.0 / d) if d > 1e-9 else (0.0, -1.0, 0.0)
+    reached = abs(a - b) + 1e-6 <= d <= a + b - 1e-6
+    d = min(max(d, abs(a - b) + 1e-6), a + b - 1e-6)
+    thigh = S.sub(knee, hip)
+    side = S.sub(thigh, S.scale(u, S.dot(thigh, u)))
+    if S.norm(side) < 1e-4:  # straight leg: bend toward the front
+        side = S.sub(forward, S.scale(u, S.dot(forward, u)))
+    v = S.scale(side, 1.0 / max(S.norm(side), 1e-12))
+    cos_a = min(max((a * a + d * d - b * b) / (2 * a * d), -1.0), 1.0)
+    sin_a = math.sqrt(1.0 - cos_a * cos_a)
+    knee_new = S.add(hip, S.scale(S.add(S.scale(u, cos_a), S.scale(v, sin_a)), a))
+    return knee_new, S.add(hip, S.scale(u, d)), reached
 
 
 def two_bone(hip: np.ndarray, knee: np.ndarray, ankle: np.ndarray, target: np.ndarray,
@@ -46,20 +64,8 @@ def two_bone(hip: np.ndarray, knee: np.ndarray, ankle: np.ndarray, target: np.nd
     """New knee and ankle positions with the ankle on ``target`` if reachable, the knee
     staying on its side of the hip-target line (``forward`` when the leg is straight).
     Returns (knee', ankle', reached)."""
-    a = np.linalg.norm(knee - hip)
-    b = np.linalg.norm(ankle - knee)
-    d_vec = target - hip
-    d = float(np.linalg.norm(d_vec))
-    u = d_vec / d if d > 1e-9 else np.array([0.0, -1.0, 0.0])
-    reached = abs(a - b) + 1e-6 <= d <= a + b - 1e-6
-    d = float(np.clip(d, abs(a - b) + 1e-6, a + b - 1e-6))
-    side = (knee - hip) - np.dot(knee - hip, u) * u
-    if np.linalg.norm(side) < 1e-4:  # straight leg: bend toward the front
-        side = forward - np.dot(forward, u) * u
-    v = side / max(np.linalg.norm(side), 1e-12)
-    cos_a = np.clip((a * a + d * d - b * b) / (2 * a * d), -1.0, 1.0)
-    knee_new = hip + a * (cos_a * u + np.sqrt(1 - cos_a * cos_a) * v)
-    return knee_new, hip + d * u, reached
+    k, a, ok = _two_bone(S.vec(hip), S.vec(knee), S.vec(ankle), S.vec(target), S.vec(forward))
+    return np.array(k), np.array(a), ok
 
 
 class Grounding:
@@ -68,6 +74,7 @@ class Grounding:
         self.floor_y = floor_y
         self.p = params or ContactParams()
         self.offsets = offsets
+        self._off = [S.vec(o) for o in np.asarray(offsets, dtype=np.float64)]
         self.feet = {s: _Foot() for s in SIDES}
         self.ankle_h = floor_y + ANKLE_REST_HEIGHT
 
@@ -75,54 +82,61 @@ class Grounding:
         self.feet = {s: _Foot() for s in SIDES}
 
     def __call__(self, root: np.ndarray, local: np.ndarray, t: float) -> tuple[np.ndarray, dict[str, bool]]:
-        """Grounded local rotations (24, 4) and which feet are planted."""
-        local = quat.normalize(np.array(local, dtype=np.float64, copy=True))
-        gpos, grot = fk.forward_kinematics(root, local, self.offsets, joints=_LEGS)
-        forward = quat.rotate(grot[J["pelvis"]], np.array([0.0, 0.0, 1.0]))
+        """Grounded local rotations (24, 4) and which feet are planted.
+
+        Per leg on Python floats (one pose, a few dozen quaternion products: numpy's
+        per-call overhead would cost ~0.5 ms a frame on the publish path)."""
+        out = quat.normalize(np.array(local, dtype=np.float64, copy=True))
+        q = [tuple(r) for r in out.tolist()]
+        off = self._off
+        r0 = S.vec(root)
+        pelvis = q[0]
+        forward = S.rotate(pelvis, (0.0, 0.0, 1.0))
         planted = {}
         for s in SIDES:
-            hip, knee, ankle = J[f"{s}_hip"], J[f"{s}_knee"], J[f"{s}_ankle"]
-            target = self._target(self.feet[s], gpos[ankle], t)
+            hip, knee, ankle, toe = (J[f"{s}_{n}"] for n in ("hip", "knee", "ankle", "foot"))
+            g_hip = S.mul(pelvis, q[hip])
+            p_hip = S.add(r0, S.rotate(pelvis, off[hip]))
+            g_knee = S.mul(g_hip, q[knee])
+            p_knee = S.add(p_hip, S.rotate(g_hip, off[knee]))
+            g_ankle = S.mul(g_knee, q[ankle])
+            p_ankle = S.add(p_knee, S.rotate(g_knee, off[ankle]))
+            target = self._target(self.feet[s], p_ankle, t)
             planted[s] = self.feet[s].planted
             if target is None:
                 continue
-            k_new, a_new, _ = two_bone(gpos[hip], gpos[knee], gpos[ankle], target, forward)
-            ankle_global = grot[ankle]
+            k_new, a_new, _ = _two_bone(p_hip, p_knee, p_ankle, target, forward)
             if planted[s]:
-                # planted: sole flat, heading kept
-                _, ankle_global = quat.swing_twist(ankle_global, np.array([0.0, 1.0, 0.0]))
-            d_hip = quat.from_two_vectors(gpos[knee] - gpos[hip], k_new - gpos[hip])
-            grot[hip] = quat.mul(d_hip, grot[hip])
-            shin_old = quat.rotate(d_hip, gpos[ankle] - gpos[knee])
-            d_knee = quat.from_two_vectors(shin_old, a_new - k_new)
-            grot[knee] = quat.mul(quat.mul(d_knee, d_hip), grot[knee])
-            grot[ankle] = ankle_global
-            # the toe joint keeps its local rotation; everything below is re-derived
-            for j in (J[f"{s}_foot"],):
-                grot[j] = quat.mul(grot[ankle], local[j])
-        out = local.copy()
-        # only the legs changed: re-derive their local rotations
-        out[_LEG_IDX] = quat.mul(quat.conj(grot[_LEG_PARENTS]), grot[_LEG_IDX])
+                g_ankle = S.twist_y(g_ankle)  # planted: sole flat, heading kept
+            d_hip = S.from_two_vectors(S.sub(p_knee, p_hip), S.sub(k_new, p_hip))
+            g_hip2 = S.mul(d_hip, g_hip)
+            shin_old = S.rotate(d_hip, S.sub(p_ankle, p_knee))
+            d_knee = S.from_two_vectors(shin_old, S.sub(a_new, k_new))
+            g_knee2 = S.mul(S.mul(d_knee, d_hip), g_knee)
+            # the toe joint keeps its local rotation; the legs' locals are re-derived
+            out[hip] = S.mul(S.conj(pelvis), g_hip2)
+            out[knee] = S.mul(S.conj(g_hip2), g_knee2)
+            out[ankle] = S.mul(S.conj(g_knee2), g_ankle)
         return quat.canonical(out), planted
 
-    def _target(self, f: _Foot, ankle: np.ndarray, t: float) -> np.ndarray | None:
+    def _target(self, f: _Foot, ankle: S.Vec, t: float) -> S.Vec | None:
         """Where the ankle must be, or None when it is free (in the air, above the floor)."""
         speed = 0.0
         if f.last_xz is not None and f.last_t is not None and t > f.last_t:
-            speed = float(np.linalg.norm(ankle[[0, 2]] - f.last_xz) / (t - f.last_t))
-        f.last_xz, f.last_t = ankle[[0, 2]].copy(), t
+            speed = math.hypot(ankle[0] - f.last_xz[0], ankle[2] - f.last_xz[1]) / (t - f.last_t)
+        f.last_xz, f.last_t = (ankle[0], ankle[2]), t
         height = ankle[1] - self.ankle_h
         if f.planted:
-            drift = float(np.linalg.norm(ankle[[0, 2]] - f.lock[[0, 2]]))
+            drift = math.hypot(ankle[0] - f.lock[0], ankle[2] - f.lock[2])
             if height > self.p.exit_height:
                 f.planted = False
             elif drift > self.p.exit_drift:
-                f.lock = np.array([ankle[0], self.ankle_h, ankle[2]])  # a step: plant anew
+                f.lock = (ankle[0], self.ankle_h, ankle[2])  # a step: plant anew
         elif height < self.p.enter_height and speed < self.p.enter_speed:
             f.planted = True
-            f.lock = np.array([ankle[0], self.ankle_h, ankle[2]])
+            f.lock = (ankle[0], self.ankle_h, ankle[2])
         if f.planted:
-            return f.lock.copy()
+            return f.lock
         if ankle[1] < self.ankle_h:  # free foot below the floor: lift it onto it
-            return np.array([ankle[0], self.ankle_h, ankle[2]])
+            return (ankle[0], self.ankle_h, ankle[2])
         return None

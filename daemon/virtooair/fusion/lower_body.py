@@ -15,20 +15,46 @@ Runs after ``compose`` on every frame that is not pure ground truth:
 """
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 
-from ..core import fk, quat, smpl
+from ..core import quat, smpl
+from ..core import scalar as S
 from ..protocol.v1 import Flag, JointSource
 from ..shm.ring import Ring
 from .compose import ComposedPose
 from .grounding import Grounding
 from .predict import RotationPredictor
-from .spine import heading_of, split_spine
 from .stance import LossBlend
 
 LEG = np.array(smpl.LOWER_BODY)
 J = smpl.J
-_SPINE3 = (J["spine3"],)
+
+
+_TORSO = (0, J["spine1"], J["spine2"], J["spine3"])
+# plain ints: IntFlag / IntEnum arithmetic costs microseconds per operation on this path
+_GT, _CAMERA, _FALLBACK = int(JointSource.GROUND_TRUTH), int(JointSource.CAMERA), int(JointSource.FALLBACK)
+_TRACKER, _LEARNED = int(JointSource.TRACKER), int(JointSource.LEARNED_IK)
+_GT_FLAG, _PERSON, _CAMERA_OK = int(Flag.GROUND_TRUTH), int(Flag.PERSON_VISIBLE), int(Flag.CAMERA_OK)
+_LEGS_FALLBACK, _GROUNDED = int(Flag.LEGS_FALLBACK), int(Flag.FEET_GROUNDED)
+_OFF = {j: S.vec(smpl.DEFAULT_OFFSETS[j]) for j in _TORSO}
+
+
+def _spine3_world(root: S.Vec, q: dict[int, S.Quat]) -> tuple[S.Vec, S.Quat]:
+    """Forward kinematics pelvis -> spine3 on floats (``fk`` costs ~0.1 ms per call here)."""
+    g, p = q[0], root
+    for j in _TORSO[1:]:
+        p = S.add(p, S.rotate(g, _OFF[j]))
+        g = S.mul(g, q[j])
+    return p, g
+
+
+def _split_spine(pelvis: S.Quat, spine3: S.Quat) -> tuple[S.Quat, S.Quat, S.Quat]:
+    """``fusion.spine.split_spine`` on floats: a third of the bend each."""
+    rel = S.mul(S.conj(pelvis), spine3)
+    third = S.slerp_from_identity(rel, 1.0 / 3.0)
+    return third, third, S.mul(S.conj(S.mul(third, third)), rel)
 
 
 class LowerBodyFuser:
@@ -67,22 +93,42 @@ class LowerBodyFuser:
             self._legs_conf = np.array(conf, dtype=np.float64)
             self.predict.add(t_ns, np.array(legs, dtype=np.float64))
 
-    def __call__(self, pose: ComposedPose) -> ComposedPose:
-        gt_lower = bool(np.all(pose.src[LEG] == JointSource.GROUND_TRUTH))
+    _STATE = ("_legs_seq", "_legs_flags", "_legs_conf", "_legs_t", "new_legs_t", "_used_t")
+
+    def rewarm(self, pose: ComposedPose) -> None:
+        """Run the whole fusion on ``pose`` (the last input) and discard the result and
+        every state change: warms caches just before the next input is due
+        (``stages.prewarm``), so the real frame runs at warm speed."""
+        saved = {k: getattr(self, k) for k in self._STATE}
+        pr = (self.predict._q, self.predict._w, self.predict._t)
+        bl = (self.blend.weights, self.blend._t, self.blend._last_good.copy())
+        feet = {k: dataclasses.replace(f) for k, f in self.ground.feet.items()}
+        try:
+            self(pose, poll=False)
+        finally:
+            for k, v in saved.items():
+                setattr(self, k, v)
+            self.predict._q, self.predict._w, self.predict._t = pr
+            self.blend.weights, self.blend._t, self.blend._last_good = bl
+            self.ground.feet = feet
+
+    def __call__(self, pose: ComposedPose, poll: bool = True) -> ComposedPose:
+        gt_lower = bool(np.all(pose.src[LEG] == _GT))
         if gt_lower and self.legs is None and not self.always:
             return pose  # a ground-truth body (synthetic demo, mocap replay) is already complete
-        self._poll_legs()
+        if poll:
+            self._poll_legs()
         t = pose.t_sample
         quats = pose.quats.astype(np.float64)
-        gpos0, grot0 = fk.forward_kinematics(pose.root, quats, joints=_SPINE3)
-        s3_pos, s3_rot = gpos0[J["spine3"]], grot0[J["spine3"]]
+        q = {j: S.normalize(S.quat(quats[j])) for j in _TORSO}
+        s3_pos, s3_rot = _spine3_world(S.vec(pose.root), q)
 
         # Fresh = a recent estimate with the person in view; each joint is then shown from
         # the camera when its own confidence is high enough, else it alone blends to the
         # stance (an ankle out of frame leaves the well-seen hip and knee alone).
         fresh = ((self.legs is not None or self.always) and self._legs_t > 0
                  and (t - self._legs_t) <= self.cfg.legs_max_age_s * 1e9
-                 and bool(self._legs_flags & Flag.PERSON_VISIBLE))
+                 and bool(self._legs_flags & _PERSON))
         ok = self._legs_conf >= self.cfg.legs_min_confidence
         fresh = fresh and bool(ok.any())
         legs = self.predict.at(t) if fresh else None
@@ -94,31 +140,32 @@ class LowerBodyFuser:
         shown, w = self.blend(legs, t * 1e-9, ok)
         quats[LEG] = shown
         src, conf, flags = pose.src.copy(), pose.conf.copy(), pose.flags
-        src[LEG] = np.where(w < 0.5, JointSource.CAMERA, JointSource.FALLBACK)
+        src[LEG] = np.where(w < 0.5, _CAMERA, _FALLBACK)
         conf[LEG] = (1.0 - w) * (self._legs_conf if fresh else 0.0) + w * 0.3
-        flags &= ~int(Flag.GROUND_TRUTH) if not gt_lower else ~0
-        flags |= self._legs_flags & int(Flag.CAMERA_OK | Flag.PERSON_VISIBLE)
+        flags = int(flags) & (~_GT_FLAG if not gt_lower else ~0)
+        flags |= self._legs_flags & (_CAMERA_OK | _PERSON)
         if w.max() > 0:
-            flags |= int(Flag.LEGS_FALLBACK)
+            flags |= _LEGS_FALLBACK
         else:
-            flags &= ~int(Flag.LEGS_FALLBACK)
+            flags &= ~_LEGS_FALLBACK
 
         # pelvis upright under spine3's heading (evaluation: 16 deg mean error on CMU test
         # subjects, against 25 deg for the pelvis the camera landmarks give); spine1..3
         # share the bend.  The legs stage solves the legs relative to this same pelvis.
-        pelvis = heading_of(s3_rot)
-        quats[0] = pelvis
-        s1, s2, s3 = split_spine(pelvis, s3_rot)
-        quats[J["spine1"]], quats[J["spine2"]], quats[J["spine3"]] = s1, s2, s3
-        for j in (0, J["spine1"], J["spine2"]):
-            if src[j] not in (JointSource.TRACKER,):
-                src[j] = JointSource.LEARNED_IK if src[J["spine3"]] != JointSource.GROUND_TRUTH else src[j]
-        gpos1, _ = fk.forward_kinematics(pose.root, quats, joints=_SPINE3)
-        root = np.asarray(pose.root, dtype=np.float64) + (s3_pos - gpos1[J["spine3"]])
+        q[0] = pelvis = S.canonical(S.twist_y(s3_rot))
+        q[_TORSO[1]], q[_TORSO[2]], q[_TORSO[3]] = _split_spine(pelvis, s3_rot)
+        for j in _TORSO:
+            quats[j] = q[j]
+        if src[_TORSO[3]] != _GT:
+            for j in _TORSO[:3]:
+                if src[j] != _TRACKER:
+                    src[j] = _LEARNED
+        p1, _ = _spine3_world(S.vec(pose.root), q)
+        root = np.asarray(pose.root, dtype=np.float64) + np.subtract(s3_pos, p1)
 
         if self.cfg.ground_feet:
             quats, planted = self.ground(root, quats, t * 1e-9)
             if any(planted.values()):
-                flags |= int(Flag.FEET_GROUNDED)
+                flags |= _GROUNDED
         return ComposedPose(t_sample=t, root=root, quats=quat.canonical(quats).astype(np.float32), src=src,
                             conf=conf, flags=flags, trackers=pose.trackers)

@@ -52,4 +52,8 @@ class LossBlend:
             self._last_good[good] = np.asarray(legs, dtype=np.float64)[good]
         self.weights = np.clip(np.where(good, self.weights - step, self.weights + step), 0.0, 1.0)
         w = self.weights
+        if not w.any():                    # the steady states need no interpolation
+            return self._last_good.copy(), w.copy()
+        if w.min() >= 1.0:
+            return self._stance.copy(), w.copy()
         return quat.slerp(self._last_good, self._stance, w), w.copy()

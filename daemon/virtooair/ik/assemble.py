@@ -19,7 +19,7 @@ import numpy as np
 from ..core import fk, quat, rig, smpl
 from . import ccd
 from . import chain as ch
-from . import scalar as s
+from ..core import scalar as s
 from .features import TARGET_INDICES, spine3_to_world
 
 J = smpl.J

@@ -14,7 +14,7 @@ from typing import Final
 import numpy as np
 
 from ..core import quat, smpl
-from . import scalar as s
+from ..core import scalar as s
 
 HINGE_AXIS: Final[dict[str, np.ndarray]] = {"left": np.array([0.0, -1.0, 0.0]),
                                             "right": np.array([0.0, 1.0, 0.0])}

@@ -17,8 +17,11 @@ import numpy as np
 from .ring import open_segment, unlink_segment
 
 BUCKETS: Final[tuple[float, ...]] = (
-    10e-6, 20e-6, 50e-6, 100e-6, 200e-6, 500e-6, 1e-3, 2e-3, 5e-3, 10e-3, 15e-3, 20e-3,
-    25e-3, 30e-3, 40e-3, 50e-3, 75e-3, 0.1, 0.25, 1.0,
+    # fine where the targets are (1 ms publish, 25 ms camera): a quantile interpolated
+    # inside a 10 ms bucket says little about a 25 ms target
+    10e-6, 20e-6, 50e-6, 100e-6, 200e-6, 300e-6, 400e-6, 500e-6, 600e-6, 700e-6, 800e-6, 900e-6, 1e-3,
+    1.25e-3, 1.5e-3, 2e-3, 2.5e-3, 3e-3, 4e-3, 5e-3, 7.5e-3, 10e-3, 12.5e-3, 15e-3, 17.5e-3, 20e-3,
+    22.5e-3, 25e-3, 27.5e-3, 30e-3, 32.5e-3, 35e-3, 40e-3, 45e-3, 50e-3, 75e-3, 0.1, 0.25, 1.0,
 )
 _EDGES: Final[np.ndarray] = np.array(BUCKETS)
 HISTOGRAMS: Final[tuple[str, ...]] = ("stage", "publish", "camera", "spare")

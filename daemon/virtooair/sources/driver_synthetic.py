@@ -54,8 +54,9 @@ class SyntheticSource(TrackerSource):
 
     CHUNK = 45  # ticks computed together (vectorised), half a second at 90 Hz
 
-    def __init__(self, seed: int = 0, rate_hz: float = 90.0) -> None:
+    def __init__(self, seed: int = 0, rate_hz: float = 90.0, ground_truth: bool = True) -> None:
         self.motion = SyntheticMotion(seed)
+        self.ground_truth = ground_truth
         self.arm_span, self.head_height = default_calibration()
         self.period_s = 1.0 / rate_hz
         self._n = 0
@@ -85,6 +86,10 @@ class SyntheticSource(TrackerSource):
                            | Flag.RIGHT_CONTROLLER_TRACKED | Flag.CALIBRATED)
         rec["arm_span"] = self.arm_span
         rec["head_height"] = self.head_height
+        if not self.ground_truth:  # devices only, as a real Vive
+            rec["has_gt"] = 0
+            rec["gt_root"] = 0.0
+            rec["gt_quats"] = 0.0
         if self._n % self.CHUNK == 0:
             self._chunk = None
         return True

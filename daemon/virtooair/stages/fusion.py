@@ -70,6 +70,7 @@ class FusionStage(Stage):
         hold = _Hold(self.cfg.fusion.hold_decay_s) if self.cfg.fusion.hold_publish else None
         warm_up = Prewarm(self.cfg.fusion.prewarm_lead_ms * 1e-3)
         last_input = time.monotonic()
+        last_in = None
         try:
             while not self.stopping:
                 # With a pose to hold, wait at most 2.5 sample periods: clients keep getting
@@ -79,7 +80,9 @@ class FusionStage(Stage):
                 got = source.next(timeout_s=warm_up.timeout(wait))
                 self.stats.heartbeat()
                 if got is None and warm_up.due():
-                    source.rewarm()  # the next input is due: warm the composition and the encoder
+                    source.rewarm()  # the next input is due: warm the composition, the lower
+                    if last_in is not None:  # body's fusion and the encoder
+                        lower.rewarm(last_in)
                     if hold is not None and hold.last is not None:
                         p_ = hold.last
                         v1.encode_pose(v1.PoseFrame(seq=0, t_sample=p_.t_sample, t_pub=0, t_wall=0, root=p_.root,
@@ -96,6 +99,7 @@ class FusionStage(Stage):
                     warm_up.arrived()
                     last_input = time.monotonic()
                     missed, pose = got
+                    last_in = pose
                     pose = lower(pose)
                     if hold is not None:
                         hold.last = pose

@@ -11,7 +11,8 @@ def make_source(cfg) -> TrackerSource:
     kind = cfg.source.kind
     if kind == "synthetic":
         from ..sources.driver_synthetic import SyntheticSource
-        return SyntheticSource(seed=cfg.source.synthetic.seed, rate_hz=cfg.source.rate_hz)
+        return SyntheticSource(seed=cfg.source.synthetic.seed, rate_hz=cfg.source.rate_hz,
+                               ground_truth=cfg.source.synthetic.ground_truth)
     if kind == "openvr":
         from ..sources.driver_openvr import OpenVRSource, load_user_calibration
         cal, path = load_user_calibration(cfg)

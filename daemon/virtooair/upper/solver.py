@@ -26,7 +26,7 @@ import numpy as np
 from ..calibration import ARM_SPAN_RANGE
 from ..core import quat, rig, smpl
 from ..ik import assemble, features
-from ..ik import scalar as sc
+from ..core import scalar as sc
 from ..ik.onnx_model import IKModel
 from ..protocol.v1 import Flag, JointSource as S
 from ..shm import layouts

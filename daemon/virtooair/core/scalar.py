@@ -1,10 +1,11 @@
-"""Scalar quaternion / 3-vector maths on float tuples, for the per-frame IK hot loop.
+"""Scalar quaternion / 3-vector maths on float tuples, for the per-frame hot loops
+(the IK arm chain, the fusion stage's spine and foot grounding).
 
 Same conventions and formulas as ``core.quat`` ((x, y, z, w), Hamilton, ``mul(a, b)``
 applies b first), written on plain Python floats: the arm chain works on single
 quaternions and 3-vectors, where each numpy call costs about a microsecond of overhead
 for a handful of flops (CCD went from milliseconds to tens of microseconds per arm).
-``tests/ik/test_scalar.py`` checks every function against ``core.quat``; use
+``tests/ik/test_ccd_fast.py`` checks them against ``core.quat``; use
 ``core.quat`` everywhere else.
 """
 from __future__ import annotations
@@ -135,3 +136,8 @@ def twist_angle(q: Quat, axis: Vec) -> float:
     if p * p + w * w < _EPS * _EPS:
         return 0.0
     return 2.0 * math.atan2(p, w)
+
+
+def twist_y(q: Quat) -> Quat:
+    """The twist about +y of q (``core.quat.swing_twist(q, y)[1]``; identity if undefined)."""
+    return normalize((0.0, q[1], 0.0, q[3]))
