@@ -138,10 +138,13 @@ class FusionConfig:
     legs_min_confidence: float = 0.3
     legs_blend_s: float = 0.5
     """Lost legs blend to a standing pose (and found ones back) within this time."""
-    predict_alpha: float = 0.5
+    pelvis_from_camera: bool = True
+    """Tilt the pelvis so the hips hang where the calibrated camera sees them (fusion.pelvis)."""
+    predict_alpha: float = 0.6
     """Alpha-beta filter of the camera joints (fusion.predict): rotation gain ..."""
-    predict_beta: float = 0.1
-    """... and angular-velocity gain; a still joint's noise variance falls to 38 %."""
+    predict_beta: float = 0.02
+    """... and angular-velocity gain (small: velocities of noisy 30 Hz estimates do not
+    extrapolate 40-70 ms well); a still joint's noise variance falls to 43 %."""
     predict_horizon_s: float = 0.1
     """Camera joints are extrapolated to the tracker sample's time, at most this far."""
     hold_publish: bool = True

@@ -11,7 +11,7 @@ from virtooair.legs import synthetic as syn
 from conftest import SHARED_CMU
 
 
-def _walk(n=240, fps=30.0):
+def _walk(n=720, fps=90.0):
     """A procedural walk: hips swing, knees bend in the swing phase, body turns slowly."""
     t = np.arange(n) / fps
     local = quat.identity((n, 24))

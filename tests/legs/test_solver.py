@@ -119,32 +119,38 @@ def test_write_into_respects_confidence():
     np.testing.assert_array_equal(out[1], base[1])
 
 
-def test_extrinsics_converge_from_noisy_samples():
-    rng = np.random.default_rng(1)
-    truth = quat.normalize(rng.normal(size=4))
+def test_extrinsics_converge_from_noisy_upper_body_and_find_the_hips():
+    rng, root, local = _poses(400, seed=1)
+    pts, gpos, _ = syn.body_points(root, local)
+    cam = syn.look_at(np.array([0.8, 1.6, 3.0]), gpos[0, 0])
+    world, vis = syn.observe(pts, cam, rng, syn.NoiseModel())
+    scaled = 0.9 * world                      # BlazePose guessed the user 10 % too small
     ext = extrinsics.CameraExtrinsics()
-    assert ext.camera_to_world is None and not ext.converged
-    for _ in range(300):
-        world = quat.normalize(rng.normal(size=4))
-        noise = quat.from_rotvec(rng.normal(0, np.deg2rad(15), 3))
-        cam = quat.mul(quat.conj(truth), quat.mul(world, noise))
-        ext.update(cam, world, 1.0)
-    ext.update([np.nan] * 4, [0, 0, 0, 1.0])   # ignored
+    assert ext.camera_to_world is None and not ext.converged and ext.mid_hip_world(scaled[0], gpos[0], vis[0]) is None
+    for i in range(len(root)):
+        ext.update(scaled[i], gpos[i], vis[i])
+    ext.update(np.full((33, 3), np.nan), gpos[0], vis[0])   # ignored
     assert ext.converged
-    assert np.rad2deg(quat.geodesic_angle(ext.camera_to_world, truth)) < 3.0
+    truth = quat.from_matrix(cam.rotation.T)
+    assert np.rad2deg(quat.geodesic_angle(ext.camera_to_world, truth)) < 2.0
+    assert abs(ext.scale - 1 / 0.9) < 0.03
+    mid = 0.5 * (gpos[:, smpl.J["left_hip"]] + gpos[:, smpl.J["right_hip"]])
+    errs = [np.linalg.norm(ext.mid_hip_world(scaled[i], gpos[i], vis[i])[0] - mid[i]) for i in range(len(root))]
+    assert np.median(errs) < 0.04
+    # exact landmarks: exact answers, whatever the camera
+    w0, v0 = syn.observe(pts, cam, rng, None)
+    r, s, hip = extrinsics.batch_causal(w0, gpos, v0)
+    assert np.max(np.rad2deg(quat.geodesic_angle(r, truth))) < 1e-6 and np.allclose(s, 1.0)
+    assert np.max(np.linalg.norm(hip - mid, axis=-1)) < 1e-9
 
 
-def test_torso_frame_is_camera_independent():
-    rng, root, local = _poses(5, seed=9)
+def test_extrinsics_ignore_the_pelvis():
+    """Only upper-body points teach the camera: a wrong pelvis in the fused body changes nothing."""
+    rng, root, local = _poses(50, seed=3)
     pts, gpos, _ = syn.body_points(root, local)
     cam = syn.look_at(np.array([1.0, 1.5, 3.0]), gpos[0, 0])
-    w, _ = syn.observe(pts, cam, rng, None)
-    r = quat.mul(extrinsics.torso_frame(pts), quat.conj(extrinsics.torso_frame(w)))
-    truth = quat.from_matrix(cam.rotation.T)
-    assert np.max(np.rad2deg(quat.geodesic_angle(r, truth))) < 1e-6
-
-
-def test_torso_frame_from_smpl_matches_landmark_layout():
-    rng, root, local = _poses(4, seed=11)
-    pts, gpos, _ = syn.body_points(root, local)
-    np.testing.assert_allclose(extrinsics.torso_frame_from_smpl(gpos), extrinsics.torso_frame(pts), atol=1e-12)
+    w, v = syn.observe(pts, cam, rng, None)
+    bad = gpos.copy()
+    bad[:, [smpl.J["left_hip"], smpl.J["right_hip"], 0]] += 0.2
+    a, b = extrinsics.batch_causal(w, gpos, v), extrinsics.batch_causal(w, bad, v)
+    assert np.allclose(a[0], b[0]) and np.allclose(a[2], b[2])

@@ -141,3 +141,8 @@ def twist_angle(q: Quat, axis: Vec) -> float:
 def twist_y(q: Quat) -> Quat:
     """The twist about +y of q (``core.quat.swing_twist(q, y)[1]``; identity if undefined)."""
     return normalize((0.0, q[1], 0.0, q[3]))
+
+
+def slerp_q(a: Quat, b: Quat, t: float) -> Quat:
+    """``core.quat.slerp(a, b, t)``: from a (t = 0) to b (t = 1) along the shorter arc."""
+    return normalize(mul(a, slerp_from_identity(mul(conj(a), b), t)))

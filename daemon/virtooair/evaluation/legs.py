@@ -61,60 +61,62 @@ def _joint_ids(kind: str) -> list[int]:
 
 
 def evaluate_motion(root: np.ndarray, local: np.ndarray, rng: np.random.Generator, acc: Accumulator,
-                    fps: float = 30.0, noise: syn.NoiseModel | None = syn.NoiseModel(),
-                    offsets: np.ndarray = smpl.DEFAULT_OFFSETS) -> None:
-    """Add one motion (root (T, 3), SMPL local quats (T, 24, 4)) to ``acc``."""
+                    fps: float = 90.0, noise: syn.NoiseModel | None = syn.NoiseModel(),
+                    offsets: np.ndarray = smpl.DEFAULT_OFFSETS, camera_fps: float = 30.0) -> None:
+    """Add one motion (root (T, 3), SMPL local quats (T, 24, 4) at ``fps``, the fusion
+    rate) to ``acc``.  The camera sees every ``fps / camera_fps``-th frame."""
     root = np.asarray(root, float)
     local = quat.normalize(local)
     pts, gpos, grot = syn.body_points(root, local, offsets)
-    win = max(1, int(round(WINDOW_S * fps)))
+    step = max(1, int(round(fps / camera_fps)))
+    win = max(step, int(round(WINDOW_S * fps)))
     stage = _StageFusion(fps, floor_y=_floor_of(gpos))
     for s in range(0, len(root), win):
         sl = slice(s, min(len(root), s + win))
+        cams = np.arange(sl.start, sl.stop, step)           # camera frames of this window
         fwd = quat.rotate(grot[s, 0], np.array([0.0, 0.0, 1.0]))
         cam = syn.random_camera(rng, gpos[s, 0], facing_yaw=float(np.arctan2(fwd[0], fwd[2])))
-        world, vis = syn.observe(pts[sl], cam, rng, noise)
-        in_view = _in_view(cam, gpos[sl, 0])
+        world, vis = syn.observe(pts[cams], cam, rng, noise)
+        in_view = _in_view(cam, gpos[cams, 0])
         sol = solver.solve(world, vis)
-        est = local[sl].copy()
+        est = local[cams].copy()
         for i, j in enumerate(solver.LEG_JOINTS):
             est[:, j] = sol.local[:, i]
         # Camera-only pelvis: pelvis->camera estimate brought back to the world.
         r_world = cam.rotation.T @ quat.to_matrix(sol.pelvis_camera)
         est_cam = est.copy()
         est_cam[:, 0] = quat.from_matrix(r_world)
-        p_cam, _ = fk.forward_kinematics(root[sl], est_cam, offsets)
-        # Fused: the true pelvis, through causally learned camera extrinsics.
-        # Calibrate on the same construct both sides: the hips+shoulders frame of the
-        # landmarks (camera) and of the fused body's joints (world).
-        r_cw = extrinsics.batch_causal(extrinsics.torso_frame(world), extrinsics.torso_frame(pts[sl]),
-                                       sol.torso_confidence ** 2)
-        fused = solver.solve(world, vis, pelvis_camera=quat.mul(quat.conj(r_cw), grot[sl, 0]))
+        p_cam, _ = fk.forward_kinematics(root[cams], est_cam, offsets)
+        # Fused (solver protocol): the true pelvis, through camera extrinsics learned
+        # causally from the upper body (legs.extrinsics), as the legs stage does.
+        r_cw, _, _ = extrinsics.batch_causal(world, gpos[cams], vis)
+        fused = solver.solve(world, vis, pelvis_camera=quat.mul(quat.conj(r_cw), grot[cams, 0]))
         for i, j in enumerate(solver.LEG_JOINTS):
             est[:, j] = fused.local[:, i]
-        p_fus, _ = fk.forward_kinematics(root[sl], est, offsets)
-        p_stage = stage.run(root[sl], local[sl], grot[sl], world, vis, r_cw, s)
-        sol = fused
+        p_fus, _ = fk.forward_kinematics(root[cams], est, offsets)
+        p_stage, view_all = stage.run(root[sl], local[sl], gpos[sl], world, vis, cams - s, cam)
         for kind in JOINT_TYPES:
             ids = _joint_ids(kind)
-            acc.pos_camera[kind].append(np.linalg.norm(p_cam[:, ids] - gpos[sl][:, ids], axis=-1)[in_view])
-            acc.pos_fused[kind].append(np.linalg.norm(p_fus[:, ids] - gpos[sl][:, ids], axis=-1)[in_view])
-            acc.pos_stage[kind].append(np.linalg.norm(p_stage[:, ids] - gpos[sl][:, ids], axis=-1)[in_view])
-            acc.rot[kind].append(np.rad2deg(quat.geodesic_angle(est[:, ids], local[sl][:, ids]))[in_view])
+            acc.pos_camera[kind].append(np.linalg.norm(p_cam[:, ids] - gpos[cams][:, ids], axis=-1)[in_view])
+            acc.pos_fused[kind].append(np.linalg.norm(p_fus[:, ids] - gpos[cams][:, ids], axis=-1)[in_view])
+            acc.pos_stage[kind].append(np.linalg.norm(p_stage[:, ids] - gpos[sl][:, ids], axis=-1)[view_all])
+            acc.rot[kind].append(np.rad2deg(quat.geodesic_angle(est[:, ids], local[cams][:, ids]))[in_view])
             ci = [solver.LEG_JOINTS.index(j) for j in ids]
-            acc.conf[kind].append(sol.confidence[:, ci][in_view])
-        acc.frames += sl.stop - sl.start
+            acc.conf[kind].append(fused.confidence[:, ci][in_view])
+        acc.frames += len(cams)
         acc.frames_in_view += int(in_view.sum())
     acc.motions += 1
 
 
 class _StageFusion:
-    """The daemon's lower-body fusion (fusion.lower_body: alpha-beta
-    prediction, per-joint stance fallback, pelvis from spine3's heading, spine split,
-    foot grounding) on the solver output, with the true upper body: what a user would
-    see.  Camera estimates arrive at 30 fps and ~40 ms after the pose they show.  The
-    root position is the true one (the headset gives it); the floor is each motion's own
-    (CMU floors differ by up to 0.3 m; SteamVR's room setup gives the user's)."""
+    """What a user would see: the legs stage and the fusion stage's own code
+    (``legs.extrinsics`` learned online from the upper body, the legs solved relative
+    to the *published* pelvis, ``fusion.lower_body``: alpha-beta prediction, per-joint
+    stance fallback, the pelvis hung where the camera sees the hips, spine split, foot
+    grounding), with the true upper body, at the fusion rate.  A camera frame captured
+    at t reaches the fusion at t + ``LATENCY_NS``; every fusion frame in between is
+    scored against the truth *at its own time*.  The floor is each motion's own (CMU
+    floors differ by up to 0.3 m; SteamVR's room setup gives the user's)."""
 
     LATENCY_NS = 40_000_000
 
@@ -122,29 +124,44 @@ class _StageFusion:
         from ..config import FusionConfig
         from ..fusion.lower_body import LowerBodyFuser
         self.fuser = LowerBodyFuser(FusionConfig(floor_y=floor_y), None, always=True)
-        self.dt_ns = int(1e9 / fps)
+        self.dt_ns = int(round(1e9 / fps))
+        self.t0 = 10**9
+        self.frame = 0
 
-    def run(self, root: np.ndarray, local: np.ndarray, grot: np.ndarray, world: np.ndarray, vis: np.ndarray,
-            r_cw: np.ndarray, start: int) -> np.ndarray:
+    def run(self, root: np.ndarray, local: np.ndarray, gpos: np.ndarray, world: np.ndarray, vis: np.ndarray,
+            cam_idx: np.ndarray, cam: syn.Camera) -> tuple[np.ndarray, np.ndarray]:
+        """Fused joint positions of every frame of a window, and which frames to score
+        (pelvis in view of this window's camera)."""
         from ..fusion.compose import ComposedPose
-        from ..fusion.spine import heading_of
         from ..protocol.v1 import Flag, JointSource
-        # As the legs stage does: the legs relative to the pelvis of the *published* body
-        # (upright under spine3's heading), brought into the camera by the learned extrinsics.
-        shown_pelvis = heading_of(grot[:, smpl.J["spine3"]])
-        sol = solver.solve(world, vis, pelvis_camera=quat.mul(quat.conj(r_cw), shown_pelvis))
+        ext = extrinsics.CameraExtrinsics()
         out = np.empty(root.shape[:-1] + (24, 3))
+        shown_pelvis = np.empty((len(root), 4))
         src = np.full(24, JointSource.LEARNED_IK, np.uint8)
+        pending = 0
         for i in range(len(root)):
-            t = (start + i) * self.dt_ns + 10**9
-            visible = float(sol.confidence[i].min()) > 0.0
-            self.fuser.push_legs(t - self.LATENCY_NS, sol.local[i] if visible else None, sol.confidence[i],
-                                 int(Flag.CAMERA_OK | (Flag.PERSON_VISIBLE if visible else 0)))
+            t = self.t0 + (self.frame + i) * self.dt_ns
+            while pending < len(cam_idx) and (self.frame + cam_idx[pending]) * self.dt_ns + self.t0 \
+                    + self.LATENCY_NS <= t:
+                c = int(cam_idx[pending])                       # camera frame ready now
+                body = gpos[c].copy()                           # published body at capture time:
+                ext.update(world[pending], body, vis[pending])  # its upper body is the truth here
+                shown = min(c, i - 1)                           # the newest published pelvis by then
+                pc = ext.pelvis_in_camera(shown_pelvis[shown]) if ext.converged and shown >= 0 else None
+                sol = solver.solve(world[pending], vis[pending], pelvis_camera=pc)
+                hip = ext.mid_hip_world(world[pending], body, vis[pending])
+                visible = float(sol.confidence.min()) > 0.0
+                self.fuser.push_legs(self.t0 + (self.frame + c) * self.dt_ns, sol.local if visible else None,
+                                     sol.confidence, int(Flag.CAMERA_OK | (Flag.PERSON_VISIBLE if visible else 0)),
+                                     None if hip is None else hip[0], 0.0 if hip is None else hip[1])
+                pending += 1
             p = ComposedPose(t_sample=t, root=root[i], quats=local[i].astype(np.float32), src=src.copy(),
                              conf=np.ones(24), flags=0)
             f = self.fuser(p)
+            shown_pelvis[i] = f.quats[0]
             out[i], _ = fk.forward_kinematics(f.root, f.quats)
-        return out
+        self.frame += len(root)
+        return out, _in_view(cam, gpos[:, 0])
 
 
 def _floor_of(gpos: np.ndarray) -> float:
@@ -213,7 +230,7 @@ def format_table(summary: dict) -> str:
     return "\n".join(lines)
 
 
-def cmu_sequences(data: Path, limit: int | None = None, fps: float = 30.0) -> Iterator[tuple[str, np.ndarray, np.ndarray]]:
+def cmu_sequences(data: Path, limit: int | None = None, fps: float = 90.0) -> Iterator[tuple[str, np.ndarray, np.ndarray]]:
     """(motion id, root, local) of the CMU test subjects, one per motion id (the copy
     holds some motions in several file formats)."""
     from ..mocap.loader import LoadReport, load_all
@@ -231,7 +248,7 @@ def cmu_sequences(data: Path, limit: int | None = None, fps: float = 30.0) -> It
 
 
 def run(sequences: Iterable[tuple[str, np.ndarray, np.ndarray]], seed: int = 0,
-        noise: syn.NoiseModel | None = syn.NoiseModel(), fps: float = 30.0) -> dict:
+        noise: syn.NoiseModel | None = syn.NoiseModel(), fps: float = 90.0) -> dict:
     rng = np.random.default_rng(seed)
     acc = Accumulator()
     for _, root, local in sequences:

@@ -8,7 +8,8 @@ Runs after ``compose`` on every frame that is not pure ground truth:
    velocity.  Legs older than ``legs_max_age_s`` or without a person count as lost;
    a joint below ``legs_min_confidence`` counts as lost on its own: lost joints blend
    to a standing pose within ``legs_blend_s`` (and back when they return).
-2. The pelvis stands upright with spine3's heading, and spine1..3 share the bend; the
+2. The pelvis stands upright with spine3's heading, tilted toward where the camera
+   sees the hips (``fusion.pelvis``), and spine1..3 share the bend; the
    root moves so spine3 — hence head and hands — stays exactly where the upper body
    put it.
 3. Grounding: planted feet are locked (no sliding) and no foot goes below the floor.
@@ -25,6 +26,7 @@ from ..protocol.v1 import Flag, JointSource
 from ..shm.ring import Ring
 from .compose import ComposedPose
 from .grounding import Grounding
+from .pelvis import CameraPelvis, split_spine
 from .predict import RotationPredictor
 from .stance import LossBlend
 
@@ -50,13 +52,6 @@ def _spine3_world(root: S.Vec, q: dict[int, S.Quat]) -> tuple[S.Vec, S.Quat]:
     return p, g
 
 
-def _split_spine(pelvis: S.Quat, spine3: S.Quat) -> tuple[S.Quat, S.Quat, S.Quat]:
-    """``fusion.spine.split_spine`` on floats: a third of the bend each."""
-    rel = S.mul(S.conj(pelvis), spine3)
-    third = S.slerp_from_identity(rel, 1.0 / 3.0)
-    return third, third, S.mul(S.conj(S.mul(third, third)), rel)
-
-
 class LowerBodyFuser:
     def __init__(self, fusion_cfg, legs: Ring | None, always: bool = False) -> None:
         self.cfg = fusion_cfg
@@ -66,6 +61,8 @@ class LowerBodyFuser:
                                          fusion_cfg.predict_horizon_s, fusion_cfg.legs_max_age_s)
         self.blend = LossBlend(fusion_cfg.legs_blend_s)
         self.ground = Grounding(fusion_cfg.floor_y)
+        self.pelvis = CameraPelvis(fusion_cfg.legs_blend_s, fusion_cfg.legs_max_age_s) \
+            if fusion_cfg.pelvis_from_camera else None
         self._legs_seq = 0
         self._legs_flags = 0
         self._legs_conf = np.zeros(len(LEG))
@@ -83,11 +80,18 @@ class LowerBodyFuser:
         self._legs_seq = res.seq
         r = res.record
         valid = bool(r["valid"][LEG].all())
-        self.push_legs(int(r["t_sample"]), r["quats"][LEG] if valid else None, r["conf"][LEG], int(r["flags"]))
+        hip = r["root"] if r["valid"][0] else None
+        self.push_legs(int(r["t_sample"]), r["quats"][LEG] if valid else None, r["conf"][LEG], int(r["flags"]),
+                       hip, float(r["conf"][0]))
 
-    def push_legs(self, t_ns: int, legs: np.ndarray | None, conf: np.ndarray, flags: int) -> None:
-        """One camera estimate (what the legs ring carries); the evaluation calls it directly."""
+    def push_legs(self, t_ns: int, legs: np.ndarray | None, conf: np.ndarray, flags: int,
+                  hip: np.ndarray | None = None, hip_conf: float = 0.0) -> None:
+        """One camera estimate (what the legs ring carries: leg rotations, and the hip
+        centre in the universe once the camera is calibrated); the evaluation calls it
+        directly."""
         self._legs_flags = flags
+        if hip is not None and self.pelvis is not None and hip_conf >= self.cfg.legs_min_confidence:
+            self.pelvis.observe(t_ns, S.vec(hip))
         if legs is not None:
             self._legs_t = t_ns
             self._legs_conf = np.array(conf, dtype=np.float64)
@@ -103,6 +107,7 @@ class LowerBodyFuser:
         pr = (self.predict._q, self.predict._w, self.predict._t)
         bl = (self.blend.weights, self.blend._t, self.blend._last_good.copy())
         feet = {k: dataclasses.replace(f) for k, f in self.ground.feet.items()}
+        pel = self.pelvis.snapshot() if self.pelvis is not None else None
         try:
             self(pose, poll=False)
         finally:
@@ -111,6 +116,8 @@ class LowerBodyFuser:
             self.predict._q, self.predict._w, self.predict._t = pr
             self.blend.weights, self.blend._t, self.blend._last_good = bl
             self.ground.feet = feet
+            if pel is not None:
+                self.pelvis.restore(pel)
 
     def __call__(self, pose: ComposedPose, poll: bool = True) -> ComposedPose:
         gt_lower = bool(np.all(pose.src[LEG] == _GT))
@@ -149,17 +156,24 @@ class LowerBodyFuser:
         else:
             flags &= ~_LEGS_FALLBACK
 
-        # pelvis upright under spine3's heading (evaluation: 16 deg mean error on CMU test
-        # subjects, against 25 deg for the pelvis the camera landmarks give); spine1..3
-        # share the bend.  The legs stage solves the legs relative to this same pelvis.
-        q[0] = pelvis = S.canonical(S.twist_y(s3_rot))
-        q[_TORSO[1]], q[_TORSO[2]], q[_TORSO[3]] = _split_spine(pelvis, s3_rot)
+        # The pelvis: upright under spine3's heading, tilted so the hips hang where the
+        # camera sees them when it can (fusion.pelvis); spine1..3 share the bend.  The
+        # legs stage solves the legs relative to this same (published) pelvis.
+        heading = S.canonical(S.twist_y(s3_rot))
+        pelvis, from_camera = heading, False
+        if self.pelvis is not None:
+            pelvis, from_camera = self.pelvis.pelvis(t, heading, s3_rot)
+            self.pelvis.remember(t, s3_pos, heading)
+        q[0] = pelvis = S.canonical(pelvis)
+        q[_TORSO[1]], q[_TORSO[2]], q[_TORSO[3]] = split_spine(pelvis, s3_rot)
         for j in _TORSO:
             quats[j] = q[j]
         if src[_TORSO[3]] != _GT:
             for j in _TORSO[:3]:
                 if src[j] != _TRACKER:
                     src[j] = _LEARNED
+        if from_camera:
+            src[0] = _CAMERA
         p1, _ = _spine3_world(S.vec(pose.root), q)
         root = np.asarray(pose.root, dtype=np.float64) + np.subtract(s3_pos, p1)
 

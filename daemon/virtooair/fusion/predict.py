@@ -6,9 +6,11 @@ velocity; each new estimate corrects both by its residual (``alpha`` for the rot
 ``beta`` for the velocity), and a query at a later time extrapolates at that velocity,
 at most ``horizon_s`` ahead.  Why this and not a low-pass: a low-pass adds lag on top
 of the camera's, while an alpha-beta filter follows constant-velocity motion without
-steady-state lag and still averages noise — with the defaults (alpha 0.5, beta 0.1)
-a still joint's noise variance falls to 38 % (``variance_ratio``).  The defaults were
-chosen on the CMU *training* subjects (`models/legs.md`).
+steady-state lag and still averages noise.  The defaults (alpha 0.6, beta 0.02; a still
+joint's noise variance falls to 43 %, ``variance_ratio``) were chosen on the CMU
+*training* subjects with the legs evaluation (`models/legs.md`): there, a larger
+velocity gain extrapolates the landmark noise more than the motion, so the filter is
+mostly a lag-free smoother and the camera's latency remains (≈ 10 mm of knee error).
 """
 from __future__ import annotations
 
@@ -26,7 +28,7 @@ class RotationPredictor:
     """Per-joint rotation + angular velocity (..., 4) / (..., 3); world-side velocity,
     i.e. q(t + h) = exp(omega h) q(t)."""
 
-    def __init__(self, alpha: float = 0.5, beta: float = 0.1, horizon_s: float = 0.1,
+    def __init__(self, alpha: float = 0.6, beta: float = 0.02, horizon_s: float = 0.1,
                  max_gap_s: float = 0.3) -> None:
         self.alpha, self.beta, self.horizon_s, self.max_gap_s = alpha, beta, horizon_s, max_gap_s
         self._q: np.ndarray | None = None

@@ -1,95 +1,160 @@
-"""Camera orientation in the tracking universe, learned online.
+"""Where the webcam looks from, learned online from the upper body — and where the
+user's hips are.
 
-The webcam does not move during a session, so ``camera -> world`` is a constant
-rotation: each frame where the landmark torso frame (camera axes, ``torso_frame``) and
-the same frame built from the fused body's joints (world) are both known gives one
-noisy sample ``R = torso_world · torso_camera⁻¹``.  Using the same construct on both
-sides keeps spine bending and twist out of the estimate; the frame leans on the long
-baselines (hips -> shoulders 0.5 m, shoulder width 0.35 m) rather than the 14 cm
-between the hips.  Their weighted quaternion mean (Markley's eigenvector method) with
-exponential forgetting (so a bumped camera re-converges) averages the per-frame
-landmark noise away; the solver then takes the pelvis from the headset side.
+The headset and controllers put the upper body in the tracking universe exactly
+(wrists on the controllers, shoulders and elbows from the learned IK); BlazePose sees
+the same shoulders, elbows and wrists in its own hip-centred, camera-aligned frame.
+Each frame adds their centred cross-covariance to a running sum (exponential
+forgetting, so a bumped camera re-converges); the rotation solving Wahba's problem on
+that sum (Kabsch / Umeyama, with the landmarks' scale) is ``camera -> world``.  Only
+upper-body points are used so the estimate does not lean on the pelvis, which is what
+it is then used to find:
+
+* ``pelvis_in_camera``: the published pelvis seen from the camera (the legs are solved
+  relative to it);
+* ``mid_hip_world``: the hip centre in the universe, from this frame's landmarks and
+  the known upper body (the landmarks' origin is the hip centre) — the fusion stage
+  hangs the pelvis there instead of guessing it from the chest (legs.md: 25 mm vs
+  65 mm mean error on the CMU test subjects).
 """
 from __future__ import annotations
 
 import numpy as np
 from numpy.typing import ArrayLike
 
-from ..core import quat
+from ..core import quat, smpl
 from . import landmarks as lm
 
-
-def torso_frame(points: np.ndarray) -> np.ndarray:
-    """(..., 33, 3) landmark-ordered points -> (..., 4) orientation of the torso frame:
-    y = mid-hip -> mid-shoulder, x = left-right of hips and shoulders together, ⊥ y."""
-    p = np.asarray(points, float)
-    mid_hip = 0.5 * (p[..., lm.LEFT_HIP, :] + p[..., lm.RIGHT_HIP, :])
-    mid_sh = 0.5 * (p[..., lm.LEFT_SHOULDER, :] + p[..., lm.RIGHT_SHOULDER, :])
-    y = mid_sh - mid_hip
-    y = y / np.maximum(np.linalg.norm(y, axis=-1, keepdims=True), 1e-9)
-    x = (p[..., lm.LEFT_HIP, :] - p[..., lm.RIGHT_HIP, :]) + (p[..., lm.LEFT_SHOULDER, :] - p[..., lm.RIGHT_SHOULDER, :])
-    x = x - np.sum(x * y, axis=-1, keepdims=True) * y
-    x = x / np.maximum(np.linalg.norm(x, axis=-1, keepdims=True), 1e-9)
-    return quat.from_matrix(np.stack((x, y, np.cross(x, y)), axis=-1))
+UPPER_LANDMARKS = np.array([lm.LEFT_SHOULDER, lm.RIGHT_SHOULDER, lm.LEFT_ELBOW, lm.RIGHT_ELBOW,
+                            lm.LEFT_WRIST, lm.RIGHT_WRIST])
+UPPER_JOINTS = np.array([smpl.J[n] for n in ("left_shoulder", "right_shoulder", "left_elbow", "right_elbow",
+                                             "left_wrist", "right_wrist")])
+_HIPS = [lm.LEFT_HIP, lm.RIGHT_HIP]
 
 
-def torso_frame_from_smpl(joint_positions: np.ndarray) -> np.ndarray:
-    """The same frame from SMPL global joint positions (..., 24, 3) — the fusion side."""
-    from ..core import smpl
-    j = np.asarray(joint_positions, float)
-    pts = np.zeros(j.shape[:-2] + (lm.NUM_LANDMARKS, 3))
-    for li, name in ((lm.LEFT_HIP, "left_hip"), (lm.RIGHT_HIP, "right_hip"),
-                     (lm.LEFT_SHOULDER, "left_shoulder"), (lm.RIGHT_SHOULDER, "right_shoulder")):
-        pts[..., li, :] = j[..., smpl.J[name], :]
-    return torso_frame(pts)
+def _weights(vis: np.ndarray) -> np.ndarray:
+    v = np.where(np.isfinite(vis), np.clip(vis, 0.0, 1.0), 0.0)
+    return v[..., UPPER_LANDMARKS] ** 2
+
+
+def _moments(landmarks: np.ndarray, joints: np.ndarray, vis: np.ndarray):
+    """Per frame: weight sum, weighted centroids (camera, world), centred cross-covariance
+    (3x3, camera x world) and the camera points' weighted variance."""
+    a = np.asarray(landmarks, float)[..., UPPER_LANDMARKS, :]
+    b = np.asarray(joints, float)[..., UPPER_JOINTS, :]
+    w = _weights(np.asarray(vis, float))
+    ok = np.isfinite(a).all(-1) & np.isfinite(b).all(-1)
+    w = np.where(ok, w, 0.0)
+    a, b = np.where(ok[..., None], a, 0.0), np.where(ok[..., None], b, 0.0)
+    ws = w.sum(-1)
+    wn = w / np.maximum(ws, 1e-12)[..., None]
+    ca = np.einsum("...k,...ki->...i", wn, a)
+    cb = np.einsum("...k,...ki->...i", wn, b)
+    da, db = a - ca[..., None, :], b - cb[..., None, :]
+    h = np.einsum("...k,...ki,...kj->...ij", w, da, db)
+    var = np.einsum("...k,...ki,...ki->...", w, da, da)
+    return ws, ca, cb, h, var
+
+
+def _solve(h: np.ndarray, var: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Wahba / Umeyama: rotation matrix R (camera -> world) and scale s maximising
+    trace(R^T H^T)... i.e. world ≈ s R camera for centred points."""
+    u, sv, vt = np.linalg.svd(h)
+    d = np.sign(np.linalg.det(np.einsum("...ij,...jk->...ik", u, vt)))
+    d = np.where(d == 0, 1.0, d)
+    dm = np.zeros(h.shape)
+    dm[..., 0, 0] = 1.0
+    dm[..., 1, 1] = 1.0
+    dm[..., 2, 2] = d
+    r = np.einsum("...ji,...jk,...lk->...il", vt, dm, u)      # V D U^T
+    s = (sv[..., 0] + sv[..., 1] + d * sv[..., 2]) / np.maximum(var, 1e-12)
+    return r, s
 
 
 class CameraExtrinsics:
-    """Usage per frame (fusion side)::
+    """Usage per frame (legs stage), with the published body at the frame's capture time::
 
-        ext.update(torso_frame(landmarks.world), torso_frame_from_smpl(fused_joint_positions),
-                   solution.torso_confidence ** 2)
+        ext.update(landmarks.world, joint_positions, landmarks.visibility)
         if ext.converged:
-            legs = solver.solve(world, vis, pelvis_camera=ext.pelvis_in_camera(pelvis_world_rot))
+            legs = solver.solve(world, vis, pelvis_camera=ext.pelvis_in_camera(pelvis_world))
+            hip, conf = ext.mid_hip_world(world, joint_positions, vis)
     """
 
-    def __init__(self, half_life_frames: float = 900.0, min_weight: float = 30.0) -> None:
+    def __init__(self, half_life_frames: float = 900.0, min_weight: float = 3.0) -> None:
+        # min_weight: ~3 well-seen frames.  Six points a frame pin the rotation down fast,
+        # and until then the legs would be solved relative to the noisy landmark pelvis —
+        # worse than a young estimate (legs.md).
         self.decay = 0.5 ** (1.0 / max(1.0, half_life_frames))
         self.min_weight = min_weight
-        self._m = np.zeros((4, 4))
+        self._h = np.zeros((3, 3))
+        self._var = 0.0
         self._w = 0.0
+        self._r: np.ndarray | None = None
+        self._s = 1.0
 
-    def update(self, pelvis_camera: ArrayLike, pelvis_world: ArrayLike, confidence: float = 1.0) -> None:
-        qc, qw = np.asarray(pelvis_camera, float), np.asarray(pelvis_world, float)
-        if not (np.all(np.isfinite(qc)) and np.all(np.isfinite(qw)) and np.isfinite(confidence)):
+    def update(self, landmarks: ArrayLike, joints: ArrayLike, visibility: ArrayLike) -> None:
+        """landmarks (33, 3) BlazePose world landmarks, joints (24, 3) SMPL joint positions
+        in the universe, visibility (33,)."""
+        ws, _, _, h, var = _moments(landmarks, joints, visibility)
+        if not (np.isfinite(h).all() and np.isfinite(var)) or ws <= 0:
             return
-        q = quat.normalize(quat.mul(qw, quat.conj(quat.normalize(qc))))
-        w = float(np.clip(confidence, 0.0, 1.0))
-        self._m = self.decay * self._m + w * np.outer(q, q)
-        self._w = self.decay * self._w + w
+        self._h = self.decay * self._h + h
+        self._var = self.decay * self._var + float(var)
+        self._w = self.decay * self._w + float(ws) / len(UPPER_LANDMARKS)
+        self._r = None
 
     @property
     def converged(self) -> bool:
         return self._w >= self.min_weight
 
+    def _fit(self) -> tuple[np.ndarray, float] | None:
+        if self._w <= 0.0:
+            return None
+        if self._r is None:
+            self._r, s = _solve(self._h, np.asarray(self._var))
+            self._s = float(s)
+        return self._r, self._s
+
     @property
     def camera_to_world(self) -> np.ndarray | None:
         """Unit quaternion (x, y, z, w) taking camera axes to world, or None before any sample."""
-        if self._w <= 0.0:
-            return None
-        vals, vecs = np.linalg.eigh(self._m)
-        return quat.canonical(quat.normalize(vecs[:, -1]))
+        f = self._fit()
+        return None if f is None else quat.canonical(quat.from_matrix(f[0]))
+
+    @property
+    def scale(self) -> float:
+        """World metres per landmark metre (BlazePose guesses the user's size)."""
+        f = self._fit()
+        return 1.0 if f is None else f[1]
 
     def pelvis_in_camera(self, pelvis_world: ArrayLike) -> np.ndarray | None:
         r = self.camera_to_world
         return None if r is None else quat.mul(quat.conj(r), np.asarray(pelvis_world, float))
 
+    def mid_hip_world(self, landmarks: ArrayLike, joints: ArrayLike, visibility: ArrayLike
+                      ) -> tuple[np.ndarray, float] | None:
+        """(hip centre in the universe, confidence) from one frame, or None."""
+        f = self._fit()
+        if f is None or not self.converged:
+            return None
+        ws, ca, cb, _, _ = _moments(landmarks, joints, visibility)
+        if ws <= 0:
+            return None
+        r, s = f
+        hip = cb - s * (r @ ca)
+        v = np.asarray(visibility, float)
+        v = np.where(np.isfinite(v), np.clip(v, 0.0, 1.0), 0.0)
+        # the hips must be seen; the upper points are weighted already (a hand out of frame
+        # costs little), so their mean counts
+        conf = float(min(v[_HIPS].min(), v[UPPER_LANDMARKS].mean()))
+        return (hip, conf) if np.isfinite(hip).all() else None
 
-def batch_causal(pelvis_camera: np.ndarray, pelvis_world: np.ndarray, confidence: np.ndarray) -> np.ndarray:
-    """Causal estimates (T, 4) of camera->world after each frame (no forgetting), for
-    offline evaluation of a sequence: frame t uses frames 0..t."""
-    q = quat.normalize(quat.mul(pelvis_world, quat.conj(quat.normalize(pelvis_camera))))
-    w = np.where(np.isfinite(confidence), np.clip(confidence, 0.0, 1.0), 0.0)
-    m = np.cumsum(w[:, None, None] * q[:, :, None] * q[:, None, :], axis=0)
-    _, vecs = np.linalg.eigh(m + 1e-12 * np.eye(4))
-    return quat.canonical(quat.normalize(vecs[..., -1]))
+
+def batch_causal(landmarks: np.ndarray, joints: np.ndarray, visibility: np.ndarray
+                 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Offline evaluation of a sequence (no forgetting): for each frame t, from frames
+    0..t, (camera->world quaternion (T, 4), scale (T,), hip centre in the world (T, 3))."""
+    ws, ca, cb, h, var = _moments(landmarks, joints, visibility)
+    r, s = _solve(np.cumsum(h, axis=0) + 1e-12 * np.eye(3), np.cumsum(var))
+    hip = cb - s[:, None] * np.einsum("tij,tj->ti", r, ca)
+    return quat.canonical(quat.from_matrix(r)), s, hip

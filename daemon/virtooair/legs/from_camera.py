@@ -20,9 +20,8 @@ from ..vision import background as bg
 from ..vision.blazepose import BlazePose
 from ..vision.frame_quality import FrameQuality, FrameState
 from ..vision.roi_tracker import RoiTracker, TrackState
-from . import landmarks as lm
 from . import solver
-from .extrinsics import CameraExtrinsics, torso_frame, torso_frame_from_smpl
+from .extrinsics import CameraExtrinsics
 
 STATES: tuple[str, ...] = STATUS_NAMES["legs"]
 
@@ -35,6 +34,8 @@ class LegsEstimate:
     people: int = -1                  # detections this frame (-1: detector not run)
     box: tuple[float, float, float, float] | None = None
     timings_ms: dict[str, float] = field(default_factory=dict)
+    hip_world: np.ndarray | None = None   # hip centre in the universe (legs.extrinsics), once calibrated
+    hip_confidence: float = 0.0
 
     @property
     def ok(self) -> bool:
@@ -85,9 +86,10 @@ class CameraLegs:
 
     def __call__(self, frame: np.ndarray, body: tuple[np.ndarray, np.ndarray] | None = None) -> LegsEstimate:
         """Legs of one frame.  ``body`` = (global joint positions (24, 3), pelvis global
-        rotation (4,)) of the fused avatar at the frame's capture time, when known: it
-        teaches the camera's orientation (legs.extrinsics), after which the pelvis comes
-        from the headset side instead of the 14 cm between the landmark hips."""
+        rotation (4,)) of the fused avatar at the frame's capture time, when known: its
+        upper body teaches the camera's orientation (legs.extrinsics), after which the
+        legs are solved relative to the published pelvis (not the 14 cm between the
+        landmark hips) and the hip centre is located in the universe."""
         t0 = time.perf_counter()
         q = self.quality.check(frame)
         none = np.zeros(len(solver.LEG_JOINTS))
@@ -108,12 +110,14 @@ class CameraLegs:
         self._tracked = True
         world, vis = tr.pose.world, tr.pose.visibility
         pelvis_camera = None
+        hip = None
         if body is not None:
             gpos, pelvis_world = body
-            torso_vis = float(np.min(vis[[lm.LEFT_HIP, lm.RIGHT_HIP, lm.LEFT_SHOULDER, lm.RIGHT_SHOULDER]]))
-            self.extrinsics.update(torso_frame(world), torso_frame_from_smpl(gpos), torso_vis ** 2)
+            self.extrinsics.update(world, gpos, vis)
             if self.extrinsics.converged:
                 pelvis_camera = self.extrinsics.pelvis_in_camera(pelvis_world)
+                hip = self.extrinsics.mid_hip_world(world, gpos, vis)
         sol = solver.solve(world, vis, pelvis_camera=pelvis_camera)
         timings["solver"] = (time.perf_counter() - t2) * 1e3
-        return LegsEstimate("ok", sol.local, sol.confidence, tr.people, tuple(tr.pose.roi.bounds()), timings)
+        return LegsEstimate("ok", sol.local, sol.confidence, tr.people, tuple(tr.pose.roi.bounds()), timings,
+                            hip_world=None if hip is None else hip[0], hip_confidence=0.0 if hip is None else hip[1])

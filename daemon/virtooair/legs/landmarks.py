@@ -17,6 +17,8 @@ from ..core import smpl
 # BlazePose topology indices (vision.blazepose.LANDMARK_NAMES), duplicated as constants
 # so the solver does not import the onnxruntime-based vision package.
 LEFT_SHOULDER, RIGHT_SHOULDER = 11, 12
+LEFT_ELBOW, RIGHT_ELBOW = 13, 14
+LEFT_WRIST, RIGHT_WRIST = 15, 16
 LEFT_HIP, RIGHT_HIP = 23, 24
 LEFT_KNEE, RIGHT_KNEE = 25, 26
 LEFT_ANKLE, RIGHT_ANKLE = 27, 28

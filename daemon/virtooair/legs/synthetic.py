@@ -60,8 +60,8 @@ def random_camera(rng: np.random.Generator, target: np.ndarray, max_yaw_deg: flo
 def body_points(root: np.ndarray, local: np.ndarray, offsets: np.ndarray = smpl.DEFAULT_OFFSETS
                 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """(..., 33, 3) world-frame landmark positions of an SMPL pose, plus the FK
-    (positions, rotations).  Leg, hip and shoulder landmarks sit on SMPL joints; heel
-    and toe on the ankle frame (legs.landmarks offsets); the others on the head."""
+    (positions, rotations).  Leg, hip, shoulder, elbow and wrist landmarks sit on SMPL
+    joints; heel and toe on the ankle frame (legs.landmarks offsets); the others on the head."""
     gpos, grot = fk.forward_kinematics(root, local, offsets)
     out = np.repeat(gpos[..., smpl.J["head"]:smpl.J["head"] + 1, :], lm.NUM_LANDMARKS, axis=-2)
     for side, ids in lm.SIDES.items():
@@ -71,8 +71,10 @@ def body_points(root: np.ndarray, local: np.ndarray, offsets: np.ndarray = smpl.
             out[..., ids[name], :] = gpos[..., smpl.J[f"{side}_{name}"], :]
         out[..., ids["heel"], :] = gpos[..., a, :] + quat.rotate(grot[..., a, :], lm.HEEL_FROM_ANKLE * mirror)
         out[..., ids["toe"], :] = gpos[..., a, :] + quat.rotate(grot[..., a, :], lm.TOE_FROM_ANKLE * mirror)
-    out[..., lm.LEFT_SHOULDER, :] = gpos[..., smpl.J["left_shoulder"], :]
-    out[..., lm.RIGHT_SHOULDER, :] = gpos[..., smpl.J["right_shoulder"], :]
+    for li, name in ((lm.LEFT_SHOULDER, "left_shoulder"), (lm.RIGHT_SHOULDER, "right_shoulder"),
+                     (lm.LEFT_ELBOW, "left_elbow"), (lm.RIGHT_ELBOW, "right_elbow"),
+                     (lm.LEFT_WRIST, "left_wrist"), (lm.RIGHT_WRIST, "right_wrist")):
+        out[..., li, :] = gpos[..., smpl.J[name], :]
     return out, gpos, grot
 
 

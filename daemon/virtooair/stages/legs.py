@@ -112,6 +112,11 @@ class LegsStage(Stage):
                 v["conf"][LEG] = e.confidence
                 v["valid"][LEG] = 1
                 v["src"][LEG] = JointSource.CAMERA
+                if e.hip_world is not None:    # the hip centre seen by the camera (fusion places the pelvis)
+                    v["root"] = e.hip_world
+                    v["conf"][0] = e.hip_confidence
+                    v["valid"][0] = 1
+                    v["src"][0] = JointSource.CAMERA
             v["flags"] = flags
             v["t_out"] = time.monotonic_ns()
             out.commit()

@@ -1,0 +1,124 @@
+"""The pelvis under a learned upper body: upright under the chest by default, tilted
+so the hips hang where the camera sees them once it can.
+
+The headset and the learned IK fix spine3; the pelvis is not observed by them.  The
+legs stage locates the hip centre in the universe (``legs.extrinsics``: the landmarks'
+origin is the hip centre, the camera calibrated on the upper body); here that point,
+kept as an offset from spine3 in spine3's heading frame (so it follows the user for the
+40–70 ms until the next camera estimate), turns the pelvis about its own heading until
+the spine chain pelvis → spine3 points from the hips to spine3.  The heading stays the
+chest's (the hip line seen by the camera is 14 cm long: 16° yaw error against 9°).
+Without a fresh observation the pelvis blends back to upright within ``blend_s``.
+"""
+from __future__ import annotations
+
+import math
+from collections import deque
+
+from ..core import scalar as S
+from ..core import smpl
+
+J = smpl.J
+_OFF = {j: S.vec(smpl.DEFAULT_OFFSETS[j]) for j in (J["spine1"], J["spine2"], J["spine3"])}
+_HIP_MID = S.scale(S.add(S.vec(smpl.DEFAULT_OFFSETS[J["left_hip"]]), S.vec(smpl.DEFAULT_OFFSETS[J["right_hip"]])), 0.5)
+MAX_TILT = math.radians(70.0)   # a bent-over user; beyond this an observation is not believed
+
+
+def split_spine(pelvis: S.Quat, spine3: S.Quat) -> tuple[S.Quat, S.Quat, S.Quat]:
+    """``fusion.spine.split_spine`` on floats: a third of the bend each."""
+    rel = S.mul(S.conj(pelvis), spine3)
+    third = S.slerp_from_identity(rel, 1.0 / 3.0)
+    return third, third, S.mul(S.conj(S.mul(third, third)), rel)
+
+
+def hips_to_spine3(pelvis: S.Quat, spine3: S.Quat) -> S.Vec:
+    """World vector from the hip centre to spine3 for this pelvis (spine split in thirds)."""
+    s1, s2, _ = split_spine(pelvis, spine3)
+    g1 = S.mul(pelvis, s1)
+    g2 = S.mul(g1, s2)
+    chain = S.add(S.add(S.rotate(pelvis, _OFF[J["spine1"]]), S.rotate(g1, _OFF[J["spine2"]])),
+                  S.rotate(g2, _OFF[J["spine3"]]))
+    return S.sub(chain, S.rotate(pelvis, _HIP_MID))
+
+
+def pelvis_toward(heading: S.Quat, spine3: S.Quat, up: S.Vec, iterations: int = 3) -> S.Quat:
+    """Pelvis with ``heading``'s yaw whose hip → spine3 vector points along ``up``."""
+    p = heading
+    for _ in range(iterations):
+        d = S.from_two_vectors(hips_to_spine3(p, spine3), up)
+        q = S.mul(S.conj(heading), S.mul(d, p))           # in the heading frame ...
+        p = S.normalize(S.mul(heading, S.mul(q, S.conj(S.twist_y(q)))))  # ... swing only
+    return p
+
+
+def tilt_of(p: S.Quat, heading: S.Quat) -> float:
+    q = S.mul(S.conj(heading), p)
+    return 2.0 * math.acos(min(1.0, abs(q[3])))
+
+
+class CameraPelvis:
+    """Per published frame: ``remember`` the torso, ``pelvis`` to get the one to show;
+    per camera estimate with a hip centre: ``observe``."""
+
+    def __init__(self, blend_s: float = 0.5, max_age_s: float = 0.25, alpha: float = 0.5) -> None:
+        self.blend_s, self.max_age_s, self.alpha = blend_s, max_age_s, alpha
+        self._torso: deque[tuple[int, S.Vec, S.Quat]] = deque(maxlen=96)   # ~1 s at 90 Hz
+        self._offset: S.Vec | None = None        # hip centre - spine3, in spine3's heading frame
+        self._t_obs = 0
+        self.weight = 0.0                         # 0 = upright pelvis, 1 = camera pelvis
+        self._t: int | None = None
+        self._last: S.Quat | None = None          # the last camera pelvis (blended out from)
+
+    def remember(self, t_ns: int, spine3_pos: S.Vec, heading: S.Quat) -> None:
+        self._torso.append((t_ns, spine3_pos, heading))
+
+    def _torso_at(self, t_ns: int) -> tuple[S.Vec, S.Quat] | None:
+        best = None
+        for t, p, h in reversed(self._torso):
+            best = (t, p, h)
+            if t <= t_ns:
+                break
+        if best is None or abs(best[0] - t_ns) > 50_000_000:
+            return None
+        return best[1], best[2]
+
+    def observe(self, t_ns: int, hip_world: S.Vec) -> None:
+        """A hip centre seen by the camera at capture time ``t_ns``."""
+        torso = self._torso_at(t_ns)
+        if torso is None or not all(math.isfinite(v) for v in hip_world):
+            return
+        s3, h = torso
+        off = S.rotate(S.conj(h), S.sub(hip_world, s3))
+        if self._offset is None or t_ns - self._t_obs > self.max_age_s * 1e9:
+            self._offset = off
+        else:
+            a = self.alpha
+            self._offset = S.add(S.scale(self._offset, 1 - a), S.scale(off, a))
+        self._t_obs = t_ns
+
+    def pelvis(self, t_ns: int, heading: S.Quat, spine3: S.Quat) -> tuple[S.Quat, bool]:
+        """(pelvis to show, from the camera?) at sample time ``t_ns``."""
+        dt = 0.0 if self._t is None else max(0.0, (t_ns - self._t) * 1e-9)
+        self._t = t_ns
+        step = dt / self.blend_s if self.blend_s > 0 else 1.0
+        target = None
+        if self._offset is not None and t_ns - self._t_obs <= self.max_age_s * 1e9:
+            up = S.scale(S.rotate(heading, self._offset), -1.0)
+            if S.norm(up) > 0.05:
+                cand = pelvis_toward(heading, spine3, up)
+                if tilt_of(cand, heading) <= MAX_TILT:
+                    target = cand
+        self.weight = min(1.0, self.weight + step) if target is not None else max(0.0, self.weight - step)
+        if target is None:
+            if self.weight <= 0 or self._last is None:
+                return heading, False
+            return S.slerp_q(heading, self._last, self.weight), False
+        self._last = target
+        return (S.slerp_q(heading, target, self.weight) if self.weight < 1 else target), self.weight >= 0.5
+
+    def snapshot(self) -> tuple:
+        return (list(self._torso), self._offset, self._t_obs, self.weight, self._t, self._last)
+
+    def restore(self, s: tuple) -> None:
+        self._torso = deque(s[0], maxlen=self._torso.maxlen)
+        self._offset, self._t_obs, self.weight, self._t, self._last = s[1:]
