@@ -124,6 +124,9 @@ class CameraConfig:
     """Directory of pose_detection.onnx and pose_landmark_full.onnx; "" = the repository's models/."""
     threads: int = 1
     """onnxruntime intra-op threads of the legs stage."""
+    nice: int = 10
+    """Niceness added to the camera and legs processes: the 90 Hz headset path preempts
+    the 30 fps pose model instead of queueing behind it (0 = same priority)."""
     slots: int = 4
 
 
@@ -245,6 +248,7 @@ _RANGES: dict[str, tuple[float, float]] = {
     "camera.fps": (1.0, 480.0),
     "camera.buffer_size": (1, 16),
     "camera.threads": (1, 16),
+    "camera.nice": (0, 19),
     "camera.slots": (2, 64),
     "camera.startup_background_s": (0.2, 60.0),
     "fusion.floor_y": (-5.0, 5.0),

@@ -1,7 +1,7 @@
 import numpy as np
 
 from virtooair.core import fk, quat, smpl
-from virtooair.fusion import grounding, spine, stance
+from virtooair.fusion import grounding, stance
 
 J = smpl.J
 
@@ -62,20 +62,6 @@ def test_lifted_foot_is_released_and_stepping_replants():
     assert not planted["left"] and planted["right"]
     gpos, _ = fk.forward_kinematics(root, out)
     assert gpos[J["left_ankle"], 1] > grounding.ANKLE_REST_HEIGHT + 0.05  # stays lifted
-
-
-def test_spine_split_reaches_spine3():
-    rng = np.random.default_rng(0)
-    for _ in range(20):
-        s3 = quat.normalize(rng.normal(size=4))
-        pelvis = spine.heading_of(s3)
-        s1, s2, s3l = spine.split_spine(pelvis, s3)
-        got = quat.mul(quat.mul(quat.mul(pelvis, s1), s2), s3l)
-        assert quat.geodesic_angle(got, s3) < 1e-9
-        assert abs(quat.geodesic_angle(s1, quat.identity()) - quat.geodesic_angle(s2, quat.identity())) < 1e-9
-    # the heading is a pure rotation about y
-    h = spine.heading_of(quat.mul(quat.from_axis_angle([0, 1, 0], 0.7), quat.from_axis_angle([1, 0, 0], 0.4)))
-    assert np.allclose(h[[0, 2]], 0, atol=1e-12) and np.isclose(quat.to_rotvec(h)[1], 0.7)
 
 
 def test_loss_blend_reaches_stance_within_half_a_second():

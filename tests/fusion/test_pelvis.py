@@ -73,3 +73,18 @@ def test_implausible_observation_is_ignored():
     assert not from_cam and pv.tilt_of(p, S.IDENTITY) < 1e-9
     cp.observe(0, (math.nan, 1.0, 0.0))           # non-finite: ignored
     assert cp.pelvis(2, S.IDENTITY, S.IDENTITY)[1] is False
+
+
+def test_spine_split_reaches_spine3_in_equal_parts_under_an_upright_pelvis():
+    rng = np.random.default_rng(0)
+    for _ in range(20):
+        s3 = S.quat(quat.normalize(rng.normal(size=4)))
+        pelvis = S.canonical(S.twist_y(s3))
+        assert abs(pelvis[0]) < 1e-12 and abs(pelvis[2]) < 1e-12          # a pure rotation about y
+        s1, s2, s3l = pv.split_spine(pelvis, s3)
+        got = S.mul(S.mul(S.mul(pelvis, s1), s2), s3l)
+        assert quat.geodesic_angle(got, s3) < 1e-9
+        assert abs(quat.geodesic_angle(s1, quat.identity()) - quat.geodesic_angle(s3l, quat.identity())) < 1e-9
+        # the float version is the array one
+        ref = quat.slerp(quat.identity(), quat.mul(quat.conj(pelvis), s3), 1 / 3)
+        assert quat.geodesic_angle(s1, ref) < 1e-9

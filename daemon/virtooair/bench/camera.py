@@ -97,9 +97,11 @@ def _delta(a, b):
     return [y - x for x, y in zip(a, b)]
 
 
-def _measure(video: Path, secs: float, threads: int) -> tuple[dict, dict, float]:
+def _measure(video: Path, secs: float, threads: int, nice: int) -> tuple[dict, dict, float]:
     proc, _, mport, _ = start_daemon(["--set", "camera.enabled=true", "--set", 'camera.source="video"',
-                                      "--set", f'camera.video_path="{video}"', "--set", f"camera.threads={threads}"])
+                                      "--set", f'camera.video_path="{video}"', "--set", f"camera.threads={threads}",
+                                      "--set", f"camera.nice={nice}",
+                                      "--set", "source.synthetic.ground_truth=false"])  # as a real Vive
     try:
         time.sleep(6.0)  # models loaded, extrinsics warming up
         m0, t0 = _scrape(mport), time.monotonic()
@@ -119,22 +121,25 @@ def _quantiles(m0: dict, m1: dict, hist: str, stage: str) -> tuple[dict, int]:
 
 
 def run(opts: BenchOptions) -> list[Result]:
-    """The whole daemon with the legs stage on 1 intra-op thread (the default: the other
-    core is left to the 90 Hz path), then on 2 threads, same video, same run."""
+    """The whole daemon (devices-only samples, as from a real Vive) as configured by
+    default — legs on 1 intra-op thread, camera and legs processes at niceness +10 —
+    then with the camera processes at normal priority, then on 2 threads: same video,
+    same run."""
     secs = 8.0 if opts.quick else max(opts.seconds, 15.0)
     out = []
     with tempfile.TemporaryDirectory() as d:
         video = Path(d) / "person.avi"
         what = make_video(video)
-        for threads in (1, 2):
-            out += _one(video, secs, threads, what)
+        for threads, nice in ((1, 10), (1, 0), (2, 10)):
+            out += _one(video, secs, threads, nice, what)
     return out
 
 
-def _one(video: Path, secs: float, threads: int, what: str) -> list[Result]:
-    m0, m1, dt = _measure(video, secs, threads)
+def _one(video: Path, secs: float, threads: int, nice: int, what: str) -> list[Result]:
+    m0, m1, dt = _measure(video, secs, threads, nice)
     out = []
-    g = f"camera pipeline 640x480 @ 30 fps, whole daemon running, legs on {threads} thread(s) ({what})"
+    g = (f"camera pipeline 640x480 @ 30 fps, whole daemon running, legs on {threads} thread(s), "
+         f"camera processes nice +{nice} ({what})")
     base = ""
     for hist, stage, label in (("virtooair_camera_latency_seconds", "fusion", "camera frame -> legs published"),
                                ("virtooair_stage_latency_seconds", "legs", "camera frame -> legs estimate"),

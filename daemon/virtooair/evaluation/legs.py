@@ -1,18 +1,22 @@
 """`virtooair eval legs --data DIR`: accuracy of the lower-body solver on held-out mocap.
 
-Protocol: CMU test subjects (01–30) retargeted to SMPL (virtooair.mocap) at 30 fps.
+Protocol: CMU test subjects (01–30) retargeted to SMPL (virtooair.mocap) at 90 fps (the
+fusion rate); the virtual webcam sees every third frame (30 fps).
 Every 10 s a new virtual webcam is drawn in front of the user (±60° yaw, 2.5–4 m,
 0.8–2 m high, 56–77° horizontal field of view, 640 x 480); landmarks are synthesised from the SMPL pose
 (legs.synthetic: joints, heel and toe on the foot), expressed as BlazePose world
 landmarks in that camera, and corrupted (image-plane / depth noise, per-window bias,
 self-occlusion, out-of-frame, 5 % dropouts with low visibility).  The solver then
 recovers the leg rotations, which are posed with the true bone lengths and the true
-root *position* (the headset gives it in the running system).  Two pelvis variants:
+root *position*, in two pelvis variants (the solver protocol):
 
 * ``camera``: pelvis orientation from the landmarks too (the camera alone);
-* ``fused``: the true pelvis orientation (what the fusion stage supplies from the
-  headset side), related to the camera by extrinsics learned causally from the frames
-  so far of the current camera (legs.extrinsics) — what the running system does.
+* ``fused``: the true pelvis orientation, related to the camera by extrinsics learned
+  causally from the upper body in the frames so far of the current camera
+  (legs.extrinsics).
+
+and ``stage``: what a user sees — the legs stage's and the fusion stage's own code on
+the true upper body, nothing of the lower body given (``_StageFusion``).
 
 Position error: mean Euclidean joint error (mm) over both sides, all frames with the
 person in view; rotation error: geodesic distance of the SMPL local rotations (°).
@@ -225,8 +229,9 @@ def format_table(summary: dict) -> str:
                      f"{_nan(j['paper_mm']):>9.0f} {_nan(j['target_mm']):>7.0f}")
     lines.append("paper: real camera, different protocol — not directly comparable. "
                  "camera = pelvis orientation from landmarks; fused = true pelvis orientation; "
-                 "stage = the daemon's fusion (40 ms camera latency predicted away, per-joint stance fallback, "
-                 "pelvis from spine3 heading, feet grounded on the motion's floor) on the true upper body.")
+                 "stage = legs stage + fusion stage code at 90 Hz: camera at 30 fps, estimates 40 ms after capture, "
+                 "every fusion frame scored at its own time; pelvis hung where the camera sees the hips, "
+                 "feet grounded on the motion's floor; the true upper body.")
     return "\n".join(lines)
 
 

@@ -25,7 +25,8 @@ MAX_TILT = math.radians(70.0)   # a bent-over user; beyond this an observation i
 
 
 def split_spine(pelvis: S.Quat, spine3: S.Quat) -> tuple[S.Quat, S.Quat, S.Quat]:
-    """``fusion.spine.split_spine`` on floats: a third of the bend each."""
+    """spine1..3 local rotations taking a third of the bend pelvis -> spine3 each (how a
+    real spine distributes it), spine3's closing the chain exactly."""
     rel = S.mul(S.conj(pelvis), spine3)
     third = S.slerp_from_identity(rel, 1.0 / 3.0)
     return third, third, S.mul(S.conj(S.mul(third, third)), rel)

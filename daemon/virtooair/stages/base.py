@@ -112,3 +112,12 @@ def sleep_until(deadline_ns: int) -> None:
     d = deadline_ns - time.monotonic_ns()
     if d > 0:
         time.sleep(d * 1e-9)
+
+
+def lower_priority(nice: int) -> None:
+    """Add ``nice`` to this process's niceness (never raises: a refused nice is harmless)."""
+    if nice > 0:
+        try:
+            os.nice(nice)
+        except OSError:
+            pass

@@ -14,7 +14,7 @@ import cv2
 import numpy as np
 
 from ..sources.camera_base import CameraSettings, CameraSource, CameraState
-from .base import Stage, StageConfigError
+from .base import Stage, StageConfigError, lower_priority
 
 
 def make_camera(cfg) -> CameraSource:
@@ -43,6 +43,7 @@ class CameraStage(Stage):
     name = "camera"
 
     def run(self) -> int:
+        lower_priority(self.cfg.camera.nice)
         src = make_camera(self.cfg)
         out = self.ring("camera")
         h, w = self.cfg.camera.height, self.cfg.camera.width

@@ -15,7 +15,7 @@ from ..core import fk, quat, smpl
 from ..shm.ring import Overrun
 from ..protocol.v1 import Flag, JointSource
 from ..vision.blazepose import ModelMissingError
-from .base import Stage, StageConfigError
+from .base import Stage, StageConfigError, lower_priority
 
 LEG = np.array(smpl.LOWER_BODY)
 
@@ -65,6 +65,7 @@ class LegsStage(Stage):
 
     def run(self) -> int:
         from ..legs.from_camera import CameraLegs
+        lower_priority(self.cfg.camera.nice)
         c = self.cfg.camera
         try:
             est = CameraLegs(Path(c.model_dir) if c.model_dir else None, threads=c.threads,
