@@ -154,3 +154,18 @@ def test_extrinsics_ignore_the_pelvis():
     bad[:, [smpl.J["left_hip"], smpl.J["right_hip"], 0]] += 0.2
     a, b = extrinsics.batch_causal(w, gpos, v), extrinsics.batch_causal(w, bad, v)
     assert np.allclose(a[0], b[0]) and np.allclose(a[2], b[2])
+
+
+def test_a_person_who_does_not_move_like_the_avatar_places_no_hips():
+    """Landmarks of someone else (here: the avatar's own motion played backwards) fit the
+    published upper body badly: the hip centre gets no confidence."""
+    rng, root, local = _poses(200, seed=5)
+    pts, gpos, _ = syn.body_points(root, local)
+    cam = syn.look_at(np.array([0.5, 1.4, 3.0]), gpos[0, 0])
+    w, v = syn.observe(pts, cam, rng, syn.NoiseModel())
+    ext = extrinsics.CameraExtrinsics()
+    for i in range(len(root)):
+        ext.update(w[i], gpos[i], v[i])
+    good = [ext.mid_hip_world(w[i], gpos[i], v[i])[1] for i in range(len(root))]
+    other = [ext.mid_hip_world(w[-1 - i], gpos[i], v[-1 - i])[1] for i in range(len(root))]
+    assert np.median(good) > 0.5 and np.median(other) < 0.5 * np.median(good)

@@ -57,6 +57,9 @@ def tilt_of(p: S.Quat, heading: S.Quat) -> float:
     return 2.0 * math.acos(min(1.0, abs(q[3])))
 
 
+_REACH = S.norm(hips_to_spine3(S.IDENTITY, S.IDENTITY))   # hip centre -> spine3 at rest (m)
+
+
 class CameraPelvis:
     """Per published frame: ``remember`` the torso, ``pelvis`` to get the one to show;
     per camera estimate with a hip centre: ``observe``."""
@@ -105,7 +108,7 @@ class CameraPelvis:
         target = None
         if self._offset is not None and t_ns - self._t_obs <= self.max_age_s * 1e9:
             up = S.scale(S.rotate(heading, self._offset), -1.0)
-            if S.norm(up) > 0.05:
+            if 0.7 * _REACH <= S.norm(up) <= 1.4 * _REACH:          # a plausible torso length
                 cand = pelvis_toward(heading, spine3, up)
                 if tilt_of(cand, heading) <= MAX_TILT:
                     target = cand

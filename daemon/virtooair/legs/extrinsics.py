@@ -30,6 +30,7 @@ UPPER_LANDMARKS = np.array([lm.LEFT_SHOULDER, lm.RIGHT_SHOULDER, lm.LEFT_ELBOW, 
 UPPER_JOINTS = np.array([smpl.J[n] for n in ("left_shoulder", "right_shoulder", "left_elbow", "right_elbow",
                                              "left_wrist", "right_wrist")])
 _HIPS = [lm.LEFT_HIP, lm.RIGHT_HIP]
+MAX_RESIDUAL = 0.15  # m, RMS misfit of a frame's upper body at which its hip centre counts for nothing
 
 
 def _weights(vis: np.ndarray) -> np.ndarray:
@@ -133,7 +134,10 @@ class CameraExtrinsics:
 
     def mid_hip_world(self, landmarks: ArrayLike, joints: ArrayLike, visibility: ArrayLike
                       ) -> tuple[np.ndarray, float] | None:
-        """(hip centre in the universe, confidence) from one frame, or None."""
+        """(hip centre in the universe, confidence) from one frame, or None.  The
+        confidence falls with the frame's fit residual: landmarks that do not match the
+        published upper body (another person, a bad detection, a camera that moved) do
+        not place the pelvis."""
         f = self._fit()
         if f is None or not self.converged:
             return None
@@ -142,12 +146,16 @@ class CameraExtrinsics:
             return None
         r, s = f
         hip = cb - s * (r @ ca)
+        a = np.asarray(landmarks, float)[UPPER_LANDMARKS]
+        b = np.asarray(joints, float)[UPPER_JOINTS]
+        w = _weights(np.asarray(visibility, float))
+        res = np.sqrt(np.nansum(w * np.sum((s * (a @ r.T) + hip - b) ** 2, axis=-1)) / ws)
         v = np.asarray(visibility, float)
         v = np.where(np.isfinite(v), np.clip(v, 0.0, 1.0), 0.0)
         # the hips must be seen; the upper points are weighted already (a hand out of frame
         # costs little), so their mean counts
-        conf = float(min(v[_HIPS].min(), v[UPPER_LANDMARKS].mean()))
-        return (hip, conf) if np.isfinite(hip).all() else None
+        conf = float(min(v[_HIPS].min(), v[UPPER_LANDMARKS].mean())) * float(np.clip(1.0 - res / MAX_RESIDUAL, 0, 1))
+        return (hip, conf) if np.isfinite(hip).all() and np.isfinite(conf) else None
 
 
 def batch_causal(landmarks: np.ndarray, joints: np.ndarray, visibility: np.ndarray
