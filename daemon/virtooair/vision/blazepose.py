@@ -65,8 +65,24 @@ class PoseResult:
     visibility: np.ndarray            # (33,) in [0, 1]
     presence: np.ndarray              # (33,) in [0, 1]
     aux_px: np.ndarray                # (2, 2) ROI alignment points for the next frame
-    mask: np.ndarray | None = None    # (H, W) float32 person probability, or None
     timings_ms: dict[str, float] = field(default_factory=dict)
+    seg_logits: np.ndarray | None = None  # (256, 256) segmentation logits in the ROI crop
+    seg_to_image: np.ndarray | None = None  # (2, 3) affine: crop pixels -> image pixels
+    image_size: tuple[int, int] = (0, 0)  # (w, h)
+
+    @property
+    def mask(self) -> np.ndarray | None:
+        """(H, W) float32 person probability in the image, or None.  Computed on first
+        use (a full-frame warp costs ~1 ms, and the legs path does not need it)."""
+        if self.seg_logits is None or self.seg_to_image is None:
+            return None
+        cached = self.__dict__.get("_mask")
+        if cached is None:
+            prob = _sigmoid(self.seg_logits).astype(np.float32)
+            cached = cv2.warpAffine(prob, self.seg_to_image, self.image_size, flags=cv2.INTER_LINEAR,
+                                    borderMode=cv2.BORDER_CONSTANT, borderValue=0.0)
+            self.__dict__["_mask"] = cached
+        return cached
 
 
 def _session(path: Path, threads: int):
@@ -181,12 +197,7 @@ class BlazePose:
         wx, wy = c * wl[:, 0] - s * wl[:, 1], s * wl[:, 0] + c * wl[:, 1]
         world_rot = np.stack((wx, wy, wl[:, 2]), axis=-1)
         score = float(np.asarray(flag).ravel()[0])
-        mask = None
-        if self.segmentation:
-            h, w = frame_bgr.shape[:2]
-            prob = _sigmoid(seg[0, :, :, 0])
-            mask = cv2.warpAffine(prob.astype(np.float32), inv, (w, h), flags=cv2.INTER_LINEAR,
-                                  borderMode=cv2.BORDER_CONSTANT, borderValue=0.0)
+        h, w = frame_bgr.shape[:2]
         t2 = time.perf_counter()
         return PoseResult(
             present=score >= POSE_FLAG_THRESHOLD and bool(np.all(np.isfinite(pts))),
@@ -195,8 +206,9 @@ class BlazePose:
             world=world_rot,
             visibility=_sigmoid(raw[:NUM_LANDMARKS, 3]).astype(np.float64),
             presence=_sigmoid(raw[:NUM_LANDMARKS, 4]).astype(np.float64),
-            aux_px=pts[NUM_LANDMARKS:NUM_LANDMARKS + 2].copy(), mask=mask,
+            aux_px=pts[NUM_LANDMARKS:NUM_LANDMARKS + 2].copy(),
             timings_ms={"landmark_ms": 1e3 * (t1 - t0), "landmark_post_ms": 1e3 * (t2 - t1)},
+            seg_logits=seg[0, :, :, 0] if self.segmentation else None, seg_to_image=inv, image_size=(w, h),
         )
 
     @staticmethod
