@@ -26,7 +26,7 @@ from ..protocol.v1 import Flag, JointSource
 from ..shm.ring import Ring
 from .compose import ComposedPose
 from .grounding import Grounding
-from .pelvis import CameraPelvis, split_spine
+from .pelvis import CameraPelvis, spine_chain, split_spine
 from .predict import RotationPredictor
 from .stance import LossBlend
 
@@ -40,16 +40,11 @@ _GT, _CAMERA, _FALLBACK = int(JointSource.GROUND_TRUTH), int(JointSource.CAMERA)
 _TRACKER, _LEARNED = int(JointSource.TRACKER), int(JointSource.LEARNED_IK)
 _GT_FLAG, _PERSON, _CAMERA_OK = int(Flag.GROUND_TRUTH), int(Flag.PERSON_VISIBLE), int(Flag.CAMERA_OK)
 _LEGS_FALLBACK, _GROUNDED = int(Flag.LEGS_FALLBACK), int(Flag.FEET_GROUNDED)
-_OFF = {j: S.vec(smpl.DEFAULT_OFFSETS[j]) for j in _TORSO}
 
 
 def _spine3_world(root: S.Vec, q: dict[int, S.Quat]) -> tuple[S.Vec, S.Quat]:
-    """Forward kinematics pelvis -> spine3 on floats (``fk`` costs ~0.1 ms per call here)."""
-    g, p = q[0], root
-    for j in _TORSO[1:]:
-        p = S.add(p, S.rotate(g, _OFF[j]))
-        g = S.mul(g, q[j])
-    return p, g
+    chain, rot = spine_chain(q[0], q[_TORSO[1]], q[_TORSO[2]], q[_TORSO[3]])
+    return S.add(root, chain), rot
 
 
 class LowerBodyFuser:

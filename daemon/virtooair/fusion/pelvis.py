@@ -32,13 +32,19 @@ def split_spine(pelvis: S.Quat, spine3: S.Quat) -> tuple[S.Quat, S.Quat, S.Quat]
     return third, third, S.mul(S.conj(S.mul(third, third)), rel)
 
 
-def hips_to_spine3(pelvis: S.Quat, spine3: S.Quat) -> S.Vec:
-    """World vector from the hip centre to spine3 for this pelvis (spine split in thirds)."""
-    s1, s2, _ = split_spine(pelvis, spine3)
+def spine_chain(pelvis: S.Quat, s1: S.Quat, s2: S.Quat, s3: S.Quat) -> tuple[S.Vec, S.Quat]:
+    """Forward kinematics pelvis -> spine3 on floats (``core.fk`` costs ~0.1 ms per call
+    on one pose): the root -> spine3 vector and spine3's global rotation."""
     g1 = S.mul(pelvis, s1)
     g2 = S.mul(g1, s2)
-    chain = S.add(S.add(S.rotate(pelvis, _OFF[J["spine1"]]), S.rotate(g1, _OFF[J["spine2"]])),
-                  S.rotate(g2, _OFF[J["spine3"]]))
+    v = S.add(S.add(S.rotate(pelvis, _OFF[J["spine1"]]), S.rotate(g1, _OFF[J["spine2"]])),
+              S.rotate(g2, _OFF[J["spine3"]]))
+    return v, S.mul(g2, s3)
+
+
+def hips_to_spine3(pelvis: S.Quat, spine3: S.Quat) -> S.Vec:
+    """World vector from the hip centre to spine3 for this pelvis (spine split in thirds)."""
+    chain, _ = spine_chain(pelvis, *split_spine(pelvis, spine3))
     return S.sub(chain, S.rotate(pelvis, _HIP_MID))
 
 

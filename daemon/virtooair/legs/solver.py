@@ -50,7 +50,6 @@ class LegSolution:
     pelvis_camera: np.ndarray    # (..., 4) pelvis orientation in the camera's axes
     pelvis_confidence: np.ndarray  # (...,)
     knee_bend: np.ndarray        # (..., 2) left/right knee flexion (rad), for diagnostics
-    torso_confidence: np.ndarray  # (...,) hips and shoulders all seen: weight for extrinsics
 
     def reliable(self, min_confidence: float = 0.5) -> np.ndarray:
         return self.confidence >= min_confidence
@@ -210,6 +209,4 @@ def solve(world: ArrayLike, visibility: ArrayLike | None = None,
             conf[..., i] = c
         bends[..., k] = theta
     return LegSolution(local=local, confidence=conf, pelvis_camera=quat.from_matrix(r_landmarks),
-                       pelvis_confidence=pelvis_conf, knee_bend=bends,
-                       torso_confidence=np.min(vis[..., [lm.LEFT_HIP, lm.RIGHT_HIP, lm.LEFT_SHOULDER,
-                                                         lm.RIGHT_SHOULDER]], axis=-1))
+                       pelvis_confidence=pelvis_conf, knee_bend=bends)
