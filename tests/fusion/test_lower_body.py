@@ -37,10 +37,13 @@ def upper_pose(t_ns: int, lean: float = 0.3) -> ComposedPose:
                         quats=q.astype(np.float32), src=src, conf=np.ones(24), flags=int(Flag.HMD_TRACKED))
 
 
-def write_legs(r: Ring, t_ns: int, legs: np.ndarray, visible: bool = True, conf: float = 0.9) -> None:
+def write_legs(r: Ring, t_ns: int, legs: np.ndarray, visible: bool = True, conf: float = 0.9,
+               hip: np.ndarray | None = None) -> None:
     v = r.claim()
     v[...] = np.zeros((), v.dtype)
     v["t_sample"] = t_ns
+    if hip is not None:  # the hip centre the legs stage located (legs.extrinsics)
+        v["root"], v["valid"][0], v["conf"][0] = hip, 1, conf
     v["quats"][:, 3] = 1
     v["quats"][LEG] = legs
     v["valid"][LEG] = 1
@@ -122,3 +125,31 @@ def test_rewarm_leaves_no_trace(legs_ring):
         prev = p
         assert np.array_equal(x.quats, y.quats) and np.array_equal(x.root, y.root) and x.flags == y.flags
         assert np.array_equal(x.src, y.src) and np.allclose(x.conf, y.conf)
+
+
+
+def test_camera_hip_centre_in_the_legs_ring_places_the_pelvis(legs_ring):
+    """The legs ring's hip centre tilts the published pelvis so its hips are there, while
+    spine3 (so head and hands) stays exactly where the upper body put it."""
+    cfg = FusionConfig(ground_feet=False)
+    plain = LowerBodyFuser(cfg, None, always=True)
+    f = LowerBodyFuser(cfg, legs_ring)
+    dt = int(1e9 / 90)
+    first = f(upper_pose(0))
+    g0, r0 = fk.forward_kinematics(first.root, first.quats)
+    mid0 = 0.5 * (g0[J["left_hip"]] + g0[J["right_hip"]])
+    fwd = quat.rotate(r0[J["spine3"]], np.array([0.0, 0.0, 1.0]))
+    fwd[1] = 0
+    seen = mid0 - 0.06 * fwd / np.linalg.norm(fwd)     # the camera sees the hips 6 cm further back
+    for i in range(1, 60):
+        if i % 3 == 0:
+            write_legs(legs_ring, (i - 4) * dt, stance_legs(), hip=seen)
+        out = f(upper_pose(i * dt))
+    base = plain(upper_pose(59 * dt))
+    g, r = fk.forward_kinematics(out.root, out.quats)
+    gb, rb = fk.forward_kinematics(base.root, base.quats)
+    mid = 0.5 * (g[J["left_hip"]] + g[J["right_hip"]])
+    assert out.src[0] == JointSource.CAMERA and base.src[0] != JointSource.CAMERA
+    assert np.linalg.norm(mid - seen) < 0.02 < np.linalg.norm(0.5 * (gb[J["left_hip"]] + gb[J["right_hip"]]) - seen)
+    assert np.allclose(g[J["spine3"]], gb[J["spine3"]], atol=1e-6)
+    assert quat.geodesic_angle(r[J["spine3"]], rb[J["spine3"]]) < 1e-5
