@@ -148,7 +148,7 @@ class _StageFusion:
             while pending < len(cam_idx) and (self.frame + cam_idx[pending]) * self.dt_ns + self.t0 \
                     + self.LATENCY_NS <= t:
                 c = int(cam_idx[pending])                       # camera frame ready now
-                body = gpos[c].copy()                           # published body at capture time:
+                body = gpos[c]                                  # published body at capture time:
                 ext.update(world[pending], body, vis[pending])  # its upper body is the truth here
                 shown = min(c, i - 1)                           # the newest published pelvis by then
                 pc = ext.pelvis_in_camera(shown_pelvis[shown]) if ext.converged and shown >= 0 else None

@@ -9,8 +9,6 @@ under the headset rather than nothing.
 """
 from __future__ import annotations
 
-import math
-
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -75,15 +73,6 @@ def _spine3_world(root: np.ndarray, quats: np.ndarray) -> tuple[S.Vec, S.Quat]:
     return S.add(S.vec(root), S.rotate(g, _LIFT)), g
 
 
-def _facing(q: S.Quat) -> S.Quat:
-    """``ik.features.heading`` of q rotated 180° about y (the chest faces +z, a headset
-    looks along -z), on floats."""
-    qq = S.mul(q, (0.0, 1.0, 0.0, 0.0))
-    fwd, up = S.rotate(qq, (0.0, 0.0, -1.0)), S.rotate(qq, (0.0, 1.0, 0.0))
-    d = S.sub(fwd, S.scale(up, fwd[1]))
-    return S.from_axis_angle((0.0, 1.0, 0.0), math.atan2(d[0], d[2]))
-
-
 def compose_upper(sample: np.ndarray | None, upper: np.ndarray) -> ComposedPose:
     """Learned upper body (a POSE record of the upper stage) on the best lower body we have.
 
@@ -110,8 +99,9 @@ def compose_upper(sample: np.ndarray | None, upper: np.ndarray) -> ComposedPose:
         flags |= Flag.GROUND_TRUTH
         q0, q1, q2 = (S.normalize(S.quat(quats[j])) for j in _TORSO_PARENTS)
     else:
-        # Stand upright under the torso, facing where the chest faces.
-        q0, q1, q2 = _facing(s3_rot), S.IDENTITY, S.IDENTITY
+        # Stand upright under the torso, facing where the chest faces (the heading the
+        # lower-body fusion gives the pelvis too).
+        q0, q1, q2 = S.canonical(S.twist_y(s3_rot)), S.IDENTITY, S.IDENTITY
         quats[0] = q0
         flags |= Flag.LEGS_FALLBACK
     g1 = S.mul(q0, q1)

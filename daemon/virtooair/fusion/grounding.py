@@ -9,6 +9,7 @@ the plane y = ``floor_y`` of the standing universe.
 """
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass
 
@@ -80,6 +81,12 @@ class Grounding:
 
     def reset(self) -> None:
         self.feet = {s: _Foot() for s in SIDES}
+
+    def snapshot(self) -> dict[str, _Foot]:
+        return {k: dataclasses.replace(f) for k, f in self.feet.items()}
+
+    def restore(self, s: dict[str, _Foot]) -> None:
+        self.feet = s
 
     def __call__(self, root: np.ndarray, local: np.ndarray, t: float) -> tuple[np.ndarray, dict[str, bool]]:
         """Grounded local rotations (24, 4) and which feet are planted.

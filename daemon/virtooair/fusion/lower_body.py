@@ -16,8 +16,6 @@ Runs after ``compose`` on every frame that is not pure ground truth:
 """
 from __future__ import annotations
 
-import dataclasses
-
 import numpy as np
 
 from ..core import quat, smpl
@@ -99,20 +97,15 @@ class LowerBodyFuser:
         every state change: warms caches just before the next input is due
         (``stages.prewarm``), so the real frame runs at warm speed."""
         saved = {k: getattr(self, k) for k in self._STATE}
-        pr = (self.predict._q, self.predict._w, self.predict._t)
-        bl = (self.blend.weights, self.blend._t, self.blend._last_good.copy())
-        feet = {k: dataclasses.replace(f) for k, f in self.ground.feet.items()}
-        pel = self.pelvis.snapshot() if self.pelvis is not None else None
+        parts = [p for p in (self.predict, self.blend, self.ground, self.pelvis) if p is not None]
+        states = [p.snapshot() for p in parts]
         try:
             self(pose, poll=False)
         finally:
             for k, v in saved.items():
                 setattr(self, k, v)
-            self.predict._q, self.predict._w, self.predict._t = pr
-            self.blend.weights, self.blend._t, self.blend._last_good = bl
-            self.ground.feet = feet
-            if pel is not None:
-                self.pelvis.restore(pel)
+            for p, st in zip(parts, states):
+                p.restore(st)
 
     def __call__(self, pose: ComposedPose, poll: bool = True) -> ComposedPose:
         gt_lower = bool(np.all(pose.src[LEG] == _GT))

@@ -38,6 +38,12 @@ class RotationPredictor:
     def reset(self) -> None:
         self._q = self._w = None
 
+    def snapshot(self) -> tuple:
+        return self._q, self._w, self._t   # arrays are replaced, never changed in place
+
+    def restore(self, s: tuple) -> None:
+        self._q, self._w, self._t = s
+
     def add(self, t_ns: int, q: np.ndarray) -> None:
         """One estimate captured at ``t_ns``; older or equal times are ignored, and a gap
         longer than ``max_gap_s`` restarts the filter (no velocity across a loss)."""

@@ -35,11 +35,6 @@ class LossBlend:
         self._stance = stance_legs()
         self._last_good = self._stance.copy()
 
-    @property
-    def weight(self) -> float:
-        """The largest stance weight over the joints (1 = all lost)."""
-        return float(self.weights.max())
-
     def __call__(self, legs: np.ndarray | None, t: float, ok: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
         """Legs to show at time t (seconds) and the per-joint stance weights; ``legs``
         None = all lost, else ``ok`` (bool per joint, default all) marks the usable ones."""
@@ -57,3 +52,9 @@ class LossBlend:
         if w.min() >= 1.0:
             return self._stance.copy(), w.copy()
         return quat.slerp(self._last_good, self._stance, w), w.copy()
+
+    def snapshot(self) -> tuple:
+        return self.weights, self._t, self._last_good.copy()
+
+    def restore(self, s: tuple) -> None:
+        self.weights, self._t, self._last_good = s
