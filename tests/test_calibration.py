@@ -10,7 +10,7 @@ import pytest
 from sources import fake_openvr as fv
 from virtooair import calibration as calib, config
 from virtooair.commands.calibrate import guided
-from virtooair.ik.features import default_arm_span
+from virtooair.upper_body.features import default_arm_span
 from virtooair.sources.driver_synthetic import default_calibration
 
 HMD, L, R = np.array([0.0, 1.62, 0.1]), np.array([0.8, 1.4, -0.02]), np.array([-0.78, 1.41, -0.03])

@@ -19,7 +19,7 @@ from typing import Any
 
 from . import calibration as calib
 from .sources.driver_openvr import captured_stderr
-from .upper.paths import model_path, models_dir, stage_enabled
+from .upper_body.paths import model_path, models_dir, stage_enabled
 
 OK, WARN, FAIL, INFO = "ok", "warn", "FAIL", "info"
 
@@ -180,7 +180,7 @@ def check_model(section: str, path: Path, required: bool, what: str, ik: bool = 
     digest = _sha256(path)
     try:
         if ik:
-            from .ik.onnx_model import IKModel
+            from .upper_body.onnx_model import IKModel
             m = IKModel(path, warmup=1)
             desc = f"{m.variant} variant, {m.input_frame} frame"
         else:

@@ -16,7 +16,7 @@ import numpy as np
 
 from .config import Config
 from .shm import layouts
-from .upper.paths import stage_enabled
+from .upper_body.paths import stage_enabled
 
 
 @dataclass(frozen=True)

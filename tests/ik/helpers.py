@@ -5,7 +5,7 @@ import numpy as np
 
 from virtooair.core import quat, smpl
 from virtooair.ik import chain as ch
-from virtooair.ik.dataset import IKData
+from virtooair.training.dataset import IKData
 
 
 def random_poses(n: int, seed: int = 0, motions: int = 4, subject: int = 40) -> IKData:

@@ -3,8 +3,9 @@ import numpy as np
 import pytest
 
 from virtooair.core import fk, quat
-from virtooair.ik import assemble as asm
-from virtooair.ik import ccd, ccd_reference
+from virtooair.upper_body import assemble as asm
+from virtooair.ik import ccd
+from virtooair.ik.baselines import ccd_reference
 from virtooair.ik import chain as ch
 from virtooair.core import scalar as s
 

@@ -2,7 +2,8 @@ import numpy as np
 import pytest
 
 from virtooair.core import quat
-from virtooair.ik import ccd, fabrik, limb
+from virtooair.ik import ccd
+from virtooair.ik.baselines import fabrik, limb
 from virtooair.ik import chain as ch
 
 

@@ -222,10 +222,10 @@ def test_openvr_samples_drive_the_upper_body_like_synthetic_ones():
     """Devices of a synthetic body reported through the (fake) OpenVR API → upper body on them."""
     from virtooair.core import fk, smpl
     from virtooair.fusion.compose import compose_upper
-    from virtooair.ik.onnx_model import IKModel
+    from virtooair.upper_body.onnx_model import IKModel
     from virtooair.sources.driver_synthetic import SyntheticSource
-    from virtooair.upper import paths
-    from virtooair.upper.solver import UpperBodySolver
+    from virtooair.upper_body import paths
+    from virtooair.upper_body.solver import UpperBodySolver
     if not paths.model_path("ik_upper.onnx").is_file():
         pytest.skip("no IK model")
     syn = SyntheticSource(2)

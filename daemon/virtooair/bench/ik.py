@@ -17,10 +17,11 @@ from pathlib import Path
 import numpy as np
 
 from ..core import quat
-from ..ik import assemble as asm
-from ..ik import ccd, ccd_reference
-from ..ik.dataset import virtual_vive
-from ..ik.features import build_inputs, default_arm_span
+from ..upper_body import assemble as asm
+from ..ik import ccd
+from ..ik.baselines import ccd_reference
+from ..training.dataset import virtual_vive
+from ..upper_body.features import build_inputs, default_arm_span
 from ..sources.synthetic_motion import CYCLE_S, SyntheticMotion
 from . import BenchOptions, Result
 
@@ -45,7 +46,7 @@ def _stats(x: list[float]) -> dict:
 
 
 def run(opts: BenchOptions) -> list[Result]:
-    from ..ik.onnx_model import IKModel, IKModelError
+    from ..upper_body.onnx_model import IKModel, IKModelError
     n = 300 if opts.quick else opts.samples
     n_ref = min(n, 100 if opts.quick else 400)        # the numpy reference is ~30x slower
     sig = _signals(n)

@@ -11,14 +11,15 @@ import time
 
 import numpy as np
 
-from ..ik import assemble, ccd, features
+from ..upper_body import assemble, features
+from ..ik import ccd
 from ..ik import chain as ch
-from ..ik.onnx_model import IKModel
+from ..upper_body.onnx_model import IKModel
 from ..shm import layouts
 from ..shm.ring import Ring, RingError, segment_name
 from ..sources.driver_synthetic import SyntheticSource
-from ..upper.paths import model_path
-from ..upper.solver import UpperBodySolver
+from ..upper_body.paths import model_path
+from ..upper_body.solver import UpperBodySolver
 from . import BenchOptions, Result
 from .pipeline import collect, start_daemon, stop_daemon
 

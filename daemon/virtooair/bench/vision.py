@@ -48,10 +48,10 @@ def _time(fn, n: int, warmup: int = 3) -> np.ndarray:
 
 def run(opts: BenchOptions) -> list[Result]:
     from ..legs import solver
-    from ..vision.background import AdaptiveBackground, EmptySceneModel
-    from ..vision.blazepose import BlazePose
-    from ..vision.frame_quality import FrameQuality
-    from ..vision.roi_tracker import RoiTracker
+    from ..legs.vision.background import AdaptiveBackground, EmptySceneModel
+    from ..legs.vision.blazepose import BlazePose
+    from ..legs.vision.frame_quality import FrameQuality
+    from ..legs.vision.roi_tracker import RoiTracker
 
     n = 20 if opts.quick else max(50, min(300, opts.samples // 10))
     frame = _frame()
@@ -62,7 +62,7 @@ def run(opts: BenchOptions) -> list[Result]:
         det_x, _ = bp.detector_input(frame)
         dets = bp.detect(frame)
         if not dets:
-            from ..vision.roi import RotatedRect
+            from ..legs.vision.roi import RotatedRect
             roi = RotatedRect(320, 240, 400, 400)
         else:
             roi = bp.roi_from_detection(dets[0])

@@ -42,8 +42,8 @@ def _register_legs(esub: argparse._SubParsersAction) -> None:
 
 def _run_ik(args: argparse.Namespace) -> int:
     from ..evaluation import ik as evik
-    from ..ik import dataset
-    from ..ik.onnx_model import IKModel, IKModelError
+    from ..training import dataset
+    from ..upper_body.onnx_model import IKModel, IKModelError
     try:
         subjects = dataset.parse_subjects(args.subjects)
         data = dataset.load_cached(args.data, args.cache).of_subjects(subjects)

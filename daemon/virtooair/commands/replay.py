@@ -69,7 +69,8 @@ def _use_session_camera(cfg: config.Config, session) -> None:
 
 
 def main(args: argparse.Namespace) -> int:
-    from ..session import SessionError, latency_report as lr, load
+    from ..session import SessionError, load
+    from ..replay import latency_report as lr
     from ..sources.driver_replay import resolve
     try:
         speed = parse_speed(args.speed)
@@ -107,8 +108,8 @@ def main(args: argparse.Namespace) -> int:
         cfg.source.rate_hz = float(rate)  # stages that pace by the sample rate (fusion's hold) follow the recording
     if session.camera and not args.no_camera and not _camera_configured(args):
         _use_session_camera(cfg, session)
-    from ..session.collect import FrameCollector
-    from ..session.run import ReportingSupervisor
+    from ..replay.collect import FrameCollector
+    from ..replay.run import ReportingSupervisor
     collector = FrameCollector(cfg.publish.host, cfg.publish.port)
     collector.start()
     sup = ReportingSupervisor(cfg)

@@ -14,7 +14,7 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def main(args: argparse.Namespace) -> int:
-    from ..soak import format_report, soak
+    from ..bench.soak import format_report, soak
     r = soak(args.minutes * 60.0, camera=not args.no_camera, out=args.report)
     print(format_report(r))
     print(f"wrote {args.report}")

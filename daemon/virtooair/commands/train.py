@@ -15,7 +15,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     ik.add_argument("--data", type=Path, default=Path("../shared/data/cmu"), help="mocap folder (CMU ASF/AMC, BVH)")
     ik.add_argument("--variants", default="paper,ensemble4",
                     help="comma list of variants: paper, paper-heading, wide, mid, temporal3, world64, "
-                         "world128, ensemble4 (virtooair.ik.train.VARIANTS)")
+                         "world128, ensemble4 (virtooair.training.train.VARIANTS)")
     ik.add_argument("--out", type=Path, default=Path("out/train"), help="work folder (ONNX per variant, JSON)")
     ik.add_argument("--models", default="models",
                     help="where ik_upper.onnx / ik_upper_paper.onnx are written ('' = don't ship)")
@@ -29,7 +29,7 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def _run_ik(args: argparse.Namespace) -> int:
-    from ..ik import dataset, pipeline, train
+    from ..training import dataset, run as pipeline, train
     names = [v.strip() for v in args.variants.split(",") if v.strip()]
     unknown = [v for v in names if v not in train.VARIANTS]
     if unknown:

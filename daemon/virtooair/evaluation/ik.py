@@ -18,12 +18,13 @@ from pathlib import Path
 import numpy as np
 
 from ..core import quat, smpl
-from ..ik import assemble as asm
-from ..ik import ccd, fabrik, limb
+from ..upper_body import assemble as asm
+from ..ik import ccd
+from ..ik.baselines import fabrik, limb
 from ..ik import chain as ch
-from ..ik.dataset import IKData, Signals
-from ..ik.features import build_inputs, default_arm_span, stack_window
-from ..ik.onnx_model import IKModel
+from ..training.dataset import IKData, Signals
+from ..upper_body.features import build_inputs, default_arm_span, stack_window
+from ..upper_body.onnx_model import IKModel
 
 J = smpl.J
 

@@ -16,10 +16,10 @@ import cv2
 import numpy as np
 
 from ..shm.telemetry import STATUS_NAMES
-from ..vision import background as bg
-from ..vision.blazepose import BlazePose
-from ..vision.frame_quality import FrameQuality, FrameState
-from ..vision.roi_tracker import RoiTracker, TrackState
+from .vision import background as bg
+from .vision.blazepose import BlazePose
+from .vision.frame_quality import FrameQuality, FrameState
+from .vision.roi_tracker import RoiTracker, TrackState
 from . import solver
 from .extrinsics import CameraExtrinsics
 

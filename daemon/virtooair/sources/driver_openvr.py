@@ -33,7 +33,7 @@ import numpy as np
 
 from .. import calibration as calib
 from ..core import quat
-from ..ik.features import default_arm_span
+from ..upper_body.features import default_arm_span
 from ..protocol.v1 import Flag
 from ..shm import layouts
 from .base import TrackerSource

@@ -14,7 +14,7 @@ import numpy as np
 from ..core import fk, quat, smpl
 from ..shm.ring import Overrun
 from ..protocol.v1 import Flag, JointSource
-from ..vision.blazepose import ModelMissingError
+from ..legs.vision.blazepose import ModelMissingError
 from .base import Stage, StageConfigError, lower_priority
 
 LEG = np.array(smpl.LOWER_BODY)

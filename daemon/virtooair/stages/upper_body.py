@@ -14,11 +14,11 @@ import time
 
 import numpy as np
 
-from ..ik.onnx_model import IKModel, IKModelError
+from ..upper_body.onnx_model import IKModel, IKModelError
 from ..shm import layouts
 from ..sources.driver_synthetic import SyntheticSource
-from ..upper.paths import model_path
-from ..upper.solver import UpperBodySolver
+from ..upper_body.paths import model_path
+from ..upper_body.solver import UpperBodySolver
 from .base import Stage, StageConfigError
 from .prewarm import Prewarm
 

@@ -1,0 +1,217 @@
+"""BlazePose GHUM "full" on ONNX Runtime: person detection, landmarks, world landmarks,
+visibility/presence, pose flag and segmentation mask for one camera frame.
+
+Pre/post-processing follows the graphs decoded from the mediapipe 0.10.14 wheel
+(models/blazepose_graphs): detector input 224x224 letterboxed, RGB in [-1, 1], zero
+border; landmark input 256x256 rotated square ROI crop, RGB in [0, 1], replicated
+border; 39 landmarks x (x, y, z, visibility, presence) in crop pixels, sigmoid on the
+last two, heatmap refinement (kernel 7), world landmarks rotated by the ROI angle, pose
+flag threshold 0.5, sigmoid segmentation warped back to the image.
+"""
+from __future__ import annotations
+
+import math
+import os
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import cv2
+import numpy as np
+
+from . import detector_decode
+from .detector_decode import Detection
+from .roi import RotatedRect, apply_affine, crop_matrix, invert_affine, rect_from_alignment
+
+LANDMARK_SIZE = 256
+NUM_LANDMARKS = 33
+NUM_ALL = 39           # 33 pose + 2 auxiliary (ROI) + 4 unused
+HEATMAP_KERNEL = 7
+POSE_FLAG_THRESHOLD = 0.5
+HEATMAP_MIN_CONFIDENCE = 0.5  # RefineLandmarksFromHeatmapCalculatorOptions default
+
+LANDMARK_NAMES: tuple[str, ...] = (
+    "nose", "left_eye_inner", "left_eye", "left_eye_outer", "right_eye_inner", "right_eye",
+    "right_eye_outer", "left_ear", "right_ear", "mouth_left", "mouth_right", "left_shoulder",
+    "right_shoulder", "left_elbow", "right_elbow", "left_wrist", "right_wrist", "left_pinky",
+    "right_pinky", "left_index", "right_index", "left_thumb", "right_thumb", "left_hip",
+    "right_hip", "left_knee", "right_knee", "left_ankle", "right_ankle", "left_heel",
+    "right_heel", "left_foot_index", "right_foot_index",
+)
+L: dict[str, int] = {n: i for i, n in enumerate(LANDMARK_NAMES)}
+
+
+def default_model_dir() -> Path:
+    """$VIRTOOAIR_MODELS, else models/ at the repository root (the ONNX files are committed)."""
+    env = os.environ.get("VIRTOOAIR_MODELS")
+    if env:
+        return Path(env)
+    return Path(__file__).resolve().parents[4] / "models"
+
+
+class ModelMissingError(FileNotFoundError):
+    """The ONNX files are not where the configuration says."""
+
+
+@dataclass
+class PoseResult:
+    """Landmark-model output for one frame.  When ``present`` is False the arrays hold the
+    model's (unreliable) guess and must not drive the avatar."""
+    present: bool
+    pose_score: float                 # pose flag, probability a person fills the ROI
+    roi: RotatedRect
+    image_px: np.ndarray              # (33, 3): x, y in image pixels; z in pixels, hip-relative
+    world: np.ndarray                 # (33, 3) metres, hip-centred, camera-aligned axes, y down
+    visibility: np.ndarray            # (33,) in [0, 1]
+    presence: np.ndarray              # (33,) in [0, 1]
+    aux_px: np.ndarray                # (2, 2) ROI alignment points for the next frame
+    timings_ms: dict[str, float] = field(default_factory=dict)
+    seg_logits: np.ndarray | None = None  # (256, 256) segmentation logits in the ROI crop
+    seg_to_image: np.ndarray | None = None  # (2, 3) affine: crop pixels -> image pixels
+    image_size: tuple[int, int] = (0, 0)  # (w, h)
+
+    @property
+    def mask(self) -> np.ndarray | None:
+        """(H, W) float32 person probability in the image, or None.  Computed on first
+        use (a full-frame warp costs ~1 ms, and the legs path does not need it)."""
+        if self.seg_logits is None or self.seg_to_image is None:
+            return None
+        cached = self.__dict__.get("_mask")
+        if cached is None:
+            prob = _sigmoid(self.seg_logits).astype(np.float32)
+            cached = cv2.warpAffine(prob, self.seg_to_image, self.image_size, flags=cv2.INTER_LINEAR,
+                                    borderMode=cv2.BORDER_CONSTANT, borderValue=0.0)
+            self.__dict__["_mask"] = cached
+        return cached
+
+
+def _session(path: Path, threads: int):
+    import onnxruntime as ort
+    if not path.is_file():
+        raise ModelMissingError(f"{path} not found (convert with models/convert_blazepose.py)")
+    opts = ort.SessionOptions()
+    opts.intra_op_num_threads = max(1, int(threads))
+    opts.inter_op_num_threads = 1
+    opts.execution_mode = ort.ExecutionMode.ORT_SEQUENTIAL
+    opts.graph_optimization_level = ort.GraphOptimizationLevel.ORT_ENABLE_ALL
+    return ort.InferenceSession(str(path), sess_options=opts, providers=["CPUExecutionProvider"])
+
+
+def _sigmoid(x: np.ndarray) -> np.ndarray:
+    return 1.0 / (1.0 + np.exp(-np.clip(x, -80.0, 80.0)))
+
+
+def letterbox_matrix(w: int, h: int, size: int) -> np.ndarray:
+    """2x3 affine: image pixels -> size x size keep-aspect letterbox (centred)."""
+    s = size / max(w, h)
+    return np.array([[s, 0.0, 0.5 * (size - w * s)], [0.0, s, 0.5 * (size - h * s)]])
+
+
+def refine_from_heatmap(xy: np.ndarray, heatmap: np.ndarray, kernel: int = HEATMAP_KERNEL,
+                        min_conf: float = HEATMAP_MIN_CONFIDENCE) -> np.ndarray:
+    """RefineLandmarksFromHeatmapCalculator: replace each landmark (normalised crop
+    coordinates) by the sigmoid-weighted centroid of the heatmap window around it, when
+    the window's peak confidence reaches ``min_conf``."""
+    hh, hw, n = heatmap.shape
+    out = xy.copy()
+    off = (kernel - 1) // 2
+    for i in range(min(n, xy.shape[0])):
+        col, row = int(xy[i, 0] * hw), int(xy[i, 1] * hh)
+        if not (0 <= col < hw and 0 <= row < hh):
+            continue
+        r0, r1 = max(0, row - off), min(hh, row + off + 1)
+        c0, c1 = max(0, col - off), min(hw, col + off + 1)
+        conf = _sigmoid(heatmap[r0:r1, c0:c1, i])
+        total = float(conf.sum())
+        if conf.max() >= min_conf and total > 0:
+            rr, cc = np.mgrid[r0:r1, c0:c1]
+            out[i, 0] = float((cc * conf).sum()) / hw / total
+            out[i, 1] = float((rr * conf).sum()) / hh / total
+    return out
+
+
+class BlazePose:
+    """Two ONNX sessions and the maths around them.  Not thread-safe (one per stage)."""
+
+    def __init__(self, model_dir: Path | None = None, intra_op_threads: int = 1,
+                 min_detection_score: float = detector_decode.MIN_SCORE,
+                 segmentation: bool = True) -> None:
+        d = Path(model_dir) if model_dir else default_model_dir()
+        self.detector = _session(d / "pose_detection.onnx", intra_op_threads)
+        self.landmarker = _session(d / "pose_landmark_full.onnx", intra_op_threads)
+        self._det_in = self.detector.get_inputs()[0].name
+        self._lmk_in = self.landmarker.get_inputs()[0].name
+        self.min_detection_score = min_detection_score
+        self.segmentation = segmentation
+
+    # ------------------------------------------------------------------ detector
+    def detector_input(self, frame_bgr: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        h, w = frame_bgr.shape[:2]
+        m = letterbox_matrix(w, h, detector_decode.INPUT_SIZE)
+        size = detector_decode.INPUT_SIZE
+        img = cv2.warpAffine(frame_bgr, m, (size, size), flags=cv2.INTER_LINEAR,
+                             borderMode=cv2.BORDER_CONSTANT, borderValue=(0, 0, 0))
+        x = cv2.cvtColor(img, cv2.COLOR_BGR2RGB).astype(np.float32) * (2.0 / 255.0) - 1.0
+        return x[None], m
+
+    def detect(self, frame_bgr: np.ndarray) -> list[Detection]:
+        """People in the frame, best first, in image pixels."""
+        x, m = self.detector_input(frame_bgr)
+        boxes, scores = self.detector.run(None, {self._det_in: x})
+        dets = detector_decode.decode(boxes[0], scores[0], self.min_detection_score)
+        inv = invert_affine(m)
+        size = detector_decode.INPUT_SIZE
+        out = []
+        for d in dets:
+            kp = apply_affine(inv, d.keypoints * size)
+            b = apply_affine(inv, d.box.reshape(2, 2) * size).ravel()
+            out.append(Detection(d.score, b, kp))
+        return out
+
+    @staticmethod
+    def roi_from_detection(det: Detection) -> RotatedRect:
+        """PoseDetectionToRoi: keypoint 0 (mid-hip) centre, keypoint 1 size and angle."""
+        return rect_from_alignment(det.keypoints[0], det.keypoints[1])
+
+    # ------------------------------------------------------------------ landmarks
+    def landmark_input(self, frame_bgr: np.ndarray, roi: RotatedRect) -> tuple[np.ndarray, np.ndarray]:
+        m = crop_matrix(roi, LANDMARK_SIZE)
+        crop = cv2.warpAffine(frame_bgr, m, (LANDMARK_SIZE, LANDMARK_SIZE), flags=cv2.INTER_LINEAR,
+                              borderMode=cv2.BORDER_REPLICATE)
+        x = cv2.cvtColor(crop, cv2.COLOR_BGR2RGB).astype(np.float32) * (1.0 / 255.0)
+        return x[None], m
+
+    def landmarks(self, frame_bgr: np.ndarray, roi: RotatedRect) -> PoseResult:
+        t0 = time.perf_counter()
+        x, m = self.landmark_input(frame_bgr, roi)
+        raw, flag, seg, heat, world = self.landmarker.run(None, {self._lmk_in: x})
+        t1 = time.perf_counter()
+        raw = raw.reshape(NUM_ALL, 5)
+        xy = raw[:, :2] / LANDMARK_SIZE
+        xy = refine_from_heatmap(xy, heat[0])
+        inv = invert_affine(m)
+        pts = apply_affine(inv, xy * LANDMARK_SIZE)
+        z_px = raw[:, 2] / LANDMARK_SIZE * roi.w
+        c, s = math.cos(roi.rotation), math.sin(roi.rotation)
+        wl = world.reshape(NUM_ALL, 3)[:NUM_LANDMARKS].astype(np.float64)
+        wx, wy = c * wl[:, 0] - s * wl[:, 1], s * wl[:, 0] + c * wl[:, 1]
+        world_rot = np.stack((wx, wy, wl[:, 2]), axis=-1)
+        score = float(np.asarray(flag).ravel()[0])
+        h, w = frame_bgr.shape[:2]
+        t2 = time.perf_counter()
+        return PoseResult(
+            present=score >= POSE_FLAG_THRESHOLD and bool(np.all(np.isfinite(pts))),
+            pose_score=score, roi=roi,
+            image_px=np.concatenate((pts[:NUM_LANDMARKS], z_px[:NUM_LANDMARKS, None]), axis=-1),
+            world=world_rot,
+            visibility=_sigmoid(raw[:NUM_LANDMARKS, 3]).astype(np.float64),
+            presence=_sigmoid(raw[:NUM_LANDMARKS, 4]).astype(np.float64),
+            aux_px=pts[NUM_LANDMARKS:NUM_LANDMARKS + 2].copy(),
+            timings_ms={"landmark_ms": 1e3 * (t1 - t0), "landmark_post_ms": 1e3 * (t2 - t1)},
+            seg_logits=seg[0, :, :, 0] if self.segmentation else None, seg_to_image=inv, image_size=(w, h),
+        )
+
+    @staticmethod
+    def roi_from_landmarks(result: PoseResult) -> RotatedRect:
+        """PoseLandmarksToRoi: the auxiliary landmarks give the next frame's ROI."""
+        return rect_from_alignment(result.aux_px[0], result.aux_px[1])

@@ -1,0 +1,145 @@
+"""Network outputs + tracked devices → SMPL upper body (the paper's assembly, §3.3).
+
+spine3 world rotation from the network (turned back by the heading), local neck /
+collar / shoulder / elbow rotations from the network; head rotation from the headset
+and wrist rotations from the controllers (``core.rig`` offsets); spine3 position walked
+back from the headset through the head and neck offsets.  ``refine`` then runs CCD so
+the wrists sit exactly on the controllers and the head joint on the headset.
+
+Single frames (the live stage, the evaluation) take scalar paths (``scalar``, float
+tuples: same formulas as ``core.quat``/``core.rig``, ~10× less numpy overhead); batches
+go through ``core.quat``.  Tests check both agree.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ..core import fk, quat, rig, smpl
+from ..ik import ccd
+from ..ik import chain as ch
+from ..core import scalar as s
+from .features import TARGET_INDICES, spine3_to_world
+
+J = smpl.J
+OFF = smpl.DEFAULT_OFFSETS
+EVAL_JOINTS: tuple[str, ...] = ("neck", "head", "left_collar", "right_collar", "left_shoulder",
+                                "right_shoulder", "left_elbow", "right_elbow", "left_wrist", "right_wrist")
+EVAL_INDICES: tuple[int, ...] = tuple(J[n] for n in EVAL_JOINTS)
+ARMS = {side: ch.arm(side) for side in ("left", "right")}
+NECK = ch.neck()
+_S_ARMS = {side: ch.scalar_chain(c) for side, c in ARMS.items()}
+_ARM_IDX = {side: list(c.joints) for side, c in ARMS.items()}
+_OFF_HEAD, _OFF_NECK = s.vec(OFF[J["head"]]), s.vec(OFF[J["neck"]])
+_HMD_POS, _HMD_ROT_INV = s.vec(rig.HEAD_TO_HMD_POS), s.conj(s.quat(rig.HEAD_TO_HMD_ROT))
+_CTRL = {side: (s.vec(rig.WRIST_TO_CONTROLLER_POS[side]), s.conj(s.quat(rig.WRIST_TO_CONTROLLER_ROT[side])))
+         for side in ("left", "right")}
+
+
+def _detach1(dev_pos: s.Vec, dev_rot: s.Quat, off_pos: s.Vec, off_rot_inv: s.Quat) -> tuple[np.ndarray, np.ndarray]:
+    """``rig.detach`` for one device on tuples."""
+    jrot = s.normalize(s.mul(dev_rot, off_rot_inv))
+    return np.array(s.sub(dev_pos, s.rotate(jrot, off_pos))), np.array(jrot)
+
+
+@dataclass
+class Targets:
+    """Joint poses implied by the devices (exact given the rig offsets)."""
+
+    head_pos: np.ndarray
+    head_rot: np.ndarray
+    wrist_pos: dict[str, np.ndarray]
+    wrist_rot: dict[str, np.ndarray]
+
+
+def device_targets(hmd_pos: np.ndarray, hmd_rot: np.ndarray, ctrl_pos: np.ndarray, ctrl_rot: np.ndarray) -> Targets:
+    """ctrl_pos (2, 3) / ctrl_rot (2, 4): left then right (works on batches too)."""
+    if np.shape(hmd_pos) == (3,):
+        cp, cr = np.asarray(ctrl_pos, dtype=np.float64).tolist(), np.asarray(ctrl_rot, dtype=np.float64).tolist()
+        hp1, hr1 = _detach1(s.vec(np.asarray(hmd_pos, dtype=np.float64)), s.quat(np.asarray(hmd_rot, dtype=np.float64)),
+                            _HMD_POS, _HMD_ROT_INV)
+        w1 = {side: _detach1(tuple(cp[k]), tuple(cr[k]), *_CTRL[side]) for k, side in enumerate(("left", "right"))}
+        return Targets(hp1, hr1, {k: v[0] for k, v in w1.items()}, {k: v[1] for k, v in w1.items()})
+    hp, hr = rig.detach(hmd_pos, hmd_rot, rig.HEAD_TO_HMD_POS, rig.HEAD_TO_HMD_ROT)
+    wp, wr = {}, {}
+    for k, side in enumerate(("left", "right")):
+        wp[side], wr[side] = rig.detach(ctrl_pos[..., k, :], ctrl_rot[..., k, :],
+                                        rig.WRIST_TO_CONTROLLER_POS[side], rig.WRIST_TO_CONTROLLER_ROT[side])
+    return Targets(hp, hr, wp, wr)
+
+
+@dataclass
+class UpperBody:
+    spine3_pos: np.ndarray                 # (3,) world
+    spine3_rot: np.ndarray                 # (4,) world
+    local: np.ndarray                      # (24, 4) SMPL local rotations (upper body filled)
+    flags: dict[str, bool] = field(default_factory=dict)   # e.g. {"left_unreachable": True}
+
+
+def spine3_from_head(head_pos: np.ndarray, spine3_rot: np.ndarray, neck_local: np.ndarray) -> np.ndarray:
+    """spine3 position walked back from the head joint through neck and head offsets."""
+    if np.shape(head_pos) == (3,) and np.shape(spine3_rot) == (4,) and np.shape(neck_local) == (4,):
+        r = s.quat(np.asarray(spine3_rot, dtype=np.float64))
+        gn = s.mul(r, s.quat(np.asarray(neck_local, dtype=np.float64)))
+        neck = s.sub(s.vec(np.asarray(head_pos, dtype=np.float64)), s.rotate(gn, _OFF_HEAD))
+        return np.array(s.sub(neck, s.rotate(r, _OFF_NECK)))
+    g_neck = quat.mul(spine3_rot, neck_local)
+    neck_pos = head_pos - quat.rotate(g_neck, OFF[J["head"]])
+    return neck_pos - quat.rotate(spine3_rot, OFF[J["neck"]])
+
+
+def from_network(q: np.ndarray, heading: np.ndarray, t: Targets, spine3_rot: np.ndarray | None = None,
+                 spine3_pos: np.ndarray | None = None) -> UpperBody:
+    """Assemble one frame; pass ``spine3_rot/pos`` to align spine3 to ground truth (paper §4)."""
+    local = quat.identity((smpl.NUM_JOINTS,))
+    q = np.asarray(q, dtype=np.float64)
+    local[list(TARGET_INDICES[1:])] = q[1:]
+    if spine3_rot is not None:
+        s3 = spine3_rot
+    elif np.shape(heading) == (4,):                    # spine3_to_world on tuples
+        s3 = np.array(s.normalize(s.mul(s.quat(np.asarray(heading, dtype=np.float64)), s.quat(q[0]))))
+    else:
+        s3 = spine3_to_world(q[0], heading)
+    pos = spine3_from_head(t.head_pos, s3, local[J["neck"]]) if spine3_pos is None else spine3_pos
+    ub = UpperBody(np.asarray(pos, float), np.asarray(s3, float), local)
+    finish(ub, t)
+    return ub
+
+
+def finish(ub: UpperBody, t: Targets) -> UpperBody:
+    """Head and wrist local rotations from the devices, given the rest of the chain
+    (one frame; on tuples)."""
+    loc = ub.local.tolist()
+    bp, br = s.vec(np.asarray(ub.spine3_pos, dtype=np.float64)), s.quat(np.asarray(ub.spine3_rot, dtype=np.float64))
+    g_neck = s.mul(br, tuple(loc[J["neck"]]))
+    ub.local[J["head"]] = s.normalize(s.mul(s.conj(g_neck), s.quat(t.head_rot)))
+    for side, sc in _S_ARMS.items():
+        _, rot = ch.forward_scalar(sc, bp, br, [tuple(loc[j]) for j in _ARM_IDX[side]])
+        ub.local[J[f"{side}_wrist"]] = s.normalize(s.mul(s.conj(rot[-1]), s.quat(t.wrist_rot[side])))
+    return ub
+
+
+def refine(ub: UpperBody, t: Targets, tol: float = ccd.DEFAULT_TOL, max_iter: int = ccd.DEFAULT_MAX_ITER) -> UpperBody:
+    """CCD: neck so the head joint meets the headset, each arm so the wrist meets its controller."""
+    r = ccd.solve(NECK, ub.spine3_pos, ub.spine3_rot, ub.local[[J["neck"]]], t.head_pos, tol, max_iter)
+    ub.local[J["neck"]] = r.local[0]
+    for side, c in ARMS.items():
+        idx = list(c.joints)
+        r = ccd.solve(c, ub.spine3_pos, ub.spine3_rot, ub.local[idx], t.wrist_pos[side], tol, max_iter)
+        ub.local[idx] = r.local
+        ub.flags[f"{side}_unreachable"] = not r.reachable
+        ub.flags[f"{side}_not_converged"] = r.reachable and not r.converged
+    return finish(ub, t)
+
+
+def upper_fk(spine3_pos: np.ndarray, spine3_rot: np.ndarray, local: np.ndarray) -> np.ndarray:
+    """Batched joint positions (…, 24, 3) with spine3 placed at the given world pose
+    (pelvis/spine1/spine2 set so FK lands spine3 there; only its subtree is meaningful)."""
+    loc = np.array(local, dtype=np.float64, copy=True)
+    loc[..., 0, :] = spine3_rot
+    loc[..., [J["spine1"], J["spine2"], J["spine3"]], :] = quat.identity()
+    lift = OFF[J["spine1"]] + OFF[J["spine2"]] + OFF[J["spine3"]]
+    root = spine3_pos - quat.rotate(spine3_rot, lift)
+    gpos, _ = fk.forward_kinematics(root, loc)
+    return gpos

@@ -1,0 +1,18 @@
+"""The short soak of `make test` (the long one is `make soak`, 30 minutes)."""
+import os
+
+import pytest
+
+from virtooair.bench.soak import format_report, soak
+
+SECONDS = float(os.environ.get("VIRTOOAIR_SOAK_S", "120"))
+
+
+@pytest.mark.timeout(SECONDS + 120)
+def test_short_soak(tmp_path):
+    r = soak(SECONDS, camera=True, out=tmp_path / "soak.json")
+    print(format_report(r))
+    assert r["checks"]["clean_exit"], r.get("daemon_stderr_tail")
+    assert r["checks"]["rss_growth"], r["rss_growth_mb"]
+    assert r["checks"]["dropped"], (r["dropped"], r["expected"])
+    assert r["checks"]["p99_stable"], (r["p99_ms_first"], r["p99_ms_last"])

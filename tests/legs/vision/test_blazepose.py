@@ -1,0 +1,136 @@
+"""BlazePose ONNX on real and degenerate inputs.
+
+The photograph (bus.jpg, fetched at test time) shows, among others, a man in a beige
+coat at the left (roughly x 50-250, y 390-910 at 810 x 1080) with both legs and feet
+visible; the boxes below were read off the image by hand with generous margins."""
+from __future__ import annotations
+
+import importlib.util
+from pathlib import Path
+
+import cv2
+import numpy as np
+import pytest
+
+from virtooair.legs import solver
+from virtooair.legs.vision.blazepose import L
+from virtooair.legs.vision.roi import RotatedRect
+from virtooair.legs.vision.roi_tracker import RoiTracker, TrackState
+
+PERSON = (30, 330, 270, 920)           # x0, y0, x1, y1 of the man on the left
+LEGS = {"hip": (610, 700), "knee": (700, 800), "ankle": (820, 900)}   # y ranges of the joints
+LEG_NAMES = [f"{s}_{j}" for s in ("left", "right") for j in ("hip", "knee", "ankle", "heel", "foot_index")]
+
+
+def _inside(p, box):
+    return box[0] <= p[0] <= box[2] and box[1] <= p[1] <= box[3]
+
+
+def test_leg_landmarks_fall_on_the_legs(bus_photo, blazepose):
+    dets = blazepose.detect(bus_photo)
+    assert dets, "no person detected in the photograph"
+    det = max(dets, key=lambda d: d.score)
+    assert det.score > 0.8 and _inside(det.keypoints[0], PERSON)
+    res = blazepose.landmarks(bus_photo, blazepose.roi_from_detection(det))
+    assert res.present and res.pose_score > 0.9
+    for name in LEG_NAMES:
+        assert _inside(res.image_px[L[name]], PERSON), name
+        assert res.visibility[L[name]] > 0.5, name
+    for joint, (y0, y1) in LEGS.items():
+        for side in ("left", "right"):
+            y = res.image_px[L[f"{side}_{joint}"], 1]
+            assert y0 <= y <= y1, (side, joint, y)
+    # He faces the camera: his left leg is on the image's right.
+    assert res.image_px[L["left_ankle"], 0] > res.image_px[L["right_ankle"], 0]
+    # World landmarks: metric, hip-centred, legs below the hips with adult proportions.
+    w = res.world
+    assert np.linalg.norm(0.5 * (w[L["left_hip"]] + w[L["right_hip"]])) < 0.02
+    for side in ("left", "right"):
+        thigh = np.linalg.norm(w[L[f"{side}_knee"]] - w[L[f"{side}_hip"]])
+        shin = np.linalg.norm(w[L[f"{side}_ankle"]] - w[L[f"{side}_knee"]])
+        assert 0.3 < thigh < 0.55 and 0.3 < shin < 0.55
+        assert w[L[f"{side}_ankle"], 1] > w[L[f"{side}_knee"], 1] > w[L[f"{side}_hip"], 1]
+    # Segmentation: the person's own pixels are "person", the sky-side facade is not.
+    assert res.mask is not None and res.mask.shape == bus_photo.shape[:2]
+    assert res.mask[560, 120] > 0.5 and res.mask[60, 600] < 0.1
+    # The solver turns it into a confident standing pose: knees nearly straight.
+    sol = solver.solve(res.world, res.visibility)
+    assert np.all(sol.confidence > 0.5)
+    assert np.all(np.rad2deg(sol.knee_bend) < 35)
+
+
+def test_tracking_from_previous_landmarks(bus_photo, blazepose):
+    t = RoiTracker(blazepose)
+    first = t.step(bus_photo)
+    assert first.state is TrackState.DETECTED and first.detector_ran
+    second = t.step(bus_photo)
+    assert second.state is TrackState.TRACKING and not second.detector_ran
+    d = np.linalg.norm(second.pose.image_px[23:, :2] - first.pose.image_px[23:, :2], axis=-1)
+    assert np.median(d) < 15.0
+
+
+def test_mirrored_photo_swaps_left_and_right(bus_photo, blazepose):
+    flipped = np.ascontiguousarray(bus_photo[:, ::-1])
+    a = blazepose.landmarks(bus_photo, blazepose.roi_from_detection(blazepose.detect(bus_photo)[0]))
+    dets = blazepose.detect(flipped)
+    b = blazepose.landmarks(flipped, blazepose.roi_from_detection(dets[0]))
+    for joint in ("knee", "ankle"):
+        xa = a.image_px[L[f"left_{joint}"], 0]
+        xb = bus_photo.shape[1] - b.image_px[L[f"right_{joint}"], 0]
+        assert abs(xa - xb) < 25, joint
+
+
+def test_black_and_overexposed_frames_find_nobody(blazepose):
+    t = RoiTracker(blazepose)
+    for value in (0, 255):
+        frame = np.full((480, 640, 3), value, np.uint8)
+        assert blazepose.detect(frame) == []
+        res = blazepose.landmarks(frame, RotatedRect(320, 240, 400, 400))
+        assert not res.present and np.all(np.isfinite(res.world))
+        assert t.step(frame).state in (TrackState.NO_PERSON, TrackState.LOST)
+
+
+def test_partial_body_has_low_leg_visibility(bus_photo, blazepose):
+    upper = np.ascontiguousarray(bus_photo[330:640, 0:330])       # the man cut at the hips
+    canvas = np.zeros((480, 640, 3), np.uint8)
+    canvas[0:310, 150:480] = upper
+    dets = blazepose.detect(canvas)
+    roi = blazepose.roi_from_detection(dets[0]) if dets else RotatedRect(315, 240, 480, 480)
+    res = blazepose.landmarks(canvas, roi)
+    assert res.present                                            # the upper body is there
+    assert np.min(res.visibility[[L["left_hip"], L["right_hip"]]]) > 0.8
+    sol = solver.solve(res.world, res.visibility)
+    ank = [solver.LEG_JOINTS.index(j) for j in (7, 8)]            # SMPL left/right ankle
+    assert np.all(sol.confidence[ank] < 0.5)
+    assert np.max(res.visibility[[L["left_ankle"], L["right_ankle"]]]) < 0.5
+
+
+def _tflite_interpreter():
+    for mod in ("ai_edge_litert.interpreter", "tflite_runtime.interpreter", "tensorflow"):
+        if importlib.util.find_spec(mod.split(".")[0]) is not None:
+            return mod
+    return None
+
+
+@pytest.mark.skipif(_tflite_interpreter() is None, reason="no TFLite interpreter installed (conversion-only tool)")
+def test_onnx_matches_tflite_on_the_photograph(bus_photo, blazepose):
+    root = Path(__file__).resolve().parents[3]
+    tfl = root / ".cache/blazepose/src/mediapipe/modules/pose_landmark/pose_landmark_full.tflite"
+    if not tfl.is_file():
+        pytest.skip("run models/convert_blazepose.py first (it extracts the .tflite)")
+    mod = _tflite_interpreter()
+    if mod == "tensorflow":
+        import tensorflow as tf
+        Interpreter = tf.lite.Interpreter
+    else:
+        Interpreter = __import__(mod, fromlist=["Interpreter"]).Interpreter
+    it = Interpreter(model_path=str(tfl))
+    it.allocate_tensors()
+    roi = blazepose.roi_from_detection(blazepose.detect(bus_photo)[0])
+    x, _ = blazepose.landmark_input(bus_photo, roi)
+    it.set_tensor(it.get_input_details()[0]["index"], x)
+    it.invoke()
+    ref = {d["name"]: it.get_tensor(d["index"]) for d in it.get_output_details()}
+    got = dict(zip([o.name for o in blazepose.landmarker.get_outputs()], blazepose.landmarker.run(None, {"input_1": x})))
+    assert np.max(np.abs(ref["Identity"] - got["Identity"])) < 0.01
+    assert np.max(np.abs(ref["Identity_4"] - got["Identity_4"])) < 1e-4
