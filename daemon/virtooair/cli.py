@@ -11,6 +11,8 @@ import importlib
 import logging
 import sys
 
+from . import exit_codes
+
 # Command modules, imported lazily by name so `virtooair listen` does not load onnxruntime.
 COMMANDS: tuple[str, ...] = (
     "run", "stage", "listen", "bench", "record", "replay", "eval", "train", "keys", "relay",
@@ -34,11 +36,11 @@ def main(argv: list[str] | None = None) -> int:
                         format="%(asctime)s %(levelname)s %(name)s: %(message)s", stream=sys.stderr)
     if not getattr(args, "func", None):
         parser.print_help()
-        return 2
+        return exit_codes.CONFIG
     try:
         return int(args.func(args) or 0)
     except KeyboardInterrupt:
-        return 130
+        return exit_codes.INTERRUPTED
 
 
 if __name__ == "__main__":

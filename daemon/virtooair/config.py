@@ -423,12 +423,14 @@ def _validate_camera(c: CameraConfig) -> None:
 
 
 def _validate_session(cfg: Config) -> None:
-    if cfg.source.kind == "replay" and not cfg.source.replay.file:
+    from .sources import registry  # import-light: kind names -> properties
+    plays_session = registry.of(cfg).plays_session
+    if plays_session and not cfg.source.replay.file:
         raise ConfigError('source.replay.file: required when source.kind = "replay" (a session file or "demo")')
-    if cfg.source.kind == "replay" and cfg.source.replay.file != "demo" \
+    if plays_session and cfg.source.replay.file != "demo" \
             and not Path(cfg.source.replay.file).expanduser().is_file():
         raise ConfigError(f"source.replay.file: {cfg.source.replay.file} is not a file")
-    if getattr(cfg, "camera", None) is not None and cfg.camera.source == "session" and cfg.source.kind != "replay":
+    if getattr(cfg, "camera", None) is not None and cfg.camera.source == "session" and not plays_session:
         raise ConfigError('camera.source: "session" replays the camera frames of source.replay.file; '
                           'it needs source.kind = "replay"')
     if cfg.record.fsync not in ("chunk", "interval", "never"):

@@ -18,8 +18,10 @@ from types import ModuleType
 from typing import Any
 
 from . import calibration as calib
+from .pipeline import upper_body_runs
+from .sources import registry
 from .sources.driver_openvr import captured_stderr
-from .upper_body.paths import model_path, models_dir, stage_enabled
+from .upper_body.paths import model_path, models_dir
 
 OK, WARN, FAIL, INFO = "ok", "warn", "FAIL", "info"
 
@@ -53,7 +55,7 @@ _INIT_ADVICE = {
 
 
 def check_openvr(cfg: Any, vr: ModuleType | None = None) -> list[Finding]:
-    need = cfg.source.kind == "openvr"
+    need = registry.of(cfg).runtime == "openvr"
     if vr is None:
         try:
             import openvr as vr
@@ -127,7 +129,7 @@ def check_hid(cfg: Any, enum=None) -> list[Finding]:
     if problem:
         return [Finding("USB (HID)", WARN, problem, "install hidapi (pip install hidapi)")]
     if not devs:
-        return [Finding("USB (HID)", WARN if cfg.source.kind == "openvr" else INFO,
+        return [Finding("USB (HID)", WARN if registry.of(cfg).runtime == "openvr" else INFO,
                         "no HTC (0bb4) or Valve (28de) HID devices",
                         "plug in the headset's link box and the controllers' Watchman dongles; on Linux "
                         "non-root access needs the udev rules of the steam-devices package")]
@@ -196,9 +198,9 @@ def check_model(section: str, path: Path, required: bool, what: str, ik: bool = 
 
 def check_models(cfg: Any) -> list[Finding]:
     ub = cfg.upper_body
-    need_ik = stage_enabled(cfg)          # openvr: always; synthetic/replay: when the file exists
+    need_ik = upper_body_runs(cfg)        # live sources: always; ground-truth sources: when the file exists
     out = [check_model("Models", model_path(ub.model), need_ik, "upper-body IK", ik=True)]
-    if ub.enabled and not stage_enabled(cfg):
+    if ub.enabled and not need_ik:
         out[-1].fix = (out[-1].fix + "; until then " if out[-1].fix else "") + \
             "the synthetic source publishes ground truth without the learned upper body"
     cam = getattr(cfg, "camera", None)
@@ -239,7 +241,7 @@ def check_ports(cfg: Any) -> list[Finding]:
 # ---- calibration --------------------------------------------------------------------
 def check_calibration(cfg: Any) -> list[Finding]:
     path = calib.resolve_path(cfg.calibration.file, cfg.daemon.user)
-    live = cfg.source.kind == "openvr"
+    live = registry.of(cfg).live
     if not path.exists():
         return [Finding("Calibration", WARN if live else INFO, f"no calibration for user {cfg.daemon.user!r} ({path})",
                         "run `virtooair calibrate` with SteamVR running (or, while the daemon runs, stand in "

@@ -1,22 +1,35 @@
 """The daemon's topology in one place: which stage processes run and which rings
 connect them, given a config.
 
-    sources (tracking stage) --tracker ring--> [upper_body] --upper ring--> fusion -> ZeroMQ
-    camera stage --camera ring--> legs stage --legs ring--------------------^
+    tracking stage (the source) --tracker--> [upper_body] --upper--> fusion --> ZeroMQ
+                |                                                      ^  |
+                +------------------------tracker-----------------------+  |
+    [camera stage] --camera--> [legs stage] --legs---------------------+  |
+                                     ^------------- fused (feedback) -----+
+    [recorder] reads tracker (and camera): it only observes.
 
-Stages that do not exist yet in a configuration are simply absent; fusion uses what
-is there (ground truth from a synthetic source when no IK stage runs).
+Stages in brackets are absent in some configurations; fusion uses what is there
+(ground truth from a source that carries it when no upper-body stage runs).  The
+legs stage reads the published body back ("fused") to learn where the camera looks
+from.
+
+``resolve(cfg)`` decides once — the supervisor calls it at start-up — and the result
+travels to every stage process (``Topology.to_json`` / ``from_json``), so a stage
+never decides again (a model file that appears later cannot change a running daemon's
+shape).  Everything else asks the ``Topology`` instead of deriving stages or rings.
 """
 from __future__ import annotations
 
 import importlib
-from dataclasses import dataclass
+import json
+from dataclasses import asdict, dataclass
 
 import numpy as np
 
 from .config import Config
 from .shm import layouts
-from .upper_body.paths import stage_enabled
+from .sources import registry
+from .upper_body.paths import model_path
 
 
 @dataclass(frozen=True)
@@ -32,58 +45,112 @@ class StageSpec:
     target: str  # "module:Class"
     writes: tuple[str, ...]
     reads: tuple[str, ...]
+    observer: bool = False
+    """Reads rings without feeding anything (the recorder): nothing waits for it."""
 
     def load(self) -> type:
         mod, cls = self.target.split(":")
         return getattr(importlib.import_module(mod), cls)
 
 
-def rings(cfg: Config) -> list[RingSpec]:
-    out = [RingSpec("tracker", layouts.TRACKER_SAMPLE, cfg.rings.tracker_slots)]
-    if stage_enabled(cfg):
-        out.append(RingSpec("upper", layouts.POSE, cfg.rings.pose_slots))
-    if cfg.camera.enabled:
-        out.append(RingSpec("camera", layouts.camera_frame(cfg.camera.height, cfg.camera.width),
-                            cfg.camera.slots))
-        out.append(RingSpec("legs", layouts.POSE, cfg.rings.pose_slots))
-        out.append(RingSpec("fused", layouts.POSE, cfg.rings.pose_slots))
-    return out
+@dataclass(frozen=True)
+class Parts:
+    """The optional stages a configuration runs (what ``resolve`` decides)."""
+    upper_body: bool
+    camera: bool
+    recorder: bool
 
 
-def stages(cfg: Config) -> list[StageSpec]:
-    return _processing_stages(cfg) + _session_stages(cfg)
+def upper_body_runs(cfg: Config) -> bool:
+    """The upper-body stage runs when enabled and, for sources that carry ground truth
+    (synthetic, replay), only when its model exists — they publish the ground truth
+    without it.  With live hardware a missing model is an error the stage reports."""
+    ub = cfg.upper_body
+    if not ub.enabled:
+        return False
+    if registry.of(cfg).carries_ground_truth:
+        return model_path(ub.model).is_file()
+    return True
 
 
-def _processing_stages(cfg: Config) -> list[StageSpec]:
-    out = [StageSpec("tracking", "virtooair.stages.tracking:TrackingStage", writes=("tracker",), reads=())]
+@dataclass(frozen=True)
+class Topology:
+    parts: Parts
+    stages: tuple[StageSpec, ...]
+    rings: tuple[RingSpec, ...]
+
+    def stage(self, name: str) -> StageSpec:
+        for s in self.stages:
+            if s.name == name:
+                return s
+        raise KeyError(f"no stage named {name!r} in this configuration")
+
+    def ring(self, name: str) -> RingSpec | None:
+        return next((r for r in self.rings if r.name == name), None)
+
+    def runs(self, stage: str) -> bool:
+        return any(s.name == stage for s in self.stages)
+
+    @property
+    def stage_names(self) -> list[str]:
+        return [s.name for s in self.stages]
+
+    def readers(self, ring: str) -> list[str]:
+        """Stages reading ``ring`` that the data flow waits for (observers excluded)."""
+        return [s.name for s in self.stages if ring in s.reads and not s.observer]
+
+    def writers(self, ring: str) -> list[str]:
+        return [s.name for s in self.stages if ring in s.writes]
+
+    def downstream(self, ring: str, paced_by: str = "camera") -> list[str]:
+        """Stages fed by ``ring`` transitively, one item per item written there, in
+        pipeline order.  Stages reading ``paced_by`` go at that ring's pace (one item per
+        camera frame), so they and observers are left out."""
+        specs = [s for s in self.stages if not s.observer and paced_by not in s.reads]
+        fed, out = {ring}, []
+        for _ in specs:
+            for s in specs:
+                if s.name not in out and fed & set(s.reads):
+                    out.append(s.name)
+                    fed |= set(s.writes)
+        return out
+
+    def to_json(self) -> str:
+        return json.dumps(asdict(self.parts))
+
+    @classmethod
+    def from_json(cls, cfg: Config, text: str) -> "Topology":
+        """The topology ``resolve`` made for ``cfg`` (rebuilt from its decisions)."""
+        return _build(cfg, Parts(**json.loads(text)))
+
+
+def resolve(cfg: Config) -> Topology:
+    """Decide which stages and rings this configuration has."""
+    return _build(cfg, Parts(upper_body=upper_body_runs(cfg), camera=cfg.camera.enabled,
+                             recorder=bool(cfg.record.file)))
+
+
+def _build(cfg: Config, parts: Parts) -> Topology:
+    rings = [RingSpec("tracker", layouts.TRACKER_SAMPLE, cfg.rings.tracker_slots)]
+    stages = [StageSpec("tracking", "virtooair.stages.tracking:TrackingStage", writes=("tracker",), reads=())]
     fusion_reads: tuple[str, ...] = ("tracker",)
-    if stage_enabled(cfg):
-        out.append(StageSpec("upper_body", "virtooair.stages.upper_body:UpperBodyStage", writes=("upper",),
-                             reads=("tracker",)))
+    if parts.upper_body:
+        rings.append(RingSpec("upper", layouts.POSE, cfg.rings.pose_slots))
+        stages.append(StageSpec("upper_body", "virtooair.stages.upper_body:UpperBodyStage", writes=("upper",),
+                                reads=("tracker",)))
         fusion_reads = ("upper", "tracker")
-    if cfg.camera.enabled:
-        out.append(StageSpec("camera", "virtooair.stages.camera:CameraStage", writes=("camera",), reads=()))
-        # legs also reads the published body ("fused") to learn where the camera looks from
-        out.append(StageSpec("legs", "virtooair.stages.legs:LegsStage", writes=("legs",),
-                             reads=("camera", "fused")))
+    if parts.camera:
+        rings.append(RingSpec("camera", layouts.camera_frame(cfg.camera.height, cfg.camera.width),
+                              cfg.camera.slots))
+        rings.append(RingSpec("legs", layouts.POSE, cfg.rings.pose_slots))
+        rings.append(RingSpec("fused", layouts.POSE, cfg.rings.pose_slots))
+        stages.append(StageSpec("camera", "virtooair.stages.camera:CameraStage", writes=("camera",), reads=()))
+        stages.append(StageSpec("legs", "virtooair.stages.legs:LegsStage", writes=("legs",),
+                                reads=("camera", "fused")))
         fusion_reads = fusion_reads + ("legs",)
-    fusion_writes = ("fused",) if cfg.camera.enabled else ()
-    out.append(StageSpec("fusion", "virtooair.stages.fusion:FusionStage", writes=fusion_writes,
-                         reads=fusion_reads))
-    return out
-
-
-def _session_stages(cfg: Config) -> list[StageSpec]:
-    """The recorder (record.file set) reads the sensor rings: tracker samples and camera frames."""
-    if not cfg.record.file:
-        return []
-    have = {r.name for r in rings(cfg)}
-    reads = tuple(n for n in ("tracker", "camera") if n in have)
-    return [StageSpec("recorder", "virtooair.stages.recorder:RecorderStage", writes=(), reads=reads)]
-
-
-def stage_spec(cfg: Config, name: str) -> StageSpec:
-    for s in stages(cfg):
-        if s.name == name:
-            return s
-    raise KeyError(f"no stage named {name!r} in this configuration")
+    stages.append(StageSpec("fusion", "virtooair.stages.fusion:FusionStage",
+                            writes=("fused",) if parts.camera else (), reads=fusion_reads))
+    if parts.recorder:  # the sensor rings: tracker samples and camera frames
+        stages.append(StageSpec("recorder", "virtooair.stages.recorder:RecorderStage", writes=(),
+                                reads=("tracker", "camera") if parts.camera else ("tracker",), observer=True))
+    return Topology(parts, tuple(stages), tuple(rings))

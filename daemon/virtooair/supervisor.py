@@ -4,7 +4,8 @@ Start-up order: take the instance lock (a second daemon with the same instance i
 refused), remove stale shared memory of a killed daemon, check the ports, create the
 rings and the telemetry table, serve /metrics, spawn the stages.  A stage that exits
 unexpectedly is restarted with exponential backoff while the others keep running; a
-stage that exits with code 2 (configuration problem) stops the daemon with code 2.
+stage that exits with CONFIG (configuration problem) stops the daemon with CONFIG.
+The topology (``pipeline.resolve``) is decided once here and handed to every stage.
 SIGINT/SIGTERM stop everything within ``stop_timeout_s`` + a little, then the
 segments are unlinked.
 """
@@ -21,21 +22,19 @@ import tempfile
 import time
 from pathlib import Path
 
-from . import pipeline
+from . import exit_codes, pipeline
 from .config import Config, to_dict
 from .metrics import DaemonCollector, make_registry
 from .publish.zmq_publisher import BindError, check_bindable
 from .shm import registry
 from .shm.ring import Ring, RingError, segment_name
 from .shm.telemetry import State, Telemetry
-from .stages.base import EXIT_FINISHED
 
 log = logging.getLogger("virtooair.supervisor")
-EXIT_OK, EXIT_FAIL, EXIT_CONFIG = 0, 1, 2
 
 
 class StartupError(RuntimeError):
-    """Cannot start (exit code 2): message says what to do."""
+    """Cannot start (exit code CONFIG): message says what to do."""
 
 
 @dataclasses.dataclass
@@ -69,7 +68,8 @@ class Supervisor:
         self._stop = False
         self._tmpdir: Path | None = None
         self._http = None
-        self.exit_code = EXIT_OK
+        self.exit_code = exit_codes.OK
+        self.topology = pipeline.resolve(cfg)
 
     # ---- start-up -------------------------------------------------------------------
     def _start(self) -> None:
@@ -86,9 +86,9 @@ class Supervisor:
             check_bindable(p.host, p.port)
         except BindError as e:
             raise StartupError(f"{e} (set publish.port or --zmq-port)") from None
-        specs = pipeline.stages(self.cfg)
+        specs = self.topology.stages
         try:
-            for r in pipeline.rings(self.cfg):
+            for r in self.topology.rings:
                 self._rings.append(Ring.create(segment_name(self.instance, r.name), r.dtype, r.slots))
             self._tel = Telemetry.create(segment_name(self.instance, "telemetry"), [s.name for s in specs])
         except (RingError, OSError) as e:
@@ -105,13 +105,16 @@ class Supervisor:
         self._tmpdir = Path(tempfile.mkdtemp(prefix=f"virtooair-{self.instance}-"))
         self._config_json = self._tmpdir / "config.json"
         self._config_json.write_text(json.dumps(to_dict(self.cfg)))
+        self._topology_json = self._tmpdir / "topology.json"
+        self._topology_json.write_text(self.topology.to_json())
         for s in specs:
             self._children[s.name] = _Child(s)
         log.info("instance %r: publishing on tcp://%s:%d, metrics %s", self.instance, p.host, p.port,
                  f"http://{m.host}:{m.port}/metrics" if m.enabled else "off")
 
     def _spawn(self, c: _Child) -> None:
-        cmd = [sys.executable, "-m", "virtooair", "stage", c.spec.name, "--config-json", str(self._config_json)]
+        cmd = [sys.executable, "-m", "virtooair", "stage", c.spec.name, "--config-json", str(self._config_json),
+               "--topology-json", str(self._topology_json)]
         c.proc = subprocess.Popen(cmd, stdin=subprocess.DEVNULL)
         c.started_at = time.monotonic()
         c.state = State.RUNNING
@@ -136,7 +139,7 @@ class Supervisor:
         except StartupError as e:
             log.error("%s", e)
             self._cleanup()
-            return EXIT_CONFIG
+            return exit_codes.CONFIG
         try:
             for c in self._children.values():
                 self._spawn(c)
@@ -157,15 +160,15 @@ class Supervisor:
                     if c.consecutive and now - c.started_at > sup.stable_after_s:
                         c.consecutive = 0
                     continue
-                if code == EXIT_CONFIG:
+                if code == exit_codes.CONFIG:
                     log.error("stage %s cannot run with this configuration (see its message); stopping",
                               c.spec.name)
                     c.state = State.FAILED
                     self._row(c).set_state(State.FAILED, 0)
-                    self.exit_code = EXIT_CONFIG
+                    self.exit_code = exit_codes.CONFIG
                     self._stop = True
                     return
-                if code == EXIT_FINISHED:
+                if code == exit_codes.FINISHED:
                     log.info("stage %s finished (end of replay / recording); stopping", c.spec.name)
                     c.state = State.STOPPED
                     self._row(c).set_state(State.STOPPED, 0)

@@ -205,15 +205,6 @@ def test_corrupt_model_is_a_configuration_error(tmp_path):
         _stage(tmp_path, bad).load()
 
 
-def test_stage_enabled_rules(tmp_path):
-    on = config.from_dict({})
-    assert paths.stage_enabled(on) == MODEL.is_file()
-    assert not paths.stage_enabled(config.from_dict({"upper_body": {"enabled": False}}))
-    missing = {"upper_body": {"model": str(tmp_path / "x.onnx")}}
-    assert not paths.stage_enabled(config.from_dict(missing))                       # synthetic: GT instead
-    assert paths.stage_enabled(config.from_dict({**missing, "source": {"kind": "openvr"}}))  # live: needs it
-
-
 def test_ccd_stays_close_to_the_network_and_never_flips_elbows(model):
     from virtooair.upper_body import assemble
     from virtooair.ik import chain as ch

@@ -6,7 +6,7 @@ import logging
 from pathlib import Path
 from typing import Any
 
-from .. import config
+from .. import config, exit_codes
 
 log = logging.getLogger("virtooair")
 
@@ -48,13 +48,13 @@ def load(args: argparse.Namespace, extra: dict[str, Any] | None = None) -> confi
 
 
 def resolve(args: argparse.Namespace, extra: dict[str, Any] | None = None) -> tuple[config.Config | None, int]:
-    """The config for a command, or why to stop: (cfg, 0) to go on; (None, 2) after
-    logging a config error; (None, 0) after printing it for --print-config."""
+    """The config for a command, or why to stop: (cfg, OK) to go on; (None, CONFIG)
+    after logging a config error; (None, 0) after printing it for --print-config."""
     try:
         cfg = load(args, extra)
     except config.ConfigError as e:
         log.error("config: %s", e)
-        return None, 2
+        return None, exit_codes.CONFIG
     if getattr(args, "print_config", False):
         print(config.to_toml(cfg), end="")
         return None, 0

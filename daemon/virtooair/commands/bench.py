@@ -5,6 +5,8 @@ import argparse
 import importlib
 from pathlib import Path
 
+from .. import exit_codes
+
 
 def register(sub: argparse._SubParsersAction) -> None:
     from ..bench import MODULES
@@ -23,7 +25,7 @@ def main(args: argparse.Namespace) -> int:
     unknown = [n for n in names if n not in MODULES]
     if unknown:
         print(f"unknown benchmark(s): {', '.join(unknown)}; choose from {', '.join(MODULES)}")
-        return 2
+        return exit_codes.CONFIG
     opts = BenchOptions(quick=args.quick, samples=args.samples, seconds=args.seconds)
     results = []
     for n in names:

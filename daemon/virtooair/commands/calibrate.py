@@ -18,7 +18,7 @@ from typing import Callable
 import numpy as np
 
 from .. import calibration as calib
-from .. import config
+from .. import config, exit_codes
 from . import _config_args
 
 log = logging.getLogger("virtooair")
@@ -104,25 +104,25 @@ def main(args: argparse.Namespace) -> int:
             c = calib.load(path)
         except calib.CalibrationError as e:
             print(e)
-            return 1
+            return exit_codes.FAIL
         print(f"{path}: arm span {c.arm_span:.3f} m, head height {c.head_height:.3f} m "
               f"(measured {c.measured_at or '?'}, {c.source or '?'})")
         return 0
     if args.arm_span is not None:
         if args.head_height is None:
             print("--arm-span needs --head-height (the headset's height above the floor in a T-pose, m)")
-            return 2
+            return exit_codes.CONFIG
         cal = calib.Calibration(args.arm_span, args.head_height, cfg.daemon.user, source="manual")
         try:
             cal.validate("--arm-span/--head-height")
         except calib.CalibrationError as e:
             print(e)
-            return 2
+            return exit_codes.CONFIG
     else:
         cal = guided(cfg, args.timeout)
         if cal is None:
             print(f"no calibration after {args.timeout:.0f} s (run `virtooair doctor` to see what is missing)")
-            return 1
+            return exit_codes.FAIL
     print(f"arm span {cal.arm_span:.3f} m, head height {cal.head_height:.3f} m")
     if args.dry_run:
         return 0
@@ -130,6 +130,6 @@ def main(args: argparse.Namespace) -> int:
         calib.save(cal, Path(path))
     except (OSError, calib.CalibrationError) as e:
         print(f"cannot write {path}: {e}")
-        return 1
+        return exit_codes.FAIL
     print(f"saved {path}; the daemon loads it at start (a running one: T-pose + both triggers re-calibrates)")
     return 0

@@ -7,7 +7,7 @@ import logging
 import time
 from pathlib import Path
 
-from .. import config
+from .. import config, exit_codes
 from . import _config_args
 
 log = logging.getLogger("virtooair")
@@ -62,22 +62,22 @@ def background(args: argparse.Namespace) -> int:
     time.sleep(max(0.0, args.delay))
     cfg, got = _frames(args, args.seconds)
     if got is None:
-        return 2
+        return exit_codes.CONFIG
     frames, status = got
     out = args.out or (Path(cfg.camera.background_file) if cfg.camera.background_file else None)
     if out is None:
         log.error("no output: pass --out FILE or set camera.background_file")
-        return 2
+        return exit_codes.CONFIG
     if len(frames) < 3:
         log.error("camera gave %d frame(s) (%s %s); need at least 3", len(frames), status.state.value, status.message)
-        return 1
+        return exit_codes.FAIL
     try:
         model = EmptySceneModel.record([f.image for f in frames])
         out.parent.mkdir(parents=True, exist_ok=True)
         model.save(out)
     except (ValueError, OSError) as e:
         log.error("cannot save the background: %s", e)
-        return 1
+        return exit_codes.FAIL
     print(f"saved the empty scene from {len(frames)} frames to {out}; set camera.background = \"recorded\" "
           f"and camera.background_file = \"{out}\"")
     return 0
@@ -86,10 +86,10 @@ def background(args: argparse.Namespace) -> int:
 def probe(args: argparse.Namespace) -> int:
     _, got = _frames(args, args.seconds)
     if got is None:
-        return 2
+        return exit_codes.CONFIG
     frames, st = got
     fps = (len(frames) - 1) / max((frames[-1].t_capture_ns - frames[0].t_capture_ns) * 1e-9, 1e-9) if len(frames) > 1 else 0
     print(f"state {st.state.value} {st.message}\nframes {len(frames)} ({fps:.1f} fps measured), "
           f"{st.width}x{st.height} @ {st.fps:g} {st.fourcc}, reconnects {st.reconnects}"
           + (f"\nsettings the device refused: {', '.join(st.unsupported)}" if st.unsupported else ""))
-    return 0 if frames else 1
+    return exit_codes.OK if frames else exit_codes.FAIL

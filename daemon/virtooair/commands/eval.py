@@ -9,6 +9,8 @@ import argparse
 import logging
 from pathlib import Path
 
+from .. import exit_codes
+
 
 log = logging.getLogger(__name__)
 
@@ -49,16 +51,16 @@ def _run_ik(args: argparse.Namespace) -> int:
         data = dataset.load_cached(args.data, args.cache).of_subjects(subjects)
     except (FileNotFoundError, ValueError) as e:
         log.error("%s", e)
-        return 2
+        return exit_codes.CONFIG
     if len(data) == 0:
         log.error("no frames for subjects %s under %s", args.subjects, args.data)
-        return 2
+        return exit_codes.CONFIG
     try:
         best_name = IKModel(args.model, warmup=0).variant
         paper_name = IKModel(args.paper_model, warmup=0).variant
     except IKModelError as e:
         log.error("%s", e)
-        return 2
+        return exit_codes.CONFIG
     models = {paper_name: args.paper_model}
     if best_name != paper_name:
         models[best_name] = args.model
@@ -66,7 +68,7 @@ def _run_ik(args: argparse.Namespace) -> int:
         res = evik.evaluate(data, models, best=best_name, paper=paper_name, stride=args.stride)
     except (IKModelError, ValueError) as e:
         log.error("%s", e)
-        return 2
+        return exit_codes.CONFIG
     res["skipped_files"] = data.meta.get("skipped", [])
     print(evik.terminal(res))
     j, m = evik.write(res, args.out)

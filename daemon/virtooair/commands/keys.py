@@ -5,6 +5,8 @@ import argparse
 import logging
 from pathlib import Path
 
+from .. import exit_codes
+
 log = logging.getLogger("virtooair")
 
 
@@ -21,7 +23,7 @@ def main(args: argparse.Namespace) -> int:
         pub, sec = create_keypair(args.dir, args.name)
     except (KeyError_, OSError) as e:
         log.error("%s", e)
-        return 2
+        return exit_codes.CONFIG
     print(f"public key: {pub}  (give it to the peer: it goes in their curve_clients_dir)")
     print(f"secret key: {sec}  (keep it private; mode 0600)")
     return 0

@@ -9,6 +9,7 @@ import time
 import numpy as np
 import zmq
 
+from .. import exit_codes
 from ..protocol import v1
 from ..publish.zmq_publisher import endpoint
 
@@ -94,4 +95,4 @@ def main(args: argparse.Namespace) -> int:
     finally:
         s.close(0)
         ctx.term()
-    return 0 if st.total or not args.count else 1
+    return exit_codes.OK if st.total or not args.count else exit_codes.FAIL

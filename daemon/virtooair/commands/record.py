@@ -5,6 +5,7 @@ import argparse
 import logging
 from pathlib import Path
 
+from .. import exit_codes
 from . import _config_args
 
 log = logging.getLogger("virtooair")
@@ -47,5 +48,5 @@ def main(args: argparse.Namespace) -> int:
                      len(s.camera), s.duration_s, args.out.stat().st_size)
         except SessionError as e:
             log.error("%s", e)
-            return 1
+            return exit_codes.FAIL
     return code

@@ -9,6 +9,8 @@ from pathlib import Path
 
 import zmq
 
+from .. import exit_codes
+
 log = logging.getLogger("virtooair.relay")
 
 
@@ -36,13 +38,13 @@ def main(args: argparse.Namespace) -> int:
         remote = not ipaddress.ip_address(args.host).is_loopback
     except ValueError:
         log.error("--host %r is not an IP address", args.host)
-        return 2
+        return exit_codes.CONFIG
     if remote and not args.allow_remote:
         log.error("--host %s is not loopback: add --allow-remote (and --auth curve|ip)", args.host)
-        return 2
+        return exit_codes.CONFIG
     if remote and args.auth == "none":
         log.error("binding %s needs --auth curve or --auth ip", args.host)
-        return 2
+        return exit_codes.CONFIG
     try:
         relay = Relay(args.upstream, endpoint(args.host, args.port), auth=args.auth,
                       curve_secret_key=args.curve_secret_key, curve_clients_dir=args.curve_clients_dir,
@@ -50,7 +52,7 @@ def main(args: argparse.Namespace) -> int:
                       client_secret=args.client_secret)
     except (KeyError_, zmq.ZMQError, ValueError) as e:
         log.error("relay: %s", e)
-        return 2
+        return exit_codes.CONFIG
     signal.signal(signal.SIGTERM, relay.stop)
     signal.signal(signal.SIGINT, relay.stop)
     log.info("relaying %s -> %s", ", ".join(args.upstream), endpoint(args.host, args.port))

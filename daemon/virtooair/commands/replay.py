@@ -7,11 +7,10 @@ import threading
 import time
 from pathlib import Path
 
-from .. import config
+from .. import config, exit_codes
 from . import _config_args
 
 log = logging.getLogger("virtooair")
-EXIT_BUDGET = 3
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -19,7 +18,8 @@ def register(sub: argparse._SubParsersAction) -> None:
         "replay", help="replay a session file through the pipeline headless; latency report; budget gate",
         description="Feeds the recorded tracker samples into the same stage processes as `run`, with their "
                     "original timing (or faster), publishes over ZeroMQ as usual, then prints a latency report. "
-                    f"Exit code {EXIT_BUDGET} when a --budget is exceeded, 2 for an unusable file or config.")
+                    f"Exit code {exit_codes.BUDGET} when a --budget is exceeded, {exit_codes.CONFIG} for an "
+                    "unusable file or config.")
     p.add_argument("file", nargs="?", default="demo", help="session file (.vts); default: the embedded demo")
     p.add_argument("--speed", default="1", help="1 = recorded timing, N = N times faster, max = as fast as the "
                                                 "stages go without dropping a sample (default 1)")
@@ -29,7 +29,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--report", type=Path, help="write the report as JSON here (and HTML beside it)")
     p.add_argument("--html", type=Path, help="write the HTML report here (default: --report with .html)")
     p.add_argument("--budget", action="append", default=[],
-                   help="fail (exit 3) when exceeded: p99=1ms, max=5ms, fusion.p99=500us, camera.p90=40ms, "
+                   help=f"fail (exit {exit_codes.BUDGET}) when exceeded: p99=1ms, max=5ms, fusion.p99=500us, camera.p90=40ms, "
                         "dropped=0 (comma-separated or repeated)")
     p.add_argument("--strict", action="store_true", help="refuse a damaged file instead of skipping bad chunks")
     p.add_argument("--no-camera", action="store_true",
@@ -77,14 +77,14 @@ def main(args: argparse.Namespace) -> int:
         budgets = lr.parse_budgets(args.budget)
     except ValueError as e:
         log.error("%s", e)
-        return 2
+        return exit_codes.CONFIG
     extra = {"source.kind": "replay", "source.replay.file": args.file, "source.replay.speed": speed,
              "source.replay.loop": args.loop}
     try:
         cfg = _config_args.load(args, extra)
     except config.ConfigError as e:
         log.error("config: %s", e)
-        return 2
+        return exit_codes.CONFIG
     if cfg.daemon.instance == "default":  # do not collide with a daemon running beside the replay
         cfg.daemon.instance = "replay"
     if cfg.publish.send_hwm == config.PublishConfig.send_hwm:
@@ -99,10 +99,10 @@ def main(args: argparse.Namespace) -> int:
         session = load(path, strict=args.strict)
     except SessionError as e:
         log.error("%s", e)
-        return 2
+        return exit_codes.CONFIG
     if len(session.samples) == 0:
         log.error("%s: no tracker samples to replay", path)
-        return 2
+        return exit_codes.CONFIG
     rate = session.metadata.get("rate_hz")
     if args.cfg_source__rate_hz is None and isinstance(rate, (int, float)) and 1 <= rate <= 1000:
         cfg.source.rate_hz = float(rate)  # stages that pace by the sample rate (fusion's hold) follow the recording
@@ -124,7 +124,7 @@ def main(args: argparse.Namespace) -> int:
     wall = time.monotonic() - t0
     frames = collector.stop()
     if sup.telemetry_rows is None:
-        return code or 1
+        return code or exit_codes.FAIL
     if frames.t_pub.size > 1:
         wall = float(frames.t_pub.max() - frames.t_sample.min()) * 1e-9
     info = {"file": str(path), "samples": int(len(session.samples)), "duration_s": session.duration_s,
@@ -147,5 +147,5 @@ def main(args: argparse.Namespace) -> int:
         return code
     if not rep["budget"]["ok"]:
         log.error("latency budget exceeded: %s", ", ".join(c["budget"] for c in checks if not c["ok"]))
-        return EXIT_BUDGET
+        return exit_codes.BUDGET
     return 0

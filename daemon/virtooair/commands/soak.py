@@ -4,6 +4,8 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
+from .. import exit_codes
+
 
 def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("soak", help="long-running stability check (memory, dropped frames, latency drift)")
@@ -18,4 +20,4 @@ def main(args: argparse.Namespace) -> int:
     r = soak(args.minutes * 60.0, camera=not args.no_camera, out=args.report)
     print(format_report(r))
     print(f"wrote {args.report}")
-    return 0 if r["ok"] else 1
+    return exit_codes.OK if r["ok"] else exit_codes.FAIL

@@ -9,9 +9,10 @@ def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("stage", help="(internal) run one stage process; the supervisor uses it")
     p.add_argument("name")
     p.add_argument("--config-json", type=Path, required=True)
+    p.add_argument("--topology-json", type=Path, required=True, help="the topology the supervisor resolved")
     p.set_defaults(func=main)
 
 
 def main(args: argparse.Namespace) -> int:
     from ..stages.base import stage_main
-    return stage_main(args.name, args.config_json)
+    return stage_main(args.name, args.config_json, args.topology_json)

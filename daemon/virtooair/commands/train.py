@@ -5,6 +5,8 @@ import argparse
 import logging
 from pathlib import Path
 
+from .. import exit_codes
+
 log = logging.getLogger(__name__)
 
 
@@ -34,12 +36,12 @@ def _run_ik(args: argparse.Namespace) -> int:
     unknown = [v for v in names if v not in train.VARIANTS]
     if unknown:
         log.error("unknown variant(s) %s; known: %s", unknown, ", ".join(train.VARIANTS))
-        return 2
+        return exit_codes.CONFIG
     try:
         data = dataset.load_cached(args.data, args.cache, fps=args.fps)
     except FileNotFoundError as e:
         log.error("%s", e)
-        return 2
+        return exit_codes.CONFIG
     skipped = data.meta.get("skipped", [])
     log.info("data: %d frames, %d motions, %d files skipped", len(data), len(data.motion_ids), len(skipped))
     ship = Path(args.models) if args.models else None     # Path("") would be "." (the cwd)

@@ -35,6 +35,7 @@ from pathlib import Path
 
 import numpy as np
 
+from .. import exit_codes
 from ..core import fk, quat, smpl
 from ..legs import extrinsics, solver
 from ..legs import synthetic as syn
@@ -273,13 +274,13 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 def main(args: argparse.Namespace) -> int:
     if not Path(args.data).is_dir():
         print(f"eval legs: mocap folder {args.data} does not exist (pass --data DIR)")
-        return 2
+        return exit_codes.CONFIG
     t0 = time.perf_counter()
     noise = None if args.noise == "none" else syn.NoiseModel()
     summary = run(cmu_sequences(Path(args.data), args.limit), seed=args.seed, noise=noise)
     if summary["motions"] == 0:
         print(f"eval legs: no usable test-subject motions under {args.data}")
-        return 1
+        return exit_codes.FAIL
     summary["noise"] = args.noise
     summary["seconds"] = round(time.perf_counter() - t0, 1)
     print(format_table(summary))

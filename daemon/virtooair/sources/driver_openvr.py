@@ -122,6 +122,18 @@ class OpenVRSource(TrackerSource):
         self._event = None
         self._rescan = True
 
+    @classmethod
+    def from_config(cls, cfg: Any) -> "OpenVRSource":
+        cal, path = load_user_calibration(cfg)
+        return cls(rate_hz=cfg.source.rate_hz, trackers=cfg.source.openvr.trackers, calibration=cal,
+                   calibration_path=path, live_calibration=cfg.calibration.live, user=cfg.daemon.user,
+                   retry_max_s=cfg.source.openvr.retry_max_s)
+
+    @classmethod
+    def session_metadata(cls, cfg: Any) -> dict:
+        trackers = cfg.source.openvr.trackers
+        return {"devices": {"trackers": list(trackers)}} if trackers else {}
+
     # ---- connection -----------------------------------------------------------------
     def _once(self, key: str, level: int, msg: str, *args: object) -> None:
         if key not in self._logged:

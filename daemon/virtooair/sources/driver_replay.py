@@ -32,7 +32,6 @@ def resolve(file: str) -> Path:
 
 class ReplaySource(TrackerSource):
     name = "replay"
-    self_timed = True
 
     def __init__(self, session: Session, speed: float = 1.0, loop: bool = False) -> None:
         if len(session.samples) == 0:
@@ -59,6 +58,10 @@ class ReplaySource(TrackerSource):
             return cls(load(resolve(r.file)), r.speed, r.loop)
         except SessionError as e:
             raise StageConfigError(f"source.replay.file: {e}") from None
+
+    @classmethod
+    def session_metadata(cls, cfg) -> dict:
+        return {"replayed_from": Path(cfg.source.replay.file).name}
 
     @property
     def lossless(self) -> bool:

@@ -45,14 +45,15 @@ class SessionCamera(CameraSource):
         self._seen = 0
 
     @classmethod
-    def from_config(cls, cfg) -> "SessionCamera":
+    def from_config(cls, cfg, consumers: list[str]) -> "SessionCamera":
+        """``consumers``: the stages reading the camera ring, which a lossless replay waits for."""
         lossless = cfg.source.replay.speed == 0
         cam = cls(cfg.source.replay.file, cfg.daemon.instance, lossless)
-        if lossless:
+        if lossless and consumers:
             from ..shm.telemetry import Telemetry
-            from ..stages.timed import Progress, camera_consumers
+            from ..stages.timed import Progress
             cam._tel = Telemetry.attach(segment_name(cfg.daemon.instance, "telemetry"))
-            cam.consumers_done = Progress(cam._tel, camera_consumers(cfg)).done
+            cam.consumers_done = Progress(cam._tel, consumers).done
         return cam
 
     def open(self) -> bool:

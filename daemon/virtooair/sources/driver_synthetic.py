@@ -62,6 +62,15 @@ class SyntheticSource(TrackerSource):
         self._n = 0
         self._chunk = self._prepare(0)
 
+    @classmethod
+    def from_config(cls, cfg) -> "SyntheticSource":
+        return cls(seed=cfg.source.synthetic.seed, rate_hz=cfg.source.rate_hz,
+                   ground_truth=cfg.source.synthetic.ground_truth)
+
+    @classmethod
+    def session_metadata(cls, cfg) -> dict:
+        return {"devices": {"synthetic_seed": cfg.source.synthetic.seed}}
+
     def _prepare(self, n0: int) -> np.ndarray:
         # Bodies are computed ahead, a chunk at a time, off the latency path: reading a
         # sample then costs a copy, as reading a real tracker does.  Motion time of tick

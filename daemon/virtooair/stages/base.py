@@ -1,10 +1,13 @@
 """What every stage process shares: start-up, rings, telemetry, stopping.
 
-The supervisor runs each stage as ``python -m virtooair stage NAME --config-json F``.
-A stage subclass implements ``run()``: loop until ``self.stopping``, waiting on its
-input ring (never spinning), writing its output ring, updating its telemetry row.
-Exit codes: 0 clean stop, 2 configuration problem (the supervisor then stops the
-daemon instead of restarting forever), anything else is a crash and gets restarted.
+The supervisor runs each stage as ``python -m virtooair stage NAME --config-json F
+--topology-json T`` and the stage gets the topology the supervisor resolved
+(``self.topology``, its own ``self.spec``).  A stage subclass implements ``run()``:
+loop until ``self.stopping``, waiting on its input ring (never spinning), writing its
+output ring, updating its telemetry row.  Exit codes (``exit_codes``): OK clean stop,
+CONFIG configuration problem (the supervisor then stops the daemon instead of
+restarting forever), FINISHED a finite stage is done, anything else is a crash and
+gets restarted.
 """
 from __future__ import annotations
 
@@ -18,26 +21,26 @@ import time
 from pathlib import Path
 
 from .. import config as config_mod
-from .. import pipeline
+from .. import exit_codes
+from ..pipeline import StageSpec, Topology
 from ..shm.ring import Ring, RingError, segment_name
 from ..shm.telemetry import StageStats, Telemetry
 
-EXIT_CONFIG = 2
-EXIT_FINISHED = 10
-"""A finite stage is done (end of a replay, recording duration reached): the supervisor stops the daemon."""
 _PR_SET_PDEATHSIG = 1
 
 
 class StageConfigError(RuntimeError):
-    """The stage cannot run with this configuration (exit code 2)."""
+    """The stage cannot run with this configuration (exit code CONFIG)."""
 
 
 class Stage:
     name = "?"
 
-    def __init__(self, cfg: config_mod.Config, stats: StageStats) -> None:
+    def __init__(self, cfg: config_mod.Config, stats: StageStats, topology: Topology) -> None:
         self.cfg = cfg
         self.stats = stats
+        self.topology = topology
+        self.spec: StageSpec = topology.stage(self.name)
         self.log = logging.getLogger(f"virtooair.stage.{self.name}")
         self._stop = False
         self._parent = os.getppid()
@@ -52,7 +55,7 @@ class Stage:
         self._stop = True
 
     def ring(self, name: str) -> Ring:
-        spec = next((r for r in pipeline.rings(self.cfg) if r.name == name), None)
+        spec = self.topology.ring(name)
         if spec is None:
             raise StageConfigError(f"ring {name!r} is not part of this configuration")
         r = Ring.attach(segment_name(self.cfg.daemon.instance, name), spec.dtype, timeout_s=5.0)
@@ -75,31 +78,32 @@ def _die_with_parent() -> None:
         pass
 
 
-def stage_main(name: str, config_json: Path) -> int:
+def stage_main(name: str, config_json: Path, topology_json: Path) -> int:
     """Entry point of a stage process."""
     _die_with_parent()
     log = logging.getLogger(f"virtooair.stage.{name}")
     try:
         cfg = config_mod.from_dict(json.loads(Path(config_json).read_text()))
-        spec = pipeline.stage_spec(cfg, name)
+        topology = Topology.from_json(cfg, Path(topology_json).read_text())
+        spec = topology.stage(name)
         tel = Telemetry.attach(segment_name(cfg.daemon.instance, "telemetry"))
-    except (OSError, ValueError, KeyError) as e:
+    except (OSError, ValueError, KeyError, TypeError) as e:
         log.error("cannot start: %s", e)
-        return EXIT_CONFIG
+        return exit_codes.CONFIG
     stats = tel.stage(name)
     stage: Stage | None = None
     try:
-        stage = spec.load()(cfg, stats)
+        stage = spec.load()(cfg, stats, topology)
         signal.signal(signal.SIGTERM, stage.request_stop)
         signal.signal(signal.SIGINT, stage.request_stop)
         stats.heartbeat()
         return int(stage.run() or 0)
     except StageConfigError as e:
         log.error("%s", e)
-        return EXIT_CONFIG
+        return exit_codes.CONFIG
     except RingError as e:
         log.error("%s", e)
-        return 1
+        return exit_codes.FAIL
     finally:
         if stage is not None:
             stage.close()

@@ -17,7 +17,9 @@ from ..sources.camera_base import CameraSettings, CameraSource, CameraState
 from .base import Stage, StageConfigError, lower_priority
 
 
-def make_camera(cfg) -> CameraSource:
+def make_camera(cfg, consumers: list[str] | None = None) -> CameraSource:
+    """The configured camera.  ``consumers``: the stages reading the camera ring (a
+    lossless session replay waits for them frame by frame); None outside a daemon."""
     c = cfg.camera
     if c.source == "v4l2":
         from ..sources.driver_camera import V4L2Camera
@@ -35,7 +37,7 @@ def make_camera(cfg) -> CameraSource:
         return VideoFileSource(c.video_path, loop=c.video_loop, realtime=True)
     if c.source == "session":
         from ..sources.driver_session_camera import SessionCamera
-        return SessionCamera.from_config(cfg)
+        return SessionCamera.from_config(cfg, consumers or [])
     raise StageConfigError(f"camera.source {c.source!r} is not available")
 
 
@@ -44,7 +46,7 @@ class CameraStage(Stage):
 
     def run(self) -> int:
         lower_priority(self.cfg.camera.nice)
-        src = make_camera(self.cfg)
+        src = make_camera(self.cfg, self.topology.readers("camera"))
         out = self.ring("camera")
         h, w = self.cfg.camera.height, self.cfg.camera.width
         src.open()

@@ -8,7 +8,6 @@ import time
 
 import numpy as np
 
-from .. import pipeline
 from ..fusion.inputs import make_input
 from ..fusion.lower_body import LowerBodyFuser
 from ..fusion.compose import ComposedPose
@@ -58,7 +57,7 @@ class FusionStage(Stage):
                                 allow_ips=p.allow_ips)
         except BindError as e:
             raise StageConfigError(str(e)) from None
-        spec = pipeline.stage_spec(self.cfg, self.name)
+        spec = self.spec
         rings = {name: self.ring(name) for name in spec.reads}
         source = make_input(rings)
         lower = LowerBodyFuser(self.cfg.fusion, rings.get("legs"))

@@ -13,22 +13,20 @@ from pathlib import Path
 import numpy as np
 
 from .. import config as config_mod
+from .. import exit_codes
 from ..session.writer import RecordingError, SessionWriter
-from .base import EXIT_FINISHED, Stage, StageConfigError
+from ..sources import registry
+from .base import Stage, StageConfigError
 
 
 def session_metadata(cfg: config_mod.Config) -> dict:
-    """Device metadata known from the configuration (serials etc. come with the samples' roles)."""
-    meta = {"source": cfg.source.kind, "rate_hz": cfg.source.rate_hz, "user": cfg.daemon.user,
-            "devices": {"slots": ["hmd", "left_controller", "right_controller"]}}
-    if cfg.source.kind == "synthetic":
-        meta["devices"]["synthetic_seed"] = cfg.source.synthetic.seed
-    trackers = getattr(getattr(cfg.source, "openvr", None), "trackers", None)
-    if cfg.source.kind == "openvr" and trackers:
-        meta["devices"]["trackers"] = list(trackers)
-    if cfg.source.kind == "replay":
-        meta["replayed_from"] = Path(cfg.source.replay.file).name
-    return meta
+    """Device metadata known from the configuration (serials etc. come with the samples' roles);
+    the source adds its own (``TrackerSource.session_metadata``)."""
+    devices = {"slots": ["hmd", "left_controller", "right_controller"]}
+    own = dict(registry.of(cfg).load().session_metadata(cfg))
+    devices.update(own.pop("devices", {}))
+    return {"source": cfg.source.kind, "rate_hz": cfg.source.rate_hz, "user": cfg.daemon.user,
+            "devices": devices, **own}
 
 
 _PRIVATE = ("secret", "key", "allow_ips", "password", "token")
@@ -67,7 +65,7 @@ class RecorderStage(Stage):
     def run(self) -> int:
         rc = self.cfg.record
         tracker = self.ring("tracker")
-        camera = self.ring("camera") if "camera" in self.spec_reads() else None
+        camera = self.ring("camera") if "camera" in self.spec.reads else None
         try:
             w: SessionWriter | None = SessionWriter(self._path(), session_metadata(self.cfg), fsync=rc.fsync,
                                                     overwrite=rc.overwrite)
@@ -108,15 +106,11 @@ class RecorderStage(Stage):
                         self._guard(w, lambda: w.close("duration reached"))
                         self.log.info("recorded %d tracker samples, %d camera frames (%d bytes) to %s",
                                       counts["tracker"], counts["camera"], counts["bytes"], w.path)
-                    return EXIT_FINISHED
+                    return exit_codes.FINISHED
         finally:
             if w is not None and not w.closed:
                 self._guard(w, lambda: w.close("stopped"))
         return 0
-
-    def spec_reads(self) -> tuple[str, ...]:
-        from .. import pipeline
-        return pipeline.stage_spec(self.cfg, self.name).reads
 
     def _sample(self, w: SessionWriter, rec: np.ndarray, calib: tuple[float, float] | None) -> None:
         now = (float(rec["arm_span"]), float(rec["head_height"]))

@@ -18,40 +18,25 @@ and counts an error instead of hanging.
 
 Before the first sample it waits until every consumer runs its main loop, plus a
 short lead-in so subscribers that connect at start-up see the first frame; at the end
-it waits for the last frame to be published and exits with EXIT_FINISHED.
+it waits for the last frame to be published and exits with FINISHED.  Which stages
+are downstream comes from the topology the stage was given (``Topology.downstream``,
+``Topology.readers``).
 """
 from __future__ import annotations
 
 import time
 
+from .. import exit_codes
 from ..shm.ring import segment_name
 from ..shm.telemetry import COUNTERS, State, Telemetry
-from .base import EXIT_FINISHED, Stage, sleep_until
+from ..sources.base import TimedSource
+from .base import Stage, sleep_until
 
 LEAD_IN_S = 0.5
 START_TIMEOUT_S = 20.0
 GATE_TIMEOUT_S = 1.0
 _POLL_S = 50e-6
 _PUB, _OUT, _OVR, _DROP = (COUNTERS.index(c) for c in ("published", "frames_out", "overruns", "dropped"))
-
-
-def downstream(cfg) -> list[str]:
-    """Stages fed (transitively) by the tracker ring, one item per sample.  Stages reading
-    the camera ring go at the camera's pace and are gated separately (``camera_consumers``)."""
-    from .. import pipeline
-    specs = [s for s in pipeline.stages(cfg) if s.name not in ("tracking", "recorder") and "camera" not in s.reads]
-    fed, out = {"tracker"}, []
-    for _ in specs:
-        for s in specs:
-            if s.name not in out and fed & set(s.reads):
-                out.append(s.name)
-                fed |= set(s.writes)
-    return out
-
-
-def camera_consumers(cfg) -> list[str]:
-    from .. import pipeline
-    return [s.name for s in pipeline.stages(cfg) if "camera" in s.reads and s.name != "recorder"]
 
 
 class Progress:
@@ -131,13 +116,13 @@ def _sleep_interruptible(stage: Stage, due_ns: int) -> None:
             return
 
 
-def run_timed(stage: Stage, source, out) -> int:
+def run_timed(stage: Stage, source: TimedSource, out) -> int:
     tel = Telemetry.attach(segment_name(stage.cfg.daemon.instance, "telemetry"))
     try:
-        down = downstream(stage.cfg)
-        cams = camera_consumers(stage.cfg)
+        down = stage.topology.downstream("tracker")
+        cams = stage.topology.readers("camera")
         names = down
-        _wait_consumers(stage, tel, names + cams + (["camera"] if cams else []))
+        _wait_consumers(stage, tel, names + cams + (stage.topology.writers("camera") if cams else []))
         prog = Progress(tel, down)
         cam_prog = Progress(tel, cams) if cams and source.lossless else None
         source.start(time.monotonic_ns())
@@ -163,10 +148,10 @@ def run_timed(stage: Stage, source, out) -> int:
                 stage.stats.observe("stage", (time.monotonic_ns() - int(rec["t_sample"])) * 1e-9)
             stage.stats.heartbeat()
         if stage.stopping:
-            return 0
+            return exit_codes.OK
         if names:
             _wait_done(stage, prog, written)  # let the last frames go out
         stage.log.info("replay finished: %d samples injected", written)
-        return EXIT_FINISHED
+        return exit_codes.FINISHED
     finally:
         tel.close()

@@ -1,28 +1,22 @@
-"""Tracking stage: ticks the configured source at ``source.rate_hz`` into the tracker ring."""
+"""Tracking stage: ticks the configured source at ``source.rate_hz`` into the tracker ring
+(a ``TimedSource`` keeps its own timing instead, ``stages/timed.py``)."""
 from __future__ import annotations
 
 import time
 
-from ..sources.base import TrackerSource
-from .base import EXIT_FINISHED, Stage, StageConfigError, sleep_until
+from .. import exit_codes
+from ..sources import registry
+from ..sources.base import TimedSource, TrackerSource
+from .base import Stage, StageConfigError, sleep_until
 
 
 def make_source(cfg) -> TrackerSource:
-    kind = cfg.source.kind
-    if kind == "synthetic":
-        from ..sources.driver_synthetic import SyntheticSource
-        return SyntheticSource(seed=cfg.source.synthetic.seed, rate_hz=cfg.source.rate_hz,
-                               ground_truth=cfg.source.synthetic.ground_truth)
-    if kind == "openvr":
-        from ..sources.driver_openvr import OpenVRSource, load_user_calibration
-        cal, path = load_user_calibration(cfg)
-        return OpenVRSource(rate_hz=cfg.source.rate_hz, trackers=cfg.source.openvr.trackers, calibration=cal,
-                            calibration_path=path, live_calibration=cfg.calibration.live, user=cfg.daemon.user,
-                            retry_max_s=cfg.source.openvr.retry_max_s)
-    if kind == "replay":
-        from ..sources.driver_replay import ReplaySource
-        return ReplaySource.from_config(cfg)
-    raise StageConfigError(f"source.kind {kind!r} is not available in this build")
+    """The configured source, built by its registry entry."""
+    try:
+        entry = registry.of(cfg)
+    except registry.UnknownSource as e:
+        raise StageConfigError(str(e)) from None
+    return entry.build(cfg)
 
 
 class TrackingStage(Stage):
@@ -32,7 +26,7 @@ class TrackingStage(Stage):
         source = make_source(self.cfg)
         source.open()
         out = self.ring("tracker")
-        if getattr(source, "self_timed", False):  # a replay keeps the recording's own timing
+        if isinstance(source, TimedSource):  # a replay keeps the recording's own timing
             from .timed import run_timed
             try:
                 return run_timed(self, source, out)
@@ -58,4 +52,4 @@ class TrackingStage(Stage):
                 source.idle()
         finally:
             source.close()
-        return EXIT_FINISHED if source.finished else 0
+        return exit_codes.FINISHED if source.finished else exit_codes.OK

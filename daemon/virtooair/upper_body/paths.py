@@ -1,4 +1,4 @@
-"""Where the upper-body model lives (kept import-light: the pipeline topology needs it)."""
+"""Where the upper-body model lives (kept import-light: the pipeline topology and `doctor` need it)."""
 from __future__ import annotations
 
 import os
@@ -16,14 +16,3 @@ def model_path(configured: str) -> Path:
     p = Path(configured).expanduser()
     return p if p.is_absolute() or p.parent != Path(".") else models_dir() / p
 
-
-def stage_enabled(cfg) -> bool:
-    """The upper-body stage runs when enabled and, for sources that carry ground truth
-    (synthetic, replay), only when its model exists — they publish the ground truth
-    without it.  With live hardware (openvr) a missing model is an error the stage reports."""
-    ub = cfg.upper_body
-    if not ub.enabled:
-        return False
-    if cfg.source.kind in ("synthetic", "replay"):
-        return model_path(ub.model).is_file()
-    return True
