@@ -7,12 +7,13 @@ from pathlib import Path
 from typing import Any
 
 from .. import config, exit_codes
+from ..sources import registry
 
 log = logging.getLogger("virtooair")
 
 # flag -> (dotted config key, type, help)
 FLAGS: dict[str, tuple[str, type, str]] = {
-    "--source": ("source.kind", str, "tracking source: synthetic | openvr | replay"),
+    "--source": ("source.kind", str, "tracking source: " + " | ".join(registry.kinds())),
     "--rate": ("source.rate_hz", float, "tracker sample rate (Hz)"),
     "--seed": ("source.synthetic.seed", int, "seed of the synthetic motion"),
     "--zmq-host": ("publish.host", str, "address the ZeroMQ publisher binds"),
