@@ -2,7 +2,6 @@
 import shutil
 
 import pytest
-
 from virtooair import config, pipeline
 from virtooair.upper_body import paths
 

@@ -5,7 +5,6 @@ import typing
 
 import numpy as np
 import pytest
-
 from virtooair import config, exit_codes, pipeline
 from virtooair.shm import layouts
 from virtooair.shm.ring import Ring, segment_name

@@ -10,7 +10,10 @@ from __future__ import annotations
 
 import importlib
 from dataclasses import dataclass
-from typing import Any
+from typing import TYPE_CHECKING, Any
+
+if TYPE_CHECKING:
+    from .base import TrackerSource
 
 
 class UnknownSource(KeyError):
@@ -42,12 +45,12 @@ class SourceKind:
         """Reads real devices worn by the user (their calibration matters)."""
         return self.runtime is not None
 
-    def load(self) -> type:
+    def load(self) -> type[TrackerSource]:
         mod, cls = self.target.split(":")
         return getattr(importlib.import_module(mod), cls)
 
-    def build(self, cfg: Any) -> Any:
-        """The source for this configuration (a TrackerSource)."""
+    def build(self, cfg: Any) -> TrackerSource:
+        """The source for this configuration."""
         return self.load().from_config(cfg)
 
 
