@@ -18,6 +18,7 @@ from types import ModuleType
 from typing import Any
 
 from . import calibration as calib
+from . import exit_codes
 from .pipeline import upper_body_runs
 from .sources import registry
 from .sources.driver_openvr import captured_stderr
@@ -265,4 +266,4 @@ def run_all(cfg: Any) -> list[Finding]:
 
 
 def exit_code(findings: list[Finding]) -> int:
-    return 1 if any(f.required and f.status == FAIL for f in findings) else 0
+    return exit_codes.FAIL if any(f.required and f.status == FAIL for f in findings) else exit_codes.OK
