@@ -4,6 +4,14 @@ Loaded from a TOML file (every key optional; defaults below are the documented
 defaults, `virtooair run --print-config` shows them), then CLI overrides.  Validation
 is strict: an unknown key, a wrong type or a value out of range raises ``ConfigError``
 naming the key, which the CLI turns into exit code 2.
+
+Each field declares its own limits in its type, so a field and its bounds cannot drift
+apart: a choice is a ``Literal[...]`` and a range is ``Annotated[int | float, Range(lo,
+hi)]``.  ``Annotated`` (rather than ``field(metadata=...)``) keeps the bound beside the
+type on the same line and is invisible to type checkers, which see a plain number.
+``validate`` reads both generically; only checks that involve several keys or the
+filesystem (remote binds, auth files, paths) are written out below.  A key that moved
+to another section is listed in ``_MOVED`` and names its new place.
 """
 from __future__ import annotations
 
@@ -13,11 +21,20 @@ import re
 import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, get_args, get_origin, get_type_hints
+from typing import Annotated, Any, Literal, get_args, get_origin, get_type_hints
 
 
 class ConfigError(ValueError):
     """Bad configuration; the message names the key."""
+
+
+@dataclass(frozen=True)
+class Range:
+    """Inclusive bounds of a numeric field, declared in its ``Annotated`` type."""
+    lo: float
+    hi: float
+
+
 
 
 @dataclass
@@ -43,7 +60,7 @@ class OpenVRConfig:
     trackers: list[str] = field(default_factory=list)
     """Vive trackers by serial number: "SERIAL=role", role one of hip, left_foot, right_foot,
     chest, left_elbow, right_elbow, left_knee, right_knee, camera (`virtooair doctor` lists serials)."""
-    retry_max_s: float = 10.0
+    retry_max_s: Annotated[float, Range(0.5, 600.0)] = 10.0
     """SteamVR not running: reconnect attempts back off from 0.5 s up to this."""
 
 
@@ -62,11 +79,9 @@ class UpperBodyConfig:
     runs when the model file exists; with openvr a missing model stops the daemon (exit 2)."""
     model: str = "ik_upper.onnx"
     """ONNX model; a relative path is looked up in $VIRTOOAIR_MODELS, else the repository's models/."""
-    ccd_tol_mm: float = 0.5
-    ccd_max_iter: int = 40
-    hold_decay_s: float = 0.5
-    """Held pose (bad input): confidence decays as exp(-t / hold_decay_s)."""
-    prewarm_lead_ms: float = 1.0
+    ccd_tol_mm: Annotated[float, Range(0.01, 50.0)] = 0.5
+    ccd_max_iter: Annotated[int, Range(1, 1000)] = 40
+    prewarm_lead_ms: Annotated[float, Range(0.0, 20.0)] = 1.0
     """Re-run the solve on the previous sample this long before the next is due, so the real
     one finds warm caches (0 = off)."""
 
@@ -75,7 +90,7 @@ class UpperBodyConfig:
 class ReplayConfig:
     file: str = ""
     """Session file (proto/session_v1.md) that source.kind = "replay" plays; "demo" = the embedded demo."""
-    speed: float = 1.0
+    speed: Annotated[float, Range(0.0, 1000.0)] = 1.0
     """1 = the recording's own timing, N = N times faster, 0 = as fast as the stages go (lossless)."""
     loop: bool = False
 
@@ -84,29 +99,30 @@ class ReplayConfig:
 class RecordConfig:
     file: str = ""
     """Record every tracker sample (and camera frame) to this session file; "" = off."""
-    duration_s: float = 0.0
+    duration_s: Annotated[float, Range(0.0, 7 * 86400.0)] = 0.0
     """Stop the daemon after recording this long; 0 = until stopped."""
-    fsync: str = "interval"
+    fsync: Literal["chunk", "interval", "never"] = "interval"
     """chunk | interval (at most 1/s) | never; a clean stop always fsyncs."""
     overwrite: bool = False
-    camera_codec: str = "jpeg"
+    camera_codec: Literal["jpeg", "png"] = "jpeg"
     """jpeg | png (lossless)."""
-    jpeg_quality: int = 90
+    jpeg_quality: Annotated[int, Range(1, 100)] = 90
 
 
 @dataclass
 class CameraConfig:
     enabled: bool = False
     """Run the camera and legs stages (a webcam pointed at the user drives the legs)."""
-    source: str = "v4l2"
-    """v4l2 (a webcam) | video (a file, for tests and demos)."""
+    source: Literal["v4l2", "video", "session"] = "v4l2"
+    """v4l2 (a webcam) | video (a file, for tests and demos) | session (the camera frames
+    of source.replay.file)."""
     device: str = "0"
     """/dev/videoN, /dev/v4l/by-id/..., or an index."""
-    width: int = 640
-    height: int = 480
-    fps: float = 30.0
+    width: Annotated[int, Range(16, 4096)] = 640
+    height: Annotated[int, Range(16, 4096)] = 480
+    fps: Annotated[float, Range(1.0, 480.0)] = 30.0
     fourcc: str = "MJPG"
-    buffer_size: int = 1
+    buffer_size: Annotated[int, Range(1, 16)] = 1
     """Frames queued in the driver; 1 = lowest latency."""
     exposure: float = -1.0
     """-1 = auto; else the driver's exposure_absolute units."""
@@ -114,57 +130,65 @@ class CameraConfig:
     """-1 = autofocus; else the driver's focus units."""
     video_path: str = ""
     video_loop: bool = True
-    background: str = "adaptive"
-    """adaptive (MOG2, learns while running) | recorded (background_file) | startup (the
-    first ``startup_background_s`` of frames, nobody in view) | none."""
-    startup_background_s: float = 2.0
-    background_file: str = ""
-    """Empty-scene model from `virtooair camera background` (used when it exists)."""
+    nice: Annotated[int, Range(0, 19)] = 10
+    """Niceness added to the camera process: the 90 Hz headset path preempts it instead
+    of queueing behind it (0 = same priority)."""
+    slots: Annotated[int, Range(2, 64)] = 4
+
+
+@dataclass
+class LegsConfig:
+    """The legs stage: the pose model that turns camera frames into leg rotations."""
     model_dir: str = ""
     """Directory of pose_detection.onnx and pose_landmark_full.onnx; "" = the repository's models/."""
-    threads: int = 1
-    """onnxruntime intra-op threads of the legs stage."""
-    nice: int = 10
-    """Niceness added to the camera and legs processes: the 90 Hz headset path preempts
-    the 30 fps pose model instead of queueing behind it (0 = same priority)."""
-    slots: int = 4
+    threads: Annotated[int, Range(1, 16)] = 1
+    """onnxruntime intra-op threads of the pose model."""
+    nice: Annotated[int, Range(0, 19)] = 10
+    """Niceness added to the legs process: the 90 Hz headset path preempts the 30 fps
+    pose model instead of queueing behind it (0 = same priority)."""
+    background: Literal["adaptive", "recorded", "startup", "none"] = "adaptive"
+    """adaptive (MOG2, learns while running) | recorded (background_file) | startup (the
+    first ``startup_background_s`` of frames, nobody in view) | none."""
+    startup_background_s: Annotated[float, Range(0.2, 60.0)] = 2.0
+    background_file: str = ""
+    """Empty-scene model from `virtooair camera background` (used when it exists)."""
 
 
 @dataclass
 class FusionConfig:
-    floor_y: float = 0.0
+    floor_y: Annotated[float, Range(-5.0, 5.0)] = 0.0
     """Floor height in the standing universe (m)."""
     ground_feet: bool = True
     """Foot-contact IK: planted feet do not slide, no foot goes through the floor."""
-    legs_max_age_s: float = 0.25
+    legs_max_age_s: Annotated[float, Range(0.01, 5.0)] = 0.25
     """Camera legs older than this count as lost."""
-    legs_min_confidence: float = 0.3
-    legs_blend_s: float = 0.5
+    legs_min_confidence: Annotated[float, Range(0.0, 1.0)] = 0.3
+    legs_blend_s: Annotated[float, Range(0.0, 5.0)] = 0.5
     """Lost legs blend to a standing pose (and found ones back) within this time."""
     pelvis_from_camera: bool = True
     """Tilt the pelvis so the hips hang where the calibrated camera sees them (fusion.pelvis)."""
-    predict_alpha: float = 0.6
+    predict_alpha: Annotated[float, Range(0.01, 1.0)] = 0.6
     """Alpha-beta filter of the camera joints (fusion.predict): rotation gain ..."""
-    predict_beta: float = 0.02
+    predict_beta: Annotated[float, Range(0.0, 1.0)] = 0.02
     """... and angular-velocity gain (small: velocities of noisy 30 Hz estimates do not
     extrapolate 40-70 ms well); a still joint's noise variance falls to 43 %."""
-    predict_horizon_s: float = 0.1
+    predict_horizon_s: Annotated[float, Range(0.0, 0.5)] = 0.1
     """Camera joints are extrapolated to the tracker sample's time, at most this far."""
     hold_publish: bool = True
     """When input stops (a stage restarting, a stalled source), keep publishing the last
     pose at the sample rate, flagged STALE_INPUT | DEGRADED, joints HELD."""
-    hold_decay_s: float = 0.5
-    """Confidence of a held pose decays as exp(-age / hold_decay_s)."""
-    prewarm_lead_ms: float = 3.0
+    hold_decay_s: Annotated[float, Range(0.01, 60.0)] = 0.5
+    """Confidence of a held pose (fusion's when input stops, the upper body's on bad input)
+    decays as exp(-age / hold_decay_s)."""
+    prewarm_lead_ms: Annotated[float, Range(0.0, 20.0)] = 3.0
     """Warm the composition and encoder this long before the next input is due (0 = off);
     earlier than upper_body's, so the two never compete for the CPU."""
 
 
 @dataclass
 class SourceConfig:
-    kind: str = "synthetic"
-    """synthetic | openvr | replay"""
-    rate_hz: float = 90.0
+    kind: Literal["synthetic", "openvr", "replay"] = "synthetic"
+    rate_hz: Annotated[float, Range(1.0, 1000.0)] = 90.0
     """Tracker sample rate."""
     synthetic: SyntheticConfig = field(default_factory=SyntheticConfig)
     replay: ReplayConfig = field(default_factory=ReplayConfig)
@@ -174,13 +198,13 @@ class SourceConfig:
 @dataclass
 class PublishConfig:
     host: str = "127.0.0.1"
-    port: int = 5556
-    send_hwm: int = 8
+    port: Annotated[int, Range(1, 65535)] = 5556
+    send_hwm: Annotated[int, Range(1, 100000)] = 8
     """ZeroMQ send high-water mark (messages): a slow subscriber loses frames, never blocks us."""
-    status_hz: float = 1.0
+    status_hz: Annotated[float, Range(0.0, 100.0)] = 1.0
     allow_remote: bool = False
     """Must be true to bind to a non-loopback address (which then also needs ``auth``)."""
-    auth: str = "none"
+    auth: Literal["none", "curve", "ip"] = "none"
     """none | curve | ip.  curve: CURVE encryption + client public keys from
     ``curve_clients_dir`` (daemon-to-daemon, relays); ip: NULL mechanism with a ZAP IP
     allow-list (clients that cannot do CURVE, e.g. the Unity package)."""
@@ -196,23 +220,34 @@ class PublishConfig:
 class MetricsConfig:
     enabled: bool = True
     host: str = "127.0.0.1"
-    port: int = 9108
+    port: Annotated[int, Range(1, 65535)] = 9108
+    allow_remote: bool = False
+    """Must be true to serve /metrics on a non-loopback address (independent of
+    publish.allow_remote); a remote endpoint also needs TLS and client authentication."""
+    tls_cert_file: str = ""
+    """PEM certificate (chain) of the endpoint; with ``tls_key_file`` /metrics is HTTPS."""
+    tls_key_file: str = ""
+    tls_client_ca_file: str = ""
+    """PEM CA bundle: only scrapers with a client certificate it signed are served (mutual TLS)."""
+    basic_auth_file: str = ""
+    """One line ``user:pbkdf2_sha256$iterations$salt_hex$hash_hex`` (made by
+    ``virtooair.metrics.hash_password``): scrapers must send that user and password."""
 
 
 @dataclass
 class RingsConfig:
-    tracker_slots: int = 256
-    pose_slots: int = 256
+    tracker_slots: Annotated[int, Range(4, 1 << 16)] = 256
+    pose_slots: Annotated[int, Range(4, 1 << 16)] = 256
 
 
 @dataclass
 class SupervisorConfig:
-    restart_backoff_s: float = 0.2
+    restart_backoff_s: Annotated[float, Range(0.0, 60.0)] = 0.2
     """First restart delay; doubles per consecutive crash."""
-    restart_backoff_max_s: float = 5.0
-    stable_after_s: float = 10.0
+    restart_backoff_max_s: Annotated[float, Range(0.0, 600.0)] = 5.0
+    stable_after_s: Annotated[float, Range(0.0, 3600.0)] = 10.0
     """A stage running this long resets its backoff."""
-    stop_timeout_s: float = 1.5
+    stop_timeout_s: Annotated[float, Range(0.1, 10.0)] = 1.5
     """SIGTERM -> SIGKILL grace for stage processes."""
 
 
@@ -228,52 +263,15 @@ class Config:
     calibration: CalibrationConfig = field(default_factory=CalibrationConfig)
     upper_body: UpperBodyConfig = field(default_factory=UpperBodyConfig)
     camera: CameraConfig = field(default_factory=CameraConfig)
+    legs: LegsConfig = field(default_factory=LegsConfig)
     fusion: FusionConfig = field(default_factory=FusionConfig)
 
 
-_RANGES: dict[str, tuple[float, float]] = {
-    "source.rate_hz": (1.0, 1000.0),
-    "publish.port": (1, 65535),
-    "publish.send_hwm": (1, 100000),
-    "publish.status_hz": (0.0, 100.0),
-    "metrics.port": (1, 65535),
-    "rings.tracker_slots": (4, 1 << 16),
-    "rings.pose_slots": (4, 1 << 16),
-    "supervisor.restart_backoff_s": (0.0, 60.0),
-    "supervisor.restart_backoff_max_s": (0.0, 600.0),
-    "supervisor.stable_after_s": (0.0, 3600.0),
-    "supervisor.stop_timeout_s": (0.1, 10.0),
-    "camera.width": (16, 4096),
-    "camera.height": (16, 4096),
-    "camera.fps": (1.0, 480.0),
-    "camera.buffer_size": (1, 16),
-    "camera.threads": (1, 16),
-    "camera.nice": (0, 19),
-    "camera.slots": (2, 64),
-    "camera.startup_background_s": (0.2, 60.0),
-    "fusion.floor_y": (-5.0, 5.0),
-    "fusion.legs_max_age_s": (0.01, 5.0),
-    "fusion.legs_min_confidence": (0.0, 1.0),
-    "fusion.legs_blend_s": (0.0, 5.0),
-    "fusion.predict_alpha": (0.01, 1.0),
-    "fusion.predict_beta": (0.0, 1.0),
-    "fusion.predict_horizon_s": (0.0, 0.5),
-    "fusion.hold_decay_s": (0.01, 60.0),
-    "fusion.prewarm_lead_ms": (0.0, 20.0),
-    "source.replay.speed": (0.0, 1000.0),
-    "record.duration_s": (0.0, 7 * 86400.0),
-    "record.jpeg_quality": (1, 100),
-    "source.openvr.retry_max_s": (0.5, 600.0),
-    "upper_body.ccd_tol_mm": (0.01, 50.0),
-    "upper_body.ccd_max_iter": (1, 1000),
-    "upper_body.hold_decay_s": (0.01, 60.0),
-    "upper_body.prewarm_lead_ms": (0.0, 20.0),
-}
-_CHOICES: dict[str, tuple[str, ...]] = {
-    "source.kind": ("synthetic", "openvr", "replay"),
-    "publish.auth": ("none", "curve", "ip"),
-    "camera.source": ("v4l2", "video", "session"),
-    "camera.background": ("adaptive", "recorded", "startup", "none"),
+# Keys that moved: an old config names its key's new place instead of "unknown key".
+_MOVED: dict[str, str] = {
+    **{f"camera.{k}": f"legs.{k}" for k in
+       ("model_dir", "threads", "background", "startup_background_s", "background_file")},
+    "upper_body.hold_decay_s": "fusion.hold_decay_s",
 }
 _INSTANCE_RE = re.compile(r"^[a-z0-9][a-z0-9-]{0,30}$")
 
@@ -281,9 +279,12 @@ _INSTANCE_RE = re.compile(r"^[a-z0-9][a-z0-9-]{0,30}$")
 def _build(cls: type, data: dict[str, Any], prefix: str) -> Any:
     if not isinstance(data, dict):
         raise ConfigError(f"{prefix.rstrip('.') or 'config'}: expected a table")
-    hints = get_type_hints(cls)
+    hints = get_type_hints(cls, include_extras=True)
     names = {f.name for f in dataclasses.fields(cls)}
     unknown = sorted(set(data) - names)
+    for name in unknown:
+        if prefix + name in _MOVED:
+            raise ConfigError(f"{prefix}{name} moved to {_MOVED[prefix + name]}")
     if unknown:
         raise ConfigError(f"unknown key {prefix}{unknown[0]}")
     kwargs = {}
@@ -299,6 +300,11 @@ def _build(cls: type, data: dict[str, Any], prefix: str) -> Any:
 
 
 def _coerce(key: str, typ: Any, val: Any) -> Any:
+    """``val`` as ``typ`` (the base type only: limits are checked by ``validate``)."""
+    if get_origin(typ) is Annotated:
+        return _coerce(key, get_args(typ)[0], val)
+    if get_origin(typ) is Literal:
+        return _coerce(key, type(get_args(typ)[0]), val)
     if typ is bool:
         if not isinstance(val, bool):
             raise ConfigError(f"{key}: expected true/false, got {val!r}")
@@ -323,47 +329,79 @@ def _coerce(key: str, typ: Any, val: Any) -> Any:
     raise ConfigError(f"{key}: unsupported type {typ}")  # pragma: no cover
 
 
-def _flatten(obj: Any, prefix: str = "") -> dict[str, Any]:
-    out: dict[str, Any] = {}
+def _check_declared(obj: Any, prefix: str = "") -> None:
+    """Every ``Literal`` choice and ``Range`` bound declared on the fields of ``obj``."""
+    hints = get_type_hints(type(obj), include_extras=True)
     for f in dataclasses.fields(obj):
-        v = getattr(obj, f.name)
-        if dataclasses.is_dataclass(v):
-            out.update(_flatten(v, prefix + f.name + "."))
-        else:
-            out[prefix + f.name] = v
-    return out
+        key, typ, val = prefix + f.name, hints[f.name], getattr(obj, f.name)
+        if dataclasses.is_dataclass(typ):
+            _check_declared(val, key + ".")
+        elif get_origin(typ) is Literal:
+            choices = get_args(typ)
+            if val not in choices:
+                raise ConfigError(f"{key}: {val!r} is not one of {', '.join(map(str, choices))}")
+        elif get_origin(typ) is Annotated:
+            for r in get_args(typ)[1:]:
+                if isinstance(r, Range) and not r.lo <= val <= r.hi:
+                    raise ConfigError(f"{key}: {val} is outside {r.lo:g}..{r.hi:g}")
+
+
+def _is_loopback(key: str, host: str) -> bool:
+    try:
+        return ipaddress.ip_address(host).is_loopback
+    except ValueError:
+        raise ConfigError(f"{key}: {host!r} is not an IP address") from None
 
 
 def validate(cfg: Config) -> Config:
-    flat = _flatten(cfg)
-    for key, (lo, hi) in _RANGES.items():
-        if not lo <= flat[key] <= hi:
-            raise ConfigError(f"{key}: {flat[key]} is outside {lo:g}..{hi:g}")
-    for key, choices in _CHOICES.items():
-        if flat[key] not in choices:
-            raise ConfigError(f"{key}: {flat[key]!r} is not one of {', '.join(choices)}")
+    _check_declared(cfg)
     if not _INSTANCE_RE.match(cfg.daemon.instance):
         raise ConfigError("daemon.instance: use 1-31 characters of a-z, 0-9 and '-'")
     if not cfg.daemon.user or len(cfg.daemon.user.encode()) > 64:
         raise ConfigError("daemon.user: must be 1-64 bytes")
-    for sect in ("publish", "metrics"):
-        host = flat[f"{sect}.host"]
-        try:
-            ip = ipaddress.ip_address(host)
-        except ValueError:
-            raise ConfigError(f"{sect}.host: {host!r} is not an IP address") from None
-        if not ip.is_loopback and not cfg.publish.allow_remote:
-            raise ConfigError(f"{sect}.host: {host} is not loopback; set publish.allow_remote = true "
-                              "to expose the daemon on the network")
+    if not _is_loopback("publish.host", cfg.publish.host) and not cfg.publish.allow_remote:
+        raise ConfigError(f"publish.host: {cfg.publish.host} is not loopback; set publish.allow_remote = true "
+                          "to expose the daemon on the network")
     _validate_auth(cfg.publish)
+    _validate_metrics(cfg.metrics)
     if cfg.metrics.enabled and cfg.metrics.port == cfg.publish.port and cfg.metrics.host == cfg.publish.host:
         raise ConfigError("metrics.port: same as publish.port")
     if cfg.supervisor.restart_backoff_max_s < cfg.supervisor.restart_backoff_s:
         raise ConfigError("supervisor.restart_backoff_max_s: smaller than restart_backoff_s")
     _validate_session(cfg)
     _validate_camera(cfg.camera)
+    _validate_legs(cfg.legs, cfg.camera.enabled)
     _validate_trackers(cfg.source.openvr.trackers)
     return cfg
+
+
+def _validate_metrics(m: MetricsConfig) -> None:
+    remote = not _is_loopback("metrics.host", m.host)
+    if remote and not m.allow_remote:
+        raise ConfigError(f"metrics.host: {m.host} is not loopback; set metrics.allow_remote = true "
+                          "(with TLS and client authentication) to serve /metrics on the network")
+    if bool(m.tls_cert_file) != bool(m.tls_key_file):
+        raise ConfigError("metrics.tls_key_file: metrics.tls_cert_file and metrics.tls_key_file go together")
+    for key in ("tls_cert_file", "tls_key_file", "tls_client_ca_file", "basic_auth_file"):
+        path = getattr(m, key)
+        if path and not Path(path).is_file():
+            raise ConfigError(f"metrics.{key}: {path} is not a file")
+    if m.tls_client_ca_file and not m.tls_cert_file:
+        raise ConfigError("metrics.tls_client_ca_file: client certificates need TLS: "
+                          "set metrics.tls_cert_file and metrics.tls_key_file")
+    if m.basic_auth_file:
+        from .metrics import BasicAuthError, read_basic_auth
+        try:
+            read_basic_auth(Path(m.basic_auth_file))
+        except BasicAuthError as e:
+            raise ConfigError(f"metrics.basic_auth_file: {e}") from None
+    if remote and m.enabled:
+        if not m.tls_cert_file:
+            raise ConfigError(f"metrics.tls_cert_file: serving /metrics on {m.host} needs TLS: set "
+                              "metrics.tls_cert_file and metrics.tls_key_file")
+        if not (m.tls_client_ca_file or m.basic_auth_file):
+            raise ConfigError(f"metrics.basic_auth_file: serving /metrics on {m.host} needs client "
+                              "authentication: set metrics.basic_auth_file or metrics.tls_client_ca_file")
 
 
 def _validate_trackers(entries: list[str]) -> None:
@@ -384,7 +422,7 @@ def _validate_trackers(entries: list[str]) -> None:
 
 
 def _validate_auth(p: PublishConfig) -> None:
-    remote = not ipaddress.ip_address(p.host).is_loopback
+    remote = not _is_loopback("publish.host", p.host)
     if remote and p.auth == "none":
         raise ConfigError(f"publish.auth: binding {p.host} needs authentication: set publish.auth = "
                           "\"curve\" (with curve_secret_key and curve_clients_dir) or \"ip\" (with allow_ips)")
@@ -415,11 +453,14 @@ def _validate_camera(c: CameraConfig) -> None:
         raise ConfigError('camera.video_path: required with camera.source = "video"')
     if c.enabled and c.source == "video" and not Path(c.video_path).is_file():
         raise ConfigError(f"camera.video_path: {c.video_path} is not a file")
-    if c.enabled and c.background == "recorded" and not Path(c.background_file).is_file():
-        raise ConfigError("camera.background_file: record the empty scene first "
-                          "(`virtooair camera background`), or use camera.background = \"adaptive\"")
-    if c.model_dir and not Path(c.model_dir).is_dir():
-        raise ConfigError(f"camera.model_dir: {c.model_dir} is not a directory")
+
+
+def _validate_legs(g: LegsConfig, camera_enabled: bool) -> None:
+    if camera_enabled and g.background == "recorded" and not Path(g.background_file).is_file():
+        raise ConfigError("legs.background_file: record the empty scene first "
+                          "(`virtooair camera background`), or use legs.background = \"adaptive\"")
+    if g.model_dir and not Path(g.model_dir).is_dir():
+        raise ConfigError(f"legs.model_dir: {g.model_dir} is not a directory")
 
 
 def _validate_session(cfg: Config) -> None:
@@ -428,13 +469,9 @@ def _validate_session(cfg: Config) -> None:
     if cfg.source.kind == "replay" and cfg.source.replay.file != "demo" \
             and not Path(cfg.source.replay.file).expanduser().is_file():
         raise ConfigError(f"source.replay.file: {cfg.source.replay.file} is not a file")
-    if getattr(cfg, "camera", None) is not None and cfg.camera.source == "session" and cfg.source.kind != "replay":
+    if cfg.camera.source == "session" and cfg.source.kind != "replay":
         raise ConfigError('camera.source: "session" replays the camera frames of source.replay.file; '
                           'it needs source.kind = "replay"')
-    if cfg.record.fsync not in ("chunk", "interval", "never"):
-        raise ConfigError(f"record.fsync: {cfg.record.fsync!r} is not one of chunk, interval, never")
-    if cfg.record.camera_codec not in ("jpeg", "png"):
-        raise ConfigError(f"record.camera_codec: {cfg.record.camera_codec!r} is not one of jpeg, png")
 
 
 def from_dict(data: dict[str, Any]) -> Config:

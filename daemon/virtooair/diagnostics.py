@@ -202,8 +202,9 @@ def check_models(cfg: Any) -> list[Finding]:
         out[-1].fix = (out[-1].fix + "; until then " if out[-1].fix else "") + \
             "the synthetic source publishes ground truth without the learned upper body"
     cam = getattr(cfg, "camera", None)
+    legs = getattr(cfg, "legs", None)
     need_cam = bool(cam is not None and getattr(cam, "enabled", False))
-    cdir = Path(cam.model_dir) if cam is not None and getattr(cam, "model_dir", "") else models_dir()
+    cdir = Path(legs.model_dir) if legs is not None and getattr(legs, "model_dir", "") else models_dir()
     for name in ("pose_detection.onnx", "pose_landmark_full.onnx"):
         out.append(check_model("Models", cdir / name, need_cam, f"camera pose model ({name})"))
     return out

@@ -4,17 +4,37 @@ Stage processes write counters and histograms into the shared telemetry table; t
 collector turns the table, the supervisor's restart bookkeeping and /proc CPU/RSS of
 every stage process into metrics at scrape time (no per-frame cost).  Names and
 meanings are listed in README.md ("Metrics").
+
+``serve`` puts prometheus-client's own WSGI app on a threaded HTTP server, optionally
+behind TLS (certificate, and a client CA for mutual TLS) and HTTP basic auth (a
+PBKDF2 password hash read from a file, compared in constant time).  Config
+validation refuses a non-loopback endpoint without TLS and client authentication.
 """
 from __future__ import annotations
 
+import base64
+import hashlib
+import hmac
 import os
-from typing import Callable, Iterator
+import secrets
+import socket
+import ssl
+import threading
+from pathlib import Path
+from typing import TYPE_CHECKING, Callable, Iterable, Iterator
+from wsgiref.simple_server import WSGIRequestHandler, make_server
 
+from prometheus_client.exposition import ThreadingWSGIServer, make_wsgi_app
 from prometheus_client.core import (CounterMetricFamily, GaugeMetricFamily,
                                     HistogramMetricFamily)
 from prometheus_client.registry import Collector, CollectorRegistry
 
 from .shm.telemetry import BUCKETS, COUNTERS, HISTOGRAMS, STATUS_NAMES, State, Telemetry
+
+if TYPE_CHECKING:
+    from wsgiref.types import StartResponse, WSGIApplication, WSGIEnvironment
+
+    from .config import MetricsConfig
 
 _CLK_TCK = os.sysconf("SC_CLK_TCK") if hasattr(os, "sysconf") else 100
 _PAGE = os.sysconf("SC_PAGE_SIZE") if hasattr(os, "sysconf") else 4096
@@ -121,3 +141,118 @@ def make_registry(collector: DaemonCollector) -> CollectorRegistry:
     reg = CollectorRegistry(auto_describe=False)
     reg.register(collector)
     return reg
+
+
+# ---- serving ------------------------------------------------------------------------
+_HASH = "pbkdf2_sha256"
+_ITERATIONS = 200_000
+
+
+class BasicAuthError(ValueError):
+    """Unreadable or malformed basic-auth file; the message says what is wrong."""
+
+
+def hash_password(password: str, iterations: int = _ITERATIONS) -> str:
+    """``pbkdf2_sha256$iterations$salt_hex$hash_hex`` of ``password``, for the basic-auth file."""
+    salt = secrets.token_bytes(16)
+    digest = hashlib.pbkdf2_hmac("sha256", password.encode(), salt, iterations)
+    return f"{_HASH}${iterations}${salt.hex()}${digest.hex()}"
+
+
+class BasicAuth:
+    """One user's credentials, as read from ``user:pbkdf2_sha256$iterations$salt$hash``."""
+
+    def __init__(self, user: str, iterations: int, salt: bytes, digest: bytes) -> None:
+        self.user, self.iterations, self.salt, self.digest = user.encode(), iterations, salt, digest
+        # PBKDF2 is slow on purpose: a verified header is remembered (as its hash) so a
+        # scraper costs one derivation, and the lock keeps failed guesses to one core.
+        self._lock = threading.Lock()
+        self._accepted: bytes | None = None
+
+    def check(self, header: str) -> bool:
+        """True when ``header`` (an Authorization value) carries this user and password."""
+        seen = hashlib.sha256(header.encode("utf-8", "replace")).digest()
+        with self._lock:
+            if self._accepted is not None and hmac.compare_digest(seen, self._accepted):
+                return True
+            scheme, _, b64 = header.partition(" ")
+            if scheme.lower() != "basic":
+                return False
+            try:
+                user, sep, password = base64.b64decode(b64.strip(), validate=True).partition(b":")
+            except ValueError:
+                return False
+            derived = hashlib.pbkdf2_hmac("sha256", password, self.salt, self.iterations)
+            ok = bool(sep) & hmac.compare_digest(user, self.user) & hmac.compare_digest(derived, self.digest)
+            if ok:
+                self._accepted = seen
+            return ok
+
+
+def read_basic_auth(path: Path) -> BasicAuth:
+    try:
+        text = path.read_text(encoding="utf-8").strip()
+    except (OSError, UnicodeDecodeError) as e:
+        raise BasicAuthError(f"cannot read {path}: {e}") from None
+    user, _, spec = text.partition(":")
+    parts = spec.split("$")
+    if not user or "\n" in text or len(parts) != 4 or parts[0] != _HASH:
+        raise BasicAuthError(f"{path}: expected one line \"user:{_HASH}$iterations$salt_hex$hash_hex\" "
+                             "(see virtooair.metrics.hash_password)")
+    try:
+        iterations, salt, digest = int(parts[1]), bytes.fromhex(parts[2]), bytes.fromhex(parts[3])
+    except ValueError:
+        raise BasicAuthError(f"{path}: iterations, salt or hash is not a number / hex") from None
+    if not 1 <= iterations <= 10_000_000 or not salt or len(digest) != 32:
+        raise BasicAuthError(f"{path}: iterations outside 1..10000000, empty salt or a hash that is not SHA-256")
+    return BasicAuth(user, iterations, salt, digest)
+
+
+def _with_basic_auth(app: WSGIApplication, auth: BasicAuth) -> WSGIApplication:
+    def guarded(environ: WSGIEnvironment, start_response: StartResponse) -> Iterable[bytes]:
+        if auth.check(environ.get("HTTP_AUTHORIZATION", "")):
+            return app(environ, start_response)
+        start_response("401 Unauthorized", [("WWW-Authenticate", 'Basic realm="virtooair", charset="UTF-8"'),
+                                            ("Content-Type", "text/plain; charset=utf-8")])
+        return [b"authentication required\n"]
+    return guarded
+
+
+class _QuietHandler(WSGIRequestHandler):
+    # A client that connects and sends nothing (or stalls the TLS handshake) costs one
+    # request thread for this long, never the accepting thread.
+    timeout = 10
+
+    def log_message(self, format: str, *args: object) -> None:
+        """Scrapes are not logged (one line per scrape would flood the daemon's log)."""
+
+
+def _tls_context(m: MetricsConfig) -> ssl.SSLContext:
+    ctx = ssl.SSLContext(ssl.PROTOCOL_TLS_SERVER)
+    ctx.minimum_version = ssl.TLSVersion.TLSv1_2
+    ctx.load_cert_chain(m.tls_cert_file, m.tls_key_file)
+    if m.tls_client_ca_file:
+        ctx.load_verify_locations(cafile=m.tls_client_ca_file)
+        ctx.verify_mode = ssl.CERT_REQUIRED
+    return ctx
+
+
+def serve(m: MetricsConfig, registry: CollectorRegistry) -> tuple[ThreadingWSGIServer, threading.Thread]:
+    """Serve /metrics as ``m`` says (TLS and basic auth when configured) on a daemon
+    thread; stop it with ``server.shutdown(); server.server_close()``.  Raises OSError
+    (port taken, unreadable certificate), ssl.SSLError or BasicAuthError."""
+    app = make_wsgi_app(registry)
+    if m.basic_auth_file:
+        app = _with_basic_auth(app, read_basic_auth(Path(m.basic_auth_file)))
+
+    class Server(ThreadingWSGIServer):
+        address_family = socket.AF_INET6 if ":" in m.host else socket.AF_INET
+
+    ctx = _tls_context(m) if m.tls_cert_file else None
+    httpd = make_server(m.host, m.port, app, Server, handler_class=_QuietHandler)
+    if ctx is not None:
+        # The handshake runs on the request's first read, in its own thread.
+        httpd.socket = ctx.wrap_socket(httpd.socket, server_side=True, do_handshake_on_connect=False)
+    thread = threading.Thread(target=httpd.serve_forever, name="metrics", daemon=True)
+    thread.start()
+    return httpd, thread

@@ -24,6 +24,7 @@ from pathlib import Path
 from . import pipeline
 from .config import Config, to_dict
 from .metrics import DaemonCollector, make_registry
+from .metrics import serve as serve_metrics
 from .publish.zmq_publisher import BindError, check_bindable
 from .shm import registry
 from .shm.ring import Ring, RingError, segment_name
@@ -94,21 +95,20 @@ class Supervisor:
         except (RingError, OSError) as e:
             raise StartupError(f"cannot create shared memory: {e}") from None
         if m.enabled:
-            from prometheus_client import start_http_server
             reg = make_registry(DaemonCollector(self._tel, os.getpid(),
                                                 lambda: {n: c.restarts for n, c in self._children.items()}))
             try:
-                self._http = start_http_server(m.port, addr=m.host, registry=reg)
-            except OSError as e:
-                raise StartupError(f"cannot serve metrics on {m.host}:{m.port}: {e.strerror or e} "
-                                   "(set metrics.port or --metrics-port)") from None
+                self._http = serve_metrics(m, reg)
+            except (OSError, ValueError) as e:
+                raise StartupError(f"cannot serve metrics on {m.host}:{m.port}: {getattr(e, 'strerror', None) or e} "
+                                   "(set metrics.port or --metrics-port; check metrics.tls_* files)") from None
         self._tmpdir = Path(tempfile.mkdtemp(prefix=f"virtooair-{self.instance}-"))
         self._config_json = self._tmpdir / "config.json"
         self._config_json.write_text(json.dumps(to_dict(self.cfg)))
         for s in specs:
             self._children[s.name] = _Child(s)
         log.info("instance %r: publishing on tcp://%s:%d, metrics %s", self.instance, p.host, p.port,
-                 f"http://{m.host}:{m.port}/metrics" if m.enabled else "off")
+                 f"http{'s' if m.tls_cert_file else ''}://{m.host}:{m.port}/metrics" if m.enabled else "off")
 
     def _spawn(self, c: _Child) -> None:
         cmd = [sys.executable, "-m", "virtooair", "stage", c.spec.name, "--config-json", str(self._config_json)]

@@ -99,8 +99,8 @@ def _delta(a, b):
 
 def _measure(video: Path, secs: float, threads: int, nice: int) -> tuple[dict, dict, float]:
     proc, _, mport, _ = start_daemon(["--set", "camera.enabled=true", "--set", 'camera.source="video"',
-                                      "--set", f'camera.video_path="{video}"', "--set", f"camera.threads={threads}",
-                                      "--set", f"camera.nice={nice}",
+                                      "--set", f'camera.video_path="{video}"', "--set", f"legs.threads={threads}",
+                                      "--set", f"camera.nice={nice}", "--set", f"legs.nice={nice}",
                                       "--set", "source.synthetic.ground_truth=false"])  # as a real Vive
     try:
         time.sleep(6.0)  # models loaded, extrinsics warming up

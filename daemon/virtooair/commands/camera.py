@@ -17,7 +17,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("camera", help="camera tools: record the empty background, probe the device")
     csub = p.add_subparsers(dest="camera_cmd", metavar="ACTION")
     b = csub.add_parser("background", help="record the empty scene (step out of view first)")
-    b.add_argument("--out", type=Path, help="where to save (default: camera.background_file)")
+    b.add_argument("--out", type=Path, help="where to save (default: legs.background_file)")
     b.add_argument("--seconds", type=float, default=2.0)
     b.add_argument("--delay", type=float, default=3.0, help="seconds to leave the view before recording")
     _config_args.add(b)
@@ -64,9 +64,9 @@ def background(args: argparse.Namespace) -> int:
     if got is None:
         return 2
     frames, status = got
-    out = args.out or (Path(cfg.camera.background_file) if cfg.camera.background_file else None)
+    out = args.out or (Path(cfg.legs.background_file) if cfg.legs.background_file else None)
     if out is None:
-        log.error("no output: pass --out FILE or set camera.background_file")
+        log.error("no output: pass --out FILE or set legs.background_file")
         return 2
     if len(frames) < 3:
         log.error("camera gave %d frame(s) (%s %s); need at least 3", len(frames), status.state.value, status.message)
@@ -78,8 +78,8 @@ def background(args: argparse.Namespace) -> int:
     except (ValueError, OSError) as e:
         log.error("cannot save the background: %s", e)
         return 1
-    print(f"saved the empty scene from {len(frames)} frames to {out}; set camera.background = \"recorded\" "
-          f"and camera.background_file = \"{out}\"")
+    print(f"saved the empty scene from {len(frames)} frames to {out}; set legs.background = \"recorded\" "
+          f"and legs.background_file = \"{out}\"")
     return 0
 
 

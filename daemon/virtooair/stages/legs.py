@@ -46,9 +46,9 @@ class LegsStage(Stage):
     def _learn_background(self, est, cam, after: int) -> int:
         """The first seconds of frames are the empty scene (the user steps in later)."""
         frames: list[np.ndarray] = []
-        end = time.monotonic() + self.cfg.camera.startup_background_s
+        end = time.monotonic() + self.cfg.legs.startup_background_s
         self.log.info("recording the empty scene for %.1f s: stay out of the camera's view",
-                      self.cfg.camera.startup_background_s)
+                      self.cfg.legs.startup_background_s)
         while time.monotonic() < end and not self.stopping:
             self.stats.heartbeat()
             res = cam.next(after, timeout_s=0.2)
@@ -65,8 +65,8 @@ class LegsStage(Stage):
 
     def run(self) -> int:
         from ..legs.from_camera import CameraLegs
-        lower_priority(self.cfg.camera.nice)
-        c = self.cfg.camera
+        lower_priority(self.cfg.legs.nice)
+        c = self.cfg.legs
         try:
             est = CameraLegs(Path(c.model_dir) if c.model_dir else None, threads=c.threads,
                              background=c.background, background_file=Path(c.background_file) if c.background_file else None)

@@ -37,11 +37,11 @@ class UpperBodyStage(Stage):
         except IKModelError as e:
             raise StageConfigError(f"upper_body: {e} (set upper_body.model, or upper_body.enabled = false "
                                    "to publish without the learned upper body)") from None
-        solver = UpperBodySolver(model, ub.ccd_tol_mm * 1e-3, ub.ccd_max_iter, ub.hold_decay_s)
+        solver = UpperBodySolver(model, ub.ccd_tol_mm * 1e-3, ub.ccd_max_iter, self.cfg.fusion.hold_decay_s)
         warm(solver)
         # A twin with its own state, only ever run on the previous sample just before the
         # next one is due (see run()); it shares the model.
-        self.twin = UpperBodySolver(model, ub.ccd_tol_mm * 1e-3, ub.ccd_max_iter, ub.hold_decay_s)
+        self.twin = UpperBodySolver(model, ub.ccd_tol_mm * 1e-3, ub.ccd_max_iter, self.cfg.fusion.hold_decay_s)
         warm(self.twin, 5)
         # Everything allocated so far (onnxruntime, numpy, modules) goes to the permanent
         # generation: the cyclic GC then never walks it between frames (fewer ms spikes).
