@@ -292,7 +292,7 @@ def _build(cls: type, data: dict[str, Any], prefix: str) -> Any:
         if name not in data:
             continue
         key, typ, val = prefix + name, hints[name], data[name]
-        if dataclasses.is_dataclass(typ):
+        if isinstance(typ, type) and dataclasses.is_dataclass(typ):
             kwargs[name] = _build(typ, val, key + ".")
         else:
             kwargs[name] = _coerce(key, typ, val)

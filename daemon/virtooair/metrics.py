@@ -20,13 +20,17 @@ import secrets
 import socket
 import ssl
 import threading
+from collections.abc import Callable, Iterable, Iterator
 from pathlib import Path
-from typing import TYPE_CHECKING, Callable, Iterable, Iterator
+from typing import TYPE_CHECKING
 from wsgiref.simple_server import WSGIRequestHandler, make_server
 
+from prometheus_client.core import (
+    CounterMetricFamily,
+    GaugeMetricFamily,
+    HistogramMetricFamily,
+)
 from prometheus_client.exposition import ThreadingWSGIServer, make_wsgi_app
-from prometheus_client.core import (CounterMetricFamily, GaugeMetricFamily,
-                                    HistogramMetricFamily)
 from prometheus_client.registry import Collector, CollectorRegistry
 
 from .shm.telemetry import BUCKETS, COUNTERS, HISTOGRAMS, STATUS_NAMES, State, Telemetry
