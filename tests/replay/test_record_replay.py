@@ -237,9 +237,11 @@ def test_recorder_writes_camera_ring_records(tmp_path):
 def test_recorded_config_has_no_secrets():
     from virtooair.stages.recorder import redacted
     d = redacted({"publish": {"curve_secret_key": "/home/u/.virtooair/server.key_secret", "allow_ips": ["10.0.0.2"],
-                              "port": 5556, "curve_clients_dir": ""}, "daemon": {"user": "local"}})
+                              "port": 5556, "curve_clients_dir": ""}, "daemon": {"user": "local"},
+                  "metrics": {"tls_key_file": "/etc/m.key", "basic_auth_file": "/etc/m.auth", "tls_cert_file": "c.pem"}})
     assert d == {"publish": {"curve_secret_key": "<redacted>", "allow_ips": "<redacted>", "port": 5556,
-                             "curve_clients_dir": ""}, "daemon": {"user": "local"}}
+                             "curve_clients_dir": ""}, "daemon": {"user": "local"},
+                 "metrics": {"tls_key_file": "<redacted>", "basic_auth_file": "<redacted>", "tls_cert_file": "c.pem"}}
 
 
 def test_loop_until_duration(recorded, tmp_path):

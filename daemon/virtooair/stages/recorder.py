@@ -31,7 +31,7 @@ def session_metadata(cfg: config_mod.Config) -> dict:
     return meta
 
 
-_PRIVATE = ("secret", "key", "allow_ips", "password", "token")
+_PRIVATE = ("secret", "key", "allow_ips", "password", "token", "auth_file")
 
 
 def redacted(d: dict) -> dict:
