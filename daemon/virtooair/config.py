@@ -35,8 +35,6 @@ class Range:
     hi: float
 
 
-
-
 @dataclass
 class DaemonConfig:
     instance: str = "default"
