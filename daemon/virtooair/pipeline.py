@@ -45,7 +45,7 @@ def rings(cfg: Config) -> list[RingSpec]:
     if cfg.camera.enabled:
         out.append(RingSpec("camera", layouts.camera_frame(cfg.camera.height, cfg.camera.width),
                             cfg.camera.slots))
-        out.append(RingSpec("legs", layouts.POSE, cfg.rings.pose_slots))
+        out.append(RingSpec("legs", layouts.LEGS, cfg.rings.pose_slots))
         out.append(RingSpec("fused", layouts.POSE, cfg.rings.pose_slots))
     return out
 

@@ -10,8 +10,11 @@ from virtooair.fusion.compose import ComposedPose
 from virtooair.fusion.grounding import ANKLE_REST_HEIGHT
 from virtooair.fusion.lower_body import LEG, LowerBodyFuser
 from virtooair.fusion.stance import stance_legs
+from virtooair.legs import record
+from virtooair.legs.from_camera import LegsEstimate
 from virtooair.protocol.v1 import Flag, JointSource
 from virtooair.shm import layouts
+from virtooair.shm.layouts import LegsState
 from virtooair.shm.ring import Ring
 
 J = smpl.J
@@ -19,7 +22,7 @@ J = smpl.J
 
 @pytest.fixture
 def legs_ring():
-    r = Ring.create(f"vt_t{uuid.uuid4().hex[:8]}_legs", layouts.POSE, 16)
+    r = Ring.create(f"vt_t{uuid.uuid4().hex[:8]}_legs", layouts.LEGS, 16)
     yield r
     r.unlink()
     r.close()
@@ -39,16 +42,11 @@ def upper_pose(t_ns: int, lean: float = 0.3) -> ComposedPose:
 
 def write_legs(r: Ring, t_ns: int, legs: np.ndarray, visible: bool = True, conf: float = 0.9,
                hip: np.ndarray | None = None) -> None:
-    v = r.claim()
-    v[...] = np.zeros((), v.dtype)
-    v["t_sample"] = t_ns
-    if hip is not None:  # the hip centre the legs stage located (legs.extrinsics)
-        v["root"], v["valid"][0], v["conf"][0] = hip, 1, conf
-    v["quats"][:, 3] = 1
-    v["quats"][LEG] = legs
-    v["valid"][LEG] = 1
-    v["conf"][LEG] = conf
-    v["flags"] = int(Flag.CAMERA_OK | (Flag.PERSON_VISIBLE if visible else 0))
+    """One legs-stage record: the legs (and the hip centre it located, legs.extrinsics)
+    when the person is in view, else a no-person frame."""
+    e = LegsEstimate(LegsState.OK if visible else LegsState.NO_PERSON, legs if visible else None,
+                     np.full(len(LEG), conf if visible else 0.0), hip_world=hip, hip_confidence=conf)
+    record.write_legs(r.claim(), e, t_ns, 0)
     r.commit()
 
 
@@ -108,7 +106,7 @@ def test_stale_legs_count_as_lost(legs_ring):
     assert (out.src[LEG] == JointSource.FALLBACK).all()
 
 
-def test_rewarm_leaves_no_trace(legs_ring):
+def test_prewarm_leaves_no_trace(legs_ring):
     """The pre-warm run before the next input must not change what that input gives."""
     a = LowerBodyFuser(FusionConfig(), legs_ring)
     b = LowerBodyFuser(FusionConfig(), legs_ring)
@@ -120,7 +118,7 @@ def test_rewarm_leaves_no_trace(legs_ring):
             write_legs(legs_ring, int((i - 3) / 90 * 1e9), legs)
         p = upper_pose(int(i / 90 * 1e9), lean=0.3 + 0.1 * np.sin(i / 7))
         if prev is not None:
-            b.rewarm(prev)  # as the fusion stage does before each frame, on the last input
+            b.prewarm(prev)  # as the fusion stage does before each frame, on the last input
         x, y = a(p), b(p)
         prev = p
         assert np.array_equal(x.quats, y.quats) and np.array_equal(x.root, y.root) and x.flags == y.flags

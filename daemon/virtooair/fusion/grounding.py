@@ -69,6 +69,14 @@ def two_bone(hip: np.ndarray, knee: np.ndarray, ankle: np.ndarray, target: np.nd
     return np.array(k), np.array(a), ok
 
 
+@dataclass
+class GroundingState:
+    feet: dict[str, _Foot] = dataclasses.field(default_factory=lambda: {s: _Foot() for s in SIDES})
+
+    def copy(self) -> GroundingState:
+        return GroundingState({k: dataclasses.replace(f) for k, f in self.feet.items()})
+
+
 class Grounding:
     def __init__(self, floor_y: float = 0.0, params: ContactParams | None = None,
                  offsets: np.ndarray = smpl.DEFAULT_OFFSETS) -> None:
@@ -76,17 +84,11 @@ class Grounding:
         self.p = params or ContactParams()
         self.offsets = offsets
         self._off = [S.vec(o) for o in np.asarray(offsets, dtype=np.float64)]
-        self.feet = {s: _Foot() for s in SIDES}
+        self.state = GroundingState()
         self.ankle_h = floor_y + ANKLE_REST_HEIGHT
 
     def reset(self) -> None:
-        self.feet = {s: _Foot() for s in SIDES}
-
-    def snapshot(self) -> dict[str, _Foot]:
-        return {k: dataclasses.replace(f) for k, f in self.feet.items()}
-
-    def restore(self, s: dict[str, _Foot]) -> None:
-        self.feet = s
+        self.state.feet = GroundingState().feet
 
     def __call__(self, root: np.ndarray, local: np.ndarray, t: float) -> tuple[np.ndarray, dict[str, bool]]:
         """Grounded local rotations (24, 4) and which feet are planted.
@@ -100,6 +102,7 @@ class Grounding:
         pelvis = q[0]
         forward = S.rotate(pelvis, (0.0, 0.0, 1.0))
         planted = {}
+        feet = self.state.feet
         for s in SIDES:
             hip, knee, ankle, toe = (J[f"{s}_{n}"] for n in ("hip", "knee", "ankle", "foot"))
             g_hip = S.mul(pelvis, q[hip])
@@ -108,8 +111,8 @@ class Grounding:
             p_knee = S.add(p_hip, S.rotate(g_hip, off[knee]))
             g_ankle = S.mul(g_knee, q[ankle])
             p_ankle = S.add(p_knee, S.rotate(g_knee, off[ankle]))
-            target = self._target(self.feet[s], p_ankle, t)
-            planted[s] = self.feet[s].planted
+            target = self._target(feet[s], p_ankle, t)
+            planted[s] = feet[s].planted
             if target is None:
                 continue
             k_new, a_new, _ = _two_bone(p_hip, p_knee, p_ankle, target, forward)

@@ -16,17 +16,21 @@ Runs after ``compose`` on every frame that is not pure ground truth:
 """
 from __future__ import annotations
 
+import dataclasses
+from dataclasses import dataclass
+
 import numpy as np
 
 from ..core import quat, smpl
 from ..core import scalar as S
+from ..legs.record import read_legs
 from ..protocol.v1 import Flag, JointSource
 from ..shm.ring import Ring
 from .compose import ComposedPose
-from .grounding import Grounding
-from .pelvis import CameraPelvis, spine_chain, split_spine
-from .predict import RotationPredictor
-from .stance import LossBlend
+from .grounding import Grounding, GroundingState
+from .pelvis import CameraPelvis, PelvisState, spine_chain, split_spine
+from .predict import PredictorState, RotationPredictor
+from .stance import BlendState, LossBlend
 
 LEG = np.array(smpl.LOWER_BODY)
 J = smpl.J
@@ -45,6 +49,40 @@ def _spine3_world(root: S.Vec, q: dict[int, S.Quat]) -> tuple[S.Vec, S.Quat]:
     return S.add(root, chain), rot
 
 
+@dataclass
+class LegsTrack:
+    """The fuser's own record of the camera legs it has taken in."""
+    seq: int = 0                     # legs ring seq last read
+    flags: int = 0                   # the last estimate's camera flags
+    conf: np.ndarray = dataclasses.field(default_factory=lambda: np.zeros(len(LEG)))
+    t: int = 0                       # capture time of the last estimate with legs
+    used_t: int = 0                  # capture time of the last estimate shown
+    new_t: int | None = None         # capture time first shown by the last call, if any
+
+    def copy(self) -> LegsTrack:
+        return dataclasses.replace(self)   # conf is replaced, never changed in place
+
+
+@dataclass
+class FusionState:
+    """Every mutable thing the lower-body fusion keeps between frames, in one object:
+    pre-warm runs on a copy of it, so live state cannot be touched by a part that was
+    forgotten.  Field names are the fuser's attributes holding each part (``legs`` is
+    the fuser's own); a new part with state adds its field here."""
+    legs: LegsTrack
+    predict: PredictorState
+    blend: BlendState
+    ground: GroundingState
+    pelvis: PelvisState | None
+
+    def copy(self) -> FusionState:
+        return FusionState(**{f.name: None if (v := getattr(self, f.name)) is None else v.copy()
+                              for f in dataclasses.fields(self)})
+
+
+_PARTS = tuple(f.name for f in dataclasses.fields(FusionState) if f.name != "legs")
+
+
 class LowerBodyFuser:
     def __init__(self, fusion_cfg, legs: Ring | None, always: bool = False) -> None:
         self.cfg = fusion_cfg
@@ -56,56 +94,61 @@ class LowerBodyFuser:
         self.ground = Grounding(fusion_cfg.floor_y)
         self.pelvis = CameraPelvis(fusion_cfg.legs_blend_s, fusion_cfg.legs_max_age_s) \
             if fusion_cfg.pelvis_from_camera else None
-        self._legs_seq = 0
-        self._legs_flags = 0
-        self._legs_conf = np.zeros(len(LEG))
-        self._legs_t = 0
-        self.new_legs_t: int | None = None
+        self._track = LegsTrack()
+
+    @property
+    def new_legs_t(self) -> int | None:
         """Capture time of a camera estimate used for the first time by the last call."""
-        self._used_t = 0
+        return self._track.new_t
+
+    @property
+    def state(self) -> FusionState:
+        """The live state (the parts' own state objects, not copies)."""
+        parts = {name: None if (p := getattr(self, name)) is None else p.state for name in _PARTS}
+        return FusionState(legs=self._track, **parts)
+
+    @state.setter
+    def state(self, st: FusionState) -> None:
+        self._track = st.legs
+        for name in _PARTS:
+            part = getattr(self, name)
+            if part is not None:
+                part.state = getattr(st, name)
 
     def _poll_legs(self) -> None:
         if self.legs is None:
             return
         res = self.legs.latest()
-        if res is None or res.seq == self._legs_seq:
+        if res is None or res.seq == self._track.seq:
             return
-        self._legs_seq = res.seq
-        r = res.record
-        valid = bool(r["valid"][LEG].all())
-        hip = r["root"] if r["valid"][0] else None
-        self.push_legs(int(r["t_sample"]), r["quats"][LEG] if valid else None, r["conf"][LEG], int(r["flags"]),
-                       hip, float(r["conf"][0]))
+        self._track.seq = res.seq
+        o = read_legs(res.record)
+        self.push_legs(o.t_capture, o.local, o.confidence, o.flags, o.hip_world, o.hip_confidence)
 
     def push_legs(self, t_ns: int, legs: np.ndarray | None, conf: np.ndarray, flags: int,
                   hip: np.ndarray | None = None, hip_conf: float = 0.0) -> None:
         """One camera estimate (what the legs ring carries: leg rotations, and the hip
         centre in the universe once the camera is calibrated); the evaluation calls it
         directly."""
-        self._legs_flags = flags
+        track = self._track
+        track.flags = flags
         if hip is not None and self.pelvis is not None and hip_conf >= self.cfg.legs_min_confidence:
             self.pelvis.observe(t_ns, S.vec(hip))
         if legs is not None:
-            self._legs_t = t_ns
-            self._legs_conf = np.array(conf, dtype=np.float64)
+            track.t = t_ns
+            track.conf = np.array(conf, dtype=np.float64)
             self.predict.add(t_ns, np.array(legs, dtype=np.float64))
 
-    _STATE = ("_legs_seq", "_legs_flags", "_legs_conf", "_legs_t", "new_legs_t", "_used_t")
-
-    def rewarm(self, pose: ComposedPose) -> None:
-        """Run the whole fusion on ``pose`` (the last input) and discard the result and
-        every state change: warms caches just before the next input is due
+    def prewarm(self, pose: ComposedPose) -> None:
+        """Run the whole fusion on ``pose`` (the last input) on a copy of the state and
+        discard the result: warms caches just before the next input is due
         (``stages.prewarm``), so the real frame runs at warm speed."""
-        saved = {k: getattr(self, k) for k in self._STATE}
-        parts = [p for p in (self.predict, self.blend, self.ground, self.pelvis) if p is not None]
-        states = [p.snapshot() for p in parts]
+        live = self.state
+        self.state = live.copy()
         try:
             self(pose, poll=False)
         finally:
-            for k, v in saved.items():
-                setattr(self, k, v)
-            for p, st in zip(parts, states):
-                p.restore(st)
+            self.state = live
 
     def __call__(self, pose: ComposedPose, poll: bool = True) -> ComposedPose:
         gt_lower = bool(np.all(pose.src[LEG] == _GT))
@@ -121,24 +164,25 @@ class LowerBodyFuser:
         # Fresh = a recent estimate with the person in view; each joint is then shown from
         # the camera when its own confidence is high enough, else it alone blends to the
         # stance (an ankle out of frame leaves the well-seen hip and knee alone).
-        fresh = ((self.legs is not None or self.always) and self._legs_t > 0
-                 and (t - self._legs_t) <= self.cfg.legs_max_age_s * 1e9
-                 and bool(self._legs_flags & _PERSON))
-        ok = self._legs_conf >= self.cfg.legs_min_confidence
+        track = self._track
+        fresh = ((self.legs is not None or self.always) and track.t > 0
+                 and (t - track.t) <= self.cfg.legs_max_age_s * 1e9
+                 and bool(track.flags & _PERSON))
+        ok = track.conf >= self.cfg.legs_min_confidence
         fresh = fresh and bool(ok.any())
         legs = self.predict.at(t) if fresh else None
-        self.new_legs_t = None
-        if fresh and self._legs_t != self._used_t:
-            self.new_legs_t = self._used_t = self._legs_t
+        track.new_t = None
+        if fresh and track.t != track.used_t:
+            track.new_t = track.used_t = track.t
         if not fresh:
             self.predict.reset()
         shown, w = self.blend(legs, t * 1e-9, ok)
         quats[LEG] = shown
         src, conf, flags = pose.src.copy(), pose.conf.copy(), pose.flags
         src[LEG] = np.where(w < 0.5, _CAMERA, _FALLBACK)
-        conf[LEG] = (1.0 - w) * (self._legs_conf if fresh else 0.0) + w * 0.3
+        conf[LEG] = (1.0 - w) * (track.conf if fresh else 0.0) + w * 0.3
         flags = int(flags) & (~_GT_FLAG if not gt_lower else ~0)
-        flags |= self._legs_flags & (_CAMERA_OK | _PERSON)
+        flags |= track.flags & (_CAMERA_OK | _PERSON)
         if w.max() > 0:
             flags |= _LEGS_FALLBACK
         else:

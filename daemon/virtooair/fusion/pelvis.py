@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import math
 from collections import deque
+from dataclasses import dataclass, field
 
 from ..core import scalar as S
 from ..core import smpl
@@ -66,25 +67,43 @@ def tilt_of(p: S.Quat, heading: S.Quat) -> float:
 _REACH = S.norm(hips_to_spine3(S.IDENTITY, S.IDENTITY))   # hip centre -> spine3 at rest (m)
 
 
+TORSO_HISTORY = 96     # torso poses kept to meet a camera capture time: ~1 s at 90 Hz
+
+
+@dataclass
+class PelvisState:
+    torso: deque[tuple[int, S.Vec, S.Quat]] = field(default_factory=lambda: deque(maxlen=TORSO_HISTORY))
+    offset: S.Vec | None = None      # hip centre - spine3, in spine3's heading frame
+    t_obs: int = 0                   # capture time of the last observation
+    weight: float = 0.0              # 0 = upright pelvis, 1 = camera pelvis
+    t: int | None = None             # sample time of the last ``pelvis`` call
+    last: S.Quat | None = None       # the last camera pelvis (blended out from)
+
+    def copy(self) -> PelvisState:
+        # everything but the deque is immutable (floats, tuples)
+        return PelvisState(deque(self.torso, maxlen=self.torso.maxlen), self.offset, self.t_obs, self.weight,
+                           self.t, self.last)
+
+
 class CameraPelvis:
     """Per published frame: ``remember`` the torso, ``pelvis`` to get the one to show;
     per camera estimate with a hip centre: ``observe``."""
 
     def __init__(self, blend_s: float = 0.5, max_age_s: float = 0.25, alpha: float = 0.5) -> None:
         self.blend_s, self.max_age_s, self.alpha = blend_s, max_age_s, alpha
-        self._torso: deque[tuple[int, S.Vec, S.Quat]] = deque(maxlen=96)   # ~1 s at 90 Hz
-        self._offset: S.Vec | None = None        # hip centre - spine3, in spine3's heading frame
-        self._t_obs = 0
-        self.weight = 0.0                         # 0 = upright pelvis, 1 = camera pelvis
-        self._t: int | None = None
-        self._last: S.Quat | None = None          # the last camera pelvis (blended out from)
+        self.state = PelvisState()
+
+    @property
+    def weight(self) -> float:
+        """0 = upright pelvis, 1 = camera pelvis."""
+        return self.state.weight
 
     def remember(self, t_ns: int, spine3_pos: S.Vec, heading: S.Quat) -> None:
-        self._torso.append((t_ns, spine3_pos, heading))
+        self.state.torso.append((t_ns, spine3_pos, heading))
 
     def _torso_at(self, t_ns: int) -> tuple[S.Vec, S.Quat] | None:
         best = None
-        for t, p, h in reversed(self._torso):
+        for t, p, h in reversed(self.state.torso):
             best = (t, p, h)
             if t <= t_ns:
                 break
@@ -98,37 +117,32 @@ class CameraPelvis:
         if torso is None or not all(math.isfinite(v) for v in hip_world):
             return
         s3, h = torso
+        st = self.state
         off = S.rotate(S.conj(h), S.sub(hip_world, s3))
-        if self._offset is None or t_ns - self._t_obs > self.max_age_s * 1e9:
-            self._offset = off
+        if st.offset is None or t_ns - st.t_obs > self.max_age_s * 1e9:
+            st.offset = off
         else:
             a = self.alpha
-            self._offset = S.add(S.scale(self._offset, 1 - a), S.scale(off, a))
-        self._t_obs = t_ns
+            st.offset = S.add(S.scale(st.offset, 1 - a), S.scale(off, a))
+        st.t_obs = t_ns
 
     def pelvis(self, t_ns: int, heading: S.Quat, spine3: S.Quat) -> tuple[S.Quat, bool]:
         """(pelvis to show, from the camera?) at sample time ``t_ns``."""
-        dt = 0.0 if self._t is None else max(0.0, (t_ns - self._t) * 1e-9)
-        self._t = t_ns
+        st = self.state
+        dt = 0.0 if st.t is None else max(0.0, (t_ns - st.t) * 1e-9)
+        st.t = t_ns
         step = dt / self.blend_s if self.blend_s > 0 else 1.0
         target = None
-        if self._offset is not None and t_ns - self._t_obs <= self.max_age_s * 1e9:
-            up = S.scale(S.rotate(heading, self._offset), -1.0)
+        if st.offset is not None and t_ns - st.t_obs <= self.max_age_s * 1e9:
+            up = S.scale(S.rotate(heading, st.offset), -1.0)
             if 0.7 * _REACH <= S.norm(up) <= 1.4 * _REACH:          # a plausible torso length
                 cand = pelvis_toward(heading, spine3, up)
                 if tilt_of(cand, heading) <= MAX_TILT:
                     target = cand
-        self.weight = min(1.0, self.weight + step) if target is not None else max(0.0, self.weight - step)
+        st.weight = w = min(1.0, st.weight + step) if target is not None else max(0.0, st.weight - step)
         if target is None:
-            if self.weight <= 0 or self._last is None:
+            if w <= 0 or st.last is None:
                 return heading, False
-            return S.slerp_q(heading, self._last, self.weight), False
-        self._last = target
-        return (S.slerp_q(heading, target, self.weight) if self.weight < 1 else target), self.weight >= 0.5
-
-    def snapshot(self) -> tuple:
-        return (list(self._torso), self._offset, self._t_obs, self.weight, self._t, self._last)
-
-    def restore(self, s: tuple) -> None:
-        self._torso = deque(s[0], maxlen=self._torso.maxlen)
-        self._offset, self._t_obs, self.weight, self._t, self._last = s[1:]
+            return S.slerp_q(heading, st.last, w), False
+        st.last = target
+        return (S.slerp_q(heading, target, w) if w < 1 else target), w >= 0.5

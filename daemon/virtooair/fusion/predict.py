@@ -14,6 +14,9 @@ mostly a lag-free smoother and the camera's latency remains (≈ 10 mm of knee e
 """
 from __future__ import annotations
 
+import dataclasses
+from dataclasses import dataclass
+
 import numpy as np
 
 from ..core import quat
@@ -24,6 +27,16 @@ def variance_ratio(alpha: float, beta: float) -> float:
     return (2 * alpha**2 + 2 * beta - 3 * alpha * beta) / (alpha * (4 - 2 * alpha - beta))
 
 
+@dataclass
+class PredictorState:
+    q: np.ndarray | None = None      # filtered rotations (..., 4)
+    w: np.ndarray | None = None      # angular velocities (..., 3), rad/s
+    t: float = 0.0                   # capture time of the last estimate (s)
+
+    def copy(self) -> PredictorState:
+        return dataclasses.replace(self)   # the arrays are replaced, never changed in place
+
+
 class RotationPredictor:
     """Per-joint rotation + angular velocity (..., 4) / (..., 3); world-side velocity,
     i.e. q(t + h) = exp(omega h) q(t)."""
@@ -31,39 +44,33 @@ class RotationPredictor:
     def __init__(self, alpha: float = 0.6, beta: float = 0.02, horizon_s: float = 0.1,
                  max_gap_s: float = 0.3) -> None:
         self.alpha, self.beta, self.horizon_s, self.max_gap_s = alpha, beta, horizon_s, max_gap_s
-        self._q: np.ndarray | None = None
-        self._w: np.ndarray | None = None
-        self._t = 0.0
+        self.state = PredictorState()
 
     def reset(self) -> None:
-        self._q = self._w = None
-
-    def snapshot(self) -> tuple:
-        return self._q, self._w, self._t   # arrays are replaced, never changed in place
-
-    def restore(self, s: tuple) -> None:
-        self._q, self._w, self._t = s
+        self.state.q = self.state.w = None
 
     def add(self, t_ns: int, q: np.ndarray) -> None:
         """One estimate captured at ``t_ns``; older or equal times are ignored, and a gap
         longer than ``max_gap_s`` restarts the filter (no velocity across a loss)."""
+        s = self.state
         t = t_ns * 1e-9
         q = quat.normalize(np.asarray(q, dtype=np.float64))
-        if self._q is not None and t <= self._t:
+        if s.q is not None and t <= s.t:
             return
-        if self._q is None or t - self._t > self.max_gap_s or self._q.shape != q.shape:
-            self._q, self._w, self._t = q, np.zeros(q.shape[:-1] + (3,)), t
+        if s.q is None or s.w is None or t - s.t > self.max_gap_s or s.q.shape != q.shape:
+            s.q, s.w, s.t = q, np.zeros(q.shape[:-1] + (3,)), t
             return
-        dt = t - self._t
-        pred = quat.mul(quat.from_rotvec(self._w * dt), self._q)
+        dt = t - s.t
+        pred = quat.mul(quat.from_rotvec(s.w * dt), s.q)
         r = quat.to_rotvec(quat.canonical(quat.mul(q, quat.conj(pred))))
-        self._q = quat.normalize(quat.mul(quat.from_rotvec(self.alpha * r), pred))
-        self._w = self._w + (self.beta / dt) * r
-        self._t = t
+        s.q = quat.normalize(quat.mul(quat.from_rotvec(self.alpha * r), pred))
+        s.w = s.w + (self.beta / dt) * r
+        s.t = t
 
     def at(self, t_ns: int) -> np.ndarray | None:
         """The rotations predicted for time ``t_ns`` (None before the first estimate)."""
-        if self._q is None:
+        s = self.state
+        if s.q is None or s.w is None:
             return None
-        h = min(max(t_ns * 1e-9 - self._t, 0.0), self.horizon_s)
-        return quat.normalize(quat.mul(quat.from_rotvec(self._w * h), self._q))
+        h = min(max(t_ns * 1e-9 - s.t, 0.0), self.horizon_s)
+        return quat.normalize(quat.mul(quat.from_rotvec(s.w * h), s.q))

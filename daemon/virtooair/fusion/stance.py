@@ -2,6 +2,8 @@
 loses the person (instead of freezing or flailing)."""
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 
 from ..core import quat, smpl
@@ -21,6 +23,17 @@ def stance_legs() -> np.ndarray:
     return out
 
 
+@dataclass
+class BlendState:
+    weights: np.ndarray              # per joint: 1 = stance, 0 = camera legs
+    t: float | None                  # time of the last call (s)
+    last_good: np.ndarray            # (8, 4) the last usable camera rotation per joint
+
+    def copy(self) -> BlendState:
+        # weights are replaced each call; last_good is updated in place
+        return BlendState(self.weights, self.t, self.last_good.copy())
+
+
 class LossBlend:
     """Tracks, per leg joint, how long the camera estimate has been missing and blends
     that joint toward the stance over ``blend_s`` (and back when it returns).  Joints
@@ -29,32 +42,29 @@ class LossBlend:
 
     def __init__(self, blend_s: float = 0.5) -> None:
         self.blend_s = blend_s
-        n = len(smpl.LOWER_BODY)
-        self.weights = np.ones(n)  # per joint: 1 = stance, 0 = camera legs
-        self._t: float | None = None
         self._stance = stance_legs()
-        self._last_good = self._stance.copy()
+        self.state = BlendState(np.ones(len(smpl.LOWER_BODY)), None, self._stance.copy())
+
+    @property
+    def weights(self) -> np.ndarray:
+        """Per joint: 1 = stance, 0 = camera legs."""
+        return self.state.weights
 
     def __call__(self, legs: np.ndarray | None, t: float, ok: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
         """Legs to show at time t (seconds) and the per-joint stance weights; ``legs``
         None = all lost, else ``ok`` (bool per joint, default all) marks the usable ones."""
-        dt = 0.0 if self._t is None else max(0.0, t - self._t)
-        self._t = t
+        s = self.state
+        dt = 0.0 if s.t is None else max(0.0, t - s.t)
+        s.t = t
         step = dt / self.blend_s if self.blend_s > 0 else 1.0
-        good = np.zeros(len(self.weights), bool) if legs is None else (
-            np.ones(len(self.weights), bool) if ok is None else np.asarray(ok, bool))
+        good = np.zeros(len(s.weights), bool) if legs is None else (
+            np.ones(len(s.weights), bool) if ok is None else np.asarray(ok, bool))
         if legs is not None:
-            self._last_good[good] = np.asarray(legs, dtype=np.float64)[good]
-        self.weights = np.clip(np.where(good, self.weights - step, self.weights + step), 0.0, 1.0)
-        w = self.weights
+            s.last_good[good] = np.asarray(legs, dtype=np.float64)[good]
+        s.weights = np.clip(np.where(good, s.weights - step, s.weights + step), 0.0, 1.0)
+        w = s.weights
         if not w.any():                    # the steady states need no interpolation
-            return self._last_good.copy(), w.copy()
+            return s.last_good.copy(), w.copy()
         if w.min() >= 1.0:
             return self._stance.copy(), w.copy()
-        return quat.slerp(self._last_good, self._stance, w), w.copy()
-
-    def snapshot(self) -> tuple:
-        return self.weights, self._t, self._last_good.copy()
-
-    def restore(self, s: tuple) -> None:
-        self.weights, self._t, self._last_good = s
+        return quat.slerp(s.last_good, self._stance, w), w.copy()

@@ -15,7 +15,7 @@ from pathlib import Path
 import cv2
 import numpy as np
 
-from ..shm.telemetry import STATUS_NAMES
+from ..shm.layouts import LegsState
 from .vision import background as bg
 from .vision.blazepose import BlazePose
 from .vision.frame_quality import FrameQuality, FrameState
@@ -23,12 +23,10 @@ from .vision.roi_tracker import RoiTracker, TrackState
 from . import solver
 from .extrinsics import CameraExtrinsics
 
-STATES: tuple[str, ...] = STATUS_NAMES["legs"]
-
 
 @dataclass
 class LegsEstimate:
-    state: str                        # one of STATES
+    state: LegsState
     local: np.ndarray | None          # (8, 4) SMPL local rotations of smpl.LOWER_BODY, or None
     confidence: np.ndarray            # (8,)
     people: int = -1                  # detections this frame (-1: detector not run)
@@ -39,7 +37,7 @@ class LegsEstimate:
 
     @property
     def ok(self) -> bool:
-        return self.state == "ok"
+        return self.state is LegsState.OK
 
 
 class CameraLegs:
@@ -96,7 +94,8 @@ class CameraLegs:
         if not q.usable:
             self.tracker.reset()
             self._tracked = False
-            return LegsEstimate(q.state.value if q.state is not FrameState.OK else "invalid", None, none)
+            return LegsEstimate(LegsState[q.state.name] if q.state is not FrameState.OK else LegsState.INVALID,
+                                None, none)
         box = self._prior_box(frame)
         t1 = time.perf_counter()
         tr = self.tracker.step(frame, box)
@@ -105,7 +104,7 @@ class CameraLegs:
         timings.update(tr.pose.timings_ms if tr.pose is not None else {})
         if tr.pose is None:
             self._tracked = False
-            state = "lost" if tr.state is TrackState.LOST else "no_person"
+            state = LegsState.LOST if tr.state is TrackState.LOST else LegsState.NO_PERSON
             return LegsEstimate(state, None, none, tr.people, box, timings)
         self._tracked = True
         world, vis = tr.pose.world, tr.pose.visibility
@@ -119,5 +118,5 @@ class CameraLegs:
                 hip = self.extrinsics.mid_hip_world(world, gpos, vis)
         sol = solver.solve(world, vis, pelvis_camera=pelvis_camera)
         timings["solver"] = (time.perf_counter() - t2) * 1e3
-        return LegsEstimate("ok", sol.local, sol.confidence, tr.people, tuple(tr.pose.roi.bounds()), timings,
+        return LegsEstimate(LegsState.OK, sol.local, sol.confidence, tr.people, tuple(tr.pose.roi.bounds()), timings,
                             hip_world=None if hip is None else hip[0], hip_confidence=0.0 if hip is None else hip[1])

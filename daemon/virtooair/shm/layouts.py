@@ -6,6 +6,7 @@ ring uses these dtypes; ``Ring.attach`` refuses a segment whose layout differs.
 """
 from __future__ import annotations
 
+import enum
 from typing import Final
 
 import numpy as np
@@ -53,6 +54,51 @@ POSE: Final[np.dtype] = np.dtype([
     ("src", "u1", (24,)),
     ("conf", "<f4", (24,)),
     ("valid", "u1", (24,)),         # which joints this stage set
+], align=True)
+
+
+LOWER_BODY_JOINTS: Final[int] = 8
+"""Joints the legs stage estimates (``core.smpl.LOWER_BODY``, in that order)."""
+
+
+class LegsState(enum.IntEnum):
+    """Why the legs stage has (or has no) legs for a camera frame.  The values are the
+    legs stage's telemetry status (``shm.telemetry.STATUS_NAMES["legs"]`` is built from
+    these names), so the same number means the same thing in the ring and in /metrics."""
+    OK = 0
+    NO_PERSON = 1       # nobody in view
+    LOST = 2            # the tracked person was lost this frame (re-acquiring)
+    BLACK = 3           # unusable frames (``legs.vision.frame_quality``)
+    OVEREXPOSED = 4
+    FROZEN = 5
+    INVALID = 6
+    NO_FRAMES = 7       # the camera ring is silent (status only, never in a record)
+
+    @property
+    def label(self) -> str:
+        """The status name shown in telemetry and metrics labels."""
+        return self.name.lower()
+
+    @property
+    def bad_frame(self) -> bool:
+        """The frame itself was unusable (as opposed to: nobody in it)."""
+        return self in _BAD_FRAME
+
+
+_BAD_FRAME: Final[frozenset[LegsState]] = frozenset(
+    (LegsState.BLACK, LegsState.OVEREXPOSED, LegsState.FROZEN, LegsState.INVALID))
+
+LEGS: Final[np.dtype] = np.dtype([
+    ("t_capture", "<i8"),           # when the camera captured the frame these legs are from
+    ("t_out", "<i8"),               # when the legs stage wrote this record
+    ("frame_seq", "<u8"),           # seq of that frame in the camera ring
+    ("flags", "<u4"),               # protocol Flag bits the camera knows (CAMERA_OK, PERSON_VISIBLE)
+    ("state", "u1"),                # LegsState; legs present only when OK
+    ("hip_valid", "u1"),            # hip_world located (the camera is calibrated on the upper body)
+    ("hip_world", "<f8", (3,)),     # hip centre in the universe (legs.extrinsics)
+    ("hip_confidence", "<f4"),
+    ("local", "<f4", (LOWER_BODY_JOINTS, 4)),   # SMPL local rotations of smpl.LOWER_BODY
+    ("confidence", "<f4", (LOWER_BODY_JOINTS,)),
 ], align=True)
 
 

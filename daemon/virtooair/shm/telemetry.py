@@ -14,6 +14,7 @@ from typing import Final
 
 import numpy as np
 
+from .layouts import LegsState
 from .ring import open_segment, unlink_segment
 
 BUCKETS: Final[tuple[float, ...]] = (
@@ -33,7 +34,7 @@ COUNTERS: Final[tuple[str, ...]] = ("frames_in", "frames_out", "overruns", "erro
 STATUS_NAMES: Final[dict[str, tuple[str, ...]]] = {
     # stage -> names of its ``status`` values (exported as virtooair_stage_status{stage,status})
     "camera": ("closed", "streaming", "reconnecting", "ended", "failed"),
-    "legs": ("ok", "no_person", "lost", "black", "overexposed", "frozen", "invalid", "no_frames"),
+    "legs": tuple(s.label for s in LegsState),    # ok, no_person, lost, black, ... (value = index)
 }
 
 

@@ -11,13 +11,12 @@ from pathlib import Path
 
 import numpy as np
 
-from ..core import fk, quat, smpl
-from ..shm.ring import Overrun
-from ..protocol.v1 import Flag, JointSource
+from ..core import fk
+from ..legs.record import write_legs
 from ..legs.vision.blazepose import ModelMissingError
+from ..shm.layouts import LegsState
+from ..shm.ring import Overrun
 from .base import Stage, StageConfigError, lower_priority
-
-LEG = np.array(smpl.LOWER_BODY)
 
 
 def body_at(fused, t_ns: int, search: int = 64) -> tuple[np.ndarray, np.ndarray] | None:
@@ -81,7 +80,7 @@ class LegsStage(Stage):
         while not self.stopping:
             self.stats.heartbeat()
             if not cam.wait_newer(after, 0.2):
-                self.stats.set_status("legs", "no_frames")
+                self.stats.set_status("legs", LegsState.NO_FRAMES.label)
                 continue
             res = cam.latest(copy=False)
             if res is None:
@@ -96,31 +95,13 @@ class LegsStage(Stage):
             if not cam.still_valid(res.seq):  # lapped while we looked at it
                 self.stats.inc("overruns")
                 continue
-            self.stats.set_status("legs", e.state)
-            if e.state in ("black", "overexposed", "frozen", "invalid"):
+            self.stats.set_status("legs", e.state.label)
+            if e.state.bad_frame:
                 self.stats.inc("frames_bad")
             elif not e.ok:
                 self.stats.inc("person_missing")
-            v = out.claim()
-            v[...] = np.zeros((), v.dtype)
-            v["t_sample"] = t_capture
-            v["input_seq"] = res.seq
-            v["quats"] = quat.identity((smpl.NUM_JOINTS,))
-            flags = 0 if e.state in ("black", "overexposed", "frozen", "invalid") else int(Flag.CAMERA_OK)
-            if e.ok:
-                flags |= int(Flag.PERSON_VISIBLE)
-                v["quats"][LEG] = e.local
-                v["conf"][LEG] = e.confidence
-                v["valid"][LEG] = 1
-                v["src"][LEG] = JointSource.CAMERA
-                if e.hip_world is not None:    # the hip centre seen by the camera (fusion places the pelvis)
-                    v["root"] = e.hip_world
-                    v["conf"][0] = e.hip_confidence
-                    v["valid"][0] = 1
-                    v["src"][0] = JointSource.CAMERA
-            v["flags"] = flags
-            v["t_out"] = time.monotonic_ns()
+            t_out = write_legs(out.claim(), e, t_capture, res.seq)
             out.commit()
             self.stats.inc("frames_out")
-            self.stats.observe("stage", (int(v["t_out"]) - t_capture) * 1e-9)
+            self.stats.observe("stage", (t_out - t_capture) * 1e-9)
         return 0
