@@ -34,7 +34,7 @@ class TrackerInput:
         self._last = res.record
         return res.missed, compose(res.record)
 
-    def rewarm(self) -> None:
+    def prewarm(self) -> None:
         """Run the (pure) composition on the last input again: warms caches, no output."""
         if self._last is not None:
             compose(self._last)
@@ -66,7 +66,7 @@ class UpperInput:
         self._last = (sample, res.record)
         return res.missed, compose_upper(sample, res.record)
 
-    def rewarm(self) -> None:
+    def prewarm(self) -> None:
         """Run the (pure) composition on the last pair again: warms caches, no output."""
         if self._last is not None:
             compose_upper(*self._last)

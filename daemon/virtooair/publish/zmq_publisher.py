@@ -7,12 +7,17 @@ pipeline's timing cannot depend on any client.
 from __future__ import annotations
 
 import time
+from typing import TYPE_CHECKING
 
 import numpy as np
 import zmq
 
 from ..protocol import v1
+from ..protocol.v1 import conf_to_u8
 from . import security
+
+if TYPE_CHECKING:
+    from ..fusion.compose import ComposedPose
 
 
 class BindError(RuntimeError):
@@ -72,6 +77,18 @@ class PosePublisher:
                              user=self.user, trackers=trackers or {})
         self._send(v1.POSE_TOPIC, v1.encode_pose(frame))
         return t_pub
+
+    def send(self, pose: ComposedPose) -> int:
+        """Publish one fused pose; returns t_pub (CLOCK_MONOTONIC ns)."""
+        return self.send_pose(pose.t_sample, pose.root, pose.quats, pose.src, conf_to_u8(pose.conf), pose.flags,
+                              pose.trackers)
+
+    def prewarm(self, pose: ComposedPose) -> None:
+        """Encode ``pose`` as a frame and discard it (nothing is sent, ``seq`` is not
+        used): warms the encoder's caches before the next frame is due."""
+        v1.encode_pose(v1.PoseFrame(seq=0, t_sample=pose.t_sample, t_pub=0, t_wall=0, root=pose.root,
+                                    quats=pose.quats, src=pose.src, conf=conf_to_u8(pose.conf), flags=pose.flags,
+                                    user=self.user, trackers=pose.trackers))
 
     def send_status(self, stages: dict[str, dict]) -> None:
         self._status_seq += 1

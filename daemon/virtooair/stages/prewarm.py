@@ -1,4 +1,5 @@
-"""Warm-up just before the next periodic input is due.
+"""Pre-warm: re-running a stage's work on the previous input just before the next
+periodic input is due (``PrewarmTimer`` says when).
 
 On this kind of machine a stage that sleeps a whole sample period (11 ms at 90 Hz)
 finds its caches and branch predictors cold, and the same Python work then takes ~2.5x
@@ -11,7 +12,9 @@ from __future__ import annotations
 import time
 
 
-class Prewarm:
+class PrewarmTimer:
+    """When to pre-warm: ``lead_s`` before the next input of a periodic source."""
+
     def __init__(self, lead_s: float) -> None:
         self.lead_s = lead_s
         self.period = 0.0
@@ -29,13 +32,13 @@ class Prewarm:
         self.pending = self.lead_s > 0
 
     def timeout(self, default: float) -> float:
-        """How long to wait for the next input before warming up."""
+        """How long to wait for the next input before pre-warming."""
         if not self.pending or self.period == 0:
             return default
         return min(default, max(0.0, self.last_arrival + self.period - self.lead_s - time.monotonic()))
 
     def due(self) -> bool:
-        """After a wait timed out: is it time to warm up (once per period)?"""
+        """After a wait timed out: is it time to pre-warm (once per period)?"""
         if self.pending and self.period and time.monotonic() >= self.last_arrival + self.period - self.lead_s:
             self.pending = False
             return True

@@ -20,7 +20,7 @@ from ..sources.driver_synthetic import SyntheticSource
 from ..upper_body.paths import model_path
 from ..upper_body.solver import UpperBodySolver
 from .base import Stage, StageConfigError
-from .prewarm import Prewarm
+from .prewarm import PrewarmTimer
 
 WARMUP_FRAMES = 60
 _LOG_EVERY_NS = 5_000_000_000
@@ -37,12 +37,14 @@ class UpperBodyStage(Stage):
         except IKModelError as e:
             raise StageConfigError(f"upper_body: {e} (set upper_body.model, or upper_body.enabled = false "
                                    "to publish without the learned upper body)") from None
-        solver = UpperBodySolver(model, ub.ccd_tol_mm * 1e-3, ub.ccd_max_iter, ub.hold_decay_s)
-        warm(solver)
-        # A twin with its own state, only ever run on the previous sample just before the
-        # next one is due (see run()); it shares the model.
-        self.twin = UpperBodySolver(model, ub.ccd_tol_mm * 1e-3, ub.ccd_max_iter, ub.hold_decay_s)
-        warm(self.twin, 5)
+        hold_decay_s = self.cfg.fusion.hold_decay_s      # one decay for every held pose (core.hold)
+        solver = UpperBodySolver(model, ub.ccd_tol_mm * 1e-3, ub.ccd_max_iter, hold_decay_s)
+        warm_up(solver)
+        # The pre-warm solver: its own state, only ever run on the previous sample just
+        # before the next one is due (see run()), so the live solver's state stays its
+        # own; it shares the model.
+        self.prewarm_solver = UpperBodySolver(model, ub.ccd_tol_mm * 1e-3, ub.ccd_max_iter, hold_decay_s)
+        warm_up(self.prewarm_solver, 5)
         # Everything allocated so far (onnxruntime, numpy, modules) goes to the permanent
         # generation: the cyclic GC then never walks it between frames (fewer ms spikes).
         gc.collect()
@@ -56,20 +58,20 @@ class UpperBodyStage(Stage):
         out = self.ring("upper")
         after = tracker.write_seq
         last_log = 0
-        warm_up = Prewarm(self.cfg.upper_body.prewarm_lead_ms * 1e-3)
+        prewarm = PrewarmTimer(self.cfg.upper_body.prewarm_lead_ms * 1e-3)
         scratch = np.zeros((), layouts.POSE)
         last: np.ndarray | None = None
         while not self.stopping:
-            res = tracker.next(after, timeout_s=warm_up.timeout(0.1), copy=True)
+            res = tracker.next(after, timeout_s=prewarm.timeout(0.1), copy=True)
             self.stats.heartbeat()
             if res is None:
-                if last is not None and warm_up.due():  # the twin, on the previous sample
+                if last is not None and prewarm.due():  # the pre-warm solver, on the previous sample
                     try:
-                        self.twin.solve(last, scratch)
+                        self.prewarm_solver.solve(last, scratch)
                     except (ValueError, FloatingPointError, np.linalg.LinAlgError):
                         pass
                 continue
-            warm_up.arrived()
+            prewarm.arrived()
             last = res.record
             if res.missed:
                 self.stats.inc("overruns", res.missed)
@@ -101,7 +103,7 @@ class UpperBodyStage(Stage):
         return 0
 
 
-def warm(solver: UpperBodySolver, frames: int = WARMUP_FRAMES) -> None:
+def warm_up(solver: UpperBodySolver, frames: int = WARMUP_FRAMES) -> None:
     """Run the whole solve path on synthetic samples so first real frames are not slow."""
     src = SyntheticSource(seed=1)
     rec = np.zeros((), layouts.TRACKER_SAMPLE)

@@ -14,7 +14,7 @@ subtree); ``src`` says how each was obtained.
 Bad input never raises: a lost or broken headset holds the whole last good pose, a lost
 or broken controller holds that hand where it last was relative to the headset, and a
 bad arm span falls back to the training skeleton's — all flagged, with held joints'
-confidence decaying as exp(−t / hold_decay_s).
+confidence decaying as exp(−t / hold_decay_s) (``core.hold``, the fusion's hold too).
 """
 from __future__ import annotations
 
@@ -25,6 +25,7 @@ import numpy as np
 
 from ..calibration import ARM_SPAN_RANGE
 from ..core import quat, rig, smpl
+from ..core.hold import HELD_FLAGS, held_confidence, hold_record
 from . import assemble, features
 from ..core import scalar as sc
 from .onnx_model import IKModel
@@ -119,22 +120,14 @@ class UpperBodySolver:
             {s: None for s in SIDES}
 
     # ---- helpers --------------------------------------------------------------------
-    def _decay(self, t_ns: int, since_ns: int) -> float:
-        return math.exp(-max(0, t_ns - since_ns) * 1e-9 / self.decay)
-
     def _hold(self, out: np.ndarray, t_sample: int, flags: int) -> None:
         if self._last is None:
             out["valid"][:] = 0
             out["t_sample"] = t_sample
-            out["flags"] = flags | Flag.DEGRADED | Flag.STALE_INPUT
+            out["flags"] = flags | HELD_FLAGS
             return
-        out[...] = self._last
-        # The frame is this sample's (latency is measured from it); STALE_INPUT says the body is old.
-        out["t_sample"] = t_sample
-        v = out["valid"].astype(bool)
-        out["src"][v] = S.HELD
-        out["conf"][v] = self._last["conf"][v] * self._decay(t_sample, self._last_t)
-        out["flags"] = (flags | Flag.DEGRADED | Flag.STALE_INPUT) & ~(Flag.LEFT_OUT_OF_REACH | Flag.RIGHT_OUT_OF_REACH)
+        hold_record(out, self._last, t_sample, flags & ~int(Flag.LEFT_OUT_OF_REACH | Flag.RIGHT_OUT_OF_REACH),
+                    self._last_t, self.decay)
 
     def _hand_in_hmd(self, side: str) -> tuple[np.ndarray, np.ndarray, int] | None:
         """Last good controller pose relative to the headset (position, rotation, time)."""
@@ -239,7 +232,7 @@ class UpperBodySolver:
             last = self._last_hand[s]
             arm = list(ARM_JOINTS[s])
             src[arm] = S.HELD if last is not None else S.FALLBACK
-            conf[arm] = self._decay(t, last[4]) if last is not None else 0.0
+            conf[arm] = held_confidence(t - last[4], self.decay) if last is not None else 0.0
         out["src"] = src
         out["conf"] = conf
         # Held joints keep decaying from here (conf_then · exp(−Δt/τ) = exp(−t_total/τ)).
