@@ -3,7 +3,6 @@ import uuid
 
 import numpy as np
 import pytest
-
 from virtooair.config import FusionConfig
 from virtooair.core import fk, quat, smpl
 from virtooair.fusion.compose import ComposedPose
@@ -151,3 +150,17 @@ def test_camera_hip_centre_in_the_legs_ring_places_the_pelvis(legs_ring):
     assert np.linalg.norm(mid - seen) < 0.02 < np.linalg.norm(0.5 * (gb[J["left_hip"]] + gb[J["right_hip"]]) - seen)
     assert np.allclose(g[J["spine3"]], gb[J["spine3"]], atol=1e-6)
     assert quat.geodesic_angle(r[J["spine3"]], rb[J["spine3"]]) < 1e-5
+
+
+def test_every_part_with_state_is_in_the_fusion_state():
+    """Pre-warm copies FusionState whole: a part whose state is not in it would be changed
+    by every pre-warm run."""
+    import dataclasses
+
+    from virtooair.fusion.lower_body import FusionState
+    f = LowerBodyFuser(FusionConfig(pelvis_from_camera=True), None)
+    with_state = {name for name, part in vars(f).items() if hasattr(part, "state")}
+    assert with_state and with_state <= {fl.name for fl in dataclasses.fields(FusionState)}
+    live, copy = f.state, f.state.copy()
+    for fl in dataclasses.fields(FusionState):
+        assert getattr(copy, fl.name) is not getattr(live, fl.name)

@@ -2,7 +2,6 @@
 record reads as a flagged frame without legs, never as garbage legs."""
 import numpy as np
 import pytest
-
 from virtooair.core import quat
 from virtooair.legs.from_camera import LegsEstimate
 from virtooair.legs.record import read_legs, write_legs

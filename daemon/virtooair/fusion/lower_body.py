@@ -76,11 +76,9 @@ class FusionState:
     pelvis: PelvisState | None
 
     def copy(self) -> FusionState:
-        return FusionState(**{f.name: None if (v := getattr(self, f.name)) is None else v.copy()
-                              for f in dataclasses.fields(self)})
-
-
-_PARTS = tuple(f.name for f in dataclasses.fields(FusionState) if f.name != "legs")
+        """A copy sharing nothing mutable with this one (each part's ``copy``)."""
+        return FusionState(self.legs.copy(), self.predict.copy(), self.blend.copy(), self.ground.copy(),
+                           None if self.pelvis is None else self.pelvis.copy())
 
 
 class LowerBodyFuser:
@@ -104,16 +102,15 @@ class LowerBodyFuser:
     @property
     def state(self) -> FusionState:
         """The live state (the parts' own state objects, not copies)."""
-        parts = {name: None if (p := getattr(self, name)) is None else p.state for name in _PARTS}
-        return FusionState(legs=self._track, **parts)
+        return FusionState(legs=self._track, predict=self.predict.state, blend=self.blend.state,
+                           ground=self.ground.state, pelvis=None if self.pelvis is None else self.pelvis.state)
 
     @state.setter
     def state(self, st: FusionState) -> None:
         self._track = st.legs
-        for name in _PARTS:
-            part = getattr(self, name)
-            if part is not None:
-                part.state = getattr(st, name)
+        self.predict.state, self.blend.state, self.ground.state = st.predict, st.blend, st.ground
+        if self.pelvis is not None and st.pelvis is not None:
+            self.pelvis.state = st.pelvis
 
     def _poll_legs(self) -> None:
         if self.legs is None:

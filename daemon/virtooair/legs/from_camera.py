@@ -16,12 +16,12 @@ import cv2
 import numpy as np
 
 from ..shm.layouts import LegsState
+from . import solver
+from .extrinsics import CameraExtrinsics
 from .vision import background as bg
 from .vision.blazepose import BlazePose
 from .vision.frame_quality import FrameQuality, FrameState
 from .vision.roi_tracker import RoiTracker, TrackState
-from . import solver
-from .extrinsics import CameraExtrinsics
 
 
 @dataclass

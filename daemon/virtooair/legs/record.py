@@ -67,7 +67,7 @@ def _confidence(c: np.ndarray) -> np.ndarray:
     return np.clip(np.nan_to_num(np.asarray(c, dtype=np.float32), nan=0.0, posinf=1.0, neginf=0.0), 0.0, 1.0)
 
 
-def read_legs(record: np.ndarray) -> LegsObservation:
+def read_legs(record: np.ndarray | np.void) -> LegsObservation:
     """The observation in one LEGS record (a bad record reads as INVALID, without legs)."""
     raw_state = int(record["state"])
     state = LegsState(raw_state) if raw_state in _STATES else LegsState.INVALID

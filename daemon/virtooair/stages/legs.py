@@ -91,16 +91,16 @@ class LegsStage(Stage):
             self.stats.inc("frames_in")
             rec = res.record
             t_capture = int(rec["t_capture"])
-            e = est(rec["pixels"], body_at(fused, t_capture))
+            legs = est(rec["pixels"], body_at(fused, t_capture))
             if not cam.still_valid(res.seq):  # lapped while we looked at it
                 self.stats.inc("overruns")
                 continue
-            self.stats.set_status("legs", e.state.label)
-            if e.state.bad_frame:
+            self.stats.set_status("legs", legs.state.label)
+            if legs.state.bad_frame:
                 self.stats.inc("frames_bad")
-            elif not e.ok:
+            elif not legs.ok:
                 self.stats.inc("person_missing")
-            t_out = write_legs(out.claim(), e, t_capture, res.seq)
+            t_out = write_legs(out.claim(), legs, t_capture, res.seq)
             out.commit()
             self.stats.inc("frames_out")
             self.stats.observe("stage", (t_out - t_capture) * 1e-9)

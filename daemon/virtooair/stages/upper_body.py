@@ -14,9 +14,9 @@ import time
 
 import numpy as np
 
-from ..upper_body.onnx_model import IKModel, IKModelError
 from ..shm import layouts
 from ..sources.driver_synthetic import SyntheticSource
+from ..upper_body.onnx_model import IKModel, IKModelError
 from ..upper_body.paths import model_path
 from ..upper_body.solver import UpperBodySolver
 from .base import Stage, StageConfigError

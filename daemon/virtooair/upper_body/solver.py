@@ -25,12 +25,13 @@ import numpy as np
 
 from ..calibration import ARM_SPAN_RANGE
 from ..core import quat, rig, smpl
-from ..core.hold import HELD_FLAGS, held_confidence, hold_record
-from . import assemble, features
 from ..core import scalar as sc
-from .onnx_model import IKModel
-from ..protocol.v1 import Flag, JointSource as S
+from ..core.hold import HELD_FLAGS, held_confidence, hold_record
+from ..protocol.v1 import Flag
+from ..protocol.v1 import JointSource as S
 from ..shm import layouts
+from . import assemble, features
+from .onnx_model import IKModel
 
 J = smpl.J
 SIDES = ("left", "right")
