@@ -88,3 +88,8 @@ def test_states_are_the_telemetry_status_names():
     assert STATUS_NAMES["legs"] == ("ok", "no_person", "lost", "black", "overexposed", "frozen", "invalid",
                                     "no_frames")
     assert all(STATUS_NAMES["legs"][s] == s.label for s in LegsState)
+
+
+def test_the_record_holds_the_lower_body_joints():
+    from virtooair.core import smpl
+    assert LEGS["local"].shape == (len(smpl.LOWER_BODY), 4) and LEGS["confidence"].shape == (len(smpl.LOWER_BODY),)
