@@ -1,7 +1,6 @@
 """The held pose (core.hold): one decay and one set of flags for every hold."""
 import numpy as np
 import pytest
-
 from virtooair.core.hold import HELD_FLAGS, HeldPose, held_confidence, hold_record
 from virtooair.fusion.compose import ComposedPose
 from virtooair.protocol.v1 import Flag, JointSource
