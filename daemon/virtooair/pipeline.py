@@ -142,7 +142,7 @@ def _build(cfg: Config, parts: Parts) -> Topology:
     if parts.camera:
         rings.append(RingSpec("camera", layouts.camera_frame(cfg.camera.height, cfg.camera.width),
                               cfg.camera.slots))
-        rings.append(RingSpec("legs", layouts.POSE, cfg.rings.pose_slots))
+        rings.append(RingSpec("legs", layouts.LEGS, cfg.rings.pose_slots))
         rings.append(RingSpec("fused", layouts.POSE, cfg.rings.pose_slots))
         stages.append(StageSpec("camera", "virtooair.stages.camera:CameraStage", writes=("camera",), reads=()))
         stages.append(StageSpec("legs", "virtooair.stages.legs:LegsStage", writes=("legs",),

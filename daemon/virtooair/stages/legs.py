@@ -11,13 +11,12 @@ from pathlib import Path
 
 import numpy as np
 
-from ..core import fk, quat, smpl
-from ..shm.ring import Overrun
-from ..protocol.v1 import Flag, JointSource
+from ..core import fk
+from ..legs.record import write_legs
 from ..legs.vision.blazepose import ModelMissingError
+from ..shm.layouts import LegsState
+from ..shm.ring import Overrun
 from .base import Stage, StageConfigError, lower_priority
-
-LEG = np.array(smpl.LOWER_BODY)
 
 
 def body_at(fused, t_ns: int, search: int = 64) -> tuple[np.ndarray, np.ndarray] | None:
@@ -46,9 +45,9 @@ class LegsStage(Stage):
     def _learn_background(self, est, cam, after: int) -> int:
         """The first seconds of frames are the empty scene (the user steps in later)."""
         frames: list[np.ndarray] = []
-        end = time.monotonic() + self.cfg.camera.startup_background_s
+        end = time.monotonic() + self.cfg.legs.startup_background_s
         self.log.info("recording the empty scene for %.1f s: stay out of the camera's view",
-                      self.cfg.camera.startup_background_s)
+                      self.cfg.legs.startup_background_s)
         while time.monotonic() < end and not self.stopping:
             self.stats.heartbeat()
             res = cam.next(after, timeout_s=0.2)
@@ -65,8 +64,8 @@ class LegsStage(Stage):
 
     def run(self) -> int:
         from ..legs.from_camera import CameraLegs
-        lower_priority(self.cfg.camera.nice)
-        c = self.cfg.camera
+        lower_priority(self.cfg.legs.nice)
+        c = self.cfg.legs
         try:
             est = CameraLegs(Path(c.model_dir) if c.model_dir else None, threads=c.threads,
                              background=c.background, background_file=Path(c.background_file) if c.background_file else None)
@@ -81,7 +80,7 @@ class LegsStage(Stage):
         while not self.stopping:
             self.stats.heartbeat()
             if not cam.wait_newer(after, 0.2):
-                self.stats.set_status("legs", "no_frames")
+                self.stats.set_status("legs", LegsState.NO_FRAMES.label)
                 continue
             res = cam.latest(copy=False)
             if res is None:
@@ -92,35 +91,17 @@ class LegsStage(Stage):
             self.stats.inc("frames_in")
             rec = res.record
             t_capture = int(rec["t_capture"])
-            e = est(rec["pixels"], body_at(fused, t_capture))
+            legs = est(rec["pixels"], body_at(fused, t_capture))
             if not cam.still_valid(res.seq):  # lapped while we looked at it
                 self.stats.inc("overruns")
                 continue
-            self.stats.set_status("legs", e.state)
-            if e.state in ("black", "overexposed", "frozen", "invalid"):
+            self.stats.set_status("legs", legs.state.label)
+            if legs.state.bad_frame:
                 self.stats.inc("frames_bad")
-            elif not e.ok:
+            elif not legs.ok:
                 self.stats.inc("person_missing")
-            v = out.claim()
-            v[...] = np.zeros((), v.dtype)
-            v["t_sample"] = t_capture
-            v["input_seq"] = res.seq
-            v["quats"] = quat.identity((smpl.NUM_JOINTS,))
-            flags = 0 if e.state in ("black", "overexposed", "frozen", "invalid") else int(Flag.CAMERA_OK)
-            if e.ok:
-                flags |= int(Flag.PERSON_VISIBLE)
-                v["quats"][LEG] = e.local
-                v["conf"][LEG] = e.confidence
-                v["valid"][LEG] = 1
-                v["src"][LEG] = JointSource.CAMERA
-                if e.hip_world is not None:    # the hip centre seen by the camera (fusion places the pelvis)
-                    v["root"] = e.hip_world
-                    v["conf"][0] = e.hip_confidence
-                    v["valid"][0] = 1
-                    v["src"][0] = JointSource.CAMERA
-            v["flags"] = flags
-            v["t_out"] = time.monotonic_ns()
+            t_out = write_legs(out.claim(), legs, t_capture, res.seq)
             out.commit()
             self.stats.inc("frames_out")
-            self.stats.observe("stage", (int(v["t_out"]) - t_capture) * 1e-9)
+            self.stats.observe("stage", (t_out - t_capture) * 1e-9)
         return 0

@@ -29,7 +29,7 @@ def session_metadata(cfg: config_mod.Config) -> dict:
             "devices": devices, **own}
 
 
-_PRIVATE = ("secret", "key", "allow_ips", "password", "token")
+_PRIVATE = ("secret", "key", "allow_ips", "password", "token", "auth_file")
 
 
 def redacted(d: dict) -> dict:
