@@ -119,7 +119,7 @@ class Topology:
         return json.dumps(asdict(self.parts))
 
     @classmethod
-    def from_json(cls, cfg: Config, text: str) -> "Topology":
+    def from_json(cls, cfg: Config, text: str) -> Topology:
         """The topology ``resolve`` made for ``cfg`` (rebuilt from its decisions)."""
         return _build(cfg, Parts(**json.loads(text)))
 

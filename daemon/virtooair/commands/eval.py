@@ -11,7 +11,6 @@ from pathlib import Path
 
 from .. import exit_codes
 
-
 log = logging.getLogger(__name__)
 
 

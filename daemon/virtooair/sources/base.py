@@ -19,7 +19,7 @@ class TrackerSource(abc.ABC):
     name: str = "?"
 
     @classmethod
-    def from_config(cls, cfg: Any) -> "TrackerSource":
+    def from_config(cls, cfg: Any) -> TrackerSource:
         """The source for this configuration (the registry builds sources with it);
         a configuration it cannot use raises ``StageConfigError``."""
         return cls()
