@@ -3,7 +3,6 @@ from __future__ import annotations
 
 import os
 import signal
-import socket
 import subprocess
 import sys
 import time
@@ -11,15 +10,8 @@ import uuid
 from dataclasses import dataclass, field
 from pathlib import Path
 
-import zmq
-
-from virtooair.protocol import v1
-
-
-def free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
+from virtooair.net import free_port
+from virtooair.publish import subscriber
 
 
 @dataclass
@@ -61,35 +53,8 @@ def start(tmp_path: Path, *extra: str, instance: str | None = None, zmq_port: in
     return Daemon(proc, zport, mport, instance, log_path, args)
 
 
-class Subscriber:
+class Subscriber(subscriber.Subscriber):
+    """Pose and status frames of a test daemon on loopback; a malformed frame fails the test."""
+
     def __init__(self, port: int) -> None:
-        self.ctx = zmq.Context(1)
-        self.sock = self.ctx.socket(zmq.SUB)
-        self.sock.setsockopt(zmq.SUBSCRIBE, v1.POSE_TOPIC)
-        self.sock.setsockopt(zmq.SUBSCRIBE, v1.STATUS_TOPIC)
-        self.sock.setsockopt(zmq.RCVHWM, 10000)
-        self.sock.connect(f"tcp://127.0.0.1:{port}")
-
-    def frames(self, seconds: float) -> tuple[list[v1.PoseFrame], list[v1.StatusFrame]]:
-        poses, statuses = [], []
-        end = time.monotonic() + seconds
-        while time.monotonic() < end:
-            if self.sock.poll(50):
-                topic, payload = self.sock.recv_multipart()
-                if topic == v1.POSE_TOPIC:
-                    poses.append(v1.decode_pose(payload))
-                elif topic == v1.STATUS_TOPIC:
-                    statuses.append(v1.decode_status(payload))
-        return poses, statuses
-
-    def wait_first(self, timeout: float) -> bool:
-        end = time.monotonic() + timeout
-        while time.monotonic() < end:
-            p, _ = self.frames(0.2)
-            if p:
-                return True
-        return False
-
-    def close(self) -> None:
-        self.sock.close(0)
-        self.ctx.term()
+        super().__init__(port, topics=subscriber.POSE_AND_STATUS, rcvhwm=10000, strict=True)

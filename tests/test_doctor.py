@@ -6,9 +6,9 @@ import sys
 
 import openvr
 
-from harness import free_port
 from sources import fake_openvr as fv
 from virtooair import config, diagnostics as dg
+from virtooair.net import free_port
 
 
 def _doctor(*args, env=None):

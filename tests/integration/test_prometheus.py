@@ -13,6 +13,7 @@ import urllib.request
 import pytest
 
 import harness
+from virtooair.net import free_port
 from conftest import ROOT
 
 pytestmark = pytest.mark.timeout(120)
@@ -94,7 +95,7 @@ def test_prometheus_scrapes_frames_and_latency_quantile(daemon, tmp_path):
         assert sub.wait_first(30), daemon.log()
     finally:
         sub.close()
-    port = harness.free_port()
+    port = free_port()
     cfg = tmp_path / "prometheus.yml"
     cfg.write_text(f"""global:
   scrape_interval: 1s

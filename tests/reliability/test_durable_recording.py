@@ -10,6 +10,7 @@ import uuid
 import pytest
 
 import harness
+from virtooair.net import free_port
 from virtooair.session.reader import load
 
 pytestmark = pytest.mark.timeout(120)
@@ -19,7 +20,7 @@ def test_sigkill_while_recording_keeps_every_complete_chunk(tmp_path):
     out = tmp_path / "crash.vts"
     instance = "t-" + uuid.uuid4().hex[:8]
     cmd = [sys.executable, "-m", "virtooair", "run", "--instance", instance,
-           "--zmq-port", str(harness.free_port()), "--metrics-port", str(harness.free_port()),
+           "--zmq-port", str(free_port()), "--metrics-port", str(free_port()),
            "--set", f'record.file="{out}"', "--set", 'record.fsync="never"']
     # own process group, so one killpg takes the supervisor and every stage at once
     proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, start_new_session=True)

@@ -14,6 +14,7 @@ import numpy as np
 import pytest
 
 import harness
+from virtooair.net import free_port
 from virtooair.protocol import v1
 from virtooair.session import load
 from virtooair.session import format as fmt
@@ -28,8 +29,8 @@ def _cli(*args, timeout=90, **kw):
 
 
 def _ports():
-    return ["--instance", "t-" + uuid.uuid4().hex[:8], "--zmq-port", str(harness.free_port()),
-            "--metrics-port", str(harness.free_port())]
+    return ["--instance", "t-" + uuid.uuid4().hex[:8], "--zmq-port", str(free_port()),
+            "--metrics-port", str(free_port())]
 
 
 @pytest.fixture(scope="module")

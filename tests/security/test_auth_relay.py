@@ -5,11 +5,12 @@ import sys
 import time
 
 import pytest
-import zmq
 
 import harness
+from virtooair.net import free_port
 from virtooair.protocol import v1
 from virtooair.publish import security
+from virtooair.publish.subscriber import Subscriber
 from virtooair.publish.zmq_publisher import PosePublisher
 
 pytestmark = pytest.mark.timeout(120)
@@ -24,25 +25,8 @@ def _publish_some(pub: PosePublisher, n: int = 40) -> None:
         time.sleep(0.01)
 
 
-def _receive(sock: zmq.Socket, seconds: float) -> list[v1.PoseFrame]:
-    out, end = [], time.monotonic() + seconds
-    while time.monotonic() < end:
-        if sock.poll(50):
-            topic, payload = sock.recv_multipart()
-            if topic == v1.POSE_TOPIC:
-                out.append(v1.decode_pose(payload))
-    return out
-
-
-def _sub(ctx: zmq.Context, port: int, curve: tuple | None = None) -> zmq.Socket:
-    s = ctx.socket(zmq.SUB)
-    s.setsockopt(zmq.LINGER, 0)
-    if curve:
-        server_key, client_secret = curve
-        security.apply_client_curve(s, server_key, client_secret)
-    s.setsockopt(zmq.SUBSCRIBE, v1.POSE_TOPIC)
-    s.connect(f"tcp://127.0.0.1:{port}")
-    return s
+def _receive(sub: Subscriber, seconds: float) -> list[v1.PoseFrame]:
+    return sub.frames(seconds)[0]
 
 
 def test_curve_accepts_known_client_and_rejects_others(tmp_path):
@@ -50,35 +34,31 @@ def test_curve_accepts_known_client_and_rejects_others(tmp_path):
     good_pub, good_sec = security.create_keypair(tmp_path / "clients", "unity")
     _, bad_sec = security.create_keypair(tmp_path / "strangers", "mallory")
     assert oct(bad_sec.stat().st_mode & 0o777) == "0o600"
-    port = harness.free_port()
+    port = free_port()
     pub = PosePublisher("127.0.0.1", port, 8, "u", auth="curve", curve_secret_key=str(server_sec),
                         curve_clients_dir=str(tmp_path / "clients"))
-    ctx = zmq.Context()
-    good = _sub(ctx, port, (server_pub, good_sec))
-    bad = _sub(ctx, port, (server_pub, bad_sec))
-    plain = _sub(ctx, port)
+    good = Subscriber(port, curve=(server_pub, good_sec))
+    bad = Subscriber(port, curve=(server_pub, bad_sec))
+    plain = Subscriber(port)
     time.sleep(0.5)
     _publish_some(pub)
     assert len(_receive(good, 1.0)) > 10
     assert _receive(bad, 0.3) == [] and _receive(plain, 0.3) == []
     for s in (good, bad, plain):
-        s.close(0)
-    ctx.term()
+        s.close()
     pub.close()
 
 
 def test_ip_allow_list(tmp_path):
     for allowed, expect in ((["127.0.0.1"], True), (["127.0.0.2"], False)):
-        port = harness.free_port()
+        port = free_port()
         pub = PosePublisher("127.0.0.1", port, 8, "u", auth="ip", allow_ips=allowed)
-        ctx = zmq.Context()
-        s = _sub(ctx, port)
+        s = Subscriber(port)
         time.sleep(0.4)
         _publish_some(pub, 30)
         got = _receive(s, 0.8)
         assert bool(got) == expect, (allowed, len(got))
-        s.close(0)
-        ctx.term()
+        s.close()
         pub.close()
 
 
@@ -105,12 +85,11 @@ def test_daemon_refuses_remote_bind_without_auth(tmp_path):
 
 def test_relay_shows_every_users_frames(tmp_path):
     daemons = [harness.start(tmp_path, "--user", name) for name in ("alice", "bob", "carol")]
-    relay_port = harness.free_port()
+    relay_port = free_port()
     relay = subprocess.Popen([sys.executable, "-m", "virtooair", "relay", "--port", str(relay_port),
                               *sum((["--upstream", f"tcp://127.0.0.1:{d.zmq_port}"] for d in daemons), [])],
                              stdout=subprocess.PIPE, stderr=subprocess.STDOUT)
-    ctx = zmq.Context()
-    s = _sub(ctx, relay_port)
+    s = Subscriber(relay_port)
     try:
         users: dict[str, int] = {}
         end = time.monotonic() + 40
@@ -120,8 +99,7 @@ def test_relay_shows_every_users_frames(tmp_path):
         assert set(users) == {"alice", "bob", "carol"}, users
         assert min(users.values()) >= 50
     finally:
-        s.close(0)
-        ctx.term()
+        s.close()
         relay.send_signal(signal.SIGTERM)
         relay.wait(10)
         for d in daemons:

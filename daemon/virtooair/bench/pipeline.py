@@ -4,23 +4,16 @@ host) and at a subscriber (receive - t_sample)."""
 from __future__ import annotations
 
 import signal
-import socket
 import subprocess
 import sys
 import time
 import uuid
 
 import numpy as np
-import zmq
 
-from ..protocol import v1
+from ..net import free_port
+from ..publish.subscriber import Subscriber, publish_latency_ms, receive_latency_ms
 from . import BenchOptions, Result
-
-
-def free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
 
 
 def start_daemon(extra: list[str] | None = None) -> tuple[subprocess.Popen, int, int, str]:
@@ -42,32 +35,22 @@ def stop_daemon(proc: subprocess.Popen) -> None:
 
 
 def collect(port: int, seconds: float, warmup: float = 1.0) -> tuple[np.ndarray, np.ndarray, int, int]:
-    ctx = zmq.Context(1)
-    s = ctx.socket(zmq.SUB)
-    s.setsockopt(zmq.SUBSCRIBE, v1.POSE_TOPIC)
-    s.connect(f"tcp://127.0.0.1:{port}")
+    """(sample -> published ms, sample -> received ms, seq gaps, frames) after ``warmup`` s."""
     pub, recv = [], []
-    gaps, last = 0, None
-    t_end = time.monotonic() + warmup + seconds
-    t_start = time.monotonic() + warmup
-    while time.monotonic() < t_end:
-        if not s.poll(200):
-            continue
-        topic, payload = s.recv_multipart()
-        now = time.monotonic_ns()
-        if topic != v1.POSE_TOPIC:
-            continue
-        f = v1.decode_pose(payload)
-        if time.monotonic() < t_start:
-            last = f.seq
-            continue
-        if last is not None and f.seq != last + 1:
-            gaps += f.seq - last - 1
-        last = f.seq
-        pub.append((f.t_pub - f.t_sample) / 1e6)
-        recv.append((now - f.t_sample) / 1e6)
-    s.close(0)
-    ctx.term()
+    gaps_at_start = 0
+    t_start = time.monotonic_ns() + int(warmup * 1e9)
+    t_end = t_start + int(seconds * 1e9)
+    with Subscriber(port) as sub:
+        while time.monotonic_ns() < t_end:
+            for m in sub.recv(0.2):
+                if m.pose is None:
+                    continue
+                if m.t_recv < t_start:  # warm-up frames only set the seq the gap count starts from
+                    gaps_at_start = sub.stats.gaps
+                    continue
+                pub.append(publish_latency_ms(m.pose))
+                recv.append(receive_latency_ms(m.pose, m.t_recv))
+        gaps = sub.stats.gaps - gaps_at_start
     return np.array(pub), np.array(recv), gaps, len(pub)
 
 

@@ -12,8 +12,8 @@ from pathlib import Path
 
 import numpy as np
 
+from ..net import free_port
 from . import BenchOptions, Result
-from .pipeline import free_port
 
 
 def _replay(speed: str, duration: float) -> dict:

@@ -12,6 +12,7 @@ import msgpack
 import numpy as np
 import zmq
 
+from ..net import free_port
 from ..shm import layouts
 from ..shm.ring import Ring
 from . import BenchOptions, Result
@@ -115,7 +116,7 @@ def run(opts: BenchOptions) -> list[Result]:
     tmp = tempfile.mkdtemp(prefix="vtbench-")
     ring = bench_ring(n, period)
     ipc = bench_zmq(f"ipc://{tmp}/bench.sock", n, period)
-    tcp = bench_zmq("tcp://127.0.0.1:0".replace(":0", f":{_free_port()}"), n, period)
+    tcp = bench_zmq(f"tcp://127.0.0.1:{free_port()}", n, period)
     os.rmdir(tmp) if not os.listdir(tmp) else None
     g = "ring hop (writer -> reader process, pose record)"
     ring_p99 = float(np.percentile(ring, 99)) if ring.size else float("inf")
@@ -127,9 +128,3 @@ def run(opts: BenchOptions) -> list[Result]:
         Result(g, "zmq tcp://127.0.0.1 + msgpack", "us", tcp),
     ]
 
-
-def _free_port() -> int:
-    import socket
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]

@@ -10,7 +10,6 @@ from __future__ import annotations
 
 import json
 import signal
-import socket
 import subprocess
 import sys
 import tempfile
@@ -22,18 +21,12 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
-import zmq
 
-from ..protocol import v1
+from ..net import free_port
+from ..publish.subscriber import Subscriber, is_held, publish_latency_ms
 
 RSS_GROWTH_MB = 5.0
 DROPPED_FRACTION = 0.001
-
-
-def _free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
 
 
 @dataclass
@@ -45,27 +38,18 @@ class _Log:
 
 
 def _subscribe(port: int, log: _Log, stop: threading.Event) -> None:
-    ctx = zmq.Context(1)
-    s = ctx.socket(zmq.SUB)
-    s.setsockopt(zmq.SUBSCRIBE, v1.POSE_TOPIC)
-    s.setsockopt(zmq.RCVHWM, 100000)
-    s.connect(f"tcp://127.0.0.1:{port}")
-    while not stop.is_set():
-        if not s.poll(100):
-            continue
-        topic, payload = s.recv_multipart()
-        if topic != v1.POSE_TOPIC:
-            continue
-        f = v1.decode_pose(payload)
-        log.t.append(time.monotonic())
-        log.seq.append(f.seq)  # held frames use seq numbers too: keep them for the gap count
-        if f.flags & v1.Flag.STALE_INPUT:
-            log.stale += 1
-            log.lat_ms.append(np.nan)  # a re-sent pose has no fresh sample latency
-        else:
-            log.lat_ms.append((f.t_pub - f.t_sample) / 1e6)
-    s.close(0)
-    ctx.term()
+    with Subscriber(port, rcvhwm=100000) as sub:
+        while not stop.is_set():
+            for m in sub.recv(0.1):
+                if m.pose is None:
+                    continue
+                log.t.append(m.t_recv / 1e9)
+                log.seq.append(m.pose.seq)  # held frames use seq numbers too: keep them for the gap count
+                if is_held(m.pose):
+                    log.stale += 1
+                    log.lat_ms.append(np.nan)  # a re-sent pose has no fresh sample latency
+                else:
+                    log.lat_ms.append(publish_latency_ms(m.pose))
 
 
 def _rss(port: int) -> dict[str, float]:
@@ -89,7 +73,7 @@ def _camera_video(path: Path) -> None:
 
 def soak(seconds: float, camera: bool = True, out: Path | None = None, window_s: float | None = None) -> dict:
     window = window_s or min(300.0, max(10.0, seconds / 4))
-    zport, mport = _free_port(), _free_port()
+    zport, mport = free_port(), free_port()
     with tempfile.TemporaryDirectory() as tmp:
         args = [sys.executable, "-m", "virtooair", "run", "--instance", "soak-" + uuid.uuid4().hex[:6],
                 "--zmq-port", str(zport), "--metrics-port", str(mport), "--source", "replay",

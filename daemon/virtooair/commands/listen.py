@@ -7,10 +7,9 @@ import sys
 import time
 
 import numpy as np
-import zmq
 
 from ..protocol import v1
-from ..publish.zmq_publisher import endpoint
+from ..publish.subscriber import POSE_AND_STATUS, StreamStats, Subscriber, receive_latency_ms
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -24,38 +23,29 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 class Stats:
-    """Frame rate, seq gaps and latency over a reporting window."""
+    """Frame rate and latency over a reporting window; seq, gaps and bad frames since start."""
 
-    def __init__(self) -> None:
-        self.last_seq: int | None = None
-        self.frames = self.gaps = self.bad = self.total = 0
+    def __init__(self, stream: StreamStats) -> None:
+        self.stream = stream
+        self.frames = 0
         self.lat: list[float] = []
 
     def add(self, f: v1.PoseFrame, t_recv: int) -> None:
-        if self.last_seq is not None and f.seq != self.last_seq + 1:
-            self.gaps += max(0, f.seq - self.last_seq - 1) if f.seq > self.last_seq else 1
-        self.last_seq = f.seq
         self.frames += 1
-        self.total += 1
-        self.lat.append((t_recv - f.t_sample) * 1e-6)
+        self.lat.append(receive_latency_ms(f, t_recv))
 
     def report(self, dt: float) -> dict:
         lat = np.array(self.lat) if self.lat else np.array([np.nan])
-        out = {"fps": self.frames / dt, "seq": self.last_seq, "gaps": self.gaps, "bad": self.bad,
-               "latency_ms_p50": float(np.nanpercentile(lat, 50)), "latency_ms_p99": float(np.nanpercentile(lat, 99))}
+        out = {"fps": self.frames / dt, "seq": self.stream.last_seq, "gaps": self.stream.gaps,
+               "bad": self.stream.bad, "latency_ms_p50": float(np.nanpercentile(lat, 50)),
+               "latency_ms_p99": float(np.nanpercentile(lat, 99))}
         self.frames, self.lat = 0, []
         return out
 
 
 def main(args: argparse.Namespace) -> int:
-    ctx = zmq.Context(1)
-    s = ctx.socket(zmq.SUB)
-    s.setsockopt(zmq.LINGER, 0)
-    s.setsockopt(zmq.RCVHWM, 1000)
-    s.setsockopt(zmq.SUBSCRIBE, v1.POSE_TOPIC)
-    s.setsockopt(zmq.SUBSCRIBE, v1.STATUS_TOPIC)
-    s.connect(endpoint(args.host, args.port))
-    st = Stats()
+    sub = Subscriber(args.port, args.host, topics=POSE_AND_STATUS, rcvhwm=1000)
+    st = Stats(sub.stats)
     start = last = time.monotonic()
     status = None
     try:
@@ -63,23 +53,17 @@ def main(args: argparse.Namespace) -> int:
             now = time.monotonic()
             if args.duration and now - start >= args.duration:
                 break
-            if s.poll(100):
-                parts = s.recv_multipart()
-                t_recv = time.monotonic_ns()
-                if len(parts) != 2:
-                    st.bad += 1
-                    continue
-                topic, payload = parts
-                try:
-                    if topic == v1.POSE_TOPIC:  # exact match: SUBSCRIBE is a prefix filter
-                        st.add(v1.decode_pose(payload), t_recv)
-                    elif topic == v1.STATUS_TOPIC:
-                        status = v1.decode_status(payload)
-                except v1.ProtocolError as e:
-                    st.bad += 1
-                    print(f"bad frame: {e}", file=sys.stderr)
-                if args.count and st.total >= args.count:
+            for m in sub.recv(0.1):
+                if m.pose is not None:
+                    st.add(m.pose, m.t_recv)
+                elif m.status is not None:
+                    status = m.status
+                else:
+                    print(f"bad frame: {m.error}", file=sys.stderr)
+                if args.count and sub.stats.poses >= args.count:
                     break
+            if args.count and sub.stats.poses >= args.count:
+                break
             if now - last >= 1.0:
                 r = st.report(now - last)
                 last = now
@@ -92,6 +76,5 @@ def main(args: argparse.Namespace) -> int:
     except KeyboardInterrupt:
         pass
     finally:
-        s.close(0)
-        ctx.term()
-    return 0 if st.total or not args.count else 1
+        sub.close()
+    return 0 if sub.stats.poses or not args.count else 1

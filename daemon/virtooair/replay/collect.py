@@ -10,10 +10,9 @@ import time
 from dataclasses import dataclass
 
 import numpy as np
-import zmq
 
 from ..protocol import v1
-from ..publish.zmq_publisher import endpoint
+from ..publish.subscriber import Raw, Subscriber, is_held
 
 
 @dataclass
@@ -30,48 +29,31 @@ class Frames:
 class FrameCollector(threading.Thread):
     def __init__(self, host: str, port: int) -> None:
         super().__init__(name="replay-collector", daemon=True)
-        self._ctx = zmq.Context(1)
-        self._sock = self._ctx.socket(zmq.SUB)
-        self._sock.setsockopt(zmq.RCVHWM, 1_000_000)
-        self._sock.setsockopt(zmq.LINGER, 0)
-        self._sock.setsockopt(zmq.SUBSCRIBE, v1.POSE_TOPIC)
-        self._sock.connect(endpoint(host, port))
-        self._raw: list[tuple[int, bytes]] = []
+        self._sub = Subscriber(port, host, rcvhwm=1_000_000)
+        self._raw: list[Raw] = []
         self._halt = threading.Event()
         self.first = threading.Event()  # set when the first pose frame arrived
 
     def run(self) -> None:
-        s = self._sock
         while not self._halt.is_set():
-            if not s.poll(50):
-                continue
-            while True:  # drain everything queued before polling again
-                try:
-                    parts = s.recv_multipart(zmq.NOBLOCK)
-                except zmq.Again:
-                    break
-                if len(parts) == 2 and parts[0] == v1.POSE_TOPIC:
-                    self._raw.append((time.monotonic_ns(), parts[1]))
-                    self.first.set()
+            got = self._sub.recv_raw(0.05)
+            if got:
+                self._raw.extend(got)
+                self.first.set()
 
     def stop(self, drain_s: float = 0.3) -> Frames:
         time.sleep(drain_s)  # frames still in flight on loopback
         self._halt.set()
         self.join(5)
-        self._sock.close(0)
-        self._ctx.term()
-        poses, recv, bad, held = [], [], 0, 0
-        for t, payload in self._raw:
-            try:
-                p = v1.decode_pose(payload)
-            except v1.ProtocolError:
-                bad += 1
-                continue
-            if p.flags & v1.Flag.STALE_INPUT:  # re-sent held pose (input stopped): not a sample's latency
-                held += 1
+        self._sub.close()
+        poses, recv = [], []
+        for raw in self._raw:
+            p = self._sub.decode(raw).pose
+            if p is None or is_held(p):  # held: a re-sent pose (input stopped), not a sample's latency
                 continue
             poses.append(p)
-            recv.append(t)
+            recv.append(raw.t_recv)
         arr = lambda xs: np.array(xs, dtype=np.int64)  # noqa: E731
+        st = self._sub.stats
         return Frames(arr([p.seq for p in poses]), arr([p.t_sample for p in poses]), arr([p.t_pub for p in poses]),
-                      arr(recv), poses, bad, held)
+                      arr(recv), poses, st.bad, st.held)
