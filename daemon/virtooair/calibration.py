@@ -50,18 +50,13 @@ class Calibration:
     extra: dict = field(default_factory=dict)
 
     def validate(self, where: str = "calibration") -> "Calibration":
-        lo, hi = ARM_SPAN_RANGE
-        if not isinstance(self.arm_span, (int, float)) or not math.isfinite(self.arm_span) \
-                or not lo <= self.arm_span <= hi:
-            raise CalibrationError(f"{where}: arm span {self.arm_span!r} m is outside {lo}–{hi} m "
-                                   "(stand in a T-pose, arms straight and level, and calibrate again: "
-                                   "`virtooair calibrate`)")
-        lo, hi = HEAD_HEIGHT_RANGE
-        if not isinstance(self.head_height, (int, float)) or not math.isfinite(self.head_height) \
-                or not lo <= self.head_height <= hi:
-            raise CalibrationError(f"{where}: head height {self.head_height!r} m is outside {lo}–{hi} m "
-                                   "(is the SteamVR floor set? run SteamVR room setup, then "
-                                   "`virtooair calibrate`)")
+        checks = (("arm span", self.arm_span, ARM_SPAN_RANGE,
+                   "stand in a T-pose, arms straight and level, and calibrate again: `virtooair calibrate`"),
+                  ("head height", self.head_height, HEAD_HEIGHT_RANGE,
+                   "is the SteamVR floor set? run SteamVR room setup, then `virtooair calibrate`"))
+        for what, value, (lo, hi), fix in checks:
+            if not isinstance(value, (int, float)) or not math.isfinite(value) or not lo <= value <= hi:
+                raise CalibrationError(f"{where}: {what} {value!r} m is outside {lo}–{hi} m ({fix})")
         return self
 
 

@@ -14,7 +14,7 @@ from pathlib import Path
 import numpy as np
 
 from ..core import quat
-from .source import MocapError, SourceMotion, check_finite, euler_to_quat
+from .source import MocapError, SourceMotion, check_finite, euler_to_quat, read_text
 
 ASF_DEFAULT_FPS = 120.0
 
@@ -51,10 +51,7 @@ def _axis_quat(vals: list[float], order: str, path: Path) -> np.ndarray:
 
 def read_asf(path: Path) -> AsfSkeleton:
     path = Path(path)
-    try:
-        text = path.read_text(errors="replace")
-    except OSError as e:
-        raise MocapError(f"{path}: cannot read ({e})") from e
+    text = read_text(path)
     section = ""
     bones: dict[str, AsfBone] = {}
     parent: dict[str, str] = {}
@@ -124,10 +121,7 @@ def read_asf(path: Path) -> AsfSkeleton:
 def read_amc(path: Path, skel: AsfSkeleton) -> dict[str, np.ndarray]:
     """Per-bone (T, n_dof) values (root: (T, 6)).  Incomplete frames → MocapError."""
     path = Path(path)
-    try:
-        lines = path.read_text(errors="replace").splitlines()
-    except OSError as e:
-        raise MocapError(f"{path}: cannot read ({e})") from e
+    lines = read_text(path).splitlines()
     frames: list[dict[str, list[float]]] = []
     cur: dict[str, list[float]] | None = None
     try:

@@ -13,7 +13,7 @@ from pathlib import Path
 import numpy as np
 
 from ..core import quat
-from .source import MocapError, SourceMotion, check_finite, euler_to_quat
+from .source import MocapError, SourceMotion, check_finite, euler_to_quat, read_text
 
 
 @dataclass
@@ -38,10 +38,7 @@ _FTIME = re.compile(r"^\s*Frame\s+Time:\s*([0-9.eE+-]+)\s*$", re.I | re.M)
 
 def read_bvh(path: Path) -> BvhData:
     path = Path(path)
-    try:
-        text = path.read_text(errors="replace")
-    except OSError as e:
-        raise MocapError(f"{path}: cannot read ({e})") from e
+    text = read_text(path)
     head, sep, motion = text.partition("MOTION")
     if not sep:
         raise MocapError(f"{path}: no MOTION section (truncated or not a BVH file)")

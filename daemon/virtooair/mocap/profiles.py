@@ -7,6 +7,7 @@ source joint (Daz has one chest joint for SMPL's spine2 and spine3).
 """
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Final
 
@@ -23,40 +24,40 @@ class Profile:
         return self.mapping.get(smpl_joint)
 
 
-def _sym(centre: dict[str, str | None], left: dict[str, str | None], right_of) -> dict[str, str | None]:
-    m = dict(centre)
-    for k, v in left.items():
+# The SMPL joints a flavour names: the centre line once, each side from its left names.
+_CENTRE: Final = ("pelvis", "spine1", "spine2", "spine3", "neck", "head")
+_SIDE: Final = ("hip", "knee", "ankle", "foot", "collar", "shoulder", "elbow", "wrist", "hand")
+
+
+def _flavour(centre: tuple[str, ...], left: tuple[str | None, ...],
+             right_of: Callable[[str], str]) -> dict[str, str | None]:
+    """Mapping from a flavour's names for ``_CENTRE`` and for the left ``_SIDE`` (same order);
+    ``right_of`` turns a left name into the right one."""
+    if len(centre) != len(_CENTRE) or len(left) != len(_SIDE):
+        raise ValueError(f"a flavour names {len(_CENTRE)} centre and {len(_SIDE)} side joints")
+    m: dict[str, str | None] = dict(zip(_CENTRE, centre))
+    for k, v in zip(_SIDE, left):
         m["left_" + k] = v
         m["right_" + k] = right_of(v) if v else None
     return m
 
 
-_CMU: Final = _sym(
-    {"pelvis": "root", "spine1": "lowerback", "spine2": "upperback", "spine3": "thorax",
-     "neck": "lowerneck", "head": "head"},
-    {"hip": "lfemur", "knee": "ltibia", "ankle": "lfoot", "foot": "ltoes", "collar": "lclavicle",
-     "shoulder": "lhumerus", "elbow": "lradius", "wrist": "lwrist", "hand": "lhand"},
-    lambda s: "r" + s[1:])
-_MB: Final = _sym(
-    {"pelvis": "Hips", "spine1": "LowerBack", "spine2": "Spine", "spine3": "Spine1",
-     "neck": "Neck1", "head": "Head"},
-    {"hip": "LeftUpLeg", "knee": "LeftLeg", "ankle": "LeftFoot", "foot": "LeftToeBase",
-     "collar": "LeftShoulder", "shoulder": "LeftArm", "elbow": "LeftForeArm", "wrist": "LeftHand",
-     "hand": "LeftFingerBase"},
-    lambda s: s.replace("Left", "Right"))
-_MAX: Final = _sym(
-    {"pelvis": "Hips", "spine1": "lowerback", "spine2": "Chest", "spine3": "Chest2",
-     "neck": "Neck", "head": "Head"},
-    {"hip": "LeftHip", "knee": "LeftKnee", "ankle": "LeftAnkle", "foot": "LeftToe",
-     "collar": "LeftCollar", "shoulder": "LeftShoulder", "elbow": "LeftElbow", "wrist": "LeftWrist",
-     "hand": "lhand"},
-    lambda s: "rhand" if s == "lhand" else s.replace("Left", "Right"))
-_DAZ: Final = _sym(
-    {"pelvis": "hip", "spine1": "abdomen", "spine2": "chest", "spine3": "chest",
-     "neck": "neck", "head": "head"},
-    {"hip": "lThigh", "knee": "lShin", "ankle": "lFoot", "foot": None, "collar": "lCollar",
-     "shoulder": "lShldr", "elbow": "lForeArm", "wrist": "lHand", "hand": "lMid1"},
-    lambda s: "r" + s[1:])
+# each flavour: its names for _CENTRE, then for the left _SIDE, in those orders
+_CMU: Final = _flavour(("root", "lowerback", "upperback", "thorax", "lowerneck", "head"),
+                       ("lfemur", "ltibia", "lfoot", "ltoes", "lclavicle", "lhumerus", "lradius", "lwrist",
+                        "lhand"),
+                       lambda s: "r" + s[1:])
+_MB: Final = _flavour(("Hips", "LowerBack", "Spine", "Spine1", "Neck1", "Head"),
+                      ("LeftUpLeg", "LeftLeg", "LeftFoot", "LeftToeBase", "LeftShoulder", "LeftArm", "LeftForeArm",
+                       "LeftHand", "LeftFingerBase"),
+                      lambda s: s.replace("Left", "Right"))
+_MAX: Final = _flavour(("Hips", "lowerback", "Chest", "Chest2", "Neck", "Head"),
+                       ("LeftHip", "LeftKnee", "LeftAnkle", "LeftToe", "LeftCollar", "LeftShoulder", "LeftElbow",
+                        "LeftWrist", "lhand"),
+                       lambda s: "rhand" if s == "lhand" else s.replace("Left", "Right"))
+_DAZ: Final = _flavour(("hip", "abdomen", "chest", "chest", "neck", "head"),
+                       ("lThigh", "lShin", "lFoot", None, "lCollar", "lShldr", "lForeArm", "lHand", "lMid1"),
+                       lambda s: "r" + s[1:])
 
 PROFILES: Final[dict[str, Profile]] = {
     # Original ASF/AMC and CMU-named BVH (amc2bvh) share the CMU bone names.

@@ -63,6 +63,14 @@ def euler_to_quat(angles_deg: np.ndarray, order: str) -> np.ndarray:
     return q
 
 
+def read_text(path: Path) -> str:
+    """A mocap file's text (undecodable bytes replaced); unreadable -> MocapError naming it."""
+    try:
+        return Path(path).read_text(errors="replace")
+    except OSError as e:
+        raise MocapError(f"{path}: cannot read ({e})") from e
+
+
 def check_finite(path: Path, values: np.ndarray, what: str) -> None:
     if not np.all(np.isfinite(values)):
         bad = int(np.argmax(~np.isfinite(values).reshape(values.shape[0], -1).all(axis=1)))

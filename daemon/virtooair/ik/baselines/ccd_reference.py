@@ -17,6 +17,7 @@ import numpy as np
 from ...core import quat
 from .. import chain as ch
 from ..ccd import COLLAR_WEIGHT, DEFAULT_MAX_ITER, DEFAULT_TOL, Result
+from .sweeps import end_error, out_of_reach, sweep_until
 
 
 def _wrap(a: float) -> float:
@@ -91,13 +92,9 @@ def solve(c: ch.Chain, base_pos: np.ndarray, base_rot: np.ndarray, local0: np.nd
     # own position is fixed by the base).
     reach = float(c.lengths.sum())
     if np.linalg.norm(target - pos[0]) > reach - 1e-6:
-        local = straighten(c, base_pos, base_rot, local, target)
-        pos, _ = ch.forward(c, base_pos, base_rot, local)
-        return Result(local, float(np.linalg.norm(pos[-1] - target)), 0, False, False)
-    it = 0
-    res = float(np.linalg.norm(pos[-1] - target))
-    while res > tol and it < max_iter:
-        it += 1
+        return out_of_reach(c, base_pos, base_rot, straighten(c, base_pos, base_rot, local, target), target)
+
+    def sweep() -> float:  # from the end inward, each joint turns the end effector toward the target
         for i in range(len(c.joints) - 1, -1, -1):
             pos, rot = ch.forward(c, base_pos, base_rot, local)
             parent = ch.parent_rot(base_rot, rot, i)
@@ -108,6 +105,7 @@ def solve(c: ch.Chain, base_pos: np.ndarray, base_rot: np.ndarray, local0: np.nd
             else:
                 w = COLLAR_WEIGHT if (i == 0 and len(c.joints) > 2) else 1.0
                 local[i] = _ball_step(local[i], parent, pos[i], pos[-1], target, w)
-        pos, _ = ch.forward(c, base_pos, base_rot, local)
-        res = float(np.linalg.norm(pos[-1] - target))
+        return end_error(c, base_pos, base_rot, local, target)
+
+    res, it = sweep_until(sweep, float(np.linalg.norm(pos[-1] - target)), tol, max_iter)
     return Result(local, res, it, True, res <= tol)

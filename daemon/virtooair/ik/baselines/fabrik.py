@@ -15,6 +15,7 @@ from ...core import quat
 from .. import chain as ch
 from ..ccd import Result
 from ..geometry import unit
+from .sweeps import end_error, out_of_reach, sweep_until
 
 DEFAULT_TOL = 5e-4
 DEFAULT_MAX_ITER = 40
@@ -44,21 +45,18 @@ def solve(c: ch.Chain, base_pos: np.ndarray, base_rot: np.ndarray, local0: np.nd
     if np.linalg.norm(target - root) >= lengths.sum():
         d = unit(target - root)
         pts = root + np.concatenate(([0.0], np.cumsum(lengths)))[:, None] * d
-        local = _to_local(c, base_rot, local0, pts)
-        end, _ = ch.forward(c, base_pos, base_rot, local)
-        return Result(local, float(np.linalg.norm(end[-1] - target)), 0, False, False)
-    it = 0
-    res = float(np.linalg.norm(pts[-1] - target))
-    while res > tol and it < max_iter:
-        it += 1
+        return out_of_reach(c, base_pos, base_rot, _to_local(c, base_rot, local0, pts), target)
+
+    def sweep() -> float:  # backward pass (end on the target), then forward (root on its base)
         pts[-1] = target
         for i in range(len(pts) - 2, -1, -1):
             pts[i] = pts[i + 1] + lengths[i] * unit(pts[i] - pts[i + 1])
         pts[0] = root
         for i in range(1, len(pts)):
             pts[i] = pts[i - 1] + lengths[i - 1] * unit(pts[i] - pts[i - 1])
-        res = float(np.linalg.norm(pts[-1] - target))
+        return float(np.linalg.norm(pts[-1] - target))
+
+    _, it = sweep_until(sweep, float(np.linalg.norm(pts[-1] - target)), tol, max_iter)
     local = _to_local(c, base_rot, local0, pts)
-    end, _ = ch.forward(c, base_pos, base_rot, local)
-    res = float(np.linalg.norm(end[-1] - target))
+    res = end_error(c, base_pos, base_rot, local, target)
     return Result(local, res, it, True, res <= tol)
