@@ -11,6 +11,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from virtooair.net import free_port
+from virtooair.protocol import v1
 from virtooair.publish import subscriber
 
 
@@ -58,3 +59,26 @@ class Subscriber(subscriber.Subscriber):
 
     def __init__(self, port: int) -> None:
         super().__init__(port, topics=subscriber.POSE_AND_STATUS, rcvhwm=10000, strict=True)
+
+
+# "Stalled": far beyond the 90 Hz period, far below what a hung or dead stage shows.
+# Tests judge the stream by this (no seq gap, no stall), never by a frame rate or a
+# latency, which a loaded machine moves; those are measured by `make bench`.
+STALL_S = 20 / 90
+
+
+def longest_silence_s(poses: list[v1.PoseFrame]) -> float:
+    """The longest time between two consecutive published frames (by their t_pub)."""
+    t = [f.t_pub for f in poses]
+    return max((b - a for a, b in zip(t, t[1:])), default=0) / 1e9
+
+
+def assert_flowing(poses: list[v1.PoseFrame], window_s: float) -> None:
+    """Frames came through the whole window, every seq number, without a stall."""
+    assert poses, f"no frame in {window_s} s"
+    seqs = [f.seq for f in poses]
+    missing = [(a, b) for a, b in zip(seqs, seqs[1:]) if b != a + 1]
+    assert not missing, f"seq gaps {missing[:5]} at a subscriber that keeps up"
+    assert longest_silence_s(poses) <= STALL_S, f"no frame for {longest_silence_s(poses):.3f} s"
+    span = (poses[-1].t_pub - poses[0].t_pub) / 1e9
+    assert span >= window_s - 2 * STALL_S, f"frames cover {span:.2f} s of a {window_s} s window"

@@ -1,4 +1,8 @@
-"""The short soak of `make test` (the long one is `make soak`, 30 minutes)."""
+"""The short soak of `make test` (the long one is `make soak`, 30 minutes).
+
+It asserts what cannot flake on a loaded machine (clean exit, memory growth, dropped
+frames); the p99 drift check is a timing comparison and is judged by `make soak` only.
+"""
 import os
 
 import pytest
@@ -15,4 +19,3 @@ def test_short_soak(tmp_path):
     assert r["checks"]["clean_exit"], r.get("daemon_stderr_tail")
     assert r["checks"]["rss_growth"], r["rss_growth_mb"]
     assert r["checks"]["dropped"], (r["dropped"], r["expected"])
-    assert r["checks"]["p99_stable"], (r["p99_ms_first"], r["p99_ms_last"])

@@ -57,7 +57,7 @@ def test_real_photo_video_drives_the_legs(tmp_path):
     frames = [np.clip(base.astype(int) + rng.integers(-4, 5, base.shape), 0, 255).astype(np.uint8)
               for _ in range(60)]
     poses, log, d = _run(tmp_path, _video(tmp_path / "person.avi", frames), 3.0)
-    assert len(poses) > 200, log
+    harness.assert_flowing(poses, 3.0)
     cam = [f for f in poses if f.flags & v1.Flag.CAMERA_OK]
     assert cam, "no frame says the camera is OK\n" + log
     seen = [f for f in poses if f.flags & v1.Flag.PERSON_VISIBLE]
@@ -69,7 +69,7 @@ def test_real_photo_video_drives_the_legs(tmp_path):
 def test_black_video_degrades_to_stance_without_crashing(tmp_path):
     frames = [np.zeros((480, 640, 3), np.uint8)] * 30
     poses, log, d = _run(tmp_path, _video(tmp_path / "black.avi", frames), 2.0)
-    assert len(poses) > 150, log
+    harness.assert_flowing(poses, 2.0)
     assert all(not f.flags & v1.Flag.CAMERA_OK for f in poses[-50:])
     assert all(f.flags & v1.Flag.LEGS_FALLBACK for f in poses[-50:])
     assert "Traceback" not in log, log

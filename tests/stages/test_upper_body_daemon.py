@@ -51,7 +51,7 @@ def test_frames_carry_learned_upper_body_with_hands_on_controllers(daemon):
     finally:
         sub.close()
     assert "upper_body" in statuses[-1].stages and statuses[-1].stages["upper_body"]["state"] == "running"
-    assert len(poses) >= 90, f"only {len(poses)} frames in 1.5 s"
+    harness.assert_flowing(poses, 1.5)
     learned = [f for f in poses if f.src[J["spine3"]] == v1.JointSource.LEARNED_IK]
     # The rest are published without the upper body (flagged DEGRADED) when a sample waited
     # > 0.1 s for it — only under heavy CPU contention.
@@ -88,8 +88,8 @@ def test_upper_stage_crash_keeps_frames_coming(daemon):
         pid = st[-1].stages["upper_body"]["pid"]
         os.kill(pid, signal.SIGKILL)
         poses, _ = sub.frames(1.0)
-        # 90 Hz after at most 0.1 s (the stale backlog is skipped); half of that on this shared machine
-        assert len(poses) >= 40, f"{len(poses)} frames in 1 s while the upper stage was down"
+        # frames keep coming while the upper stage is down (the stale backlog is skipped)
+        harness.assert_flowing(poses, 1.0)
         assert any(f.flags & v1.Flag.DEGRADED for f in poses)
         deadline = time.monotonic() + 20
         back = False
