@@ -8,8 +8,6 @@ it, so the stuck ones should not move the good subscriber's numbers.
 """
 from __future__ import annotations
 
-import time
-
 import numpy as np
 import zmq
 
@@ -50,18 +48,18 @@ def run(opts: BenchOptions) -> list[Result]:
         with Subscriber(zport) as sub:
             if not sub.wait_first(30):
                 raise RuntimeError("the daemon published no frame in 30 s")
-            time.sleep(1.0)
+            sub.frames(1.0)  # settle; read so that no backlog lands in the first window
             gaps0 = sub.stats.gaps
             for _ in range(rounds):
                 alone += _window(sub, window)
                 stuck = _attach(ctx, zport)
                 try:
-                    time.sleep(0.5)
+                    sub.frames(0.5)  # while they connect; read, so no backlog lands in a window
                     loaded += _window(sub, window)
                 finally:
                     for s in stuck:
                         s.close(0)
-                time.sleep(0.5)
+                sub.frames(0.5)
             gaps = sub.stats.gaps - gaps0
     finally:
         ctx.term()
