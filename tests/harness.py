@@ -3,7 +3,6 @@ from __future__ import annotations
 
 import os
 import signal
-import socket
 import subprocess
 import sys
 import time
@@ -11,15 +10,9 @@ import uuid
 from dataclasses import dataclass, field
 from pathlib import Path
 
-import zmq
-
+from virtooair.net import free_port
 from virtooair.protocol import v1
-
-
-def free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
+from virtooair.publish import subscriber
 
 
 @dataclass
@@ -61,35 +54,31 @@ def start(tmp_path: Path, *extra: str, instance: str | None = None, zmq_port: in
     return Daemon(proc, zport, mport, instance, log_path, args)
 
 
-class Subscriber:
+class Subscriber(subscriber.Subscriber):
+    """Pose and status frames of a test daemon on loopback; a malformed frame fails the test."""
+
     def __init__(self, port: int) -> None:
-        self.ctx = zmq.Context(1)
-        self.sock = self.ctx.socket(zmq.SUB)
-        self.sock.setsockopt(zmq.SUBSCRIBE, v1.POSE_TOPIC)
-        self.sock.setsockopt(zmq.SUBSCRIBE, v1.STATUS_TOPIC)
-        self.sock.setsockopt(zmq.RCVHWM, 10000)
-        self.sock.connect(f"tcp://127.0.0.1:{port}")
+        super().__init__(port, topics=subscriber.POSE_AND_STATUS, rcvhwm=10000, strict=True)
 
-    def frames(self, seconds: float) -> tuple[list[v1.PoseFrame], list[v1.StatusFrame]]:
-        poses, statuses = [], []
-        end = time.monotonic() + seconds
-        while time.monotonic() < end:
-            if self.sock.poll(50):
-                topic, payload = self.sock.recv_multipart()
-                if topic == v1.POSE_TOPIC:
-                    poses.append(v1.decode_pose(payload))
-                elif topic == v1.STATUS_TOPIC:
-                    statuses.append(v1.decode_status(payload))
-        return poses, statuses
 
-    def wait_first(self, timeout: float) -> bool:
-        end = time.monotonic() + timeout
-        while time.monotonic() < end:
-            p, _ = self.frames(0.2)
-            if p:
-                return True
-        return False
+# "Stalled": far beyond the 90 Hz period, far below what a hung or dead stage shows.
+# Tests judge the stream by this (no seq gap, no stall), never by a frame rate or a
+# latency, which a loaded machine moves; those are measured by `make bench`.
+STALL_S = 20 / 90
 
-    def close(self) -> None:
-        self.sock.close(0)
-        self.ctx.term()
+
+def longest_silence_s(poses: list[v1.PoseFrame]) -> float:
+    """The longest time between two consecutive published frames (by their t_pub)."""
+    t = [f.t_pub for f in poses]
+    return max((b - a for a, b in zip(t, t[1:])), default=0) / 1e9
+
+
+def assert_flowing(poses: list[v1.PoseFrame], window_s: float) -> None:
+    """Frames came through the whole window, every seq number, without a stall."""
+    assert poses, f"no frame in {window_s} s"
+    seqs = [f.seq for f in poses]
+    missing = [(a, b) for a, b in zip(seqs, seqs[1:]) if b != a + 1]
+    assert not missing, f"seq gaps {missing[:5]} at a subscriber that keeps up"
+    assert longest_silence_s(poses) <= STALL_S, f"no frame for {longest_silence_s(poses):.3f} s"
+    span = (poses[-1].t_pub - poses[0].t_pub) / 1e9
+    assert span >= window_s - 2 * STALL_S, f"frames cover {span:.2f} s of a {window_s} s window"
