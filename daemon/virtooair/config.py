@@ -7,7 +7,7 @@ naming the key, which the CLI turns into exit code 2.
 
 Each field declares its own limits in its type, so a field and its bounds cannot drift
 apart: a choice is a ``Literal[...]`` and a range is ``Annotated[int | float, Range(lo,
-hi)]``.  ``Annotated`` (rather than ``field(metadata=...)``) keeps the bound beside the
+hi)]`` (or ``OneOf`` for choices another module owns).  ``Annotated`` (rather than ``field(metadata=...)``) keeps the bound beside the
 type on the same line and is invisible to type checkers, which see a plain number.
 ``validate`` reads both generically; only checks that involve several keys or the
 filesystem (remote binds, auth files, paths) are written out below.  A key that moved
@@ -21,6 +21,7 @@ import re
 import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
+from collections.abc import Callable
 from typing import Annotated, Any, Literal, get_args, get_origin, get_type_hints
 
 
@@ -33,6 +34,19 @@ class Range:
     """Inclusive bounds of a numeric field, declared in its ``Annotated`` type."""
     lo: float
     hi: float
+
+
+@dataclass(frozen=True)
+class OneOf:
+    """Choices of a string field that another module owns (``Annotated[str, OneOf(f)]``,
+    ``f()`` returns them): the source kinds are the source registry's, so adding a source
+    needs no edit here."""
+    choices: Callable[[], tuple[str, ...]]
+
+
+def _source_kinds() -> tuple[str, ...]:
+    from .sources import registry  # import-light: names only, no driver
+    return registry.kinds()
 
 
 @dataclass
@@ -185,7 +199,7 @@ class FusionConfig:
 
 @dataclass
 class SourceConfig:
-    kind: Literal["synthetic", "openvr", "replay"] = "synthetic"
+    kind: Annotated[str, OneOf(_source_kinds)] = "synthetic"
     rate_hz: Annotated[float, Range(1.0, 1000.0)] = 90.0
     """Tracker sample rate."""
     synthetic: SyntheticConfig = field(default_factory=SyntheticConfig)
@@ -342,6 +356,8 @@ def _check_declared(obj: Any, prefix: str = "") -> None:
             for r in get_args(typ)[1:]:
                 if isinstance(r, Range) and not r.lo <= val <= r.hi:
                     raise ConfigError(f"{key}: {val} is outside {r.lo:g}..{r.hi:g}")
+                if isinstance(r, OneOf) and val not in r.choices():
+                    raise ConfigError(f"{key}: {val!r} is not one of {', '.join(r.choices())}")
 
 
 def _is_loopback(key: str, host: str) -> bool:

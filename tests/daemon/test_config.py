@@ -64,7 +64,8 @@ def _declared(cls=config.Config, prefix=""):
         elif get_origin(typ) is Literal:
             yield prefix + f.name, get_args(typ)
         elif get_origin(typ) is Annotated:
-            yield prefix + f.name, next(a for a in get_args(typ)[1:] if isinstance(a, config.Range))
+            limit = next(a for a in get_args(typ)[1:] if isinstance(a, (config.Range, config.OneOf)))
+            yield prefix + f.name, limit.choices() if isinstance(limit, config.OneOf) else limit
 
 
 def _nested(key, val):

@@ -16,15 +16,14 @@ from virtooair.stages.tracking import TrackingStage, make_source
 
 
 def _config_source_kinds() -> set[str]:
-    """The values config accepts for source.kind, wherever config declares them."""
-    choices = getattr(config, "_CHOICES", {}).get("source.kind")
-    if choices is None:  # declared with the field (a Literal type)
-        choices = typing.get_args(typing.get_type_hints(config.SourceConfig)["kind"])
-    return set(choices)
+    """The values config accepts for source.kind, as declared on the field."""
+    hint = typing.get_type_hints(config.SourceConfig, include_extras=True)["kind"]
+    limit = next(a for a in typing.get_args(hint)[1:] if isinstance(a, config.OneOf))
+    return set(limit.choices())
 
 
 def test_registry_kinds_are_the_config_choices():
-    assert set(registry.kinds()) == _config_source_kinds()
+    assert set(registry.kinds()) == _config_source_kinds() == {"synthetic", "openvr", "replay"}
     for kind in registry.kinds():  # each is accepted (replay needs its file)
         cfg = config.from_dict({"source": {"kind": kind, "replay": {"file": "demo"}}})
         assert registry.of(cfg).kind == kind
@@ -90,8 +89,9 @@ def fake_kind():
 
 
 def test_a_registered_source_runs_through_the_tracking_stage(fake_kind):
-    cfg = config.from_dict({"source": {"rate_hz": 500.0}, "daemon": {"instance": f"t{os.getpid() % 100000}reg"}})
-    cfg.source.kind = "fake"  # config's choices are checked against the registry (test above)
+    # one registry entry is all config needs to accept the new kind
+    cfg = config.from_dict({"source": {"kind": "fake", "rate_hz": 500.0},
+                            "daemon": {"instance": f"t{os.getpid() % 100000}reg"}})
     topo = pipeline.resolve(cfg)
     assert topo.stage("tracking").writes == ("tracker",)
     assert isinstance(make_source(cfg), FakeSource)
