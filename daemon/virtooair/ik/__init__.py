@@ -1,2 +1,3 @@
-"""Upper-body inverse kinematics: the learned model (paper §3.2), its input builder,
-the ONNX runtime wrapper, and the analytic / iterative solvers (Limb, CCD, FABRIK)."""
+"""Inverse-kinematics solvers on the SMPL arm chains: the live scalar CCD (``ccd``), the chain
+description it works on (``chain``), small geometry helpers; the paper's comparison baselines
+(Limb, FABRIK, a reference numpy CCD) are in ``baselines``, used by `virtooair eval ik` only."""

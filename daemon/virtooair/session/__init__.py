@@ -1,5 +1,5 @@
-"""Session files: record a live pipeline to one file, replay it through the same stages
-(format: proto/session_v1.md)."""
+"""Session files (format: proto/session_v1.md): the chunk format, record codecs, the
+append-only writer and the tolerant reader.  Replay tooling is ``virtooair.replay``."""
 from .format import NewerFormatError, SessionError
 from .reader import Session, SessionReader, load
 from .writer import RecordingError, SessionWriter
