@@ -71,13 +71,18 @@ def _camera_video(path: Path) -> None:
     w.release()
 
 
-def soak(seconds: float, camera: bool = True, out: Path | None = None, window_s: float | None = None) -> dict:
+def soak(seconds: float, camera: bool = True, out: Path | None = None, window_s: float | None = None,
+         send_hwm: int | None = None) -> dict:
+    """``send_hwm`` overrides publish.send_hwm (the default 8 frames drop whenever the
+    subscriber is not scheduled for ~90 ms, which a loaded machine does now and then)."""
     window = window_s or min(300.0, max(10.0, seconds / 4))
     zport, mport = free_port(), free_port()
     with tempfile.TemporaryDirectory() as tmp:
         args = [sys.executable, "-m", "virtooair", "run", "--instance", "soak-" + uuid.uuid4().hex[:6],
                 "--zmq-port", str(zport), "--metrics-port", str(mport), "--source", "replay",
                 "--set", 'source.replay.file="demo"', "--set", "source.replay.loop=true"]
+        if send_hwm is not None:
+            args += ["--set", f"publish.send_hwm={send_hwm}"]
         if camera:
             video = Path(tmp) / "cam.avi"
             _camera_video(video)
