@@ -161,6 +161,16 @@ class FusionConfig:
 
 
 @dataclass
+class LowerBodyConfig:
+    enabled: bool = False
+    """Drive the pelvis and legs by the learned lower body (fusion.learned_legs) from the
+    devices and the camera legs; a missing model falls back to the camera filter + stance,
+    flagged DEGRADED."""
+    model: str = "lower_body.onnx"
+    """ONNX model; a relative path is looked up in $VIRTOOAIR_MODELS, else the repository's models/."""
+
+
+@dataclass
 class SourceConfig:
     kind: str = "synthetic"
     """synthetic | openvr | replay"""
@@ -229,6 +239,7 @@ class Config:
     upper_body: UpperBodyConfig = field(default_factory=UpperBodyConfig)
     camera: CameraConfig = field(default_factory=CameraConfig)
     fusion: FusionConfig = field(default_factory=FusionConfig)
+    lower_body: LowerBodyConfig = field(default_factory=LowerBodyConfig)
 
 
 _RANGES: dict[str, tuple[float, float]] = {

@@ -9,7 +9,7 @@ log = logging.getLogger(__name__)
 
 
 def register(sub: argparse._SubParsersAction) -> None:
-    p = sub.add_parser("train", help="train models (ik: upper-body IK on CMU mocap)")
+    p = sub.add_parser("train", help="train models (ik: upper-body IK, legs: lower body, on CMU mocap)")
     tsub = p.add_subparsers(dest="what", metavar="MODEL")
     ik = tsub.add_parser("ik", help="upper-body IK network (paper §3.2)")
     ik.add_argument("--data", type=Path, default=Path("../shared/data/cmu"), help="mocap folder (CMU ASF/AMC, BVH)")
@@ -25,6 +25,18 @@ def register(sub: argparse._SubParsersAction) -> None:
     ik.add_argument("--fps", type=float, default=30.0, help="resample every motion to this rate (dataset cache per rate)")
     ik.add_argument("--no-mirror", action="store_true", help="do not add the left/right mirrored training frames")
     ik.set_defaults(func=_run_ik)
+    legs = tsub.add_parser("legs", help="learned lower body from the devices and the camera legs")
+    legs.add_argument("--data", type=Path, default=Path("../shared/data/cmu"), help="mocap folder (CMU ASF/AMC, BVH)")
+    legs.add_argument("--variants", default="mlp256,mlp512,mlp128x3,nohistory",
+                      help="comma list of variants: mlp256, mlp512, mlp128x3, nohistory "
+                           "(virtooair.training.lower_body.VARIANTS)")
+    legs.add_argument("--out", type=Path, default=Path("out/train"), help="work folder (ONNX per variant, JSON)")
+    legs.add_argument("--models", default="models", help="where lower_body.onnx is written ('' = don't ship)")
+    legs.add_argument("--cache", type=Path, default=Path(".cache/ik"), help="npz dataset cache folder")
+    legs.add_argument("--seed", type=int, default=0)
+    legs.add_argument("--epochs", type=int, default=None, help="override every variant's epoch count")
+    legs.add_argument("--passes", type=int, default=2, help="camera draws per training motion")
+    legs.set_defaults(func=_run_legs)
     p.set_defaults(func=lambda a: (p.print_help(), 2)[1])
 
 
@@ -49,4 +61,27 @@ def _run_ik(args: argparse.Namespace) -> int:
         print(f"{k:>14}: best val {v['history']['best_val_deg']:.2f}° (epoch {v['history']['best_epoch']}), "
               f"{v['params']} params, |ORT−numpy| {v['ort_max_diff']:.1e}")
     print(f"best on validation: {s['best']}" + (f" → {ship}/ik_upper.onnx" if ship else ""))
+    return 0
+
+
+def _run_legs(args: argparse.Namespace) -> int:
+    from ..training import dataset, lower_body
+    names = [v.strip() for v in args.variants.split(",") if v.strip()]
+    unknown = [v for v in names if v not in lower_body.VARIANTS]
+    if not names or unknown:
+        log.error("unknown variant(s) %s; known: %s", unknown, ", ".join(lower_body.VARIANTS))
+        return 2
+    try:
+        data = dataset.load_cached(args.data, args.cache, fps=lower_body.FPS)
+    except FileNotFoundError as e:
+        log.error("%s", e)
+        return 2
+    ship = Path(args.models) if args.models else None     # Path("") would be "." (the cwd)
+    s = lower_body.run(data, names, args.out, seed=args.seed, epochs=args.epochs, ship_dir=ship, passes=args.passes)
+    for k, v in s["variants"].items():
+        h = v["history"]
+        print(f"{k:>10}: best val {h['best_val_deg']:.2f}° (epoch {h['best_epoch']}; camera "
+              f"{v['val_deg_with_camera'] or float('nan'):.2f}°, devices only {v['val_deg_devices_only'] or float('nan'):.2f}°), "
+              f"{v['params']} params, {v['bytes']} bytes, |ORT−numpy| {v['ort_max_diff']:.1e}")
+    print(f"best on validation: {s['best']}" + (f" → {ship}/lower_body.onnx" if ship else ""))
     return 0

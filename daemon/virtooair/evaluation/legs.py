@@ -38,6 +38,7 @@ import numpy as np
 from ..core import fk, quat, smpl
 from ..legs import extrinsics, solver
 from ..legs import synthetic as syn
+from . import legs_metrics as M
 
 log = logging.getLogger(__name__)
 
@@ -46,6 +47,22 @@ PAPER_MM = {"hip": 132.0, "knee": 196.0, "ankle": None, "foot": 366.0}
 TARGET_MM = {"hip": 50.0, "knee": 70.0, "ankle": None, "foot": 100.0}
 TEST_SUBJECTS = set(range(1, 31))
 WINDOW_S = 10.0
+SYSTEMS = ("stance", "learned-devices", "stage", "learned+camera")
+"""Rows of the systems table: today's camera-lost stance fallback, the learned lower body
+on the devices alone, today's camera stage, and the learned lower body with the camera."""
+
+
+@dataclass
+class SystemAcc:
+    """One system's per-frame errors (frames with the person in view) and its smoothness."""
+    pos: dict[str, list[np.ndarray]] = field(default_factory=lambda: {k: [] for k in JOINT_TYPES})
+    rot: list[np.ndarray] = field(default_factory=list)
+    pelvis: list[np.ndarray] = field(default_factory=list)
+    jerk: list[float] = field(default_factory=lambda: [0.0, 0.0])
+    gt_jerk: list[float] = field(default_factory=lambda: [0.0, 0.0])
+    skate: list[np.ndarray] = field(default_factory=list)
+    skate_gt: list[np.ndarray] = field(default_factory=list)
+    by_type: dict[str, dict[str, list[float]]] = field(default_factory=dict)
 
 
 @dataclass
@@ -58,6 +75,8 @@ class Accumulator:
     frames: int = 0
     frames_in_view: int = 0
     motions: int = 0
+    systems: dict[str, SystemAcc] = field(default_factory=dict)
+    types: dict[str, int] = field(default_factory=dict)
 
 
 def _joint_ids(kind: str) -> list[int]:
@@ -66,15 +85,23 @@ def _joint_ids(kind: str) -> list[int]:
 
 def evaluate_motion(root: np.ndarray, local: np.ndarray, rng: np.random.Generator, acc: Accumulator,
                     fps: float = 90.0, noise: syn.NoiseModel | None = syn.NoiseModel(),
-                    offsets: np.ndarray = smpl.DEFAULT_OFFSETS, camera_fps: float = 30.0) -> None:
+                    offsets: np.ndarray = smpl.DEFAULT_OFFSETS, camera_fps: float = 30.0,
+                    learned=None, mtype: str = "other") -> None:
     """Add one motion (root (T, 3), SMPL local quats (T, 24, 4) at ``fps``, the fusion
-    rate) to ``acc``.  The camera sees every ``fps / camera_fps``-th frame."""
+    rate) to ``acc``.  The camera sees every ``fps / camera_fps``-th frame.  ``learned``:
+    a loaded ``lower_body.model.LowerBodyModel`` for the learned rows (None: no such rows)."""
     root = np.asarray(root, float)
     local = quat.normalize(local)
     pts, gpos, grot = syn.body_points(root, local, offsets)
     step = max(1, int(round(fps / camera_fps)))
     win = max(step, int(round(WINDOW_S * fps)))
-    stage = _StageFusion(fps, floor_y=_floor_of(gpos))
+    floor = _floor_of(gpos)
+    stage = _StageFusion(fps, floor_y=floor)
+    others = {"stance": _StageFusion(fps, floor_y=floor, camera=False)}
+    if learned is not None:
+        others["learned-devices"] = _StageFusion(fps, floor_y=floor, camera=False, learned=learned)
+        others["learned+camera"] = _StageFusion(fps, floor_y=floor, learned=learned)
+    acc.types[mtype] = acc.types.get(mtype, 0) + 1
     for s in range(0, len(root), win):
         sl = slice(s, min(len(root), s + win))
         cams = np.arange(sl.start, sl.stop, step)           # camera frames of this window
@@ -98,7 +125,13 @@ def evaluate_motion(root: np.ndarray, local: np.ndarray, rng: np.random.Generato
         for i, j in enumerate(solver.LEG_JOINTS):
             est[:, j] = fused.local[:, i]
         p_fus, _ = fk.forward_kinematics(root[cams], est, offsets)
-        p_stage, view_all = stage.run(root[sl], local[sl], gpos[sl], world, vis, cams - s, cam)
+        p_stage, q_stage, view_all = stage.run(root[sl], local[sl], gpos[sl], world, vis, cams - s, cam)
+        _score(acc.systems.setdefault("stage", SystemAcc()), p_stage, q_stage, gpos[sl], grot[sl, 0], local[sl],
+               view_all, fps, mtype)
+        for name, sys_ in others.items():
+            p_o, q_o, _ = sys_.run(root[sl], local[sl], gpos[sl], world, vis, cams - s, cam)
+            _score(acc.systems.setdefault(name, SystemAcc()), p_o, q_o, gpos[sl], grot[sl, 0], local[sl],
+                   view_all, fps, mtype)
         for kind in JOINT_TYPES:
             ids = _joint_ids(kind)
             acc.pos_camera[kind].append(np.linalg.norm(p_cam[:, ids] - gpos[cams][:, ids], axis=-1)[in_view])
@@ -110,6 +143,27 @@ def evaluate_motion(root: np.ndarray, local: np.ndarray, rng: np.random.Generato
         acc.frames += len(cams)
         acc.frames_in_view += int(in_view.sum())
     acc.motions += 1
+
+
+def _score(a: SystemAcc, p: np.ndarray, q: np.ndarray, gt: np.ndarray, gt_pelvis: np.ndarray, gt_local: np.ndarray,
+           view: np.ndarray, fps: float, mtype: str) -> None:
+    """Add one window of a system's output (positions (T, 24, 3), local quats (T, 24, 4))."""
+    t = a.by_type.setdefault(mtype, {k: [0.0, 0.0] for k in JOINT_TYPES})
+    for kind in JOINT_TYPES:
+        e = np.linalg.norm(p[:, _joint_ids(kind)] - gt[:, _joint_ids(kind)], axis=-1)[view]
+        a.pos[kind].append(e)
+        t[kind][0] += float(e.sum())
+        t[kind][1] += e.size
+    legs = list(smpl.LOWER_BODY)
+    a.rot.append(np.rad2deg(quat.geodesic_angle(q[:, legs], gt_local[:, legs]))[view])
+    a.pelvis.append(np.rad2deg(quat.geodesic_angle(q[:, 0], gt_pelvis))[view])
+    for dst, src in ((a.jerk, p), (a.gt_jerk, gt)):
+        js, jn = M.jerk_sum(src[:, M.LOWER_JOINTS], fps)
+        dst[0] += js
+        dst[1] += jn
+    plant = M.planted(gt, fps) & view[:, None]
+    a.skate.append(M.foot_speed(p, fps)[plant])
+    a.skate_gt.append(M.foot_speed(gt, fps)[plant])
 
 
 class _StageFusion:
@@ -124,28 +178,34 @@ class _StageFusion:
 
     LATENCY_NS = 40_000_000
 
-    def __init__(self, fps: float, floor_y: float = 0.0) -> None:
+    def __init__(self, fps: float, floor_y: float = 0.0, camera: bool = True, learned=None) -> None:
+        """``camera`` False: the camera never delivers (the camera-lost path); ``learned``: a
+        loaded lower-body model drives the legs (``fusion.learned_legs``)."""
         from ..config import FusionConfig
+        from ..fusion.learned_legs import LearnedLegs
         from ..fusion.lower_body import LowerBodyFuser
-        self.fuser = LowerBodyFuser(FusionConfig(floor_y=floor_y), None, always=True)
+        ll = LearnedLegs(None, floor_y, model=learned) if learned is not None else None
+        self.fuser = LowerBodyFuser(FusionConfig(floor_y=floor_y), None, always=True, learned=ll)
+        self.camera = camera
         self.dt_ns = int(round(1e9 / fps))
         self.t0 = 10**9
         self.frame = 0
 
     def run(self, root: np.ndarray, local: np.ndarray, gpos: np.ndarray, world: np.ndarray, vis: np.ndarray,
-            cam_idx: np.ndarray, cam: syn.Camera) -> tuple[np.ndarray, np.ndarray]:
-        """Fused joint positions of every frame of a window, and which frames to score
-        (pelvis in view of this window's camera)."""
+            cam_idx: np.ndarray, cam: syn.Camera) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Fused joint positions and local rotations of every frame of a window, and which
+        frames to score (pelvis in view of this window's camera)."""
         from ..fusion.compose import ComposedPose
         from ..protocol.v1 import Flag, JointSource
         ext = extrinsics.CameraExtrinsics()
         out = np.empty(root.shape[:-1] + (24, 3))
+        out_q = np.empty(root.shape[:-1] + (24, 4))
         shown_pelvis = np.empty((len(root), 4))
         src = np.full(24, JointSource.LEARNED_IK, np.uint8)
         pending = 0
         for i in range(len(root)):
             t = self.t0 + (self.frame + i) * self.dt_ns
-            while pending < len(cam_idx) and (self.frame + cam_idx[pending]) * self.dt_ns + self.t0 \
+            while self.camera and pending < len(cam_idx) and (self.frame + cam_idx[pending]) * self.dt_ns + self.t0 \
                     + self.LATENCY_NS <= t:
                 c = int(cam_idx[pending])                       # camera frame ready now
                 body = gpos[c]                                  # published body at capture time:
@@ -163,9 +223,10 @@ class _StageFusion:
                              conf=np.ones(24), flags=0)
             f = self.fuser(p)
             shown_pelvis[i] = f.quats[0]
+            out_q[i] = f.quats
             out[i], _ = fk.forward_kinematics(f.root, f.quats)
         self.frame += len(root)
-        return out, _in_view(cam, gpos[:, 0])
+        return out, out_q, _in_view(cam, gpos[:, 0])
 
 
 def _floor_of(gpos: np.ndarray) -> float:
@@ -204,6 +265,58 @@ def summarize(acc: Accumulator) -> dict:
             "paper_mm": PAPER_MM[kind], "target_mm": TARGET_MM[kind],
         }
     return out
+
+
+def summarize_systems(acc: Accumulator) -> dict:
+    """Per system: position error per joint type (mm, mean / p95), leg local rotation and
+    pelvis error (°), jitter (jerk ratio to the ground truth's), foot skating (cm/s, and
+    the ground truth's own on the same frames), per motion type mean errors (mm)."""
+    out: dict = {}
+    for name in [n for n in SYSTEMS if n in acc.systems]:
+        a = acc.systems[name]
+        row: dict = {}
+        for kind in JOINT_TYPES:
+            e = np.concatenate(a.pos[kind]).ravel() * 1e3 if a.pos[kind] else np.zeros(0)
+            row[kind] = {"mean": _f(e.mean()), "p95": _f(np.percentile(e, 95))} if e.size else None
+        r = np.concatenate(a.rot).ravel() if a.rot else np.zeros(0)
+        pv = np.concatenate(a.pelvis).ravel() if a.pelvis else np.zeros(0)
+        sk = np.concatenate(a.skate) if a.skate else np.zeros(0)
+        sg = np.concatenate(a.skate_gt) if a.skate_gt else np.zeros(0)
+        row["rot_deg"] = _f(r.mean()) if r.size else None
+        row["pelvis_deg"] = _f(pv.mean()) if pv.size else None
+        row["jitter_ratio"] = _f((a.jerk[0] / a.jerk[1]) / (a.gt_jerk[0] / a.gt_jerk[1])) \
+            if a.jerk[1] and a.gt_jerk[0] > 0 else None
+        row["skate_cm_s"] = _f(100 * sk.mean()) if sk.size else None
+        row["skate_gt_cm_s"] = _f(100 * sg.mean()) if sg.size else None
+        row["by_type"] = {t: {k: (_f(1e3 * v[0] / v[1]) if v[1] else None) for k, v in d.items()}
+                          | {"samples": int(d["knee"][1])} for t, d in sorted(a.by_type.items())}
+        out[name] = row
+    return out
+
+
+def format_systems(systems: dict, types: dict[str, int]) -> str:
+    lines = ["", "systems at 90 Hz (every fusion frame with the person in view; mm mean / p95):",
+             f"{'system':16} {'hip':>11} {'knee':>11} {'ankle':>11} {'foot':>11} {'rot °':>6} {'pelv °':>7} "
+             f"{'jitter×':>8} {'skate cm/s':>11}"]
+    for name, r in systems.items():
+        cells = [f"{r[k]['mean']:5.1f}/{r[k]['p95']:<5.0f}" if r[k] else f"{'—':>11}" for k in JOINT_TYPES]
+        lines.append(f"{name:16} {' '.join(cells)} {_nan(r['rot_deg']):>6.1f} {_nan(r['pelvis_deg']):>7.1f} "
+                     f"{_nan(r['jitter_ratio']):>8.2f} {_nan(r['skate_cm_s']):>5.1f} (gt {_nan(r['skate_gt_cm_s']):.1f})")
+    names = list(systems)
+    lines += ["", "per motion type, knee / foot mean mm (motions):",
+              f"{'type':12} " + " ".join(f"{n:>16}" for n in names)]
+    for t in M.MOTION_TYPES:
+        if t not in types:
+            continue
+        cells = []
+        for n in names:
+            d = systems[n]["by_type"].get(t)
+            cells.append(f"{_nan(d and d['knee']):7.1f}/{_nan(d and d['foot']):<8.1f}")
+        lines.append(f"{t + f' ({types[t]})':12} " + " ".join(f"{c:>16}" for c in cells))
+    lines.append("stance = camera lost (today's standing fallback); learned-devices = the learned lower body, "
+                 "camera masked; stage = today's camera legs stage; learned+camera = the learned lower body "
+                 "with the camera legs; all through grounding.  jitter× = mean jerk / the ground truth's.")
+    return "\n".join(lines)
 
 
 def _f(x: float) -> float:
@@ -253,12 +366,19 @@ def cmu_sequences(data: Path, limit: int | None = None, fps: float = 90.0) -> It
 
 
 def run(sequences: Iterable[tuple[str, np.ndarray, np.ndarray]], seed: int = 0,
-        noise: syn.NoiseModel | None = syn.NoiseModel(), fps: float = 90.0) -> dict:
+        noise: syn.NoiseModel | None = syn.NoiseModel(), fps: float = 90.0, learned=None,
+        descriptions: dict[str, str] | None = None) -> dict:
+    """``learned``: a loaded lower-body model (adds its rows); ``descriptions``: motion id →
+    CMU description, for the per-type breakdown."""
     rng = np.random.default_rng(seed)
     acc = Accumulator()
-    for _, root, local in sequences:
-        evaluate_motion(root, local, rng, acc, fps=fps, noise=noise)
-    return summarize(acc)
+    for mid, root, local in sequences:
+        mtype = M.motion_type((descriptions or {}).get(mid, ""))
+        evaluate_motion(root, local, rng, acc, fps=fps, noise=noise, learned=learned, mtype=mtype)
+    out = summarize(acc)
+    out["systems"] = summarize_systems(acc)
+    out["motion_types"] = dict(acc.types)
+    return out
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
@@ -268,6 +388,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--noise", choices=("realistic", "none"), default="realistic",
                    help="landmark error model (none = exact landmarks, a solver self-check)")
     p.add_argument("--out", type=Path, default=Path("out/eval"), help="folder for eval_legs.json")
+    p.add_argument("--model", default="lower_body.onnx",
+                   help="learned lower-body model for the learned rows ('' = leave them out); a bare name is "
+                        "looked up in $VIRTOOAIR_MODELS, else models/")
 
 
 def main(args: argparse.Namespace) -> int:
@@ -276,13 +399,24 @@ def main(args: argparse.Namespace) -> int:
         return 2
     t0 = time.perf_counter()
     noise = None if args.noise == "none" else syn.NoiseModel()
-    summary = run(cmu_sequences(Path(args.data), args.limit), seed=args.seed, noise=noise)
+    learned = None
+    if getattr(args, "model", ""):
+        from ..lower_body.model import LowerBodyModel, LowerBodyModelError
+        from ..upper_body.paths import model_path
+        try:
+            learned = LowerBodyModel(model_path(args.model))
+        except LowerBodyModelError as e:
+            print(f"eval legs: {e}")
+            return 2
+    summary = run(cmu_sequences(Path(args.data), args.limit), seed=args.seed, noise=noise, learned=learned,
+                  descriptions=M.read_descriptions(Path(args.data)))
     if summary["motions"] == 0:
         print(f"eval legs: no usable test-subject motions under {args.data}")
         return 1
     summary["noise"] = args.noise
     summary["seconds"] = round(time.perf_counter() - t0, 1)
     print(format_table(summary))
+    print(format_systems(summary["systems"], summary["motion_types"]))
     args.out.mkdir(parents=True, exist_ok=True)
     out = args.out / "eval_legs.json"
     out.write_text(json.dumps(summary, indent=2))

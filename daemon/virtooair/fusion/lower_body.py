@@ -38,6 +38,8 @@ _GT, _CAMERA, _FALLBACK = int(JointSource.GROUND_TRUTH), int(JointSource.CAMERA)
 _TRACKER, _LEARNED = int(JointSource.TRACKER), int(JointSource.LEARNED_IK)
 _GT_FLAG, _PERSON, _CAMERA_OK = int(Flag.GROUND_TRUTH), int(Flag.PERSON_VISIBLE), int(Flag.CAMERA_OK)
 _LEGS_FALLBACK, _GROUNDED = int(Flag.LEGS_FALLBACK), int(Flag.FEET_GROUNDED)
+_DEGRADED = int(Flag.DEGRADED)
+LEARNED_CONFIDENCE = 0.5  # learned legs without a fresh camera: plausible, not observed
 
 
 def _spine3_world(root: S.Vec, q: dict[int, S.Quat]) -> tuple[S.Vec, S.Quat]:
@@ -46,7 +48,7 @@ def _spine3_world(root: S.Vec, q: dict[int, S.Quat]) -> tuple[S.Vec, S.Quat]:
 
 
 class LowerBodyFuser:
-    def __init__(self, fusion_cfg, legs: Ring | None, always: bool = False) -> None:
+    def __init__(self, fusion_cfg, legs: Ring | None, always: bool = False, learned=None) -> None:
         self.cfg = fusion_cfg
         self.legs = legs
         self.always = always  # fuse even without a legs ring (evaluation feeds push_legs)
@@ -63,6 +65,7 @@ class LowerBodyFuser:
         self.new_legs_t: int | None = None
         """Capture time of a camera estimate used for the first time by the last call."""
         self._used_t = 0
+        self.learned = learned  # fusion.learned_legs.LearnedLegs: the learned lower body, or None
 
     def _poll_legs(self) -> None:
         if self.legs is None:
@@ -83,6 +86,8 @@ class LowerBodyFuser:
         centre in the universe once the camera is calibrated); the evaluation calls it
         directly."""
         self._legs_flags = flags
+        if self.learned is not None:
+            self.learned.observe(t_ns, legs, conf, flags)
         if hip is not None and self.pelvis is not None and hip_conf >= self.cfg.legs_min_confidence:
             self.pelvis.observe(t_ns, S.vec(hip))
         if legs is not None:
@@ -97,7 +102,7 @@ class LowerBodyFuser:
         every state change: warms caches just before the next input is due
         (``stages.prewarm``), so the real frame runs at warm speed."""
         saved = {k: getattr(self, k) for k in self._STATE}
-        parts = [p for p in (self.predict, self.blend, self.ground, self.pelvis) if p is not None]
+        parts = [p for p in (self.predict, self.blend, self.ground, self.pelvis, self.learned) if p is not None]
         states = [p.snapshot() for p in parts]
         try:
             self(pose, poll=False)
@@ -133,16 +138,23 @@ class LowerBodyFuser:
         if not fresh:
             self.predict.reset()
         shown, w = self.blend(legs, t * 1e-9, ok)
+        learned = self.learned.step(t, pose.root, quats) if self.learned is not None else None
+        if learned is not None:
+            shown, w = learned.legs, np.zeros(len(LEG))
         quats[LEG] = shown
         src, conf, flags = pose.src.copy(), pose.conf.copy(), pose.flags
-        src[LEG] = np.where(w < 0.5, _CAMERA, _FALLBACK)
+        src[LEG] = np.where(w < 0.5, _CAMERA, _FALLBACK) if learned is None else _LEARNED
         conf[LEG] = (1.0 - w) * (self._legs_conf if fresh else 0.0) + w * 0.3
+        if learned is not None:
+            conf[LEG] = np.maximum(conf[LEG], LEARNED_CONFIDENCE)
         flags = int(flags) & (~_GT_FLAG if not gt_lower else ~0)
         flags |= self._legs_flags & (_CAMERA_OK | _PERSON)
         if w.max() > 0:
             flags |= _LEGS_FALLBACK
         else:
             flags &= ~_LEGS_FALLBACK
+        if self.learned is not None and self.learned.degraded:
+            flags |= _DEGRADED
 
         # The pelvis: upright under spine3's heading, tilted so the hips hang where the
         # camera sees them when it can (fusion.pelvis); spine1..3 share the bend.  The
@@ -152,6 +164,8 @@ class LowerBodyFuser:
         if self.pelvis is not None:
             pelvis, from_camera = self.pelvis.pelvis(t, heading, s3_rot)
             self.pelvis.remember(t, s3_pos, heading)
+        if learned is not None:
+            pelvis, from_camera = S.quat(learned.pelvis), False
         q[0] = pelvis = S.canonical(pelvis)
         q[_TORSO[1]], q[_TORSO[2]], q[_TORSO[3]] = split_spine(pelvis, s3_rot)
         for j in _TORSO:

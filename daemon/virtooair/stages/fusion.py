@@ -9,6 +9,7 @@ import time
 import numpy as np
 
 from .. import pipeline
+from ..fusion import learned_legs
 from ..fusion.inputs import make_input
 from ..fusion.lower_body import LowerBodyFuser
 from ..fusion.compose import ComposedPose
@@ -61,7 +62,8 @@ class FusionStage(Stage):
         spec = pipeline.stage_spec(self.cfg, self.name)
         rings = {name: self.ring(name) for name in spec.reads}
         source = make_input(rings)
-        lower = LowerBodyFuser(self.cfg.fusion, rings.get("legs"))
+        lower = LowerBodyFuser(self.cfg.fusion, rings.get("legs"),
+                               learned=learned_legs.from_config(self.cfg.lower_body, self.cfg.fusion.floor_y))
         fused = self.ring("fused") if "fused" in spec.writes else None
         tel = Telemetry.attach(segment_name(self.cfg.daemon.instance, "telemetry"))
         status_period = 1e9 / p.status_hz if p.status_hz > 0 else None

@@ -17,10 +17,10 @@ INPUT_NAME = "inputs"
 OUTPUT_NAME = "rotations"
 
 
-def to_onnx(net: network.MLP, metadata: dict[str, object] | None = None) -> onnx.ModelProto:
-    """inputs (N, 10·window) float32 → rotations (N, 32) float32, 8 unit quaternions (x, y, z, w)."""
+def mlp_nodes(net: network.MLP, input_name: str) -> tuple[list, list, str]:
+    """(nodes, initialisers, name of the raw output) of the MLP's Gemm/Relu layers."""
     nodes, inits = [], []
-    h = INPUT_NAME
+    h = input_name
     for k, (w, b) in enumerate(zip(net.W, net.b)):
         inits += [numpy_helper.from_array(w.astype(np.float32), f"W{k}"),
                   numpy_helper.from_array(b.astype(np.float32), f"b{k}")]
@@ -29,6 +29,12 @@ def to_onnx(net: network.MLP, metadata: dict[str, object] | None = None) -> onnx
         if k < len(net.W) - 1:
             nodes.append(helper.make_node("Relu", [h], [f"a{k}"]))
             h = f"a{k}"
+    return nodes, inits, h
+
+
+def to_onnx(net: network.MLP, metadata: dict[str, object] | None = None) -> onnx.ModelProto:
+    """inputs (N, 10·window) float32 → rotations (N, 32) float32, 8 unit quaternions (x, y, z, w)."""
+    nodes, inits, h = mlp_nodes(net, INPUT_NAME)
     inits += [numpy_helper.from_array(np.array([-1, len(TARGET_JOINTS), 4], np.int64), "shape_q"),
               numpy_helper.from_array(np.array([-1, N_OUTPUTS], np.int64), "shape_flat"),
               numpy_helper.from_array(np.array([-1], np.int64), "axis_last"),

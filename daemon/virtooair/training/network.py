@@ -110,6 +110,35 @@ def backward(net: MLP, acts: list[np.ndarray], grad_out: np.ndarray) -> tuple[li
     return gW, gb
 
 
+class Adam:
+    """Adam (β = 0.9, 0.999) with decoupled weight decay on the weight matrices
+    (AdamW: per step, times the learning rate)."""
+
+    def __init__(self, net: MLP, b1: float = 0.9, b2: float = 0.999, eps: float = 1e-8) -> None:
+        self.b1, self.b2, self.eps = b1, b2, eps
+        self.mW = [np.zeros_like(w) for w in net.W]
+        self.vW = [np.zeros_like(w) for w in net.W]
+        self.mb = [np.zeros_like(b) for b in net.b]
+        self.vb = [np.zeros_like(b) for b in net.b]
+        self.t = 0
+
+    def step(self, net: MLP, gW: list[np.ndarray], gb: list[np.ndarray], lr: float,
+             weight_decay: float = 0.0) -> None:
+        self.t += 1
+        b1, b2, eps = self.b1, self.b2, self.eps
+        c1, c2 = 1 - b1 ** self.t, 1 - b2 ** self.t
+        for i in range(len(net.W)):
+            for p, gp, m_, v_ in ((net.W[i], gW[i], self.mW[i], self.vW[i]),
+                                  (net.b[i], gb[i], self.mb[i], self.vb[i])):
+                m_ *= b1
+                m_ += (1 - b1) * gp
+                v_ *= b2
+                v_ += (1 - b2) * gp * gp
+                p -= lr * (m_ / c1) / (np.sqrt(v_ / c2) + eps)
+                if weight_decay > 0 and p.ndim == 2:
+                    p -= lr * weight_decay * p
+
+
 def combine(nets: list[MLP], x_ref: np.ndarray) -> MLP:
     """One MLP computing the mean of ``nets``' outputs (an ensemble as a single graph).
 

@@ -105,11 +105,7 @@ def train(variant: Variant, x: np.ndarray, y: np.ndarray, xv: np.ndarray, yv: np
     epochs = epochs or variant.epochs
     rng = np.random.default_rng(seed)
     net = network.init_mlp(variant.hidden, seed, n_in=x.shape[1])
-    mW = [np.zeros_like(w) for w in net.W]
-    vW = [np.zeros_like(w) for w in net.W]
-    mb = [np.zeros_like(b) for b in net.b]
-    vb = [np.zeros_like(b) for b in net.b]
-    b1, b2, eps = 0.9, 0.999, 1e-8
+    opt = network.Adam(net)
     step = 0
     hist = History(variant.name)
     best = net.copy()
@@ -132,16 +128,7 @@ def train(variant: Variant, x: np.ndarray, y: np.ndarray, xv: np.ndarray, yv: np
             gW, gb = network.backward(net, acts, g)
             step += 1
             lr = variant.lr * (0.02 + 0.98 * 0.5 * (1 + math.cos(math.pi * step / total_steps)))
-            c1, c2 = 1 - b1 ** step, 1 - b2 ** step
-            for i in range(len(net.W)):
-                for p, gp, m_, v_ in ((net.W[i], gW[i], mW[i], vW[i]), (net.b[i], gb[i], mb[i], vb[i])):
-                    m_ *= b1
-                    m_ += (1 - b1) * gp
-                    v_ *= b2
-                    v_ += (1 - b2) * gp * gp
-                    p -= lr * (m_ / c1) / (np.sqrt(v_ / c2) + eps)
-                    if variant.weight_decay > 0 and p.ndim == 2:
-                        p -= lr * variant.weight_decay * p
+            opt.step(net, gW, gb, lr, variant.weight_decay)
         tr = float(np.rad2deg(run / steps_per_epoch))
         va = evaluate_deg(net, xv, yv)
         hist.epochs.append(ep)

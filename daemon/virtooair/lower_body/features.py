@@ -1,0 +1,163 @@
+"""Inputs and outputs of the learned lower-body model.
+
+Inputs (one row per tracker sample, all float32):
+
+* devices: ``WINDOW`` frames of the headset and both controllers, the newest first,
+  ``STEP_S`` apart (a causal window of ~0.6 s).  Every frame is expressed in the
+  *current* heading frame: origin below the current headset on the floor, axes turned
+  by the current headset yaw (``upper_body.features.heading``), so the model sees how
+  the body moved relative to where it stands and looks now — walking cadence, a
+  crouch, a turn — and never the absolute yaw.  Per frame: headset position (3), its
+  rotation as the first two matrix columns (6, continuous unlike a quaternion), both
+  controller positions (6).
+* torso: the current spine3 rotation (the upper body's output) in the heading frame,
+  6D — the headset alone does not say where the chest faces.
+* camera: the newest camera legs estimate — present flag, age (s, capped), per-joint
+  confidence (8) and the SMPL local rotations of ``smpl.LOWER_BODY`` as 6D (48).  All
+  zero when there is none (masked), so the same model gives the camera-lost legs.
+
+Outputs: the pelvis orientation in the current heading frame (quaternion), the eight
+leg local rotations (quaternions, ``smpl.LOWER_BODY`` order) and the root height
+relative to the headset (m): ``N_OUTPUTS`` = 9·4 + 1.
+"""
+from __future__ import annotations
+
+from collections import deque
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..core import quat, smpl
+from ..upper_body.features import heading
+
+WINDOW = 8
+STEP_S = 1.0 / 11.25             # 8 samples at 90 Hz: the window spans 7 · 89 ms ≈ 0.62 s
+DEVICE_FEATURES = 15
+N_LEG = len(smpl.LOWER_BODY)
+TORSO_FEATURES = 6
+CAMERA_FEATURES = 2 + N_LEG + 6 * N_LEG
+CAMERA_OFFSET = WINDOW * DEVICE_FEATURES + TORSO_FEATURES
+"""Column of the camera's present flag."""
+N_INPUTS = CAMERA_OFFSET + CAMERA_FEATURES
+N_QUATS = 1 + N_LEG
+N_OUTPUTS = 4 * N_QUATS + 1
+LAYOUT = (f"devices{WINDOW}x{DEVICE_FEATURES}@{STEP_S:.5f}s+torso{TORSO_FEATURES}+camera{CAMERA_FEATURES}"
+          f"->quat{N_QUATS}+height")
+"""Written into the ONNX metadata: a model trained on other features is refused."""
+MAX_AGE_S = 0.5
+"""Camera estimates older than this are masked (the model was trained with ages below it)."""
+
+
+def _six_d(q: np.ndarray) -> np.ndarray:
+    """(..., 4) quaternion → (..., 6): first two columns of its rotation matrix."""
+    m = quat.to_matrix(q)
+    return np.concatenate((m[..., :, 0], m[..., :, 1]), axis=-1)
+
+
+def device_window(hmd_pos: np.ndarray, hmd_rot: np.ndarray, ctrl_pos: np.ndarray, floor_y: float,
+                  frames: np.ndarray, now: np.ndarray) -> np.ndarray:
+    """Device features (N, WINDOW·15) for the samples ``now`` (N,), whose window frames
+    are the rows ``frames`` (N, WINDOW) of the per-sample arrays hmd_pos (T, 3), hmd_rot
+    (T, 4), ctrl_pos (T, 2, 3)."""
+    h = heading(hmd_rot[now])                                     # (N, 4)
+    hc = quat.conj(h)[:, None, :]
+    origin = hmd_pos[now].copy()
+    origin[:, 1] = floor_y
+    o = origin[:, None, :]
+    p = quat.rotate(hc, hmd_pos[frames] - o)                      # (N, W, 3)
+    r = _six_d(quat.mul(np.broadcast_to(hc, frames.shape + (4,)), hmd_rot[frames]))
+    c = quat.rotate(hc[:, None], ctrl_pos[frames] - o[:, None])   # (N, W, 2, 3)
+    x = np.concatenate((p, r, c.reshape(c.shape[:2] + (6,))), axis=-1)
+    return x.reshape(x.shape[0], -1).astype(np.float32)
+
+
+def torso_features(spine3_rot: np.ndarray, hmd_rot: np.ndarray) -> np.ndarray:
+    """(N, 6) spine3 world rotations (N, 4) in the heading frame of the headsets (N, 4)."""
+    return _six_d(quat.mul(quat.conj(heading(hmd_rot)), spine3_rot)).reshape(-1, 6).astype(np.float32)
+
+
+def camera_features(local: np.ndarray | None, conf: np.ndarray | None, age_s: np.ndarray | float | None
+                    ) -> np.ndarray:
+    """Camera features (N, CAMERA_FEATURES) from leg local rotations (N, 8, 4),
+    confidences (N, 8) and ages (N,); rows with a NaN age (or ``local`` None) are
+    masked to zero."""
+    if local is None:
+        return np.zeros((1, CAMERA_FEATURES), np.float32)
+    local = np.asarray(local, np.float64).reshape(-1, N_LEG, 4)
+    conf = np.asarray(conf, np.float64).reshape(-1, N_LEG)
+    age = np.broadcast_to(np.asarray(age_s, np.float64), (local.shape[0],))
+    present = np.isfinite(age) & (age <= MAX_AGE_S)
+    x = np.concatenate((present[:, None].astype(np.float64), np.where(present, age, 0.0)[:, None],
+                        np.clip(conf, 0.0, 1.0), _six_d(quat.normalize(local)).reshape(-1, 6 * N_LEG)), axis=-1)
+    x[~present] = 0.0
+    return x.astype(np.float32)
+
+
+def targets(grot_pelvis: np.ndarray, local_legs: np.ndarray, root_y: np.ndarray, hmd_pos: np.ndarray,
+            hmd_rot: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(quaternion targets (N, 9, 4), height targets (N,)) for the model's outputs."""
+    h = heading(hmd_rot)
+    pelvis = quat.canonical(quat.mul(quat.conj(h), grot_pelvis))
+    q = np.concatenate((pelvis[:, None], quat.canonical(local_legs)), axis=1)
+    return q, root_y - hmd_pos[:, 1]
+
+
+@dataclass
+class Decoded:
+    pelvis: np.ndarray     # (4,) pelvis orientation in the world
+    legs: np.ndarray       # (8, 4) SMPL local rotations of smpl.LOWER_BODY
+    root_height: float     # root height relative to the headset (m)
+
+
+def decode(y: np.ndarray, hmd_rot: np.ndarray) -> Decoded:
+    """One output row (N_OUTPUTS,) → world pelvis, leg rotations, root height."""
+    q = quat.normalize(np.asarray(y[:4 * N_QUATS], np.float64).reshape(N_QUATS, 4))
+    return Decoded(quat.canonical(quat.mul(heading(hmd_rot), q[0])), quat.canonical(q[1:]), float(y[-1]))
+
+
+class DeviceHistory:
+    """The live device window: the newest samples with their times; each window frame
+    is the sample nearest its target time (the oldest one while the history
+    is shorter than the window, as training pads at a motion's start)."""
+
+    def __init__(self, window: int = WINDOW, step_s: float = STEP_S, floor_y: float = 0.0) -> None:
+        self.window, self.step_ns, self.floor_y = window, int(round(step_s * 1e9)), floor_y
+        self._t: deque[int] = deque()
+        self._v: deque[np.ndarray] = deque()
+
+    def reset(self) -> None:
+        self._t.clear()
+        self._v.clear()
+
+    def snapshot(self) -> tuple[list[int], list[np.ndarray]]:
+        return list(self._t), list(self._v)
+
+    def restore(self, s: tuple[list[int], list[np.ndarray]]) -> None:
+        self._t, self._v = deque(s[0]), deque(s[1])
+
+    def push(self, t_ns: int, hmd_pos: np.ndarray, hmd_rot: np.ndarray, ctrl_pos: np.ndarray) -> np.ndarray:
+        """Add one sample (hmd_pos (3,), hmd_rot (4,), ctrl_pos (2, 3)); device features (1, WINDOW·15)."""
+        if self._t and t_ns <= self._t[-1]:
+            self.reset()                                   # time went back: a new stream
+        self._t.append(int(t_ns))
+        self._v.append(np.concatenate((hmd_pos, hmd_rot, np.ravel(ctrl_pos))))
+        horizon = (self.window - 1) * self.step_ns + self.step_ns // 2
+        while len(self._t) > 2 and self._t[1] <= t_ns - horizon:
+            self._t.popleft()
+            self._v.popleft()
+        times = np.fromiter(self._t, np.int64, len(self._t))
+        want = t_ns - np.arange(self.window) * self.step_ns
+        # the sample nearest each target time (tolerates sample-clock jitter)
+        hi = np.clip(np.searchsorted(times, want), 0, len(times) - 1)
+        lo = np.clip(hi - 1, 0, None)
+        idx = np.where(np.abs(times[lo] - want) <= np.abs(times[hi] - want), lo, hi)
+        v = np.stack(self._v)
+        return device_window(v[:, 0:3], v[:, 3:7], v[:, 7:13].reshape(-1, 2, 3), self.floor_y,
+                             idx[None, :], np.array([len(v) - 1]))
+
+
+def window_frames(n: int, fps: float, window: int = WINDOW, step_s: float = STEP_S) -> np.ndarray:
+    """(n, window) row indices of each sample's window in a motion of n samples at fps."""
+    step = step_s * fps
+    k = np.rint(np.arange(window) * step).astype(np.int64)
+    return np.clip(np.arange(n)[:, None] - k[None, :], 0, None)

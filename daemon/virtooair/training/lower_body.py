@@ -1,0 +1,404 @@
+"""`virtooair train legs`: the learned lower body (``virtooair.lower_body``) on CMU mocap.
+
+Data: the CMU training subjects at 90 Hz (the fusion rate), devices from the body pose
+(``dataset.virtual_vive``), camera legs made with the eval's camera protocol
+(``evaluation.legs``): a random webcam per 10 s, synthetic landmarks with the landmark
+noise model (``legs.synthetic``), solved by the legs solver relative to the pelvis
+through causally learned extrinsics, delivered 35–60 ms after capture (so the newest is
+35–93 ms old at a 30 fps camera), 10 % of camera frames dropped, ankles and feet out of
+frame where the camera does not see them, whole seconds without a camera, and a share
+of the samples with the camera masked entirely (the camera-lost legs).  Validation =
+whole training subjects held out (``dataset.validation_subjects``).
+
+Loss: geodesic angle of the pelvis (heading frame) and the eight leg rotations
+(``network.geodesic_loss``), plus the squared root-height error.
+"""
+from __future__ import annotations
+
+import hashlib
+import json
+import logging
+import math
+import sys
+import time
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+
+import numpy as np
+import onnx
+from onnx import TensorProto, helper, numpy_helper
+
+from ..core import quat, smpl
+from ..legs import extrinsics, solver
+from ..legs import synthetic as syn
+from ..lower_body import features as F
+from . import dataset, export, network
+
+log = logging.getLogger(__name__)
+FPS = 90.0
+CAMERA_FPS = 30.0
+CAMERA_WINDOW_S = 10.0
+HEIGHT_WEIGHT = 10.0
+ORT_TOLERANCE = 1e-4
+_UP = np.array([0.0, 1.0, 0.0])
+
+
+@dataclass(frozen=True)
+class Protocol:
+    """The camera protocol of the training data (see the module docstring)."""
+    latency_s: tuple[float, float] = (0.035, 0.060)
+    drop: float = 0.10               # share of camera frames lost
+    gap_per_s: float = 0.15          # chance that a whole second has no camera
+    masked: float = 0.25             # share of samples with the camera masked entirely
+    pelvis_noise_deg: float = 8.0    # error of the published pelvis the legs are solved against
+    noise: syn.NoiseModel = syn.NoiseModel()
+
+
+@dataclass
+class Samples:
+    x: np.ndarray            # (N, N_INPUTS) float32
+    q: np.ndarray            # (N, 9, 4) pelvis (heading frame) + leg local rotations
+    h: np.ndarray            # (N,) root height relative to the headset
+    subject: np.ndarray      # (N,)
+
+    def __len__(self) -> int:
+        return int(self.x.shape[0])
+
+    def subset(self, m: np.ndarray) -> "Samples":
+        return Samples(self.x[m], self.q[m], self.h[m], self.subject[m])
+
+    @staticmethod
+    def concat(parts: list["Samples"]) -> "Samples":
+        return Samples(*(np.concatenate([getattr(p, k) for p in parts]) for k in ("x", "q", "h", "subject")))
+
+
+def floor_of(gpos: np.ndarray) -> float:
+    """The motion's floor height (as ``evaluation.legs`` finds it)."""
+    from ..fusion.grounding import ANKLE_REST_HEIGHT
+    low = np.minimum(gpos[:, smpl.J["left_ankle"], 1], gpos[:, smpl.J["right_ankle"], 1])
+    return float(np.percentile(low, 5) - ANKLE_REST_HEIGHT)
+
+
+def _small_rotations(rng: np.random.Generator, n: int, sigma_deg: float) -> np.ndarray:
+    axis = rng.normal(size=(n, 3))
+    axis /= np.linalg.norm(axis, axis=-1, keepdims=True)
+    return quat.from_axis_angle(axis, np.deg2rad(rng.normal(0.0, sigma_deg, n)))
+
+
+def camera_track(root: np.ndarray, local: np.ndarray, gpos: np.ndarray, grot: np.ndarray,
+                 rng: np.random.Generator, proto: Protocol, fps: float = FPS
+                 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Camera legs of one motion: (capture frame (C,), arrival time (C,) s, leg local
+    rotations (C, 8, 4), confidences (C, 8)) of the camera frames that reach the fusion."""
+    pts, _, _ = syn.body_points(root, local)
+    step = max(1, int(round(fps / CAMERA_FPS)))
+    win = max(step, int(round(CAMERA_WINDOW_S * fps)))
+    frames, arrive, legs, conf = [], [], [], []
+    for s in range(0, len(root), win):
+        cams = np.arange(s, min(len(root), s + win), step)
+        fwd = quat.rotate(grot[s, 0], np.array([0.0, 0.0, 1.0]))
+        cam = syn.random_camera(rng, gpos[s, 0], facing_yaw=float(np.arctan2(fwd[0], fwd[2])))
+        world, vis = syn.observe(pts[cams], cam, rng, proto.noise)
+        c = cam.to_camera(gpos[cams, 0])
+        uv = cam.project(gpos[cams, 0])
+        in_view = (c[:, 2] > 0.5) & (uv[:, 0] >= 0) & (uv[:, 0] < cam.width) & (uv[:, 1] >= 0) \
+            & (uv[:, 1] < cam.height)
+        r_cw, _, _ = extrinsics.batch_causal(world, gpos[cams], vis)
+        pelvis = quat.mul(grot[cams, 0], _small_rotations(rng, len(cams), proto.pelvis_noise_deg))
+        sol = solver.solve(world, vis, pelvis_camera=quat.mul(quat.conj(r_cw), pelvis))
+        keep = in_view & (sol.confidence.min(axis=-1) > 0.0) & (rng.random(len(cams)) >= proto.drop)
+        lat = rng.uniform(*proto.latency_s) + rng.uniform(0.0, 0.008, len(cams))
+        frames.append(cams[keep])
+        arrive.append(cams[keep] / fps + lat[keep])
+        legs.append(sol.local[keep])
+        conf.append(sol.confidence[keep])
+    frames_a = np.concatenate(frames)
+    arrive_a = np.concatenate(arrive)
+    # whole seconds without a camera
+    sec = (frames_a / fps).astype(int)
+    gone = rng.random(int(len(root) / fps) + 1) < proto.gap_per_s
+    ok = ~gone[sec]
+    order = np.argsort(arrive_a[ok], kind="stable")
+    return (frames_a[ok][order], arrive_a[ok][order], np.concatenate(legs)[ok][order],
+            np.concatenate(conf)[ok][order])
+
+
+def motion_samples(root: np.ndarray, local: np.ndarray, rng: np.random.Generator, proto: Protocol,
+                   every: int = 2, fps: float = FPS) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(inputs, quaternion targets, height targets) of every ``every``-th sample of one motion."""
+    sig = dataset.virtual_vive(root, local)
+    floor = floor_of(sig.gpos)
+    n = len(root)
+    idx = np.arange(int(rng.integers(every)), n, every)
+    dev = F.device_window(sig.hmd_pos, sig.hmd_rot, sig.ctrl_pos, floor, F.window_frames(n, fps)[idx], idx)
+    frames, arrive, legs, conf = camera_track(root, local, sig.gpos, sig.grot, rng, proto, fps)
+    t = idx / fps
+    k = np.searchsorted(arrive, t, side="right") - 1
+    has = k >= 0
+    kk = np.clip(k, 0, None)
+    age = np.where(has, t - frames[kk] / fps if len(frames) else np.nan, np.nan)
+    age = np.where(rng.random(len(idx)) < proto.masked, np.nan, age)
+    if len(frames):
+        cam = F.camera_features(legs[kk], conf[kk], age)
+    else:
+        cam = np.zeros((len(idx), F.CAMERA_FEATURES), np.float32)
+    q, h = F.targets(sig.grot[idx, 0], local[idx][:, list(smpl.LOWER_BODY)], root[idx, 1],
+                     sig.hmd_pos[idx], sig.hmd_rot[idx])
+    torso = F.torso_features(sig.grot[idx, smpl.J["spine3"]], sig.hmd_rot[idx])
+    return np.concatenate((dev, torso, cam), axis=1), q, h
+
+
+def build_samples(data: dataset.IKData, seed: int, proto: Protocol = Protocol(), passes: int = 1,
+                  every: int = 2) -> Samples:
+    """Samples of every motion in ``data`` (90 Hz), ``passes`` camera draws each."""
+    parts = []
+    for p in range(passes):
+        for m in np.unique(data.motion):
+            sel = data.motion == m
+            rng = np.random.default_rng([seed, p, int(m)])
+            x, q, h = motion_samples(data.root[sel], data.local[sel], rng, proto, every)
+            parts.append(Samples(x, q, h, np.full(len(x), int(data.subject[sel][0]), np.int16)))
+    return Samples.concat(parts)
+
+
+# --- training ---------------------------------------------------------------------------------
+
+@dataclass(frozen=True)
+class Variant:
+    name: str
+    hidden: tuple[int, ...]
+    epochs: int = 12
+    lr: float = 2e-3
+    batch: int = 256
+    weight_decay: float = 0.05
+    input_noise: float = 0.02       # std of Gaussian noise on the device inputs while training
+    history: bool = True            # False: only the newest device frame (older frames zeroed)
+    description: str = ""
+
+
+VARIANTS: dict[str, Variant] = {
+    "mlp256": Variant("mlp256", (256, 256), description="window MLP 184 → 256 → 256 → 37"),
+    "mlp512": Variant("mlp512", (512, 512), lr=1e-3, description="wider: 184 → 512 → 512 → 37"),
+    "mlp128x3": Variant("mlp128x3", (128, 128, 128), description="deeper, narrower: 184 → 128 → 128 → 128 → 37"),
+    "nohistory": Variant("nohistory", (256, 256), history=False,
+                         description="ablation: 184 → 256 → 256 → 37 with only the newest device frame"),
+}
+
+
+@dataclass
+class History:
+    variant: str
+    epochs: list[int] = field(default_factory=list)
+    train_loss: list[float] = field(default_factory=list)
+    val_deg: list[float] = field(default_factory=list)
+    val_height_mm: list[float] = field(default_factory=list)
+    best_epoch: int = -1
+    best_val_deg: float = math.inf
+    seconds: float = 0.0
+
+    def to_json(self) -> dict:
+        return asdict(self)
+
+
+def input_mask(variant: Variant) -> np.ndarray:
+    m = np.ones(F.N_INPUTS, np.float32)
+    if not variant.history:
+        m[F.DEVICE_FEATURES:F.WINDOW * F.DEVICE_FEATURES] = 0.0
+    return m
+
+
+def loss(out: np.ndarray, q: np.ndarray, h: np.ndarray) -> tuple[float, np.ndarray, np.ndarray]:
+    """(loss, d loss / d out, per-quaternion angles (N, 9))."""
+    nq = 4 * F.N_QUATS
+    ang, gq = network.geodesic_loss(out[:, :nq], q)
+    d = out[:, nq] - h
+    g = np.concatenate((gq, (2.0 * HEIGHT_WEIGHT / len(h)) * d[:, None]), axis=1)
+    return float(ang.mean() + HEIGHT_WEIGHT * np.mean(d * d)), g, ang
+
+
+def predict(net: network.MLP, x: np.ndarray, dtype: type = np.float64) -> np.ndarray:
+    """Numpy forward as the ONNX graph computes it: quaternions normalised, height raw."""
+    y = network.forward(net, x, dtype=dtype)
+    nq = 4 * F.N_QUATS
+    qn = network.normalise(y[:, :nq]).reshape(len(y), nq)
+    return np.concatenate((qn, y[:, nq:]), axis=1)
+
+
+def evaluate(net: network.MLP, s: Samples, mask: np.ndarray, chunk: int = 8192) -> tuple[float, float]:
+    """(mean angle of the 9 rotations (°), mean |height error| (mm))."""
+    ang, herr = 0.0, 0.0
+    for i in range(0, len(s), chunk):
+        out = network.forward(net, s.x[i:i + chunk] * mask)
+        _, _, a = loss(out, s.q[i:i + chunk], s.h[i:i + chunk])
+        ang += float(a.sum())
+        herr += float(np.abs(out[:, -1] - s.h[i:i + chunk]).sum())
+    return float(np.rad2deg(ang / (len(s) * F.N_QUATS))), 1e3 * herr / len(s)
+
+
+def per_output_deg(net: network.MLP, s: Samples, mask: np.ndarray) -> dict[str, float]:
+    """Mean angle (°) of each output rotation: pelvis, then ``smpl.LOWER_BODY``."""
+    out = network.forward(net, s.x * mask)
+    _, _, a = loss(out, s.q, s.h)
+    names = ["pelvis"] + [smpl.JOINT_NAMES[j] for j in smpl.LOWER_BODY]
+    return {n: round(float(v), 2) for n, v in zip(names, np.rad2deg(a.mean(axis=0)))}
+
+
+def train(variant: Variant, fit: Samples, val: Samples, seed: int = 0, epochs: int | None = None,
+          progress: bool = True) -> tuple[network.MLP, History]:
+    """Adam with a cosine learning rate; the weights of the best validation epoch."""
+    epochs = epochs or variant.epochs
+    rng = np.random.default_rng(seed)
+    mask = input_mask(variant)
+    noise_scale = np.zeros(F.N_INPUTS)
+    noise_scale[:F.WINDOW * F.DEVICE_FEATURES] = mask[:F.WINDOW * F.DEVICE_FEATURES]
+    net = network.init_mlp(variant.hidden, seed, n_in=F.N_INPUTS, n_out=F.N_OUTPUTS)
+    opt = network.Adam(net)
+    hist = History(variant.name)
+    best = net.copy()
+    n = len(fit)
+    steps = max(1, n // variant.batch)
+    total = epochs * steps
+    t0 = time.perf_counter()
+    for ep in range(1, epochs + 1):
+        order = rng.permutation(n)
+        run = 0.0
+        for k in range(steps):
+            idx = order[k * variant.batch:(k + 1) * variant.batch]
+            xb = fit.x[idx] * mask
+            if variant.input_noise > 0:
+                xb = xb + noise_scale * rng.normal(0.0, variant.input_noise, size=xb.shape)
+            out, acts = network.forward(net, xb, keep=True)
+            lv, g, _ = loss(out, fit.q[idx], fit.h[idx])
+            run += lv
+            gW, gb = network.backward(net, acts, g)
+            lr = variant.lr * (0.02 + 0.98 * 0.5 * (1 + math.cos(math.pi * opt.t / total)))
+            opt.step(net, gW, gb, lr, variant.weight_decay)
+        va, vh = evaluate(net, val, mask)
+        hist.epochs.append(ep)
+        hist.train_loss.append(run / steps)
+        hist.val_deg.append(va)
+        hist.val_height_mm.append(vh)
+        if va < hist.best_val_deg:
+            hist.best_val_deg, hist.best_epoch, best = va, ep, net.copy()
+        if progress:
+            sys.stderr.write(f"[{variant.name:>10}] epoch {ep}/{epochs} loss {run / steps:.4f} val {va:.2f}° "
+                             f"height {vh:.0f} mm {time.perf_counter() - t0:5.0f}s\n")
+    hist.seconds = time.perf_counter() - t0
+    # the older device frames a variant does not use are cut from its first layer
+    best.W[0] = best.W[0] * mask[:, None]
+    best.W = [w.astype(np.float32).astype(np.float64) for w in best.W]
+    best.b = [b.astype(np.float32).astype(np.float64) for b in best.b]
+    best.meta.update(variant=variant.name, hidden=list(variant.hidden), best_epoch=hist.best_epoch,
+                     val_deg=hist.best_val_deg, seed=seed)
+    return best, hist
+
+
+# --- export -----------------------------------------------------------------------------------
+
+def to_onnx(net: network.MLP, metadata: dict[str, object] | None = None) -> onnx.ModelProto:
+    """inputs (N, N_INPUTS) → outputs (N, N_OUTPUTS): 9 unit quaternions (x, y, z, w), then the height."""
+    nodes, inits, h = export.mlp_nodes(net, export.INPUT_NAME)
+    nq = 4 * F.N_QUATS
+    inits += [numpy_helper.from_array(np.array([0], np.int64), "s0"),
+              numpy_helper.from_array(np.array([nq], np.int64), "s1"),
+              numpy_helper.from_array(np.array([F.N_OUTPUTS], np.int64), "s2"),
+              numpy_helper.from_array(np.array([1], np.int64), "axis1"),
+              numpy_helper.from_array(np.array([-1, F.N_QUATS, 4], np.int64), "shape_q"),
+              numpy_helper.from_array(np.array([-1, nq], np.int64), "shape_flat"),
+              numpy_helper.from_array(np.array([-1], np.int64), "axis_last"),
+              numpy_helper.from_array(np.array(1e-9, np.float32), "eps")]
+    nodes += [
+        helper.make_node("Slice", [h, "s0", "s1", "axis1"], ["qraw"]),
+        helper.make_node("Slice", [h, "s1", "s2", "axis1"], ["height"]),
+        helper.make_node("Reshape", ["qraw", "shape_q"], ["q"]),
+        helper.make_node("Mul", ["q", "q"], ["q2"]),
+        helper.make_node("ReduceSum", ["q2", "axis_last"], ["n2"], keepdims=1),
+        helper.make_node("Sqrt", ["n2"], ["n"]),
+        helper.make_node("Max", ["n", "eps"], ["nsafe"]),
+        helper.make_node("Div", ["q", "nsafe"], ["qn"]),
+        helper.make_node("Reshape", ["qn", "shape_flat"], ["qflat"]),
+        helper.make_node("Concat", ["qflat", "height"], ["outputs"], axis=1),
+    ]
+    graph = helper.make_graph(
+        nodes, "virtooair_lower_body",
+        [helper.make_tensor_value_info(export.INPUT_NAME, TensorProto.FLOAT, ["batch", F.N_INPUTS])],
+        [helper.make_tensor_value_info("outputs", TensorProto.FLOAT, ["batch", F.N_OUTPUTS])], inits)
+    model = helper.make_model(graph, opset_imports=[helper.make_opsetid("", export.OPSET)],
+                              producer_name="virtooair.training.lower_body")
+    model.ir_version = 8
+    meta = {"layout": F.LAYOUT, "joints": ",".join(smpl.JOINT_NAMES[j] for j in smpl.LOWER_BODY),
+            "quaternion": "xyzw", **(metadata or {})}
+    for k, v in sorted(meta.items()):
+        p = model.metadata_props.add()
+        p.key, p.value = k, v if isinstance(v, str) else json.dumps(v)
+    onnx.checker.check_model(model)
+    return model
+
+
+def save(net: network.MLP, path: Path, metadata: dict[str, object] | None = None) -> Path:
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_bytes(to_onnx(net, metadata).SerializeToString())
+    return path
+
+
+def max_difference(net: network.MLP, path: Path, x: np.ndarray) -> float:
+    """Largest |onnxruntime − numpy| over the outputs for inputs x, both float32."""
+    from ..lower_body.model import LowerBodyModel
+    ort_out = LowerBodyModel(path, warmup=0).run(np.asarray(x, np.float32))
+    return float(np.max(np.abs(ort_out - predict(net, np.asarray(x, np.float32), dtype=np.float32))))
+
+
+# --- the run ----------------------------------------------------------------------------------
+
+def run(data: dataset.IKData, variants: list[str], out_dir: Path, seed: int = 0, epochs: int | None = None,
+        ship_dir: Path | None = None, passes: int = 2, progress: bool = True, mirror: bool = True) -> dict:
+    """Build the samples (the fitted motions also mirrored left/right unless ``mirror`` is
+    False: the camera is then simulated on the mirrored motion), train ``variants``, export
+    each; ship the best on validation as ``ship_dir``/lower_body.onnx."""
+    out_dir.mkdir(parents=True, exist_ok=True)
+    tr = data.of_subjects(dataset.TRAIN_SUBJECTS)
+    if len(tr) == 0:
+        raise RuntimeError("no training frames (subjects 31–144) in the data")
+    val_subj = dataset.validation_subjects(sorted({int(s) for s in np.unique(tr.subject)}))
+    t0 = time.perf_counter()
+    fit_data = tr.subset(~np.isin(tr.subject, sorted(val_subj)))
+    fit = build_samples(fit_data, seed, passes=passes)
+    if mirror:
+        fit = Samples.concat([fit, build_samples(fit_data.mirrored(), seed + 500, passes=passes)])
+    val = build_samples(tr.of_subjects(val_subj), seed + 1000, passes=1)
+    log.info("samples: %d fit, %d validation (%.0f s)", len(fit), len(val), time.perf_counter() - t0)
+    val_cam = val.x[:, F.CAMERA_OFFSET] > 0
+    results: dict[str, dict] = {}
+    for name in variants:
+        v = VARIANTS[name]
+        net, hist = train(v, fit, val, seed=seed, epochs=epochs, progress=progress)
+        mask = input_mask(v)
+        with_cam = evaluate(net, val.subset(val_cam), mask)[0] if val_cam.any() else None
+        without = evaluate(net, val.subset(~val_cam), mask)[0] if (~val_cam).any() else None
+        meta = {"variant": name, "hidden": list(v.hidden), "seed": seed, "best_epoch": hist.best_epoch,
+                "val_mean_angle_deg": round(hist.best_val_deg, 3), "data_fps": FPS, "data_key": data.meta.get("key", ""),
+                "window": F.WINDOW, "window_dt_s": round(F.STEP_S, 6), "producer": "virtooair train legs"}
+        path = save(net, out_dir / f"lower_body_{name}.onnx", meta)
+        diff = max_difference(net, path, val.x[:4096])
+        if diff > ORT_TOLERANCE:
+            raise RuntimeError(f"{path}: onnxruntime differs from numpy by {diff:.2e} > {ORT_TOLERANCE}")
+        results[name] = {"path": str(path), "history": hist.to_json(), "ort_max_diff": diff,
+                         "params": net.n_params(), "bytes": path.stat().st_size, "description": v.description,
+                         "val_deg_with_camera": with_cam, "val_deg_devices_only": without,
+                         "val_per_output_deg_camera": per_output_deg(net, val.subset(val_cam), mask),
+                         "val_per_output_deg_devices_only": per_output_deg(net, val.subset(~val_cam), mask),
+                         "sha256": hashlib.sha256(path.read_bytes()).hexdigest()}
+        log.info("%s: best val %.2f° (camera %.2f°, devices only %.2f°) at epoch %d", name, hist.best_val_deg,
+                 with_cam or float("nan"), without or float("nan"), hist.best_epoch)
+    best = min(results, key=lambda k: results[k]["history"]["best_val_deg"])
+    summary = {"date": time.strftime("%Y-%m-%d"), "seed": seed, "best": best, "fit_samples": len(fit), "mirror": mirror,
+               "val_samples": len(val), "val_subjects": sorted(val_subj), "passes": passes,
+               "protocol": {k: (list(v) if isinstance(v, tuple) else v) for k, v in asdict(Protocol()).items()},
+               "variants": results}
+    if ship_dir is not None:
+        ship_dir.mkdir(parents=True, exist_ok=True)
+        (ship_dir / "lower_body.onnx").write_bytes(Path(results[best]["path"]).read_bytes())
+        summary["shipped"] = {"lower_body.onnx": best}
+    (out_dir / "train_legs.json").write_text(json.dumps(summary, indent=1, default=str))
+    return summary

@@ -1,0 +1,94 @@
+"""Learned lower body: input features (shapes, heading normalisation, camera masking,
+the live device window = the training one)."""
+import numpy as np
+
+from virtooair.core import quat, smpl
+from virtooair.fusion.learned_legs import LearnedLegs, valid_camera_legs
+from virtooair.lower_body import features as F
+from virtooair.training import dataset
+
+from .motions import walk
+
+UP = np.array([0.0, 1.0, 0.0])
+
+
+def _devices(root, local):
+    s = dataset.virtual_vive(root, local)
+    return s.hmd_pos, s.hmd_rot, s.ctrl_pos
+
+
+def test_shapes_and_layout():
+    root, local = walk(200)
+    hp, hr, cp = _devices(root, local)
+    x = F.device_window(hp, hr, cp, 0.0, F.window_frames(200, 90.0), np.arange(200))
+    assert x.shape == (200, F.WINDOW * F.DEVICE_FEATURES) and x.dtype == np.float32
+    assert F.camera_features(None, None, None).shape == (1, F.CAMERA_FEATURES)
+    assert F.N_INPUTS == F.CAMERA_OFFSET + F.CAMERA_FEATURES
+    assert F.N_OUTPUTS == 4 * (1 + len(smpl.LOWER_BODY)) + 1
+    # the window reaches back ~0.6 s and never before the first sample
+    w = F.window_frames(200, 90.0)
+    assert w[150, 0] == 150 and 50 <= 150 - w[150, -1] <= 60 and w[0].max() == 0
+
+
+def test_device_features_do_not_depend_on_where_the_user_stands_or_faces():
+    root, local = walk(200)
+    hp, hr, cp = _devices(root, local)
+    yaw = quat.from_axis_angle(UP, 2.1)
+    shift = np.array([3.0, 0.0, -1.5])
+    local2 = local.copy()
+    local2[:, 0] = quat.mul(yaw, local[:, 0])
+    hp2, hr2, cp2 = _devices(quat.rotate(yaw, root) + shift, local2)
+    idx, fr = np.arange(200), F.window_frames(200, 90.0)
+    a = F.device_window(hp, hr, cp, 0.0, fr, idx)
+    b = F.device_window(hp2, hr2, cp2, 0.0, fr, idx)
+    np.testing.assert_allclose(a, b, atol=2e-5)
+    # but a raised floor lowers every height
+    c = F.device_window(hp, hr, cp, 0.2, fr, idx)
+    np.testing.assert_allclose(c[:, 1] - a[:, 1], -0.2, atol=1e-5)
+
+
+def test_camera_features_masked_when_absent_or_too_old():
+    legs = quat.identity((3, F.N_LEG))
+    conf = np.full((3, F.N_LEG), 0.8)
+    x = F.camera_features(legs, conf, np.array([0.05, np.nan, F.MAX_AGE_S + 0.1]))
+    assert x[0, 0] == 1.0 and abs(x[0, 1] - 0.05) < 1e-6 and np.allclose(x[0, 2:2 + F.N_LEG], 0.8)
+    assert not x[1].any() and not x[2].any()
+    assert not F.camera_features(None, None, None).any()
+
+
+def test_live_window_equals_the_training_window():
+    root, local = walk(300)
+    hp, hr, cp = _devices(root, local)
+    batch = F.device_window(hp, hr, cp, 0.05, F.window_frames(300, 90.0), np.arange(300))
+    ll = LearnedLegs("/nonexistent/lower_body.onnx", floor_y=0.05)
+    assert ll.degraded
+    live = np.concatenate([ll.inputs(10**9 + int(round(i * 1e9 / 90)), root[i], local[i])[0] for i in range(300)])
+    np.testing.assert_allclose(live[:, :F.WINDOW * F.DEVICE_FEATURES], batch, atol=1e-5)
+    s = dataset.virtual_vive(root, local)
+    np.testing.assert_allclose(live[:, F.WINDOW * F.DEVICE_FEATURES:F.CAMERA_OFFSET],
+                               F.torso_features(s.grot[:, smpl.J["spine3"]], s.hmd_rot), atol=1e-5)
+    assert not live[:, F.CAMERA_OFFSET:].any()                 # no camera seen
+
+
+def test_camera_input_validation():
+    good = quat.identity((F.N_LEG,))
+    conf = np.full(F.N_LEG, 0.7)
+    assert valid_camera_legs(good, conf)
+    bad = good.copy()
+    bad[2, 0] = np.nan
+    assert not valid_camera_legs(bad, conf)
+    assert not valid_camera_legs(good * 1.5, conf)              # not unit
+    assert not valid_camera_legs(good, np.full(F.N_LEG, np.inf))
+    assert not valid_camera_legs(good, np.full(F.N_LEG, 1.5))
+    assert not valid_camera_legs(good[:4], conf[:4])
+
+
+def test_decode_round_trips_the_targets():
+    root, local = walk(50)
+    s = dataset.virtual_vive(root, local)
+    q, h = F.targets(s.grot[:, 0], local[:, list(smpl.LOWER_BODY)], root[:, 1], s.hmd_pos, s.hmd_rot)
+    y = np.concatenate((q.reshape(50, -1), h[:, None]), axis=1)
+    d = F.decode(y[7], s.hmd_rot[7])
+    assert quat.geodesic_angle(d.pelvis, s.grot[7, 0]) < 1e-6
+    assert np.max(quat.geodesic_angle(d.legs, local[7, list(smpl.LOWER_BODY)])) < 1e-6
+    assert abs(d.root_height - (root[7, 1] - s.hmd_pos[7, 1])) < 1e-9

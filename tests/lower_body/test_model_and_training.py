@@ -1,0 +1,156 @@
+"""Learned lower body: a tiny training run, ONNX = numpy, the fusion hook (model missing
+→ today's path flagged DEGRADED, bad camera input ignored), and CMU-built samples."""
+import numpy as np
+import pytest
+
+from virtooair.config import FusionConfig, LowerBodyConfig
+from virtooair.core import quat, smpl
+from virtooair.fusion.compose import ComposedPose
+from virtooair.fusion.learned_legs import LearnedLegs, from_config
+from virtooair.fusion.lower_body import LEG, LowerBodyFuser
+from virtooair.lower_body import features as F
+from virtooair.lower_body.model import LowerBodyModel, LowerBodyModelError
+from virtooair.protocol.v1 import Flag, JointSource
+from virtooair.training import dataset, lower_body as L, network
+
+from conftest import SHARED_CMU
+from .motions import walk
+
+
+def _data(n_motions: int = 2, n: int = 450) -> dataset.IKData:
+    parts = [walk(n, cadence_hz=0.7 + 0.4 * k, turn=0.2 * (k + 1)) for k in range(n_motions)]
+    return dataset.IKData(np.concatenate([np.full(n, 40 + k, np.int16) for k in range(n_motions)]),
+                          np.concatenate([np.full(n, k, np.int32) for k in range(n_motions)]),
+                          np.concatenate([p[0] for p in parts]), np.concatenate([p[1] for p in parts]),
+                          [f"{40 + k}_01" for k in range(n_motions)])
+
+
+@pytest.fixture(scope="module")
+def tiny(tmp_path_factory):
+    """A small model trained on procedural walks, exported to ONNX."""
+    s = L.build_samples(_data(), seed=0)
+    v = L.Variant("tiny", (32,), epochs=4, lr=3e-3, batch=64)
+    net, hist = L.train(v, s, s, seed=0, progress=False)
+    path = L.save(net, tmp_path_factory.mktemp("lb") / "lower_body.onnx", {"variant": "tiny"})
+    return s, net, hist, path
+
+
+def test_samples_follow_the_camera_protocol():
+    s = L.build_samples(_data(), seed=3)
+    assert s.x.shape[1] == F.N_INPUTS and s.q.shape[1:] == (F.N_QUATS, 4) and np.isfinite(s.x).all()
+    present = s.x[:, F.CAMERA_OFFSET] > 0
+    assert 0.2 < present.mean() < 0.95                       # camera gaps and masked samples both occur
+    age = s.x[present, F.CAMERA_OFFSET + 1]
+    assert age.min() >= L.Protocol().latency_s[0] - 1e-6     # never newer than the latency allows
+    assert np.allclose(np.linalg.norm(s.q, axis=-1), 1.0)
+
+
+def test_tiny_training_decreases_the_loss(tiny):
+    _, _, hist, _ = tiny
+    assert hist.train_loss[-1] < hist.train_loss[0]
+    assert hist.best_val_deg < hist.val_deg[0] or hist.best_epoch == 1
+
+
+def test_onnx_equals_numpy_forward(tiny):
+    s, net, _, path = tiny
+    assert L.max_difference(net, path, s.x[:512]) < 1e-5
+    y = LowerBodyModel(path).run(s.x[:4])
+    assert y.shape == (4, F.N_OUTPUTS)
+    assert np.allclose(np.linalg.norm(y[:, :4 * F.N_QUATS].reshape(4, -1, 4), axis=-1), 1.0, atol=1e-5)
+
+
+def test_model_of_another_layout_is_refused(tmp_path):
+    from virtooair.training import export
+    net = network.init_mlp((8,), 0, n_in=10, n_out=32)
+    path = export.save(net, tmp_path / "ik.onnx")
+    with pytest.raises(LowerBodyModelError, match="expected"):
+        LowerBodyModel(path)
+    (tmp_path / "junk.onnx").write_bytes(b"not a model")
+    with pytest.raises(LowerBodyModelError, match="cannot be loaded"):
+        LowerBodyModel(tmp_path / "junk.onnx")
+
+
+def _pose(t_ns: int, root, local) -> ComposedPose:
+    src = np.full(24, JointSource.LEARNED_IK, np.uint8)
+    src[LEG] = JointSource.FALLBACK
+    return ComposedPose(t_sample=t_ns, root=np.array(root), quats=local.astype(np.float32), src=src,
+                        conf=np.ones(24), flags=int(Flag.HMD_TRACKED))
+
+
+def _run(fuser: LowerBodyFuser, root, local, camera=None) -> list[ComposedPose]:
+    out = []
+    for i in range(len(root)):
+        t = 10**9 + int(round(i * 1e9 / 90))
+        if camera is not None and i % 3 == 0:
+            fuser.push_legs(t - 40_000_000, *camera(i))
+        out.append(fuser(_pose(t, root[i], local[i])))
+    return out
+
+
+def test_missing_model_keeps_todays_path_flagged_degraded(caplog):
+    root, local = walk(60)
+    cfg = FusionConfig()
+    with caplog.at_level("WARNING"):
+        ll = from_config(LowerBodyConfig(enabled=True, model="/nonexistent/lower_body.onnx"), 0.0)
+    assert ll is not None and ll.degraded and "unavailable" in caplog.text
+    assert from_config(LowerBodyConfig(enabled=False), 0.0) is None
+    plain = _run(LowerBodyFuser(cfg, None, always=True), root, local)
+    degraded = _run(LowerBodyFuser(cfg, None, always=True, learned=ll), root, local)
+    for a, b in zip(plain, degraded):
+        np.testing.assert_array_equal(a.quats, b.quats)
+        assert b.flags & Flag.DEGRADED and not a.flags & Flag.DEGRADED
+    assert caplog.text.count("unavailable") == 1
+
+
+def test_learned_legs_drive_the_published_legs(tiny):
+    _, _, _, path = tiny
+    root, local = walk(90)
+    ll = LearnedLegs(path, 0.0)
+    out = _run(LowerBodyFuser(FusionConfig(), None, always=True, learned=ll), root, local)
+    last = out[-1]
+    assert np.all(last.src[LEG] == JointSource.LEARNED_IK) and not last.flags & Flag.DEGRADED
+    assert np.isfinite(last.quats).all() and np.allclose(np.linalg.norm(last.quats, axis=-1), 1.0, atol=1e-5)
+
+
+def test_nan_and_non_unit_camera_input_is_ignored(tiny):
+    _, _, _, path = tiny
+    root, local = walk(45)
+    legs = local[:, list(smpl.LOWER_BODY)]
+    flags = int(Flag.CAMERA_OK | Flag.PERSON_VISIBLE)
+    conf = np.full(F.N_LEG, 0.9)
+
+    def bad(i):
+        q = legs[i].copy()
+        q[0] = np.nan if i % 2 else q[0] * 3.0
+        return q, conf, flags
+
+    ref = LearnedLegs(path, 0.0)
+    got = LearnedLegs(path, 0.0)
+    a = _run(LowerBodyFuser(FusionConfig(), None, always=True, learned=ref), root, local)
+    b = _run(LowerBodyFuser(FusionConfig(), None, always=True, learned=got), root, local, camera=bad)
+    assert got.ignored == 15 and got._cam is None
+    # the learned legs are as without a camera (the stance filter saw the same bad input)
+    for pa, pb in zip(a, b):
+        assert np.isfinite(pb.quats).all()
+        np.testing.assert_allclose(pa.quats[LEG], pb.quats[LEG], atol=1e-6)
+
+
+def test_rewarm_leaves_no_trace(tiny):
+    _, _, _, path = tiny
+    root, local = walk(30)
+    a = LowerBodyFuser(FusionConfig(), None, always=True, learned=LearnedLegs(path, 0.0))
+    b = LowerBodyFuser(FusionConfig(), None, always=True, learned=LearnedLegs(path, 0.0))
+    for i in range(30):
+        p = _pose(10**9 + i * 11_111_111, root[i], local[i])
+        if i > 0:
+            b.rewarm(p)
+        np.testing.assert_array_equal(a(p).quats, b(p).quats)
+
+
+@pytest.mark.skipif(not SHARED_CMU.is_dir(), reason=f"CMU data not at {SHARED_CMU}")
+def test_cmu_training_motion_makes_finite_samples():
+    from virtooair.mocap.loader import load_all
+    m = next(iter(load_all(SHARED_CMU, subjects=set(dataset.TRAIN_SUBJECTS), target_fps=L.FPS, limit=1)))
+    x, q, h = L.motion_samples(m.data.root, m.data.local, np.random.default_rng(0), L.Protocol())
+    assert np.isfinite(x).all() and np.isfinite(q).all() and len(x) == len(h) > 0
+    assert np.all((h < 0) & (h > -1.5))                      # the root hangs below the headset
