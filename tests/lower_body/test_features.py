@@ -50,7 +50,8 @@ def test_device_features_do_not_depend_on_where_the_user_stands_or_faces():
 def test_camera_features_masked_when_absent_or_too_old():
     legs = quat.identity((3, F.N_LEG))
     conf = np.full((3, F.N_LEG), 0.8)
-    x = F.camera_features(legs, conf, np.array([0.05, np.nan, F.MAX_AGE_S + 0.1]))
+    x = F.camera_features(legs, conf, np.array([0.05, np.nan, F.MAX_AGE_S + 0.1]), quat.identity((3,)),
+                          quat.identity((3,)))
     assert x[0, 0] == 1.0 and abs(x[0, 1] - 0.05) < 1e-6 and np.allclose(x[0, 2:2 + F.N_LEG], 0.8)
     assert not x[1].any() and not x[2].any()
     assert not F.camera_features(None, None, None).any()
@@ -92,3 +93,17 @@ def test_decode_round_trips_the_targets():
     assert quat.geodesic_angle(d.pelvis, s.grot[7, 0]) < 1e-6
     assert np.max(quat.geodesic_angle(d.legs, local[7, list(smpl.LOWER_BODY)])) < 1e-6
     assert abs(d.root_height - (root[7, 1] - s.hmd_pos[7, 1])) < 1e-9
+
+
+def test_camera_thighs_do_not_depend_on_the_pelvis_they_were_solved_against():
+    rng = np.random.default_rng(0)
+    thigh = quat.normalize(rng.normal(size=(5, 2, 4)))             # world thigh rotations
+    rest = quat.normalize(rng.normal(size=(5, F.N_LEG - 2, 4)))
+    hmd = quat.normalize(rng.normal(size=(5, 4)))
+    conf = np.full((5, F.N_LEG), 0.9)
+    xs = []
+    for _ in range(2):
+        pelvis = quat.normalize(rng.normal(size=(5, 4)))
+        local = np.concatenate((quat.mul(quat.conj(pelvis)[:, None], thigh), rest), axis=1)
+        xs.append(F.camera_features(local, conf, np.full(5, 0.05), pelvis, hmd))
+    np.testing.assert_allclose(xs[0], xs[1], atol=1e-5)

@@ -11,7 +11,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-MODULES: tuple[str, ...] = ("ring", "pipeline", "idle", "replay", "vision", "camera", "ik", "upper_body")
+MODULES: tuple[str, ...] = ("ring", "pipeline", "idle", "replay", "vision", "camera", "ik", "upper_body",
+                           "lower_body")
 
 
 @dataclass

@@ -165,7 +165,7 @@ class LowerBodyFuser:
             pelvis, from_camera = self.pelvis.pelvis(t, heading, s3_rot)
             self.pelvis.remember(t, s3_pos, heading)
         if learned is not None:
-            pelvis, from_camera = S.quat(learned.pelvis), False
+            pelvis, quats[LEG] = self.learned.attach(learned, pelvis if from_camera else None, t)
         q[0] = pelvis = S.canonical(pelvis)
         q[_TORSO[1]], q[_TORSO[2]], q[_TORSO[3]] = split_spine(pelvis, s3_rot)
         for j in _TORSO:

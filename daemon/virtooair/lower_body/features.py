@@ -13,12 +13,17 @@ Inputs (one row per tracker sample, all float32):
 * torso: the current spine3 rotation (the upper body's output) in the heading frame,
   6D — the headset alone does not say where the chest faces.
 * camera: the newest camera legs estimate — present flag, age (s, capped), per-joint
-  confidence (8) and the SMPL local rotations of ``smpl.LOWER_BODY`` as 6D (48).  All
-  zero when there is none (masked), so the same model gives the camera-lost legs.
+  confidence (8) and the rotations of ``smpl.LOWER_BODY`` as 6D (48): the two hips as
+  *global* thigh rotations in the current heading frame (the legs stage solves them
+  relative to the pelvis published at capture time, which is put back here, so an error
+  of that pelvis does not reach the thighs), knees, ankles and feet as SMPL local
+  rotations.  All zero when there is none (masked), so the same model gives the
+  camera-lost legs.
 
-Outputs: the pelvis orientation in the current heading frame (quaternion), the eight
-leg local rotations (quaternions, ``smpl.LOWER_BODY`` order) and the root height
-relative to the headset (m): ``N_OUTPUTS`` = 9·4 + 1.
+Outputs: the pelvis orientation and the two thigh rotations in the current heading
+frame, the six other leg local rotations (quaternions, ``smpl.LOWER_BODY`` order) and
+the root height relative to the headset (m): ``N_OUTPUTS`` = 9·4 + 1.  ``decode``
+turns them into the pelvis in the world and the eight SMPL local rotations.
 """
 from __future__ import annotations
 
@@ -42,7 +47,7 @@ N_INPUTS = CAMERA_OFFSET + CAMERA_FEATURES
 N_QUATS = 1 + N_LEG
 N_OUTPUTS = 4 * N_QUATS + 1
 LAYOUT = (f"devices{WINDOW}x{DEVICE_FEATURES}@{STEP_S:.5f}s+torso{TORSO_FEATURES}+camera{CAMERA_FEATURES}"
-          f"->quat{N_QUATS}+height")
+          f"->quat{N_QUATS}+height;hips=heading")
 """Written into the ONNX metadata: a model trained on other features is refused."""
 MAX_AGE_S = 0.5
 """Camera estimates older than this are masked (the model was trained with ages below it)."""
@@ -76,14 +81,17 @@ def torso_features(spine3_rot: np.ndarray, hmd_rot: np.ndarray) -> np.ndarray:
     return _six_d(quat.mul(quat.conj(heading(hmd_rot)), spine3_rot)).reshape(-1, 6).astype(np.float32)
 
 
-def camera_features(local: np.ndarray | None, conf: np.ndarray | None, age_s: np.ndarray | float | None
-                    ) -> np.ndarray:
-    """Camera features (N, CAMERA_FEATURES) from leg local rotations (N, 8, 4),
-    confidences (N, 8) and ages (N,); rows with a NaN age (or ``local`` None) are
-    masked to zero."""
-    if local is None:
+def camera_features(local: np.ndarray | None, conf: np.ndarray | None, age_s: np.ndarray | float | None,
+                    pelvis: np.ndarray | None = None, hmd_rot: np.ndarray | None = None) -> np.ndarray:
+    """Camera features (N, CAMERA_FEATURES) from leg local rotations (N, 8, 4) solved
+    relative to the world pelvis rotations ``pelvis`` (N, 4), confidences (N, 8) and
+    ages (N,), in the heading frame of the current headset rotations (N, 4); rows with a
+    NaN age (or ``local`` None) are masked to zero."""
+    if local is None or pelvis is None or hmd_rot is None:
         return np.zeros((1, CAMERA_FEATURES), np.float32)
-    local = np.asarray(local, np.float64).reshape(-1, N_LEG, 4)
+    local = np.asarray(local, np.float64).reshape(-1, N_LEG, 4).copy()
+    hc = quat.conj(heading(np.asarray(hmd_rot, np.float64).reshape(-1, 4)))
+    local[:, :2] = quat.mul(quat.mul(hc, np.asarray(pelvis, np.float64).reshape(-1, 4))[:, None], local[:, :2])
     conf = np.asarray(conf, np.float64).reshape(-1, N_LEG)
     age = np.broadcast_to(np.asarray(age_s, np.float64), (local.shape[0],))
     present = np.isfinite(age) & (age <= MAX_AGE_S)
@@ -98,7 +106,9 @@ def targets(grot_pelvis: np.ndarray, local_legs: np.ndarray, root_y: np.ndarray,
     """(quaternion targets (N, 9, 4), height targets (N,)) for the model's outputs."""
     h = heading(hmd_rot)
     pelvis = quat.canonical(quat.mul(quat.conj(h), grot_pelvis))
-    q = np.concatenate((pelvis[:, None], quat.canonical(local_legs)), axis=1)
+    legs = local_legs.copy()
+    legs[:, :2] = quat.mul(pelvis[:, None], local_legs[:, :2])
+    q = np.concatenate((pelvis[:, None], quat.canonical(legs)), axis=1)
     return q, root_y - hmd_pos[:, 1]
 
 
@@ -112,7 +122,9 @@ class Decoded:
 def decode(y: np.ndarray, hmd_rot: np.ndarray) -> Decoded:
     """One output row (N_OUTPUTS,) → world pelvis, leg rotations, root height."""
     q = quat.normalize(np.asarray(y[:4 * N_QUATS], np.float64).reshape(N_QUATS, 4))
-    return Decoded(quat.canonical(quat.mul(heading(hmd_rot), q[0])), quat.canonical(q[1:]), float(y[-1]))
+    legs = q[1:].copy()
+    legs[:2] = quat.mul(quat.conj(q[0]), legs[:2])
+    return Decoded(quat.canonical(quat.mul(heading(hmd_rot), q[0])), quat.canonical(legs), float(y[-1]))
 
 
 class DeviceHistory:

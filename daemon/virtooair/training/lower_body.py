@@ -50,7 +50,8 @@ class Protocol:
     drop: float = 0.10               # share of camera frames lost
     gap_per_s: float = 0.15          # chance that a whole second has no camera
     masked: float = 0.25             # share of samples with the camera masked entirely
-    pelvis_noise_deg: float = 8.0    # error of the published pelvis the legs are solved against
+    pelvis_noise_deg: float = 8.0    # error of the published pelvis the legs are solved against ...
+    pelvis_lookup_deg: float = 2.0   # ... and of the one the fusion puts back (``features.camera_features``)
     noise: syn.NoiseModel = syn.NoiseModel()
 
 
@@ -87,13 +88,14 @@ def _small_rotations(rng: np.random.Generator, n: int, sigma_deg: float) -> np.n
 
 def camera_track(root: np.ndarray, local: np.ndarray, gpos: np.ndarray, grot: np.ndarray,
                  rng: np.random.Generator, proto: Protocol, fps: float = FPS
-                 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+                 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """Camera legs of one motion: (capture frame (C,), arrival time (C,) s, leg local
-    rotations (C, 8, 4), confidences (C, 8)) of the camera frames that reach the fusion."""
+    rotations (C, 8, 4), confidences (C, 8), the world pelvis they are relative to as the
+    fusion knows it (C, 4)) of the camera frames that reach the fusion."""
     pts, _, _ = syn.body_points(root, local)
     step = max(1, int(round(fps / CAMERA_FPS)))
     win = max(step, int(round(CAMERA_WINDOW_S * fps)))
-    frames, arrive, legs, conf = [], [], [], []
+    frames, arrive, legs, conf, known = [], [], [], [], []
     for s in range(0, len(root), win):
         cams = np.arange(s, min(len(root), s + win), step)
         fwd = quat.rotate(grot[s, 0], np.array([0.0, 0.0, 1.0]))
@@ -112,6 +114,7 @@ def camera_track(root: np.ndarray, local: np.ndarray, gpos: np.ndarray, grot: np
         arrive.append(cams[keep] / fps + lat[keep])
         legs.append(sol.local[keep])
         conf.append(sol.confidence[keep])
+        known.append(quat.mul(pelvis, _small_rotations(rng, len(cams), proto.pelvis_lookup_deg))[keep])
     frames_a = np.concatenate(frames)
     arrive_a = np.concatenate(arrive)
     # whole seconds without a camera
@@ -120,7 +123,7 @@ def camera_track(root: np.ndarray, local: np.ndarray, gpos: np.ndarray, grot: np
     ok = ~gone[sec]
     order = np.argsort(arrive_a[ok], kind="stable")
     return (frames_a[ok][order], arrive_a[ok][order], np.concatenate(legs)[ok][order],
-            np.concatenate(conf)[ok][order])
+            np.concatenate(conf)[ok][order], np.concatenate(known)[ok][order])
 
 
 def motion_samples(root: np.ndarray, local: np.ndarray, rng: np.random.Generator, proto: Protocol,
@@ -131,7 +134,7 @@ def motion_samples(root: np.ndarray, local: np.ndarray, rng: np.random.Generator
     n = len(root)
     idx = np.arange(int(rng.integers(every)), n, every)
     dev = F.device_window(sig.hmd_pos, sig.hmd_rot, sig.ctrl_pos, floor, F.window_frames(n, fps)[idx], idx)
-    frames, arrive, legs, conf = camera_track(root, local, sig.gpos, sig.grot, rng, proto, fps)
+    frames, arrive, legs, conf, known = camera_track(root, local, sig.gpos, sig.grot, rng, proto, fps)
     t = idx / fps
     k = np.searchsorted(arrive, t, side="right") - 1
     has = k >= 0
@@ -139,7 +142,7 @@ def motion_samples(root: np.ndarray, local: np.ndarray, rng: np.random.Generator
     age = np.where(has, t - frames[kk] / fps if len(frames) else np.nan, np.nan)
     age = np.where(rng.random(len(idx)) < proto.masked, np.nan, age)
     if len(frames):
-        cam = F.camera_features(legs[kk], conf[kk], age)
+        cam = F.camera_features(legs[kk], conf[kk], age, known[kk], sig.hmd_rot[idx])
     else:
         cam = np.zeros((len(idx), F.CAMERA_FEATURES), np.float32)
     q, h = F.targets(sig.grot[idx, 0], local[idx][:, list(smpl.LOWER_BODY)], root[idx, 1],
@@ -173,6 +176,9 @@ class Variant:
     weight_decay: float = 0.05
     input_noise: float = 0.02       # std of Gaussian noise on the device inputs while training
     history: bool = True            # False: only the newest device frame (older frames zeroed)
+    # loss weights of pelvis, hips, knees, ankles, feet: a pelvis or hip error moves every
+    # joint below it, the toe joint moves almost nothing
+    weights: tuple[float, ...] = (2.0, 2.0, 2.0, 1.5, 1.5, 1.0, 1.0, 0.3, 0.3)
     description: str = ""
 
 
@@ -207,13 +213,21 @@ def input_mask(variant: Variant) -> np.ndarray:
     return m
 
 
-def loss(out: np.ndarray, q: np.ndarray, h: np.ndarray) -> tuple[float, np.ndarray, np.ndarray]:
-    """(loss, d loss / d out, per-quaternion angles (N, 9))."""
+def loss(out: np.ndarray, q: np.ndarray, h: np.ndarray, weights: np.ndarray | None = None
+         ) -> tuple[float, np.ndarray, np.ndarray]:
+    """(loss, d loss / d out, per-quaternion angles (N, 9)); ``weights`` (9,) weigh the
+    rotations' angles (mean 1)."""
     nq = 4 * F.N_QUATS
     ang, gq = network.geodesic_loss(out[:, :nq], q)
+    if weights is not None:
+        w = np.asarray(weights, float) / np.mean(weights)
+        gq = (gq.reshape(-1, F.N_QUATS, 4) * w[None, :, None]).reshape(gq.shape)
+        lq = float((ang * w).mean())
+    else:
+        lq = float(ang.mean())
     d = out[:, nq] - h
     g = np.concatenate((gq, (2.0 * HEIGHT_WEIGHT / len(h)) * d[:, None]), axis=1)
-    return float(ang.mean() + HEIGHT_WEIGHT * np.mean(d * d)), g, ang
+    return lq + HEIGHT_WEIGHT * float(np.mean(d * d)), g, ang
 
 
 def predict(net: network.MLP, x: np.ndarray, dtype: type = np.float64) -> np.ndarray:
@@ -268,7 +282,7 @@ def train(variant: Variant, fit: Samples, val: Samples, seed: int = 0, epochs: i
             if variant.input_noise > 0:
                 xb = xb + noise_scale * rng.normal(0.0, variant.input_noise, size=xb.shape)
             out, acts = network.forward(net, xb, keep=True)
-            lv, g, _ = loss(out, fit.q[idx], fit.h[idx])
+            lv, g, _ = loss(out, fit.q[idx], fit.h[idx], variant.weights)
             run += lv
             gW, gb = network.backward(net, acts, g)
             lr = variant.lr * (0.02 + 0.98 * 0.5 * (1 + math.cos(math.pi * opt.t / total)))

@@ -1,0 +1,93 @@
+"""Learned lower body benchmarks, A/B in one run: the model alone (onnxruntime, 1 thread,
+batch 1), one fusion frame in-process with and without it, and the live daemon's
+sample → published latency on devices-only samples with and without it."""
+from __future__ import annotations
+
+import time
+
+import numpy as np
+
+from ..config import FusionConfig
+from ..core import quat, smpl
+from ..fusion.compose import ComposedPose
+from ..fusion.learned_legs import LearnedLegs
+from ..fusion.lower_body import LEG, LowerBodyFuser
+from ..lower_body.model import LowerBodyModel, LowerBodyModelError
+from ..protocol.v1 import Flag, JointSource
+from ..upper_body.paths import model_path
+from . import BenchOptions, Result
+from .pipeline import collect, start_daemon, stop_daemon
+
+G_MODEL = "lower body: learned model (onnxruntime, 1 thread, batch 1)"
+G_FRAME = "lower body: one fusion frame in-process (legs, pelvis, spine, grounding)"
+G_LIVE = "lower body: live daemon at 90 Hz (synthetic source, devices only)"
+
+
+def _poses(n: int) -> list[ComposedPose]:
+    """A walking upper body: the torso turns and bobs, the arms swing."""
+    t = np.arange(n) / 90.0
+    out = []
+    src = np.full(24, JointSource.LEARNED_IK, np.uint8)
+    src[LEG] = JointSource.FALLBACK
+    for i in range(n):
+        q = quat.identity((24,))
+        q[0] = quat.from_axis_angle([0, 1.0, 0], 0.3 * t[i])
+        q[smpl.J["left_shoulder"]] = quat.from_axis_angle([1.0, 0, 0], 0.4 * np.sin(5.6 * t[i]))
+        q[smpl.J["right_shoulder"]] = quat.from_axis_angle([1.0, 0, 0], -0.4 * np.sin(5.6 * t[i]))
+        root = np.array([0.1 * np.sin(0.3 * t[i]), 0.95 + 0.02 * np.sin(11.2 * t[i]), 0.2 * t[i]])
+        out.append(ComposedPose(t_sample=10**9 + int(round(t[i] * 1e9)), root=root, quats=q.astype(np.float32),
+                                src=src.copy(), conf=np.ones(24), flags=int(Flag.HMD_TRACKED)))
+    return out
+
+
+def bench_model(model: LowerBodyModel, poses: list[ComposedPose]) -> list[Result]:
+    ll = LearnedLegs(None, model=model)
+    xs = [ll.inputs(p.t_sample, p.root, p.quats.astype(np.float64))[0] for p in poses]
+    ts = np.empty(len(xs))
+    for i, x in enumerate(xs):
+        t0 = time.perf_counter_ns()
+        model.run(x)
+        ts[i] = (time.perf_counter_ns() - t0) * 1e-3
+    p50 = float(np.median(ts))
+    return [Result(G_MODEL, "model.run", "us", ts, target="p50 <= 100 us", target_ok=p50 <= 100.0)]
+
+
+def bench_frame(model: LowerBodyModel, poses: list[ComposedPose]) -> list[Result]:
+    out = []
+    for name, learned in (("today (camera filter + stance)", None),
+                          ("learned lower body", LearnedLegs(None, model=model))):
+        f = LowerBodyFuser(FusionConfig(), None, always=True, learned=learned)
+        for p in poses[:30]:
+            f(p)
+        ts = np.empty(len(poses) - 30)
+        for i, p in enumerate(poses[30:]):
+            t0 = time.perf_counter_ns()
+            f(p)
+            ts[i] = (time.perf_counter_ns() - t0) * 1e-3
+        out.append(Result(G_FRAME, name, "us", ts,
+                          baseline=None if learned is None else "today (camera filter + stance)"))
+    return out
+
+
+def bench_live(secs: float) -> list[Result]:
+    out = []
+    for name, extra in (("sample -> published, today", []),
+                        ("sample -> published, learned lower body", ["--set", "lower_body.enabled=true"])):
+        proc, zport, _, _ = start_daemon(["--set", "source.synthetic.ground_truth=false", *extra])
+        try:
+            pub, _, gaps, n = collect(zport, secs, warmup=4.0)
+        finally:
+            stop_daemon(proc)
+        out.append(Result(G_LIVE, name, "ms", pub, extra={"seq_gaps": gaps, "frames_per_s": n / secs},
+                          baseline=None if not extra else "sample -> published, today"))
+    return out
+
+
+def run(opts: BenchOptions) -> list[Result]:
+    try:
+        model = LowerBodyModel(model_path("lower_body.onnx"), warmup=200)
+    except LowerBodyModelError as e:
+        return [Result(G_MODEL, f"skipped: {e}", "us", np.zeros(0))]
+    n = 330 if opts.quick else min(opts.samples, 2000)
+    poses = _poses(n)
+    return bench_model(model, poses) + bench_frame(model, poses) + bench_live(5.0 if opts.quick else opts.seconds)
