@@ -22,8 +22,8 @@ def test_shapes_and_layout():
     hp, hr, cp = _devices(root, local)
     x = F.device_window(hp, hr, cp, 0.0, F.window_frames(200, 90.0), np.arange(200))
     assert x.shape == (200, F.WINDOW * F.DEVICE_FEATURES) and x.dtype == np.float32
-    assert F.camera_features(None, None, None).shape == (1, F.CAMERA_FEATURES)
-    assert F.N_INPUTS == F.CAMERA_OFFSET + F.CAMERA_FEATURES
+    assert F.camera_features(None, None, None).shape == (1, F.CAMERA_FEATURES + F.BASE_FEATURES)
+    assert F.N_INPUTS == F.CAMERA_OFFSET + F.CAMERA_FEATURES + F.BASE_FEATURES
     assert F.N_OUTPUTS == 4 * (1 + len(smpl.LOWER_BODY)) + 1
     # the window reaches back ~0.6 s and never before the first sample
     w = F.window_frames(200, 90.0)
@@ -53,8 +53,15 @@ def test_camera_features_masked_when_absent_or_too_old():
     x = F.camera_features(legs, conf, np.array([0.05, np.nan, F.MAX_AGE_S + 0.1]), quat.identity((3,)),
                           quat.identity((3,)))
     assert x[0, 0] == 1.0 and abs(x[0, 1] - 0.05) < 1e-6 and np.allclose(x[0, 2:2 + F.N_LEG], 0.8)
-    assert not x[1].any() and not x[2].any()
-    assert not F.camera_features(None, None, None).any()
+    assert not x[1, :F.CAMERA_FEATURES].any() and not x[2, :F.CAMERA_FEATURES].any()
+    assert not F.camera_features(None, None, None)[:, :F.CAMERA_FEATURES].any()
+    # the residual bases: the camera's rotation where it saw the joint, else the identity
+    conf[0, 3] = 0.1
+    x = F.camera_features(quat.from_axis_angle(UP, np.full((3, F.N_LEG), 0.4)), conf, np.array([0.05, np.nan, 1.0]),
+                          quat.identity((3,)), quat.identity((3,)))
+    b = x[:, F.CAMERA_FEATURES:].reshape(3, F.N_LEG, 4)
+    assert np.allclose(b[0, 4:], quat.from_axis_angle(UP, 0.4), atol=1e-6)
+    assert np.allclose(b[0, 3], [0, 0, 0, 1]) and np.allclose(b[1:], [0, 0, 0, 1])
 
 
 def test_live_window_equals_the_training_window():
@@ -68,7 +75,8 @@ def test_live_window_equals_the_training_window():
     s = dataset.virtual_vive(root, local)
     np.testing.assert_allclose(live[:, F.WINDOW * F.DEVICE_FEATURES:F.CAMERA_OFFSET],
                                F.torso_features(s.grot[:, smpl.J["spine3"]], s.hmd_rot), atol=1e-5)
-    assert not live[:, F.CAMERA_OFFSET:].any()                 # no camera seen
+    assert not live[:, F.CAMERA_OFFSET:F.BASE_OFFSET].any()     # no camera seen ...
+    np.testing.assert_array_equal(F.bases(live), np.broadcast_to([0, 0, 0, 1.0], (300, F.N_QUATS, 4)))
 
 
 def test_camera_input_validation():

@@ -59,6 +59,21 @@ def test_onnx_equals_numpy_forward(tiny):
     assert np.allclose(np.linalg.norm(y[:, :4 * F.N_QUATS].reshape(4, -1, 4), axis=-1), 1.0, atol=1e-5)
 
 
+def test_direct_model_onnx_equals_numpy_too(tmp_path):
+    s = L.build_samples(_data(1, 200), seed=1)
+    net, _ = L.train(L.Variant("d", (16,), epochs=1, batch=64, residual=False), s, s, progress=False)
+    path = L.save(net, tmp_path / "d.onnx")
+    assert L.max_difference(net, path, s.x[:256]) < 1e-5
+
+
+def test_residual_output_is_the_camera_rotation_times_the_network_output(tiny):
+    s, net, _, _ = tiny
+    y = L.predict(net, s.x[:64])
+    raw = network.normalise(network.forward(net, s.x[:64])[:, :4 * F.N_QUATS])
+    b = F.bases(s.x[:64])
+    np.testing.assert_allclose(y[:, :4 * F.N_QUATS].reshape(64, -1, 4), quat.mul(b, raw), atol=1e-9)
+
+
 def test_model_of_another_layout_is_refused(tmp_path):
     from virtooair.training import export
     net = network.init_mlp((8,), 0, n_in=10, n_out=32)
@@ -154,3 +169,15 @@ def test_cmu_training_motion_makes_finite_samples():
     x, q, h = L.motion_samples(m.data.root, m.data.local, np.random.default_rng(0), L.Protocol())
     assert np.isfinite(x).all() and np.isfinite(q).all() and len(x) == len(h) > 0
     assert np.all((h < 0) & (h > -1.5))                      # the root hangs below the headset
+
+
+def test_config_section(tmp_path):
+    from virtooair import config
+    assert config.load(None).lower_body == LowerBodyConfig()
+    f = tmp_path / "c.toml"
+    f.write_text('[lower_body]\nenabled = true\nmodel = "mine.onnx"\n')
+    c = config.load(f)
+    assert c.lower_body.enabled and c.lower_body.model == "mine.onnx"
+    f.write_text('[lower_body]\nenabled = "yes"\n')
+    with pytest.raises(config.ConfigError, match="lower_body.enabled"):
+        config.load(f)

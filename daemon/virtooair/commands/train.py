@@ -27,8 +27,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     ik.set_defaults(func=_run_ik)
     legs = tsub.add_parser("legs", help="learned lower body from the devices and the camera legs")
     legs.add_argument("--data", type=Path, default=Path("../shared/data/cmu"), help="mocap folder (CMU ASF/AMC, BVH)")
-    legs.add_argument("--variants", default="mlp256,mlp512,mlp128x3,nohistory",
-                      help="comma list of variants: mlp256, mlp512, mlp128x3, nohistory "
+    legs.add_argument("--variants", default="residual256,direct256,residual128x3,nohistory",
+                      help="comma list of variants: residual256, direct256, residual128x3, nohistory "
                            "(virtooair.training.lower_body.VARIANTS)")
     legs.add_argument("--out", type=Path, default=Path("out/train"), help="work folder (ONNX per variant, JSON)")
     legs.add_argument("--models", default="models", help="where lower_body.onnx is written ('' = don't ship)")

@@ -19,6 +19,11 @@ Inputs (one row per tracker sample, all float32):
   of that pelvis does not reach the thighs), knees, ankles and feet as SMPL local
   rotations.  All zero when there is none (masked), so the same model gives the
   camera-lost legs.
+* base: the same camera rotations as quaternions (8 × 4) where the camera saw the joint
+  (present, confidence ≥ ``BASE_MIN_CONFIDENCE``), else the identity.  A *residual*
+  model's graph multiplies its outputs onto them (``base ⊗ output``), so it learns how
+  the legs moved since the camera saw them rather than re-creating the camera's rotation
+  from its 6D inputs; a direct model just sees them as inputs.
 
 Outputs: the pelvis orientation and the two thigh rotations in the current heading
 frame, the six other leg local rotations (quaternions, ``smpl.LOWER_BODY`` order) and
@@ -43,11 +48,14 @@ TORSO_FEATURES = 6
 CAMERA_FEATURES = 2 + N_LEG + 6 * N_LEG
 CAMERA_OFFSET = WINDOW * DEVICE_FEATURES + TORSO_FEATURES
 """Column of the camera's present flag."""
-N_INPUTS = CAMERA_OFFSET + CAMERA_FEATURES
+BASE_OFFSET = CAMERA_OFFSET + CAMERA_FEATURES
+BASE_FEATURES = 4 * N_LEG
+BASE_MIN_CONFIDENCE = 0.3
+N_INPUTS = BASE_OFFSET + BASE_FEATURES
 N_QUATS = 1 + N_LEG
 N_OUTPUTS = 4 * N_QUATS + 1
 LAYOUT = (f"devices{WINDOW}x{DEVICE_FEATURES}@{STEP_S:.5f}s+torso{TORSO_FEATURES}+camera{CAMERA_FEATURES}"
-          f"->quat{N_QUATS}+height;hips=heading")
+          f"+base{BASE_FEATURES}->quat{N_QUATS}+height;hips=heading")
 """Written into the ONNX metadata: a model trained on other features is refused."""
 MAX_AGE_S = 0.5
 """Camera estimates older than this are masked (the model was trained with ages below it)."""
@@ -83,22 +91,44 @@ def torso_features(spine3_rot: np.ndarray, hmd_rot: np.ndarray) -> np.ndarray:
 
 def camera_features(local: np.ndarray | None, conf: np.ndarray | None, age_s: np.ndarray | float | None,
                     pelvis: np.ndarray | None = None, hmd_rot: np.ndarray | None = None) -> np.ndarray:
-    """Camera features (N, CAMERA_FEATURES) from leg local rotations (N, 8, 4) solved
+    """Camera and base features (N, CAMERA_FEATURES + BASE_FEATURES) from leg local rotations (N, 8, 4) solved
     relative to the world pelvis rotations ``pelvis`` (N, 4), confidences (N, 8) and
     ages (N,), in the heading frame of the current headset rotations (N, 4); rows with a
     NaN age (or ``local`` None) are masked to zero."""
     if local is None or pelvis is None or hmd_rot is None:
-        return np.zeros((1, CAMERA_FEATURES), np.float32)
+        x = np.zeros((1, CAMERA_FEATURES + BASE_FEATURES), np.float32)
+        x[0, CAMERA_FEATURES + 3::4] = 1.0
+        return x
     local = np.asarray(local, np.float64).reshape(-1, N_LEG, 4).copy()
     hc = quat.conj(heading(np.asarray(hmd_rot, np.float64).reshape(-1, 4)))
     local[:, :2] = quat.mul(quat.mul(hc, np.asarray(pelvis, np.float64).reshape(-1, 4))[:, None], local[:, :2])
     conf = np.asarray(conf, np.float64).reshape(-1, N_LEG)
     age = np.broadcast_to(np.asarray(age_s, np.float64), (local.shape[0],))
     present = np.isfinite(age) & (age <= MAX_AGE_S)
+    local = quat.normalize(local)
     x = np.concatenate((present[:, None].astype(np.float64), np.where(present, age, 0.0)[:, None],
-                        np.clip(conf, 0.0, 1.0), _six_d(quat.normalize(local)).reshape(-1, 6 * N_LEG)), axis=-1)
+                        np.clip(conf, 0.0, 1.0), _six_d(local).reshape(-1, 6 * N_LEG)), axis=-1)
     x[~present] = 0.0
-    return x.astype(np.float32)
+    seen = present[:, None] & (conf >= BASE_MIN_CONFIDENCE)
+    base = np.where(seen[..., None], quat.canonical(local), np.array([0.0, 0.0, 0.0, 1.0]))
+    return np.concatenate((x, base.reshape(-1, BASE_FEATURES)), axis=-1).astype(np.float32)
+
+
+def bases(x: np.ndarray) -> np.ndarray:
+    """(N, 9, 4) base rotations of input rows (N, N_INPUTS): the identity for the pelvis,
+    then the camera's leg rotations (or the identity)."""
+    b = np.asarray(x[:, BASE_OFFSET:BASE_OFFSET + BASE_FEATURES], np.float64).reshape(-1, N_LEG, 4)
+    return np.concatenate((np.broadcast_to([0.0, 0.0, 0.0, 1.0], (len(b), 1, 4)), b), axis=1)
+
+
+def quat_left_matrix() -> np.ndarray:
+    """C (4, 16) with (a @ C).reshape(4, 4) @ b = a ⊗ b for quaternions (x, y, z, w)."""
+    c = np.zeros((4, 4, 4))
+    e = np.eye(4)
+    for k in range(4):
+        for j in range(4):
+            c[k, :, j] = quat.mul(e[k], e[j])
+    return c.reshape(4, 16)
 
 
 def targets(grot_pelvis: np.ndarray, local_legs: np.ndarray, root_y: np.ndarray, hmd_pos: np.ndarray,

@@ -176,6 +176,7 @@ class Variant:
     weight_decay: float = 0.05
     input_noise: float = 0.02       # std of Gaussian noise on the device inputs while training
     history: bool = True            # False: only the newest device frame (older frames zeroed)
+    residual: bool = True           # outputs multiplied onto the camera's rotations (features.bases)
     # loss weights of pelvis, hips, knees, ankles, feet: a pelvis or hip error moves every
     # joint below it, the toe joint moves almost nothing
     weights: tuple[float, ...] = (2.0, 2.0, 2.0, 1.5, 1.5, 1.0, 1.0, 0.3, 0.3)
@@ -183,12 +184,24 @@ class Variant:
 
 
 VARIANTS: dict[str, Variant] = {
-    "mlp256": Variant("mlp256", (256, 256), description="window MLP 184 → 256 → 256 → 37"),
-    "mlp512": Variant("mlp512", (512, 512), lr=1e-3, description="wider: 184 → 512 → 512 → 37"),
-    "mlp128x3": Variant("mlp128x3", (128, 128, 128), description="deeper, narrower: 184 → 128 → 128 → 128 → 37"),
+    "residual256": Variant("residual256", (256, 256),
+                           description="residual on the camera: 216 → 256 → 256 → 37, legs = camera ⊗ output"),
+    "direct256": Variant("direct256", (256, 256), residual=False,
+                         description="direct: 216 → 256 → 256 → 37, the camera rotations only as inputs"),
+    "residual128x3": Variant("residual128x3", (128, 128, 128),
+                             description="residual, deeper and narrower: 216 → 128 → 128 → 128 → 37"),
     "nohistory": Variant("nohistory", (256, 256), history=False,
-                         description="ablation: 184 → 256 → 256 → 37 with only the newest device frame"),
+                         description="ablation: residual256 with only the newest device frame"),
 }
+
+
+def residual_targets(s: Samples) -> np.ndarray:
+    """Targets of a residual model: conj(base) ⊗ target, so base ⊗ output = target."""
+    return quat.canonical(quat.mul(quat.conj(F.bases(s.x)), s.q))
+
+
+def _targets(s: Samples, residual: bool) -> np.ndarray:
+    return residual_targets(s) if residual else s.q
 
 
 @dataclass
@@ -231,28 +244,36 @@ def loss(out: np.ndarray, q: np.ndarray, h: np.ndarray, weights: np.ndarray | No
 
 
 def predict(net: network.MLP, x: np.ndarray, dtype: type = np.float64) -> np.ndarray:
-    """Numpy forward as the ONNX graph computes it: quaternions normalised, height raw."""
+    """Numpy forward as the ONNX graph computes it: quaternions normalised (and for a
+    residual model multiplied onto the bases), height raw."""
     y = network.forward(net, x, dtype=dtype)
     nq = 4 * F.N_QUATS
-    qn = network.normalise(y[:, :nq]).reshape(len(y), nq)
-    return np.concatenate((qn, y[:, nq:]), axis=1)
+    qn = network.normalise(y[:, :nq])
+    if net.meta.get("residual"):
+        c = F.quat_left_matrix().astype(dtype)
+        b = np.asarray(x, dtype)[:, F.BASE_OFFSET:F.BASE_OFFSET + F.BASE_FEATURES].reshape(-1, F.N_LEG, 4)
+        m = (b @ c).reshape(-1, F.N_LEG, 4, 4)
+        qn = np.concatenate((qn[:, :1], (m @ qn[:, 1:, :, None])[..., 0]), axis=1)
+    return np.concatenate((qn.reshape(len(y), nq).astype(dtype), y[:, nq:]), axis=1)
 
 
-def evaluate(net: network.MLP, s: Samples, mask: np.ndarray, chunk: int = 8192) -> tuple[float, float]:
+def evaluate(net: network.MLP, s: Samples, mask: np.ndarray, residual: bool, chunk: int = 8192
+             ) -> tuple[float, float]:
     """(mean angle of the 9 rotations (°), mean |height error| (mm))."""
     ang, herr = 0.0, 0.0
+    q = _targets(s, residual)
     for i in range(0, len(s), chunk):
         out = network.forward(net, s.x[i:i + chunk] * mask)
-        _, _, a = loss(out, s.q[i:i + chunk], s.h[i:i + chunk])
+        _, _, a = loss(out, q[i:i + chunk], s.h[i:i + chunk])
         ang += float(a.sum())
         herr += float(np.abs(out[:, -1] - s.h[i:i + chunk]).sum())
     return float(np.rad2deg(ang / (len(s) * F.N_QUATS))), 1e3 * herr / len(s)
 
 
-def per_output_deg(net: network.MLP, s: Samples, mask: np.ndarray) -> dict[str, float]:
+def per_output_deg(net: network.MLP, s: Samples, mask: np.ndarray, residual: bool) -> dict[str, float]:
     """Mean angle (°) of each output rotation: pelvis, then ``smpl.LOWER_BODY``."""
     out = network.forward(net, s.x * mask)
-    _, _, a = loss(out, s.q, s.h)
+    _, _, a = loss(out, _targets(s, residual), s.h)
     names = ["pelvis"] + [smpl.JOINT_NAMES[j] for j in smpl.LOWER_BODY]
     return {n: round(float(v), 2) for n, v in zip(names, np.rad2deg(a.mean(axis=0)))}
 
@@ -266,6 +287,7 @@ def train(variant: Variant, fit: Samples, val: Samples, seed: int = 0, epochs: i
     noise_scale = np.zeros(F.N_INPUTS)
     noise_scale[:F.WINDOW * F.DEVICE_FEATURES] = mask[:F.WINDOW * F.DEVICE_FEATURES]
     net = network.init_mlp(variant.hidden, seed, n_in=F.N_INPUTS, n_out=F.N_OUTPUTS)
+    fit_q = _targets(fit, variant.residual)
     opt = network.Adam(net)
     hist = History(variant.name)
     best = net.copy()
@@ -282,12 +304,12 @@ def train(variant: Variant, fit: Samples, val: Samples, seed: int = 0, epochs: i
             if variant.input_noise > 0:
                 xb = xb + noise_scale * rng.normal(0.0, variant.input_noise, size=xb.shape)
             out, acts = network.forward(net, xb, keep=True)
-            lv, g, _ = loss(out, fit.q[idx], fit.h[idx], variant.weights)
+            lv, g, _ = loss(out, fit_q[idx], fit.h[idx], variant.weights)
             run += lv
             gW, gb = network.backward(net, acts, g)
             lr = variant.lr * (0.02 + 0.98 * 0.5 * (1 + math.cos(math.pi * opt.t / total)))
             opt.step(net, gW, gb, lr, variant.weight_decay)
-        va, vh = evaluate(net, val, mask)
+        va, vh = evaluate(net, val, mask, variant.residual)
         hist.epochs.append(ep)
         hist.train_loss.append(run / steps)
         hist.val_deg.append(va)
@@ -303,6 +325,7 @@ def train(variant: Variant, fit: Samples, val: Samples, seed: int = 0, epochs: i
     best.W = [w.astype(np.float32).astype(np.float64) for w in best.W]
     best.b = [b.astype(np.float32).astype(np.float64) for b in best.b]
     best.meta.update(variant=variant.name, hidden=list(variant.hidden), best_epoch=hist.best_epoch,
+                     residual=variant.residual,
                      val_deg=hist.best_val_deg, seed=seed)
     return best, hist
 
@@ -330,7 +353,33 @@ def to_onnx(net: network.MLP, metadata: dict[str, object] | None = None) -> onnx
         helper.make_node("Sqrt", ["n2"], ["n"]),
         helper.make_node("Max", ["n", "eps"], ["nsafe"]),
         helper.make_node("Div", ["q", "nsafe"], ["qn"]),
-        helper.make_node("Reshape", ["qn", "shape_flat"], ["qflat"]),
+    ]
+    if net.meta.get("residual"):
+        # legs = base ⊗ output: (base @ C) reshaped to each base's 4 × 4 left-product matrix
+        inits += [numpy_helper.from_array(np.array([F.BASE_OFFSET], np.int64), "base_lo"),
+                  numpy_helper.from_array(np.array([F.BASE_OFFSET + F.BASE_FEATURES], np.int64), "base_hi"),
+                  numpy_helper.from_array(np.array([1], np.int64), "one"),
+                  numpy_helper.from_array(np.array([F.N_QUATS], np.int64), "nq"),
+                  numpy_helper.from_array(np.array([-1, F.N_LEG, 4], np.int64), "shape_b"),
+                  numpy_helper.from_array(np.array([-1, F.N_LEG, 4, 4], np.int64), "shape_m"),
+                  numpy_helper.from_array(np.array([-1, F.N_LEG, 4, 1], np.int64), "shape_col"),
+                  numpy_helper.from_array(F.quat_left_matrix().astype(np.float32), "C")]
+        nodes += [
+            helper.make_node("Slice", [export.INPUT_NAME, "base_lo", "base_hi", "axis1"], ["braw"]),
+            helper.make_node("Reshape", ["braw", "shape_b"], ["b"]),
+            helper.make_node("MatMul", ["b", "C"], ["bc"]),
+            helper.make_node("Reshape", ["bc", "shape_m"], ["bm"]),
+            helper.make_node("Slice", ["qn", "s0", "one", "axis1"], ["qpelvis"]),
+            helper.make_node("Slice", ["qn", "one", "nq", "axis1"], ["qlegs"]),
+            helper.make_node("Reshape", ["qlegs", "shape_col"], ["qcol"]),
+            helper.make_node("MatMul", ["bm", "qcol"], ["lcol"]),
+            helper.make_node("Reshape", ["lcol", "shape_b"], ["legs"]),
+            helper.make_node("Concat", ["qpelvis", "legs"], ["qout"], axis=1),
+        ]
+    else:
+        nodes.append(helper.make_node("Identity", ["qn"], ["qout"]))
+    nodes += [
+        helper.make_node("Reshape", ["qout", "shape_flat"], ["qflat"]),
         helper.make_node("Concat", ["qflat", "height"], ["outputs"], axis=1),
     ]
     graph = helper.make_graph(
@@ -388,9 +437,10 @@ def run(data: dataset.IKData, variants: list[str], out_dir: Path, seed: int = 0,
         v = VARIANTS[name]
         net, hist = train(v, fit, val, seed=seed, epochs=epochs, progress=progress)
         mask = input_mask(v)
-        with_cam = evaluate(net, val.subset(val_cam), mask)[0] if val_cam.any() else None
-        without = evaluate(net, val.subset(~val_cam), mask)[0] if (~val_cam).any() else None
+        with_cam = evaluate(net, val.subset(val_cam), mask, v.residual)[0] if val_cam.any() else None
+        without = evaluate(net, val.subset(~val_cam), mask, v.residual)[0] if (~val_cam).any() else None
         meta = {"variant": name, "hidden": list(v.hidden), "seed": seed, "best_epoch": hist.best_epoch,
+                "residual": v.residual,
                 "val_mean_angle_deg": round(hist.best_val_deg, 3), "data_fps": FPS, "data_key": data.meta.get("key", ""),
                 "window": F.WINDOW, "window_dt_s": round(F.STEP_S, 6), "producer": "virtooair train legs"}
         path = save(net, out_dir / f"lower_body_{name}.onnx", meta)
@@ -400,8 +450,9 @@ def run(data: dataset.IKData, variants: list[str], out_dir: Path, seed: int = 0,
         results[name] = {"path": str(path), "history": hist.to_json(), "ort_max_diff": diff,
                          "params": net.n_params(), "bytes": path.stat().st_size, "description": v.description,
                          "val_deg_with_camera": with_cam, "val_deg_devices_only": without,
-                         "val_per_output_deg_camera": per_output_deg(net, val.subset(val_cam), mask),
-                         "val_per_output_deg_devices_only": per_output_deg(net, val.subset(~val_cam), mask),
+                         "val_per_output_deg_camera": per_output_deg(net, val.subset(val_cam), mask, v.residual),
+                         "val_per_output_deg_devices_only": per_output_deg(net, val.subset(~val_cam), mask,
+                                                                           v.residual),
                          "sha256": hashlib.sha256(path.read_bytes()).hexdigest()}
         log.info("%s: best val %.2f° (camera %.2f°, devices only %.2f°) at epoch %d", name, hist.best_val_deg,
                  with_cam or float("nan"), without or float("nan"), hist.best_epoch)
