@@ -115,3 +115,18 @@ def test_camera_thighs_do_not_depend_on_the_pelvis_they_were_solved_against():
         local = np.concatenate((quat.mul(quat.conj(pelvis)[:, None], thigh), rest), axis=1)
         xs.append(F.camera_features(local, conf, np.full(5, 0.05), pelvis, hmd))
     np.testing.assert_allclose(xs[0], xs[1], atol=1e-5)
+
+
+def test_live_camera_features_equal_the_training_ones():
+    from virtooair.lower_body import live
+    rng = np.random.default_rng(4)
+    legs = quat.normalize(rng.normal(size=(F.N_LEG, 4)))
+    conf = rng.uniform(0.0, 1.0, F.N_LEG)
+    pelvis = quat.normalize(rng.normal(size=4))
+    hmd = quat.normalize(rng.normal(size=4))
+    want = F.camera_features(legs[None], conf[None], np.array([0.07]), pelvis[None], hmd[None])
+    cam = live.Camera(10**9, legs, conf, tuple(pelvis))
+    got = np.array(cam.features(10**9 + 70_000_000, live.heading(tuple(hmd))), np.float32)
+    np.testing.assert_allclose(got, want[0], atol=1e-5)
+    np.testing.assert_allclose(live.absent(), F.camera_features(None, None, None)[0])
+    assert cam.features(10**9 + int(1e9 * (F.MAX_AGE_S + 0.01)), (0.0, 0.0, 0.0, 1.0)) == live.absent()

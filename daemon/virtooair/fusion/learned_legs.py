@@ -15,18 +15,18 @@ NaN/inf values, non-unit quaternions or confidences outside [0, 1] is ignored.
 from __future__ import annotations
 
 import logging
+import math
 from collections import deque
-from dataclasses import dataclass
 
 import numpy as np
 
-from ..core import fk, quat, rig, smpl
+from ..core import scalar as S
 from ..lower_body import features as F
+from ..lower_body import live
 from ..lower_body.model import LowerBodyModel, LowerBodyModelError
 from ..protocol.v1 import Flag
 
 log = logging.getLogger(__name__)
-_HEAD, _LW, _RW, _S3 = smpl.J["head"], smpl.J["left_wrist"], smpl.J["right_wrist"], smpl.J["spine3"]
 _PERSON = int(Flag.PERSON_VISIBLE)
 UNIT_TOLERANCE = 1e-3
 PUBLISHED_KEPT = 45
@@ -34,14 +34,6 @@ PUBLISHED_KEPT = 45
 SMOOTH_S = 0.03
 """Time constant of the exponential smoothing of the model's rotations: the camera input
 changes in 30 Hz steps, which the bare output would show as jerks."""
-
-
-@dataclass
-class _CameraLegs:
-    t_ns: int
-    legs: np.ndarray       # (8, 4)
-    conf: np.ndarray       # (8,)
-    pelvis: np.ndarray     # (4,) the published pelvis at capture time (the legs are relative to it)
 
 
 def valid_camera_legs(legs: np.ndarray | None, conf: np.ndarray | None) -> bool:
@@ -62,8 +54,8 @@ class LearnedLegs:
                  smooth_s: float = SMOOTH_S) -> None:
         """``model``: an already loaded model to share (the evaluation runs many motions)."""
         self.smooth_s = smooth_s
-        self._prev: tuple[int, np.ndarray] | None = None   # (t_ns, smoothed output quaternions (9, 4))
-        self._published: deque[tuple[int, np.ndarray]] = deque(maxlen=PUBLISHED_KEPT)
+        self._prev: tuple[int, list[S.Quat]] | None = None   # (t_ns, smoothed output rotations)
+        self._published: deque[tuple[int, S.Quat]] = deque(maxlen=PUBLISHED_KEPT)
         self.model: LowerBodyModel | None = model
         self.error: str | None = None
         try:
@@ -72,8 +64,8 @@ class LearnedLegs:
         except LowerBodyModelError as e:
             self.error = str(e)
             log.warning("learned lower body unavailable, using the camera filter + stance (DEGRADED): %s", e)
-        self.history = F.DeviceHistory(floor_y=floor_y)
-        self._cam: _CameraLegs | None = None
+        self.window = live.Window(floor_y=floor_y)
+        self._cam: live.Camera | None = None
         self.ignored = 0
         """Camera estimates dropped as invalid (NaN/inf, non-unit, confidence out of range)."""
 
@@ -91,70 +83,71 @@ class LearnedLegs:
         pelvis = self._pelvis_at(int(t_ns))
         if pelvis is None:
             return                              # nothing published yet: unknown reference
-        self._cam = _CameraLegs(int(t_ns), np.array(legs, np.float64), np.array(conf, np.float64), pelvis)
+        self._cam = live.Camera(int(t_ns), legs, conf, pelvis)
 
-    def _pelvis_at(self, t_ns: int) -> np.ndarray | None:
+    def _pelvis_at(self, t_ns: int) -> S.Quat | None:
         """The pelvis published nearest ``t_ns`` (the legs stage solved against it)."""
         if not self._published:
             return None
         return min(self._published, key=lambda e: abs(e[0] - t_ns))[1]
 
     def snapshot(self) -> tuple:
-        return self.history.snapshot(), self._cam, self.ignored, self._prev, list(self._published)
+        return self.window.snapshot(), self._cam, self.ignored, self._prev, list(self._published)
 
     def restore(self, s: tuple) -> None:
-        h, self._cam, self.ignored, self._prev, pub = s
-        self.history.restore(h)
+        w, self._cam, self.ignored, self._prev, pub = s
+        self.window.restore(w)
         self._published = deque(pub, maxlen=PUBLISHED_KEPT)
 
-    def inputs(self, t_ns: int, root: np.ndarray, local: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """(model input row (1, N_INPUTS), headset rotation) for the sample at ``t_ns``."""
-        gpos, grot = fk.forward_kinematics(root, local, joints=(_HEAD, _LW, _RW, _S3))
-        hp, hr = rig.attach(gpos[_HEAD], grot[_HEAD], rig.HEAD_TO_HMD_POS, rig.HEAD_TO_HMD_ROT)
-        ctrl = np.stack([rig.attach(gpos[w], grot[w], rig.WRIST_TO_CONTROLLER_POS[s],
-                                    rig.WRIST_TO_CONTROLLER_ROT[s])[0] for w, s in ((_LW, "left"), (_RW, "right"))])
-        dev = self.history.push(t_ns, hp, hr, ctrl)
-        c = self._cam
-        if c is None or t_ns < c.t_ns:
-            cam = F.camera_features(None, None, None)
-        else:
-            cam = F.camera_features(c.legs, c.conf, (t_ns - c.t_ns) * 1e-9, c.pelvis, hr)
-        return np.concatenate((dev, F.torso_features(grot[_S3], hr), cam), axis=1), hr
+    def inputs(self, t_ns: int, root: np.ndarray, local: np.ndarray) -> tuple[np.ndarray, S.Quat]:
+        """(model input row (1, N_INPUTS), the current heading) for the sample at ``t_ns``."""
+        hp, hr, lp, rp, s3 = live.devices(root, local)
+        dev, h = self.window.push(t_ns, hp, hr, lp, rp)
+        cam = self._cam.features(t_ns, h) if self._cam is not None else live.absent()
+        return np.array([dev + list(live.six_d(S.mul(S.conj(h), s3))) + cam], np.float32), h
 
     def step(self, t_ns: int, root: np.ndarray, local: np.ndarray) -> F.Decoded | None:
         """Pelvis (world) and leg rotations for this sample, or None without a model."""
         if self.model is None:
             return None
-        x, hr = self.inputs(t_ns, root, local)
-        y = self.model.run(x)[0].astype(np.float64)
-        if not np.isfinite(y).all():
+        x, h = self.inputs(t_ns, root, local)
+        y = self.model.run(x)[0].tolist()
+        if not all(map(math.isfinite, y)):
             return None
-        q = y[:4 * F.N_QUATS].reshape(F.N_QUATS, 4)
+        q = [S.normalize(tuple(y[4 * i:4 * i + 4])) for i in range(F.N_QUATS)]
         if self._prev is not None and self.smooth_s > 0 and 0 < t_ns - self._prev[0] < 0.25e9:
-            a = 1.0 - np.exp(-(t_ns - self._prev[0]) * 1e-9 / self.smooth_s)
-            p = self._prev[1]
-            q = quat.normalize(p + a * (np.where(np.sum(p * q, -1, keepdims=True) < 0, -q, q) - p))
+            a = 1.0 - math.exp(-(t_ns - self._prev[0]) * 1e-9 / self.smooth_s)
+            q = [_toward(p, c, a) for p, c in zip(self._prev[1], q)]
         self._prev = (int(t_ns), q)
-        y[:4 * F.N_QUATS] = q.ravel()
-        return F.decode(y, hr)
+        pc = S.conj(q[0])
+        legs = [S.mul(pc, q[1]), S.mul(pc, q[2]), *q[3:]]
+        return F.Decoded(np.array(S.canonical(S.mul(h, q[0]))), np.array([S.canonical(r) for r in legs]), y[-1])
 
-
-    def attach(self, d: F.Decoded, camera_pelvis: tuple[float, float, float, float] | None, t_ns: int
-               ) -> tuple[tuple[float, float, float, float], np.ndarray]:
+    def attach(self, d: F.Decoded, camera_pelvis: S.Quat | None, t_ns: int) -> tuple[S.Quat, np.ndarray]:
         """(published pelvis, leg rotations (8, 4)) of the sample at ``t_ns``: the pelvis
         the camera placed (``fusion.pelvis``) when there is one, with the hips turned so
         the thighs stay where the model put them; else the model's pelvis.  Remembers it:
         camera legs captured then are relative to it."""
         legs = d.legs
+        model_pelvis = S.quat(d.pelvis)
         if camera_pelvis is None:
-            pelvis = (float(d.pelvis[0]), float(d.pelvis[1]), float(d.pelvis[2]), float(d.pelvis[3]))
+            pelvis = model_pelvis
         else:
             pelvis = camera_pelvis
             legs = legs.copy()
-            rel = quat.mul(quat.conj(np.asarray(camera_pelvis, np.float64)), d.pelvis)
-            legs[:2] = quat.mul(rel, legs[:2])     # smpl.LOWER_BODY starts with both hips
-        self._published.append((int(t_ns), np.array(pelvis, np.float64)))
+            rel = S.mul(S.conj(camera_pelvis), model_pelvis)
+            for i in (0, 1):                       # smpl.LOWER_BODY starts with both hips
+                legs[i] = S.mul(rel, S.quat(legs[i]))
+        self._published.append((int(t_ns), pelvis))
         return pelvis, legs
+
+
+def _toward(p: S.Quat, q: S.Quat, a: float) -> S.Quat:
+    """Normalised lerp from p toward q (q on p's hemisphere) by a."""
+    if p[0] * q[0] + p[1] * q[1] + p[2] * q[2] + p[3] * q[3] < 0.0:
+        q = (-q[0], -q[1], -q[2], -q[3])
+    return S.normalize((p[0] + a * (q[0] - p[0]), p[1] + a * (q[1] - p[1]), p[2] + a * (q[2] - p[2]),
+                        p[3] + a * (q[3] - p[3])))
 
 
 def from_config(cfg, floor_y: float) -> LearnedLegs | None:

@@ -32,7 +32,6 @@ turns them into the pelvis in the world and the eight SMPL local rotations.
 """
 from __future__ import annotations
 
-from collections import deque
 from dataclasses import dataclass
 
 import numpy as np
@@ -155,47 +154,6 @@ def decode(y: np.ndarray, hmd_rot: np.ndarray) -> Decoded:
     legs = q[1:].copy()
     legs[:2] = quat.mul(quat.conj(q[0]), legs[:2])
     return Decoded(quat.canonical(quat.mul(heading(hmd_rot), q[0])), quat.canonical(legs), float(y[-1]))
-
-
-class DeviceHistory:
-    """The live device window: the newest samples with their times; each window frame
-    is the sample nearest its target time (the oldest one while the history
-    is shorter than the window, as training pads at a motion's start)."""
-
-    def __init__(self, window: int = WINDOW, step_s: float = STEP_S, floor_y: float = 0.0) -> None:
-        self.window, self.step_ns, self.floor_y = window, int(round(step_s * 1e9)), floor_y
-        self._t: deque[int] = deque()
-        self._v: deque[np.ndarray] = deque()
-
-    def reset(self) -> None:
-        self._t.clear()
-        self._v.clear()
-
-    def snapshot(self) -> tuple[list[int], list[np.ndarray]]:
-        return list(self._t), list(self._v)
-
-    def restore(self, s: tuple[list[int], list[np.ndarray]]) -> None:
-        self._t, self._v = deque(s[0]), deque(s[1])
-
-    def push(self, t_ns: int, hmd_pos: np.ndarray, hmd_rot: np.ndarray, ctrl_pos: np.ndarray) -> np.ndarray:
-        """Add one sample (hmd_pos (3,), hmd_rot (4,), ctrl_pos (2, 3)); device features (1, WINDOW·15)."""
-        if self._t and t_ns <= self._t[-1]:
-            self.reset()                                   # time went back: a new stream
-        self._t.append(int(t_ns))
-        self._v.append(np.concatenate((hmd_pos, hmd_rot, np.ravel(ctrl_pos))))
-        horizon = (self.window - 1) * self.step_ns + self.step_ns // 2
-        while len(self._t) > 2 and self._t[1] <= t_ns - horizon:
-            self._t.popleft()
-            self._v.popleft()
-        times = np.fromiter(self._t, np.int64, len(self._t))
-        want = t_ns - np.arange(self.window) * self.step_ns
-        # the sample nearest each target time (tolerates sample-clock jitter)
-        hi = np.clip(np.searchsorted(times, want), 0, len(times) - 1)
-        lo = np.clip(hi - 1, 0, None)
-        idx = np.where(np.abs(times[lo] - want) <= np.abs(times[hi] - want), lo, hi)
-        v = np.stack(self._v)
-        return device_window(v[:, 0:3], v[:, 3:7], v[:, 7:13].reshape(-1, 2, 3), self.floor_y,
-                             idx[None, :], np.array([len(v) - 1]))
 
 
 def window_frames(n: int, fps: float, window: int = WINDOW, step_s: float = STEP_S) -> np.ndarray:

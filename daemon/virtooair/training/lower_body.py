@@ -170,7 +170,7 @@ def build_samples(data: dataset.IKData, seed: int, proto: Protocol = Protocol(),
 class Variant:
     name: str
     hidden: tuple[int, ...]
-    epochs: int = 12
+    epochs: int = 6
     lr: float = 2e-3
     batch: int = 256
     weight_decay: float = 0.05
@@ -418,7 +418,7 @@ def run(data: dataset.IKData, variants: list[str], out_dir: Path, seed: int = 0,
         ship_dir: Path | None = None, passes: int = 2, progress: bool = True, mirror: bool = True) -> dict:
     """Build the samples (the fitted motions also mirrored left/right unless ``mirror`` is
     False: the camera is then simulated on the mirrored motion), train ``variants``, export
-    each; ship the best on validation as ``ship_dir``/lower_body.onnx."""
+    each; ship the best on devices-only validation as ``ship_dir``/lower_body.onnx."""
     out_dir.mkdir(parents=True, exist_ok=True)
     tr = data.of_subjects(dataset.TRAIN_SUBJECTS)
     if len(tr) == 0:
@@ -456,7 +456,11 @@ def run(data: dataset.IKData, variants: list[str], out_dir: Path, seed: int = 0,
                          "sha256": hashlib.sha256(path.read_bytes()).hexdigest()}
         log.info("%s: best val %.2f° (camera %.2f°, devices only %.2f°) at epoch %d", name, hist.best_val_deg,
                  with_cam or float("nan"), without or float("nan"), hist.best_epoch)
-    best = min(results, key=lambda k: results[k]["history"]["best_val_deg"])
+    # Shipped: the lowest validation angle with the camera masked.  With the camera, every
+    # variant follows the camera closely (spread 0.2°) and today's camera stage is the
+    # alternative; without it the model is all there is, and there they differ most.
+    best = min(results, key=lambda k: (results[k]["val_deg_devices_only"] or math.inf,
+                                       results[k]["history"]["best_val_deg"]))
     summary = {"date": time.strftime("%Y-%m-%d"), "seed": seed, "best": best, "fit_samples": len(fit), "mirror": mirror,
                "val_samples": len(val), "val_subjects": sorted(val_subj), "passes": passes,
                "protocol": {k: (list(v) if isinstance(v, tuple) else v) for k, v in asdict(Protocol()).items()},
