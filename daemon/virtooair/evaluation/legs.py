@@ -20,6 +20,11 @@ the true upper body, nothing of the lower body given (``_StageFusion``).
 
 Position error: mean Euclidean joint error (mm) over both sides, all frames with the
 person in view; rotation error: geodesic distance of the SMPL local rotations (°).
+
+The systems table (``SYSTEMS``) runs the same fusion code four ways on the same frames:
+the stance fallback (camera lost), the learned lower body (``--model``,
+``fusion.learned_legs``) on the devices alone and with the camera, and today's camera
+stage — with jitter, foot skating (``legs_metrics``) and a per-motion-type breakdown.
 The paper's 132 / 196 / 366 mm (hip / knee / foot) were measured with a real camera
 and a different setup, so the numbers are side by side, not comparable.
 """
