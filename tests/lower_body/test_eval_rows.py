@@ -4,7 +4,6 @@ import argparse
 import numpy as np
 import pytest
 
-from virtooair.core import fk
 from virtooair.evaluation import legs as ev
 from virtooair.evaluation import legs_metrics as M
 from virtooair.lower_body.model import LowerBodyModel
@@ -36,7 +35,8 @@ def test_jerk_and_skating_measures():
 
 
 def test_read_descriptions(tmp_path):
-    (tmp_path / "index.csv").write_text('Subject,Trial #,Motion Description,framerate\n2,1,walk,120\n2,3,"run/jog",120\n')
+    (tmp_path / "index.csv").write_text('Subject,Trial #,Motion Description,framerate\n'
+                                        '2,1,walk,120\n2,3,"run/jog",120\n')
     assert M.read_descriptions(tmp_path) == {"02_01": "walk", "02_03": "run/jog"}
     assert M.read_descriptions(tmp_path / "nope") == {}
 

@@ -80,8 +80,9 @@ def _run_legs(args: argparse.Namespace) -> int:
     s = lower_body.run(data, names, args.out, seed=args.seed, epochs=args.epochs, ship_dir=ship, passes=args.passes)
     for k, v in s["variants"].items():
         h = v["history"]
-        print(f"{k:>10}: best val {h['best_val_deg']:.2f}° (epoch {h['best_epoch']}; camera "
-              f"{v['val_deg_with_camera'] or float('nan'):.2f}°, devices only {v['val_deg_devices_only'] or float('nan'):.2f}°), "
-              f"{v['params']} params, {v['bytes']} bytes, |ORT−numpy| {v['ort_max_diff']:.1e}")
+        cam, dev = v["val_deg_with_camera"] or float("nan"), v["val_deg_devices_only"] or float("nan")
+        print(f"{k:>10}: best val {h['best_val_deg']:.2f}° (epoch {h['best_epoch']}; camera {cam:.2f}°, "
+              f"devices only {dev:.2f}°), {v['params']} params, {v['bytes']} bytes, "
+              f"|ORT−numpy| {v['ort_max_diff']:.1e}")
     print(f"best on validation: {s['best']}" + (f" → {ship}/lower_body.onnx" if ship else ""))
     return 0

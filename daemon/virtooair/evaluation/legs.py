@@ -306,7 +306,8 @@ def format_systems(systems: dict, types: dict[str, int]) -> str:
     for name, r in systems.items():
         cells = [f"{r[k]['mean']:5.1f}/{r[k]['p95']:<5.0f}" if r[k] else f"{'—':>11}" for k in JOINT_TYPES]
         lines.append(f"{name:16} {' '.join(cells)} {_nan(r['rot_deg']):>6.1f} {_nan(r['pelvis_deg']):>7.1f} "
-                     f"{_nan(r['jitter_ratio']):>8.2f} {_nan(r['skate_cm_s']):>5.1f} (gt {_nan(r['skate_gt_cm_s']):.1f})")
+                     f"{_nan(r['jitter_ratio']):>8.2f} {_nan(r['skate_cm_s']):>5.1f} "
+                     f"(gt {_nan(r['skate_gt_cm_s']):.1f})")
     names = list(systems)
     lines += ["", "per motion type, knee / foot mean mm (motions):",
               f"{'type':12} " + " ".join(f"{n:>16}" for n in names)]

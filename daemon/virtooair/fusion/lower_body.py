@@ -13,8 +13,14 @@ Runs after ``compose`` on every frame that is not pure ground truth:
    root moves so spine3 — hence head and hands — stays exactly where the upper body
    put it.
 3. Grounding: planted feet are locked (no sliding) and no foot goes below the floor.
+
+With ``[lower_body] enabled`` the learned lower body (``fusion.learned_legs``) gives the
+legs of step 1 and the pelvis of step 2 where the camera does not place it; without its
+model, frames keep today's path and are flagged DEGRADED.
 """
 from __future__ import annotations
+
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -27,6 +33,9 @@ from .grounding import Grounding
 from .pelvis import CameraPelvis, spine_chain, split_spine
 from .predict import RotationPredictor
 from .stance import LossBlend
+
+if TYPE_CHECKING:
+    from .learned_legs import LearnedLegs
 
 LEG = np.array(smpl.LOWER_BODY)
 J = smpl.J
@@ -48,7 +57,8 @@ def _spine3_world(root: S.Vec, q: dict[int, S.Quat]) -> tuple[S.Vec, S.Quat]:
 
 
 class LowerBodyFuser:
-    def __init__(self, fusion_cfg, legs: Ring | None, always: bool = False, learned=None) -> None:
+    def __init__(self, fusion_cfg, legs: Ring | None, always: bool = False,
+                 learned: LearnedLegs | None = None) -> None:
         self.cfg = fusion_cfg
         self.legs = legs
         self.always = always  # fuse even without a legs ring (evaluation feeds push_legs)
@@ -65,7 +75,7 @@ class LowerBodyFuser:
         self.new_legs_t: int | None = None
         """Capture time of a camera estimate used for the first time by the last call."""
         self._used_t = 0
-        self.learned = learned  # fusion.learned_legs.LearnedLegs: the learned lower body, or None
+        self.learned = learned  # the learned lower body, or None (today's path)
 
     def _poll_legs(self) -> None:
         if self.legs is None:
@@ -164,7 +174,7 @@ class LowerBodyFuser:
         if self.pelvis is not None:
             pelvis, from_camera = self.pelvis.pelvis(t, heading, s3_rot)
             self.pelvis.remember(t, s3_pos, heading)
-        if learned is not None:
+        if learned is not None and self.learned is not None:
             pelvis, quats[LEG] = self.learned.attach(learned, pelvis if from_camera else None, t)
         q[0] = pelvis = S.canonical(pelvis)
         q[_TORSO[1]], q[_TORSO[2]], q[_TORSO[3]] = split_spine(pelvis, s3_rot)

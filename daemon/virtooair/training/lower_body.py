@@ -226,7 +226,7 @@ def input_mask(variant: Variant) -> np.ndarray:
     return m
 
 
-def loss(out: np.ndarray, q: np.ndarray, h: np.ndarray, weights: np.ndarray | None = None
+def loss(out: np.ndarray, q: np.ndarray, h: np.ndarray, weights: tuple[float, ...] | None = None
          ) -> tuple[float, np.ndarray, np.ndarray]:
     """(loss, d loss / d out, per-quaternion angles (N, 9)); ``weights`` (9,) weigh the
     rotations' angles (mean 1)."""
@@ -250,8 +250,8 @@ def predict(net: network.MLP, x: np.ndarray, dtype: type = np.float64) -> np.nda
     nq = 4 * F.N_QUATS
     qn = network.normalise(y[:, :nq])
     if net.meta.get("residual"):
-        c = F.quat_left_matrix().astype(dtype)
-        b = np.asarray(x, dtype)[:, F.BASE_OFFSET:F.BASE_OFFSET + F.BASE_FEATURES].reshape(-1, F.N_LEG, 4)
+        c: np.ndarray = F.quat_left_matrix().astype(dtype)
+        b: np.ndarray = np.asarray(x, dtype)[:, F.BASE_OFFSET:F.BASE_OFFSET + F.BASE_FEATURES].reshape(-1, F.N_LEG, 4)
         m = (b @ c).reshape(-1, F.N_LEG, 4, 4)
         qn = np.concatenate((qn[:, :1], (m @ qn[:, 1:, :, None])[..., 0]), axis=1)
     return np.concatenate((qn.reshape(len(y), nq).astype(dtype), y[:, nq:]), axis=1)
@@ -441,7 +441,8 @@ def run(data: dataset.IKData, variants: list[str], out_dir: Path, seed: int = 0,
         without = evaluate(net, val.subset(~val_cam), mask, v.residual)[0] if (~val_cam).any() else None
         meta = {"variant": name, "hidden": list(v.hidden), "seed": seed, "best_epoch": hist.best_epoch,
                 "residual": v.residual,
-                "val_mean_angle_deg": round(hist.best_val_deg, 3), "data_fps": FPS, "data_key": data.meta.get("key", ""),
+                "val_mean_angle_deg": round(hist.best_val_deg, 3), "data_fps": FPS,
+                "data_key": data.meta.get("key", ""),
                 "window": F.WINDOW, "window_dt_s": round(F.STEP_S, 6), "producer": "virtooair train legs"}
         path = save(net, out_dir / f"lower_body_{name}.onnx", meta)
         diff = max_difference(net, path, val.x[:4096])
