@@ -198,6 +198,16 @@ class FusionConfig:
 
 
 @dataclass
+class LowerBodyConfig:
+    enabled: bool = False
+    """Drive the pelvis and legs by the learned lower body (fusion.learned_legs) from the
+    devices and the camera legs; a missing model falls back to the camera filter + stance,
+    flagged DEGRADED."""
+    model: str = "lower_body.onnx"
+    """ONNX model; a relative path is looked up in $VIRTOOAIR_MODELS, else the repository's models/."""
+
+
+@dataclass
 class SourceConfig:
     kind: Annotated[str, OneOf(_source_kinds)] = "synthetic"
     rate_hz: Annotated[float, Range(1.0, 1000.0)] = 90.0
@@ -277,6 +287,7 @@ class Config:
     camera: CameraConfig = field(default_factory=CameraConfig)
     legs: LegsConfig = field(default_factory=LegsConfig)
     fusion: FusionConfig = field(default_factory=FusionConfig)
+    lower_body: LowerBodyConfig = field(default_factory=LowerBodyConfig)
 
 
 # Keys that moved: an old config names its key's new place instead of "unknown key".

@@ -163,4 +163,5 @@ def test_every_part_with_state_is_in_the_fusion_state():
     assert with_state and with_state <= {fl.name for fl in dataclasses.fields(FusionState)}
     live, copy = f.state, f.state.copy()
     for fl in dataclasses.fields(FusionState):
-        assert getattr(copy, fl.name) is not getattr(live, fl.name)
+        if getattr(live, fl.name) is not None:  # optional parts (learned legs) absent here
+            assert getattr(copy, fl.name) is not getattr(live, fl.name)

@@ -13,11 +13,16 @@ Runs after ``compose`` on every frame that is not pure ground truth:
    root moves so spine3 — hence head and hands — stays exactly where the upper body
    put it.
 3. Grounding: planted feet are locked (no sliding) and no foot goes below the floor.
+
+With ``[lower_body] enabled`` the learned lower body (``fusion.learned_legs``) gives the
+legs of step 1 and the pelvis of step 2 where the camera does not place it; without its
+model, frames keep today's path and are flagged DEGRADED.
 """
 from __future__ import annotations
 
 import dataclasses
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -32,6 +37,9 @@ from .pelvis import CameraPelvis, PelvisState, spine_chain, split_spine
 from .predict import PredictorState, RotationPredictor
 from .stance import BlendState, LossBlend
 
+if TYPE_CHECKING:
+    from .learned_legs import LearnedLegs, LearnedState
+
 LEG = np.array(smpl.LOWER_BODY)
 J = smpl.J
 
@@ -42,6 +50,8 @@ _GT, _CAMERA, _FALLBACK = int(JointSource.GROUND_TRUTH), int(JointSource.CAMERA)
 _TRACKER, _LEARNED = int(JointSource.TRACKER), int(JointSource.LEARNED_IK)
 _GT_FLAG, _PERSON, _CAMERA_OK = int(Flag.GROUND_TRUTH), int(Flag.PERSON_VISIBLE), int(Flag.CAMERA_OK)
 _LEGS_FALLBACK, _GROUNDED = int(Flag.LEGS_FALLBACK), int(Flag.FEET_GROUNDED)
+_DEGRADED = int(Flag.DEGRADED)
+LEARNED_CONFIDENCE = 0.5  # learned legs without a fresh camera: plausible, not observed
 
 
 def _spine3_world(root: S.Vec, q: dict[int, S.Quat]) -> tuple[S.Vec, S.Quat]:
@@ -74,15 +84,18 @@ class FusionState:
     blend: BlendState
     ground: GroundingState
     pelvis: PelvisState | None
+    learned: LearnedState | None
 
     def copy(self) -> FusionState:
         """A copy sharing nothing mutable with this one (each part's ``copy``)."""
         return FusionState(self.legs.copy(), self.predict.copy(), self.blend.copy(), self.ground.copy(),
-                           None if self.pelvis is None else self.pelvis.copy())
+                           None if self.pelvis is None else self.pelvis.copy(),
+                           None if self.learned is None else self.learned.copy())
 
 
 class LowerBodyFuser:
-    def __init__(self, fusion_cfg, legs: Ring | None, always: bool = False) -> None:
+    def __init__(self, fusion_cfg, legs: Ring | None, always: bool = False,
+                 learned: LearnedLegs | None = None) -> None:
         self.cfg = fusion_cfg
         self.legs = legs
         self.always = always  # fuse even without a legs ring (evaluation feeds push_legs)
@@ -93,6 +106,7 @@ class LowerBodyFuser:
         self.pelvis = CameraPelvis(fusion_cfg.legs_blend_s, fusion_cfg.legs_max_age_s) \
             if fusion_cfg.pelvis_from_camera else None
         self._track = LegsTrack()
+        self.learned = learned  # the learned lower body, or None (today's path)
 
     @property
     def new_legs_t(self) -> int | None:
@@ -103,7 +117,8 @@ class LowerBodyFuser:
     def state(self) -> FusionState:
         """The live state (the parts' own state objects, not copies)."""
         return FusionState(legs=self._track, predict=self.predict.state, blend=self.blend.state,
-                           ground=self.ground.state, pelvis=None if self.pelvis is None else self.pelvis.state)
+                           ground=self.ground.state, pelvis=None if self.pelvis is None else self.pelvis.state,
+                           learned=None if self.learned is None else self.learned.state)
 
     @state.setter
     def state(self, st: FusionState) -> None:
@@ -111,6 +126,8 @@ class LowerBodyFuser:
         self.predict.state, self.blend.state, self.ground.state = st.predict, st.blend, st.ground
         if self.pelvis is not None and st.pelvis is not None:
             self.pelvis.state = st.pelvis
+        if self.learned is not None and st.learned is not None:
+            self.learned.state = st.learned
 
     def _poll_legs(self) -> None:
         if self.legs is None:
@@ -129,6 +146,8 @@ class LowerBodyFuser:
         directly."""
         track = self._track
         track.flags = flags
+        if self.learned is not None:
+            self.learned.observe(t_ns, legs, conf, flags)
         if hip is not None and self.pelvis is not None and hip_conf >= self.cfg.legs_min_confidence:
             self.pelvis.observe(t_ns, S.vec(hip))
         if legs is not None:
@@ -174,16 +193,23 @@ class LowerBodyFuser:
         if not fresh:
             self.predict.reset()
         shown, w = self.blend(legs, t * 1e-9, ok)
+        learned = self.learned.step(t, pose.root, quats) if self.learned is not None else None
+        if learned is not None:
+            shown, w = learned.legs, np.zeros(len(LEG))
         quats[LEG] = shown
         src, conf, flags = pose.src.copy(), pose.conf.copy(), pose.flags
-        src[LEG] = np.where(w < 0.5, _CAMERA, _FALLBACK)
+        src[LEG] = np.where(w < 0.5, _CAMERA, _FALLBACK) if learned is None else _LEARNED
         conf[LEG] = (1.0 - w) * (track.conf if fresh else 0.0) + w * 0.3
+        if learned is not None:
+            conf[LEG] = np.maximum(conf[LEG], LEARNED_CONFIDENCE)
         flags = int(flags) & (~_GT_FLAG if not gt_lower else ~0)
         flags |= track.flags & (_CAMERA_OK | _PERSON)
         if w.max() > 0:
             flags |= _LEGS_FALLBACK
         else:
             flags &= ~_LEGS_FALLBACK
+        if self.learned is not None and self.learned.degraded:
+            flags |= _DEGRADED
 
         # The pelvis: upright under spine3's heading, tilted so the hips hang where the
         # camera sees them when it can (fusion.pelvis); spine1..3 share the bend.  The
@@ -193,6 +219,8 @@ class LowerBodyFuser:
         if self.pelvis is not None:
             pelvis, from_camera = self.pelvis.pelvis(t, heading, s3_rot)
             self.pelvis.remember(t, s3_pos, heading)
+        if learned is not None and self.learned is not None:
+            pelvis, quats[LEG] = self.learned.attach(learned, pelvis if from_camera else None, t)
         q[0] = pelvis = S.canonical(pelvis)
         q[_TORSO[1]], q[_TORSO[2]], q[_TORSO[3]] = split_spine(pelvis, s3_rot)
         for j in _TORSO:

@@ -1,0 +1,178 @@
+"""The learned lower body inside the fusion path (``lower_body`` model, onnxruntime, 1 thread).
+
+At every tracker sample the headset and controllers are recovered from the composed
+upper body (the upper-body solver put the head and wrists on them; ``core.rig`` gives
+the device offsets, exactly as training made them from mocap), pushed into the causal
+device window, and joined with the newest camera legs estimate (its age and per-joint
+confidence; masked when there is none).  The model returns the pelvis orientation and
+the leg rotations; ``fusion.lower_body`` then splits the spine and grounds the feet as
+for the camera legs.
+
+A missing or unloadable model leaves ``model`` None: the fuser keeps today's filter +
+stance path and flags its frames DEGRADED (logged once, here).  A camera estimate with
+NaN/inf values, non-unit quaternions or confidences outside [0, 1] is ignored.
+"""
+from __future__ import annotations
+
+import logging
+import math
+from collections import deque
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ..core import scalar as S
+from ..lower_body import features as F
+from ..lower_body import live
+from ..lower_body.model import LowerBodyModel, LowerBodyModelError
+from ..protocol.v1 import Flag
+
+log = logging.getLogger(__name__)
+_PERSON = int(Flag.PERSON_VISIBLE)
+UNIT_TOLERANCE = 1e-3
+PUBLISHED_KEPT = 45
+"""Published pelvis rotations kept (0.5 s at 90 Hz: more than the camera's latency)."""
+SMOOTH_S = 0.03
+"""Time constant of the exponential smoothing of the model's rotations: the camera input
+changes in 30 Hz steps, which the bare output would show as jerks."""
+
+
+def valid_camera_legs(legs: np.ndarray | None, conf: np.ndarray | None) -> bool:
+    """Finite unit quaternions (8, 4) and finite confidences in [0, 1]."""
+    if legs is None or conf is None:
+        return False
+    legs, conf = np.asarray(legs, np.float64), np.asarray(conf, np.float64)
+    if legs.shape != (F.N_LEG, 4) or conf.shape != (F.N_LEG,):
+        return False
+    if not (np.isfinite(legs).all() and np.isfinite(conf).all()):
+        return False
+    return bool(np.all(np.abs(np.linalg.norm(legs, axis=-1) - 1.0) < UNIT_TOLERANCE)
+                and np.all((conf >= 0.0) & (conf <= 1.0)))
+
+
+@dataclass
+class LearnedState:
+    """Everything ``LearnedLegs`` keeps between samples (part of ``FusionState``)."""
+    window: live.WindowState = field(default_factory=live.WindowState)
+    cam: live.Camera | None = None                    # never changed once made
+    ignored: int = 0
+    """Camera estimates dropped as invalid (NaN/inf, non-unit, confidence out of range)."""
+    prev: tuple[int, list[S.Quat]] | None = None      # (t_ns, smoothed output rotations); replaced, not changed
+    published: deque[tuple[int, S.Quat]] = field(default_factory=lambda: deque(maxlen=PUBLISHED_KEPT))
+
+    def copy(self) -> LearnedState:
+        return LearnedState(self.window.copy(), self.cam, self.ignored, self.prev,
+                            deque(self.published, maxlen=PUBLISHED_KEPT))
+
+
+class LearnedLegs:
+    def __init__(self, model_path, floor_y: float = 0.0, model: LowerBodyModel | None = None,
+                 smooth_s: float = SMOOTH_S) -> None:
+        """``model``: an already loaded model to share (the evaluation runs many motions)."""
+        self.smooth_s = smooth_s
+        self.model: LowerBodyModel | None = model
+        self.error: str | None = None
+        try:
+            if self.model is None:
+                self.model = LowerBodyModel(model_path, threads=1)
+        except LowerBodyModelError as e:
+            self.error = str(e)
+            log.warning("learned lower body unavailable, using the camera filter + stance (DEGRADED): %s", e)
+        self.window = live.Window(floor_y=floor_y)
+        self._state = LearnedState(window=self.window.state)
+
+    @property
+    def state(self) -> LearnedState:
+        return self._state
+
+    @state.setter
+    def state(self, st: LearnedState) -> None:
+        self._state = st
+        self.window.state = st.window
+
+    @property
+    def ignored(self) -> int:
+        return self._state.ignored
+
+    @property
+    def degraded(self) -> bool:
+        return self.model is None
+
+    def observe(self, t_ns: int, legs: np.ndarray | None, conf: np.ndarray, flags: int) -> None:
+        """One camera legs estimate (as ``LowerBodyFuser.push_legs`` receives it)."""
+        if legs is None or not flags & _PERSON:
+            return                              # no person: the held estimate ages out
+        if not valid_camera_legs(legs, conf):
+            self._state.ignored += 1
+            return
+        pelvis = self._pelvis_at(int(t_ns))
+        if pelvis is None:
+            return                              # nothing published yet: unknown reference
+        self._state.cam = live.Camera(int(t_ns), legs, conf, pelvis)
+
+    def _pelvis_at(self, t_ns: int) -> S.Quat | None:
+        """The pelvis published nearest ``t_ns`` (the legs stage solved against it)."""
+        published = self._state.published
+        if not published:
+            return None
+        return min(published, key=lambda e: abs(e[0] - t_ns))[1]
+
+    def inputs(self, t_ns: int, root: np.ndarray, local: np.ndarray) -> tuple[np.ndarray, S.Quat]:
+        """(model input row (1, N_INPUTS), the current heading) for the sample at ``t_ns``."""
+        hp, hr, lp, rp, s3 = live.devices(root, local)
+        dev, h = self.window.push(t_ns, hp, hr, lp, rp)
+        c = self._state.cam
+        cam = c.features(t_ns, h) if c is not None else live.absent()
+        return np.array([dev + list(live.six_d(S.mul(S.conj(h), s3))) + cam], np.float32), h
+
+    def step(self, t_ns: int, root: np.ndarray, local: np.ndarray) -> F.Decoded | None:
+        """Pelvis (world) and leg rotations for this sample, or None without a model."""
+        if self.model is None:
+            return None
+        x, h = self.inputs(t_ns, root, local)
+        y = self.model.run(x)[0].tolist()
+        if not all(map(math.isfinite, y)):
+            return None
+        q = [S.normalize(tuple(y[4 * i:4 * i + 4])) for i in range(F.N_QUATS)]
+        prev = self._state.prev
+        if prev is not None and self.smooth_s > 0 and 0 < t_ns - prev[0] < 0.25e9:
+            a = 1.0 - math.exp(-(t_ns - prev[0]) * 1e-9 / self.smooth_s)
+            q = [_toward(p, c, a) for p, c in zip(prev[1], q)]
+        self._state.prev = (int(t_ns), q)
+        pc = S.conj(q[0])
+        legs = [S.mul(pc, q[1]), S.mul(pc, q[2]), *q[3:]]
+        return F.Decoded(np.array(S.canonical(S.mul(h, q[0]))), np.array([S.canonical(r) for r in legs]), y[-1])
+
+    def attach(self, d: F.Decoded, camera_pelvis: S.Quat | None, t_ns: int) -> tuple[S.Quat, np.ndarray]:
+        """(published pelvis, leg rotations (8, 4)) of the sample at ``t_ns``: the pelvis
+        the camera placed (``fusion.pelvis``) when there is one, with the hips turned so
+        the thighs stay where the model put them; else the model's pelvis.  Remembers it:
+        camera legs captured then are relative to it."""
+        legs = d.legs
+        model_pelvis = S.quat(d.pelvis)
+        if camera_pelvis is None:
+            pelvis = model_pelvis
+        else:
+            pelvis = camera_pelvis
+            legs = legs.copy()
+            rel = S.mul(S.conj(camera_pelvis), model_pelvis)
+            for i in (0, 1):                       # smpl.LOWER_BODY starts with both hips
+                legs[i] = S.mul(rel, S.quat(legs[i]))
+        self._state.published.append((int(t_ns), pelvis))
+        return pelvis, legs
+
+
+def _toward(p: S.Quat, q: S.Quat, a: float) -> S.Quat:
+    """Normalised lerp from p toward q (q on p's hemisphere) by a."""
+    if p[0] * q[0] + p[1] * q[1] + p[2] * q[2] + p[3] * q[3] < 0.0:
+        q = (-q[0], -q[1], -q[2], -q[3])
+    return S.normalize((p[0] + a * (q[0] - p[0]), p[1] + a * (q[1] - p[1]), p[2] + a * (q[2] - p[2]),
+                        p[3] + a * (q[3] - p[3])))
+
+
+def from_config(cfg, floor_y: float) -> LearnedLegs | None:
+    """``[lower_body]``: None when disabled (today's path, not degraded)."""
+    if not cfg.enabled:
+        return None
+    from ..upper_body.paths import model_path
+    return LearnedLegs(model_path(cfg.model), floor_y)
