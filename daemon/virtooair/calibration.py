@@ -49,7 +49,7 @@ class Calibration:
     samples: int = 0
     extra: dict = field(default_factory=dict)
 
-    def validate(self, where: str = "calibration") -> "Calibration":
+    def validate(self, where: str = "calibration") -> Calibration:
         checks = (("arm span", self.arm_span, ARM_SPAN_RANGE,
                    "stand in a T-pose, arms straight and level, and calibrate again: `virtooair calibrate`"),
                   ("head height", self.head_height, HEAD_HEIGHT_RANGE,

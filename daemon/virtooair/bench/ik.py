@@ -17,12 +17,12 @@ from pathlib import Path
 import numpy as np
 
 from ..core import quat
-from ..upper_body import assemble as asm
 from ..ik import ccd
 from ..ik.baselines import ccd_reference
-from ..training.dataset import virtual_vive
-from ..upper_body.features import build_inputs, default_arm_span
 from ..sources.synthetic_motion import CYCLE_S, SyntheticMotion
+from ..training.dataset import virtual_vive
+from ..upper_body import assemble as asm
+from ..upper_body.features import build_inputs, default_arm_span
 from . import BenchOptions, Result
 
 GROUP = "upper-body IK (one frame, 1 thread)"

@@ -11,13 +11,13 @@ import time
 
 import numpy as np
 
-from ..upper_body import assemble, features
 from ..ik import ccd
 from ..ik import chain as ch
-from ..upper_body.onnx_model import IKModel
 from ..shm import layouts
 from ..shm.ring import Ring, RingError, segment_name
 from ..sources.driver_synthetic import SyntheticSource
+from ..upper_body import assemble, features
+from ..upper_body.onnx_model import IKModel
 from ..upper_body.paths import model_path
 from ..upper_body.solver import UpperBodySolver
 from . import BenchOptions, Result

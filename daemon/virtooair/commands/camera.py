@@ -31,8 +31,8 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 def _frames(args: argparse.Namespace, seconds: float):
     from ..sources.camera_base import CameraState
-    from ..stages.camera import make_camera
     from ..stages.base import StageConfigError
+    from ..stages.camera import make_camera
     try:
         cfg = _config_args.load(args)
         cam = make_camera(cfg)

@@ -69,8 +69,8 @@ def _use_session_camera(cfg: config.Config, session) -> None:
 
 
 def main(args: argparse.Namespace) -> int:
-    from ..session import SessionError, load
     from ..replay import latency_report as lr
+    from ..session import SessionError, load
     from ..sources.driver_replay import resolve
     try:
         speed = parse_speed(args.speed)

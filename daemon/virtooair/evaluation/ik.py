@@ -18,11 +18,11 @@ from pathlib import Path
 import numpy as np
 
 from ..core import quat, smpl
-from ..upper_body import assemble as asm
 from ..ik import ccd
-from ..ik.baselines import fabrik, limb
 from ..ik import chain as ch
+from ..ik.baselines import fabrik, limb
 from ..training.dataset import IKData, Signals
+from ..upper_body import assemble as asm
 from ..upper_body.features import build_inputs, default_arm_span, stack_window
 from ..upper_body.onnx_model import IKModel
 

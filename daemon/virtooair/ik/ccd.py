@@ -34,8 +34,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from . import chain as ch
 from ..core import scalar as s
+from . import chain as ch
 
 DEFAULT_TOL = 5e-4          # m: half the 1 mm the live stage promises
 DEFAULT_MAX_ITER = 40

@@ -135,7 +135,7 @@ class SessionWriter:
         finally:
             self._abort()
 
-    def __enter__(self) -> "SessionWriter":
+    def __enter__(self) -> SessionWriter:
         return self
 
     def __exit__(self, *exc: object) -> None:

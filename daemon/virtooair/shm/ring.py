@@ -17,6 +17,7 @@ supervisor creates and unlinks them (see ``shm.registry``).
 """
 from __future__ import annotations
 
+import _posixshmem  # CPython's POSIX shm module, the one multiprocessing.shared_memory uses
 import os
 import sys
 import threading
@@ -24,8 +25,6 @@ import time
 import zlib
 from dataclasses import dataclass
 from multiprocessing import resource_tracker, shared_memory
-
-import _posixshmem  # CPython's POSIX shm module, the one multiprocessing.shared_memory uses
 from typing import Any, Final
 
 import numpy as np
@@ -119,7 +118,7 @@ class Ring:
 
     # ---- lifetime -------------------------------------------------------------------
     @classmethod
-    def create(cls, name: str, dtype: np.dtype, slots: int) -> "Ring":
+    def create(cls, name: str, dtype: np.dtype, slots: int) -> Ring:
         if slots < 2:
             raise RingError(f"ring {name}: need at least 2 slots, got {slots}")
         dtype = np.dtype(dtype)
@@ -137,7 +136,7 @@ class Ring:
         return cls(shm, dtype, owner=True)
 
     @classmethod
-    def attach(cls, name: str, dtype: np.dtype, timeout_s: float = 0.0) -> "Ring":
+    def attach(cls, name: str, dtype: np.dtype, timeout_s: float = 0.0) -> Ring:
         deadline = time.monotonic() + timeout_s
         while True:
             try:

@@ -67,7 +67,7 @@ class Telemetry:
         self.rows = np.ndarray((MAX_STAGES,), dtype=ROW, buffer=shm.buf)
 
     @classmethod
-    def create(cls, name: str, stages: list[str]) -> "Telemetry":
+    def create(cls, name: str, stages: list[str]) -> Telemetry:
         if len(stages) > MAX_STAGES:
             raise ValueError(f"at most {MAX_STAGES} stages")
         shm = open_segment(name, create=True, size=ROW.itemsize * MAX_STAGES)
@@ -78,7 +78,7 @@ class Telemetry:
         return t
 
     @classmethod
-    def attach(cls, name: str) -> "Telemetry":
+    def attach(cls, name: str) -> Telemetry:
         shm = open_segment(name, create=False)
         return cls(shm, owner=False)
 
@@ -89,7 +89,7 @@ class Telemetry:
         except ValueError:
             raise KeyError(f"stage {stage!r} has no telemetry row") from None
 
-    def stage(self, stage: str) -> "StageStats":
+    def stage(self, stage: str) -> StageStats:
         return StageStats(self, self.index(stage))
 
     def names(self) -> list[str]:

@@ -33,9 +33,9 @@ import numpy as np
 
 from .. import calibration as calib
 from ..core import quat
-from ..upper_body.features import default_arm_span
 from ..protocol.v1 import Flag
 from ..shm import layouts
+from ..upper_body.features import default_arm_span
 from .base import TrackerSource
 
 log = logging.getLogger("virtooair.source.openvr")
@@ -123,7 +123,7 @@ class OpenVRSource(TrackerSource):
         self._rescan = True
 
     @classmethod
-    def from_config(cls, cfg: Any) -> "OpenVRSource":
+    def from_config(cls, cfg: Any) -> OpenVRSource:
         cal, path = load_user_calibration(cfg)
         return cls(rate_hz=cfg.source.rate_hz, trackers=cfg.source.openvr.trackers, calibration=cal,
                    calibration_path=path, live_calibration=cfg.calibration.live, user=cfg.daemon.user,

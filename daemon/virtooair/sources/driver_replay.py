@@ -51,7 +51,7 @@ class ReplaySource(TrackerSource):
         self.camera_times = np.array(sorted(t for t, _ in session.camera), dtype=np.int64)
 
     @classmethod
-    def from_config(cls, cfg) -> "ReplaySource":
+    def from_config(cls, cfg) -> ReplaySource:
         from ..stages.base import StageConfigError
         r = cfg.source.replay
         try:

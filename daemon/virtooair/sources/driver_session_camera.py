@@ -45,7 +45,7 @@ class SessionCamera(CameraSource):
         self._seen = 0
 
     @classmethod
-    def from_config(cls, cfg, consumers: list[str]) -> "SessionCamera":
+    def from_config(cls, cfg, consumers: list[str]) -> SessionCamera:
         """``consumers``: the stages reading the camera ring, which a lossless replay waits for."""
         lossless = cfg.source.replay.speed == 0
         cam = cls(cfg.source.replay.file, cfg.daemon.instance, lossless)

@@ -63,7 +63,7 @@ class SyntheticSource(TrackerSource):
         self._chunk = self._prepare(0)
 
     @classmethod
-    def from_config(cls, cfg) -> "SyntheticSource":
+    def from_config(cls, cfg) -> SyntheticSource:
         return cls(seed=cfg.source.synthetic.seed, rate_hz=cfg.source.rate_hz,
                    ground_truth=cfg.source.synthetic.ground_truth)
 

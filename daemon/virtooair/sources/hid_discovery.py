@@ -8,8 +8,9 @@ user can tell "SteamVR does not see it" from "it is not plugged in / no permissi
 """
 from __future__ import annotations
 
+from collections.abc import Callable, Iterable
 from dataclasses import dataclass, field
-from typing import Any, Callable, Final, Iterable
+from typing import Any, Final
 
 VENDORS: Final[dict[int, str]] = {0x0BB4: "HTC", 0x28DE: "Valve"}
 

@@ -97,20 +97,20 @@ class IKData:
     def __len__(self) -> int:
         return int(self.subject.shape[0])
 
-    def subset(self, mask: np.ndarray) -> "IKData":
+    def subset(self, mask: np.ndarray) -> IKData:
         return IKData(self.subject[mask], self.motion[mask], self.root[mask], self.local[mask],
                       self.motion_ids, self.meta)
 
-    def of_subjects(self, subjects: set[int] | frozenset[int]) -> "IKData":
+    def of_subjects(self, subjects: set[int] | frozenset[int]) -> IKData:
         return self.subset(np.isin(self.subject, sorted(subjects)))
 
-    def mirrored(self) -> "IKData":
+    def mirrored(self) -> IKData:
         """Left/right mirror image (x → −x): doubles the data, exact on the symmetric body."""
         local = self.local[:, list(MIRROR_PERM)] * np.array([1.0, -1.0, -1.0, 1.0])
         return IKData(self.subject, self.motion, self.root * np.array([-1.0, 1.0, 1.0]),
                       quat.canonical(local), self.motion_ids, self.meta)
 
-    def concat(self, other: "IKData") -> "IKData":
+    def concat(self, other: IKData) -> IKData:
         return IKData(np.concatenate((self.subject, other.subject)), np.concatenate((self.motion, other.motion)),
                       np.concatenate((self.root, other.root)), np.concatenate((self.local, other.local)),
                       self.motion_ids, self.meta)

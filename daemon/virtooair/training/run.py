@@ -10,8 +10,8 @@ from pathlib import Path
 
 import numpy as np
 
-from . import dataset, export, train
 from ..upper_body.features import default_arm_span
+from . import dataset, export, train
 
 log = logging.getLogger(__name__)
 ORT_TOLERANCE = 1e-5

@@ -17,9 +17,9 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..core import fk, quat, rig, smpl
+from ..core import scalar as s
 from ..ik import ccd
 from ..ik import chain as ch
-from ..core import scalar as s
 from .features import TARGET_INDICES, spine3_to_world
 
 J = smpl.J
