@@ -199,10 +199,10 @@ class TriggerCalibrator:
         if (t_ns - self._since) * 1e-9 < self.hold_s:
             return None
         self._armed = False
-        h, l, r = (np.stack(x) for x in zip(*self._buf))
+        heads, lefts, rights = (np.stack(x) for x in zip(*self._buf, strict=True))
         self.reset()
         try:
-            cal = measure(h, l, r, self.user, self.source)
+            cal = measure(heads, lefts, rights, self.user, self.source)
         except CalibrationError as e:
             self.last_problem = str(e)
             return None

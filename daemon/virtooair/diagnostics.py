@@ -138,7 +138,8 @@ def check_hid(cfg: Any, enum=None) -> list[Finding]:
 
 
 # ---- cameras ------------------------------------------------------------------------
-def v4l2_devices(dev_dir: Path = Path("/dev"), sys_dir: Path = Path("/sys/class/video4linux")) -> list[tuple[str, str, bool]]:
+def v4l2_devices(dev_dir: Path = Path("/dev"),
+                 sys_dir: Path = Path("/sys/class/video4linux")) -> list[tuple[str, str, bool]]:
     """(device path, name, accessible) for every /dev/video*."""
     out = []
     for p in sorted(dev_dir.glob("video*"), key=lambda x: (len(x.name), x.name)):
@@ -150,7 +151,8 @@ def v4l2_devices(dev_dir: Path = Path("/dev"), sys_dir: Path = Path("/sys/class/
     return out
 
 
-def check_cameras(cfg: Any, dev_dir: Path = Path("/dev"), sys_dir: Path = Path("/sys/class/video4linux")) -> list[Finding]:
+def check_cameras(cfg: Any, dev_dir: Path = Path("/dev"),
+                  sys_dir: Path = Path("/sys/class/video4linux")) -> list[Finding]:
     cam = getattr(cfg, "camera", None)
     need = bool(cam is not None and getattr(cam, "enabled", False) and getattr(cam, "source", "v4l2") == "v4l2")
     devs = v4l2_devices(dev_dir, sys_dir)

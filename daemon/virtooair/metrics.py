@@ -56,7 +56,8 @@ _COUNTER_META = {
     "published": ("virtooair_frames_published_total", "Pose frames handed to ZeroMQ"),
     "dropped": ("virtooair_frames_dropped_total", "Frames a stage let go: ZeroMQ send high-water mark "
                 "(fusion), camera frames skipped to stay current (legs)"),
-    "frames_bad": ("virtooair_camera_frames_bad_total", "Camera frames that were black, overexposed, frozen or invalid"),
+    "frames_bad": ("virtooair_camera_frames_bad_total",
+                   "Camera frames that were black, overexposed, frozen or invalid"),
     "person_missing": ("virtooair_camera_person_missing_total", "Usable camera frames without a person found"),
     "held": ("virtooair_frames_held_total", "Frames re-published from the last pose while input stopped (STALE_INPUT)"),
 }
@@ -92,7 +93,7 @@ class DaemonCollector(Collector):
                 if count == 0:
                     continue
                 cum, buckets = 0, []
-                for edge, n in zip(list(BUCKETS) + [float("inf")], r["hist_buckets"][hi]):
+                for edge, n in zip(list(BUCKETS) + [float("inf")], r["hist_buckets"][hi], strict=True):
                     cum += int(n)
                     buckets.append(("+Inf" if edge == float("inf") else repr(edge), cum))
                 fam.add_metric([stage], buckets, float(r["hist_sum"][hi]))

@@ -84,7 +84,7 @@ def quantile(edges: list[float], cum: list[float], q: float) -> float:
         return float("nan")
     rank = q * total
     prev_edge, prev = 0.0, 0.0
-    for e, c in zip(edges, cum):
+    for e, c in zip(edges, cum, strict=True):
         if c >= rank:
             if e == float("inf"):
                 return prev_edge
@@ -94,7 +94,7 @@ def quantile(edges: list[float], cum: list[float], q: float) -> float:
 
 
 def _delta(a, b):
-    return [y - x for x, y in zip(a, b)]
+    return [y - x for x, y in zip(a, b, strict=True)]
 
 
 def _measure(video: Path, secs: float, threads: int, nice: int) -> tuple[dict, dict, float]:

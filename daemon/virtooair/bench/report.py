@@ -39,7 +39,8 @@ def print_tables(doc: dict) -> None:
         groups.setdefault(d["group"], []).append(d)
     for g, rows in groups.items():
         print(f"\n== {g} ==")
-        head = f"{'benchmark':<38} {'unit':>4} {'n':>6} {'median':>9} {'p90':>9} {'p99':>9} {'max':>9}  {'vs baseline':<22} target"
+        head = (f"{'benchmark':<38} {'unit':>4} {'n':>6} {'median':>9} {'p90':>9} {'p99':>9} {'max':>9}  "
+                f"{'vs baseline':<22} target")
         print(head)
         print("-" * len(head))
         for d in rows:

@@ -70,17 +70,17 @@ def run(opts: BenchOptions) -> list[Result]:
         base = None if threads == 1 else "1 thread"
         results += [
             Result(GROUP, f"detector inference, {tag}", "ms",
-                   _time(lambda: bp.detector.run(None, {"input_1": det_x}), n),
+                   _time(lambda bp=bp, x=det_x: bp.detector.run(None, {"input_1": x}), n),
                    baseline=None if threads == 1 else "detector inference, 1 thread"),
-            Result(GROUP, f"detector + decode + NMS, {tag}", "ms", _time(lambda: bp.detect(frame), n),
+            Result(GROUP, f"detector + decode + NMS, {tag}", "ms", _time(lambda bp=bp: bp.detect(frame), n),
                    baseline=None if threads == 1 else "detector + decode + NMS, 1 thread"),
             Result(GROUP, f"landmark inference, {tag}", "ms",
-                   _time(lambda: bp.landmarker.run(None, {"input_1": lmk_x}), n),
+                   _time(lambda bp=bp, x=lmk_x: bp.landmarker.run(None, {"input_1": x}), n),
                    baseline=None if threads == 1 else "landmark inference, 1 thread"),
         ]
         tracker = RoiTracker(bp)
         tracker.step(frame)
-        step = _time(lambda: tracker.step(frame), n)
+        step = _time(lambda tracker=tracker: tracker.step(frame), n)
         results.append(Result(GROUP, f"tracking step (landmarks+post), {tag}", "ms", step,
                               target="p50 <= 25 ms (frame -> legs budget)",
                               target_ok=bool(np.median(step) <= 25.0),

@@ -40,7 +40,7 @@ def load(args: argparse.Namespace, extra: dict[str, Any] | None = None) -> confi
     for text in args.set:
         k, v = config.parse_override(text)
         overrides[k] = v
-    for flag, (key, _, _) in FLAGS.items():
+    for key, _, _ in FLAGS.values():
         v = getattr(args, "cfg_" + key.replace(".", "__"))
         if v is not None:
             overrides[key] = v

@@ -88,7 +88,8 @@ def probe(args: argparse.Namespace) -> int:
     if got is None:
         return exit_codes.CONFIG
     frames, st = got
-    fps = (len(frames) - 1) / max((frames[-1].t_capture_ns - frames[0].t_capture_ns) * 1e-9, 1e-9) if len(frames) > 1 else 0
+    span_s = (frames[-1].t_capture_ns - frames[0].t_capture_ns) * 1e-9 if frames else 0.0
+    fps = (len(frames) - 1) / max(span_s, 1e-9) if len(frames) > 1 else 0
     print(f"state {st.state.value} {st.message}\nframes {len(frames)} ({fps:.1f} fps measured), "
           f"{st.width}x{st.height} @ {st.fps:g} {st.fourcc}, reconnects {st.reconnects}"
           + (f"\nsettings the device refused: {', '.join(st.unsupported)}" if st.unsupported else ""))

@@ -29,8 +29,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--report", type=Path, help="write the report as JSON here (and HTML beside it)")
     p.add_argument("--html", type=Path, help="write the HTML report here (default: --report with .html)")
     p.add_argument("--budget", action="append", default=[],
-                   help=f"fail (exit {exit_codes.BUDGET}) when exceeded: p99=1ms, max=5ms, fusion.p99=500us, camera.p90=40ms, "
-                        "dropped=0 (comma-separated or repeated)")
+                   help=f"fail (exit {exit_codes.BUDGET}) when exceeded: p99=1ms, max=5ms, fusion.p99=500us, "
+                        "camera.p90=40ms, dropped=0 (comma-separated or repeated)")
     p.add_argument("--strict", action="store_true", help="refuse a damaged file instead of skipping bad chunks")
     p.add_argument("--no-camera", action="store_true",
                    help="ignore the session's camera frames (by default they drive the camera and legs stages)")

@@ -122,8 +122,8 @@ def run_method(name: str, method: Method, data: IKData, sig: Signals, note: str 
     pe, re = _metrics(out, data, sig)
     return Row(name, float(pe.mean()), float(re.mean()), float(times.mean() * 1e3),
                float(np.percentile(times, 99) * 1e3),
-               {j: float(v) for j, v in zip(asm.EVAL_JOINTS, pe.mean(axis=0))},
-               {j: float(v) for j, v in zip(asm.EVAL_JOINTS, re.mean(axis=0))}, note)
+               {j: float(v) for j, v in zip(asm.EVAL_JOINTS, pe.mean(axis=0), strict=True)},
+               {j: float(v) for j, v in zip(asm.EVAL_JOINTS, re.mean(axis=0), strict=True)}, note)
 
 
 def window_inputs(model: IKModel, full: IKData) -> np.ndarray:
@@ -213,11 +213,13 @@ def markdown(res: dict) -> str:
     lines += ["", "Per-joint MPJRE (°):", "",
               "| Method | " + " | ".join(res["joints"]) + " |", "|---|" + "---:|" * len(res["joints"])]
     for r in res["table1"]:
-        lines.append(f"| {r['method']} | " + " | ".join(f"{r['per_joint_mpjre_deg'][j]:.1f}" for j in res["joints"]) + " |")
+        cells = " | ".join(f"{r['per_joint_mpjre_deg'][j]:.1f}" for j in res["joints"])
+        lines.append(f"| {r['method']} | {cells} |")
     lines += ["", "Per-joint MPJPE (mm):", "",
               "| Method | " + " | ".join(res["joints"]) + " |", "|---|" + "---:|" * len(res["joints"])]
     for r in res["table1"]:
-        lines.append(f"| {r['method']} | " + " | ".join(f"{r['per_joint_mpjpe_mm'][j]:.1f}" for j in res["joints"]) + " |")
+        cells = " | ".join(f"{r['per_joint_mpjpe_mm'][j]:.1f}" for j in res["joints"])
+        lines.append(f"| {r['method']} | {cells} |")
     return "\n".join(lines) + "\n"
 
 

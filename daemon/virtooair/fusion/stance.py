@@ -50,7 +50,8 @@ class LossBlend:
         """Per joint: 1 = stance, 0 = camera legs."""
         return self.state.weights
 
-    def __call__(self, legs: np.ndarray | None, t: float, ok: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+    def __call__(self, legs: np.ndarray | None, t: float,
+                 ok: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
         """Legs to show at time t (seconds) and the per-joint stance weights; ``legs``
         None = all lost, else ``ok`` (bool per joint, default all) marks the usable ones."""
         s = self.state

@@ -25,7 +25,7 @@ ELBOW_MAX_FLEX: Final[float] = np.deg2rad(160.0)
 class Chain:
     joints: tuple[int, ...]          # rotating joints, root first
     end: int                         # end effector joint
-    offsets: np.ndarray              # (k+1, 3): rest offsets of joints[1:] and end, in parent frames
+    offsets: np.ndarray              # (k, 3): rest offsets of joints[1:] and end, in parent frames
     root_offset: np.ndarray          # offset of joints[0] from the base joint
     hinge: dict[int, np.ndarray]     # position in chain → local hinge axis
 
@@ -93,7 +93,7 @@ def forward_scalar(sc: ScalarChain, base_pos: s.Vec, base_rot: s.Quat,
     p = s.add(base_pos, s.rotate(base_rot, sc.root_offset))
     pos, rot = [p], []
     g = base_rot
-    for q, off in zip(local, sc.offsets):
+    for q, off in zip(local, sc.offsets, strict=True):
         g = s.mul(g, q)
         rot.append(g)
         p = s.add(p, s.rotate(g, off))
@@ -119,7 +119,8 @@ def rest_bent(chain: Chain, flex: float = np.deg2rad(30.0)) -> np.ndarray:
     return local
 
 
-def hinge_angles_for_distance(u: np.ndarray, w: np.ndarray, axis: np.ndarray, dist: float) -> tuple[float, float] | None:
+def hinge_angles_for_distance(u: np.ndarray, w: np.ndarray, axis: np.ndarray,
+                              dist: float) -> tuple[float, float] | None:
     """Both angles θ with |u + R(axis, θ)·w| = dist (u, w, axis in one frame), or None.
 
     |u + R w|² = |u|² + |w|² + 2(u∥w∥ + |u⊥||w⊥| cos(θ + θ0)): a closed form, which lets a

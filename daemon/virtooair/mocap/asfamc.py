@@ -44,7 +44,7 @@ def _axis_quat(vals: list[float], order: str, path: Path) -> np.ndarray:
     if sorted(order) != ["x", "y", "z"]:
         raise MocapError(f"{path}: bad axis order {order!r}")
     # "XYZ" means rotate about x first: R = Rz Ry Rx.
-    angles = dict(zip(order, vals))
+    angles = dict(zip(order, vals, strict=True))
     rev = order[::-1]
     return euler_to_quat(np.array([angles[a] for a in rev]), rev)
 

@@ -35,8 +35,8 @@ def _flavour(centre: tuple[str, ...], left: tuple[str | None, ...],
     ``right_of`` turns a left name into the right one."""
     if len(centre) != len(_CENTRE) or len(left) != len(_SIDE):
         raise ValueError(f"a flavour names {len(_CENTRE)} centre and {len(_SIDE)} side joints")
-    m: dict[str, str | None] = dict(zip(_CENTRE, centre))
-    for k, v in zip(_SIDE, left):
+    m: dict[str, str | None] = dict(zip(_CENTRE, centre, strict=True))
+    for k, v in zip(_SIDE, left, strict=True):
         m["left_" + k] = v
         m["right_" + k] = right_of(v) if v else None
     return m

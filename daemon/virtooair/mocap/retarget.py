@@ -133,10 +133,10 @@ def retarget(motion: SourceMotion, profile: Profile) -> Retargeted:
         p = smpl.PARENTS[j]
         s = si[j]
         if j in _MULTI and s >= 0:
-            c, l, r = _MULTI[j]
+            c, left, right = _MULTI[j]
             cs = tgt.get(j, c)
-            out[:, j] = align_two(rest[cs] - rest[j], rest[l] - rest[r],
-                                  P[:, si[cs]] - P[:, s], P[:, si[l]] - P[:, si[r]])
+            out[:, j] = align_two(rest[cs] - rest[j], rest[left] - rest[right],
+                                  P[:, si[cs]] - P[:, s], P[:, si[left]] - P[:, si[right]])
             continue
         if s < 0:
             out[:, j] = out[:, p] if p >= 0 else quat.identity((T,))

@@ -275,20 +275,22 @@ def _svg_hist(y: np.ndarray, w: int = 860, h: int = 220, bins: int = 60) -> str:
     xt = "".join(f'<text x="{pad_l + f * (w - pad_l - pad_r):.1f}" y="{h - 8}" text-anchor="middle" '
                  f'font-size="11">{f * hi:.3g} ms</text>' for f in (0, .25, .5, .75, 1))
     return (f'<svg xmlns="http://www.w3.org/2000/svg" width="{w}" height="{h}" role="img" '
-            f'aria-label="latency histogram">{bars}{xt}<text x="{pad_l}" y="10" font-size="11">{top} frames</text></svg>')
+            f'aria-label="latency histogram">{bars}{xt}'
+            f'<text x="{pad_l}" y="10" font-size="11">{top} frames</text></svg>')
 
 
 def to_html(rep: dict[str, Any]) -> str:
     t = np.asarray(rep["series"]["t_s"], dtype=float)
     y = np.asarray(rep["series"]["sample_to_publish_ms"], dtype=float)
     esc = html.escape
+    ok = rep.get("budget", {}).get("ok", True)
+    verdict = '<b class="ok">within budget</b>' if ok else '<b class="bad">BUDGET EXCEEDED</b>'
     return f"""<!doctype html>
 <html lang="en"><head><meta charset="utf-8"><title>virtooair replay latency</title>
 <style>body{{font-family:system-ui,sans-serif;margin:24px;color:#222}}pre{{background:#f6f6f6;padding:12px;
 overflow-x:auto}}h2{{font-size:1.05em;margin-top:1.6em}}.bad{{color:#c62828}}.ok{{color:#2e7d32}}</style></head>
 <body><h1>virtooair replay latency</h1>
-<p>{esc(str(rep["session"].get("file")))} &mdash; {'<b class="ok">within budget</b>' if rep.get("budget", {}).get("ok", True)
-        else '<b class="bad">BUDGET EXCEEDED</b>'}</p>
+<p>{esc(str(rep["session"].get("file")))} &mdash; {verdict}</p>
 <h2>Sample &rarr; publish latency over the replay (ms; min/max per pixel column)</h2>{_svg_series(t, y)}
 <h2>Histogram of sample &rarr; publish latency</h2>{_svg_hist(y)}
 <h2>Summary</h2><pre>{esc(table(rep))}</pre>

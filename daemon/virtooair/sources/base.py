@@ -30,7 +30,7 @@ class TrackerSource(abc.ABC):
         are merged into the session's device list)."""
         return {}
 
-    def open(self) -> None:
+    def open(self) -> None:  # noqa: B027 (an optional hook: a source that needs none inherits the no-op)
         """Acquire the device / file.  Called once before the first read."""
 
     @abc.abstractmethod
@@ -38,10 +38,10 @@ class TrackerSource(abc.ABC):
         """Fill ``rec`` (a 0-d TRACKER_SAMPLE view) for the tick at ``now_ns``.
         Return False when there is no sample this tick (the record is discarded)."""
 
-    def idle(self) -> None:
+    def idle(self) -> None:  # noqa: B027 (an optional hook: a source that needs none inherits the no-op)
         """Called after each tick, off the latency path: prepare work for the next one."""
 
-    def close(self) -> None:
+    def close(self) -> None:  # noqa: B027 (an optional hook: a source that needs none inherits the no-op)
         """Release the device / file."""
 
     @property

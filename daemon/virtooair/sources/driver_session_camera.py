@@ -68,7 +68,7 @@ class SessionCamera(CameraSource):
         self._times = np.array([t for t, _ in s.camera], dtype=np.int64)
         self._offsets = [o for _, o in s.camera]
         t_rec = s.samples["t_sample"].astype(np.int64)
-        self._t_of_seq = dict(zip(s.samples["source_seq"].tolist(), t_rec.tolist()))
+        self._t_of_seq = dict(zip(s.samples["source_seq"].tolist(), t_rec.tolist(), strict=True))
         self._t_end = int(t_rec[-1])
         self._reader = SessionReader(self.path)
         try:

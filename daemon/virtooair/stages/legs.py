@@ -67,8 +67,8 @@ class LegsStage(Stage):
         lower_priority(self.cfg.legs.nice)
         c = self.cfg.legs
         try:
-            est = CameraLegs(Path(c.model_dir) if c.model_dir else None, threads=c.threads,
-                             background=c.background, background_file=Path(c.background_file) if c.background_file else None)
+            est = CameraLegs(Path(c.model_dir) if c.model_dir else None, threads=c.threads, background=c.background,
+                             background_file=Path(c.background_file) if c.background_file else None)
         except (ModelMissingError, OSError, ValueError) as e:
             raise StageConfigError(f"legs: cannot load the pose model: {e}") from None
         cam = self.ring("camera")

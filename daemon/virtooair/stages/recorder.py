@@ -8,7 +8,9 @@ keeps running; ``record.duration_s`` reached ends the file and stops the daemon.
 from __future__ import annotations
 
 import time
+from collections.abc import Callable
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -88,7 +90,7 @@ class RecorderStage(Stage):
                     rec = res.record
                     t_first = int(rec["t_sample"]) if t_first is None else t_first
                     if w is not None:
-                        w = self._guard(w, lambda: self._sample(w, rec, calib))
+                        w = self._guard(w, self._sample, rec, calib)
                         calib = (float(rec["arm_span"]), float(rec["head_height"]))
                 if camera is not None:
                     cres = camera.next(after_c, timeout_s=0)
@@ -97,19 +99,18 @@ class RecorderStage(Stage):
                         if cres.missed:
                             self.stats.inc("overruns", cres.missed)
                         if w is not None:
-                            w = self._guard(w, lambda: write_camera_record(w, cres.record, rc.camera_codec,
-                                                                           rc.jpeg_quality))
+                            w = self._guard(w, write_camera_record, cres.record, rc.camera_codec, rc.jpeg_quality)
                 if (rc.duration_s and t_first is not None
                         and time.monotonic_ns() - t_first >= rc.duration_s * 1e9):
                     if w is not None:
                         counts = dict(w.counts)
-                        self._guard(w, lambda: w.close("duration reached"))
+                        self._guard(w, SessionWriter.close, "duration reached")
                         self.log.info("recorded %d tracker samples, %d camera frames (%d bytes) to %s",
                                       counts["tracker"], counts["camera"], counts["bytes"], w.path)
                     return exit_codes.FINISHED
         finally:
             if w is not None and not w.closed:
-                self._guard(w, lambda: w.close("stopped"))
+                self._guard(w, SessionWriter.close, "stopped")
         return 0
 
     def _sample(self, w: SessionWriter, rec: np.ndarray, calib: tuple[float, float] | None) -> None:
@@ -119,10 +120,11 @@ class RecorderStage(Stage):
         w.write_sample(rec)
         self.stats.inc("frames_out")
 
-    def _guard(self, w: SessionWriter, op) -> SessionWriter | None:
-        """Run a write; on error log it once, count it and stop recording (the pipeline runs on)."""
+    def _guard(self, w: SessionWriter, op: Callable[..., object], *args: Any) -> SessionWriter | None:
+        """Run a write, ``op(w, *args)``; on error log it once, count it and stop recording
+        (the pipeline runs on)."""
         try:
-            op()
+            op(w, *args)
             return w
         except RecordingError as e:
             self.stats.inc("errors")

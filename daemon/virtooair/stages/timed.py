@@ -53,7 +53,7 @@ class Progress:
         return [int(c[i, _PUB]) + int(c[i, _OUT]) + int(c[i, _OVR]) + int(c[i, _DROP]) for i in self.rows]
 
     def done(self) -> int:
-        return min((n - b for n, b in zip(self._now(), self.base)), default=1 << 62)
+        return min((n - b for n, b in zip(self._now(), self.base, strict=True)), default=1 << 62)
 
     def rebase(self, written: int) -> None:
         self.base = [n - written for n in self._now()]

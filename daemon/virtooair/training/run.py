@@ -37,7 +37,7 @@ def split_parts(data: dataset.IKData) -> tuple[dataset.IKData, dataset.IKData, s
 def fit_arrays(fit: dataset.IKData, v: train.Variant, mirror: bool) -> tuple[np.ndarray, np.ndarray]:
     """Training arrays; the mirror half built on its own so windows never span the join."""
     parts = [fit, fit.mirrored()] if mirror else [fit]
-    xs, ys = zip(*(p.arrays(v.frame, window=v.window, step=v.window_step) for p in parts))
+    xs, ys = zip(*(p.arrays(v.frame, window=v.window, step=v.window_step) for p in parts), strict=True)
     return np.concatenate(xs), np.concatenate(ys)
 
 
