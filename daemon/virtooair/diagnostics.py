@@ -59,10 +59,11 @@ def check_openvr(cfg: Any, vr: ModuleType | None = None) -> list[Finding]:
     need = registry.of(cfg).runtime == "openvr"
     if vr is None:
         try:
-            import openvr as vr
+            import openvr
         except Exception as e:       # package missing or its native library fails to load
             return [Finding("OpenVR", FAIL if need else WARN, f"the openvr package cannot be imported: {e}",
                             "pip install openvr (it is a run-time dependency)", need)]
+        vr = openvr
     try:
         with captured_stderr() as said:
             system = vr.init(vr.VRApplication_Background)
@@ -209,7 +210,8 @@ def check_models(cfg: Any) -> list[Finding]:
     cam = getattr(cfg, "camera", None)
     legs = getattr(cfg, "legs", None)
     need_cam = bool(cam is not None and getattr(cam, "enabled", False))
-    cdir = Path(legs.model_dir) if legs is not None and getattr(legs, "model_dir", "") else models_dir()
+    model_dir = getattr(legs, "model_dir", "") if legs is not None else ""
+    cdir = Path(model_dir) if model_dir else models_dir()
     for name in ("pose_detection.onnx", "pose_landmark_full.onnx"):
         out.append(check_model("Models", cdir / name, need_cam, f"camera pose model ({name})"))
     return out

@@ -86,7 +86,7 @@ class DaemonCollector(Collector):
     def collect(self) -> Iterator:
         rows = [(bytes(r["name"]).decode(), r) for r in self.tel.rows if bytes(r["name"])]
         for h, (name, doc) in _HIST_META.items():
-            fam = HistogramMetricFamily(name, doc, labels=["stage"])
+            hfam = HistogramMetricFamily(name, doc, labels=["stage"])
             hi = HISTOGRAMS.index(h)
             for stage, r in rows:
                 count = int(r["hist_count"][hi])
@@ -96,20 +96,20 @@ class DaemonCollector(Collector):
                 for edge, n in zip(list(BUCKETS) + [float("inf")], r["hist_buckets"][hi], strict=True):
                     cum += int(n)
                     buckets.append(("+Inf" if edge == float("inf") else repr(edge), cum))
-                fam.add_metric([stage], buckets, float(r["hist_sum"][hi]))
-            yield fam
+                hfam.add_metric([stage], buckets, float(r["hist_sum"][hi]))
+            yield hfam
         for c, (name, doc) in _COUNTER_META.items():
-            fam = CounterMetricFamily(name.removesuffix("_total"), doc, labels=["stage"])
+            cfam = CounterMetricFamily(name.removesuffix("_total"), doc, labels=["stage"])
             ci = COUNTERS.index(c)
             for stage, r in rows:
-                fam.add_metric([stage], float(r["counters"][ci]))
-            yield fam
+                cfam.add_metric([stage], float(r["counters"][ci]))
+            yield cfam
         restarts = self.restarts()
-        fam = CounterMetricFamily("virtooair_stage_restarts", "Times the supervisor restarted a stage",
-                                  labels=["stage"])
+        rfam = CounterMetricFamily("virtooair_stage_restarts", "Times the supervisor restarted a stage",
+                                   labels=["stage"])
         for stage, _ in rows:
-            fam.add_metric([stage], float(restarts.get(stage, 0)))
-        yield fam
+            rfam.add_metric([stage], float(restarts.get(stage, 0)))
+        yield rfam
         up = GaugeMetricFamily("virtooair_stage_up", "1 while the stage process is running", labels=["stage"])
         st = GaugeMetricFamily("virtooair_stage_state", "Stage state (1 for the current one)",
                                labels=["stage", "state"])

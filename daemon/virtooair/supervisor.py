@@ -19,8 +19,11 @@ import signal
 import subprocess
 import sys
 import tempfile
+import threading
 import time
 from pathlib import Path
+
+from prometheus_client.exposition import ThreadingWSGIServer
 
 from . import exit_codes, pipeline
 from .config import Config, to_dict
@@ -68,7 +71,7 @@ class Supervisor:
         self._children: dict[str, _Child] = {}
         self._stop = False
         self._tmpdir: Path | None = None
-        self._http = None
+        self._http: tuple[ThreadingWSGIServer, threading.Thread] | None = None
         self.exit_code = exit_codes.OK
         self.topology = pipeline.resolve(cfg)
 

@@ -51,7 +51,7 @@ def make_video(path: Path, seconds: float = 4.0) -> str:
     else:
         base = rng.integers(0, 255, (480, 640, 3), dtype=np.uint8)
         what = "noise (no person; photograph unavailable offline)"
-    w = cv2.VideoWriter(str(path), cv2.VideoWriter_fourcc(*"MJPG"), 30.0, (640, 480))
+    w = cv2.VideoWriter(str(path), cv2.VideoWriter.fourcc(*"MJPG"), 30.0, (640, 480))
     for _ in range(int(30 * seconds)):
         w.write(np.clip(base.astype(int) + rng.integers(-4, 5, base.shape), 0, 255).astype(np.uint8))
     w.release()

@@ -12,6 +12,7 @@ pose, as live.  Residuals and sweep counts go into the JSON next to the timings.
 from __future__ import annotations
 
 import time
+from collections.abc import Sequence
 from pathlib import Path
 
 import numpy as np
@@ -40,7 +41,7 @@ def _signals(n: int, seed: int = 0):
     return virtual_vive(quat.rotate(yaw, root), local)
 
 
-def _stats(x: list[float]) -> dict:
+def _stats(x: Sequence[float]) -> dict:
     a = np.asarray(x, dtype=np.float64)
     return {"median": float(np.median(a)), "p99": float(np.percentile(a, 99)), "max": float(a.max())}
 
@@ -59,7 +60,9 @@ def run(opts: BenchOptions) -> list[Result]:
         paper: IKModel | None = IKModel(PAPER, warmup=200)
     except IKModelError:
         paper = None
-    net_t, paper_t, starts = [], [], []
+    net_t: list[float] = []
+    paper_t: list[float] = []
+    starts = []
     for i in range(n):
         x, h = build_inputs(sig.hmd_pos[i], sig.hmd_rot[i], sig.ctrl_pos[i, 0], sig.ctrl_pos[i, 1], span,
                             model.input_frame if model else "world")
@@ -72,10 +75,10 @@ def run(opts: BenchOptions) -> list[Result]:
                     build_inputs(sig.hmd_pos[i], sig.hmd_rot[i], sig.ctrl_pos[i, 0], sig.ctrl_pos[i, 1], span,
                                  paper.input_frame)[0].reshape(1, -1))
                 calls.append((paper, xp, paper_t))
-            for m, xi, out in (calls if i % 2 == 0 else calls[::-1]):
+            for m, xi, times in (calls if i % 2 == 0 else calls[::-1]):
                 t0 = time.perf_counter()
                 m.run(xi)                               # the session call itself
-                out.append((time.perf_counter() - t0) * 1e6)
+                times.append((time.perf_counter() - t0) * 1e6)
             q = model.predict(x)
         else:                                           # no model: start from the rest pose
             q = np.tile(quat.identity(), (8, 1))

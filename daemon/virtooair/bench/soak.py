@@ -19,6 +19,7 @@ import urllib.request
 import uuid
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -64,7 +65,7 @@ def _rss(port: int) -> dict[str, float]:
 def _camera_video(path: Path) -> None:
     import cv2
     rng = np.random.default_rng(0)
-    w = cv2.VideoWriter(str(path), cv2.VideoWriter_fourcc(*"MJPG"), 30.0, (640, 480))
+    w = cv2.VideoWriter(str(path), cv2.VideoWriter.fourcc(*"MJPG"), 30.0, (640, 480))
     base = rng.integers(0, 255, (480, 640, 3), dtype=np.uint8)
     for _ in range(90):
         w.write(np.clip(base.astype(int) + rng.integers(-6, 7, base.shape), 0, 255).astype(np.uint8))
@@ -124,7 +125,7 @@ def soak(seconds: float, camera: bool = True, out: Path | None = None, window_s:
         for k in warm[0]:
             if k in warm[-1]:
                 growth[k] = warm[-1][k] - warm[0][k]
-    report = {
+    report: dict[str, Any] = {
         "seconds": seconds, "camera": camera, "frames": int(lat.size), "expected": expected, "dropped": dropped,
         "dropped_fraction": dropped / expected if expected else 1.0, "stale_frames": log.stale,
         "window_s": window, "p99_ms_first": p99_first, "p99_ms_last": p99_last,

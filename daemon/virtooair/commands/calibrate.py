@@ -42,7 +42,7 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def guided(cfg: config.Config, timeout_s: float, vr: ModuleType | None = None,
-           clock: Callable[[], int] = time.monotonic_ns, write: Callable[[str], None] = sys.stdout.write,
+           clock: Callable[[], int] = time.monotonic_ns, write: Callable[[str], object] = sys.stdout.write,
            sleep: Callable[[float], None] = time.sleep) -> calib.Calibration | None:
     """Poll SteamVR until the T-pose + triggers gesture gives a calibration (None on timeout)."""
     from ..shm import layouts
@@ -119,10 +119,11 @@ def main(args: argparse.Namespace) -> int:
             print(e)
             return exit_codes.CONFIG
     else:
-        cal = guided(cfg, args.timeout)
-        if cal is None:
+        got = guided(cfg, args.timeout)
+        if got is None:
             print(f"no calibration after {args.timeout:.0f} s (run `virtooair doctor` to see what is missing)")
             return exit_codes.FAIL
+        cal = got
     print(f"arm span {cal.arm_span:.3f} m, head height {cal.head_height:.3f} m")
     if args.dry_run:
         return 0

@@ -4,6 +4,7 @@ from __future__ import annotations
 import argparse
 import logging
 from pathlib import Path
+from typing import Any
 
 from .. import exit_codes
 from . import _config_args
@@ -26,7 +27,7 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def main(args: argparse.Namespace) -> int:
-    extra = {"record.file": str(args.out)}
+    extra: dict[str, Any] = {"record.file": str(args.out)}
     if args.duration is not None:
         extra["record.duration_s"] = args.duration
     if args.force:

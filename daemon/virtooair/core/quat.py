@@ -18,7 +18,7 @@ _EPS = 1e-12
 
 
 def identity(shape: tuple[int, ...] = (), dtype: type = np.float64) -> F:
-    q = np.zeros(shape + (4,), dtype=dtype)
+    q: F = np.zeros(shape + (4,), dtype=dtype)
     q[..., 3] = 1.0
     return q
 
@@ -170,13 +170,13 @@ def to_rotvec(q: ArrayLike) -> F:
 
 def from_two_vectors(a: ArrayLike, b: ArrayLike) -> F:
     """Shortest-arc rotation taking direction a onto direction b."""
-    a = np.asarray(a, dtype=np.float64)
-    b = np.asarray(b, dtype=np.float64)
-    a = a / np.maximum(np.sqrt(np.sum(a * a, axis=-1, keepdims=True)), _EPS)
-    b = b / np.maximum(np.sqrt(np.sum(b * b, axis=-1, keepdims=True)), _EPS)
-    ax, ay, az = a[..., 0], a[..., 1], a[..., 2]
-    bx, by, bz = b[..., 0], b[..., 1], b[..., 2]
-    q = np.empty(np.broadcast_shapes(a.shape, b.shape)[:-1] + (4,))
+    a0 = np.asarray(a, dtype=np.float64)
+    b0 = np.asarray(b, dtype=np.float64)
+    ua = a0 / np.maximum(np.sqrt(np.sum(a0 * a0, axis=-1, keepdims=True)), _EPS)
+    ub = b0 / np.maximum(np.sqrt(np.sum(b0 * b0, axis=-1, keepdims=True)), _EPS)
+    ax, ay, az = ua[..., 0], ua[..., 1], ua[..., 2]
+    bx, by, bz = ub[..., 0], ub[..., 1], ub[..., 2]
+    q = np.empty(np.broadcast_shapes(ua.shape, ub.shape)[:-1] + (4,))
     q[..., 0] = ay * bz - az * by
     q[..., 1] = az * bx - ax * bz
     q[..., 2] = ax * by - ay * bx
@@ -184,7 +184,7 @@ def from_two_vectors(a: ArrayLike, b: ArrayLike) -> F:
     # Opposite vectors: rotate 180 degrees about any axis perpendicular to a.
     opp = q[..., 3] < 1e-9
     if np.any(opp):
-        ao = np.broadcast_to(a, q.shape[:-1] + (3,))[opp]
+        ao = np.broadcast_to(ua, q.shape[:-1] + (3,))[opp]
         perp = np.cross(ao, np.array([1.0, 0.0, 0.0]))
         weak = np.linalg.norm(perp, axis=-1) < 1e-6
         perp[weak] = np.cross(ao[weak], np.array([0.0, 1.0, 0.0]))
@@ -236,9 +236,9 @@ def swing_twist(q: ArrayLike, axis: ArrayLike) -> tuple[F, F]:
     Singular at a 180-degree swing, where the twist is undefined; then twist = identity.
     """
     q = normalize(q)
-    axis = np.asarray(axis, dtype=np.float64)
-    axis = axis / np.linalg.norm(axis, axis=-1, keepdims=True)
-    proj = np.sum(q[..., :3] * axis, axis=-1, keepdims=True) * axis
+    ax = np.asarray(axis, dtype=np.float64)
+    ax = ax / np.linalg.norm(ax, axis=-1, keepdims=True)
+    proj = np.sum(q[..., :3] * ax, axis=-1, keepdims=True) * ax
     twist = np.concatenate((np.broadcast_to(proj, q.shape[:-1] + (3,)), q[..., 3:4]), axis=-1)
     twist = normalize(twist)
     swing = mul(q, conj(twist))

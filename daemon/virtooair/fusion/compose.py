@@ -17,6 +17,7 @@ from ..core import quat, smpl
 from ..core import scalar as S
 from ..protocol.v1 import Flag, JointSource
 from ..shm import layouts
+from ..shm.ring import Record
 
 
 @dataclass
@@ -30,7 +31,7 @@ class ComposedPose:
     trackers: dict[str, np.ndarray] = field(default_factory=dict)
 
 
-def _trackers(sample: np.ndarray) -> dict[str, np.ndarray]:
+def _trackers(sample: Record) -> dict[str, np.ndarray]:
     out = {}
     for slot in range(3, layouts.MAX_DEVICES):
         role = int(sample["dev_role"][slot])
@@ -39,7 +40,7 @@ def _trackers(sample: np.ndarray) -> dict[str, np.ndarray]:
     return out
 
 
-def compose(sample: np.ndarray) -> ComposedPose:
+def compose(sample: Record) -> ComposedPose:
     flags = int(sample["flags"])
     if sample["has_gt"]:
         return ComposedPose(
@@ -73,7 +74,7 @@ def _spine3_world(root: np.ndarray, quats: np.ndarray) -> tuple[S.Vec, S.Quat]:
     return S.add(S.vec(root), S.rotate(g, _LIFT)), g
 
 
-def compose_upper(sample: np.ndarray | None, upper: np.ndarray) -> ComposedPose:
+def compose_upper(sample: Record | None, upper: Record) -> ComposedPose:
     """Learned upper body (a POSE record of the upper stage) on the best lower body we have.
 
     The upper record's spine3 world pose is kept exactly (so head and hands stay on the

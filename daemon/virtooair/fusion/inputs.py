@@ -10,10 +10,8 @@ from __future__ import annotations
 
 import time
 
-import numpy as np
-
 from ..protocol.v1 import Flag
-from ..shm.ring import Overrun, Ring
+from ..shm.ring import Overrun, Record, Ring
 from .compose import ComposedPose, compose, compose_upper
 
 UPPER_SILENT_S = 0.1       # a sample waiting this long for its upper result → publish it without
@@ -23,7 +21,7 @@ class TrackerInput:
     def __init__(self, tracker: Ring) -> None:
         self.tracker = tracker
         self.after = tracker.write_seq
-        self._last: np.ndarray | None = None
+        self._last: Record | None = None
 
     def next(self, timeout_s: float) -> tuple[int, ComposedPose] | None:
         """(items missed, pose) or None on timeout."""
@@ -49,7 +47,7 @@ class UpperInput:
         self._last_upper = time.monotonic()
         self._down = False                        # publishing samples without the upper body
         self.degraded_frames = 0
-        self._last: tuple | None = None
+        self._last: tuple[Record | None, Record] | None = None
 
     def _from_upper(self, res) -> tuple[int, ComposedPose] | None:
         self.after = res.seq

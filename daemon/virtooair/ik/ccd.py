@@ -198,7 +198,7 @@ def _max_reach(sc: ch.ScalarChain, local: list[s.Quat]) -> tuple[float, dict[int
     longest reach over its allowed flexion (hinges keep their swing during CCD) — and
     the hinges' geometry (reused by the first sweep)."""
     reach = 0.0
-    skip = set()
+    skip: set[int] = set()
     geoms = {}
     for i, ax in sc.hinge.items():
         if i == 0:

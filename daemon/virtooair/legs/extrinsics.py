@@ -38,7 +38,7 @@ def _weights(vis: np.ndarray) -> np.ndarray:
     return v[..., UPPER_LANDMARKS] ** 2
 
 
-def _moments(landmarks: np.ndarray, joints: np.ndarray, vis: np.ndarray):
+def _moments(landmarks: ArrayLike, joints: ArrayLike, vis: ArrayLike):
     """Per frame: weight sum, weighted centroids (camera, world), centred cross-covariance
     (3x3, camera x world) and the camera points' weighted variance."""
     a = np.asarray(landmarks, float)[..., UPPER_LANDMARKS, :]

@@ -40,6 +40,12 @@ class LegsEstimate:
         return self.state is LegsState.OK
 
 
+def _float_box(box: bg.Box, scale: float = 1.0) -> tuple[float, float, float, float]:
+    """A blob box in the camera image's pixels (``scale``: the mask image's downsampling)."""
+    x0, y0, x1, y1 = box
+    return float(x0) * scale, float(y0) * scale, float(x1) * scale, float(y1) * scale
+
+
 class CameraLegs:
     def __init__(self, model_dir: Path | None = None, threads: int = 1, background: str = "adaptive",
                  background_file: Path | None = None, min_visibility: float = 0.5) -> None:
@@ -72,7 +78,7 @@ class CameraLegs:
             if self._tracked:
                 return None
             m = self.empty.mask(frame)
-            return None if m.box is None else tuple(float(v) for v in m.box)
+            return None if m.box is None else _float_box(m.box)
         if self.adaptive is None or (self._tracked and self._n % self.BG_EVERY_TRACKED):
             return None
         h, w = frame.shape[:2]
@@ -80,7 +86,7 @@ class CameraLegs:
         m = self.adaptive.mask(small, person_tracked=self._tracked)
         if m.box is None or self._tracked:
             return None
-        return tuple(float(v) * self.BG_SCALE for v in m.box)
+        return _float_box(m.box, self.BG_SCALE)
 
     def __call__(self, frame: np.ndarray, body: tuple[np.ndarray, np.ndarray] | None = None) -> LegsEstimate:
         """Legs of one frame.  ``body`` = (global joint positions (24, 3), pelvis global
@@ -118,5 +124,5 @@ class CameraLegs:
                 hip = self.extrinsics.mid_hip_world(world, gpos, vis)
         sol = solver.solve(world, vis, pelvis_camera=pelvis_camera)
         timings["solver"] = (time.perf_counter() - t2) * 1e3
-        return LegsEstimate(LegsState.OK, sol.local, sol.confidence, tr.people, tuple(tr.pose.roi.bounds()), timings,
+        return LegsEstimate(LegsState.OK, sol.local, sol.confidence, tr.people, tr.pose.roi.bounds(), timings,
                             hip_world=None if hip is None else hip[0], hip_confidence=0.0 if hip is None else hip[1])

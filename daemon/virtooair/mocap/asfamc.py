@@ -10,6 +10,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -58,7 +59,7 @@ def read_asf(path: Path) -> AsfSkeleton:
     root_order: tuple[str, ...] = ("tx", "ty", "tz", "rx", "ry", "rz")
     root_axis = np.array([0.0, 0.0, 0.0, 1.0])
     length_unit = 1.0
-    cur: dict[str, object] = {}
+    cur: dict[str, Any] = {}  # the bone being read: name, direction, length, axis, dof
     try:
         for raw in text.splitlines():
             line = raw.split("#", 1)[0].strip()
@@ -83,7 +84,7 @@ def read_asf(path: Path) -> AsfSkeleton:
                 elif key == "end":
                     name = str(cur["name"])
                     bones[name] = AsfBone(name, np.asarray(cur["direction"], float), float(cur["length"]),
-                                          np.asarray(cur["axis"]), tuple(cur["dof"]))  # type: ignore[arg-type]
+                                          np.asarray(cur["axis"]), tuple(cur["dof"]))
                 elif key == "name":
                     cur["name"] = tok[1]
                 elif key == "direction":
@@ -152,8 +153,8 @@ def read_amc(path: Path, skel: AsfSkeleton) -> dict[str, np.ndarray]:
                                  f"(bone {b!r}{' missing' if v is None else f' has {len(v)} values, expected {n}'})"
                                  " — truncated file?")
             out[b][i] = v
-    for b, v in out.items():
-        check_finite(path, v, f"values for {b!r}")
+    for b, vals in out.items():
+        check_finite(path, vals, f"values for {b!r}")
     return out
 
 

@@ -112,7 +112,7 @@ def _leg_length(pos: np.ndarray, idx: list[int]) -> float:
     total = 0.0
     for side in ("left", "right"):
         h, k, a = (idx[J[f"{side}_{n}"]] for n in ("hip", "knee", "ankle"))
-        total += np.linalg.norm(pos[k] - pos[h]) + np.linalg.norm(pos[a] - pos[k])
+        total += float(np.linalg.norm(pos[k] - pos[h]) + np.linalg.norm(pos[a] - pos[k]))
     return total / 2.0
 
 

@@ -30,7 +30,7 @@ def endpoint(host: str, port: int) -> str:
 
 def check_bindable(host: str, port: int) -> None:
     """Fail early, before any stage starts, if the endpoint is taken."""
-    ctx = zmq.Context.instance()
+    ctx: zmq.Context = zmq.Context.instance()
     s = ctx.socket(zmq.PUB)
     s.setsockopt(zmq.LINGER, 0)
     try:

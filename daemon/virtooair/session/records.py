@@ -21,7 +21,9 @@ CODECS = ("jpeg", "png")
 
 
 def _field(name: str) -> tuple[np.dtype, tuple[int, ...]]:
-    sub = layouts.TRACKER_SAMPLE.fields[name][0]
+    fields = layouts.TRACKER_SAMPLE.fields
+    assert fields is not None  # a structured dtype always has fields; numpy's stubs say Optional
+    sub = fields[name][0]
     return (sub.base, sub.shape) if sub.shape else (sub, ())
 
 

@@ -40,7 +40,7 @@ def wait(addr: int, expected: int, timeout_s: float | None) -> bool:
     Returns False on timeout, True when woken or when the value already differs.
     Spurious wake-ups are possible: callers re-check their condition.
     """
-    if not AVAILABLE:
+    if not AVAILABLE or _NR is None:  # AVAILABLE implies a syscall number; the check tells mypy
         time.sleep(min(timeout_s if timeout_s is not None else 0.001, 0.001))
         return True
     ts_ptr = None
@@ -61,6 +61,6 @@ def wait(addr: int, expected: int, timeout_s: float | None) -> bool:
 
 def wake(addr: int) -> None:
     """Wake every process waiting on the word at ``addr``."""
-    if AVAILABLE:
+    if AVAILABLE and _NR is not None:
         _syscall(ctypes.c_long(_NR), ctypes.c_void_p(addr), ctypes.c_int(FUTEX_WAKE),
                  ctypes.c_int(_INT_MAX), None, None, ctypes.c_int(0))

@@ -25,7 +25,7 @@ import time
 import zlib
 from dataclasses import dataclass
 from multiprocessing import resource_tracker, shared_memory
-from typing import Any, Final
+from typing import Any, Final, TypeAlias
 
 import numpy as np
 
@@ -41,6 +41,7 @@ _HDR = np.dtype([
     ("pad", "u1", (16,)),
 ])
 assert _HDR.itemsize == HEADER_BYTES
+assert _HDR.fields is not None  # a structured dtype always has fields; numpy's stubs say Optional
 _WAKE_OFFSET: Final[int] = _HDR.fields["wake"][1]
 
 
@@ -71,11 +72,11 @@ def open_segment(name: str, create: bool, size: int = 0) -> shared_memory.Shared
         return shared_memory.SharedMemory(name=name, create=create, size=size, track=False)
     with _NO_TRACK:
         orig = resource_tracker.register
-        resource_tracker.register = lambda *a, **k: None  # type: ignore[assignment]
+        resource_tracker.register = lambda *a, **k: None
         try:
             return shared_memory.SharedMemory(name=name, create=create, size=size)
         finally:
-            resource_tracker.register = orig  # type: ignore[assignment]
+            resource_tracker.register = orig
 
 
 _NO_TRACK = threading.Lock()
@@ -89,10 +90,14 @@ def unlink_segment(name: str) -> None:
         pass
 
 
+Record: TypeAlias = np.void | np.ndarray
+"""One ring item as a reader gets it: a copy (np.void) or a 0-d view into the slot."""
+
+
 @dataclass
 class ReadResult:
     seq: int
-    record: np.void | np.ndarray
+    record: Record
     missed: int  # items skipped since the requested one because the writer lapped us
 
 
@@ -111,7 +116,9 @@ class Ring:
                                  strides=(stride,))
         self._records = np.ndarray((self.slots,), dtype=self.dtype, buffer=shm.buf,
                                    offset=HEADER_BYTES + SLOT_HEADER_BYTES, strides=(stride,))
-        self._wake_addr = np.frombuffer(shm.buf, dtype=np.uint8).ctypes.data + _WAKE_OFFSET
+        buf = shm.buf
+        assert buf is not None  # an open segment is always mapped
+        self._wake_addr = np.frombuffer(buf, dtype=np.uint8).ctypes.data + _WAKE_OFFSET
         self._seq = int(self._hdr["write_seq"])  # writer: last item written
         self.overruns = 0  # reader: items this handle missed
         self._claimed = 0
@@ -215,7 +222,7 @@ class Ring:
         return self.commit()
 
     # ---- reader ---------------------------------------------------------------------
-    def _try(self, s: int, copy: bool) -> np.void | np.ndarray | None:
+    def _try(self, s: int, copy: bool) -> Record | None:
         """Record of item s, None if not written yet; raises Overrun if lapped/torn."""
         i = s % self.slots
         want = 2 * s
@@ -229,7 +236,7 @@ class Ring:
             raise Overrun(s)
         return rec
 
-    def read(self, s: int, copy: bool = True) -> np.void | np.ndarray | None:
+    def read(self, s: int, copy: bool = True) -> Record | None:
         if s < 1:
             return None
         return self._try(s, copy)

@@ -106,7 +106,7 @@ class V4L2Camera(CameraSource):
     def _apply_settings(self) -> None:
         s = self.settings
         if s.fourcc:
-            self._set(cv2.CAP_PROP_FOURCC, cv2.VideoWriter_fourcc(*s.fourcc), f"fourcc {s.fourcc}")
+            self._set(cv2.CAP_PROP_FOURCC, cv2.VideoWriter.fourcc(*s.fourcc), f"fourcc {s.fourcc}")
         self._set(cv2.CAP_PROP_FRAME_WIDTH, s.width, "width")
         self._set(cv2.CAP_PROP_FRAME_HEIGHT, s.height, "height")
         self._set(cv2.CAP_PROP_FPS, s.fps, "fps")

@@ -117,9 +117,9 @@ class OpenVRSource(TrackerSource):
         self.slot_role = np.zeros(layouts.MAX_DEVICES, np.uint8)
         self.serials: dict[int, str] = {}
         self.classes: dict[int, int] = {}
-        self._poses = None
-        self._np = None
-        self._event = None
+        self._poses: Any = None              # ctypes array of openvr.TrackedDevicePose_t (set on connect)
+        self._np: np.ndarray | None = None   # structured view of _poses
+        self._event: Any = None              # openvr.VREvent_t, reused by every poll
         self._rescan = True
 
     @classmethod
@@ -149,6 +149,12 @@ class OpenVRSource(TrackerSource):
                 self._once("import", logging.ERROR, "%s (pip install openvr)", self.error)
                 return None
             self._vr = openvr
+        return self._vr
+
+    @property
+    def _loaded(self) -> ModuleType:
+        """The openvr module, for the methods that run only while connected (after ``_module``)."""
+        assert self._vr is not None
         return self._vr
 
     def open(self) -> None:
@@ -213,7 +219,7 @@ class OpenVRSource(TrackerSource):
     # ---- device map -----------------------------------------------------------------
     def scan(self) -> None:
         """Assign device indices to slots (after connecting and on device events)."""
-        vr, s = self._vr, self.system
+        vr, s = self._loaded, self.system
         self.slot_index[:] = -1
         self.slot_role[:] = 0
         self.classes.clear()
@@ -241,15 +247,15 @@ class OpenVRSource(TrackerSource):
                     hands.append(i)
             elif cls == vr.TrackedDeviceClass_GenericTracker:
                 serial = self.serials.get(i, "")
-                role = self.roles.get(serial)
-                if role is None:
+                tracker_role = self.roles.get(serial)
+                if tracker_role is None:
                     self._once("tracker:" + serial, logging.INFO,
                                "Vive tracker %s has no role; add \"%s=hip\" (or another role) to "
                                "source.openvr.trackers to use it", serial or f"#{i}", serial)
                 elif free_trackers:
                     slot = free_trackers.pop(0)
                     self.slot_index[slot] = i
-                    self.slot_role[slot] = role
+                    self.slot_role[slot] = tracker_role
         for i in hands:                      # controllers without a hand role yet
             for slot in (layouts.LEFT, layouts.RIGHT):
                 if self.slot_index[slot] < 0:
@@ -261,7 +267,7 @@ class OpenVRSource(TrackerSource):
 
     def _poll_events(self, now_ns: int) -> bool:
         """Handle queued events; False when SteamVR is quitting (we disconnected)."""
-        vr, s, ev = self._vr, self.system, self._event
+        vr, s, ev = self._loaded, self.system, self._event
         while s.pollNextEvent(ev):
             t = int(ev.eventType)
             if t == vr.VREvent_Quit:
@@ -279,7 +285,7 @@ class OpenVRSource(TrackerSource):
 
     # ---- sampling -------------------------------------------------------------------
     def _buttons(self, dev: int) -> int:
-        vr = self._vr
+        vr = self._loaded
         ok, st = self.system.getControllerState(dev)
         if not ok:
             return 0
@@ -322,7 +328,7 @@ class OpenVRSource(TrackerSource):
                 self._connect(now_ns)
             if self.system is None:
                 return self._empty(rec, now_ns)
-        vr = self._vr
+        vr = self._loaded
         try:
             if not self._poll_events(now_ns):
                 return self._empty(rec, now_ns)
@@ -340,7 +346,6 @@ class OpenVRSource(TrackerSource):
 
     def fill(self, rec: np.ndarray, t_sample: int, buttons: list[int]) -> None:
         """The sample from the pose array just read (vectorised over the mapped slots)."""
-        vr = self._vr
         self._seq += 1
         rec["t_sample"] = t_sample
         rec["source_seq"] = self._seq
@@ -352,7 +357,9 @@ class OpenVRSource(TrackerSource):
         rec["dev_rot"][:] = (0.0, 0.0, 0.0, 1.0)
         flags = 0
         if slots.size:
-            p = self._np[self.slot_index[slots]]
+            vr, poses = self._loaded, self._np
+            assert poses is not None  # slots are mapped only after connecting, which sets _np
+            p = poses[self.slot_index[slots]]
             m = p["m"].astype(np.float64)
             ok = ((p["valid"] != 0) & (p["connected"] != 0) & (p["result"] == vr.TrackingResult_Running_OK)
                   & np.all(np.isfinite(m), axis=(1, 2)))

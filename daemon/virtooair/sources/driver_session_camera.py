@@ -15,6 +15,7 @@ are done with the previous frame, and the tracker replay waits for them in turn
 from __future__ import annotations
 
 import time
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -24,6 +25,9 @@ from ..shm import layouts
 from ..shm.ring import Ring, RingError, segment_name
 from .camera_base import CameraFrame, CameraSource, CameraState
 from .driver_replay import resolve
+
+if TYPE_CHECKING:
+    from ..shm.telemetry import Telemetry
 
 WAIT_S = 0.02
 
@@ -39,6 +43,7 @@ class SessionCamera(CameraSource):
         self.consumers_done = consumers_done  # () -> frames the camera-ring readers are done with
         self._tracker: Ring | None = None
         self._reader: SessionReader | None = None
+        self._tel: Telemetry | None = None  # attached when a lossless replay waits for consumers
         self._k = 0          # next frame of this lap
         self._emitted = 0    # frames emitted in total (all laps)
         self._last_pos = -1
@@ -135,7 +140,7 @@ class SessionCamera(CameraSource):
         if self._reader is not None:
             self._reader.close()
             self._reader = None
-        tel = self.__dict__.pop("_tel", None)
+        tel, self._tel = self._tel, None
         if tel is not None:
             self.consumers_done = None
             tel.close()

@@ -60,7 +60,7 @@ class SyntheticSource(TrackerSource):
         self.arm_span, self.head_height = default_calibration()
         self.period_s = 1.0 / rate_hz
         self._n = 0
-        self._chunk = self._prepare(0)
+        self._chunk: np.ndarray | None = self._prepare(0)  # None: the next read computes the next chunk
 
     @classmethod
     def from_config(cls, cfg) -> SyntheticSource:

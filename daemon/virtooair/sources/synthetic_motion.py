@@ -8,7 +8,7 @@ parent frame (SMPL rest: T-pose facing +z, left = +x, y up).
 """
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -27,6 +27,10 @@ def _bump(t: np.ndarray, centre: float, width: float) -> np.ndarray:
 @dataclass(frozen=True)
 class SyntheticMotion:
     seed: int = 0
+    # drawn from the seed in __post_init__: per-channel phases and amplitudes, activity centres (s)
+    _phase: np.ndarray = field(init=False, repr=False, compare=False)
+    _amp: np.ndarray = field(init=False, repr=False, compare=False)
+    _centres: np.ndarray = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
         rng = np.random.default_rng(self.seed)

@@ -37,7 +37,7 @@ _PRIVATE = ("secret", "key", "allow_ips", "password", "token", "auth_file")
 def redacted(d: dict) -> dict:
     """The config as stored in a session: key files, secrets and client addresses are
     replaced by "<redacted>" so a session can be shared."""
-    out = {}
+    out: dict = {}
     for k, v in d.items():
         if isinstance(v, dict):
             out[k] = redacted(v)
@@ -69,12 +69,12 @@ class RecorderStage(Stage):
         tracker = self.ring("tracker")
         camera = self.ring("camera") if "camera" in self.spec.reads else None
         try:
-            w: SessionWriter | None = SessionWriter(self._path(), session_metadata(self.cfg), fsync=rc.fsync,
-                                                    overwrite=rc.overwrite)
-            w.write_config(redacted(config_mod.to_dict(self.cfg)))
+            writer = SessionWriter(self._path(), session_metadata(self.cfg), fsync=rc.fsync, overwrite=rc.overwrite)
+            writer.write_config(redacted(config_mod.to_dict(self.cfg)))
         except RecordingError as e:
             raise StageConfigError(str(e)) from None
-        self.log.info("recording to %s", w.path)
+        self.log.info("recording to %s", writer.path)
+        w: SessionWriter | None = writer  # None once a write failed: recording stops, the stage runs on
         after_t, after_c = tracker.write_seq, camera.write_seq if camera else 0
         calib: tuple[float, float] | None = None
         t_first: int | None = None

@@ -15,6 +15,7 @@ import time
 import numpy as np
 
 from ..shm import layouts
+from ..shm.ring import Record
 from ..sources.driver_synthetic import SyntheticSource
 from ..upper_body.onnx_model import IKModel, IKModelError
 from ..upper_body.paths import model_path
@@ -60,7 +61,7 @@ class UpperBodyStage(Stage):
         last_log = 0
         prewarm = PrewarmTimer(self.cfg.upper_body.prewarm_lead_ms * 1e-3)
         scratch = np.zeros((), layouts.POSE)
-        last: np.ndarray | None = None
+        last: Record | None = None
         while not self.stopping:
             res = tracker.next(after, timeout_s=prewarm.timeout(0.1), copy=True)
             self.stats.heartbeat()

@@ -151,7 +151,8 @@ def build(data_dir: Path, subjects: set[int] | None = None, fps: float = DEFAULT
           limit: int | None = None) -> IKData:
     """Parse + retarget + augment every motion under ``data_dir`` (no cache)."""
     report = LoadReport()
-    subj, mot, roots, locs, ids, info = [], [], [], [], [], []
+    subj, mot, roots, locs, info = [], [], [], [], []
+    ids: list[str] = []
     for m in load_all(Path(data_dir), subjects, fps, report=report, limit=limit):
         # Seed from the motion id so one motion's augmentation does not depend on the others.
         rng = np.random.default_rng([seed, m.ref.subject, m.ref.trial])

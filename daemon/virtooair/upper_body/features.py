@@ -92,7 +92,7 @@ def build_inputs(hmd_pos: ArrayLike, hmd_rot: ArrayLike, left_pos: ArrayLike, ri
     q = quat.normalize(hmd_rot)
     span = np.asarray(arm_span, dtype=np.float64)
     if np.any(~np.isfinite(span)) or np.any(span <= 0):
-        raise ValueError(f"arm span must be positive and finite, got {arm_span}")
+        raise ValueError(f"arm span must be positive and finite, got {arm_span!s}")
     vl = (np.asarray(left_pos, dtype=np.float64) - hmd_pos) / span[..., None] if span.ndim else \
         (np.asarray(left_pos, dtype=np.float64) - hmd_pos) / float(span)
     vr = (np.asarray(right_pos, dtype=np.float64) - hmd_pos) / span[..., None] if span.ndim else \
@@ -128,7 +128,7 @@ def targets_from_pose(local_rot: ArrayLike, global_rot: ArrayLike, heading_q: Ar
     ``heading_q`` given → spine3's global rotation is expressed in the heading frame.
     """
     local_rot = np.asarray(local_rot, dtype=np.float64)
-    s3 = np.asarray(global_rot, dtype=np.float64)[..., smpl.J["spine3"], :]
+    s3: np.ndarray = np.asarray(global_rot, dtype=np.float64)[..., smpl.J["spine3"], :]
     if heading_q is not None:
         s3 = quat.mul(quat.conj(heading_q), s3)
     rest = local_rot[..., list(TARGET_INDICES[1:]), :]

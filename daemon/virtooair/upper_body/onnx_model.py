@@ -63,7 +63,7 @@ class IKModel:
         frame = json.loads(frame) if frame.startswith('"') else frame
         if frame not in INPUT_FRAMES:
             raise IKModelError(f"IK model {self.path}: unknown input_frame {frame!r}")
-        self.input_frame: InputFrame = frame  # type: ignore[assignment]
+        self.input_frame: InputFrame = frame
         joints = meta.get("joints", ",".join(TARGET_JOINTS)).split(",")
         if tuple(joints) != TARGET_JOINTS:
             raise IKModelError(f"IK model {self.path}: outputs joints {joints}, expected {TARGET_JOINTS}")

@@ -30,6 +30,7 @@ from ..core.hold import HELD_FLAGS, held_confidence, hold_record
 from ..protocol.v1 import Flag
 from ..protocol.v1 import JointSource as S
 from ..shm import layouts
+from ..shm.ring import Record
 from . import assemble, features
 from .onnx_model import IKModel
 
@@ -145,13 +146,13 @@ class UpperBodySolver:
         self._last_t = 0
         self._last_hand = {s: None for s in SIDES}
 
-    def hold_into(self, sample: np.ndarray, out: np.ndarray) -> None:
+    def hold_into(self, sample: Record, out: np.ndarray) -> None:
         """Write the held pose for ``sample`` (when solving it failed)."""
         out["t_sample"] = int(sample["t_sample"])
         self._hold(out, int(sample["t_sample"]), int(sample["flags"]) & ~int(Flag.GROUND_TRUTH))
 
     # ---- the step -------------------------------------------------------------------
-    def solve(self, sample: np.ndarray, out: np.ndarray) -> SolveInfo:
+    def solve(self, sample: Record, out: np.ndarray) -> SolveInfo:
         """Fill ``out`` (a 0-d POSE record) from ``sample`` (a TRACKER_SAMPLE record)."""
         info = SolveInfo()
         t = int(sample["t_sample"])

@@ -26,7 +26,7 @@ def _flexion_for_distance(o_e: np.ndarray, o_w: np.ndarray, axis: np.ndarray, di
     """Flexion φ with |o_e + R(axis, φ)·o_w| = dist, in [0, max]; None if impossible."""
     a_e, a_w = o_e @ axis, o_w @ axis
     pe, pw = o_e - a_e * axis, o_w - a_w * axis
-    r = np.linalg.norm(pe) * np.linalg.norm(pw)
+    r = float(np.linalg.norm(pe) * np.linalg.norm(pw))
     # |o_e + R o_w|² = |o_e|² + |o_w|² + 2(a_e a_w + r cos(φ + φ0))
     c = (dist * dist - o_e @ o_e - o_w @ o_w - 2 * a_e * a_w) / (2 * max(r, 1e-12))
     if c > 1.0 + 1e-9 or c < -1.0 - 1e-9:

@@ -123,7 +123,7 @@ class AdaptiveBackground:
 
     def __init__(self, kind: str = "mog2", history: int = 300, var_threshold: float = 16.0) -> None:
         if kind == "cnt" and hasattr(cv2, "bgsegm"):
-            self.model = cv2.bgsegm.createBackgroundSubtractorCNT()
+            self.model: cv2.BackgroundSubtractor = cv2.bgsegm.createBackgroundSubtractorCNT()
         elif kind in ("mog2", "cnt"):
             self.model = cv2.createBackgroundSubtractorMOG2(history=history, varThreshold=var_threshold,
                                                             detectShadows=True)

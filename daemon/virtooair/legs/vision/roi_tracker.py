@@ -82,7 +82,7 @@ class RoiTracker:
         ref = self._last_box if self._last_box is not None else prior_box
         if ref is None or len(dets) == 1:
             return dets[0]
-        scores = [iou(tuple(self.model.roi_from_detection(d).bounds()), ref) + 1e-3 * d.score for d in dets]
+        scores = [iou(self.model.roi_from_detection(d).bounds(), ref) + 1e-3 * d.score for d in dets]
         return dets[int(np.argmax(scores))]
 
     def step(self, frame: np.ndarray, prior_box: tuple[float, float, float, float] | None = None) -> TrackResult:
