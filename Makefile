@@ -8,7 +8,7 @@ STAMP := $(VENV)/.installed
 CMU ?= ../shared/data/cmu
 ARGS ?=
 
-.PHONY: help run test test-py test-unity bench train eval replay demo-session soak fuzz clean deps-apt
+.PHONY: help run test lint test-py test-unity bench train eval replay demo-session soak fuzz clean deps-apt
 
 help: ## list targets
 	@grep -E '^[a-z-]+:.*## ' $(MAKEFILE_LIST) | awk -F':.*## ' '{printf "  make %-12s %s\n", $$1, $$2}'
@@ -31,11 +31,20 @@ deps-apt: # install Debian packages named in APT when missing (needs root)
 run: $(STAMP) ## run the daemon on the embedded default (no VR hardware needed); ARGS=... for flags
 	$(VENV)/bin/virtooair run $(ARGS)
 
-test: test-py test-unity ## run all tests
+test: lint test-py test-unity ## lint, then run all tests
 
+# Both run even when the first finds something, so one pass shows every finding.
+lint: $(STAMP) ## ruff (lint + import order) and mypy on daemon/virtooair (rules in daemon/pyproject.toml)
+	@cd daemon && rc=0; \
+	echo "ruff check virtooair"; $(abspath $(VENV))/bin/ruff check virtooair || rc=1; \
+	echo "mypy (files from pyproject.toml)"; $(abspath $(VENV))/bin/mypy || rc=1; \
+	exit $$rc
+
+# pytest exits 5 when it collected nothing (tests/ missing, a bad -k): a failure, said so.
 test-py: $(STAMP)
 	@$(MAKE) --no-print-directory deps-apt APT="prometheus" || echo "prometheus not installed: tests/integration/test_prometheus.py skips"
-	$(PY) -m pytest -q tests
+	@echo "$(PY) -m pytest -q tests"; $(PY) -m pytest -q tests; rc=$$?; \
+	if [ $$rc -eq 5 ]; then echo "FAILED: pytest collected no tests" >&2; fi; exit $$rc
 
 test-unity: $(STAMP) ## C# client tests (mono + NUnit 2.6.4)
 	@$(MAKE) --no-print-directory deps-apt APT="mono-devel nunit-console libnunit-cil-dev"
