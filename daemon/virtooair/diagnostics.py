@@ -59,10 +59,11 @@ def check_openvr(cfg: Any, vr: ModuleType | None = None) -> list[Finding]:
     need = registry.of(cfg).runtime == "openvr"
     if vr is None:
         try:
-            import openvr as vr
+            import openvr
         except Exception as e:       # package missing or its native library fails to load
             return [Finding("OpenVR", FAIL if need else WARN, f"the openvr package cannot be imported: {e}",
                             "pip install openvr (it is a run-time dependency)", need)]
+        vr = openvr
     try:
         with captured_stderr() as said:
             system = vr.init(vr.VRApplication_Background)
@@ -138,7 +139,8 @@ def check_hid(cfg: Any, enum=None) -> list[Finding]:
 
 
 # ---- cameras ------------------------------------------------------------------------
-def v4l2_devices(dev_dir: Path = Path("/dev"), sys_dir: Path = Path("/sys/class/video4linux")) -> list[tuple[str, str, bool]]:
+def v4l2_devices(dev_dir: Path = Path("/dev"),
+                 sys_dir: Path = Path("/sys/class/video4linux")) -> list[tuple[str, str, bool]]:
     """(device path, name, accessible) for every /dev/video*."""
     out = []
     for p in sorted(dev_dir.glob("video*"), key=lambda x: (len(x.name), x.name)):
@@ -150,7 +152,8 @@ def v4l2_devices(dev_dir: Path = Path("/dev"), sys_dir: Path = Path("/sys/class/
     return out
 
 
-def check_cameras(cfg: Any, dev_dir: Path = Path("/dev"), sys_dir: Path = Path("/sys/class/video4linux")) -> list[Finding]:
+def check_cameras(cfg: Any, dev_dir: Path = Path("/dev"),
+                  sys_dir: Path = Path("/sys/class/video4linux")) -> list[Finding]:
     cam = getattr(cfg, "camera", None)
     need = bool(cam is not None and getattr(cam, "enabled", False) and getattr(cam, "source", "v4l2") == "v4l2")
     devs = v4l2_devices(dev_dir, sys_dir)
@@ -207,7 +210,8 @@ def check_models(cfg: Any) -> list[Finding]:
     cam = getattr(cfg, "camera", None)
     legs = getattr(cfg, "legs", None)
     need_cam = bool(cam is not None and getattr(cam, "enabled", False))
-    cdir = Path(legs.model_dir) if legs is not None and getattr(legs, "model_dir", "") else models_dir()
+    model_dir = getattr(legs, "model_dir", "") if legs is not None else ""
+    cdir = Path(model_dir) if model_dir else models_dir()
     for name in ("pose_detection.onnx", "pose_landmark_full.onnx"):
         out.append(check_model("Models", cdir / name, need_cam, f"camera pose model ({name})"))
     return out

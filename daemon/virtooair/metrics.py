@@ -56,7 +56,8 @@ _COUNTER_META = {
     "published": ("virtooair_frames_published_total", "Pose frames handed to ZeroMQ"),
     "dropped": ("virtooair_frames_dropped_total", "Frames a stage let go: ZeroMQ send high-water mark "
                 "(fusion), camera frames skipped to stay current (legs)"),
-    "frames_bad": ("virtooair_camera_frames_bad_total", "Camera frames that were black, overexposed, frozen or invalid"),
+    "frames_bad": ("virtooair_camera_frames_bad_total",
+                   "Camera frames that were black, overexposed, frozen or invalid"),
     "person_missing": ("virtooair_camera_person_missing_total", "Usable camera frames without a person found"),
     "held": ("virtooair_frames_held_total", "Frames re-published from the last pose while input stopped (STALE_INPUT)"),
 }
@@ -85,30 +86,30 @@ class DaemonCollector(Collector):
     def collect(self) -> Iterator:
         rows = [(bytes(r["name"]).decode(), r) for r in self.tel.rows if bytes(r["name"])]
         for h, (name, doc) in _HIST_META.items():
-            fam = HistogramMetricFamily(name, doc, labels=["stage"])
+            hfam = HistogramMetricFamily(name, doc, labels=["stage"])
             hi = HISTOGRAMS.index(h)
             for stage, r in rows:
                 count = int(r["hist_count"][hi])
                 if count == 0:
                     continue
                 cum, buckets = 0, []
-                for edge, n in zip(list(BUCKETS) + [float("inf")], r["hist_buckets"][hi]):
+                for edge, n in zip(list(BUCKETS) + [float("inf")], r["hist_buckets"][hi], strict=True):
                     cum += int(n)
                     buckets.append(("+Inf" if edge == float("inf") else repr(edge), cum))
-                fam.add_metric([stage], buckets, float(r["hist_sum"][hi]))
-            yield fam
+                hfam.add_metric([stage], buckets, float(r["hist_sum"][hi]))
+            yield hfam
         for c, (name, doc) in _COUNTER_META.items():
-            fam = CounterMetricFamily(name.removesuffix("_total"), doc, labels=["stage"])
+            cfam = CounterMetricFamily(name.removesuffix("_total"), doc, labels=["stage"])
             ci = COUNTERS.index(c)
             for stage, r in rows:
-                fam.add_metric([stage], float(r["counters"][ci]))
-            yield fam
+                cfam.add_metric([stage], float(r["counters"][ci]))
+            yield cfam
         restarts = self.restarts()
-        fam = CounterMetricFamily("virtooair_stage_restarts", "Times the supervisor restarted a stage",
-                                  labels=["stage"])
+        rfam = CounterMetricFamily("virtooair_stage_restarts", "Times the supervisor restarted a stage",
+                                   labels=["stage"])
         for stage, _ in rows:
-            fam.add_metric([stage], float(restarts.get(stage, 0)))
-        yield fam
+            rfam.add_metric([stage], float(restarts.get(stage, 0)))
+        yield rfam
         up = GaugeMetricFamily("virtooair_stage_up", "1 while the stage process is running", labels=["stage"])
         st = GaugeMetricFamily("virtooair_stage_state", "Stage state (1 for the current one)",
                                labels=["stage", "state"])

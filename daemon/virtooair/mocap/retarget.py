@@ -112,7 +112,7 @@ def _leg_length(pos: np.ndarray, idx: list[int]) -> float:
     total = 0.0
     for side in ("left", "right"):
         h, k, a = (idx[J[f"{side}_{n}"]] for n in ("hip", "knee", "ankle"))
-        total += np.linalg.norm(pos[k] - pos[h]) + np.linalg.norm(pos[a] - pos[k])
+        total += float(np.linalg.norm(pos[k] - pos[h]) + np.linalg.norm(pos[a] - pos[k]))
     return total / 2.0
 
 
@@ -133,10 +133,10 @@ def retarget(motion: SourceMotion, profile: Profile) -> Retargeted:
         p = smpl.PARENTS[j]
         s = si[j]
         if j in _MULTI and s >= 0:
-            c, l, r = _MULTI[j]
+            c, left, right = _MULTI[j]
             cs = tgt.get(j, c)
-            out[:, j] = align_two(rest[cs] - rest[j], rest[l] - rest[r],
-                                  P[:, si[cs]] - P[:, s], P[:, si[l]] - P[:, si[r]])
+            out[:, j] = align_two(rest[cs] - rest[j], rest[left] - rest[right],
+                                  P[:, si[cs]] - P[:, s], P[:, si[left]] - P[:, si[right]])
             continue
         if s < 0:
             out[:, j] = out[:, p] if p >= 0 else quat.identity((T,))

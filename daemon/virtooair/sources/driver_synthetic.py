@@ -60,10 +60,10 @@ class SyntheticSource(TrackerSource):
         self.arm_span, self.head_height = default_calibration()
         self.period_s = 1.0 / rate_hz
         self._n = 0
-        self._chunk = self._prepare(0)
+        self._chunk: np.ndarray | None = self._prepare(0)  # None: the next read computes the next chunk
 
     @classmethod
-    def from_config(cls, cfg) -> "SyntheticSource":
+    def from_config(cls, cfg) -> SyntheticSource:
         return cls(seed=cfg.source.synthetic.seed, rate_hz=cfg.source.rate_hz,
                    ground_truth=cfg.source.synthetic.ground_truth)
 

@@ -10,8 +10,8 @@ from pathlib import Path
 
 import numpy as np
 
-from . import dataset, export, train
 from ..upper_body.features import default_arm_span
+from . import dataset, export, train
 
 log = logging.getLogger(__name__)
 ORT_TOLERANCE = 1e-5
@@ -37,7 +37,7 @@ def split_parts(data: dataset.IKData) -> tuple[dataset.IKData, dataset.IKData, s
 def fit_arrays(fit: dataset.IKData, v: train.Variant, mirror: bool) -> tuple[np.ndarray, np.ndarray]:
     """Training arrays; the mirror half built on its own so windows never span the join."""
     parts = [fit, fit.mirrored()] if mirror else [fit]
-    xs, ys = zip(*(p.arrays(v.frame, window=v.window, step=v.window_step) for p in parts))
+    xs, ys = zip(*(p.arrays(v.frame, window=v.window, step=v.window_step) for p in parts), strict=True)
     return np.concatenate(xs), np.concatenate(ys)
 
 
