@@ -47,8 +47,12 @@ def start(tmp_path: Path, *extra: str, instance: str | None = None, zmq_port: in
     zport, mport = zmq_port or free_port(), metrics_port or free_port()
     instance = instance or "t-" + uuid.uuid4().hex[:8]
     log_path = tmp_path / f"daemon-{instance}-{time.monotonic_ns()}.log"
+    # A deep publisher queue: the tests check for seq gaps at subscribers that keep up, and
+    # with the default 8 frames a loaded machine that leaves the test process unscheduled for
+    # ~90 ms drops frames by design (a property of the machine, not the pipeline).
+    hwm = [] if any("publish.send_hwm" in a for a in extra) else ["--set", "publish.send_hwm=1000"]
     args = [sys.executable, "-m", "virtooair", "run", "--instance", instance, "--zmq-port", str(zport),
-            "--metrics-port", str(mport), *extra]
+            "--metrics-port", str(mport), *hwm, *extra]
     with open(log_path, "wb") as log:
         proc = subprocess.Popen(args, stdout=log, stderr=subprocess.STDOUT, env={**os.environ, "PYTHONUNBUFFERED": "1"})
     return Daemon(proc, zport, mport, instance, log_path, args)

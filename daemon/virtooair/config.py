@@ -6,9 +6,9 @@ is strict: an unknown key, a wrong type or a value out of range raises ``ConfigE
 naming the key, which the CLI turns into exit code 2.
 
 Each field declares its own limits in its type, so a field and its bounds cannot drift
-apart: a choice is a ``Literal[...]`` and a range is ``Annotated[int | float, Range(lo,
-hi)]`` (or ``OneOf`` for choices another module owns).  ``Annotated`` (rather than ``field(metadata=...)``) keeps the bound beside the
-type on the same line and is invisible to type checkers, which see a plain number.
+apart: a choice is a ``Literal[...]`` (or ``OneOf`` for choices another module owns)
+and a range is ``Annotated[int | float, Range(lo, hi)]``.  ``Annotated`` (rather than
+``field(metadata=...)``) keeps the bound beside the type on the same line and is invisible to type checkers, which see a plain number.
 ``validate`` reads both generically; only checks that involve several keys or the
 filesystem (remote binds, auth files, paths) are written out below.  A key that moved
 to another section is listed in ``_MOVED`` and names its new place.
@@ -19,9 +19,9 @@ import dataclasses
 import ipaddress
 import re
 import tomllib
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
-from collections.abc import Callable
 from typing import Annotated, Any, Literal, get_args, get_origin, get_type_hints
 
 

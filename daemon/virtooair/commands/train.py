@@ -24,7 +24,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     ik.add_argument("--cache", type=Path, default=Path(".cache/ik"), help="npz dataset cache folder")
     ik.add_argument("--seed", type=int, default=0)
     ik.add_argument("--epochs", type=int, default=None, help="override every variant's epoch count")
-    ik.add_argument("--fps", type=float, default=30.0, help="resample every motion to this rate (dataset cache per rate)")
+    ik.add_argument("--fps", type=float, default=30.0,
+                    help="resample every motion to this rate (dataset cache per rate)")
     ik.add_argument("--no-mirror", action="store_true", help="do not add the left/right mirrored training frames")
     ik.set_defaults(func=_run_ik)
     legs = tsub.add_parser("legs", help="learned lower body from the devices and the camera legs")
@@ -43,7 +44,8 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def _run_ik(args: argparse.Namespace) -> int:
-    from ..training import dataset, run as pipeline, train
+    from ..training import dataset, train
+    from ..training import run as pipeline
     names = [v.strip() for v in args.variants.split(",") if v.strip()]
     unknown = [v for v in names if v not in train.VARIANTS]
     if unknown:

@@ -9,8 +9,8 @@ import numpy as np
 import onnx
 from onnx import TensorProto, helper, numpy_helper
 
-from . import network
 from ..upper_body.features import N_OUTPUTS, TARGET_JOINTS
+from . import network
 
 OPSET = 17
 INPUT_NAME = "inputs"
@@ -21,7 +21,7 @@ def mlp_nodes(net: network.MLP, input_name: str) -> tuple[list, list, str]:
     """(nodes, initialisers, name of the raw output) of the MLP's Gemm/Relu layers."""
     nodes, inits = [], []
     h = input_name
-    for k, (w, b) in enumerate(zip(net.W, net.b)):
+    for k, (w, b) in enumerate(zip(net.W, net.b, strict=True)):
         inits += [numpy_helper.from_array(w.astype(np.float32), f"W{k}"),
                   numpy_helper.from_array(b.astype(np.float32), f"b{k}")]
         nodes.append(helper.make_node("Gemm", [h, f"W{k}", f"b{k}"], [f"z{k}"]))

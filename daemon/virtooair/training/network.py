@@ -30,9 +30,9 @@ class MLP:
         return tuple(w.shape[1] for w in self.W[:-1])
 
     def n_params(self) -> int:
-        return int(sum(w.size + b.size for w, b in zip(self.W, self.b)))
+        return int(sum(w.size + b.size for w, b in zip(self.W, self.b, strict=True)))
 
-    def copy(self) -> "MLP":
+    def copy(self) -> MLP:
         return MLP([w.copy() for w in self.W], [b.copy() for b in self.b], dict(self.meta))
 
 
@@ -41,7 +41,7 @@ def init_mlp(hidden: tuple[int, ...], seed: int, n_in: int = N_INPUTS, n_out: in
     so training starts from the rest pose, not a random one."""
     rng = np.random.default_rng(seed)
     sizes = (n_in, *hidden, n_out)
-    W = [rng.normal(0.0, np.sqrt(2.0 / a), size=(a, b)) for a, b in zip(sizes[:-1], sizes[1:])]
+    W = [rng.normal(0.0, np.sqrt(2.0 / a), size=(a, b)) for a, b in zip(sizes[:-1], sizes[1:], strict=True)]
     W[-1] *= 0.1
     b = [np.zeros(s) for s in sizes[1:]]
     b[-1][3::4] = 1.0
@@ -52,9 +52,9 @@ def forward(net: MLP, x: np.ndarray, keep: bool = False, dtype: type = np.float6
     """Raw outputs (N, 32) (before normalisation); with ``keep`` also the activations.
 
     ``dtype=np.float32`` computes as the exported graph does (float32 weights and sums)."""
-    acts = [np.asarray(x, dtype=dtype)]
+    acts: list[np.ndarray] = [np.asarray(x, dtype=dtype)]
     h = acts[0]
-    for k, (w, b) in enumerate(zip(net.W, net.b)):
+    for k, (w, b) in enumerate(zip(net.W, net.b, strict=True)):
         h = h @ w.astype(dtype, copy=False) + b.astype(dtype, copy=False)
         if k < len(net.W) - 1:
             h = np.maximum(h, 0.0)

@@ -14,8 +14,8 @@ from dataclasses import asdict, dataclass, field
 import numpy as np
 
 from ..core import quat
-from . import network
 from ..upper_body.features import InputFrame
+from . import network
 
 _UP = np.array([0.0, 1.0, 0.0])
 
