@@ -3,7 +3,7 @@ import shutil
 
 import pytest
 from virtooair import config, pipeline
-from virtooair.upper_body import paths
+from virtooair import model_files as paths
 
 MODEL = paths.model_path("ik_upper.onnx")
 

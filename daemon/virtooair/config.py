@@ -8,7 +8,8 @@ naming the key, which the CLI turns into exit code 2.
 Each field declares its own limits in its type, so a field and its bounds cannot drift
 apart: a choice is a ``Literal[...]`` (or ``OneOf`` for choices another module owns)
 and a range is ``Annotated[int | float, Range(lo, hi)]``.  ``Annotated`` (rather than
-``field(metadata=...)``) keeps the bound beside the type on the same line and is invisible to type checkers, which see a plain number.
+``field(metadata=...)``) keeps the bound beside the type on the same line and is
+invisible to type checkers, which see a plain number.
 ``validate`` reads both generically; only checks that involve several keys or the
 filesystem (remote binds, auth files, paths) are written out below.  A key that moved
 to another section is listed in ``_MOVED`` and names its new place.

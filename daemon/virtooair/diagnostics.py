@@ -19,10 +19,10 @@ from typing import Any
 
 from . import calibration as calib
 from . import exit_codes
+from .model_files import model_path, models_dir
 from .pipeline import upper_body_runs
 from .sources import registry
 from .sources.driver_openvr import captured_stderr
-from .upper_body.paths import model_path, models_dir
 
 OK, WARN, FAIL, INFO = "ok", "warn", "FAIL", "info"
 

@@ -27,9 +27,9 @@ from dataclasses import asdict, dataclass
 import numpy as np
 
 from .config import Config
+from .model_files import model_path
 from .shm import layouts
 from .sources import registry
-from .upper_body.paths import model_path
 
 
 @dataclass(frozen=True)

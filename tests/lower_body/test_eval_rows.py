@@ -7,7 +7,7 @@ import pytest
 from virtooair.evaluation import legs as ev
 from virtooair.evaluation import legs_metrics as M
 from virtooair.lower_body.model import LowerBodyModel
-from virtooair.upper_body.paths import model_path
+from virtooair.model_files import model_path
 
 from .motions import walk
 

@@ -224,7 +224,7 @@ def test_openvr_samples_drive_the_upper_body_like_synthetic_ones():
     from virtooair.fusion.compose import compose_upper
     from virtooair.upper_body.onnx_model import IKModel
     from virtooair.sources.driver_synthetic import SyntheticSource
-    from virtooair.upper_body import paths
+    from virtooair import model_files as paths
     from virtooair.upper_body.solver import UpperBodySolver
     if not paths.model_path("ik_upper.onnx").is_file():
         pytest.skip("no IK model")

@@ -11,7 +11,7 @@ from virtooair.core import fk, rig, smpl
 from virtooair.protocol import v1
 from virtooair.shm import layouts
 from virtooair.shm.ring import Ring, segment_name
-from virtooair.upper_body import paths
+from virtooair import model_files as paths
 
 pytestmark = [pytest.mark.timeout(120),
               pytest.mark.skipif(not paths.model_path("ik_upper.onnx").is_file(), reason="no IK model")]

@@ -13,7 +13,7 @@ from virtooair.protocol.v1 import Flag, JointSource as S
 from virtooair.shm import layouts
 from virtooair.sources.driver_synthetic import SyntheticSource
 from virtooair.stages.base import StageConfigError
-from virtooair.upper_body import paths
+from virtooair import model_files as paths
 from virtooair.upper_body.solver import ARM_JOINTS, ESTIMATED, UpperBodySolver
 
 J = smpl.J

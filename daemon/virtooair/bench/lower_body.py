@@ -14,7 +14,7 @@ from ..fusion.learned_legs import LearnedLegs
 from ..fusion.lower_body import LEG, LowerBodyFuser
 from ..lower_body.model import LowerBodyModel, LowerBodyModelError
 from ..protocol.v1 import Flag, JointSource
-from ..upper_body.paths import model_path
+from ..model_files import model_path
 from . import BenchOptions, Result
 from .pipeline import collect, start_daemon, stop_daemon
 

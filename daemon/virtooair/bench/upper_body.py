@@ -13,12 +13,12 @@ import numpy as np
 
 from ..ik import ccd
 from ..ik import chain as ch
+from ..model_files import model_path
 from ..shm import layouts
 from ..shm.ring import Ring, RingError, segment_name
 from ..sources.driver_synthetic import SyntheticSource
 from ..upper_body import assemble, features
 from ..upper_body.onnx_model import IKModel
-from ..upper_body.paths import model_path
 from ..upper_body.solver import UpperBodySolver
 from . import BenchOptions, Result
 from .pipeline import collect, start_daemon, stop_daemon

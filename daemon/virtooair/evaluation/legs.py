@@ -409,7 +409,7 @@ def main(args: argparse.Namespace) -> int:
     learned = None
     if getattr(args, "model", ""):
         from ..lower_body.model import LowerBodyModel, LowerBodyModelError
-        from ..upper_body.paths import model_path
+        from ..model_files import model_path
         try:
             learned = LowerBodyModel(model_path(args.model))
         except LowerBodyModelError as e:

@@ -18,6 +18,7 @@ from ..core import scalar as S
 from ..protocol.v1 import Flag, JointSource
 from ..shm import layouts
 from ..shm.ring import Record
+from .pelvis import spine3_world, spine_chain
 
 
 @dataclass
@@ -59,19 +60,8 @@ def compose(sample: Record) -> ComposedPose:
                         flags=flags | Flag.DEGRADED, trackers=_trackers(sample))
 
 
-_OFF = smpl.DEFAULT_OFFSETS
 _J = smpl.J
-_TORSO = (_J["spine1"], _J["spine2"], _J["spine3"])
-_LIFT = S.vec(_OFF[_J["spine1"]] + _OFF[_J["spine2"]] + _OFF[_J["spine3"]])
-_TORSO_OFF = [S.vec(_OFF[j]) for j in _TORSO]
 _TORSO_PARENTS = (0, _J["spine1"], _J["spine2"])  # the joints whose rotations carry spine1..3
-
-
-def _spine3_world(root: np.ndarray, quats: np.ndarray) -> tuple[S.Vec, S.Quat]:
-    """World pose of spine3 in an upper-stage record: its torso below spine3 is the rigid
-    stand-in of ``upper.solver`` (pelvis = spine3's world rotation, spine1..3 identity)."""
-    g = S.quat(quats[0])
-    return S.add(S.vec(root), S.rotate(g, _LIFT)), g
 
 
 def compose_upper(sample: Record | None, upper: Record) -> ComposedPose:
@@ -88,7 +78,10 @@ def compose_upper(sample: Record | None, upper: Record) -> ComposedPose:
         pose = compose(sample)
         pose.flags |= int(upper["flags"]) | Flag.DEGRADED
         return pose
-    s3_pos, s3_rot = _spine3_world(upper["root"], upper["quats"])
+    # the upper stage's torso below spine3 is a rigid stand-in (pelvis = spine3's world
+    # rotation, spine1..3 identity: ``upper_body.solver``)
+    g = S.quat(upper["quats"][0])
+    s3_pos, s3_rot = spine3_world(S.vec(upper["root"]), g, S.IDENTITY, S.IDENTITY, S.IDENTITY)
     flags = int(upper["flags"]) | (int(sample["flags"]) if sample is not None else 0)
     quats = quat.identity((smpl.NUM_JOINTS,))
     src = np.full(smpl.NUM_JOINTS, JointSource.FALLBACK, np.uint8)
@@ -105,9 +98,7 @@ def compose_upper(sample: Record | None, upper: Record) -> ComposedPose:
         q0, q1, q2 = S.canonical(S.twist_y(s3_rot)), S.IDENTITY, S.IDENTITY
         quats[0] = q0
         flags |= Flag.LEGS_FALLBACK
-    g1 = S.mul(q0, q1)
-    g = S.mul(g1, q2)
-    reach = S.add(S.add(S.rotate(q0, _TORSO_OFF[0]), S.rotate(g1, _TORSO_OFF[1])), S.rotate(g, _TORSO_OFF[2]))
+    reach, g = spine_chain(q0, q1, q2, S.IDENTITY)   # g: spine2's world rotation
     root = np.subtract(s3_pos, reach)
     quats[_J["spine3"]] = S.mul(S.conj(g), s3_rot)
     v = upper["valid"].astype(bool)

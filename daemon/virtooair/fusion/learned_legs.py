@@ -174,5 +174,5 @@ def from_config(cfg, floor_y: float) -> LearnedLegs | None:
     """``[lower_body]``: None when disabled (today's path, not degraded)."""
     if not cfg.enabled:
         return None
-    from ..upper_body.paths import model_path
+    from ..model_files import model_path
     return LearnedLegs(model_path(cfg.model), floor_y)

@@ -33,7 +33,7 @@ from ..protocol.v1 import Flag, JointSource
 from ..shm.ring import Ring
 from .compose import ComposedPose
 from .grounding import Grounding, GroundingState
-from .pelvis import CameraPelvis, PelvisState, spine_chain, split_spine
+from .pelvis import CameraPelvis, PelvisState, spine3_world, split_spine
 from .predict import PredictorState, RotationPredictor
 from .stance import BlendState, LossBlend
 
@@ -52,11 +52,6 @@ _GT_FLAG, _PERSON, _CAMERA_OK = int(Flag.GROUND_TRUTH), int(Flag.PERSON_VISIBLE)
 _LEGS_FALLBACK, _GROUNDED = int(Flag.LEGS_FALLBACK), int(Flag.FEET_GROUNDED)
 _DEGRADED = int(Flag.DEGRADED)
 LEARNED_CONFIDENCE = 0.5  # learned legs without a fresh camera: plausible, not observed
-
-
-def _spine3_world(root: S.Vec, q: dict[int, S.Quat]) -> tuple[S.Vec, S.Quat]:
-    chain, rot = spine_chain(q[0], q[_TORSO[1]], q[_TORSO[2]], q[_TORSO[3]])
-    return S.add(root, chain), rot
 
 
 @dataclass
@@ -175,7 +170,7 @@ class LowerBodyFuser:
         t = pose.t_sample
         quats = pose.quats.astype(np.float64)
         q = {j: S.normalize(S.quat(quats[j])) for j in _TORSO}
-        s3_pos, s3_rot = _spine3_world(S.vec(pose.root), q)
+        s3_pos, s3_rot = spine3_world(S.vec(pose.root), *(q[j] for j in _TORSO))
 
         # Fresh = a recent estimate with the person in view; each joint is then shown from
         # the camera when its own confidence is high enough, else it alone blends to the
@@ -231,7 +226,7 @@ class LowerBodyFuser:
                     src[j] = _LEARNED
         if from_camera:
             src[0] = _CAMERA
-        p1, _ = _spine3_world(S.vec(pose.root), q)
+        p1, _ = spine3_world(S.vec(pose.root), *(q[j] for j in _TORSO))
         root = np.asarray(pose.root, dtype=np.float64) + np.subtract(s3_pos, p1)
 
         if self.cfg.ground_feet:

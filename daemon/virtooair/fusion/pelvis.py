@@ -43,6 +43,12 @@ def spine_chain(pelvis: S.Quat, s1: S.Quat, s2: S.Quat, s3: S.Quat) -> tuple[S.V
     return v, S.mul(g2, s3)
 
 
+def spine3_world(root: S.Vec, pelvis: S.Quat, s1: S.Quat, s2: S.Quat, s3: S.Quat) -> tuple[S.Vec, S.Quat]:
+    """World position and rotation of spine3 for a root position and the torso rotations."""
+    chain, rot = spine_chain(pelvis, s1, s2, s3)
+    return S.add(root, chain), rot
+
+
 def hips_to_spine3(pelvis: S.Quat, spine3: S.Quat) -> S.Vec:
     """World vector from the hip centre to spine3 for this pelvis (spine split in thirds)."""
     chain, _ = spine_chain(pelvis, *split_spine(pelvis, spine3))

@@ -14,11 +14,11 @@ import time
 
 import numpy as np
 
+from ..model_files import model_path
 from ..shm import layouts
 from ..shm.ring import Record
 from ..sources.driver_synthetic import SyntheticSource
 from ..upper_body.onnx_model import IKModel, IKModelError
-from ..upper_body.paths import model_path
 from ..upper_body.solver import UpperBodySolver
 from .base import Stage, StageConfigError
 from .prewarm import PrewarmTimer

@@ -11,7 +11,6 @@ flag threshold 0.5, sigmoid segmentation warped back to the image.
 from __future__ import annotations
 
 import math
-import os
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -19,6 +18,7 @@ from pathlib import Path
 import cv2
 import numpy as np
 
+from ...model_files import models_dir
 from . import detector_decode
 from .detector_decode import Detection
 from .roi import RotatedRect, apply_affine, crop_matrix, invert_affine, rect_from_alignment
@@ -39,14 +39,6 @@ LANDMARK_NAMES: tuple[str, ...] = (
     "right_heel", "left_foot_index", "right_foot_index",
 )
 L: dict[str, int] = {n: i for i, n in enumerate(LANDMARK_NAMES)}
-
-
-def default_model_dir() -> Path:
-    """$VIRTOOAIR_MODELS, else models/ at the repository root (the ONNX files are committed)."""
-    env = os.environ.get("VIRTOOAIR_MODELS")
-    if env:
-        return Path(env)
-    return Path(__file__).resolve().parents[4] / "models"
 
 
 class ModelMissingError(FileNotFoundError):
@@ -136,7 +128,7 @@ class BlazePose:
     def __init__(self, model_dir: Path | None = None, intra_op_threads: int = 1,
                  min_detection_score: float = detector_decode.MIN_SCORE,
                  segmentation: bool = True) -> None:
-        d = Path(model_dir) if model_dir else default_model_dir()
+        d = Path(model_dir) if model_dir else models_dir()
         self.detector = _session(d / "pose_detection.onnx", intra_op_threads)
         self.landmarker = _session(d / "pose_landmark_full.onnx", intra_op_threads)
         self._det_in = self.detector.get_inputs()[0].name
