@@ -41,7 +41,9 @@ class _Foot:
     last_t: float | None = None
 
 
-def _two_bone(hip: S.Vec, knee: S.Vec, ankle: S.Vec, target: S.Vec, forward: S.Vec) -> tuple[S.Vec, S.Vec, bool]:
+def _two_bone(hip: S.Vec, knee: S.Vec, ankle: S.Vec, target: S.Vec, forward: S.Vec,
+              pole: S.Vec | None = None) -> tuple[S.Vec, S.Vec, bool]:
+    """``pole``: bend the knee toward this direction instead of keeping its current side."""
     a = S.dist(knee, hip)
     b = S.dist(ankle, knee)
     d_vec = S.sub(target, hip)
@@ -49,7 +51,7 @@ def _two_bone(hip: S.Vec, knee: S.Vec, ankle: S.Vec, target: S.Vec, forward: S.V
     u = S.scale(d_vec, 1.0 / d) if d > 1e-9 else (0.0, -1.0, 0.0)
     reached = abs(a - b) + 1e-6 <= d <= a + b - 1e-6
     d = min(max(d, abs(a - b) + 1e-6), a + b - 1e-6)
-    thigh = S.sub(knee, hip)
+    thigh = S.sub(knee, hip) if pole is None else pole
     side = S.sub(thigh, S.scale(u, S.dot(thigh, u)))
     if S.norm(side) < 1e-4:  # straight leg: bend toward the front
         side = S.sub(forward, S.scale(u, S.dot(forward, u)))

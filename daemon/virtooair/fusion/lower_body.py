@@ -39,6 +39,7 @@ from .stance import BlendState, LossBlend
 
 if TYPE_CHECKING:
     from .learned_legs import LearnedLegs, LearnedState
+    from .trackers import TrackerFusion, TrackerState
 
 LEG = np.array(smpl.LOWER_BODY)
 J = smpl.J
@@ -85,17 +86,19 @@ class FusionState:
     ground: GroundingState
     pelvis: PelvisState | None
     learned: LearnedState | None
+    trackers: TrackerState | None = None
 
     def copy(self) -> FusionState:
         """A copy sharing nothing mutable with this one (each part's ``copy``)."""
         return FusionState(self.legs.copy(), self.predict.copy(), self.blend.copy(), self.ground.copy(),
                            None if self.pelvis is None else self.pelvis.copy(),
-                           None if self.learned is None else self.learned.copy())
+                           None if self.learned is None else self.learned.copy(),
+                           None if self.trackers is None else self.trackers.copy())
 
 
 class LowerBodyFuser:
     def __init__(self, fusion_cfg, legs: Ring | None, always: bool = False,
-                 learned: LearnedLegs | None = None) -> None:
+                 learned: LearnedLegs | None = None, trackers: TrackerFusion | None = None) -> None:
         self.cfg = fusion_cfg
         self.legs = legs
         self.always = always  # fuse even without a legs ring (evaluation feeds push_legs)
@@ -107,6 +110,7 @@ class LowerBodyFuser:
             if fusion_cfg.pelvis_from_camera else None
         self._track = LegsTrack()
         self.learned = learned  # the learned lower body, or None (today's path)
+        self.trackers = trackers  # Vive trackers driving joints (fusion.trackers), or None
 
     @property
     def new_legs_t(self) -> int | None:
@@ -118,7 +122,8 @@ class LowerBodyFuser:
         """The live state (the parts' own state objects, not copies)."""
         return FusionState(legs=self._track, predict=self.predict.state, blend=self.blend.state,
                            ground=self.ground.state, pelvis=None if self.pelvis is None else self.pelvis.state,
-                           learned=None if self.learned is None else self.learned.state)
+                           learned=None if self.learned is None else self.learned.state,
+                           trackers=None if self.trackers is None else self.trackers.state)
 
     @state.setter
     def state(self, st: FusionState) -> None:
@@ -128,6 +133,8 @@ class LowerBodyFuser:
             self.pelvis.state = st.pelvis
         if self.learned is not None and st.learned is not None:
             self.learned.state = st.learned
+        if self.trackers is not None and st.trackers is not None:
+            self.trackers.state = st.trackers
 
     def _poll_legs(self) -> None:
         if self.legs is None:
@@ -168,8 +175,11 @@ class LowerBodyFuser:
 
     def __call__(self, pose: ComposedPose, poll: bool = True) -> ComposedPose:
         gt_lower = bool(np.all(pose.src[LEG] == _GT))
-        if gt_lower and self.legs is None and not self.always:
+        trk = self.trackers is not None and self.trackers.engaged(pose.trackers)
+        if gt_lower and self.legs is None and not self.always and not trk:
             return pose  # a ground-truth body (synthetic demo, mocap replay) is already complete
+        if self.trackers is not None:
+            self.trackers.update(pose.t_sample, pose.trackers)
         if poll:
             self._poll_legs()
         t = pose.t_sample
@@ -221,6 +231,9 @@ class LowerBodyFuser:
             self.pelvis.remember(t, s3_pos, heading)
         if learned is not None and self.learned is not None:
             pelvis, quats[LEG] = self.learned.attach(learned, pelvis if from_camera else None, t)
+        hip = self.trackers.hip() if self.trackers is not None else None
+        if hip is not None:   # a hip tracker: the pelvis is where it says (blended in / out)
+            pelvis = hip[2] if hip[0] >= 1.0 else S.slerp_q(pelvis, hip[2], hip[0])
         q[0] = pelvis = S.canonical(pelvis)
         q[_TORSO[1]], q[_TORSO[2]], q[_TORSO[3]] = split_spine(pelvis, s3_rot)
         for j in _TORSO:
@@ -233,10 +246,17 @@ class LowerBodyFuser:
             src[0] = _CAMERA
         p1, _ = _spine3_world(S.vec(pose.root), q)
         root = np.asarray(pose.root, dtype=np.float64) + np.subtract(s3_pos, p1)
+        if hip is not None:
+            root = (1.0 - hip[0]) * root + hip[0] * np.asarray(hip[1])
+            conf[0] = max(float(conf[0]), hip[0])
+            if hip[0] >= 0.5:
+                src[0] = _TRACKER
 
         if self.cfg.ground_feet:
             quats, planted = self.ground(root, quats, t * 1e-9)
             if any(planted.values()):
                 flags |= _GROUNDED
+        if self.trackers is not None:   # foot trackers: measured, so they win over grounding
+            quats = self.trackers.place_feet(root, quats, src, conf, _TRACKER)
         return ComposedPose(t_sample=t, root=root, quats=quat.canonical(quats).astype(np.float32), src=src,
                             conf=conf, flags=flags, trackers=pose.trackers)
