@@ -3,7 +3,12 @@
 "Arm span" is the controller-to-controller distance with the user in a T-pose (arms
 level, palms down) — the quantity ``ik.features`` divides the head→hand vectors by and
 that ``ik.features.default_arm_span()`` gives for the training skeleton.  "Head height"
-is the headset's height above the floor in that T-pose.
+is the headset's height above the floor in that T-pose.  With Vive trackers worn in the
+T-pose, each driving tracker's mounting (its pose relative to the joint it is on, the body
+taken as the default skeleton under the headset: ``fusion.trackers.tpose_offsets``) is
+stored too (``tracker_offsets``; files without it load, the typical mounting is used), and
+trackers whose role does not fit where they are (``fusion.trackers.role_problems``) are
+reported.
 
 The file is JSON (``FORMAT`` below), one per user, written atomically.  A live trigger
 gesture (both triggers held ``HOLD_S`` in a T-pose, ``TriggerCalibrator``) measures a
@@ -48,6 +53,10 @@ class Calibration:
     source: str = ""
     samples: int = 0
     extra: dict = field(default_factory=dict)
+    trackers: dict[str, dict] = field(default_factory=dict)
+    """Tracker role -> its mounting {"pos": [x, y, z], "rot": [x, y, z, w]} in its joint's frame."""
+    problems: list[str] = field(default_factory=list)
+    """Implausible tracker roles seen when this was measured (reported, not stored)."""
 
     def validate(self, where: str = "calibration") -> "Calibration":
         checks = (("arm span", self.arm_span, ARM_SPAN_RANGE,
@@ -94,6 +103,7 @@ def load(path: Path) -> Calibration:
         raise CalibrationError(f"calibration file {path}: {e}") from None
     if isinstance(cal.arm_span, bool) or isinstance(cal.head_height, bool):
         raise CalibrationError(f"calibration file {path}: arm_span_m / head_height_m must be numbers")
+    cal.trackers = _load_tracker_offsets(data.get("tracker_offsets", {}), path)
     return cal.validate(f"calibration file {path}")
 
 
@@ -106,10 +116,45 @@ def save(cal: Calibration, path: Path) -> Path:
            "head_height_m": round(float(cal.head_height), 4),
            "measured_at": cal.measured_at or time.strftime("%Y-%m-%dT%H:%M:%S%z"),
            "source": cal.source, "samples": cal.samples}
+    if cal.trackers:
+        doc["tracker_offsets"] = cal.trackers
     tmp = path.with_name(path.name + ".tmp")
     tmp.write_text(json.dumps(doc, indent=1) + "\n", encoding="utf-8")
     os.replace(tmp, path)
     return path
+
+
+def _load_tracker_offsets(raw: object, path: Path) -> dict[str, dict]:
+    from .fusion.trackers import ROLE_JOINT, Offset
+    if not isinstance(raw, dict):
+        raise CalibrationError(f"calibration file {path}: tracker_offsets must be an object (role -> offset)")
+    out = {}
+    for role, d in raw.items():
+        if role not in ROLE_JOINT:
+            raise CalibrationError(f"calibration file {path}: tracker_offsets: unknown role {role!r} "
+                                   f"(one of {', '.join(ROLE_JOINT)})")
+        try:
+            out[role] = Offset.from_dict(d).to_dict()
+        except ValueError as e:
+            raise CalibrationError(f"calibration file {path}: tracker_offsets.{role}: {e}; run "
+                                   "`virtooair calibrate` again") from None
+    return out
+
+
+def tracker_offsets(cal: Calibration | None) -> dict:
+    """The calibration's tracker mountings as ``fusion.trackers.Offset`` by role (empty: none measured)."""
+    from .fusion.trackers import Offset
+    return {} if cal is None else {r: Offset.from_dict(d) for r, d in cal.trackers.items()}
+
+
+def measure_trackers(cal: Calibration, hmd_pos: np.ndarray, hmd_rot: np.ndarray,
+                     trackers: dict[str, np.ndarray], floor_y: float = 0.0) -> Calibration:
+    """Add the trackers' mountings (poses x y z qx qy qz qw, taken in the same T-pose) and
+    their role problems to ``cal``."""
+    from .fusion.trackers import role_problems, tpose_offsets
+    cal.trackers = {r: o.to_dict() for r, o in tpose_offsets(hmd_pos, hmd_rot, trackers, floor_y).items()}
+    cal.problems = role_problems(hmd_pos, hmd_rot, trackers, floor_y)
+    return cal
 
 
 def tpose_problem(hmd_pos: np.ndarray, left_pos: np.ndarray, right_pos: np.ndarray) -> str | None:
@@ -161,10 +206,11 @@ class TriggerCalibrator:
     reported through ``last_problem``.
     """
 
-    def __init__(self, user: str = "local", source: str = "", hold_s: float = HOLD_S) -> None:
-        self.user, self.source, self.hold_s = user, source, hold_s
+    def __init__(self, user: str = "local", source: str = "", hold_s: float = HOLD_S, floor_y: float = 0.0) -> None:
+        self.user, self.source, self.hold_s, self.floor_y = user, source, hold_s, floor_y
         self._since: int | None = None
         self._buf: list[tuple[np.ndarray, np.ndarray, np.ndarray]] = []
+        self._poses: list[tuple[np.ndarray | None, dict[str, np.ndarray]]] = []   # (hmd rot, trackers) per sample
         self._armed = True
         self.last_problem: str | None = None
 
@@ -175,9 +221,13 @@ class TriggerCalibrator:
     def reset(self) -> None:
         self._since = None
         self._buf.clear()
+        self._poses.clear()
 
     def feed(self, t_ns: int, both_triggers: bool, hmd: np.ndarray | None, left: np.ndarray | None,
-             right: np.ndarray | None) -> Calibration | None:
+             right: np.ndarray | None, hmd_rot: np.ndarray | None = None,
+             trackers: dict[str, np.ndarray] | None = None) -> Calibration | None:
+        """``hmd_rot`` and ``trackers`` (role -> pose x y z qx qy qz qw): also measure the
+        trackers' mountings."""
         if not both_triggers:
             self._armed = True
             self.reset()
@@ -196,16 +246,25 @@ class TriggerCalibrator:
         if self._since is None:
             self._since = t_ns
         self._buf.append((np.array(hmd, float), np.array(left, float), np.array(right, float)))
+        self._poses.append((None if hmd_rot is None else np.array(hmd_rot, float),
+                            {r: np.array(p, float) for r, p in (trackers or {}).items()}))
         if (t_ns - self._since) * 1e-9 < self.hold_s:
             return None
         self._armed = False
         h, l, r = (np.stack(x) for x in zip(*self._buf))
+        hmd_rot, trk = self._poses[len(self._poses) // 2]
+        # positions: medians over the hold (as the arm span); rotations: the middle sample
+        roles = [k for k in trk if all(k in p[1] for p in self._poses)]
+        trk = {k: np.concatenate((np.median([p[1][k][:3] for p in self._poses], axis=0), trk[k][3:7]))
+               for k in roles}
         self.reset()
         try:
             cal = measure(h, l, r, self.user, self.source)
         except CalibrationError as e:
             self.last_problem = str(e)
             return None
+        if hmd_rot is not None and trk:
+            measure_trackers(cal, np.median(h, axis=0), hmd_rot, trk, self.floor_y)
         self.last_problem = None
         return cal
 

@@ -12,10 +12,13 @@ from __future__ import annotations
 import hashlib
 import os
 import socket
+import time
 from dataclasses import dataclass, field
 from pathlib import Path
 from types import ModuleType
 from typing import Any
+
+import numpy as np
 
 from . import calibration as calib
 from . import exit_codes
@@ -121,6 +124,40 @@ def check_openvr(cfg: Any, vr: ModuleType | None = None) -> list[Finding]:
         out.append(Finding("OpenVR", INFO, f"tracker {s} has no role and is ignored",
                            f'add "{s}=hip" (or another role) to source.openvr.trackers to publish it'))
     return out
+
+
+def check_tracker_roles(cfg: Any, vr: ModuleType | None = None) -> list[Finding]:
+    """Where the configured trackers are now against their roles (``fusion.trackers.role_problems``):
+    run with the user standing upright."""
+    if not cfg.source.openvr.trackers:
+        return []
+    from .fusion.compose import trackers_of
+    from .fusion.trackers import role_problems
+    from .shm import layouts
+    from .sources.driver_openvr import OpenVRSource
+    try:
+        src = OpenVRSource(rate_hz=cfg.source.rate_hz, trackers=cfg.source.openvr.trackers, live_calibration=False,
+                           user=cfg.daemon.user, retry_max_s=2.0, vr=vr)
+        src.open()
+    except Exception as e:          # no openvr package: check_openvr says so
+        return [Finding("Trackers", INFO, f"tracker roles not checked ({e})")]
+    try:
+        rec = np.zeros((), layouts.TRACKER_SAMPLE)
+        got = src.system is not None and src.read(rec, time.monotonic_ns())
+    finally:
+        src.close()
+    if not got:
+        return [Finding("Trackers", INFO, "tracker roles not checked (SteamVR not available)")]
+    trk = trackers_of(rec)
+    if not rec["dev_valid"][layouts.HMD] or not trk:
+        return [Finding("Trackers", WARN, "tracker roles not checked: the headset or the trackers are not tracked",
+                        "put the headset on and switch the trackers on")]
+    problems = role_problems(rec["dev_pos"][layouts.HMD], rec["dev_rot"][layouts.HMD], trk, cfg.fusion.floor_y)
+    if not problems:
+        return [Finding("Trackers", OK, f"roles fit where the trackers are ({', '.join(sorted(trk))})",
+                        details=["checked for a user standing upright"])]
+    return [Finding("Trackers", WARN, p, "stand upright and run `virtooair doctor` again; if it persists, fix "
+                    "the role in source.openvr.trackers") for p in problems]
 
 
 # ---- USB HID ------------------------------------------------------------------------
@@ -258,7 +295,7 @@ def check_calibration(cfg: Any) -> list[Finding]:
 
 def run_all(cfg: Any) -> list[Finding]:
     out: list[Finding] = []
-    for check in (check_openvr, check_hid, check_cameras, check_models, check_ports, check_calibration):
+    for check in (check_openvr, check_tracker_roles, check_hid, check_cameras, check_models, check_ports, check_calibration):
         try:
             out += check(cfg)
         except Exception as e:      # a broken probe must not hide the other checks

@@ -47,9 +47,10 @@ def guided(cfg: config.Config, timeout_s: float, vr: ModuleType | None = None,
     """Poll SteamVR until the T-pose + triggers gesture gives a calibration (None on timeout)."""
     from ..shm import layouts
     from ..sources.driver_openvr import OpenVRSource
-    src = OpenVRSource(rate_hz=cfg.source.rate_hz, trackers=[], live_calibration=False, user=cfg.daemon.user,
+    from ..fusion.compose import trackers_of
+    src = OpenVRSource(rate_hz=cfg.source.rate_hz, trackers=cfg.source.openvr.trackers, live_calibration=False, user=cfg.daemon.user,
                        retry_max_s=2.0, vr=vr, clock=clock)
-    cal_state = calib.TriggerCalibrator(cfg.daemon.user, "openvr")
+    cal_state = calib.TriggerCalibrator(cfg.daemon.user, "openvr", floor_y=cfg.fusion.floor_y)
     src.open()
     write(INSTRUCTIONS)
     rec = np.zeros((), layouts.TRACKER_SAMPLE)
@@ -68,7 +69,8 @@ def guided(cfg: config.Config, timeout_s: float, vr: ModuleType | None = None,
                 pos = rec["dev_pos"]
                 cal = cal_state.feed(int(rec["t_sample"]), both,
                                      pos[0].copy() if v[0] else None, pos[1].copy() if v[1] else None,
-                                     pos[2].copy() if v[2] else None)
+                                     pos[2].copy() if v[2] else None,
+                                     hmd_rot=rec["dev_rot"][0].copy() if v[0] else None, trackers=trackers_of(rec))
                 if cal is not None:
                     write("\n")
                     return cal
@@ -124,6 +126,10 @@ def main(args: argparse.Namespace) -> int:
             print(f"no calibration after {args.timeout:.0f} s (run `virtooair doctor` to see what is missing)")
             return exit_codes.FAIL
     print(f"arm span {cal.arm_span:.3f} m, head height {cal.head_height:.3f} m")
+    for role, off in cal.trackers.items():
+        print(f"tracker {role}: {100 * float(np.linalg.norm(off['pos'])):.1f} cm from its joint")
+    for problem in cal.problems:
+        print(f"warning: {problem}")
     if args.dry_run:
         return 0
     try:

@@ -30,7 +30,7 @@ class ComposedPose:
     trackers: dict[str, np.ndarray] = field(default_factory=dict)
 
 
-def _trackers(sample: np.ndarray) -> dict[str, np.ndarray]:
+def trackers_of(sample: np.ndarray) -> dict[str, np.ndarray]:
     out = {}
     for slot in range(3, layouts.MAX_DEVICES):
         role = int(sample["dev_role"][slot])
@@ -46,7 +46,7 @@ def compose(sample: np.ndarray) -> ComposedPose:
             t_sample=int(sample["t_sample"]), root=np.array(sample["gt_root"], dtype=np.float64),
             quats=quat.canonical(sample["gt_quats"]).astype(np.float32),
             src=np.full(24, JointSource.GROUND_TRUTH, np.uint8), conf=np.ones(24),
-            flags=flags | Flag.GROUND_TRUTH, trackers=_trackers(sample))
+            flags=flags | Flag.GROUND_TRUTH, trackers=trackers_of(sample))
     # No body estimate: stand a rest pose under the headset, clearly flagged.
     q = quat.identity((24,)).astype(np.float32)
     root = np.array([0.0, smpl.PELVIS_HEIGHT, 0.0])
@@ -55,7 +55,7 @@ def compose(sample: np.ndarray) -> ComposedPose:
         root = np.array([hp[0], smpl.PELVIS_HEIGHT, hp[2]])
     return ComposedPose(t_sample=int(sample["t_sample"]), root=root, quats=q,
                         src=np.full(24, JointSource.FALLBACK, np.uint8), conf=np.zeros(24),
-                        flags=flags | Flag.DEGRADED, trackers=_trackers(sample))
+                        flags=flags | Flag.DEGRADED, trackers=trackers_of(sample))
 
 
 _OFF = smpl.DEFAULT_OFFSETS
@@ -118,4 +118,4 @@ def compose_upper(sample: np.ndarray | None, upper: np.ndarray) -> ComposedPose:
     conf[_J["spine3"]] = upper["conf"][_J["spine3"]]
     return ComposedPose(t_sample=int(upper["t_sample"]), root=root,
                         quats=quat.canonical(quat.normalize(quats)).astype(np.float32), src=src, conf=conf,
-                        flags=flags, trackers=_trackers(sample) if sample is not None else {})
+                        flags=flags, trackers=trackers_of(sample) if sample is not None else {})

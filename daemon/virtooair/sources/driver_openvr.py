@@ -33,6 +33,7 @@ import numpy as np
 
 from .. import calibration as calib
 from ..core import quat
+from ..fusion.compose import trackers_of
 from ..upper_body.features import default_arm_span
 from ..protocol.v1 import Flag
 from ..shm import layouts
@@ -376,7 +377,9 @@ class OpenVRSource(TrackerSource):
         cal = self.calibrator.feed(int(rec["t_sample"]), both,
                                    pos[layouts.HMD].copy() if v[layouts.HMD] else None,
                                    pos[layouts.LEFT].copy() if v[layouts.LEFT] else None,
-                                   pos[layouts.RIGHT].copy() if v[layouts.RIGHT] else None)
+                                   pos[layouts.RIGHT].copy() if v[layouts.RIGHT] else None,
+                                   hmd_rot=rec["dev_rot"][layouts.HMD].copy() if v[layouts.HMD] else None,
+                                   trackers=trackers_of(rec))
         if cal is None:
             if not both and self.calibrator.last_problem:
                 log.info("calibration not taken: %s", self.calibrator.last_problem)
@@ -384,6 +387,8 @@ class OpenVRSource(TrackerSource):
             return
         self.calibration = cal
         log.info("calibrated: arm span %.3f m, head height %.3f m", cal.arm_span, cal.head_height)
+        for problem in cal.problems:
+            log.warning("calibration: %s", problem)
         if self.calibration_path is not None:
             try:
                 calib.save(cal, self.calibration_path)
