@@ -65,6 +65,9 @@ class SyntheticConfig:
     """Carry the body's ground truth with each sample.  false: devices only, as a real
     Vive gives them — the fusion stage then does all it does on real hardware (legs
     fallback or camera, spine, grounding); the latency benchmarks use that."""
+    trackers: list[str] = field(default_factory=list)
+    """Simulated Vive trackers worn by the synthetic body, by role (hip, left_foot,
+    right_foot): typical mounting, ~2 mm / 0.5° jitter, occasional 100 ms dropouts."""
 
 
 @dataclass
@@ -397,6 +400,7 @@ def validate(cfg: Config) -> Config:
     _validate_camera(cfg.camera)
     _validate_legs(cfg.legs, cfg.camera.enabled)
     _validate_trackers(cfg.source.openvr.trackers)
+    _validate_synthetic_trackers(cfg.source.synthetic.trackers)
     return cfg
 
 
@@ -427,6 +431,14 @@ def _validate_metrics(m: MetricsConfig) -> None:
         if not (m.tls_client_ca_file or m.basic_auth_file):
             raise ConfigError(f"metrics.basic_auth_file: serving /metrics on {m.host} needs client "
                               "authentication: set metrics.basic_auth_file or metrics.tls_client_ca_file")
+
+
+def _validate_synthetic_trackers(roles: list[str]) -> None:
+    from .sources.tracker_sim import check_roles
+    try:
+        check_roles(roles, "source.synthetic.trackers")
+    except ValueError as e:
+        raise ConfigError(str(e)) from None
 
 
 def _validate_trackers(entries: list[str]) -> None:

@@ -173,11 +173,30 @@ class LowerBodyFuser:
         finally:
             self.state = live
 
+    def _trackers_on_complete(self, pose: ComposedPose) -> ComposedPose:
+        """A complete body with trackers: only the joints they drive change."""
+        assert self.trackers is not None
+        self.trackers.update(pose.t_sample, pose.trackers)
+        quats, root = pose.quats.astype(np.float64), np.asarray(pose.root, dtype=np.float64)
+        src, conf = pose.src.copy(), pose.conf.copy()
+        hip = self.trackers.hip()
+        if hip is not None:
+            w = hip[0]
+            quats[0] = S.slerp_q(S.quat(quats[0]), hip[2], w)
+            root = (1.0 - w) * root + w * np.asarray(hip[1])
+            if w >= 0.5:
+                src[0] = _TRACKER
+        quats = self.trackers.place_feet(root, quats, src, conf, _TRACKER)
+        flags = int(pose.flags) & ~_GT_FLAG if np.any(src == _TRACKER) else pose.flags
+        return ComposedPose(t_sample=pose.t_sample, root=root, quats=quat.canonical(quats).astype(np.float32),
+                            src=src, conf=conf, flags=flags, trackers=pose.trackers)
+
     def __call__(self, pose: ComposedPose, poll: bool = True) -> ComposedPose:
         gt_lower = bool(np.all(pose.src[LEG] == _GT))
         trk = self.trackers is not None and self.trackers.engaged(pose.trackers)
-        if gt_lower and self.legs is None and not self.always and not trk:
-            return pose  # a ground-truth body (synthetic demo, mocap replay) is already complete
+        if gt_lower and self.legs is None and not self.always:
+            # a ground-truth body (synthetic demo, mocap replay) is already complete
+            return self._trackers_on_complete(pose) if trk else pose
         if self.trackers is not None:
             self.trackers.update(pose.t_sample, pose.trackers)
         if poll:

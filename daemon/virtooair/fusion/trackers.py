@@ -258,3 +258,16 @@ def role_problems(hmd_pos: np.ndarray, hmd_rot: np.ndarray, trackers: Mapping[st
         out.append("the foot trackers look swapped: 'left_foot' is right of the headset's heading "
                    "(or 'right_foot' left of it); swap their roles in source.openvr.trackers")
     return out
+
+
+def from_config(cfg) -> TrackerFusion:
+    """The daemon's tracker fusion: the user's calibrated mountings when the calibration
+    file has them (a missing or unusable file: the typical mounting; the tracking stage
+    reports that file's problems)."""
+    from .. import calibration as calib
+    path = calib.resolve_path(cfg.calibration.file, cfg.daemon.user)
+    try:
+        offsets = calib.tracker_offsets(calib.load(path)) if path.exists() else {}
+    except calib.CalibrationError:
+        offsets = {}
+    return TrackerFusion(offsets)

@@ -13,6 +13,7 @@ import numpy as np
 from ..core import fk, rig, smpl
 from ..protocol.v1 import Flag
 from ..shm import layouts
+from . import tracker_sim
 from .base import TrackerSource
 from .synthetic_motion import SyntheticMotion
 
@@ -29,9 +30,10 @@ def default_calibration() -> tuple[float, float]:
     return float(np.linalg.norm(lp - rp)), float(hp[1])
 
 
-def fill_devices_from_body(rec: np.ndarray, root: np.ndarray, local: np.ndarray) -> None:
+def fill_devices_from_body(rec: np.ndarray, root: np.ndarray, local: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Write headset + controller poses and the ground truth of bodies into samples
-    (``rec`` of shape (...) with root (..., 3) and local (..., 24, 4))."""
+    (``rec`` of shape (...) with root (..., 3) and local (..., 24, 4)); returns the
+    bodies' world joint positions and rotations."""
     gpos, grot = fk.forward_kinematics(root, local)
     devices = (
         (layouts.HMD, "head", rig.HEAD_TO_HMD_POS, rig.HEAD_TO_HMD_ROT),
@@ -47,6 +49,7 @@ def fill_devices_from_body(rec: np.ndarray, root: np.ndarray, local: np.ndarray)
     rec["has_gt"] = 1
     rec["gt_root"] = root
     rec["gt_quats"] = local
+    return gpos, grot
 
 
 class SyntheticSource(TrackerSource):
@@ -54,8 +57,12 @@ class SyntheticSource(TrackerSource):
 
     CHUNK = 45  # ticks computed together (vectorised), half a second at 90 Hz
 
-    def __init__(self, seed: int = 0, rate_hz: float = 90.0, ground_truth: bool = True) -> None:
+    def __init__(self, seed: int = 0, rate_hz: float = 90.0, ground_truth: bool = True,
+                 trackers: list[str] | None = None) -> None:
         self.motion = SyntheticMotion(seed)
+        self.seed = seed
+        self.trackers = list(trackers or [])    # simulated Vive tracker roles (sources.tracker_sim)
+        tracker_sim.check_roles(self.trackers, "trackers")
         self.ground_truth = ground_truth
         self.arm_span, self.head_height = default_calibration()
         self.period_s = 1.0 / rate_hz
@@ -65,7 +72,7 @@ class SyntheticSource(TrackerSource):
     @classmethod
     def from_config(cls, cfg) -> "SyntheticSource":
         return cls(seed=cfg.source.synthetic.seed, rate_hz=cfg.source.rate_hz,
-                   ground_truth=cfg.source.synthetic.ground_truth)
+                   ground_truth=cfg.source.synthetic.ground_truth, trackers=cfg.source.synthetic.trackers)
 
     @classmethod
     def session_metadata(cls, cfg) -> dict:
@@ -77,7 +84,11 @@ class SyntheticSource(TrackerSource):
         # n is n / rate, so the stream is deterministic.
         buf = np.zeros((self.CHUNK,), layouts.TRACKER_SAMPLE)
         root, local = self.motion.pose((n0 + np.arange(self.CHUNK)) * self.period_s)
-        fill_devices_from_body(buf, root, local)
+        gpos, grot = fill_devices_from_body(buf, root, local)
+        if self.trackers:   # noise and dropouts drawn per chunk from (seed, tick): deterministic
+            rng = np.random.default_rng((self.seed, n0))
+            poses, valid = tracker_sim.simulate(gpos, grot, self.trackers, rng, 1.0 / self.period_s)
+            tracker_sim.fill_samples(buf, poses, valid, self.trackers)
         return buf
 
     def sample_for_tick(self, n: int) -> np.ndarray:

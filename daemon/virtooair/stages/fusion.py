@@ -11,7 +11,7 @@ from __future__ import annotations
 import time
 
 from ..core.hold import HeldPose
-from ..fusion import learned_legs
+from ..fusion import learned_legs, trackers
 from ..fusion.compose import ComposedPose
 from ..fusion.inputs import TrackerInput, UpperInput, make_input
 from ..fusion.lower_body import LowerBodyFuser
@@ -57,7 +57,8 @@ class FusionStage(Stage):
         rings = {name: self.ring(name) for name in spec.reads}
         self.source: TrackerInput | UpperInput = make_input(rings)
         self.lower = LowerBodyFuser(self.cfg.fusion, rings.get("legs"),
-                                    learned=learned_legs.from_config(self.cfg.lower_body, self.cfg.fusion.floor_y))
+                                    learned=learned_legs.from_config(self.cfg.lower_body, self.cfg.fusion.floor_y),
+                                    trackers=trackers.from_config(self.cfg))
         self.fused = self.ring("fused") if "fused" in spec.writes else None
         self.tel = Telemetry.attach(segment_name(self.cfg.daemon.instance, "telemetry"))
         self.status_period_ns = int(1e9 / p.status_hz) if p.status_hz > 0 else None
