@@ -56,6 +56,10 @@ WINDOW_S = 10.0
 SYSTEMS = ("stance", "learned-devices", "stage", "learned+camera")
 """Rows of the systems table: today's camera-lost stance fallback, the learned lower body
 on the devices alone, today's camera stage, and the learned lower body with the camera."""
+TRACKER_ROWS = {"hip": ("+ hip tracker", ("hip",)),
+                "feet": ("+ hip and foot trackers", ("hip", "left_foot", "right_foot"))}
+"""``--trackers`` item -> (row after SYSTEMS': the stage with these simulated Vive trackers
+worn, roles); "feet" comes with the hip tracker."""
 
 
 @dataclass
@@ -92,10 +96,13 @@ def _joint_ids(kind: str) -> list[int]:
 def evaluate_motion(root: np.ndarray, local: np.ndarray, rng: np.random.Generator, acc: Accumulator,
                     fps: float = 90.0, noise: syn.NoiseModel | None = syn.NoiseModel(),
                     offsets: np.ndarray = smpl.DEFAULT_OFFSETS, camera_fps: float = 30.0,
-                    learned=None, mtype: str = "other") -> None:
+                    learned=None, mtype: str = "other", trackers: tuple[str, ...] = (),
+                    tracker_rng: np.random.Generator | None = None) -> None:
     """Add one motion (root (T, 3), SMPL local quats (T, 24, 4) at ``fps``, the fusion
     rate) to ``acc``.  The camera sees every ``fps / camera_fps``-th frame.  ``learned``:
-    a loaded ``lower_body.model.LowerBodyModel`` for the learned rows (None: no such rows)."""
+    a loaded ``lower_body.model.LowerBodyModel`` for the learned rows (None: no such rows);
+    ``trackers``: ``TRACKER_ROWS`` keys, rows of the stage with simulated trackers, drawn
+    from ``tracker_rng`` (its own, so the cameras are the same with and without them)."""
     root = np.asarray(root, float)
     local = quat.normalize(local)
     pts, gpos, grot = syn.body_points(root, local, offsets)
@@ -107,6 +114,9 @@ def evaluate_motion(root: np.ndarray, local: np.ndarray, rng: np.random.Generato
     if learned is not None:
         others["learned-devices"] = _StageFusion(fps, floor_y=floor, camera=False, learned=learned)
         others["learned+camera"] = _StageFusion(fps, floor_y=floor, learned=learned)
+    trk = _tracker_rows(trackers, gpos, grot, floor, tracker_rng or np.random.default_rng(0), fps)
+    for name, (fusion, _) in trk.items():
+        others[name] = _StageFusion(fps, floor_y=floor, trackers=fusion)
     acc.types[mtype] = acc.types.get(mtype, 0) + 1
     for s in range(0, len(root), win):
         sl = slice(s, min(len(root), s + win))
@@ -135,7 +145,8 @@ def evaluate_motion(root: np.ndarray, local: np.ndarray, rng: np.random.Generato
         _score(acc.systems.setdefault("stage", SystemAcc()), p_stage, q_stage, gpos[sl], grot[sl, 0], local[sl],
                view_all, fps, mtype)
         for name, sys_ in others.items():
-            p_o, q_o, _ = sys_.run(root[sl], local[sl], gpos[sl], world, vis, cams - s, cam)
+            worn = None if name not in trk else (trk[name][1][0][sl], trk[name][1][1][sl], trk[name][1][2])
+            p_o, q_o, _ = sys_.run(root[sl], local[sl], gpos[sl], world, vis, cams - s, cam, worn)
             _score(acc.systems.setdefault(name, SystemAcc()), p_o, q_o, gpos[sl], grot[sl, 0], local[sl],
                    view_all, fps, mtype)
         for kind in JOINT_TYPES:
@@ -149,6 +160,44 @@ def evaluate_motion(root: np.ndarray, local: np.ndarray, rng: np.random.Generato
         acc.frames += len(cams)
         acc.frames_in_view += int(in_view.sum())
     acc.motions += 1
+
+
+def _tracker_rows(items: tuple[str, ...], gpos: np.ndarray, grot: np.ndarray, floor: float,
+                 rng: np.random.Generator, fps: float) -> dict:
+    """Row -> (its TrackerFusion, (poses (T, R, 7), valid (T, R), roles)) for one motion.
+
+    Each motion's trackers are worn with their own mounting (the typical one moved up to
+    3 cm and turned up to 20°), which a simulated T-pose calibration on the same
+    (default) skeleton measures, with the same tracker noise; the rows share the draws."""
+    from ..core import rig
+    from ..fusion import trackers as T
+    from ..sources import tracker_sim
+    if not items:
+        return {}
+    roles = tracker_sim.ROLES
+    mount = {}
+    for r in roles:
+        o = T.DEFAULT_OFFSETS[r]
+        turn = quat.from_rotvec(rng.uniform(-1, 1, 3) * np.deg2rad(20.0) / np.sqrt(3))
+        mount[r] = T.Offset(tuple(np.add(o.pos, rng.uniform(-0.03, 0.03, 3))),
+                            tuple(quat.normalize(quat.mul(np.array(o.rot), turn))))
+    # the calibration: a 1 s T-pose hold, facing a random way
+    hmd_rot = quat.from_axis_angle(np.array([0.0, 1.0, 0.0]), rng.uniform(-np.pi, np.pi))
+    tp, tr = T.tpose_body(np.zeros(3), hmd_rot, floor)
+    hp, hr = rig.attach(tp[smpl.J["head"]], tr[smpl.J["head"]], rig.HEAD_TO_HMD_POS, rig.HEAD_TO_HMD_ROT)
+    hold = int(fps)
+    cal_p, _ = tracker_sim.simulate(np.repeat(tp[None], hold, 0), np.repeat(tr[None], hold, 0), roles, rng, fps,
+                                    mount)
+    measured = {r: np.concatenate((np.median(cal_p[:, k, :3], axis=0), cal_p[hold // 2, k, 3:]))
+                for k, r in enumerate(roles)}
+    offsets = T.tpose_offsets(hp, hr, measured, floor)
+    poses, valid = tracker_sim.simulate(gpos, grot, roles, rng, fps, mount)
+    out = {}
+    for item in items:
+        name, worn = TRACKER_ROWS[item]
+        k = [roles.index(r) for r in worn]
+        out[name] = (T.TrackerFusion(offsets), (poses[:, k], valid[:, k], worn))
+    return out
 
 
 def _score(a: SystemAcc, p: np.ndarray, q: np.ndarray, gt: np.ndarray, gt_pelvis: np.ndarray, gt_local: np.ndarray,
@@ -184,23 +233,26 @@ class _StageFusion:
 
     LATENCY_NS = 40_000_000
 
-    def __init__(self, fps: float, floor_y: float = 0.0, camera: bool = True, learned=None) -> None:
+    def __init__(self, fps: float, floor_y: float = 0.0, camera: bool = True, learned=None,
+                 trackers=None) -> None:
         """``camera`` False: the camera never delivers (the camera-lost path); ``learned``: a
-        loaded lower-body model drives the legs (``fusion.learned_legs``)."""
+        loaded lower-body model drives the legs (``fusion.learned_legs``); ``trackers``: a
+        ``fusion.trackers.TrackerFusion`` for the worn trackers ``run`` is given."""
         from ..config import FusionConfig
         from ..fusion.learned_legs import LearnedLegs
         from ..fusion.lower_body import LowerBodyFuser
         ll = LearnedLegs(None, floor_y, model=learned) if learned is not None else None
-        self.fuser = LowerBodyFuser(FusionConfig(floor_y=floor_y), None, always=True, learned=ll)
+        self.fuser = LowerBodyFuser(FusionConfig(floor_y=floor_y), None, always=True, learned=ll, trackers=trackers)
         self.camera = camera
         self.dt_ns = int(round(1e9 / fps))
         self.t0 = 10**9
         self.frame = 0
 
     def run(self, root: np.ndarray, local: np.ndarray, gpos: np.ndarray, world: np.ndarray, vis: np.ndarray,
-            cam_idx: np.ndarray, cam: syn.Camera) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+            cam_idx: np.ndarray, cam: syn.Camera, worn: tuple | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Fused joint positions and local rotations of every frame of a window, and which
-        frames to score (pelvis in view of this window's camera)."""
+        frames to score (pelvis in view of this window's camera).  ``worn``: the trackers'
+        (poses (T, R, 7), valid (T, R), roles) in this window."""
         from ..fusion.compose import ComposedPose
         from ..protocol.v1 import Flag, JointSource
         ext = extrinsics.CameraExtrinsics()
@@ -225,8 +277,9 @@ class _StageFusion:
                                      sol.confidence, int(Flag.CAMERA_OK | (Flag.PERSON_VISIBLE if visible else 0)),
                                      None if hip is None else hip[0], 0.0 if hip is None else hip[1])
                 pending += 1
+            trk = {} if worn is None else {r: worn[0][i, k] for k, r in enumerate(worn[2]) if worn[1][i, k]}
             p = ComposedPose(t_sample=t, root=root[i], quats=local[i].astype(np.float32), src=src.copy(),
-                             conf=np.ones(24), flags=0)
+                             conf=np.ones(24), flags=0, trackers=trk)
             f = self.fuser(p)
             shown_pelvis[i] = f.quats[0]
             out_q[i] = f.quats
@@ -278,7 +331,7 @@ def summarize_systems(acc: Accumulator) -> dict:
     pelvis error (°), jitter (jerk ratio to the ground truth's), foot skating (cm/s, and
     the ground truth's own on the same frames), per motion type mean errors (mm)."""
     out: dict = {}
-    for name in [n for n in SYSTEMS if n in acc.systems]:
+    for name in [n for n in SYSTEMS + tuple(r for r, _ in TRACKER_ROWS.values()) if n in acc.systems]:
         a = acc.systems[name]
         row: dict = {}
         for kind in JOINT_TYPES:
@@ -301,12 +354,13 @@ def summarize_systems(acc: Accumulator) -> dict:
 
 
 def format_systems(systems: dict, types: dict[str, int]) -> str:
+    nw = max([16] + [len(n) for n in systems])
     lines = ["", "systems at 90 Hz (every fusion frame with the person in view; mm mean / p95):",
-             f"{'system':16} {'hip':>11} {'knee':>11} {'ankle':>11} {'foot':>11} {'rot °':>6} {'pelv °':>7} "
+             f"{'system':{nw}} {'hip':>11} {'knee':>11} {'ankle':>11} {'foot':>11} {'rot °':>6} {'pelv °':>7} "
              f"{'jitter×':>8} {'skate cm/s':>11}"]
     for name, r in systems.items():
         cells = [f"{r[k]['mean']:5.1f}/{r[k]['p95']:<5.0f}" if r[k] else f"{'—':>11}" for k in JOINT_TYPES]
-        lines.append(f"{name:16} {' '.join(cells)} {_nan(r['rot_deg']):>6.1f} {_nan(r['pelvis_deg']):>7.1f} "
+        lines.append(f"{name:{nw}} {' '.join(cells)} {_nan(r['rot_deg']):>6.1f} {_nan(r['pelvis_deg']):>7.1f} "
                      f"{_nan(r['jitter_ratio']):>8.2f} {_nan(r['skate_cm_s']):>5.1f} "
                      f"(gt {_nan(r['skate_gt_cm_s']):.1f})")
     names = list(systems)
@@ -323,6 +377,9 @@ def format_systems(systems: dict, types: dict[str, int]) -> str:
     lines.append("stance = camera lost (today's standing fallback); learned-devices = the learned lower body, "
                  "camera masked; stage = today's camera legs stage; learned+camera = the learned lower body "
                  "with the camera legs; all through grounding.  jitter× = mean jerk / the ground truth's.")
+    if any(n in systems for n, _ in TRACKER_ROWS.values()):
+        lines.append("+ trackers = the stage with simulated Vive trackers (2 mm / 0.5° jitter, 100 ms dropouts, "
+                     "mountings measured by a simulated T-pose calibration).")
     return "\n".join(lines)
 
 
@@ -374,14 +431,16 @@ def cmu_sequences(data: Path, limit: int | None = None, fps: float = 90.0) -> It
 
 def run(sequences: Iterable[tuple[str, np.ndarray, np.ndarray]], seed: int = 0,
         noise: syn.NoiseModel | None = syn.NoiseModel(), fps: float = 90.0, learned=None,
-        descriptions: dict[str, str] | None = None) -> dict:
+        descriptions: dict[str, str] | None = None, trackers: tuple[str, ...] = ()) -> dict:
     """``learned``: a loaded lower-body model (adds its rows); ``descriptions``: motion id →
-    CMU description, for the per-type breakdown."""
+    CMU description, for the per-type breakdown; ``trackers``: ``TRACKER_ROWS`` keys."""
     rng = np.random.default_rng(seed)
+    tracker_rng = np.random.default_rng([seed, 1])
     acc = Accumulator()
     for mid, root, local in sequences:
         mtype = M.motion_type((descriptions or {}).get(mid, ""))
-        evaluate_motion(root, local, rng, acc, fps=fps, noise=noise, learned=learned, mtype=mtype)
+        evaluate_motion(root, local, rng, acc, fps=fps, noise=noise, learned=learned, mtype=mtype,
+                        trackers=trackers, tracker_rng=tracker_rng)
     out = summarize(acc)
     out["systems"] = summarize_systems(acc)
     out["motion_types"] = dict(acc.types)
@@ -398,6 +457,19 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--model", default="lower_body.onnx",
                    help="learned lower-body model for the learned rows ('' = leave them out); a bare name is "
                         "looked up in $VIRTOOAIR_MODELS, else models/")
+    p.add_argument("--trackers", default="", type=_tracker_items,
+                   help="add rows with simulated Vive trackers: 'hip' (+ hip tracker) or 'hip,feet' (also + hip "
+                        "and foot trackers)")
+
+
+def _tracker_items(text: str) -> tuple[str, ...]:
+    items = tuple(x.strip() for x in text.split(",") if x.strip())
+    bad = [x for x in items if x not in TRACKER_ROWS]
+    if bad:
+        raise argparse.ArgumentTypeError(f"{','.join(bad)}: use hip or hip,feet")
+    if "feet" in items and "hip" not in items:
+        raise argparse.ArgumentTypeError("feet comes with the hip tracker: use hip,feet")
+    return items
 
 
 def main(args: argparse.Namespace) -> int:
@@ -416,7 +488,7 @@ def main(args: argparse.Namespace) -> int:
             print(f"eval legs: {e}")
             return 2
     summary = run(cmu_sequences(Path(args.data), args.limit), seed=args.seed, noise=noise, learned=learned,
-                  descriptions=M.read_descriptions(Path(args.data)))
+                  descriptions=M.read_descriptions(Path(args.data)), trackers=getattr(args, "trackers", ()))
     if summary["motions"] == 0:
         print(f"eval legs: no usable test-subject motions under {args.data}")
         return exit_codes.FAIL
