@@ -5,9 +5,10 @@ import json
 import numpy as np
 import openvr
 import pytest
-
 from sources import fake_openvr as fv
-from virtooair import calibration as calib, config, diagnostics as dg
+from virtooair import calibration as calib
+from virtooair import config
+from virtooair import diagnostics as dg
 from virtooair.commands.calibrate import guided
 from virtooair.core import quat, rig, smpl
 from virtooair.fusion import trackers as T

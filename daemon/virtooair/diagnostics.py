@@ -295,7 +295,8 @@ def check_calibration(cfg: Any) -> list[Finding]:
 
 def run_all(cfg: Any) -> list[Finding]:
     out: list[Finding] = []
-    for check in (check_openvr, check_tracker_roles, check_hid, check_cameras, check_models, check_ports, check_calibration):
+    for check in (check_openvr, check_tracker_roles, check_hid, check_cameras, check_models, check_ports,
+                  check_calibration):
         try:
             out += check(cfg)
         except Exception as e:      # a broken probe must not hide the other checks

@@ -3,7 +3,6 @@ import argparse
 
 import numpy as np
 import pytest
-
 from virtooair.evaluation import legs as ev
 from virtooair.sources.synthetic_motion import SyntheticMotion
 

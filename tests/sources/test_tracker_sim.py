@@ -1,9 +1,8 @@
 """Simulated Vive trackers: the synthetic source wears them, with noise and dropouts."""
 import numpy as np
 import pytest
-
 from virtooair import config
-from virtooair.core import fk, rig, smpl
+from virtooair.core import fk, rig
 from virtooair.fusion import trackers as T
 from virtooair.fusion.compose import trackers_of
 from virtooair.shm import layouts

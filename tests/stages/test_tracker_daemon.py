@@ -1,8 +1,7 @@
 """The daemon with the synthetic source wearing Vive trackers publishes tracker-driven joints."""
+import harness
 import numpy as np
 import pytest
-
-import harness
 from virtooair.core import smpl
 from virtooair.protocol import v1
 

@@ -45,11 +45,11 @@ def guided(cfg: config.Config, timeout_s: float, vr: ModuleType | None = None,
            clock: Callable[[], int] = time.monotonic_ns, write: Callable[[str], None] = sys.stdout.write,
            sleep: Callable[[float], None] = time.sleep) -> calib.Calibration | None:
     """Poll SteamVR until the T-pose + triggers gesture gives a calibration (None on timeout)."""
+    from ..fusion.compose import trackers_of
     from ..shm import layouts
     from ..sources.driver_openvr import OpenVRSource
-    from ..fusion.compose import trackers_of
-    src = OpenVRSource(rate_hz=cfg.source.rate_hz, trackers=cfg.source.openvr.trackers, live_calibration=False, user=cfg.daemon.user,
-                       retry_max_s=2.0, vr=vr, clock=clock)
+    src = OpenVRSource(rate_hz=cfg.source.rate_hz, trackers=cfg.source.openvr.trackers, live_calibration=False,
+                       user=cfg.daemon.user, retry_max_s=2.0, vr=vr, clock=clock)
     cal_state = calib.TriggerCalibrator(cfg.daemon.user, "openvr", floor_y=cfg.fusion.floor_y)
     src.open()
     write(INSTRUCTIONS)

@@ -249,7 +249,8 @@ class _StageFusion:
         self.frame = 0
 
     def run(self, root: np.ndarray, local: np.ndarray, gpos: np.ndarray, world: np.ndarray, vis: np.ndarray,
-            cam_idx: np.ndarray, cam: syn.Camera, worn: tuple | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+            cam_idx: np.ndarray, cam: syn.Camera,
+            worn: tuple | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Fused joint positions and local rotations of every frame of a window, and which
         frames to score (pelvis in view of this window's camera).  ``worn``: the trackers'
         (poses (T, R, 7), valid (T, R), roles) in this window."""

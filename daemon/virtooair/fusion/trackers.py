@@ -143,9 +143,10 @@ class TrackerFusion:
     def place_feet(self, root: np.ndarray, quats: np.ndarray, src: np.ndarray, conf: np.ndarray,
                    tracker_src: int) -> np.ndarray:
         """Local rotations (24, 4) with each tracked ankle moved toward its tracker by its
-        weight (knee by two-bone IK, bending toward where the pelvis and the foot face) and the ankle turned as the tracker;
+        weight (knee by two-bone IK, bending toward where the pelvis and the foot face) and
+        the ankle turned as the tracker;
         ``src`` / ``conf`` of a leg mostly driven by its tracker are set in place."""
-        roles = [(r, rt) for r, rt in self.state.roles.items()
+        roles = [(r, rt.weight, rt.pos, rt.rot) for r, rt in self.state.roles.items()
                  if r in FOOT_SIDE and rt.weight > 0 and rt.pos is not None and rt.rot is not None]
         if not roles:
             return quats
@@ -154,9 +155,8 @@ class TrackerFusion:
         off = self._off
         r0 = S.vec(root)
         pelvis = q[0]
-        for role, rt in roles:
+        for role, w, t_pos, t_rot in roles:
             s = FOOT_SIDE[role]
-            w = rt.weight
             hip, knee, ankle = (J[f"{s}_{n}"] for n in ("hip", "knee", "ankle"))
             g_hip = S.mul(pelvis, q[hip])
             p_hip = S.add(r0, S.rotate(pelvis, off[hip]))
@@ -164,8 +164,8 @@ class TrackerFusion:
             p_knee = S.add(p_hip, S.rotate(g_hip, off[knee]))
             g_ankle = S.mul(g_knee, q[ankle])
             p_ankle = S.add(p_knee, S.rotate(g_knee, off[ankle]))
-            target = S.add(S.scale(p_ankle, 1.0 - w), S.scale(rt.pos, w))
-            g_target = rt.rot if w >= 1.0 else S.slerp_q(g_ankle, rt.rot, w)
+            target = S.add(S.scale(p_ankle, 1.0 - w), S.scale(t_pos, w))
+            g_target = t_rot if w >= 1.0 else S.slerp_q(g_ankle, t_rot, w)
             # the knee bends toward where the body and the tracked foot face (the incoming
             # leg may be a straight stance leg, whose own bend side says nothing), turning
             # from the incoming knee's side with the weight so a fading tracker ends on it
