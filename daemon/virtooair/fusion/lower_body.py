@@ -14,6 +14,11 @@ Runs after ``compose`` on every frame that is not pure ground truth:
    put it.
 3. Grounding: planted feet are locked (no sliding) and no foot goes below the floor.
 
+Vive trackers (``fusion.trackers``) override what they measure: a hip tracker the pelvis
+(position and rotation; the spine then bends from it to spine3) and foot trackers the
+ankles and feet, after grounding (knees by two-bone IK); a tracker that stops tracking
+blends its joints back to the path above within 0.3 s.
+
 With ``[lower_body] enabled`` the learned lower body (``fusion.learned_legs``) gives the
 legs of step 1 and the pelvis of step 2 where the camera does not place it; without its
 model, frames keep today's path and are flagged DEGRADED.
