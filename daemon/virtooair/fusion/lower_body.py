@@ -14,6 +14,11 @@ Runs after ``compose`` on every frame that is not pure ground truth:
    put it.
 3. Grounding: planted feet are locked (no sliding) and no foot goes below the floor.
 
+Vive trackers (``fusion.trackers``) override what they measure: a hip tracker the pelvis
+(position and rotation; the spine then bends from it to spine3) and foot trackers the
+ankles and feet, after grounding (knees by two-bone IK); a tracker that stops tracking
+blends its joints back to the path above within 0.3 s.
+
 With ``[lower_body] enabled`` the learned lower body (``fusion.learned_legs``) gives the
 legs of step 1 and the pelvis of step 2 where the camera does not place it; without its
 model, frames keep today's path and are flagged DEGRADED.
@@ -39,6 +44,7 @@ from .stance import BlendState, LossBlend
 
 if TYPE_CHECKING:
     from .learned_legs import LearnedLegs, LearnedState
+    from .trackers import TrackerFusion, TrackerState
 
 LEG = np.array(smpl.LOWER_BODY)
 J = smpl.J
@@ -80,17 +86,19 @@ class FusionState:
     ground: GroundingState
     pelvis: PelvisState | None
     learned: LearnedState | None
+    trackers: TrackerState | None = None
 
     def copy(self) -> FusionState:
         """A copy sharing nothing mutable with this one (each part's ``copy``)."""
         return FusionState(self.legs.copy(), self.predict.copy(), self.blend.copy(), self.ground.copy(),
                            None if self.pelvis is None else self.pelvis.copy(),
-                           None if self.learned is None else self.learned.copy())
+                           None if self.learned is None else self.learned.copy(),
+                           None if self.trackers is None else self.trackers.copy())
 
 
 class LowerBodyFuser:
     def __init__(self, fusion_cfg, legs: Ring | None, always: bool = False,
-                 learned: LearnedLegs | None = None) -> None:
+                 learned: LearnedLegs | None = None, trackers: TrackerFusion | None = None) -> None:
         self.cfg = fusion_cfg
         self.legs = legs
         self.always = always  # fuse even without a legs ring (evaluation feeds push_legs)
@@ -102,6 +110,7 @@ class LowerBodyFuser:
             if fusion_cfg.pelvis_from_camera else None
         self._track = LegsTrack()
         self.learned = learned  # the learned lower body, or None (today's path)
+        self.trackers = trackers  # Vive trackers driving joints (fusion.trackers), or None
 
     @property
     def new_legs_t(self) -> int | None:
@@ -113,7 +122,8 @@ class LowerBodyFuser:
         """The live state (the parts' own state objects, not copies)."""
         return FusionState(legs=self._track, predict=self.predict.state, blend=self.blend.state,
                            ground=self.ground.state, pelvis=None if self.pelvis is None else self.pelvis.state,
-                           learned=None if self.learned is None else self.learned.state)
+                           learned=None if self.learned is None else self.learned.state,
+                           trackers=None if self.trackers is None else self.trackers.state)
 
     @state.setter
     def state(self, st: FusionState) -> None:
@@ -123,6 +133,8 @@ class LowerBodyFuser:
             self.pelvis.state = st.pelvis
         if self.learned is not None and st.learned is not None:
             self.learned.state = st.learned
+        if self.trackers is not None and st.trackers is not None:
+            self.trackers.state = st.trackers
 
     def _poll_legs(self) -> None:
         if self.legs is None:
@@ -161,10 +173,32 @@ class LowerBodyFuser:
         finally:
             self.state = live
 
+    def _trackers_on_complete(self, pose: ComposedPose) -> ComposedPose:
+        """A complete body with trackers: only the joints they drive change."""
+        assert self.trackers is not None
+        self.trackers.update(pose.t_sample, pose.trackers)
+        quats, root = pose.quats.astype(np.float64), np.asarray(pose.root, dtype=np.float64)
+        src, conf = pose.src.copy(), pose.conf.copy()
+        hip = self.trackers.hip()
+        if hip is not None:
+            w = hip[0]
+            quats[0] = S.slerp_q(S.quat(quats[0]), hip[2], w)
+            root = (1.0 - w) * root + w * np.asarray(hip[1])
+            if w >= 0.5:
+                src[0] = _TRACKER
+        quats = self.trackers.place_feet(root, quats, src, conf, _TRACKER)
+        flags = int(pose.flags) & ~_GT_FLAG if np.any(src == _TRACKER) else pose.flags
+        return ComposedPose(t_sample=pose.t_sample, root=root, quats=quat.canonical(quats).astype(np.float32),
+                            src=src, conf=conf, flags=flags, trackers=pose.trackers)
+
     def __call__(self, pose: ComposedPose, poll: bool = True) -> ComposedPose:
         gt_lower = bool(np.all(pose.src[LEG] == _GT))
+        trk = self.trackers is not None and self.trackers.engaged(pose.trackers)
         if gt_lower and self.legs is None and not self.always:
-            return pose  # a ground-truth body (synthetic demo, mocap replay) is already complete
+            # a ground-truth body (synthetic demo, mocap replay) is already complete
+            return self._trackers_on_complete(pose) if trk else pose
+        if self.trackers is not None:
+            self.trackers.update(pose.t_sample, pose.trackers)
         if poll:
             self._poll_legs()
         t = pose.t_sample
@@ -216,6 +250,9 @@ class LowerBodyFuser:
             self.pelvis.remember(t, s3_pos, heading)
         if learned is not None and self.learned is not None:
             pelvis, quats[LEG] = self.learned.attach(learned, pelvis if from_camera else None, t)
+        hip = self.trackers.hip() if self.trackers is not None else None
+        if hip is not None:   # a hip tracker: the pelvis is where it says (blended in / out)
+            pelvis = hip[2] if hip[0] >= 1.0 else S.slerp_q(pelvis, hip[2], hip[0])
         q[0] = pelvis = S.canonical(pelvis)
         q[_TORSO[1]], q[_TORSO[2]], q[_TORSO[3]] = split_spine(pelvis, s3_rot)
         for j in _TORSO:
@@ -228,10 +265,17 @@ class LowerBodyFuser:
             src[0] = _CAMERA
         p1, _ = spine3_world(S.vec(pose.root), *(q[j] for j in _TORSO))
         root = np.asarray(pose.root, dtype=np.float64) + np.subtract(s3_pos, p1)
+        if hip is not None:
+            root = (1.0 - hip[0]) * root + hip[0] * np.asarray(hip[1])
+            conf[0] = max(float(conf[0]), hip[0])
+            if hip[0] >= 0.5:
+                src[0] = _TRACKER
 
         if self.cfg.ground_feet:
             quats, planted = self.ground(root, quats, t * 1e-9)
             if any(planted.values()):
                 flags |= _GROUNDED
+        if self.trackers is not None:   # foot trackers: measured, so they win over grounding
+            quats = self.trackers.place_feet(root, quats, src, conf, _TRACKER)
         return ComposedPose(t_sample=t, root=root, quats=quat.canonical(quats).astype(np.float32), src=src,
                             conf=conf, flags=flags, trackers=pose.trackers)
