@@ -1,10 +1,9 @@
 """Pre-warm: re-running a stage's work on the previous input just before the next
 periodic input is due (``PrewarmTimer`` says when).
 
-On this kind of machine a stage that sleeps a whole sample period (11 ms at 90 Hz)
-finds its caches and branch predictors cold, and the same Python work then takes ~2.5x
-as long (measured: upper-body solve 0.28 ms back to back, 0.76 ms after a sleep).
-Re-running the stage's work on the previous input ``lead`` before the next one is due
+A stage that sleeps a whole sample period (11 ms at 90 Hz) finds its caches and branch
+predictors cold, and the same Python work then takes much longer (figures in
+daemon/CHANGELOG.md and README "Benchmarks").  Re-running the stage's work on the previous input ``lead`` before the next one is due
 brings the real run back near warm speed for a few percent of one core.
 """
 from __future__ import annotations
