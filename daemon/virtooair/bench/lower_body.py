@@ -13,8 +13,8 @@ from ..fusion.compose import ComposedPose
 from ..fusion.learned_legs import LearnedLegs
 from ..fusion.lower_body import LEG, LowerBodyFuser
 from ..lower_body.model import LowerBodyModel, LowerBodyModelError
-from ..protocol.v1 import Flag, JointSource
 from ..model_files import model_path
+from ..protocol.v1 import Flag, JointSource
 from . import BenchOptions, Result
 from .pipeline import collect, start_daemon, stop_daemon
 

@@ -53,6 +53,7 @@ PAPER_MM = {"hip": 132.0, "knee": 196.0, "ankle": None, "foot": 366.0}
 TARGET_MM = {"hip": 50.0, "knee": 70.0, "ankle": None, "foot": 100.0}
 TEST_SUBJECTS = set(range(1, 31))
 WINDOW_S = 10.0
+DEFAULT_NOISE = syn.NoiseModel()   # frozen: one shared default is safe
 SYSTEMS = ("stance", "learned-devices", "stage", "learned+camera")
 """Rows of the systems table: today's camera-lost stance fallback, the learned lower body
 on the devices alone, today's camera stage, and the learned lower body with the camera."""
@@ -94,7 +95,7 @@ def _joint_ids(kind: str) -> list[int]:
 
 
 def evaluate_motion(root: np.ndarray, local: np.ndarray, rng: np.random.Generator, acc: Accumulator,
-                    fps: float = 90.0, noise: syn.NoiseModel | None = syn.NoiseModel(),
+                    fps: float = 90.0, noise: syn.NoiseModel | None = DEFAULT_NOISE,
                     offsets: np.ndarray = smpl.DEFAULT_OFFSETS, camera_fps: float = 30.0,
                     learned=None, mtype: str = "other", trackers: tuple[str, ...] = (),
                     tracker_rng: np.random.Generator | None = None) -> None:
@@ -413,7 +414,8 @@ def format_table(summary: dict) -> str:
     return "\n".join(lines)
 
 
-def cmu_sequences(data: Path, limit: int | None = None, fps: float = 90.0) -> Iterator[tuple[str, np.ndarray, np.ndarray]]:
+def cmu_sequences(data: Path, limit: int | None = None,
+                  fps: float = 90.0) -> Iterator[tuple[str, np.ndarray, np.ndarray]]:
     """(motion id, root, local) of the CMU test subjects, one per motion id (the copy
     holds some motions in several file formats)."""
     from ..mocap.loader import LoadReport, load_all
@@ -431,7 +433,7 @@ def cmu_sequences(data: Path, limit: int | None = None, fps: float = 90.0) -> It
 
 
 def run(sequences: Iterable[tuple[str, np.ndarray, np.ndarray]], seed: int = 0,
-        noise: syn.NoiseModel | None = syn.NoiseModel(), fps: float = 90.0, learned=None,
+        noise: syn.NoiseModel | None = DEFAULT_NOISE, fps: float = 90.0, learned=None,
         descriptions: dict[str, str] | None = None, trackers: tuple[str, ...] = ()) -> dict:
     """``learned``: a loaded lower-body model (adds its rows); ``descriptions``: motion id →
     CMU description, for the per-type breakdown; ``trackers``: ``TRACKER_ROWS`` keys."""

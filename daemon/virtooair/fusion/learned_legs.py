@@ -137,7 +137,7 @@ class LearnedLegs:
         prev = self._state.prev
         if prev is not None and self.smooth_s > 0 and 0 < t_ns - prev[0] < 0.25e9:
             a = 1.0 - math.exp(-(t_ns - prev[0]) * 1e-9 / self.smooth_s)
-            q = [_toward(p, c, a) for p, c in zip(prev[1], q)]
+            q = [_toward(p, c, a) for p, c in zip(prev[1], q, strict=True)]
         self._state.prev = (int(t_ns), q)
         pc = S.conj(q[0])
         legs = [S.mul(pc, q[1]), S.mul(pc, q[2]), *q[3:]]

@@ -136,7 +136,7 @@ class Camera:
         hc = S.conj(h)
         th = [S.mul(hc, q) for q in self.thighs]
         x = [1.0, age, *self.conf, *six_d(th[0]), *six_d(th[1]), *self.rest6]
-        for q, c in zip(th + self.rest, self.conf):
+        for q, c in zip(th + self.rest, self.conf, strict=True):
             x += S.canonical(q) if c >= F.BASE_MIN_CONFIDENCE else (0.0, 0.0, 0.0, 1.0)
         return x
 

@@ -3,8 +3,9 @@ periodic input is due (``PrewarmTimer`` says when).
 
 A stage that sleeps a whole sample period (11 ms at 90 Hz) finds its caches and branch
 predictors cold, and the same Python work then takes much longer (figures in
-daemon/CHANGELOG.md and README "Benchmarks").  Re-running the stage's work on the previous input ``lead`` before the next one is due
-brings the real run back near warm speed for a few percent of one core.
+daemon/CHANGELOG.md and README "Benchmarks").  Re-running the stage's work on the
+previous input ``lead`` before the next one is due brings the real run back near warm
+speed for a few percent of one core.
 """
 from __future__ import annotations
 

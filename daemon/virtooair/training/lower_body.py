@@ -65,11 +65,11 @@ class Samples:
     def __len__(self) -> int:
         return int(self.x.shape[0])
 
-    def subset(self, m: np.ndarray) -> "Samples":
+    def subset(self, m: np.ndarray) -> Samples:
         return Samples(self.x[m], self.q[m], self.h[m], self.subject[m])
 
     @staticmethod
-    def concat(parts: list["Samples"]) -> "Samples":
+    def concat(parts: list[Samples]) -> Samples:
         return Samples(*(np.concatenate([getattr(p, k) for p in parts]) for k in ("x", "q", "h", "subject")))
 
 
@@ -275,7 +275,7 @@ def per_output_deg(net: network.MLP, s: Samples, mask: np.ndarray, residual: boo
     out = network.forward(net, s.x * mask)
     _, _, a = loss(out, _targets(s, residual), s.h)
     names = ["pelvis"] + [smpl.JOINT_NAMES[j] for j in smpl.LOWER_BODY]
-    return {n: round(float(v), 2) for n, v in zip(names, np.rad2deg(a.mean(axis=0)))}
+    return {n: round(float(v), 2) for n, v in zip(names, np.rad2deg(a.mean(axis=0)), strict=True)}
 
 
 def train(variant: Variant, fit: Samples, val: Samples, seed: int = 0, epochs: int | None = None,
