@@ -30,16 +30,17 @@ def _pids(sub: harness.Subscriber) -> dict[str, int]:
     raise AssertionError("no status frame with all stage pids")
 
 
-def _good(f: v1.PoseFrame, stage: str) -> bool:
-    """Does this frame show the killed stage's own work again?"""
-    if f.flags & (v1.Flag.STALE_INPUT | v1.Flag.DEGRADED):
+def _good(f: v1.PoseFrame, stage: str, t_kill_ns: int) -> bool:
+    """Does this frame show the killed stage's own work again?  Only a sample taken after
+    the kill counts: frames already queued (rings, ZeroMQ) when it died say nothing."""
+    if f.t_sample <= t_kill_ns or f.flags & (v1.Flag.STALE_INPUT | v1.Flag.DEGRADED):
         return False
     if stage == "upper_body":
         return bool((f.src == v1.JointSource.LEARNED_IK).any() or (f.src == v1.JointSource.CCD).any())
     return True
 
 
-def test_each_stage_killed_recovers_within_1s_and_stream_never_stops(daemon):
+def test_each_stage_killed_recovers_and_stream_never_stops(daemon):
     d = daemon()
     sub = harness.Subscriber(d.zmq_port)
     try:
@@ -50,14 +51,14 @@ def test_each_stage_killed_recovers_within_1s_and_stream_never_stops(daemon):
         report = {}
         for stage in ("tracking", "upper_body", "fusion"):
             sub.frames(0.3)
-            t_kill = time.monotonic()
+            t_kill, t_kill_ns = time.monotonic(), time.monotonic_ns()
             os.kill(pids[stage], signal.SIGKILL)
             recovered, degraded_seen, seen = None, 0, []
             while time.monotonic() - t_kill < RECOVERY_LIMIT_S and recovered is None:
                 p, _ = sub.frames(0.02)
                 seen += p
                 for f in p:
-                    if _good(f, stage):
+                    if _good(f, stage, t_kill_ns):
                         recovered = time.monotonic() - t_kill
                         break
                     degraded_seen += 1
