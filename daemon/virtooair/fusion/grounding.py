@@ -31,12 +31,14 @@ class ContactParams:
     enter_speed: float = 0.35    # ... and slower than this (m/s, horizontal) -> planted
     exit_height: float = 0.07    # the tracked ankle rises this much -> lifted
     exit_drift: float = 0.15     # or moves this far from the lock (a step) -> re-plant
+    pivot_deg: float = 30.0      # a planted foot's free heading this far from its locked one -> re-lock (a pivot)
 
 
 @dataclass
 class _Foot:
     planted: bool = False
     lock: S.Vec = (0.0, 0.0, 0.0)
+    heading: S.Quat | None = None    # the planted sole's locked heading (None: take it this frame)
     last_xz: tuple[float, float] | None = None
     last_t: float | None = None
 
@@ -117,7 +119,7 @@ class Grounding:
                 continue
             k_new, a_new, _ = _two_bone(p_hip, p_knee, p_ankle, target, forward)
             if planted[s]:
-                g_ankle = S.twist_y(g_ankle)  # planted: sole flat, heading kept
+                g_ankle = self._sole(feet[s], S.twist_y(g_ankle))
             d_hip = S.from_two_vectors(S.sub(p_knee, p_hip), S.sub(k_new, p_hip))
             g_hip2 = S.mul(d_hip, g_hip)
             shin_old = S.rotate(d_hip, S.sub(p_ankle, p_knee))
@@ -129,6 +131,15 @@ class Grounding:
             out[ankle] = S.mul(S.conj(g_knee2), g_ankle)
         return quat.canonical(out), planted
 
+    def _sole(self, f: _Foot, free: S.Quat) -> S.Quat:
+        """A planted foot's global ankle rotation: flat, with the heading it had when it
+        was planted, so the toe does not swing round the locked ankle with every small
+        change of the leg estimate; a turn beyond ``pivot_deg`` is a pivot and re-locks."""
+        h = f.heading
+        if h is None or 2.0 * math.acos(min(1.0, abs(h[0] * free[0] + h[1] * free[1] + h[2] * free[2] + h[3] * free[3]))) > math.radians(self.p.pivot_deg):
+            f.heading = h = free
+        return h
+
     def _target(self, f: _Foot, ankle: S.Vec, t: float) -> S.Vec | None:
         """Where the ankle must be, or None when it is free (in the air, above the floor)."""
         speed = 0.0
@@ -139,11 +150,11 @@ class Grounding:
         if f.planted:
             drift = math.hypot(ankle[0] - f.lock[0], ankle[2] - f.lock[2])
             if height > self.p.exit_height:
-                f.planted = False
+                f.planted, f.heading = False, None
             elif drift > self.p.exit_drift:
-                f.lock = (ankle[0], self.ankle_h, ankle[2])  # a step: plant anew
+                f.lock, f.heading = (ankle[0], self.ankle_h, ankle[2]), None  # a step: plant anew
         elif height < self.p.enter_height and speed < self.p.enter_speed:
-            f.planted = True
+            f.planted, f.heading = True, None
             f.lock = (ankle[0], self.ankle_h, ankle[2])
         if f.planted:
             return f.lock

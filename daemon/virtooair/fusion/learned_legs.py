@@ -33,8 +33,16 @@ UNIT_TOLERANCE = 1e-3
 PUBLISHED_KEPT = 45
 """Published pelvis rotations kept (0.5 s at 90 Hz: more than the camera's latency)."""
 SMOOTH_S = 0.03
-"""Time constant of the exponential smoothing of the model's rotations: the camera input
-changes in 30 Hz steps, which the bare output would show as jerks."""
+"""Time constant of the exponential smoothing of the shown pelvis and legs: the camera
+input changes in 30 Hz steps, which the bare output would show as jerks."""
+CAMERA_WEIGHT = 0.7
+"""Share of a fresh, confident camera joint (the alpha-beta prediction of the camera
+stage) in the shown rotation; the model gives the rest and everything else."""
+PELVIS_TILT = 0.5
+"""Share of the model's pelvis tilt (its swing off the vertical) that is used when the
+model places the pelvis without a camera.  The root hangs from spine3 through the spine split in thirds,
+which bends unlike a real spine: with the full predicted tilt the hips land further
+from where they are than with an upright pelvis; half the tilt lands them closest."""
 
 
 def valid_camera_legs(legs: np.ndarray | None, conf: np.ndarray | None) -> bool:
@@ -57,7 +65,7 @@ class LearnedState:
     cam: live.Camera | None = None                    # never changed once made
     ignored: int = 0
     """Camera estimates dropped as invalid (NaN/inf, non-unit, confidence out of range)."""
-    prev: tuple[int, list[S.Quat]] | None = None      # (t_ns, smoothed output rotations); replaced, not changed
+    prev: tuple[int, list[S.Quat]] | None = None      # (t_ns, shown pelvis + 8 legs); replaced, not changed
     published: deque[tuple[int, S.Quat]] = field(default_factory=lambda: deque(maxlen=PUBLISHED_KEPT))
 
     def copy(self) -> LearnedState:
@@ -67,9 +75,12 @@ class LearnedState:
 
 class LearnedLegs:
     def __init__(self, model_path, floor_y: float = 0.0, model: LowerBodyModel | None = None,
-                 smooth_s: float = SMOOTH_S) -> None:
+                 smooth_s: float = SMOOTH_S, camera_weight: float = CAMERA_WEIGHT,
+                 pelvis_tilt: float = PELVIS_TILT) -> None:
         """``model``: an already loaded model to share (the evaluation runs many motions)."""
         self.smooth_s = smooth_s
+        self.camera_weight = camera_weight
+        self.pelvis_tilt = pelvis_tilt
         self.model: LowerBodyModel | None = model
         self.error: str | None = None
         try:
@@ -110,6 +121,12 @@ class LearnedLegs:
             return                              # nothing published yet: unknown reference
         self._state.cam = live.Camera(int(t_ns), legs, conf, pelvis)
 
+    def took(self, t_ns: int) -> bool:
+        """Whether the camera estimate captured at ``t_ns`` is the one the model holds
+        (valid, and a published pelvis to relate it to)."""
+        c = self._state.cam
+        return c is not None and c.t_ns == int(t_ns)
+
     def _pelvis_at(self, t_ns: int) -> S.Quat | None:
         """The pelvis published nearest ``t_ns`` (the legs stage solved against it)."""
         published = self._state.published
@@ -134,32 +151,53 @@ class LearnedLegs:
         if not all(map(math.isfinite, y)):
             return None
         q = [S.normalize(tuple(y[4 * i:4 * i + 4])) for i in range(F.N_QUATS)]
-        prev = self._state.prev
-        if prev is not None and self.smooth_s > 0 and 0 < t_ns - prev[0] < 0.25e9:
-            a = 1.0 - math.exp(-(t_ns - prev[0]) * 1e-9 / self.smooth_s)
-            q = [_toward(p, c, a) for p, c in zip(prev[1], q)]
-        self._state.prev = (int(t_ns), q)
-        pc = S.conj(q[0])
+        # without a camera the tilt is scaled (PELVIS_TILT); with one, the camera pelvis
+        # (fusion.pelvis) tilts fully and the model's pelvis stands in for it between
+        pelvis = q[0] if x[0, F.CAMERA_OFFSET] > 0 else scaled_tilt(q[0], self.pelvis_tilt)
+        pc = S.conj(pelvis)
         legs = [S.mul(pc, q[1]), S.mul(pc, q[2]), *q[3:]]
-        return F.Decoded(np.array(S.canonical(S.mul(h, q[0]))), np.array([S.canonical(r) for r in legs]), y[-1])
+        return F.Decoded(np.array(S.canonical(S.mul(h, pelvis))), np.array([S.canonical(r) for r in legs]), y[-1])
 
-    def attach(self, d: F.Decoded, camera_pelvis: S.Quat | None, t_ns: int) -> tuple[S.Quat, np.ndarray]:
+    def attach(self, d: F.Decoded, camera_pelvis: S.Quat | None, t_ns: int,
+               camera_legs: np.ndarray | None = None, camera_ok: np.ndarray | None = None
+               ) -> tuple[S.Quat, np.ndarray]:
         """(published pelvis, leg rotations (8, 4)) of the sample at ``t_ns``: the pelvis
         the camera placed (``fusion.pelvis``) when there is one, with the hips turned so
-        the thighs stay where the model put them; else the model's pelvis.  Remembers it:
-        camera legs captured then are relative to it."""
-        legs = d.legs
+        the thighs stay where the model put them; else the model's pelvis.  A fresh camera
+        prediction ``camera_legs`` (relative to the published pelvis) takes
+        ``camera_weight`` of each joint where ``camera_ok``.  Then smoothed, and
+        remembered: camera legs captured now are relative to this pelvis."""
+        legs = [S.quat(r) for r in d.legs]
         model_pelvis = S.quat(d.pelvis)
         if camera_pelvis is None:
             pelvis = model_pelvis
         else:
             pelvis = camera_pelvis
-            legs = legs.copy()
             rel = S.mul(S.conj(camera_pelvis), model_pelvis)
             for i in (0, 1):                       # smpl.LOWER_BODY starts with both hips
-                legs[i] = S.mul(rel, S.quat(legs[i]))
+                legs[i] = S.mul(rel, legs[i])
+        if camera_legs is not None and self.camera_weight > 0:
+            cam = np.asarray(camera_legs, np.float64).tolist()
+            for i in range(len(legs)):
+                if camera_ok is None or camera_ok[i]:
+                    legs[i] = _toward(legs[i], S.normalize(tuple(cam[i])), self.camera_weight)
+        out = [pelvis, *legs]
+        prev = self._state.prev
+        if prev is not None and self.smooth_s > 0 and 0 < t_ns - prev[0] < 0.25e9:
+            a = 1.0 - math.exp(-(t_ns - prev[0]) * 1e-9 / self.smooth_s)
+            out = [_toward(p, c, a) for p, c in zip(prev[1], out)]
+        self._state.prev = (int(t_ns), out)
+        pelvis = out[0]
         self._state.published.append((int(t_ns), pelvis))
-        return pelvis, legs
+        return pelvis, np.array([S.canonical(r) for r in out[1:]])
+
+
+def scaled_tilt(q: S.Quat, k: float) -> S.Quat:
+    """``q`` with its yaw kept and its swing off the vertical scaled by ``k``."""
+    if k == 1.0:
+        return q
+    tw = S.twist_y(q)
+    return S.normalize(S.mul(tw, S.slerp_from_identity(S.mul(S.conj(tw), q), k)))
 
 
 def _toward(p: S.Quat, q: S.Quat, a: float) -> S.Quat:

@@ -220,7 +220,9 @@ class LowerBodyFuser:
             pelvis, from_camera = self.pelvis.pelvis(t, heading, s3_rot)
             self.pelvis.remember(t, s3_pos, heading)
         if learned is not None and self.learned is not None:
-            pelvis, quats[LEG] = self.learned.attach(learned, pelvis if from_camera else None, t)
+            # the camera stage's prediction joins only from an estimate the model took (valid)
+            cam_legs = legs if legs is not None and self.learned.took(track.t) else None
+            pelvis, quats[LEG] = self.learned.attach(learned, pelvis if from_camera else None, t, cam_legs, ok)
         q[0] = pelvis = S.canonical(pelvis)
         q[_TORSO[1]], q[_TORSO[2]], q[_TORSO[3]] = split_spine(pelvis, s3_rot)
         for j in _TORSO:

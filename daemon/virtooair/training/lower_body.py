@@ -151,6 +151,30 @@ def motion_samples(root: np.ndarray, local: np.ndarray, rng: np.random.Generator
     return np.concatenate((dev, torso, cam), axis=1), q, h
 
 
+def time_warp(data: dataset.IKData, speed: float) -> dataset.IKData:
+    """Every motion of ``data`` replayed ``speed`` times as fast (same frame rate): the
+    root interpolated linearly, the rotations by normalised lerp between neighbours."""
+    parts = []
+    for m in np.unique(data.motion):
+        idx = np.flatnonzero(data.motion == m)
+        u = np.arange(0.0, len(idx) - 1, speed)
+        if len(u) < 2:
+            continue
+        i0 = np.floor(u).astype(np.int64)
+        i1 = np.minimum(i0 + 1, len(idx) - 1)
+        f = (u - i0)[:, None]
+        root = data.root[idx][i0] * (1 - f) + data.root[idx][i1] * f
+        a, b = data.local[idx][i0], data.local[idx][i1]
+        b = np.where((np.sum(a * b, axis=-1) < 0)[..., None], -b, b)
+        local = quat.normalize(a * (1 - f[:, :, None]) + b * f[:, :, None])
+        sel = idx[np.zeros(len(u), np.int64)]
+        parts.append(dataset.IKData(data.subject[sel], data.motion[sel], root, local, data.motion_ids, data.meta))
+    out = parts[0]
+    for p in parts[1:]:
+        out = out.concat(p)
+    return out
+
+
 def build_samples(data: dataset.IKData, seed: int, proto: Protocol = Protocol(), passes: int = 1,
                   every: int = 2) -> Samples:
     """Samples of every motion in ``data`` (90 Hz), ``passes`` camera draws each."""
@@ -180,6 +204,7 @@ class Variant:
     # loss weights of pelvis, hips, knees, ankles, feet: a pelvis or hip error moves every
     # joint below it, the toe joint moves almost nothing
     weights: tuple[float, ...] = (2.0, 2.0, 2.0, 1.5, 1.5, 1.0, 1.0, 0.3, 0.3)
+    speeds: tuple[float, ...] = ()  # time-warp augmentation: the fitted motions also replayed at these speeds
     description: str = ""
 
 
@@ -192,6 +217,9 @@ VARIANTS: dict[str, Variant] = {
                              description="residual, deeper and narrower: 216 → 128 → 128 → 128 → 37"),
     "nohistory": Variant("nohistory", (256, 256), history=False,
                          description="ablation: residual256 with only the newest device frame"),
+    "residual256warp": Variant("residual256warp", (256, 256), speeds=(0.8, 1.25),
+                               description="residual256 with time-warp augmentation: the fitted motions "
+                                           "also at 0.8× and 1.25× speed"),
 }
 
 
@@ -433,9 +461,18 @@ def run(data: dataset.IKData, variants: list[str], out_dir: Path, seed: int = 0,
     log.info("samples: %d fit, %d validation (%.0f s)", len(fit), len(val), time.perf_counter() - t0)
     val_cam = val.x[:, F.CAMERA_OFFSET] > 0
     results: dict[str, dict] = {}
+    warped: dict[float, Samples] = {}
     for name in variants:
         v = VARIANTS[name]
-        net, hist = train(v, fit, val, seed=seed, epochs=epochs, progress=progress)
+        for sp in v.speeds:
+            if sp not in warped:
+                w = time_warp(fit_data, sp)
+                parts = [build_samples(w, seed + 2000 + int(100 * sp), passes=passes)]
+                if mirror:
+                    parts.append(build_samples(w.mirrored(), seed + 2500 + int(100 * sp), passes=passes))
+                warped[sp] = Samples.concat(parts)
+        fit_v = Samples.concat([fit, *(warped[sp] for sp in v.speeds)]) if v.speeds else fit
+        net, hist = train(v, fit_v, val, seed=seed, epochs=epochs, progress=progress)
         mask = input_mask(v)
         with_cam = evaluate(net, val.subset(val_cam), mask, v.residual)[0] if val_cam.any() else None
         without = evaluate(net, val.subset(~val_cam), mask, v.residual)[0] if (~val_cam).any() else None
