@@ -91,3 +91,28 @@ def test_loss_blend_is_per_joint():
     assert w[3] == 1 and np.all(w[ok] == 0)
     assert np.allclose(np.abs(quat.dot(out[ok], legs[ok])), 1)
     assert np.isclose(abs(quat.dot(out[3], stance.stance_legs()[3])), 1)
+
+
+def _foot_heading(root, out):
+    _, grot = fk.forward_kinematics(root, out)
+    fwd = quat.rotate(grot[J["left_ankle"]], np.array([0.0, 0.0, 1.0]))
+    return np.degrees(np.arctan2(fwd[0], fwd[2]))
+
+
+def test_planted_sole_keeps_its_heading_until_a_pivot():
+    g = grounding.Grounding()
+    root, local = _standing()
+    g(root, local, 0.0)
+    _, ref = fk.forward_kinematics(root, g(root, local, 1 / 90)[0])
+    headings = []
+    for i in range(2, 40):      # the estimated leg twists by a few degrees each frame
+        wobble = local.copy()
+        wobble[J["left_hip"]] = quat.from_axis_angle([0, 1, 0], np.radians(8.0 * np.sin(i / 3)))
+        out, planted = g(root, wobble, i / 90)
+        assert planted["left"]
+        headings.append(_foot_heading(root, out))
+    assert np.ptp(headings) < 1e-3                    # the toe does not swing round the ankle
+    turned = local.copy()
+    turned[J["left_hip"]] = quat.from_axis_angle([0, 1, 0], np.radians(45.0))
+    out, planted = g(root, turned, 41 / 90)
+    assert planted["left"] and abs(headings[-1] - _foot_heading(root, out)) > 30.0   # a pivot re-locks

@@ -181,3 +181,42 @@ def test_config_section(tmp_path):
     f.write_text('[lower_body]\nenabled = "yes"\n')
     with pytest.raises(config.ConfigError, match="lower_body.enabled"):
         config.load(f)
+
+
+def test_scaled_tilt_keeps_the_yaw_and_scales_the_swing():
+    from virtooair.core import scalar as S
+    from virtooair.fusion.learned_legs import scaled_tilt
+    yaw = S.from_axis_angle((0.0, 1.0, 0.0), 0.7)
+    q = S.mul(yaw, S.from_axis_angle((1.0, 0.0, 0.0), 0.4))
+    h = scaled_tilt(q, 0.5)
+    assert np.allclose(S.twist_y(h), S.twist_y(q), atol=1e-9)
+    swing = S.mul(S.conj(S.twist_y(h)), h)
+    assert np.isclose(2 * np.arccos(min(1.0, abs(swing[3]))), 0.2, atol=1e-9)
+    assert scaled_tilt(q, 1.0) == q
+
+
+def test_fresh_camera_joints_take_the_camera_weight(tiny):
+    _, _, _, path = tiny
+    root, local = walk(3)
+    ll = LearnedLegs(path, 0.0, smooth_s=0.0, camera_weight=1.0)
+    d = ll.step(10**9, root[0], local[0].astype(np.float64))
+    cam = quat.normalize(np.random.default_rng(2).normal(size=(F.N_LEG, 4)))
+    ok = np.ones(F.N_LEG, bool)
+    ok[3] = False                                     # one joint the camera does not see
+    _, legs = ll.attach(d, None, 10**9, cam, ok)
+    assert np.allclose(np.abs(np.sum(legs[ok] * cam[ok], axis=-1)), 1.0, atol=1e-6)
+    assert np.isclose(abs(np.dot(legs[3], d.legs[3])), 1.0, atol=1e-6)
+    ll.camera_weight = 0.0
+    _, legs0 = ll.attach(d, None, 10**9 + 1, cam, ok)
+    assert np.allclose(np.abs(np.sum(legs0 * d.legs, axis=-1)), 1.0, atol=1e-6)
+
+
+def test_time_warp_replays_a_motion_faster_or_slower():
+    data = _data(1, 91)
+    same = L.time_warp(data, 1.0)
+    assert len(same) == 90 and np.allclose(same.root, data.root[:90])
+    fast = L.time_warp(data, 2.0)
+    assert len(fast) == 45 and np.allclose(fast.root, data.root[:90:2])
+    slow = L.time_warp(data, 0.5)
+    assert len(slow) == 180 and np.allclose(slow.root[1], 0.5 * (data.root[0] + data.root[1]))
+    assert np.allclose(np.linalg.norm(slow.local, axis=-1), 1.0)
