@@ -220,3 +220,10 @@ def test_time_warp_replays_a_motion_faster_or_slower():
     slow = L.time_warp(data, 0.5)
     assert len(slow) == 180 and np.allclose(slow.root[1], 0.5 * (data.root[0] + data.root[1]))
     assert np.allclose(np.linalg.norm(slow.local, axis=-1), 1.0)
+
+
+def test_motion_without_any_camera_frame_gives_masked_samples():
+    root, local = walk(60)
+    x, q, h = L.motion_samples(root, local, np.random.default_rng(0), L.Protocol(gap_per_s=1.0))
+    assert x.shape[1] == F.N_INPUTS and np.all(x[:, F.CAMERA_OFFSET] == 0)
+    assert np.allclose(F.bases(x)[:, 1:], [0.0, 0.0, 0.0, 1.0])

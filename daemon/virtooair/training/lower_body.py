@@ -144,7 +144,7 @@ def motion_samples(root: np.ndarray, local: np.ndarray, rng: np.random.Generator
     if len(frames):
         cam = F.camera_features(legs[kk], conf[kk], age, known[kk], sig.hmd_rot[idx])
     else:
-        cam = np.zeros((len(idx), F.CAMERA_FEATURES), np.float32)
+        cam = np.repeat(F.camera_features(None, None, None), len(idx), axis=0)   # no camera frame at all
     q, h = F.targets(sig.grot[idx, 0], local[idx][:, list(smpl.LOWER_BODY)], root[idx, 1],
                      sig.hmd_pos[idx], sig.hmd_rot[idx])
     torso = F.torso_features(sig.grot[idx, smpl.J["spine3"]], sig.hmd_rot[idx])
