@@ -199,12 +199,16 @@ class FusionConfig:
 
 @dataclass
 class LowerBodyConfig:
-    enabled: bool = False
+    enabled: bool = True
     """Drive the pelvis and legs by the learned lower body (fusion.learned_legs) from the
     devices and the camera legs; a missing model falls back to the camera filter + stance,
     flagged DEGRADED."""
     model: str = "lower_body.onnx"
     """ONNX model; a relative path is looked up in $VIRTOOAIR_MODELS, else the repository's models/."""
+    with_camera: bool = False
+    """Also while the camera sees the person: the learned legs blended with the camera's
+    fresh confident joints.  False: the camera stage's legs there, the learned legs where
+    that stage would blend to the standing stance (camera lost, joints out of frame)."""
 
 
 @dataclass

@@ -227,3 +227,26 @@ def test_motion_without_any_camera_frame_gives_masked_samples():
     x, q, h = L.motion_samples(root, local, np.random.default_rng(0), L.Protocol(gap_per_s=1.0))
     assert x.shape[1] == F.N_INPUTS and np.all(x[:, F.CAMERA_OFFSET] == 0)
     assert np.allclose(F.bases(x)[:, 1:], [0.0, 0.0, 0.0, 1.0])
+
+
+def test_stage_first_shows_the_camera_stage_while_it_sees_and_the_model_when_lost(tiny):
+    _, _, _, path = tiny
+    root, local = walk(180)
+    legs = local[:, list(smpl.LOWER_BODY)]
+    flags = int(Flag.CAMERA_OK | Flag.PERSON_VISIBLE)
+    conf = np.full(F.N_LEG, 0.9)
+
+    def camera(i):
+        return (legs[i], conf, flags) if i < 90 else (None, np.zeros(F.N_LEG), 0)
+
+    today = _run(LowerBodyFuser(FusionConfig(), None, always=True), root, local, camera=camera)
+    ll = LearnedLegs(path, 0.0, with_camera=False)
+    mixed = _run(LowerBodyFuser(FusionConfig(), None, always=True, learned=ll), root, local, camera=camera)
+    for a, b in zip(today[60:90], mixed[60:90]):          # camera fresh and blended in
+        np.testing.assert_allclose(np.abs(np.sum(a.quats[LEG] * b.quats[LEG], axis=-1)), 1.0, atol=1e-5)
+        np.testing.assert_allclose(np.abs(np.sum(a.quats[:1] * b.quats[:1], axis=-1)), 1.0, atol=1e-6)
+        assert np.all(b.src[LEG] == JointSource.CAMERA)
+    lost = mixed[-1]                                       # more than blend_s after the camera left
+    assert np.all(lost.src[LEG] == JointSource.LEARNED_IK) and not lost.flags & Flag.LEGS_FALLBACK
+    assert np.all(today[-1].src[LEG] == JointSource.FALLBACK)
+    assert not np.allclose(np.abs(np.sum(lost.quats[LEG] * today[-1].quats[LEG], axis=-1)), 1.0, atol=1e-3)

@@ -71,7 +71,7 @@ def bench_frame(model: LowerBodyModel, poses: list[ComposedPose]) -> list[Result
 
 def bench_live(secs: float) -> list[Result]:
     out = []
-    for name, extra in (("sample -> published, today", []),
+    for name, extra in (("sample -> published, today", ["--set", "lower_body.enabled=false"]),
                         ("sample -> published, learned lower body", ["--set", "lower_body.enabled=true"])):
         proc, zport, _, _ = start_daemon(["--set", "source.synthetic.ground_truth=false", *extra])
         try:

@@ -21,10 +21,10 @@ the true upper body, nothing of the lower body given (``_StageFusion``).
 Position error: mean Euclidean joint error (mm) over both sides, all frames with the
 person in view; rotation error: geodesic distance of the SMPL local rotations (°).
 
-The systems table (``SYSTEMS``) runs the same fusion code four ways on the same frames:
+The systems table (``SYSTEMS``) runs the same fusion code five ways on the same frames:
 the stance fallback (camera lost), the learned lower body (``--model``,
-``fusion.learned_legs``) on the devices alone and with the camera, and today's camera
-stage — with jitter, foot skating (``legs_metrics``) and a per-motion-type breakdown.
+``fusion.learned_legs``) on the devices alone and with the camera, today's camera
+stage, and that stage with the learned legs where it would show the stance — with jitter, foot skating (``legs_metrics``) and a per-motion-type breakdown.
 The paper's 132 / 196 / 366 mm (hip / knee / foot) were measured with a real camera
 and a different setup, so the numbers are side by side, not comparable.
 """
@@ -53,9 +53,11 @@ PAPER_MM = {"hip": 132.0, "knee": 196.0, "ankle": None, "foot": 366.0}
 TARGET_MM = {"hip": 50.0, "knee": 70.0, "ankle": None, "foot": 100.0}
 TEST_SUBJECTS = set(range(1, 31))
 WINDOW_S = 10.0
-SYSTEMS = ("stance", "learned-devices", "stage", "learned+camera")
+SYSTEMS = ("stance", "learned-devices", "stage", "learned+camera", "stage+learned")
 """Rows of the systems table: today's camera-lost stance fallback, the learned lower body
-on the devices alone, today's camera stage, and the learned lower body with the camera."""
+on the devices alone, today's camera stage, the learned lower body with the camera
+(``lower_body.with_camera``), and the camera stage with the learned legs in place of
+its stance (``with_camera`` false)."""
 
 
 @dataclass
@@ -107,6 +109,7 @@ def evaluate_motion(root: np.ndarray, local: np.ndarray, rng: np.random.Generato
     if learned is not None:
         others["learned-devices"] = _StageFusion(fps, floor_y=floor, camera=False, learned=learned)
         others["learned+camera"] = _StageFusion(fps, floor_y=floor, learned=learned)
+        others["stage+learned"] = _StageFusion(fps, floor_y=floor, learned=learned, with_camera=False)
     acc.types[mtype] = acc.types.get(mtype, 0) + 1
     for s in range(0, len(root), win):
         sl = slice(s, min(len(root), s + win))
@@ -184,13 +187,15 @@ class _StageFusion:
 
     LATENCY_NS = 40_000_000
 
-    def __init__(self, fps: float, floor_y: float = 0.0, camera: bool = True, learned=None) -> None:
+    def __init__(self, fps: float, floor_y: float = 0.0, camera: bool = True, learned=None,
+                 with_camera: bool = True) -> None:
         """``camera`` False: the camera never delivers (the camera-lost path); ``learned``: a
-        loaded lower-body model drives the legs (``fusion.learned_legs``)."""
+        loaded lower-body model drives the legs (``fusion.learned_legs``, ``with_camera`` as
+        ``lower_body.with_camera``)."""
         from ..config import FusionConfig
         from ..fusion.learned_legs import LearnedLegs
         from ..fusion.lower_body import LowerBodyFuser
-        ll = LearnedLegs(None, floor_y, model=learned) if learned is not None else None
+        ll = LearnedLegs(None, floor_y, model=learned, with_camera=with_camera) if learned is not None else None
         self.fuser = LowerBodyFuser(FusionConfig(floor_y=floor_y), None, always=True, learned=ll)
         self.camera = camera
         self.dt_ns = int(round(1e9 / fps))
@@ -322,7 +327,8 @@ def format_systems(systems: dict, types: dict[str, int]) -> str:
         lines.append(f"{t + f' ({types[t]})':12} " + " ".join(f"{c:>16}" for c in cells))
     lines.append("stance = camera lost (today's standing fallback); learned-devices = the learned lower body, "
                  "camera masked; stage = today's camera legs stage; learned+camera = the learned lower body "
-                 "with the camera legs; all through grounding.  jitter× = mean jerk / the ground truth's.")
+                 "with the camera legs (fresh confident joints blended with the stage's prediction); "
+                 "stage+learned = the camera stage with the learned legs in place of its stance; all through grounding.  jitter× = mean jerk / the ground truth's.")
     return "\n".join(lines)
 
 

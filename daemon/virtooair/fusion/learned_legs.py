@@ -76,8 +76,11 @@ class LearnedState:
 class LearnedLegs:
     def __init__(self, model_path, floor_y: float = 0.0, model: LowerBodyModel | None = None,
                  smooth_s: float = SMOOTH_S, camera_weight: float = CAMERA_WEIGHT,
-                 pelvis_tilt: float = PELVIS_TILT) -> None:
-        """``model``: an already loaded model to share (the evaluation runs many motions)."""
+                 pelvis_tilt: float = PELVIS_TILT, with_camera: bool = True) -> None:
+        """``model``: an already loaded model to share (the evaluation runs many motions);
+        ``with_camera`` False: the camera stage's legs while the camera sees the person,
+        the learned legs where that stage would show the standing stance."""
+        self.with_camera = with_camera
         self.smooth_s = smooth_s
         self.camera_weight = camera_weight
         self.pelvis_tilt = pelvis_tilt
@@ -159,14 +162,15 @@ class LearnedLegs:
         return F.Decoded(np.array(S.canonical(S.mul(h, pelvis))), np.array([S.canonical(r) for r in legs]), y[-1])
 
     def attach(self, d: F.Decoded, camera_pelvis: S.Quat | None, t_ns: int,
-               camera_legs: np.ndarray | None = None, camera_ok: np.ndarray | None = None
-               ) -> tuple[S.Quat, np.ndarray]:
+               camera_legs: np.ndarray | None = None, camera_ok: np.ndarray | None = None,
+               smooth_pelvis: bool = True) -> tuple[S.Quat, np.ndarray]:
         """(published pelvis, leg rotations (8, 4)) of the sample at ``t_ns``: the pelvis
         the camera placed (``fusion.pelvis``) when there is one, with the hips turned so
         the thighs stay where the model put them; else the model's pelvis.  A fresh camera
         prediction ``camera_legs`` (relative to the published pelvis) takes
-        ``camera_weight`` of each joint where ``camera_ok``.  Then smoothed, and
-        remembered: camera legs captured now are relative to this pelvis."""
+        ``camera_weight`` of each joint where ``camera_ok``.  Then smoothed (the pelvis
+        only with ``smooth_pelvis``), and remembered: camera legs captured now are
+        relative to this pelvis."""
         legs = [S.quat(r) for r in d.legs]
         model_pelvis = S.quat(d.pelvis)
         if camera_pelvis is None:
@@ -186,6 +190,8 @@ class LearnedLegs:
         if prev is not None and self.smooth_s > 0 and 0 < t_ns - prev[0] < 0.25e9:
             a = 1.0 - math.exp(-(t_ns - prev[0]) * 1e-9 / self.smooth_s)
             out = [_toward(p, c, a) for p, c in zip(prev[1], out)]
+            if not smooth_pelvis:
+                out[0] = pelvis
         self._state.prev = (int(t_ns), out)
         pelvis = out[0]
         self._state.published.append((int(t_ns), pelvis))
@@ -213,4 +219,4 @@ def from_config(cfg, floor_y: float) -> LearnedLegs | None:
     if not cfg.enabled:
         return None
     from ..upper_body.paths import model_path
-    return LearnedLegs(model_path(cfg.model), floor_y)
+    return LearnedLegs(model_path(cfg.model), floor_y, with_camera=cfg.with_camera)

@@ -194,13 +194,20 @@ class LowerBodyFuser:
             self.predict.reset()
         shown, w = self.blend(legs, t * 1e-9, ok)
         learned = self.learned.step(t, pose.root, quats) if self.learned is not None else None
+        # stage_first: the camera stage's legs where it sees them, the learned legs in
+        # place of the stance (blended by the stance weights w)
+        stage_first = learned is not None and self.learned is not None and not self.learned.with_camera
+        camera_w = w
         if learned is not None:
             shown, w = learned.legs, np.zeros(len(LEG))
         quats[LEG] = shown
         src, conf, flags = pose.src.copy(), pose.conf.copy(), pose.flags
         src[LEG] = np.where(w < 0.5, _CAMERA, _FALLBACK) if learned is None else _LEARNED
         conf[LEG] = (1.0 - w) * (track.conf if fresh else 0.0) + w * 0.3
-        if learned is not None:
+        if stage_first:
+            src[LEG] = np.where(camera_w < 0.5, _CAMERA, _LEARNED)
+            conf[LEG] = (1.0 - camera_w) * (track.conf if fresh else 0.0) + camera_w * LEARNED_CONFIDENCE
+        elif learned is not None:
             conf[LEG] = np.maximum(conf[LEG], LEARNED_CONFIDENCE)
         flags = int(flags) & (~_GT_FLAG if not gt_lower else ~0)
         flags |= track.flags & (_CAMERA_OK | _PERSON)
@@ -222,7 +229,18 @@ class LowerBodyFuser:
         if learned is not None and self.learned is not None:
             # the camera stage's prediction joins only from an estimate the model took (valid)
             cam_legs = legs if legs is not None and self.learned.took(track.t) else None
-            pelvis, quats[LEG] = self.learned.attach(learned, pelvis if from_camera else None, t, cam_legs, ok)
+            if stage_first:
+                # while the camera is fresh the pelvis is today's, unchanged
+                pelvis, model_legs = self.learned.attach(learned, pelvis if from_camera or fresh else None, t,
+                                                         smooth_pelvis=not (from_camera or fresh))
+                if camera_w.min() >= 1.0:
+                    quats[LEG] = model_legs
+                elif not camera_w.any():
+                    quats[LEG] = self.blend.state.last_good
+                else:
+                    quats[LEG] = quat.slerp(self.blend.state.last_good, model_legs, camera_w)
+            else:
+                pelvis, quats[LEG] = self.learned.attach(learned, pelvis if from_camera else None, t, cam_legs, ok)
         q[0] = pelvis = S.canonical(pelvis)
         q[_TORSO[1]], q[_TORSO[2]], q[_TORSO[3]] = split_spine(pelvis, s3_rot)
         for j in _TORSO:
