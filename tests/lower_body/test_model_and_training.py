@@ -127,7 +127,8 @@ def test_learned_legs_drive_the_published_legs(tiny):
     assert np.isfinite(last.quats).all() and np.allclose(np.linalg.norm(last.quats, axis=-1), 1.0, atol=1e-5)
 
 
-def test_nan_and_non_unit_camera_input_is_ignored(tiny):
+@pytest.mark.parametrize("with_camera", [True, False])
+def test_nan_and_non_unit_camera_input_is_ignored(tiny, with_camera):
     _, _, _, path = tiny
     root, local = walk(45)
     legs = local[:, list(smpl.LOWER_BODY)]
@@ -139,12 +140,12 @@ def test_nan_and_non_unit_camera_input_is_ignored(tiny):
         q[0] = np.nan if i % 2 else q[0] * 3.0
         return q, conf, flags
 
-    ref = LearnedLegs(path, 0.0)
-    got = LearnedLegs(path, 0.0)
+    ref = LearnedLegs(path, 0.0, with_camera=with_camera)
+    got = LearnedLegs(path, 0.0, with_camera=with_camera)
     a = _run(LowerBodyFuser(FusionConfig(), None, always=True, learned=ref), root, local)
     b = _run(LowerBodyFuser(FusionConfig(), None, always=True, learned=got), root, local, camera=bad)
     assert got.ignored == 15 and got.state.cam is None
-    # the learned legs are as without a camera (the stance filter saw the same bad input)
+    # the learned legs are as without a camera (the camera stage's filter ignored it too)
     for pa, pb in zip(a, b):
         assert np.isfinite(pb.quats).all()
         np.testing.assert_allclose(pa.quats[LEG], pb.quats[LEG], atol=1e-6)

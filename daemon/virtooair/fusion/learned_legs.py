@@ -76,7 +76,7 @@ class LearnedState:
 class LearnedLegs:
     def __init__(self, model_path, floor_y: float = 0.0, model: LowerBodyModel | None = None,
                  smooth_s: float = SMOOTH_S, camera_weight: float = CAMERA_WEIGHT,
-                 pelvis_tilt: float = PELVIS_TILT, with_camera: bool = True) -> None:
+                 pelvis_tilt: float = PELVIS_TILT, with_camera: bool = False) -> None:
         """``model``: an already loaded model to share (the evaluation runs many motions);
         ``with_camera`` False: the camera stage's legs while the camera sees the person,
         the learned legs where that stage would show the standing stance."""
@@ -112,17 +112,18 @@ class LearnedLegs:
     def degraded(self) -> bool:
         return self.model is None
 
-    def observe(self, t_ns: int, legs: np.ndarray | None, conf: np.ndarray, flags: int) -> None:
-        """One camera legs estimate (as ``LowerBodyFuser.push_legs`` receives it)."""
+    def observe(self, t_ns: int, legs: np.ndarray | None, conf: np.ndarray, flags: int) -> bool:
+        """One camera legs estimate (as ``LowerBodyFuser.push_legs`` receives it); False
+        when it is invalid (NaN/inf, non-unit, confidence out of range) and ignored."""
         if legs is None or not flags & _PERSON:
-            return                              # no person: the held estimate ages out
+            return True                         # no person: the held estimate ages out
         if not valid_camera_legs(legs, conf):
             self._state.ignored += 1
-            return
+            return False
         pelvis = self._pelvis_at(int(t_ns))
-        if pelvis is None:
-            return                              # nothing published yet: unknown reference
-        self._state.cam = live.Camera(int(t_ns), legs, conf, pelvis)
+        if pelvis is not None:                  # else nothing published yet: unknown reference
+            self._state.cam = live.Camera(int(t_ns), legs, conf, pelvis)
+        return True
 
     def took(self, t_ns: int) -> bool:
         """Whether the camera estimate captured at ``t_ns`` is the one the model holds

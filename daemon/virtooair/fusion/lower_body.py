@@ -144,10 +144,10 @@ class LowerBodyFuser:
         """One camera estimate (what the legs ring carries: leg rotations, and the hip
         centre in the universe once the camera is calibrated); the evaluation calls it
         directly."""
+        if self.learned is not None and not self.learned.observe(t_ns, legs, conf, flags):
+            return                              # invalid: ignored by the camera stage's filter too
         track = self._track
         track.flags = flags
-        if self.learned is not None:
-            self.learned.observe(t_ns, legs, conf, flags)
         if hip is not None and self.pelvis is not None and hip_conf >= self.cfg.legs_min_confidence:
             self.pelvis.observe(t_ns, S.vec(hip))
         if legs is not None:
