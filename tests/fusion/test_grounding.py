@@ -103,7 +103,7 @@ def test_planted_sole_keeps_its_heading_until_a_pivot():
     g = grounding.Grounding()
     root, local = _standing()
     g(root, local, 0.0)
-    _, ref = fk.forward_kinematics(root, g(root, local, 1 / 90)[0])
+    g(root, local, 1 / 90)
     headings = []
     for i in range(2, 40):      # the estimated leg twists by a few degrees each frame
         wobble = local.copy()

@@ -225,7 +225,7 @@ def test_time_warp_replays_a_motion_faster_or_slower():
 
 def test_motion_without_any_camera_frame_gives_masked_samples():
     root, local = walk(60)
-    x, q, h = L.motion_samples(root, local, np.random.default_rng(0), L.Protocol(gap_per_s=1.0))
+    x, _, _ = L.motion_samples(root, local, np.random.default_rng(0), L.Protocol(gap_per_s=1.0))
     assert x.shape[1] == F.N_INPUTS and np.all(x[:, F.CAMERA_OFFSET] == 0)
     assert np.allclose(F.bases(x)[:, 1:], [0.0, 0.0, 0.0, 1.0])
 
@@ -248,6 +248,7 @@ def test_stage_first_shows_the_camera_stage_while_it_sees_and_the_model_when_los
         np.testing.assert_allclose(np.abs(np.sum(a.quats[:1] * b.quats[:1], axis=-1)), 1.0, atol=1e-6)
         assert np.all(b.src[LEG] == JointSource.CAMERA)
     lost = mixed[-1]                                       # more than blend_s after the camera left
-    assert np.all(lost.src[LEG] == JointSource.LEARNED_IK) and not lost.flags & Flag.LEGS_FALLBACK
+    assert np.all(lost.src[LEG] == JointSource.LEARNED_IK) and lost.flags & Flag.LEGS_FALLBACK
+    assert not mixed[89].flags & Flag.LEGS_FALLBACK
     assert np.all(today[-1].src[LEG] == JointSource.FALLBACK)
     assert not np.allclose(np.abs(np.sum(lost.quats[LEG] * today[-1].quats[LEG], axis=-1)), 1.0, atol=1e-3)

@@ -136,7 +136,8 @@ class Grounding:
         was planted, so the toe does not swing round the locked ankle with every small
         change of the leg estimate; a turn beyond ``pivot_deg`` is a pivot and re-locks."""
         h = f.heading
-        if h is None or 2.0 * math.acos(min(1.0, abs(h[0] * free[0] + h[1] * free[1] + h[2] * free[2] + h[3] * free[3]))) > math.radians(self.p.pivot_deg):
+        cos_half = abs(h[0] * free[0] + h[1] * free[1] + h[2] * free[2] + h[3] * free[3]) if h is not None else 0.0
+        if h is None or 2.0 * math.acos(min(1.0, cos_half)) > math.radians(self.p.pivot_deg):
             f.heading = h = free
         return h
 

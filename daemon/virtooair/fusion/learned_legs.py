@@ -190,7 +190,7 @@ class LearnedLegs:
         prev = self._state.prev
         if prev is not None and self.smooth_s > 0 and 0 < t_ns - prev[0] < 0.25e9:
             a = 1.0 - math.exp(-(t_ns - prev[0]) * 1e-9 / self.smooth_s)
-            out = [_toward(p, c, a) for p, c in zip(prev[1], out)]
+            out = [_toward(p, c, a) for p, c in zip(prev[1], out, strict=True)]
             if not smooth_pelvis:
                 out[0] = pelvis
         self._state.prev = (int(t_ns), out)

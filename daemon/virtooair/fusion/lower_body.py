@@ -211,7 +211,7 @@ class LowerBodyFuser:
             conf[LEG] = np.maximum(conf[LEG], LEARNED_CONFIDENCE)
         flags = int(flags) & (~_GT_FLAG if not gt_lower else ~0)
         flags |= track.flags & (_CAMERA_OK | _PERSON)
-        if w.max() > 0:
+        if w.max() > 0 or (stage_first and camera_w.max() > 0):   # the learned legs stand in for the camera
             flags |= _LEGS_FALLBACK
         else:
             flags &= ~_LEGS_FALLBACK
