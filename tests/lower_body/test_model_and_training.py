@@ -127,7 +127,8 @@ def test_learned_legs_drive_the_published_legs(tiny):
     assert np.isfinite(last.quats).all() and np.allclose(np.linalg.norm(last.quats, axis=-1), 1.0, atol=1e-5)
 
 
-def test_nan_and_non_unit_camera_input_is_ignored(tiny):
+@pytest.mark.parametrize("with_camera", [True, False])
+def test_nan_and_non_unit_camera_input_is_ignored(tiny, with_camera):
     _, _, _, path = tiny
     root, local = walk(45)
     legs = local[:, list(smpl.LOWER_BODY)]
@@ -139,12 +140,12 @@ def test_nan_and_non_unit_camera_input_is_ignored(tiny):
         q[0] = np.nan if i % 2 else q[0] * 3.0
         return q, conf, flags
 
-    ref = LearnedLegs(path, 0.0)
-    got = LearnedLegs(path, 0.0)
+    ref = LearnedLegs(path, 0.0, with_camera=with_camera)
+    got = LearnedLegs(path, 0.0, with_camera=with_camera)
     a = _run(LowerBodyFuser(FusionConfig(), None, always=True, learned=ref), root, local)
     b = _run(LowerBodyFuser(FusionConfig(), None, always=True, learned=got), root, local, camera=bad)
     assert got.ignored == 15 and got.state.cam is None
-    # the learned legs are as without a camera (the stance filter saw the same bad input)
+    # the learned legs are as without a camera (the camera stage's filter ignored it too)
     for pa, pb in zip(a, b):
         assert np.isfinite(pb.quats).all()
         np.testing.assert_allclose(pa.quats[LEG], pb.quats[LEG], atol=1e-6)
@@ -181,3 +182,73 @@ def test_config_section(tmp_path):
     f.write_text('[lower_body]\nenabled = "yes"\n')
     with pytest.raises(config.ConfigError, match="lower_body.enabled"):
         config.load(f)
+
+
+def test_scaled_tilt_keeps_the_yaw_and_scales_the_swing():
+    from virtooair.core import scalar as S
+    from virtooair.fusion.learned_legs import scaled_tilt
+    yaw = S.from_axis_angle((0.0, 1.0, 0.0), 0.7)
+    q = S.mul(yaw, S.from_axis_angle((1.0, 0.0, 0.0), 0.4))
+    h = scaled_tilt(q, 0.5)
+    assert np.allclose(S.twist_y(h), S.twist_y(q), atol=1e-9)
+    swing = S.mul(S.conj(S.twist_y(h)), h)
+    assert np.isclose(2 * np.arccos(min(1.0, abs(swing[3]))), 0.2, atol=1e-9)
+    assert scaled_tilt(q, 1.0) == q
+
+
+def test_fresh_camera_joints_take_the_camera_weight(tiny):
+    _, _, _, path = tiny
+    root, local = walk(3)
+    ll = LearnedLegs(path, 0.0, smooth_s=0.0, camera_weight=1.0)
+    d = ll.step(10**9, root[0], local[0].astype(np.float64))
+    cam = quat.normalize(np.random.default_rng(2).normal(size=(F.N_LEG, 4)))
+    ok = np.ones(F.N_LEG, bool)
+    ok[3] = False                                     # one joint the camera does not see
+    _, legs = ll.attach(d, None, 10**9, cam, ok)
+    assert np.allclose(np.abs(np.sum(legs[ok] * cam[ok], axis=-1)), 1.0, atol=1e-6)
+    assert np.isclose(abs(np.dot(legs[3], d.legs[3])), 1.0, atol=1e-6)
+    ll.camera_weight = 0.0
+    _, legs0 = ll.attach(d, None, 10**9 + 1, cam, ok)
+    assert np.allclose(np.abs(np.sum(legs0 * d.legs, axis=-1)), 1.0, atol=1e-6)
+
+
+def test_time_warp_replays_a_motion_faster_or_slower():
+    data = _data(1, 91)
+    same = L.time_warp(data, 1.0)
+    assert len(same) == 90 and np.allclose(same.root, data.root[:90])
+    fast = L.time_warp(data, 2.0)
+    assert len(fast) == 45 and np.allclose(fast.root, data.root[:90:2])
+    slow = L.time_warp(data, 0.5)
+    assert len(slow) == 180 and np.allclose(slow.root[1], 0.5 * (data.root[0] + data.root[1]))
+    assert np.allclose(np.linalg.norm(slow.local, axis=-1), 1.0)
+
+
+def test_motion_without_any_camera_frame_gives_masked_samples():
+    root, local = walk(60)
+    x, _, _ = L.motion_samples(root, local, np.random.default_rng(0), L.Protocol(gap_per_s=1.0))
+    assert x.shape[1] == F.N_INPUTS and np.all(x[:, F.CAMERA_OFFSET] == 0)
+    assert np.allclose(F.bases(x)[:, 1:], [0.0, 0.0, 0.0, 1.0])
+
+
+def test_stage_first_shows_the_camera_stage_while_it_sees_and_the_model_when_lost(tiny):
+    _, _, _, path = tiny
+    root, local = walk(180)
+    legs = local[:, list(smpl.LOWER_BODY)]
+    flags = int(Flag.CAMERA_OK | Flag.PERSON_VISIBLE)
+    conf = np.full(F.N_LEG, 0.9)
+
+    def camera(i):
+        return (legs[i], conf, flags) if i < 90 else (None, np.zeros(F.N_LEG), 0)
+
+    today = _run(LowerBodyFuser(FusionConfig(), None, always=True), root, local, camera=camera)
+    ll = LearnedLegs(path, 0.0, with_camera=False)
+    mixed = _run(LowerBodyFuser(FusionConfig(), None, always=True, learned=ll), root, local, camera=camera)
+    for a, b in zip(today[60:90], mixed[60:90]):          # camera fresh and blended in
+        np.testing.assert_allclose(np.abs(np.sum(a.quats[LEG] * b.quats[LEG], axis=-1)), 1.0, atol=1e-5)
+        np.testing.assert_allclose(np.abs(np.sum(a.quats[:1] * b.quats[:1], axis=-1)), 1.0, atol=1e-6)
+        assert np.all(b.src[LEG] == JointSource.CAMERA)
+    lost = mixed[-1]                                       # more than blend_s after the camera left
+    assert np.all(lost.src[LEG] == JointSource.LEARNED_IK) and lost.flags & Flag.LEGS_FALLBACK
+    assert not mixed[89].flags & Flag.LEGS_FALLBACK
+    assert np.all(today[-1].src[LEG] == JointSource.FALLBACK)
+    assert not np.allclose(np.abs(np.sum(lost.quats[LEG] * today[-1].quats[LEG], axis=-1)), 1.0, atol=1e-3)

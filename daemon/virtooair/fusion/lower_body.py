@@ -151,10 +151,10 @@ class LowerBodyFuser:
         """One camera estimate (what the legs ring carries: leg rotations, and the hip
         centre in the universe once the camera is calibrated); the evaluation calls it
         directly."""
+        if self.learned is not None and not self.learned.observe(t_ns, legs, conf, flags):
+            return                              # invalid: ignored by the camera stage's filter too
         track = self._track
         track.flags = flags
-        if self.learned is not None:
-            self.learned.observe(t_ns, legs, conf, flags)
         if hip is not None and self.pelvis is not None and hip_conf >= self.cfg.legs_min_confidence:
             self.pelvis.observe(t_ns, S.vec(hip))
         if legs is not None:
@@ -223,17 +223,24 @@ class LowerBodyFuser:
             self.predict.reset()
         shown, w = self.blend(legs, t * 1e-9, ok)
         learned = self.learned.step(t, pose.root, quats) if self.learned is not None else None
+        # stage_first: the camera stage's legs where it sees them, the learned legs in
+        # place of the stance (blended by the stance weights w)
+        stage_first = learned is not None and self.learned is not None and not self.learned.with_camera
+        camera_w = w
         if learned is not None:
             shown, w = learned.legs, np.zeros(len(LEG))
         quats[LEG] = shown
         src, conf, flags = pose.src.copy(), pose.conf.copy(), pose.flags
         src[LEG] = np.where(w < 0.5, _CAMERA, _FALLBACK) if learned is None else _LEARNED
         conf[LEG] = (1.0 - w) * (track.conf if fresh else 0.0) + w * 0.3
-        if learned is not None:
+        if stage_first:
+            src[LEG] = np.where(camera_w < 0.5, _CAMERA, _LEARNED)
+            conf[LEG] = (1.0 - camera_w) * (track.conf if fresh else 0.0) + camera_w * LEARNED_CONFIDENCE
+        elif learned is not None:
             conf[LEG] = np.maximum(conf[LEG], LEARNED_CONFIDENCE)
         flags = int(flags) & (~_GT_FLAG if not gt_lower else ~0)
         flags |= track.flags & (_CAMERA_OK | _PERSON)
-        if w.max() > 0:
+        if w.max() > 0 or (stage_first and camera_w.max() > 0):   # the learned legs stand in for the camera
             flags |= _LEGS_FALLBACK
         else:
             flags &= ~_LEGS_FALLBACK
@@ -249,7 +256,20 @@ class LowerBodyFuser:
             pelvis, from_camera = self.pelvis.pelvis(t, heading, s3_rot)
             self.pelvis.remember(t, s3_pos, heading)
         if learned is not None and self.learned is not None:
-            pelvis, quats[LEG] = self.learned.attach(learned, pelvis if from_camera else None, t)
+            # the camera stage's prediction joins only from an estimate the model took (valid)
+            cam_legs = legs if legs is not None and self.learned.took(track.t) else None
+            if stage_first:
+                # while the camera is fresh the pelvis is today's, unchanged
+                pelvis, model_legs = self.learned.attach(learned, pelvis if from_camera or fresh else None, t,
+                                                         smooth_pelvis=not (from_camera or fresh))
+                if camera_w.min() >= 1.0:
+                    quats[LEG] = model_legs
+                elif not camera_w.any():
+                    quats[LEG] = self.blend.state.last_good
+                else:
+                    quats[LEG] = quat.slerp(self.blend.state.last_good, model_legs, camera_w)
+            else:
+                pelvis, quats[LEG] = self.learned.attach(learned, pelvis if from_camera else None, t, cam_legs, ok)
         hip = self.trackers.hip() if self.trackers is not None else None
         if hip is not None:   # a hip tracker: the pelvis is where it says (blended in / out)
             pelvis = hip[2] if hip[0] >= 1.0 else S.slerp_q(pelvis, hip[2], hip[0])
