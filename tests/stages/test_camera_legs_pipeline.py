@@ -34,13 +34,36 @@ def _letterbox(img: np.ndarray) -> np.ndarray:
     return out
 
 
-def _run(tmp_path, video: Path, seconds: float) -> tuple[list[v1.PoseFrame], str, "harness.Daemon"]:
+# The legs process runs at niceness +10: on a loaded machine its models load and its first
+# estimate arrive late, so the tests wait for the state they check (up to this long)
+# instead of a fixed time.
+SETTLE_S = 90.0
+
+
+def _bad_frames(d: "harness.Daemon") -> float:
+    """virtooair_camera_frames_bad_total of the legs stage (0 until it has judged a frame)."""
+    import urllib.request
+    body = urllib.request.urlopen(f"http://127.0.0.1:{d.metrics_port}/metrics", timeout=5).read().decode()
+    for line in body.splitlines():
+        if line.startswith('virtooair_camera_frames_bad_total{stage="legs"}'):
+            return float(line.split()[-1])
+    return 0.0
+
+
+def _run(tmp_path, video: Path, seconds: float, settled=lambda f: True,
+         daemon_settled=lambda d: True) -> tuple[list[v1.PoseFrame], str, "harness.Daemon"]:
+    """Frames of ``seconds`` after the first frame for which ``settled`` holds (and the
+    daemon, for ``daemon_settled``)."""
     d = harness.start(tmp_path, "--set", "camera.enabled=true", "--set", "camera.source=\"video\"",
                       "--set", f"camera.video_path=\"{video}\"")
     sub = harness.Subscriber(d.zmq_port)
     try:
         assert sub.wait_first(30), d.log()
-        time.sleep(4.0)  # models load, camera frames flow
+        deadline = time.monotonic() + SETTLE_S
+        while time.monotonic() < deadline:
+            got, _ = sub.frames(0.2)
+            if any(settled(f) for f in got) and daemon_settled(d):
+                break
         poses, _ = sub.frames(seconds)
     finally:
         sub.close()
@@ -56,7 +79,8 @@ def test_real_photo_video_drives_the_legs(tmp_path):
     rng = np.random.default_rng(0)
     frames = [np.clip(base.astype(int) + rng.integers(-4, 5, base.shape), 0, 255).astype(np.uint8)
               for _ in range(60)]
-    poses, log, d = _run(tmp_path, _video(tmp_path / "person.avi", frames), 3.0)
+    poses, log, d = _run(tmp_path, _video(tmp_path / "person.avi", frames), 3.0,
+                         settled=lambda f: bool(f.flags & v1.Flag.PERSON_VISIBLE))
     harness.assert_flowing(poses, 3.0)
     cam = [f for f in poses if f.flags & v1.Flag.CAMERA_OK]
     assert cam, "no frame says the camera is OK\n" + log
@@ -68,7 +92,8 @@ def test_real_photo_video_drives_the_legs(tmp_path):
 
 def test_black_video_degrades_to_stance_without_crashing(tmp_path):
     frames = [np.zeros((480, 640, 3), np.uint8)] * 30
-    poses, log, d = _run(tmp_path, _video(tmp_path / "black.avi", frames), 2.0)
+    poses, log, d = _run(tmp_path, _video(tmp_path / "black.avi", frames), 2.0,
+                         daemon_settled=lambda d: _bad_frames(d) > 0)   # the legs stage judged frames
     harness.assert_flowing(poses, 2.0)
     assert all(not f.flags & v1.Flag.CAMERA_OK for f in poses[-50:])
     assert all(f.flags & v1.Flag.LEGS_FALLBACK for f in poses[-50:])
