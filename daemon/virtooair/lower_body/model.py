@@ -6,6 +6,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ..onnx_session import open_session
 from . import features as F
 
 
@@ -16,32 +17,17 @@ class LowerBodyModelError(RuntimeError):
 class LowerBodyModel:
     def __init__(self, path: str | Path, warmup: int = 20, threads: int = 1) -> None:
         self.path = Path(path)
-        if not self.path.is_file():
-            raise LowerBodyModelError(f"lower-body model {self.path} not found (expected models/lower_body.onnx; "
-                                      "re-create it with `virtooair train legs`)")
-        try:
-            import onnxruntime as ort
-        except ImportError as e:                      # pragma: no cover - run-time dep
-            raise LowerBodyModelError(f"onnxruntime is not installed: {e}") from e
-        so = ort.SessionOptions()
-        so.intra_op_num_threads = threads
-        so.inter_op_num_threads = 1
-        so.execution_mode = ort.ExecutionMode.ORT_SEQUENTIAL
-        so.graph_optimization_level = ort.GraphOptimizationLevel.ORT_ENABLE_ALL
-        try:
-            self._sess = ort.InferenceSession(str(self.path), so, providers=["CPUExecutionProvider"])
-        except Exception as e:                        # ORT raises its own exception types
-            raise LowerBodyModelError(f"lower-body model {self.path} cannot be loaded: {e}") from e
-        ins, outs = self._sess.get_inputs(), self._sess.get_outputs()
-        self.metadata: dict[str, str] = dict(self._sess.get_modelmeta().custom_metadata_map)
-        if len(ins) != 1 or ins[0].shape[-1] != F.N_INPUTS or len(outs) != 1 or outs[0].shape[-1] != F.N_OUTPUTS:
-            raise LowerBodyModelError(
-                f"lower-body model {self.path} has inputs {[(i.name, i.shape) for i in ins]} and outputs "
-                f"{[(o.name, o.shape) for o in outs]}; expected (N, {F.N_INPUTS}) → (N, {F.N_OUTPUTS})")
+        session = open_session(self.path, "lower-body model", LowerBodyModelError,
+                               "expected models/lower_body.onnx; re-create it with `virtooair train legs`", threads)
+        self._sess = session.sess
+        self.metadata: dict[str, str] = session.metadata
+        if session.n_in != F.N_INPUTS or session.n_out != F.N_OUTPUTS:
+            raise LowerBodyModelError(f"lower-body model {self.path} has {session.describe()}; "
+                                      f"expected (N, {F.N_INPUTS}) → (N, {F.N_OUTPUTS})")
         if self.metadata.get("layout") != F.LAYOUT:
             raise LowerBodyModelError(f"lower-body model {self.path}: feature layout "
                                       f"{self.metadata.get('layout')!r}, expected {F.LAYOUT!r}")
-        self._in, self._out = ins[0].name, outs[0].name
+        self._in, self._out = session.input, session.output
         self.variant = self.metadata.get("variant", "unknown").strip('"')
         x = np.zeros((1, F.N_INPUTS), np.float32)
         for _ in range(warmup):

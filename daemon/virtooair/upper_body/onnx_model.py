@@ -15,9 +15,11 @@ from __future__ import annotations
 
 import json
 from pathlib import Path
+from typing import cast
 
 import numpy as np
 
+from ..onnx_session import open_session
 from .features import INPUT_FRAMES, N_INPUTS, N_OUTPUTS, TARGET_JOINTS, InputFrame
 
 
@@ -28,25 +30,11 @@ class IKModelError(RuntimeError):
 class IKModel:
     def __init__(self, path: str | Path, warmup: int = 20, threads: int = 1) -> None:
         self.path = Path(path)
-        if not self.path.is_file():
-            raise IKModelError(f"IK model {self.path} not found (expected models/ik_upper.onnx; "
-                               "re-create it with `make train`)")
-        try:
-            import onnxruntime as ort
-        except ImportError as e:                      # pragma: no cover - run-time dep
-            raise IKModelError(f"onnxruntime is not installed: {e}") from e
-        so = ort.SessionOptions()
-        so.intra_op_num_threads = threads
-        so.inter_op_num_threads = 1
-        so.execution_mode = ort.ExecutionMode.ORT_SEQUENTIAL
-        so.graph_optimization_level = ort.GraphOptimizationLevel.ORT_ENABLE_ALL
-        try:
-            self._sess = ort.InferenceSession(str(self.path), so, providers=["CPUExecutionProvider"])
-        except Exception as e:                        # ORT raises its own exception types
-            raise IKModelError(f"IK model {self.path} cannot be loaded: {e}") from e
-        ins, outs = self._sess.get_inputs(), self._sess.get_outputs()
-        meta = self._sess.get_modelmeta().custom_metadata_map
-        self.metadata: dict[str, str] = dict(meta)
+        session = open_session(self.path, "IK model", IKModelError,
+                               "expected models/ik_upper.onnx; re-create it with `make train`", threads)
+        self._sess = session.sess
+        meta = session.metadata
+        self.metadata: dict[str, str] = meta
         try:
             # Temporal models: window frames of N_INPUTS side by side (features.InputHistory).
             self.window = int(meta.get("window", "1"))
@@ -54,16 +42,15 @@ class IKModel:
         except ValueError as e:
             raise IKModelError(f"IK model {self.path}: bad window metadata: {e}") from e
         self.n_inputs = N_INPUTS * self.window
-        if len(ins) != 1 or ins[0].shape[-1] != self.n_inputs or len(outs) != 1 or outs[0].shape[-1] != N_OUTPUTS:
-            raise IKModelError(f"IK model {self.path} has inputs {[(i.name, i.shape) for i in ins]} and "
-                               f"outputs {[(o.name, o.shape) for o in outs]}; expected (N, {self.n_inputs}) → "
+        if session.n_in != self.n_inputs or session.n_out != N_OUTPUTS:
+            raise IKModelError(f"IK model {self.path} has {session.describe()}; expected (N, {self.n_inputs}) → "
                                f"(N, {N_OUTPUTS})")
-        self._in, self._out = ins[0].name, outs[0].name
+        self._in, self._out = session.input, session.output
         frame = meta.get("input_frame", "world")
         frame = json.loads(frame) if frame.startswith('"') else frame
         if frame not in INPUT_FRAMES:
             raise IKModelError(f"IK model {self.path}: unknown input_frame {frame!r}")
-        self.input_frame: InputFrame = frame
+        self.input_frame = cast(InputFrame, frame)   # checked against INPUT_FRAMES above
         joints = meta.get("joints", ",".join(TARGET_JOINTS)).split(",")
         if tuple(joints) != TARGET_JOINTS:
             raise IKModelError(f"IK model {self.path}: outputs joints {joints}, expected {TARGET_JOINTS}")

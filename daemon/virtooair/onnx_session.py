@@ -1,0 +1,53 @@
+"""Opening a shipped ONNX model for the per-sample path: one intra-op thread (the 90 Hz
+stages share two cores with a game), sequential execution, all graph optimisations, CPU,
+and errors that say which model and how to get it back."""
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+
+@dataclass
+class Session:
+    """An onnxruntime session of a one-input, one-output model."""
+    sess: Any
+    input: str
+    output: str
+    n_in: Any          # last input dimension (int, or a symbolic name)
+    n_out: Any         # last output dimension
+    metadata: dict[str, str]
+
+    def run(self, x: Any) -> Any:
+        return self.sess.run([self.output], {self.input: x})[0]
+
+    def describe(self) -> str:
+        ins, outs = self.sess.get_inputs(), self.sess.get_outputs()
+        return f"inputs {[(i.name, i.shape) for i in ins]} and outputs {[(o.name, o.shape) for o in outs]}"
+
+
+def open_session(path: Path, what: str, error: type[Exception], missing_hint: str, threads: int = 1) -> Session:
+    """``what`` names the model in messages ("IK model"); ``error`` is raised for a missing,
+    unloadable or not single-input/single-output file."""
+    if not path.is_file():
+        raise error(f"{what} {path} not found ({missing_hint})")
+    try:
+        import onnxruntime as ort
+    except ImportError as e:                      # pragma: no cover - run-time dep
+        raise error(f"onnxruntime is not installed: {e}") from e
+    so = ort.SessionOptions()
+    so.intra_op_num_threads = threads
+    so.inter_op_num_threads = 1
+    so.execution_mode = ort.ExecutionMode.ORT_SEQUENTIAL
+    so.graph_optimization_level = ort.GraphOptimizationLevel.ORT_ENABLE_ALL
+    try:
+        sess = ort.InferenceSession(str(path), so, providers=["CPUExecutionProvider"])
+    except Exception as e:                        # ORT raises its own exception types
+        raise error(f"{what} {path} cannot be loaded: {e}") from e
+    ins, outs = sess.get_inputs(), sess.get_outputs()
+    s = Session(sess, ins[0].name if ins else "", outs[0].name if outs else "",
+                ins[0].shape[-1] if ins else None, outs[0].shape[-1] if outs else None,
+                dict(sess.get_modelmeta().custom_metadata_map))
+    if len(ins) != 1 or len(outs) != 1:
+        raise error(f"{what} {path} has {s.describe()}; expected one input and one output")
+    return s
