@@ -14,33 +14,34 @@ def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("train", help="train models (ik: upper-body IK, legs: lower body, on CMU mocap)")
     tsub = p.add_subparsers(dest="what", metavar="MODEL")
     ik = tsub.add_parser("ik", help="upper-body IK network (paper §3.2)")
-    ik.add_argument("--data", type=Path, default=Path("../shared/data/cmu"), help="mocap folder (CMU ASF/AMC, BVH)")
-    ik.add_argument("--variants", default="paper,ensemble4",
-                    help="comma list of variants: paper, paper-heading, wide, mid, temporal3, world64, "
-                         "world128, ensemble4 (virtooair.training.train.VARIANTS)")
-    ik.add_argument("--out", type=Path, default=Path("out/train"), help="work folder (ONNX per variant, JSON)")
-    ik.add_argument("--models", default="models",
-                    help="where ik_upper.onnx / ik_upper_paper.onnx are written ('' = don't ship)")
-    ik.add_argument("--cache", type=Path, default=Path(".cache/ik"), help="npz dataset cache folder")
-    ik.add_argument("--seed", type=int, default=0)
-    ik.add_argument("--epochs", type=int, default=None, help="override every variant's epoch count")
+    _add_common(ik, "paper,ensemble4",
+                "comma list of variants: paper, paper-heading, wide, mid, temporal3, world64, "
+                "world128, ensemble4 (virtooair.training.train.VARIANTS)",
+                "where ik_upper.onnx / ik_upper_paper.onnx are written ('' = don't ship)")
     ik.add_argument("--fps", type=float, default=30.0,
                     help="resample every motion to this rate (dataset cache per rate)")
     ik.add_argument("--no-mirror", action="store_true", help="do not add the left/right mirrored training frames")
     ik.set_defaults(func=_run_ik)
     legs = tsub.add_parser("legs", help="learned lower body from the devices and the camera legs")
-    legs.add_argument("--data", type=Path, default=Path("../shared/data/cmu"), help="mocap folder (CMU ASF/AMC, BVH)")
-    legs.add_argument("--variants", default="residual256,direct256,residual128x3,nohistory",
-                      help="comma list of variants: residual256, direct256, residual128x3, nohistory "
-                           "(virtooair.training.lower_body.VARIANTS)")
-    legs.add_argument("--out", type=Path, default=Path("out/train"), help="work folder (ONNX per variant, JSON)")
-    legs.add_argument("--models", default="models", help="where lower_body.onnx is written ('' = don't ship)")
-    legs.add_argument("--cache", type=Path, default=Path(".cache/ik"), help="npz dataset cache folder")
-    legs.add_argument("--seed", type=int, default=0)
-    legs.add_argument("--epochs", type=int, default=None, help="override every variant's epoch count")
+    _add_common(legs, "residual256,direct256,residual128x3,nohistory",
+                "comma list of variants: residual256, direct256, residual128x3, nohistory "
+                "(virtooair.training.lower_body.VARIANTS)",
+                "where lower_body.onnx is written ('' = don't ship)")
     legs.add_argument("--passes", type=int, default=2, help="camera draws per training motion")
     legs.set_defaults(func=_run_legs)
     p.set_defaults(func=lambda a: (p.print_help(), 2)[1])
+
+
+def _add_common(p: argparse.ArgumentParser, variants: str, variants_help: str, models_help: str) -> None:
+    """The options `train ik` and `train legs` share (the variants and where the shipped
+    model goes differ in default and help)."""
+    p.add_argument("--data", type=Path, default=Path("../shared/data/cmu"), help="mocap folder (CMU ASF/AMC, BVH)")
+    p.add_argument("--variants", default=variants, help=variants_help)
+    p.add_argument("--out", type=Path, default=Path("out/train"), help="work folder (ONNX per variant, JSON)")
+    p.add_argument("--models", default="models", help=models_help)
+    p.add_argument("--cache", type=Path, default=Path(".cache/ik"), help="npz dataset cache folder")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--epochs", type=int, default=None, help="override every variant's epoch count")
 
 
 def _run_ik(args: argparse.Namespace) -> int:

@@ -12,6 +12,7 @@ from __future__ import annotations
 import dataclasses
 import math
 from dataclasses import dataclass
+from typing import NamedTuple
 
 import numpy as np
 
@@ -73,6 +74,43 @@ def two_bone(hip: np.ndarray, knee: np.ndarray, ankle: np.ndarray, target: np.nd
     return np.array(k), np.array(a), ok
 
 
+class _Leg(NamedTuple):
+    """One leg's global rotations and positions of hip, knee and ankle."""
+    g_hip: S.Quat
+    p_hip: S.Vec
+    g_knee: S.Quat
+    p_knee: S.Vec
+    g_ankle: S.Quat
+    p_ankle: S.Vec
+
+
+def _leg(q: list[S.Quat], root: S.Vec, off: list[S.Vec], hip: int, knee: int, ankle: int) -> _Leg:
+    """Forward kinematics of one leg from the local rotations ``q`` (``q[0]`` the pelvis),
+    the root position and the bone offsets."""
+    pelvis = q[0]
+    g_hip = S.mul(pelvis, q[hip])
+    p_hip = S.add(root, S.rotate(pelvis, off[hip]))
+    g_knee = S.mul(g_hip, q[knee])
+    p_knee = S.add(p_hip, S.rotate(g_hip, off[knee]))
+    g_ankle = S.mul(g_knee, q[ankle])
+    p_ankle = S.add(p_knee, S.rotate(g_knee, off[ankle]))
+    return _Leg(g_hip, p_hip, g_knee, p_knee, g_ankle, p_ankle)
+
+
+def _bent_locals(pelvis: S.Quat, leg: _Leg, knee_new: S.Vec, ankle_new: S.Vec,
+                 g_ankle: S.Quat) -> tuple[S.Quat, S.Quat, S.Quat]:
+    """Local rotations of hip, knee and ankle once the two-bone IK has moved the knee to
+    ``knee_new`` and the ankle to ``ankle_new``: thigh and shin swing by the shortest
+    rotation onto their new directions (so the knee stays in its bend plane), and the ankle
+    takes the global rotation ``g_ankle``."""
+    d_hip = S.from_two_vectors(S.sub(leg.p_knee, leg.p_hip), S.sub(knee_new, leg.p_hip))
+    g_hip2 = S.mul(d_hip, leg.g_hip)
+    shin_old = S.rotate(d_hip, S.sub(leg.p_ankle, leg.p_knee))
+    d_knee = S.from_two_vectors(shin_old, S.sub(ankle_new, knee_new))
+    g_knee2 = S.mul(S.mul(d_knee, d_hip), leg.g_knee)
+    return S.mul(S.conj(pelvis), g_hip2), S.mul(S.conj(g_hip2), g_knee2), S.mul(S.conj(g_knee2), g_ankle)
+
+
 @dataclass
 class GroundingState:
     feet: dict[str, _Foot] = dataclasses.field(default_factory=lambda: {s: _Foot() for s in SIDES})
@@ -108,29 +146,16 @@ class Grounding:
         planted = {}
         feet = self.state.feet
         for s in SIDES:
-            hip, knee, ankle, toe = (J[f"{s}_{n}"] for n in ("hip", "knee", "ankle", "foot"))
-            g_hip = S.mul(pelvis, q[hip])
-            p_hip = S.add(r0, S.rotate(pelvis, off[hip]))
-            g_knee = S.mul(g_hip, q[knee])
-            p_knee = S.add(p_hip, S.rotate(g_hip, off[knee]))
-            g_ankle = S.mul(g_knee, q[ankle])
-            p_ankle = S.add(p_knee, S.rotate(g_knee, off[ankle]))
-            target = self._target(feet[s], p_ankle, t)
+            hip, knee, ankle = (J[f"{s}_{n}"] for n in ("hip", "knee", "ankle"))
+            leg = _leg(q, r0, off, hip, knee, ankle)
+            target = self._target(feet[s], leg.p_ankle, t)
             planted[s] = feet[s].planted
             if target is None:
                 continue
-            k_new, a_new, _ = _two_bone(p_hip, p_knee, p_ankle, target, forward)
-            if planted[s]:
-                g_ankle = self._sole(feet[s], S.twist_y(g_ankle))
-            d_hip = S.from_two_vectors(S.sub(p_knee, p_hip), S.sub(k_new, p_hip))
-            g_hip2 = S.mul(d_hip, g_hip)
-            shin_old = S.rotate(d_hip, S.sub(p_ankle, p_knee))
-            d_knee = S.from_two_vectors(shin_old, S.sub(a_new, k_new))
-            g_knee2 = S.mul(S.mul(d_knee, d_hip), g_knee)
+            k_new, a_new, _ = _two_bone(leg.p_hip, leg.p_knee, leg.p_ankle, target, forward)
+            g_ankle = self._sole(feet[s], S.twist_y(leg.g_ankle)) if planted[s] else leg.g_ankle
             # the toe joint keeps its local rotation; the legs' locals are re-derived
-            out[hip] = S.mul(S.conj(pelvis), g_hip2)
-            out[knee] = S.mul(S.conj(g_hip2), g_knee2)
-            out[ankle] = S.mul(S.conj(g_knee2), g_ankle)
+            out[hip], out[knee], out[ankle] = _bent_locals(pelvis, leg, k_new, a_new, g_ankle)
         return quat.canonical(out), planted
 
     def _sole(self, f: _Foot, free: S.Quat) -> S.Quat:

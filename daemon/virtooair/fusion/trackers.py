@@ -27,7 +27,7 @@ import numpy as np
 
 from ..core import fk, quat, rig, smpl
 from ..core import scalar as S
-from .grounding import _two_bone
+from .grounding import _bent_locals, _leg, _two_bone
 
 J = smpl.J
 ROLE_JOINT: dict[str, int] = {"hip": 0, "left_foot": J["left_ankle"], "right_foot": J["right_ankle"]}
@@ -158,28 +158,16 @@ class TrackerFusion:
         for role, w, t_pos, t_rot in roles:
             s = FOOT_SIDE[role]
             hip, knee, ankle = (J[f"{s}_{n}"] for n in ("hip", "knee", "ankle"))
-            g_hip = S.mul(pelvis, q[hip])
-            p_hip = S.add(r0, S.rotate(pelvis, off[hip]))
-            g_knee = S.mul(g_hip, q[knee])
-            p_knee = S.add(p_hip, S.rotate(g_hip, off[knee]))
-            g_ankle = S.mul(g_knee, q[ankle])
-            p_ankle = S.add(p_knee, S.rotate(g_knee, off[ankle]))
-            target = S.add(S.scale(p_ankle, 1.0 - w), S.scale(t_pos, w))
-            g_target = t_rot if w >= 1.0 else S.slerp_q(g_ankle, t_rot, w)
+            leg = _leg(q, r0, off, hip, knee, ankle)
+            target = S.add(S.scale(leg.p_ankle, 1.0 - w), S.scale(t_pos, w))
+            g_target = t_rot if w >= 1.0 else S.slerp_q(leg.g_ankle, t_rot, w)
             # the knee bends toward where the body and the tracked foot face (the incoming
             # leg may be a straight stance leg, whose own bend side says nothing), turning
             # from the incoming knee's side with the weight so a fading tracker ends on it
             facing = S.add(S.rotate(pelvis, (0.0, 0.0, 1.0)), S.rotate(g_target, (0.0, 0.0, 1.0)))
-            pole = S.add(S.scale(S.unit(S.sub(p_knee, p_hip)), 1.0 - w), S.scale(S.unit(facing), w))
-            k_new, a_new, _ = _two_bone(p_hip, p_knee, p_ankle, target, facing, pole)
-            d_hip = S.from_two_vectors(S.sub(p_knee, p_hip), S.sub(k_new, p_hip))
-            g_hip2 = S.mul(d_hip, g_hip)
-            shin_old = S.rotate(d_hip, S.sub(p_ankle, p_knee))
-            d_knee = S.from_two_vectors(shin_old, S.sub(a_new, k_new))
-            g_knee2 = S.mul(S.mul(d_knee, d_hip), g_knee)
-            out[hip] = S.mul(S.conj(pelvis), g_hip2)
-            out[knee] = S.mul(S.conj(g_hip2), g_knee2)
-            out[ankle] = S.mul(S.conj(g_knee2), g_target)
+            pole = S.add(S.scale(S.unit(S.sub(leg.p_knee, leg.p_hip)), 1.0 - w), S.scale(S.unit(facing), w))
+            k_new, a_new, _ = _two_bone(leg.p_hip, leg.p_knee, leg.p_ankle, target, facing, pole)
+            out[hip], out[knee], out[ankle] = _bent_locals(pelvis, leg, k_new, a_new, g_target)
             if w >= 0.5:
                 for j in (hip, knee, ankle, J[f"{s}_foot"]):
                     src[j] = tracker_src

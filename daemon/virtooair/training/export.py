@@ -48,14 +48,23 @@ def to_onnx(net: network.MLP, metadata: dict[str, object] | None = None) -> onnx
         helper.make_node("Div", ["q", "nsafe"], ["qn"]),
         helper.make_node("Reshape", ["qn", "shape_flat"], [OUTPUT_NAME]),
     ]
+    return checked_model(nodes, inits, "virtooair_ik_upper", int(net.W[0].shape[0]), (OUTPUT_NAME, N_OUTPUTS),
+                         "virtooair.training.export",
+                         {"joints": ",".join(TARGET_JOINTS), "layout": "xyzw", **(metadata or {})})
+
+
+def checked_model(nodes: list, inits: list, graph_name: str, n_inputs: int, output: tuple[str, int],
+                  producer: str, meta: dict[str, object]) -> onnx.ModelProto:
+    """The opset-``OPSET`` model of a graph from ``INPUT_NAME`` (batch, n_inputs) float32 to
+    ``output`` = (name, width) float32, with ``meta`` as its metadata (non-strings as JSON),
+    checked by the ONNX checker."""
+    out_name, n_outputs = output
     graph = helper.make_graph(
-        nodes, "virtooair_ik_upper",
-        [helper.make_tensor_value_info(INPUT_NAME, TensorProto.FLOAT, ["batch", int(net.W[0].shape[0])])],
-        [helper.make_tensor_value_info(OUTPUT_NAME, TensorProto.FLOAT, ["batch", N_OUTPUTS])], inits)
-    model = helper.make_model(graph, opset_imports=[helper.make_opsetid("", OPSET)],
-                              producer_name="virtooair.training.export")
+        nodes, graph_name,
+        [helper.make_tensor_value_info(INPUT_NAME, TensorProto.FLOAT, ["batch", n_inputs])],
+        [helper.make_tensor_value_info(out_name, TensorProto.FLOAT, ["batch", n_outputs])], inits)
+    model = helper.make_model(graph, opset_imports=[helper.make_opsetid("", OPSET)], producer_name=producer)
     model.ir_version = 8
-    meta = {"joints": ",".join(TARGET_JOINTS), "layout": "xyzw", **(metadata or {})}
     for k, v in sorted(meta.items()):
         p = model.metadata_props.add()
         p.key, p.value = k, v if isinstance(v, str) else json.dumps(v)
@@ -63,11 +72,16 @@ def to_onnx(net: network.MLP, metadata: dict[str, object] | None = None) -> onnx
     return model
 
 
-def save(net: network.MLP, path: Path, metadata: dict[str, object] | None = None) -> Path:
+def write(model: onnx.ModelProto, path: Path) -> Path:
+    """Write ``model`` to ``path``, making its folder; returns the path."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    path.write_bytes(to_onnx(net, metadata).SerializeToString())
+    path.write_bytes(model.SerializeToString())
     return path
+
+
+def save(net: network.MLP, path: Path, metadata: dict[str, object] | None = None) -> Path:
+    return write(to_onnx(net, metadata), path)
 
 
 def max_difference(net: network.MLP, path: Path, x: np.ndarray) -> float:

@@ -26,13 +26,13 @@ from pathlib import Path
 
 import numpy as np
 import onnx
-from onnx import TensorProto, helper, numpy_helper
+from onnx import helper, numpy_helper
 
 from ..core import quat, smpl
 from ..legs import extrinsics, solver
 from ..legs import synthetic as syn
 from ..lower_body import features as F
-from . import dataset, export, network
+from . import dataset, export, history, network
 
 log = logging.getLogger(__name__)
 FPS = 90.0
@@ -233,18 +233,9 @@ def _targets(s: Samples, residual: bool) -> np.ndarray:
 
 
 @dataclass
-class History:
-    variant: str
-    epochs: list[int] = field(default_factory=list)
+class History(history.History):
     train_loss: list[float] = field(default_factory=list)
-    val_deg: list[float] = field(default_factory=list)
     val_height_mm: list[float] = field(default_factory=list)
-    best_epoch: int = -1
-    best_val_deg: float = math.inf
-    seconds: float = 0.0
-
-    def to_json(self) -> dict:
-        return asdict(self)
 
 
 def input_mask(variant: Variant) -> np.ndarray:
@@ -335,15 +326,13 @@ def train(variant: Variant, fit: Samples, val: Samples, seed: int = 0, epochs: i
             lv, g, _ = loss(out, fit_q[idx], fit.h[idx], variant.weights)
             run += lv
             gW, gb = network.backward(net, acts, g)
-            lr = variant.lr * (0.02 + 0.98 * 0.5 * (1 + math.cos(math.pi * opt.t / total)))
+            lr = history.cosine_lr(variant.lr, opt.t, total)
             opt.step(net, gW, gb, lr, variant.weight_decay)
         va, vh = evaluate(net, val, mask, variant.residual)
-        hist.epochs.append(ep)
         hist.train_loss.append(run / steps)
-        hist.val_deg.append(va)
         hist.val_height_mm.append(vh)
-        if va < hist.best_val_deg:
-            hist.best_val_deg, hist.best_epoch, best = va, ep, net.copy()
+        if hist.add_epoch(ep, va):
+            best = net.copy()
         if progress:
             sys.stderr.write(f"[{variant.name:>10}] epoch {ep}/{epochs} loss {run / steps:.4f} val {va:.2f}° "
                              f"height {vh:.0f} mm {time.perf_counter() - t0:5.0f}s\n")
@@ -410,27 +399,14 @@ def to_onnx(net: network.MLP, metadata: dict[str, object] | None = None) -> onnx
         helper.make_node("Reshape", ["qout", "shape_flat"], ["qflat"]),
         helper.make_node("Concat", ["qflat", "height"], ["outputs"], axis=1),
     ]
-    graph = helper.make_graph(
-        nodes, "virtooair_lower_body",
-        [helper.make_tensor_value_info(export.INPUT_NAME, TensorProto.FLOAT, ["batch", F.N_INPUTS])],
-        [helper.make_tensor_value_info("outputs", TensorProto.FLOAT, ["batch", F.N_OUTPUTS])], inits)
-    model = helper.make_model(graph, opset_imports=[helper.make_opsetid("", export.OPSET)],
-                              producer_name="virtooair.training.lower_body")
-    model.ir_version = 8
     meta = {"layout": F.LAYOUT, "joints": ",".join(smpl.JOINT_NAMES[j] for j in smpl.LOWER_BODY),
             "quaternion": "xyzw", **(metadata or {})}
-    for k, v in sorted(meta.items()):
-        p = model.metadata_props.add()
-        p.key, p.value = k, v if isinstance(v, str) else json.dumps(v)
-    onnx.checker.check_model(model)
-    return model
+    return export.checked_model(nodes, inits, "virtooair_lower_body", F.N_INPUTS, ("outputs", F.N_OUTPUTS),
+                                "virtooair.training.lower_body", meta)
 
 
 def save(net: network.MLP, path: Path, metadata: dict[str, object] | None = None) -> Path:
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    path.write_bytes(to_onnx(net, metadata).SerializeToString())
-    return path
+    return export.write(to_onnx(net, metadata), path)
 
 
 def max_difference(net: network.MLP, path: Path, x: np.ndarray) -> float:

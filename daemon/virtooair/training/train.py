@@ -6,16 +6,15 @@ are yaw-free by construction.
 """
 from __future__ import annotations
 
-import math
 import sys
 import time
-from dataclasses import asdict, dataclass, field
+from dataclasses import dataclass, field
 
 import numpy as np
 
 from ..core import quat
 from ..upper_body.features import InputFrame
-from . import network
+from . import history, network
 
 _UP = np.array([0.0, 1.0, 0.0])
 
@@ -63,17 +62,8 @@ VARIANTS: dict[str, Variant] = {
 
 
 @dataclass
-class History:
-    variant: str
-    epochs: list[int] = field(default_factory=list)
+class History(history.History):
     train_deg: list[float] = field(default_factory=list)
-    val_deg: list[float] = field(default_factory=list)
-    best_epoch: int = -1
-    best_val_deg: float = math.inf
-    seconds: float = 0.0
-
-    def to_json(self) -> dict:
-        return asdict(self)
 
 
 def yaw_augment(x: np.ndarray, y: np.ndarray, rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
@@ -127,15 +117,13 @@ def train(variant: Variant, x: np.ndarray, y: np.ndarray, xv: np.ndarray, yv: np
             run += float(ang.mean())
             gW, gb = network.backward(net, acts, g)
             step += 1
-            lr = variant.lr * (0.02 + 0.98 * 0.5 * (1 + math.cos(math.pi * step / total_steps)))
+            lr = history.cosine_lr(variant.lr, step, total_steps)
             opt.step(net, gW, gb, lr, variant.weight_decay)
         tr = float(np.rad2deg(run / steps_per_epoch))
         va = evaluate_deg(net, xv, yv)
-        hist.epochs.append(ep)
         hist.train_deg.append(tr)
-        hist.val_deg.append(va)
-        if va < hist.best_val_deg:
-            hist.best_val_deg, hist.best_epoch, best = va, ep, net.copy()
+        if hist.add_epoch(ep, va):
+            best = net.copy()
         if progress:
             done = int(30 * ep / epochs)
             sys.stderr.write(f"\r[{variant.name:>13}] [{'#' * done}{'.' * (30 - done)}] epoch {ep}/{epochs} "
@@ -168,8 +156,8 @@ def _train_ensemble(variant: Variant, x: np.ndarray, y: np.ndarray, xv: np.ndarr
     ens = network.combine(nets, ref)
     ens.W = [w.astype(np.float32).astype(np.float64) for w in ens.W]
     ens.b = [b.astype(np.float32).astype(np.float64) for b in ens.b]
-    hist = History(variant.name, hists[0].epochs, list(np.mean([h.train_deg for h in hists], axis=0)),
-                   list(np.mean([h.val_deg for h in hists], axis=0)))
+    hist = History(variant.name, epochs=hists[0].epochs, train_deg=list(np.mean([h.train_deg for h in hists], axis=0)),
+                   val_deg=list(np.mean([h.val_deg for h in hists], axis=0)))
     hist.best_val_deg = evaluate_deg(ens, xv, yv)
     hist.best_epoch = int(round(np.mean([h.best_epoch for h in hists])))
     hist.seconds = float(sum(h.seconds for h in hists))
