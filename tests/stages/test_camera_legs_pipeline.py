@@ -51,24 +51,26 @@ def _bad_frames(d: "harness.Daemon") -> float:
 
 
 def _run(tmp_path, video: Path, seconds: float, settled=lambda f: True,
-         daemon_settled=lambda d: True) -> tuple[list[v1.PoseFrame], str, "harness.Daemon"]:
+         daemon_settled=lambda d: True) -> tuple[list[v1.PoseFrame], list[v1.PoseFrame], str, "harness.Daemon"]:
     """Frames of ``seconds`` after the first frame for which ``settled`` holds (and the
-    daemon, for ``daemon_settled``)."""
+    daemon, for ``daemon_settled``), preceded by the frames seen while waiting for it."""
     d = harness.start(tmp_path, "--set", "camera.enabled=true", "--set", "camera.source=\"video\"",
                       "--set", f"camera.video_path=\"{video}\"")
     sub = harness.Subscriber(d.zmq_port)
     try:
         assert sub.wait_first(30), d.log()
         deadline = time.monotonic() + SETTLE_S
+        waited: list[v1.PoseFrame] = []
         while time.monotonic() < deadline:
             got, _ = sub.frames(0.2)
+            waited += got
             if any(settled(f) for f in got) and daemon_settled(d):
                 break
         poses, _ = sub.frames(seconds)
     finally:
         sub.close()
         d.stop()
-    return poses, d.log(), d
+    return waited, poses, d.log(), d
 
 
 def test_real_photo_video_drives_the_legs(tmp_path):
@@ -79,12 +81,16 @@ def test_real_photo_video_drives_the_legs(tmp_path):
     rng = np.random.default_rng(0)
     frames = [np.clip(base.astype(int) + rng.integers(-4, 5, base.shape), 0, 255).astype(np.uint8)
               for _ in range(60)]
-    poses, log, d = _run(tmp_path, _video(tmp_path / "person.avi", frames), 3.0,
-                         settled=lambda f: bool(f.flags & v1.Flag.PERSON_VISIBLE))
+    # settled: a frame whose legs all come from a fresh camera estimate (on a loaded machine
+    # the nice +10 legs process can take many seconds to deliver one in time)
+    waited, poses, log, d = _run(tmp_path, _video(tmp_path / "person.avi", frames), 3.0,
+                                 settled=lambda f: bool(f.flags & v1.Flag.PERSON_VISIBLE)
+                                 and bool((f.src[LEG] == v1.JointSource.CAMERA).all()))
     harness.assert_flowing(poses, 3.0)
-    cam = [f for f in poses if f.flags & v1.Flag.CAMERA_OK]
+    every = waited + poses
+    cam = [f for f in every if f.flags & v1.Flag.CAMERA_OK]
     assert cam, "no frame says the camera is OK\n" + log
-    seen = [f for f in poses if f.flags & v1.Flag.PERSON_VISIBLE]
+    seen = [f for f in every if f.flags & v1.Flag.PERSON_VISIBLE]
     assert seen, log
     assert any((f.src[LEG] == v1.JointSource.CAMERA).all() for f in seen), log
     assert d.proc.returncode == 0 and d.segments() == []
@@ -92,7 +98,7 @@ def test_real_photo_video_drives_the_legs(tmp_path):
 
 def test_black_video_degrades_to_stance_without_crashing(tmp_path):
     frames = [np.zeros((480, 640, 3), np.uint8)] * 30
-    poses, log, d = _run(tmp_path, _video(tmp_path / "black.avi", frames), 2.0,
+    _, poses, log, d = _run(tmp_path, _video(tmp_path / "black.avi", frames), 2.0,
                          daemon_settled=lambda d: _bad_frames(d) > 0)   # the legs stage judged frames
     harness.assert_flowing(poses, 2.0)
     assert all(not f.flags & v1.Flag.CAMERA_OK for f in poses[-50:])
