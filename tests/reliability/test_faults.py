@@ -16,6 +16,7 @@ import pytest
 import zmq
 
 import harness
+from virtooair.bench.subscribers import attach_stuck
 from virtooair.protocol import v1
 
 pytestmark = pytest.mark.timeout(240)
@@ -97,13 +98,7 @@ def test_slow_and_many_subscribers_never_block_the_pipeline(daemon):
         assert sub.wait_first(30), d.log()
         time.sleep(1.0)
         _check_window(sub, 2.0)
-        for _ in range(10):  # ten subscribers, none of which ever reads
-            s = ctx.socket(zmq.SUB)
-            s.setsockopt(zmq.RCVHWM, 10)
-            s.setsockopt(zmq.SUBSCRIBE, b"")
-            s.setsockopt(zmq.LINGER, 0)
-            s.connect(f"tcp://127.0.0.1:{d.zmq_port}")
-            stuck.append(s)
+        stuck += attach_stuck(ctx, d.zmq_port, 10)  # ten subscribers, none of which ever reads
         _check_window(sub, 4.0)  # publishing goes on for the good one while they are stuck
     finally:
         for s in stuck:

@@ -26,9 +26,10 @@ def _window(sub: Subscriber, seconds: float) -> list[float]:
     return [publish_latency_ms(f) for f in poses if not is_held(f)]
 
 
-def _attach(ctx: zmq.Context, port: int) -> list[zmq.Socket]:
+def attach_stuck(ctx: zmq.Context, port: int, n: int = STUCK) -> list[zmq.Socket]:
+    """``n`` subscribers on loopback that never read (the fault test uses them too)."""
     socks = []
-    for _ in range(STUCK):
+    for _ in range(n):
         s = ctx.socket(zmq.SUB)
         s.setsockopt(zmq.RCVHWM, 10)
         s.setsockopt(zmq.SUBSCRIBE, b"")
@@ -52,7 +53,7 @@ def run(opts: BenchOptions) -> list[Result]:
             gaps0 = sub.stats.gaps
             for _ in range(rounds):
                 alone += _window(sub, window)
-                stuck = _attach(ctx, zport)
+                stuck = attach_stuck(ctx, zport)
                 try:
                     sub.frames(0.5)  # while they connect; read, so no backlog lands in a window
                     loaded += _window(sub, window)
