@@ -8,7 +8,7 @@ STAMP := $(VENV)/.installed
 CMU ?= ../shared/data/cmu
 ARGS ?=
 
-.PHONY: help run test lint test-py test-unity bench train eval replay demo-session soak fuzz clean deps-apt view screenshot
+.PHONY: help run test lint test-py test-unity native bench train eval replay demo-session soak fuzz clean deps-apt view screenshot
 
 help: ## list targets
 	@grep -E '^[a-z-]+:.*## ' $(MAKEFILE_LIST) | awk -F':.*## ' '{printf "  make %-12s %s\n", $$1, $$2}'
@@ -28,7 +28,11 @@ deps-apt: # install Debian packages named in APT when missing (needs root)
 	  if [ "$$(id -u)" = 0 ]; then apt-get update -q && DEBIAN_FRONTEND=noninteractive apt-get install -y -q $$missing; \
 	  else echo "please install:$$missing (apt-get install$$missing)"; exit 2; fi; fi
 
-run: $(STAMP) ## run the daemon on the embedded default (no VR hardware needed); ARGS=... for flags
+native: $(STAMP) ## compile the hot path's C library (virtooair.native; gcc from apt when missing)
+	@command -v cc >/dev/null 2>&1 || command -v gcc >/dev/null 2>&1 || $(MAKE) --no-print-directory deps-apt APT="gcc libc6-dev"
+	@$(PY) -m virtooair.native.build
+
+run: $(STAMP) native ## run the daemon on the embedded default (no VR hardware needed); ARGS=... for flags
 	$(VENV)/bin/virtooair run $(ARGS)
 
 view: $(STAMP) ## live 3-D view of the daemon in a browser: http://127.0.0.1:8090/ (ARGS=SESSION.vts plays a recording)
@@ -48,7 +52,7 @@ lint: $(STAMP) ## ruff (lint + import order) and mypy on daemon/virtooair (rules
 	exit $$rc
 
 # pytest exits 5 when it collected nothing (tests/ missing, a bad -k): a failure, said so.
-test-py: $(STAMP)
+test-py: $(STAMP) native
 	@$(MAKE) --no-print-directory deps-apt APT="prometheus" || echo "prometheus not installed: tests/integration/test_prometheus.py skips"
 	@$(MAKE) --no-print-directory deps-apt APT="chromium" || echo "chromium not installed: tests/view/test_view_browser.py skips"
 	@echo "$(PY) -m pytest -q tests"; $(PY) -m pytest -q tests; rc=$$?; \
@@ -58,7 +62,7 @@ test-unity: $(STAMP) ## C# client tests (mono + NUnit 2.6.4)
 	@$(MAKE) --no-print-directory deps-apt APT="mono-devel nunit-console libnunit-cil-dev"
 	@if [ -x tests/unity/run.sh ]; then tests/unity/run.sh; else echo "tests/unity/run.sh missing"; exit 1; fi
 
-bench: $(STAMP) ## benchmarks: terminal tables + out/bench.json (+ C# client: out/bench_unity.json)
+bench: $(STAMP) native ## benchmarks: terminal tables + out/bench.json (+ C# client: out/bench_unity.json)
 	$(VENV)/bin/virtooair bench --out out/bench.json $(ARGS)
 	@$(MAKE) --no-print-directory deps-apt APT="mono-devel nunit-console libnunit-cil-dev"
 	VIRTOOAIR_PYTHON=$(abspath $(PY)) tests/unity/bench.sh out/bench_unity.json

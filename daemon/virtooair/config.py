@@ -327,6 +327,19 @@ class PriorityConfig:
 
 
 @dataclass
+class HotPathConfig:
+    """The 90 Hz path (sample -> published): its process layout and compiled arithmetic."""
+    topology: Literal["merged", "split"] = "merged"
+    """merged: the fusion stage also runs the learned upper body (one process and one wake-up
+    from the tracker sample to the published frame) | split: the upper body in its own
+    process, writing the "upper" ring fusion reads (a crash of the IK then leaves fusion
+    publishing held frames; kept for A/B benchmarks)."""
+    compiled: Literal["auto", "on", "off"] = "auto"
+    """auto: the C library (``virtooair.native``) when it builds and loads, else the Python
+    reference (logged) | on: the C library or a configuration error | off: Python only."""
+
+
+@dataclass
 class OscOutputConfig:
     """What every OSC output has (``outputs.<name>``)."""
     enabled: bool = False
@@ -421,6 +434,7 @@ class Config:
     fusion: FusionConfig = field(default_factory=FusionConfig)
     lower_body: LowerBodyConfig = field(default_factory=LowerBodyConfig)
     priority: PriorityConfig = field(default_factory=PriorityConfig)
+    hot_path: HotPathConfig = field(default_factory=HotPathConfig)
     outputs: OutputsConfig = field(default_factory=OutputsConfig)
     view: ViewConfig = field(default_factory=ViewConfig)
 
