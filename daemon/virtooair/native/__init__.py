@@ -51,7 +51,7 @@ def load(mode: str = "auto") -> ctypes.CDLL | None:
     if mode == "off":
         return None
     if _lib is None and _why is None:
-        from . import build as _build   # here, not at import: `python -m virtooair.native.build` runs it
+        from . import build as _build  # here, not at import: `python -m virtooair.native.build` runs it
         try:
             _lib = _open(_build.build())
         except (_build.BuildError, OSError) as e:
