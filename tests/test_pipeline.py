@@ -31,6 +31,19 @@ def test_full_topology_has_the_feedback_ring(tmp_path):
     cfg = config.from_dict({"source": {"kind": "openvr"}, "camera": {"enabled": True},
                             "record": {"file": str(tmp_path / "s.vts")}})
     t = pipeline.resolve(cfg)
+    # merged (the default): the upper body is solved inside fusion, which has a warm standby
+    assert t.parts.upper_body and t.parts.merged
+    assert t.stage_names == ["tracking", "camera", "legs", "fusion", "recorder"]
+    assert {r.name for r in t.rings} == {"tracker", "camera", "legs", "fused"}
+    assert t.stage("fusion").reads == ("tracker", "legs") and t.stage("fusion").standby
+    assert t.downstream("tracker") == ["fusion"]
+    assert not any(s.standby for s in t.stages if s.name != "fusion")
+
+
+def test_split_topology_has_the_upper_ring(tmp_path):
+    cfg = config.from_dict({"source": {"kind": "openvr"}, "camera": {"enabled": True},
+                            "record": {"file": str(tmp_path / "s.vts")}, "hot_path": {"topology": "split"}})
+    t = pipeline.resolve(cfg)
     assert t.stage_names == ["tracking", "upper_body", "camera", "legs", "fusion", "recorder"]
     assert {r.name for r in t.rings} == {"tracker", "upper", "camera", "legs", "fused"}
     assert "fused" in t.stage("fusion").writes and "fused" in t.stage("legs").reads   # fused -> legs
@@ -49,11 +62,17 @@ def test_stages_get_the_decision_the_supervisor_made(tmp_path):
     shutil.copy(MODEL, model) if MODEL.is_file() else model.write_bytes(b"x")
     cfg = config.from_dict({"upper_body": {"model": str(model)}, "camera": {"enabled": True}})
     t = pipeline.resolve(cfg)
-    assert t.runs("upper_body")
+    assert t.parts.upper_body
     model.unlink()
-    assert not pipeline.resolve(cfg).runs("upper_body")
+    assert not pipeline.resolve(cfg).parts.upper_body
     again = pipeline.Topology.from_json(cfg, t.to_json())
-    assert again == t and again.runs("upper_body")
+    assert again == t and again.parts.upper_body
+
+
+def test_standby_can_be_switched_off():
+    t = pipeline.resolve(config.from_dict({"hot_path": {"standby": False}}))
+    assert not t.stage("fusion").standby
+    assert pipeline.Topology.from_json(config.from_dict({}), t.to_json()) == t
 
 
 def test_unknown_stage_is_a_key_error():

@@ -334,6 +334,9 @@ class HotPathConfig:
     from the tracker sample to the published frame) | split: the upper body in its own
     process, writing the "upper" ring fusion reads (a crash of the IK then leaves fusion
     publishing held frames; kept for A/B benchmarks)."""
+    standby: bool = True
+    """A second fusion process, loaded and warmed up, waits to take over the moment the
+    active one dies (clients see one reconnect instead of a restart with a model load)."""
     compiled: Literal["auto", "on", "off"] = "auto"
     """auto: the C library (``virtooair.native``) when it builds and loads, else the Python
     reference (logged) | on: the C library or a configuration error | off: Python only."""

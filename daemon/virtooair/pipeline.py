@@ -1,9 +1,8 @@
 """The daemon's topology in one place: which stage processes run and which rings
 connect them, given a config.
 
-    tracking stage (the source) --tracker--> [upper_body] --upper--> fusion --> ZeroMQ
-                |                                                      ^  |
-                +------------------------tracker-----------------------+  |
+    tracking stage (the source) --tracker--> fusion [+ upper body] --> ZeroMQ
+                                                                       ^  |
     [camera stage] --camera--> [legs stage] --legs---------------------+  |
                                      ^------------- fused (feedback) -----+
     [recorder] reads tracker (and camera): it only observes.
@@ -16,6 +15,13 @@ tests), ``camera1`` / ``legs1``, ``camera2`` / ``legs2`` ... for the others
 (``camera_stage(i)``, ``legs_stage(i)``; ``camera_index(name)`` goes back).  Every legs
 stage reads the one "fused" ring; fusion reads every legs ring and combines the views
 (``fusion.views``).  The recorder keeps the first camera's frames.
+
+The learned upper body (IK + CCD) runs inside the fusion stage (``hot_path.topology =
+"merged"``, the default): one process and one wake-up from the tracker sample to the
+published frame.  That process has a warm standby (``StageSpec.standby``): a second
+fusion process, loaded and warmed up, that takes over the moment the active one dies
+(``stages.standby``).  ``topology = "split"`` keeps the upper body in its own stage
+(``--tracker--> upper_body --upper--> fusion``), fusion reading both rings.
 
 Stages in brackets are absent in some configurations; fusion uses what is there
 (ground truth from a source that carries it when no upper-body stage runs).  The
@@ -59,6 +65,8 @@ class StageSpec:
     """Reads rings without feeding anything (the recorder): nothing waits for it."""
     chain: bool = False
     """On the 90 Hz chain (sample -> published): gets ``priority.chain``'s scheduling."""
+    standby: bool = False
+    """Runs with a warm standby process that takes over when the active one dies."""
 
     def load(self) -> type:
         mod, cls = self.target.split(":")
@@ -75,6 +83,10 @@ class Parts:
     """Output stages (``outputs.registry`` names): observers of the fused ring."""
     cameras: int = 1
     """How many cameras (each a capture and a legs stage) when ``camera``."""
+    merged: bool = True
+    """The upper body runs inside the fusion stage (``hot_path.topology``)."""
+    standby: bool = False
+    """The fusion stage runs with a warm standby (``hot_path.standby``)."""
 
 
 def camera_stage(i: int) -> str:
@@ -168,7 +180,8 @@ def resolve(cfg: Config) -> Topology:
     """Decide which stages and rings this configuration has."""
     return _build(cfg, Parts(upper_body=upper_body_runs(cfg), camera=cfg.camera.enabled,
                              recorder=bool(cfg.record.file), outputs=outputs.enabled(cfg),
-                             cameras=len(camera_devices(cfg.camera))))
+                             cameras=len(camera_devices(cfg.camera)), merged=cfg.hot_path.topology == "merged",
+                             standby=cfg.hot_path.standby))
 
 
 def _build(cfg: Config, parts: Parts) -> Topology:
@@ -176,7 +189,7 @@ def _build(cfg: Config, parts: Parts) -> Topology:
     stages = [StageSpec("tracking", "virtooair.stages.tracking:TrackingStage", writes=("tracker",), reads=(),
                         chain=True)]
     fusion_reads: tuple[str, ...] = ("tracker",)
-    if parts.upper_body:
+    if parts.upper_body and not parts.merged:
         rings.append(RingSpec("upper", layouts.POSE, cfg.rings.pose_slots))
         stages.append(StageSpec("upper_body", "virtooair.stages.upper_body:UpperBodyStage", writes=("upper",),
                                 reads=("tracker",), chain=True))
@@ -195,7 +208,7 @@ def _build(cfg: Config, parts: Parts) -> Topology:
         rings.append(RingSpec("fused", layouts.POSE, cfg.rings.pose_slots))
     stages.append(StageSpec("fusion", "virtooair.stages.fusion:FusionStage",
                             writes=("fused",) if parts.camera or parts.outputs else (), reads=fusion_reads,
-                            chain=True))
+                            chain=True, standby=parts.standby))
     if parts.recorder:  # the sensor rings: tracker samples and camera frames
         stages.append(StageSpec("recorder", "virtooair.stages.recorder:RecorderStage", writes=(),
                                 reads=("tracker", "camera") if parts.camera else ("tracker",), observer=True))

@@ -45,6 +45,9 @@ class StartupError(RuntimeError):
 @dataclasses.dataclass
 class _Child:
     spec: pipeline.StageSpec
+    standby: bool = False
+    """One of the two processes of a stage with a warm standby (``stages.standby``):
+    whichever holds the lock is active and owns the stage's telemetry row."""
     proc: subprocess.Popen | None = None
     state: State = State.STOPPED
     restarts: int = 0
@@ -100,7 +103,7 @@ class Supervisor:
             raise StartupError(f"cannot create shared memory: {e}") from None
         if m.enabled:
             reg = make_registry(DaemonCollector(self._tel, os.getpid(),
-                                                lambda: {n: c.restarts for n, c in self._children.items()},
+                                                self._restart_counts,
                                                 ladder_for(self.cfg) if self.topology.parts.camera else ()))
             try:
                 self._http = serve_metrics(m, reg)
@@ -113,7 +116,9 @@ class Supervisor:
         self._topology_json = self._tmpdir / "topology.json"
         self._topology_json.write_text(self.topology.to_json())
         for s in specs:
-            self._children[s.name] = _Child(s)
+            self._children[s.name] = _Child(s, standby=s.standby)
+            if s.standby:
+                self._children[f"{s.name} (standby)"] = _Child(s, standby=True)
         pr = self.cfg.priority
         self.chain_priority = priority.plan(pr.chain, pr.realtime_priority, pr.chain_nice)
         priority.log_plan(self.chain_priority, pr.chain)
@@ -121,13 +126,30 @@ class Supervisor:
                  f"http{'s' if m.tls_cert_file else ''}://{m.host}:{m.port}/metrics" if m.enabled else "off")
 
     def _spawn(self, c: _Child) -> None:
+        assert self._tmpdir is not None
         cmd = [sys.executable, "-m", "virtooair", "stage", c.spec.name, "--config-json", str(self._config_json),
                "--topology-json", str(self._topology_json)]
+        if c.standby:
+            cmd += ["--standby-lock", str(self._tmpdir / f"{c.spec.name}.active")]
         c.proc = subprocess.Popen(cmd, stdin=subprocess.DEVNULL)
         c.started_at = time.monotonic()
         c.state = State.RUNNING
-        self._row(c).set_state(State.RUNNING, c.proc.pid)
-        log.info("stage %s started (pid %d)", c.spec.name, c.proc.pid)
+        if not c.standby:   # with a standby, the process holding the lock writes the row
+            self._row(c).set_state(State.RUNNING, c.proc.pid)
+        log.info("stage %s started (pid %d)%s", c.spec.name, c.proc.pid,
+                 " (one of two: active or standby)" if c.standby else "")
+
+    def _restart_counts(self) -> dict[str, int]:
+        """Restarts per stage (a stage with a standby: both its processes together)."""
+        out: dict[str, int] = {}
+        for c in self._children.values():
+            out[c.spec.name] = out.get(c.spec.name, 0) + c.restarts
+        return out
+
+    def _sibling_alive(self, c: _Child) -> bool:
+        """A stage with a standby: is its other process running (it is, or becomes, active)?"""
+        return any(o is not c and o.spec.name == c.spec.name and o.proc is not None and o.proc.poll() is None
+                   for o in self._children.values())
 
     def _row(self, c: _Child):
         assert self._tel is not None
@@ -186,12 +208,17 @@ class Supervisor:
                 c.consecutive += 1
                 c.restart_at = now + delay
                 c.state = State.RESTARTING
-                self._row(c).set_state(State.RESTARTING, 0)
-                log.warning("stage %s (pid %d) %s; restarting in %.1f s", c.spec.name, c.proc.pid,
-                            _describe_exit(code), delay)
+                covered = c.standby and self._sibling_alive(c)
+                if covered:          # the standby has taken over: a restart the clients barely see
+                    self._row(c).add_restart()
+                else:
+                    self._row(c).set_state(State.RESTARTING, 0)
+                log.warning("stage %s (pid %d) %s; %srestarting in %.1f s", c.spec.name, c.proc.pid,
+                            _describe_exit(code), "its standby takes over; " if covered else "", delay)
             elif c.state == State.RESTARTING and now >= c.restart_at:
                 c.restarts += 1
-                self._row(c).add_restart()
+                if not (c.standby and self._sibling_alive(c)):   # counted at the takeover
+                    self._row(c).add_restart()
                 self._spawn(c)
 
     def _shutdown(self) -> None:

@@ -1,5 +1,6 @@
 """Fault injection on a running daemon (issue 8): every stage SIGKILLed in turn comes
-back while the stream keeps going (held / degraded frames meanwhile); slow and many
+back while the stream keeps going (held / degraded frames meanwhile, or the fusion
+stage's standby taking over); slow and many
 subscribers do not block the pipeline; a stalled camera does not stall the upper body.
 
 Only what cannot flake on a loaded machine is asserted here (recovery happens, no seq
@@ -28,7 +29,7 @@ def _good(f: v1.PoseFrame, stage: str, t_kill_ns: int) -> bool:
     the kill counts: frames already queued (rings, ZeroMQ) when it died say nothing."""
     if f.t_sample <= t_kill_ns or f.flags & (v1.Flag.STALE_INPUT | v1.Flag.DEGRADED):
         return False
-    if stage == "upper_body":
+    if stage in ("upper_body", "fusion"):      # fusion solves the upper body (merged topology)
         return bool((f.src == v1.JointSource.LEARNED_IK).any() or (f.src == v1.JointSource.CCD).any())
     return True
 
@@ -40,10 +41,11 @@ def test_each_stage_killed_recovers_and_stream_never_stops(daemon):
         assert sub.wait_first(30), d.log()
         time.sleep(1.0)
         pids = harness.stage_pids(sub)
-        assert {"tracking", "upper_body", "fusion"} <= set(pids), pids
+        # merged topology (the default): the upper body runs inside fusion, which has a standby
+        assert {"tracking", "fusion"} <= set(pids) and "upper_body" not in pids, pids
         report = {}
-        for stage in ("tracking", "upper_body", "fusion"):
-            sub.frames(0.3)
+        for stage in ("tracking", "fusion"):
+            before, _ = sub.frames(0.3)
             t_kill, t_kill_ns = time.monotonic(), time.monotonic_ns()
             os.kill(pids[stage], signal.SIGKILL)
             recovered, degraded_seen, seen = None, 0, []
@@ -56,13 +58,14 @@ def test_each_stage_killed_recovers_and_stream_never_stops(daemon):
                         break
                     degraded_seen += 1
             assert recovered is not None, f"{stage} never came back\n{d.log()}"
-            report[stage] = (recovered, degraded_seen, harness.longest_silence_s(seen))
+            report[stage] = (recovered, degraded_seen, harness.longest_silence_s(before[-1:] + seen))
             sub.frames(1.0)
             pids = harness.stage_pids(sub)
         print("recovery (s, degraded frames, longest silence s)", report)
-        # while the tracking or upper-body process was down, clients still got frames, without a stall
-        assert report["tracking"][1] > 0 and report["upper_body"][1] > 0
-        for stage in ("tracking", "upper_body"):
+        # while the tracking process was down, clients got held frames; the fusion process
+        # (upper body + publisher) was replaced by its standby: in both cases no stall
+        assert report["tracking"][1] > 0
+        for stage in ("tracking", "fusion"):
             assert report[stage][2] <= harness.STALL_S, (stage, report[stage])
     finally:
         sub.close()

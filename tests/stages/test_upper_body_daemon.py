@@ -50,7 +50,8 @@ def test_frames_carry_learned_upper_body_with_hands_on_controllers(daemon):
         samples = _samples_by_time(d.instance)
     finally:
         sub.close()
-    assert "upper_body" in statuses[-1].stages and statuses[-1].stages["upper_body"]["state"] == "running"
+    # merged (the default): the upper body is solved in the fusion process, no stage of its own
+    assert "upper_body" not in statuses[-1].stages and statuses[-1].stages["fusion"]["state"] == "running"
     harness.assert_flowing(poses, 1.5)
     learned = [f for f in poses if f.src[J["spine3"]] == v1.JointSource.LEARNED_IK]
     # The rest are published without the upper body (flagged DEGRADED) when a sample waited
@@ -79,8 +80,35 @@ def test_frames_carry_learned_upper_body_with_hands_on_controllers(daemon):
     assert any((f.src == v1.JointSource.CCD).any() for f in learned)
 
 
-def test_upper_stage_crash_keeps_frames_coming(daemon):
+def test_merged_stage_killed_its_standby_takes_over(daemon):
+    """The process that solves, fuses and publishes is SIGKILLed: its warm standby binds
+    the publisher and clients get learned frames again without a stall; a new standby is
+    started (killed again, the stream survives again)."""
     d = daemon()
+    sub = harness.Subscriber(d.zmq_port)
+    try:
+        assert _wait_learned(sub, 30), d.log()
+        for _ in range(2):
+            time.sleep(1.0)     # the new standby has loaded
+            pid = harness.stage_pids(sub)["fusion"]
+            before, _ = sub.frames(0.3)
+            t_kill = time.monotonic_ns()
+            os.kill(pid, signal.SIGKILL)
+            after, _ = sub.frames(1.0)
+            learned = [f for f in after if f.t_sample > t_kill and f.src[J["spine3"]] == v1.JointSource.LEARNED_IK
+                       and not f.flags & (v1.Flag.DEGRADED | v1.Flag.STALE_INPUT)]
+            assert learned, d.log()
+            assert (after[0].t_pub - before[-1].t_pub) / 1e9 <= harness.STALL_S, d.log()
+            harness.assert_flowing(after, 1.0)     # the standby's stream: every seq, no stall
+            assert harness.stage_pids(sub)["fusion"] != pid
+    finally:
+        sub.close()
+    assert d.log().count("its standby takes over") == 2, d.log()
+    assert d.proc.poll() is None, d.log()
+
+
+def test_upper_stage_crash_keeps_frames_coming(daemon):
+    d = daemon("--set", 'hot_path.topology="split"')
     sub = harness.Subscriber(d.zmq_port)
     try:
         assert _wait_learned(sub, 30), d.log()

@@ -22,7 +22,9 @@ from .pipeline import start_daemon, stop_daemon
 G_RESTART = "faults: SIGKILLed stage -> its own frames again (live daemon, 90 Hz)"
 G_CAMERA = "faults: camera process hung (SIGSTOP) -> upper body keeps its rate"
 G_STOP = "faults: SIGTERM -> daemon exited"
-STAGES = ("tracking", "upper_body", "fusion")
+TOPOLOGIES = {"merged": ("tracking", "fusion"), "split": ("tracking", "upper_body", "fusion")}
+"""hot_path.topology -> the 90 Hz path's stages killed in turn (merged: fusion solves the
+upper body and has a warm standby)."""
 RESTART_BUDGET_MS = 1000.0
 RATE_HZ = 90.0
 
@@ -39,7 +41,7 @@ def _own_work(f: v1.PoseFrame, stage: str) -> bool:
     """Does this frame show the killed stage's own work again?"""
     if f.flags & (v1.Flag.STALE_INPUT | v1.Flag.DEGRADED):
         return False
-    if stage == "upper_body":
+    if stage in ("upper_body", "fusion"):          # fusion solves it in the merged topology
         return bool((f.src == v1.JointSource.LEARNED_IK).any() or (f.src == v1.JointSource.CCD).any())
     return True
 
@@ -61,16 +63,18 @@ def _sigterm_ms(proc: subprocess.Popen) -> float:
     return (time.monotonic() - t0) * 1e3 if proc.returncode == 0 else float("inf")
 
 
-def _restarts(rounds: int) -> tuple[dict[str, list[float]], float]:
-    proc, zport, _, _ = start_daemon()
-    out: dict[str, list[float]] = {s: [] for s in STAGES}
+def _restarts(rounds: int, topology: str) -> tuple[dict[str, list[float]], float]:
+    proc, zport, _, _ = start_daemon(["--set", f'hot_path.topology="{topology}"'])
+    stages = TOPOLOGIES[topology]
+    out: dict[str, list[float]] = {s: [] for s in stages}
     try:
         with Subscriber(zport, topics=POSE_AND_STATUS) as sub:
             if not sub.wait_first(30):
                 raise RuntimeError("the daemon published no frame in 30 s")
             time.sleep(1.0)
             for _ in range(rounds):
-                for stage in STAGES:
+                for stage in stages:
+                    time.sleep(1.0)          # a standby started after the last kill has loaded
                     out[stage].append(_recovery_ms(sub, _pids(sub)[stage], stage))
                     sub.frames(1.0)
     finally:
@@ -109,14 +113,19 @@ def _camera_stall(seconds: float) -> tuple[float, float]:
 
 def run(opts: BenchOptions) -> list[Result]:
     rounds = 1 if opts.quick else 3
-    restarts, stop_a = _restarts(rounds)
+    results = []
+    stops = []
+    for topology in TOPOLOGIES:
+        restarts, stop_ms = _restarts(rounds, topology)
+        stops.append(stop_ms)
+        results += [Result(G_RESTART, f"{stage} ({topology} topology)", "ms", np.array(ms),
+                           target=f"max <= {RESTART_BUDGET_MS:.0f} ms", target_ok=max(ms) <= RESTART_BUDGET_MS)
+                    for stage, ms in restarts.items()]
     rate, stop_b = _camera_stall(3.0)
-    results = [Result(G_RESTART, stage, "ms", np.array(ms), target=f"max <= {RESTART_BUDGET_MS:.0f} ms",
-                      target_ok=max(ms) <= RESTART_BUDGET_MS) for stage, ms in restarts.items()]
+    stops.append(stop_b)
     results.append(Result(G_CAMERA, "fresh frames/s during a 3 s stall", "Hz", np.array([rate]),
                           target=f">= {0.9 * RATE_HZ:.0f} Hz (90 % of {RATE_HZ:.0f})",
                           target_ok=rate >= 0.9 * RATE_HZ))
-    stops = np.array([stop_a, stop_b])
-    results.append(Result(G_STOP, "SIGTERM -> exit 0", "ms", stops, target="max <= 2000 ms",
-                          target_ok=bool(stops.max() <= 2000.0)))
+    results.append(Result(G_STOP, "SIGTERM -> exit 0", "ms", np.array(stops), target="max <= 2000 ms",
+                          target_ok=max(stops) <= 2000.0))
     return results

@@ -1,4 +1,10 @@
-"""What the fusion stage waits on: the tracker ring alone, or the upper-body ring.
+"""What the fusion stage waits on: the tracker ring alone, the tracker ring with the
+upper body solved in this process, or the upper-body ring.
+
+With the upper body merged into the fusion stage (``hot_path.topology = "merged"``,
+``SolvedInput``), each sample is solved here the moment it arrives: no second process
+to wake, no ring in between.  When behind, the newest sample is taken (latency over
+completeness, as the upper-body stage does).
 
 With the upper-body stage, fusion wakes on its results and pairs each with the tracker
 sample it was made from (by ``input_seq``: ground truth, trackers and flags live
@@ -9,10 +15,18 @@ never see the stream stop.
 from __future__ import annotations
 
 import time
+from collections.abc import Callable
+from typing import TYPE_CHECKING
+
+import numpy as np
 
 from ..protocol.v1 import Flag
+from ..shm import layouts
 from ..shm.ring import Overrun, Record, Ring
 from .compose import ComposedPose, compose, compose_upper
+
+if TYPE_CHECKING:
+    from ..upper_body.solver import UpperBodySolver
 
 UPPER_SILENT_S = 0.1       # a sample waiting this long for its upper result → publish it without
 
@@ -36,6 +50,66 @@ class TrackerInput:
         """Run the (pure) composition on the last input again: warms caches, no output."""
         if self._last is not None:
             compose(self._last)
+
+
+_SOLVE_ERRORS = (ValueError, FloatingPointError, np.linalg.LinAlgError)
+
+
+class SolvedInput:
+    """Tracker samples, each with its learned upper body solved in this process.
+
+    ``on_errors`` gets the bad-input messages of a sample (the solver then holds the last
+    good pose, as the upper-body stage does); ``prewarm_solver`` (its own state, sharing
+    the model) runs on the previous sample when the next is nearly due.
+    """
+
+    def __init__(self, tracker: Ring, solver: UpperBodySolver, prewarm_solver: UpperBodySolver | None = None,
+                 on_errors: Callable[[list[str]], None] | None = None) -> None:
+        self.tracker = tracker
+        self.after = tracker.write_seq
+        self.solver, self.prewarm_solver = solver, prewarm_solver
+        self.on_errors = on_errors
+        self.upper = np.zeros((), layouts.POSE)      # this sample's upper body (the POSE record)
+        self._scratch = np.zeros((), layouts.POSE)
+        self._last: Record | None = None
+        self.skipped = 0                             # samples passed over to take the newest
+
+    def next(self, timeout_s: float) -> tuple[int, ComposedPose] | None:
+        res = self.tracker.next(self.after, timeout_s=timeout_s, copy=True)
+        if res is None:
+            return None
+        missed = res.missed
+        if self.tracker.write_seq > res.seq:                  # behind: take the newest
+            newest = self.tracker.latest()
+            if newest is not None and newest.seq > res.seq:
+                missed += newest.seq - res.seq
+                self.skipped += newest.seq - res.seq
+                res = newest
+        self.after = res.seq
+        self._last = res.record
+        rec = self.upper
+        try:
+            errors = self.solver.solve(res.record, rec).errors
+        except _SOLVE_ERRORS as e:
+            errors = [f"solver failed: {e}"]
+            self.solver.hold_into(res.record, rec)
+        rec["input_seq"] = res.seq
+        rec["t_out"] = time.monotonic_ns()
+        if errors and self.on_errors is not None:
+            self.on_errors(errors)
+        return missed, compose_upper(res.record, rec)
+
+    def prewarm(self) -> None:
+        """The pre-warm solver and the composition on the last sample (no output, the
+        live solver's state untouched)."""
+        if self._last is None:
+            return
+        if self.prewarm_solver is not None:
+            try:
+                self.prewarm_solver.solve(self._last, self._scratch)
+            except _SOLVE_ERRORS:
+                pass
+        compose_upper(self._last, self.upper)
 
 
 class UpperInput:

@@ -74,6 +74,10 @@ class StreamStats:
         self.held += is_held(f)
 
 
+RECONNECT_MIN_MS = 10
+RECONNECT_MAX_MS = 5000
+
+
 class Subscriber:
     """A SUB socket connected to a daemon's PUB endpoint, with its ``stats``.
 
@@ -94,6 +98,10 @@ class Subscriber:
         try:
             self._sock.setsockopt(zmq.LINGER, 0)
             self._sock.setsockopt(zmq.RCVHWM, rcvhwm)
+            # A daemon's publisher that dies is replaced by its standby within milliseconds
+            # (stages.standby): reconnect that soon, backing off to 5 s while nothing listens.
+            self._sock.setsockopt(zmq.RECONNECT_IVL, RECONNECT_MIN_MS)
+            self._sock.setsockopt(zmq.RECONNECT_IVL_MAX, RECONNECT_MAX_MS)
             if ":" in host:
                 self._sock.setsockopt(zmq.IPV6, 1)
             if curve is not None:

@@ -24,7 +24,8 @@ from .. import config as config_mod
 from .. import exit_codes, priority
 from ..pipeline import StageSpec, Topology
 from ..shm.ring import Ring, RingError, segment_name
-from ..shm.telemetry import StageStats, Telemetry
+from ..shm.telemetry import StageStats, State, Telemetry
+from .standby import StandbyLock
 
 _PR_SET_PDEATHSIG = 1
 
@@ -48,6 +49,9 @@ class Stage:
         self._stop = False
         self._parent = os.getppid()
         self._rings: list[Ring] = []
+        self.standby: StandbyLock | None = None
+        """Set for a stage with a warm standby (``stages.standby``): it runs only once it
+        holds the lock (``await_active``)."""
 
     @property
     def stopping(self) -> bool:
@@ -65,6 +69,20 @@ class Stage:
         self._rings.append(r)
         return r
 
+    def await_active(self) -> bool:
+        """A stage with a standby calls this once it is loaded, before it binds or writes
+        anything: it returns when this process holds the lock (at once for the first
+        process; for the standby, the moment the active one dies), now owning the stage's
+        telemetry row (pid, state).  False: stopped while waiting."""
+        if self.standby is None:
+            return True
+        if not self.standby.acquire(lambda: self.stopping):
+            return False
+        self.stats.set_state(State.RUNNING, os.getpid())
+        self.stats.heartbeat()
+        self.log.info("active (pid %d)", os.getpid())
+        return True
+
     def run(self) -> int:  # pragma: no cover - abstract
         raise NotImplementedError
 
@@ -81,7 +99,7 @@ def _die_with_parent() -> None:
         pass
 
 
-def stage_main(name: str, config_json: Path, topology_json: Path) -> int:
+def stage_main(name: str, config_json: Path, topology_json: Path, standby_lock: Path | None = None) -> int:
     """Entry point of a stage process."""
     _die_with_parent()
     log = logging.getLogger(f"virtooair.stage.{name}")
@@ -102,7 +120,10 @@ def stage_main(name: str, config_json: Path, topology_json: Path) -> int:
         stage = spec.load()(cfg, stats, topology, name)
         signal.signal(signal.SIGTERM, stage.request_stop)
         signal.signal(signal.SIGINT, stage.request_stop)
-        stats.heartbeat()
+        if standby_lock is not None and spec.standby:
+            stage.standby = StandbyLock(standby_lock)   # heartbeats once it is the active one
+        else:
+            stats.heartbeat()
         return int(stage.run() or 0)
     except StageConfigError as e:
         log.error("%s", e)

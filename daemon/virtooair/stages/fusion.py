@@ -1,6 +1,10 @@
-"""Fusion + publisher stage: wakes on each new tracker sample (or upper-body result when
-that stage runs, ``fusion.inputs``), composes the pose and publishes it over ZeroMQ;
-sends a status frame at ``publish.status_hz``.
+"""Fusion + publisher stage: wakes on each new tracker sample, solves the learned upper
+body on it (``hot_path.topology = "merged"``; with ``split`` it wakes on the upper-body
+stage's results instead, ``fusion.inputs``), composes the pose and publishes it over
+ZeroMQ; sends a status frame at ``publish.status_hz``.
+
+Everything is loaded and warmed up before the socket is bound: a warm standby
+(``stages.standby``) does all of that and then waits to take over.
 
 Each wake-up is one of: a pose came in (fuse, publish); the input is late (re-publish
 the held pose, ``core.hold``); the next input is nearly due (pre-warm,
@@ -19,7 +23,7 @@ import numpy as np
 from ..core.hold import HeldPose
 from ..fusion import learned_legs, trackers
 from ..fusion.compose import ComposedPose
-from ..fusion.inputs import TrackerInput, UpperInput, make_input
+from ..fusion.inputs import SolvedInput, TrackerInput, UpperInput, make_input
 from ..fusion.lower_body import LowerBodyFuser
 from ..legs.adapt import ladder_for
 from ..pipeline import camera_index
@@ -28,6 +32,7 @@ from ..shm.ring import Ring, segment_name
 from ..shm.telemetry import State, Telemetry, status_names
 from .base import Stage, StageConfigError
 from .prewarm import PrewarmTimer
+from .upper_body import load_solvers
 
 _STATE_NAMES = {s.value: s.name.lower() for s in State}
 
@@ -38,6 +43,7 @@ _STATE_NAMES = {s.value: s.name.lower() for s in State}
 HOLD_AFTER_PERIODS = 2.5
 # ... then one held frame every this many periods, the rate clients expect.
 HOLD_EVERY_PERIODS = 1.0
+_LOG_EVERY_NS = 5_000_000_000
 _IDLE_WAIT_S = 0.1          # nothing to hold: how often to look up (heartbeat, status)
 
 
@@ -55,31 +61,44 @@ class FusionStage(Stage):
 
     def run(self) -> int:
         p = self.cfg.publish
-        try:
-            self.pub = PosePublisher(p.host, p.port, p.send_hwm, self.cfg.daemon.user, auth=p.auth,
-                                     curve_secret_key=p.curve_secret_key, curve_clients_dir=p.curve_clients_dir,
-                                     allow_ips=p.allow_ips)
-        except BindError as e:
-            raise StageConfigError(str(e)) from None
         spec = self.spec
         rings = {name: self.ring(name) for name in spec.reads}
-        self.source: TrackerInput | UpperInput = make_input(rings)
+        parts = self.topology.parts
+        if parts.upper_body and parts.merged:   # the upper body solved here (hot_path.topology)
+            solver, prewarm_solver = load_solvers(self.cfg, self.log)
+            self.source: TrackerInput | UpperInput | SolvedInput = SolvedInput(
+                rings["tracker"], solver, prewarm_solver, self._upper_errors)
+        else:
+            self.source = make_input(rings)
         self.legs_names = [n for n in spec.reads if camera_index(n) is not None]   # legs, legs1, ...
         self.lower = LowerBodyFuser(self.cfg.fusion, [rings[n] for n in self.legs_names] or None,
                                     learned=learned_legs.from_config(self.cfg.lower_body, self.cfg.fusion.floor_y),
                                     trackers=trackers.from_config(self.cfg))
         self.fused = self.ring("fused") if "fused" in spec.writes else None
         self.tel = Telemetry.attach(segment_name(self.cfg.daemon.instance, "telemetry"))
-        self._ladder = ladder_for(self.cfg) if self.topology.parts.camera else ()
+        self._ladder = ladder_for(self.cfg) if parts.camera else ()
         self.view_stats = [self.tel.stage(n) for n in self.legs_names] if len(self.legs_names) > 1 else []
         self.status_period_ns = int(1e9 / p.status_hz) if p.status_hz > 0 else None
-        self.next_status = time.monotonic_ns()
         self.period_s = 1.0 / self.cfg.source.rate_hz
         self.hold = HeldPose(self.cfg.fusion.hold_decay_s) if self.cfg.fusion.hold_publish else None
         self.prewarm = PrewarmTimer(self.cfg.fusion.prewarm_lead_ms * 1e-3)
-        self.last_input = time.monotonic()     # when the hold clock last started
         self.last_in: ComposedPose | None = None   # the last input, before the lower-body fusion
         self.last_out: ComposedPose | None = None  # the last pose published from an input
+        self._last_error_log = 0
+        if not self.await_active():               # a standby that was stopped before it took over
+            self.tel.close()
+            return 0
+        try:
+            self.pub = PosePublisher(p.host, p.port, p.send_hwm, self.cfg.daemon.user, auth=p.auth,
+                                     curve_secret_key=p.curve_secret_key, curve_clients_dir=p.curve_clients_dir,
+                                     allow_ips=p.allow_ips)
+        except BindError as e:
+            self.tel.close()
+            raise StageConfigError(str(e)) from None
+        if isinstance(self.source, SolvedInput | TrackerInput):
+            self.source.after = self.source.tracker.write_seq   # a standby starts at the newest sample
+        self.next_status = time.monotonic_ns()
+        self.last_input = time.monotonic()     # when the hold clock last started
         try:
             while not self.stopping:
                 got = self.source.next(timeout_s=self.prewarm.timeout(self._wait_s()))
@@ -96,6 +115,15 @@ class FusionStage(Stage):
             self.pub.close()
             self.tel.close()
         return 0
+
+    def _upper_errors(self, errors: list[str]) -> None:
+        """Bad input to the upper body (the solver holds the last good pose): counted, and
+        logged at most every 5 s (bad input can last)."""
+        self.stats.inc("errors", len(errors))
+        now = time.monotonic_ns()
+        if now - self._last_error_log > _LOG_EVERY_NS:
+            self._last_error_log = now
+            self.log.warning("bad input (holding the last good pose): %s", "; ".join(errors))
 
     def _holding(self) -> bool:
         return self.hold is not None and self.hold.last is not None

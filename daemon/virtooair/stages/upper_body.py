@@ -10,10 +10,12 @@ matters more than completeness.
 from __future__ import annotations
 
 import gc
+import logging
 import time
 
 import numpy as np
 
+from ..config import Config
 from ..model_files import model_path
 from ..shm import layouts
 from ..shm.ring import Record
@@ -31,26 +33,7 @@ class UpperBodyStage(Stage):
     name = "upper_body"
 
     def load(self) -> UpperBodySolver:
-        ub = self.cfg.upper_body
-        path = model_path(ub.model)
-        try:
-            model = IKModel(path, warmup=200, threads=1)
-        except IKModelError as e:
-            raise StageConfigError(f"upper_body: {e} (set upper_body.model, or upper_body.enabled = false "
-                                   "to publish without the learned upper body)") from None
-        hold_decay_s = self.cfg.fusion.hold_decay_s      # one decay for every held pose (core.hold)
-        solver = UpperBodySolver(model, ub.ccd_tol_mm * 1e-3, ub.ccd_max_iter, hold_decay_s)
-        warm_up(solver)
-        # The pre-warm solver: its own state, only ever run on the previous sample just
-        # before the next one is due (see run()), so the live solver's state stays its
-        # own; it shares the model.
-        self.prewarm_solver = UpperBodySolver(model, ub.ccd_tol_mm * 1e-3, ub.ccd_max_iter, hold_decay_s)
-        warm_up(self.prewarm_solver, 5)
-        # Everything allocated so far (onnxruntime, numpy, modules) goes to the permanent
-        # generation: the cyclic GC then never walks it between frames (fewer ms spikes).
-        gc.collect()
-        gc.freeze()
-        self.log.info("model %s (%s, %s frame) loaded and warmed up", path, model.variant, model.input_frame)
+        solver, self.prewarm_solver = load_solvers(self.cfg, self.log)
         return solver
 
     def run(self) -> int:
@@ -102,6 +85,33 @@ class UpperBodyStage(Stage):
                     last_log = now
                     self.log.warning("bad input (holding the last good pose): %s", "; ".join(errors))
         return 0
+
+
+def load_solvers(cfg: Config, log: logging.Logger) -> tuple[UpperBodySolver, UpperBodySolver]:
+    """(the live solver, the pre-warm solver), loaded and warmed up; StageConfigError
+    when the model cannot be used.  The upper-body stage and the merged fusion stage
+    (``hot_path.topology``) both run this."""
+    ub = cfg.upper_body
+    path = model_path(ub.model)
+    try:
+        model = IKModel(path, warmup=200, threads=1)
+    except IKModelError as e:
+        raise StageConfigError(f"upper_body: {e} (set upper_body.model, or upper_body.enabled = false "
+                               "to publish without the learned upper body)") from None
+    hold_decay_s = cfg.fusion.hold_decay_s      # one decay for every held pose (core.hold)
+    solver = UpperBodySolver(model, ub.ccd_tol_mm * 1e-3, ub.ccd_max_iter, hold_decay_s)
+    warm_up(solver)
+    # The pre-warm solver: its own state, only ever run on the previous sample just
+    # before the next one is due, so the live solver's state stays its own; it shares
+    # the model.
+    prewarm_solver = UpperBodySolver(model, ub.ccd_tol_mm * 1e-3, ub.ccd_max_iter, hold_decay_s)
+    warm_up(prewarm_solver, 5)
+    # Everything allocated so far (onnxruntime, numpy, modules) goes to the permanent
+    # generation: the cyclic GC then never walks it between frames (fewer ms spikes).
+    gc.collect()
+    gc.freeze()
+    log.info("model %s (%s, %s frame) loaded and warmed up", path, model.variant, model.input_frame)
+    return solver, prewarm_solver
 
 
 def warm_up(solver: UpperBodySolver, frames: int = WARMUP_FRAMES) -> None:
