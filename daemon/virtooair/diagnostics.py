@@ -344,10 +344,27 @@ def check_priority(cfg: Any) -> list[Finding]:
     return [Finding("Priority", OK if p.kind != "none" else INFO, f"90 Hz chain: {p.describe()}", details=[p.why])]
 
 
+def check_native(cfg: Any) -> list[Finding]:
+    """The 90 Hz path's C library (``hot_path.compiled``): built and loadable?"""
+    from . import native
+    from .native import build
+    mode = cfg.hot_path.compiled
+    if mode == "off":
+        return [Finding("Hot path", INFO, "compiled hot path off (hot_path.compiled = \"off\"): Python reference")]
+    try:
+        path = build.build()
+        native.load("on")
+    except (build.BuildError, native.NativeUnavailable, OSError) as e:
+        return [Finding("Hot path", FAIL if mode == "on" else WARN,
+                        f"compiled hot path unavailable, the Python reference runs (slower): {e}",
+                        "install a C compiler: `apt-get install gcc` (make does), then `make native`")]
+    return [Finding("Hot path", OK, f"compiled hot path: {path.name}", details=[str(path)])]
+
+
 def run_all(cfg: Any) -> list[Finding]:
     out: list[Finding] = []
     for check in (check_openvr, check_tracker_roles, check_hid, check_cameras, check_models, check_ports,
-                  check_calibration, check_priority):
+                  check_calibration, check_priority, check_native):
         try:
             out += check(cfg)
         except Exception as e:      # a broken probe must not hide the other checks

@@ -85,8 +85,11 @@ def proc_stats(pid: int) -> tuple[float, int] | None:
 
 class DaemonCollector(Collector):
     def __init__(self, telemetry: Telemetry, supervisor_pid: int,
-                 stage_restarts: Callable[[], dict[str, int]], legs_ladder: tuple[Rung, ...] = ()) -> None:
+                 stage_restarts: Callable[[], dict[str, int]], legs_ladder: tuple[Rung, ...] = (),
+                 standbys: Callable[[], dict[str, int]] | None = None) -> None:
         self.tel = telemetry
+        self.standbys = standbys
+        """Warm standby processes (label -> pid): not in the table until they take over."""
         self.sup_pid = supervisor_pid
         self.restarts = stage_restarts
         self.legs_ladder = legs_ladder
@@ -172,6 +175,8 @@ class DaemonCollector(Collector):
         rss = GaugeMetricFamily("virtooair_process_resident_memory_bytes", "Resident memory of each daemon process",
                                 labels=["process"])
         procs = [("supervisor", self.sup_pid)] + [(s, int(r["pid"])) for s, r in rows if int(r["pid"])]
+        if self.standbys is not None:
+            procs += list(self.standbys().items())
         for label, pid in procs:
             ps = proc_stats(pid)
             if ps is not None:

@@ -87,6 +87,9 @@ class Parts:
     """The upper body runs inside the fusion stage (``hot_path.topology``)."""
     standby: bool = False
     """The fusion stage runs with a warm standby (``hot_path.standby``)."""
+    compiled: bool = False
+    """The 90 Hz path uses the C library (``hot_path.compiled``; it built and loaded at
+    start-up), else the Python reference."""
 
 
 def camera_stage(i: int) -> str:
@@ -176,12 +179,21 @@ class Topology:
         return _build(cfg, Parts(**{**d, "outputs": tuple(d.get("outputs", ()))}))
 
 
+def compiled_runs(cfg: Config) -> bool:
+    """``hot_path.compiled``: off -> False; auto -> whether the C library builds and loads
+    (compiled now if missing); on -> True, or ``native.NativeUnavailable``."""
+    from . import native
+    return native.load(cfg.hot_path.compiled) is not None
+
+
 def resolve(cfg: Config) -> Topology:
-    """Decide which stages and rings this configuration has."""
+    """Decide which stages and rings this configuration has (and whether the 90 Hz path
+    runs compiled: raises ``native.NativeUnavailable`` for ``compiled = "on"`` without
+    the library)."""
     return _build(cfg, Parts(upper_body=upper_body_runs(cfg), camera=cfg.camera.enabled,
                              recorder=bool(cfg.record.file), outputs=outputs.enabled(cfg),
                              cameras=len(camera_devices(cfg.camera)), merged=cfg.hot_path.topology == "merged",
-                             standby=cfg.hot_path.standby))
+                             standby=cfg.hot_path.standby, compiled=compiled_runs(cfg)))
 
 
 def _build(cfg: Config, parts: Parts) -> Topology:

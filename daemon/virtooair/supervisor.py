@@ -30,6 +30,7 @@ from .config import Config, to_dict
 from .legs.adapt import ladder_for
 from .metrics import DaemonCollector, make_registry
 from .metrics import serve as serve_metrics
+from .native import NativeUnavailable
 from .publish.zmq_publisher import BindError, check_bindable
 from .shm import registry
 from .shm.ring import Ring, RingError, segment_name
@@ -77,10 +78,18 @@ class Supervisor:
         self._tmpdir: Path | None = None
         self._http: tuple[ThreadingWSGIServer, threading.Thread] | None = None
         self.exit_code = exit_codes.OK
-        self.topology = pipeline.resolve(cfg)
+        try:
+            self.topology = pipeline.resolve(cfg)
+            self._resolve_error: str | None = None
+        except NativeUnavailable as e:     # hot_path.compiled = "on" without the library
+            self.topology = pipeline.resolve(dataclasses.replace(cfg, hot_path=dataclasses.replace(
+                cfg.hot_path, compiled="off")))
+            self._resolve_error = f"{e} (install a C compiler, or set hot_path.compiled = \"auto\")"
 
     # ---- start-up -------------------------------------------------------------------
     def _start(self) -> None:
+        if self._resolve_error is not None:
+            raise StartupError(self._resolve_error)
         try:
             got = self._lock.acquire()
         except PermissionError as e:
@@ -104,7 +113,8 @@ class Supervisor:
         if m.enabled:
             reg = make_registry(DaemonCollector(self._tel, os.getpid(),
                                                 self._restart_counts,
-                                                ladder_for(self.cfg) if self.topology.parts.camera else ()))
+                                                ladder_for(self.cfg) if self.topology.parts.camera else (),
+                                                self._standby_pids))
             try:
                 self._http = serve_metrics(m, reg)
             except (OSError, ValueError) as e:
@@ -122,6 +132,8 @@ class Supervisor:
         pr = self.cfg.priority
         self.chain_priority = priority.plan(pr.chain, pr.realtime_priority, pr.chain_nice)
         priority.log_plan(self.chain_priority, pr.chain)
+        log.info("90 Hz path: %s topology, %s", "merged" if self.topology.parts.merged else "split",
+                 "compiled (C)" if self.topology.parts.compiled else "Python reference")
         log.info("instance %r: publishing on tcp://%s:%d, metrics %s", self.instance, p.host, p.port,
                  f"http{'s' if m.tls_cert_file else ''}://{m.host}:{m.port}/metrics" if m.enabled else "off")
 
@@ -144,6 +156,17 @@ class Supervisor:
         out: dict[str, int] = {}
         for c in self._children.values():
             out[c.spec.name] = out.get(c.spec.name, 0) + c.restarts
+        return out
+
+    def _standby_pids(self) -> dict[str, int]:
+        """The waiting standby of each stage that has one ("fusion_standby" -> pid): the
+        running process of the pair that is not the one in the stage's telemetry row."""
+        assert self._tel is not None
+        out = {}
+        for c in self._children.values():
+            if c.standby and c.proc is not None and c.proc.poll() is None:
+                if int(self._tel.rows[self._tel.index(c.spec.name)]["pid"]) != c.proc.pid:
+                    out[f"{c.spec.name}_standby"] = c.proc.pid
         return out
 
     def _sibling_alive(self, c: _Child) -> bool:

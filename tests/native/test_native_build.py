@@ -51,3 +51,39 @@ def test_a_broken_compiler_is_a_clear_build_error(monkeypatch):
 def test_non_contiguous_buffers_are_refused():
     with pytest.raises(ValueError, match="C-contiguous"):
         native.address(np.zeros((4, 4))[:, 1])
+
+
+def _unbuildable(monkeypatch):
+    def fail(force: bool = False):
+        raise build.BuildError("no C compiler (cc/gcc) found")
+    monkeypatch.setattr(build, "build", fail)
+    monkeypatch.setattr(native, "_lib", None)
+    monkeypatch.setattr(native, "_why", None)
+
+
+def test_doctor_reports_the_library(monkeypatch):
+    from virtooair import config, diagnostics
+    ok = diagnostics.check_native(config.from_dict({}))
+    assert ok[0].status == diagnostics.OK and "libvirtooair_hot-" in ok[0].message
+    _unbuildable(monkeypatch)
+    warn = diagnostics.check_native(config.from_dict({}))
+    assert warn[0].status == diagnostics.WARN and "apt-get install gcc" in warn[0].fix
+    assert diagnostics.check_native(config.from_dict({"hot_path": {"compiled": "on"}}))[0].status == diagnostics.FAIL
+
+
+def test_topology_decides_compiled_once(monkeypatch):
+    from virtooair import config, pipeline
+    assert pipeline.resolve(config.from_dict({})).parts.compiled
+    assert not pipeline.resolve(config.from_dict({"hot_path": {"compiled": "off"}})).parts.compiled
+    _unbuildable(monkeypatch)
+    assert not pipeline.resolve(config.from_dict({})).parts.compiled          # auto: the Python reference
+    with pytest.raises(native.NativeUnavailable, match="no C compiler"):
+        pipeline.resolve(config.from_dict({"hot_path": {"compiled": "on"}}))
+
+
+def test_daemon_refuses_compiled_on_without_the_library(monkeypatch, tmp_path):
+    from virtooair import config, exit_codes
+    from virtooair.supervisor import Supervisor
+    _unbuildable(monkeypatch)
+    cfg = config.from_dict({"hot_path": {"compiled": "on"}, "daemon": {"instance": "nativetest"}})
+    assert Supervisor(cfg).run() == exit_codes.CONFIG

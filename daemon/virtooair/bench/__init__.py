@@ -11,7 +11,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-MODULES: tuple[str, ...] = ("ring", "pipeline", "idle", "replay", "vision", "camera", "ik", "upper_body",
+MODULES: tuple[str, ...] = ("ring", "pipeline", "idle", "replay", "vision", "camera", "ik", "upper_body", "hot_path",
                             "subscribers", "faults", "lower_body", "contention", "outputs", "view")
 
 

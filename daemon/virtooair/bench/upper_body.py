@@ -2,8 +2,8 @@
 daemon (sample → upper-body result → published at 90 Hz with every stage running).
 
 Baselines in the same run: CCD from a relaxed start pose (what the network saves it),
-and the daemon without the upper-body stage (ground truth published straight from the
-sample) for the end-to-end latency.
+and the daemon without the learned upper body (ground truth published straight from the
+sample) for the end-to-end latency (``bench.hot_path``).
 """
 from __future__ import annotations
 
@@ -15,18 +15,15 @@ from ..ik import ccd
 from ..ik import chain as ch
 from ..model_files import model_path
 from ..shm import layouts
-from ..shm.ring import Ring, RingError, segment_name
 from ..sources.driver_synthetic import SyntheticSource
 from ..upper_body import assemble, features
 from ..upper_body.onnx_model import IKModel
 from ..upper_body.solver import UpperBodySolver
-from . import BenchOptions, Result
-from .pipeline import collect, start_daemon, stop_daemon
+from . import BenchOptions, Result, hot_path
 
 G_NET = "upper body: IK network (onnxruntime, 1 thread, batch 1)"
 G_CCD = "upper body: CCD per arm (from the network's pose)"
 G_SOLVE = "upper body: one sample in-process (inputs + network + assembly + CCD)"
-G_LIVE = "upper body: live daemon at 90 Hz (synthetic source, all stages)"
 
 
 def _samples(n: int, seed: int = 0) -> list[np.ndarray]:
@@ -108,54 +105,10 @@ def bench_solve(model: IKModel, recs: list[np.ndarray]) -> list[Result]:
     return [Result(G_SOLVE, "solve (whole upper body)", "ms", ts)]
 
 
-def _upper_ring_latency(instance: str) -> np.ndarray:
-    try:
-        ring = Ring.attach(segment_name(instance, "upper"), layouts.POSE)
-    except RingError:
-        return np.array([])
-    try:
-        w = ring.write_seq
-        lat = []
-        for s in range(max(1, w - ring.slots + 2), w + 1):
-            rec = ring.read(s)
-            if rec is not None and rec["valid"].any():
-                lat.append((int(rec["t_out"]) - int(rec["t_sample"])) * 1e-6)
-        return np.array(lat)
-    finally:
-        ring.close()
-
-
 def bench_live(secs: float) -> list[Result]:
-    """Three daemons in turn: without the upper-body stage (ground truth published), with
-    it on samples that carry ground truth (legs from the truth: the fusion stage only
-    composes), and with it on devices-only samples, as a real Vive gives them (the
-    fusion stage does everything: stance legs, spine, grounding) — the target's case."""
-    out: list[Result] = []
-    proc, zport, _, _ = start_daemon(["--set", "upper_body.enabled=false"])
-    try:
-        base, _, _, _ = collect(zport, secs, warmup=2.0)
-    finally:
-        stop_daemon(proc)
-    proc, zport, _, instance = start_daemon()
-    try:
-        pub_gt, _, _, _ = collect(zport, secs, warmup=4.0)     # model load + warm-up
-    finally:
-        stop_daemon(proc)
-    proc, zport, _, instance = start_daemon(["--set", "source.synthetic.ground_truth=false"])
-    try:
-        pub, _, gaps, n = collect(zport, secs, warmup=4.0)
-        upper = _upper_ring_latency(instance)
-    finally:
-        stop_daemon(proc)
-    p99 = float(np.percentile(pub, 99)) if pub.size else float("inf")
-    out.append(Result(G_LIVE, "sample -> upper-body result (ring)", "ms", upper))
-    out.append(Result(G_LIVE, "sample -> published, upper body, devices only", "ms", pub, target="p99 <= 1 ms",
-                      target_ok=p99 <= 1.0, baseline="sample -> published, ground truth only",
-                      extra={"seq_gaps": gaps, "frames_per_s": n / secs}))
-    out.append(Result(G_LIVE, "sample -> published, upper body, legs from ground truth", "ms", pub_gt,
-                      baseline="sample -> published, ground truth only"))
-    out.append(Result(G_LIVE, "sample -> published, ground truth only", "ms", base))
-    return out
+    """The live daemons: the ground-truth-only baseline, then the learned upper body on
+    devices-only samples in each topology, Python and compiled (``bench.hot_path``)."""
+    return hot_path.live_ab(secs)
 
 
 def run(opts: BenchOptions) -> list[Result]:
