@@ -93,6 +93,10 @@ class SolvedInput:
         except _SOLVE_ERRORS as e:
             errors = [f"solver failed: {e}"]
             self.solver.hold_into(res.record, rec)
+        except Exception as e:     # a bug in the solver must not stop the stream (split: fusion goes on)
+            errors = [f"solver raised {type(e).__name__}: {e}"]
+            self.solver.hold_into(res.record, rec)
+            rec["flags"] = int(rec["flags"]) | int(Flag.DEGRADED)
         rec["input_seq"] = res.seq
         rec["t_out"] = time.monotonic_ns()
         if errors and self.on_errors is not None:
@@ -107,7 +111,7 @@ class SolvedInput:
         if self.prewarm_solver is not None:
             try:
                 self.prewarm_solver.solve(self._last, self._scratch)
-            except _SOLVE_ERRORS:
+            except Exception:      # noqa: BLE001 - warming only; the live solve reports errors
                 pass
         compose_upper(self._last, self.upper)
 

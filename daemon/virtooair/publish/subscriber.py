@@ -75,7 +75,7 @@ class StreamStats:
 
 
 RECONNECT_MIN_MS = 10
-RECONNECT_MAX_MS = 5000
+RECONNECT_MAX_MS = 100
 
 
 class Subscriber:
@@ -99,7 +99,8 @@ class Subscriber:
             self._sock.setsockopt(zmq.LINGER, 0)
             self._sock.setsockopt(zmq.RCVHWM, rcvhwm)
             # A daemon's publisher that dies is replaced by its standby within milliseconds
-            # (stages.standby): reconnect that soon, backing off to 5 s while nothing listens.
+            # (stages.standby): reconnect that soon, backing off to ZeroMQ's default 100 ms
+            # while nothing listens (not further: a replay that starts later is short).
             self._sock.setsockopt(zmq.RECONNECT_IVL, RECONNECT_MIN_MS)
             self._sock.setsockopt(zmq.RECONNECT_IVL_MAX, RECONNECT_MAX_MS)
             if ":" in host:
