@@ -30,7 +30,9 @@ namespace Virtooair.Core
         /// so a link that only carries 1 Hz status messages is not declared dead by a short timeout.
         /// </summary>
         public int HeartbeatIntervalMs = 1000;
-        public int ReconnectMinMs = 100;
+        /// <summary>First reconnect delay after a lost link (then doubling up to <see cref="ReconnectMaxMs"/>):
+        /// short, because a daemon's publisher that dies is replaced by its warm standby within milliseconds.</summary>
+        public int ReconnectMinMs = 10;
         public int ReconnectMaxMs = 5000;
         /// <summary>Poll slice; bounds how long Stop() waits for the thread.</summary>
         public int PollSliceMs = 20;
