@@ -15,9 +15,16 @@ Bad input never raises: a lost or broken headset holds the whole last good pose,
 or broken controller holds that hand where it last was relative to the headset, and a
 bad arm span falls back to the training skeleton's — all flagged, with held joints'
 confidence decaying as exp(−t / hold_decay_s) (``core.hold``, the fusion's hold too).
+
+Given the compiled library (``native=``), the common case — headset and both controllers
+usable, span usable — runs in C around the ONNX call (``native.upper.UpperBodyKernel``):
+the Python arithmetic cost ~10× the whole budget of a 90 Hz frame's share.  Every other
+case, and the held-pose state, stays on the Python code below, which is also the
+reference the compiled path is tested against.
 """
 from __future__ import annotations
 
+import ctypes
 import math
 from dataclasses import dataclass, field
 
@@ -27,6 +34,7 @@ from ..calibration import ARM_SPAN_RANGE
 from ..core import quat, rig, smpl
 from ..core import scalar as sc
 from ..core.hold import HELD_FLAGS, held_confidence, hold_record
+from ..native import upper as native_upper
 from ..protocol.v1 import Flag
 from ..protocol.v1 import JointSource as S
 from ..shm import layouts
@@ -111,7 +119,9 @@ class SolveInfo:
 
 class UpperBodySolver:
     def __init__(self, model: IKModel, ccd_tol_m: float = 5e-4, ccd_max_iter: int = 40,
-                 hold_decay_s: float = 0.5) -> None:
+                 hold_decay_s: float = 0.5, native: ctypes.CDLL | None = None) -> None:
+        """``native``: the compiled library (``native.load``) for the common case, or None
+        for the Python reference throughout."""
         self.model = model
         self.tol, self.max_iter, self.decay = ccd_tol_m, ccd_max_iter, hold_decay_s
         self.default_span = features.default_arm_span()
@@ -120,6 +130,11 @@ class UpperBodySolver:
         # Last good controller pose with the headset pose of the same sample, per side.
         self._last_hand: dict[str, tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, int] | None] = \
             {s: None for s in SIDES}
+        self._kernel = native_upper.UpperBodyKernel(native, model.input_frame == "heading") \
+            if native is not None else None
+        # A compiled frame leaves its hands in the kernel's work struct; they are copied
+        # into _last_hand only when the Python path next needs them.
+        self._hands_in_kernel = False
 
     # ---- helpers --------------------------------------------------------------------
     def _hold(self, out: np.ndarray, t_sample: int, flags: int) -> None:
@@ -145,6 +160,7 @@ class UpperBodySolver:
         self._last = None
         self._last_t = 0
         self._last_hand = {s: None for s in SIDES}
+        self._hands_in_kernel = False
 
     def hold_into(self, sample: Record, out: np.ndarray) -> None:
         """Write the held pose for ``sample`` (when solving it failed)."""
@@ -154,6 +170,58 @@ class UpperBodySolver:
     # ---- the step -------------------------------------------------------------------
     def solve(self, sample: Record, out: np.ndarray) -> SolveInfo:
         """Fill ``out`` (a 0-d POSE record) from ``sample`` (a TRACKER_SAMPLE record)."""
+        if self._kernel is not None:
+            info = self._solve_compiled(self._kernel, sample, out)
+            if info is not None:
+                return info
+            if self._hands_in_kernel:
+                self._take_kernel_hands(self._kernel)
+        return self._solve_python(sample, out)
+
+    def _take_kernel_hands(self, k: native_upper.UpperBodyKernel) -> None:
+        """The last compiled frame's controller and headset poses become ``_last_hand``
+        (what the Python path would have stored for that frame)."""
+        w = k.work
+        hp, hr, t = w["hmd_pos"].copy(), w["hmd_rot"].copy(), int(w["t"])
+        for i, s in enumerate(SIDES):
+            self._last_hand[s] = (w["ctrl_pos"][i].copy(), w["ctrl_rot"][i].copy(), hp, hr, t)
+        self._hands_in_kernel = False
+
+    def _solve_compiled(self, k: native_upper.UpperBodyKernel, sample: Record, out: np.ndarray) -> SolveInfo | None:
+        """The common case in C; None: the sample (or ``out``) is for the Python path."""
+        if type(out) is not np.ndarray or out.dtype is not layouts.POSE and out.dtype != layouts.POSE \
+                or not out.flags.c_contiguous:
+            return None
+        if type(sample) is np.ndarray and sample.flags.c_contiguous and sample.dtype is layouts.TRACKER_SAMPLE:
+            status = k.prepare(sample.ctypes.data)
+        elif sample.dtype is layouts.TRACKER_SAMPLE or sample.dtype == layouts.TRACKER_SAMPLE:
+            k.sample[...] = sample
+            status = k.prepare(None)
+        else:
+            return None
+        if status:
+            return None
+        self._hands_in_kernel = True
+        # Inputs are finite by construction (devices and span checked): the raw call.
+        np.copyto(k.y, self.model.run(k.x)[0])
+        status = k.finish(self.tol, self.max_iter, out.ctypes.data)
+        info = SolveInfo()
+        t = int(k.work["t"])
+        if status & native_upper.NONFINITE:
+            info.errors.append("solver produced non-finite values")
+            info.held = True
+            out["t_sample"] = t
+            self._hold(out, t, int(k.work["flags"]))
+            return info
+        if status:
+            info.unreachable = tuple(s for s in SIDES if status & native_upper.UNREACHABLE[s])
+            info.not_converged = tuple(s for s in SIDES if status & native_upper.NOT_CONVERGED[s])
+        self._last = k.last                  # finish copied the record there
+        self._last_t = t
+        return info
+
+    def _solve_python(self, sample: Record, out: np.ndarray) -> SolveInfo:
+        """The reference: every case."""
         info = SolveInfo()
         t = int(sample["t_sample"])
         flags = int(sample["flags"]) & ~int(Flag.GROUND_TRUTH)

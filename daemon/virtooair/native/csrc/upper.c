@@ -1,0 +1,245 @@
+/* The learned upper body's per-sample arithmetic in C (upper_body/solver.py's common
+ * case: headset and both controllers usable, arm span usable).  The network itself still
+ * runs in onnxruntime between the two calls:
+ *
+ *   vt_ub_prepare   solver.check_device (headset, both controllers), the span check of
+ *                   UpperBodySolver.solve, features.build_inputs ("world" / "heading"),
+ *                   features.heading
+ *   vt_ub_finish    assemble.device_targets, assemble.from_network, assemble.refine (CCD of
+ *                   the neck and both arms, ccd.c), assemble.finish, and the POSE record
+ *                   writing of UpperBodySolver.solve (root, canonical float32 quats, src
+ *                   with the CCD-moved test, conf, valid, flags)
+ *
+ * Anything else (a lost or broken device, a bad span, a non-finite result) is left to
+ * the Python reference, which also owns the held-pose state: these functions only write
+ * the work struct, the record and the copy of the last good record.
+ * Every constant (offsets, rig, limits, templates, record layouts) comes from Python in
+ * vt_ub_params (native/upper.py), mirrored there by a numpy dtype.
+ */
+#include <stdint.h>
+#include <string.h>
+#include "vt_ccd.h"
+
+#define NJ 24
+#define N_TARGETS 8
+
+typedef struct {
+    vt_chain neck;                   /* assemble.NECK */
+    vt_chain arm[2];                 /* assemble.ARMS left, right */
+    double off_head[3], off_neck[3]; /* smpl offsets of head and neck */
+    double hmd_pos[3], hmd_rot_inv[4];           /* rig.HEAD_TO_HMD_POS, conj(HEAD_TO_HMD_ROT) */
+    double ctrl_pos[2][3], ctrl_rot_inv[2][4];   /* rig.WRIST_TO_CONTROLLER_*, rotation conjugated */
+    double hmd_off_inv[4];           /* features._HMD_OFF_INV */
+    double up[3];                    /* features._UP */
+    double lift[3];                  /* solver._LIFT */
+    double cos_half_changed;         /* solver._COS_HALF_CHANGED */
+    double max_abs_pos, unit_tol;    /* solver._MAX_ABS_POS, _UNIT_TOL */
+    double span_lo, span_hi, default_span;   /* calibration.ARM_SPAN_RANGE, default_arm_span() */
+    int32_t target_index[N_TARGETS]; /* features.TARGET_INDICES */
+    int32_t spine3;
+    int32_t slot[3];                 /* layouts.HMD, LEFT, RIGHT */
+    int32_t smp_t, smp_flags, smp_dev_valid, smp_dev_pos, smp_dev_rot, smp_arm_span;   /* TRACKER_SAMPLE offsets */
+    int32_t pose_t, pose_flags, pose_root, pose_quats, pose_src, pose_conf, pose_valid, pose_size;  /* POSE */
+    uint32_t flag_ground_truth, flag_out_of_reach[2];
+    float conf_template[NJ];         /* solver._CONF_TEMPLATE */
+    uint8_t src_template[NJ], valid_template[NJ];   /* solver._SRC/_VALID_TEMPLATE */
+    uint8_t src_ccd, src_learned;    /* JointSource.CCD / LEARNED_IK */
+} vt_ub_params;
+
+typedef struct {
+    int64_t t;                       /* t_sample of the last sample vt_ub_prepare accepted */
+    double hmd_pos[3], hmd_rot[4];   /* its checked device poses (written only on acceptance: */
+                                     /* they are the solver's last good hands) */
+    double ctrl_pos[2][3], ctrl_rot[2][4];
+    double heading[4];
+    double span;
+    double residual[3];              /* CCD of neck, left, right (diagnostics, tests) */
+    int32_t ccd[3];                  /* their vt_ccd_run bits */
+    uint32_t flags;                  /* the sample's flags without GROUND_TRUTH */
+    float x[10];                     /* network input */
+    float y[32];                     /* network output, copied in by the caller */
+} vt_ub_work;
+
+#define VT_UB_PYTHON 1               /* vt_ub_prepare: leave this sample to the reference */
+#define VT_UB_UNREACHABLE_L 1        /* vt_ub_finish bits */
+#define VT_UB_UNREACHABLE_R 2
+#define VT_UB_NOT_CONVERGED_L 4
+#define VT_UB_NOT_CONVERGED_R 8
+#define VT_UB_NONFINITE 16
+
+int vt_ub_params_size(void) { return (int)sizeof(vt_ub_params); }
+int vt_ub_work_size(void) { return (int)sizeof(vt_ub_work); }
+
+/* solver.check_device: 1 and the unit quaternion when the pose is usable. */
+static int check_device(const vt_ub_params *P, const double *p, const double *q, double *pos, double *rot) {
+    for (int i = 0; i < 3; i++)
+        if (!(isfinite(p[i]) && fabs(p[i]) <= P->max_abs_pos)) return 0;
+    for (int i = 0; i < 4; i++)
+        if (!isfinite(q[i])) return 0;
+    double n = sqrt(q[0] * q[0] + q[1] * q[1] + q[2] * q[2] + q[3] * q[3]);
+    if (fabs(n - 1.0) > P->unit_tol) return 0;
+    for (int i = 0; i < 3; i++) pos[i] = p[i];
+    for (int i = 0; i < 4; i++) rot[i] = q[i] / n;
+    return 1;
+}
+
+/* features.heading for one quaternion. */
+static vt_quat heading(const vt_ub_params *P, vt_quat hmd_rot) {
+    vt_quat q = vt_normalize(hmd_rot);
+    vt_vec fwd = vt_rotate(q, vt_vec3(0.0, 0.0, -1.0));
+    vt_vec up = vt_rotate(q, vt_v(P->up));
+    vt_vec d = vt_sub(fwd, vt_scale(up, fwd.y));
+    double yaw = atan2(d.x, d.z);
+    return vt_from_axis_angle(vt_v(P->up), yaw);
+}
+
+int vt_ub_prepare(const vt_ub_params *P, const uint8_t *smp, vt_ub_work *w, int heading_frame) {
+    double raw_pos[3][3], raw_rot[3][4], pos[3][3], rot[3][4];
+    for (int d = 0; d < 3; d++) {
+        if (!smp[P->smp_dev_valid + P->slot[d]]) return VT_UB_PYTHON;
+        memcpy(raw_pos[d], smp + P->smp_dev_pos + 24 * P->slot[d], sizeof raw_pos[d]);
+        memcpy(raw_rot[d], smp + P->smp_dev_rot + 32 * P->slot[d], sizeof raw_rot[d]);
+    }
+    float span32;
+    memcpy(&span32, smp + P->smp_arm_span, sizeof span32);
+    double span = (double)span32;
+    if (span == 0.0) span = P->default_span;
+    else if (!(isfinite(span) && P->span_lo <= span && span <= P->span_hi)) return VT_UB_PYTHON;
+    for (int d = 0; d < 3; d++)
+        if (!check_device(P, raw_pos[d], raw_rot[d], pos[d], rot[d])) return VT_UB_PYTHON;
+    memcpy(w->hmd_pos, pos[0], sizeof w->hmd_pos);
+    memcpy(w->hmd_rot, rot[0], sizeof w->hmd_rot);
+    for (int k = 0; k < 2; k++) {
+        memcpy(w->ctrl_pos[k], pos[1 + k], sizeof w->ctrl_pos[k]);
+        memcpy(w->ctrl_rot[k], rot[1 + k], sizeof w->ctrl_rot[k]);
+    }
+    int64_t t;
+    uint32_t flags;
+    memcpy(&t, smp + P->smp_t, sizeof t);
+    memcpy(&flags, smp + P->smp_flags, sizeof flags);
+    w->t = t;
+    w->flags = flags & ~P->flag_ground_truth;
+    w->span = span;
+    /* features.build_inputs */
+    vt_vec hp = vt_v(w->hmd_pos);
+    vt_quat q = vt_normalize(vt_q(w->hmd_rot));
+    vt_vec vl = vt_sub(vt_v(w->ctrl_pos[0]), hp), vr = vt_sub(vt_v(w->ctrl_pos[1]), hp);
+    vl = vt_vec3(vl.x / span, vl.y / span, vl.z / span);
+    vr = vt_vec3(vr.x / span, vr.y / span, vr.z / span);
+    vt_quat h = VT_IDENTITY;
+    if (heading_frame) {
+        h = heading(P, q);
+        vt_quat hi = vt_conj(h);
+        q = vt_mul(vt_mul(hi, q), vt_q(P->hmd_off_inv));
+        vl = vt_rotate(hi, vl);
+        vr = vt_rotate(hi, vr);
+    }
+    q = vt_canonical(q);
+    vt_q_store(w->heading, h);
+    float *x = w->x;
+    x[0] = (float)q.x; x[1] = (float)q.y; x[2] = (float)q.z; x[3] = (float)q.w;
+    x[4] = (float)vl.x; x[5] = (float)vl.y; x[6] = (float)vl.z;
+    x[7] = (float)vr.x; x[8] = (float)vr.y; x[9] = (float)vr.z;
+    return 0;
+}
+
+/* assemble._detach1 */
+static void detach(vt_vec dev_pos, vt_quat dev_rot, vt_vec off_pos, vt_quat off_rot_inv, vt_vec *pos, vt_quat *rot) {
+    *rot = vt_normalize(vt_mul(dev_rot, off_rot_inv));
+    *pos = vt_sub(dev_pos, vt_rotate(*rot, off_pos));
+}
+
+/* assemble.finish: head and wrist local rotations from the devices. */
+static void finish(const vt_ub_params *P, vt_vec bp, vt_quat br, vt_quat *local, vt_quat head_rot,
+                   const vt_quat *wrist_rot) {
+    vt_quat g_neck = vt_mul(br, local[P->neck.joints[0]]);
+    local[P->neck.end] = vt_normalize(vt_mul(vt_conj(g_neck), head_rot));
+    for (int s = 0; s < 2; s++) {
+        const vt_chain *c = &P->arm[s];
+        vt_quat l[VT_CCD_MAX_K], rot[VT_CCD_MAX_K];
+        vt_vec pos[VT_CCD_MAX_K + 1];
+        for (int i = 0; i < c->k; i++) l[i] = local[c->joints[i]];
+        vt_ccd_forward(c, bp, br, l, pos, rot);
+        local[c->end] = vt_normalize(vt_mul(vt_conj(rot[c->k - 1]), wrist_rot[s]));
+    }
+}
+
+/* assemble.refine's CCD of one chain on the 24 local rotations. */
+static int refine_chain(const vt_chain *c, vt_vec bp, vt_quat br, vt_quat *local, vt_vec target, double tol,
+                        int max_iter, double *residual) {
+    vt_quat l[VT_CCD_MAX_K];
+    for (int i = 0; i < c->k; i++) l[i] = local[c->joints[i]];
+    int r = vt_ccd_run(c, bp, br, l, target, tol, max_iter, residual);
+    for (int i = 0; i < c->k; i++) local[c->joints[i]] = l[i];
+    return r;
+}
+
+int vt_ub_finish(const vt_ub_params *P, vt_ub_work *w, double tol, int max_iter, uint8_t *rec, uint8_t *last) {
+    /* assemble.device_targets */
+    vt_vec head_pos, wrist_pos[2];
+    vt_quat head_rot, wrist_rot[2];
+    detach(vt_v(w->hmd_pos), vt_q(w->hmd_rot), vt_v(P->hmd_pos), vt_q(P->hmd_rot_inv), &head_pos, &head_rot);
+    for (int s = 0; s < 2; s++)
+        detach(vt_v(w->ctrl_pos[s]), vt_q(w->ctrl_rot[s]), vt_v(P->ctrl_pos[s]), vt_q(P->ctrl_rot_inv[s]),
+               &wrist_pos[s], &wrist_rot[s]);
+    /* assemble.from_network (its finish is skipped: refine's finish overwrites all it sets) */
+    vt_quat local[NJ], net[NJ];
+    for (int j = 0; j < NJ; j++) local[j] = VT_IDENTITY;
+    for (int i = 1; i < N_TARGETS; i++)
+        local[P->target_index[i]] = vt_quat4((double)w->y[4 * i], (double)w->y[4 * i + 1], (double)w->y[4 * i + 2],
+                                             (double)w->y[4 * i + 3]);
+    vt_quat q0 = vt_quat4((double)w->y[0], (double)w->y[1], (double)w->y[2], (double)w->y[3]);
+    vt_quat s3r = vt_normalize(vt_mul(vt_q(w->heading), q0));
+    /* assemble.spine3_from_head */
+    vt_quat gn = vt_mul(s3r, local[P->neck.joints[0]]);
+    vt_vec neck = vt_sub(head_pos, vt_rotate(gn, vt_v(P->off_head)));
+    vt_vec s3p = vt_sub(neck, vt_rotate(s3r, vt_v(P->off_neck)));
+    memcpy(net, local, sizeof net);
+    /* assemble.refine */
+    int status = 0;
+    w->ccd[0] = refine_chain(&P->neck, s3p, s3r, local, head_pos, tol, max_iter, &w->residual[0]);
+    for (int s = 0; s < 2; s++) {
+        int r = refine_chain(&P->arm[s], s3p, s3r, local, wrist_pos[s], tol, max_iter, &w->residual[1 + s]);
+        w->ccd[1 + s] = r;
+        if (!(r & VT_CCD_REACHABLE)) status |= s == 0 ? VT_UB_UNREACHABLE_L : VT_UB_UNREACHABLE_R;
+        else if (!(r & VT_CCD_CONVERGED)) status |= s == 0 ? VT_UB_NOT_CONVERGED_L : VT_UB_NOT_CONVERGED_R;
+    }
+    finish(P, s3p, s3r, local, head_rot, wrist_rot);
+    int finite = isfinite(s3p.x) && isfinite(s3p.y) && isfinite(s3p.z);
+    for (int j = 0; j < NJ && finite; j++)
+        finite = isfinite(local[j].x) && isfinite(local[j].y) && isfinite(local[j].z) && isfinite(local[j].w);
+    if (!finite) return status | VT_UB_NONFINITE;
+    /* the record (UpperBodySolver.solve) */
+    vt_vec root = vt_sub(s3p, vt_rotate(s3r, vt_v(P->lift)));
+    local[0] = s3r;
+    local[P->spine3] = VT_IDENTITY;
+    float quats[NJ][4];
+    for (int j = 0; j < NJ; j++) {
+        vt_quat q = local[j];
+        if (q.w < 0.0) q = vt_quat4(-q.x, -q.y, -q.z, -q.w);
+        quats[j][0] = (float)q.x; quats[j][1] = (float)q.y; quats[j][2] = (float)q.z; quats[j][3] = (float)q.w;
+    }
+    uint8_t src[NJ];
+    memcpy(src, P->src_template, sizeof src);
+    const vt_chain *chains[3] = {&P->neck, &P->arm[0], &P->arm[1]};
+    for (int c = 0; c < 3; c++)
+        for (int i = 0; i < chains[c]->k; i++) {
+            int j = chains[c]->joints[i];
+            vt_quat a = local[j], b = net[j];
+            double d = a.x * b.x + a.y * b.y + a.z * b.z + a.w * b.w;   /* np.sum over 4: in order */
+            src[j] = fabs(d) < P->cos_half_changed ? P->src_ccd : P->src_learned;
+        }
+    uint32_t flags = w->flags;
+    if (status & VT_UB_UNREACHABLE_L) flags |= P->flag_out_of_reach[0];
+    if (status & VT_UB_UNREACHABLE_R) flags |= P->flag_out_of_reach[1];
+    double rootd[3] = {root.x, root.y, root.z};
+    memcpy(rec + P->pose_t, &w->t, sizeof w->t);
+    memcpy(rec + P->pose_root, rootd, sizeof rootd);
+    memcpy(rec + P->pose_quats, quats, sizeof quats);
+    memcpy(rec + P->pose_valid, P->valid_template, NJ);
+    memcpy(rec + P->pose_flags, &flags, sizeof flags);
+    memcpy(rec + P->pose_src, src, sizeof src);
+    memcpy(rec + P->pose_conf, P->conf_template, sizeof P->conf_template);
+    if (last) memcpy(last, rec, (size_t)P->pose_size);
+    return status;
+}
