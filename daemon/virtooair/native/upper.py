@@ -83,6 +83,7 @@ def bind(lib: ctypes.CDLL) -> ctypes.CDLL:
         got = getattr(lib, name)()
         if got != dt.itemsize:
             raise OSError(f"compiled library: {name}() = {got}, numpy layout has {dt.itemsize} bytes")
+    _check_layouts()
     lib._vt_upper_bound = True
     return lib
 
@@ -117,9 +118,11 @@ class CompiledCCD:
     def __init__(self, lib: ctypes.CDLL) -> None:
         self._fn = bind(lib).vt_ccd_solve
         self._chains: dict[int, tuple[ch.Chain, np.ndarray, int]] = {}
-        self._io = np.zeros(4 + 4 + 4 * MAX_K + 3 + 4 * MAX_K + 1)    # bp, br, local0, target, out, residual
+        # One buffer for every argument: base_pos, base_rot, local0, target, local_out, residual.
+        self._at = (0, 3, 7, 7 + 4 * MAX_K, 10 + 4 * MAX_K, 10 + 8 * MAX_K)
+        self._io = np.zeros(self._at[-1] + 1)
         base = address(self._io)
-        self._a = [base + 8 * o for o in (0, 3, 7, 7 + 4 * MAX_K, 10 + 4 * MAX_K, 10 + 8 * MAX_K)]
+        self._a = [base + 8 * o for o in self._at]
 
     def _chain(self, c: ch.Chain) -> tuple[int, int]:
         hit = self._chains.get(id(c))
@@ -132,18 +135,15 @@ class CompiledCCD:
     def solve(self, c: ch.Chain, base_pos: np.ndarray, base_rot: np.ndarray, local0: np.ndarray,
               target: np.ndarray, tol: float = ccd.DEFAULT_TOL, max_iter: int = ccd.DEFAULT_MAX_ITER) -> ccd.Result:
         addr, k = self._chain(c)
-        io = self._io
+        io, at, a = self._io, self._at, self._a
         io[0:3] = base_pos
         io[3:7] = base_rot
         io[7:7 + 4 * k] = np.asarray(local0, dtype=np.float64).reshape(-1)
-        t0 = 7 + 4 * MAX_K
-        io[t0:t0 + 3] = target
-        a = self._a
+        io[at[3]:at[3] + 3] = target
         r = self._fn(addr, a[0], a[1], a[2], a[3], tol, max_iter, a[4], a[5])
         if r < 0:
             raise ValueError("CCD target is not finite")
-        o = 10 + 4 * MAX_K
-        return ccd.Result(io[o:o + 4 * k].reshape(k, 4).copy(), float(io[-1]), r & CCD_ITER_MASK,
+        return ccd.Result(io[at[4]:at[4] + 4 * k].reshape(k, 4).copy(), float(io[at[5]]), r & CCD_ITER_MASK,
                           bool(r & CCD_REACHABLE), bool(r & CCD_CONVERGED))
 
 
@@ -181,7 +181,6 @@ def solver_params() -> np.ndarray:
     p["conf_template"], p["src_template"], p["valid_template"] = sv._CONF_TEMPLATE, sv._SRC_TEMPLATE, \
         sv._VALID_TEMPLATE
     p["src_ccd"], p["src_learned"] = int(S.CCD), int(S.LEARNED_IK)
-    _check_layouts()
     return p
 
 

@@ -9,12 +9,15 @@ matters more than completeness.
 """
 from __future__ import annotations
 
+import ctypes
 import gc
 import time
 
 import numpy as np
 
+from .. import native
 from ..model_files import model_path
+from ..native import upper as native_upper
 from ..shm import layouts
 from ..shm.ring import Record
 from ..sources.driver_synthetic import SyntheticSource
@@ -39,18 +42,20 @@ class UpperBodyStage(Stage):
             raise StageConfigError(f"upper_body: {e} (set upper_body.model, or upper_body.enabled = false "
                                    "to publish without the learned upper body)") from None
         hold_decay_s = self.cfg.fusion.hold_decay_s      # one decay for every held pose (core.hold)
-        solver = UpperBodySolver(model, ub.ccd_tol_mm * 1e-3, ub.ccd_max_iter, hold_decay_s)
+        lib = load_native(self.cfg.hot_path.compiled)
+        solver = UpperBodySolver(model, ub.ccd_tol_mm * 1e-3, ub.ccd_max_iter, hold_decay_s, native=lib)
         warm_up(solver)
         # The pre-warm solver: its own state, only ever run on the previous sample just
         # before the next one is due (see run()), so the live solver's state stays its
         # own; it shares the model.
-        self.prewarm_solver = UpperBodySolver(model, ub.ccd_tol_mm * 1e-3, ub.ccd_max_iter, hold_decay_s)
+        self.prewarm_solver = UpperBodySolver(model, ub.ccd_tol_mm * 1e-3, ub.ccd_max_iter, hold_decay_s, native=lib)
         warm_up(self.prewarm_solver, 5)
         # Everything allocated so far (onnxruntime, numpy, modules) goes to the permanent
         # generation: the cyclic GC then never walks it between frames (fewer ms spikes).
         gc.collect()
         gc.freeze()
-        self.log.info("model %s (%s, %s frame) loaded and warmed up", path, model.variant, model.input_frame)
+        self.log.info("model %s (%s, %s frame) loaded and warmed up, %s arithmetic", path, model.variant,
+                      model.input_frame, "compiled" if lib is not None else "Python")
         return solver
 
     def run(self) -> int:
@@ -102,6 +107,22 @@ class UpperBodyStage(Stage):
                     last_log = now
                     self.log.warning("bad input (holding the last good pose): %s", "; ".join(errors))
         return 0
+
+
+def load_native(mode: str) -> ctypes.CDLL | None:
+    """The compiled library for ``[hot_path] compiled`` (None: the Python reference); a
+    library that ``on`` demands but cannot load is a configuration error of this stage."""
+    try:
+        lib = native.load(mode)
+        if lib is not None:
+            native_upper.bind(lib)
+        return lib
+    except (native.NativeUnavailable, OSError) as e:
+        if mode != "on":
+            native.log.warning("compiled upper body unavailable, using the Python reference: %s", e)
+            return None
+        raise StageConfigError(f"upper_body: {e} (install gcc, or set hot_path.compiled = \"auto\" or "
+                               "\"off\" to run the Python reference)") from None
 
 
 def warm_up(solver: UpperBodySolver, frames: int = WARMUP_FRAMES) -> None:
