@@ -1,9 +1,10 @@
 """The compiled upper body (native/csrc/ccd.c, upper.c) against the Python reference.
 
-Both compute the same doubles in the same order (no FMA: ``native.build``), so they are
-held to far tighter than the 1e-6 promised: CCD results equal, POSE records equal to
-1e-12 (float32 fields exactly), src/valid/flags and the solver's state (held hands and
-poses after dropouts) identical."""
+Both compute the same doubles in the same order (no FMA: ``native.build``; libm for the
+transcendental functions on both sides), so the CCD results must be equal to 1e-12 with
+the same iterations and outcome, the POSE records equal (doubles to 1e-12, float32
+fields to 1e-6, src/valid/flags exactly) and the solver's state — held hands and held
+poses after dropouts — the same.  On this machine they come out bit for bit equal."""
 from __future__ import annotations
 
 from pathlib import Path
@@ -34,6 +35,7 @@ MODEL = paths.model_path("ik_upper.onnx")
 CMU = Path(__file__).resolve().parents[2] / ".." / "shared" / "data" / "cmu"
 needs_model = pytest.mark.skipif(not MODEL.is_file(), reason=f"{MODEL} not built (make train)")
 TOL = 1e-12
+TOL_F32 = 1e-6           # float32 fields: a last-bit difference in a double may round either way
 
 
 @pytest.fixture(scope="module")
@@ -156,11 +158,13 @@ def compare(model, lib, records, **kw) -> dict:
     for r in records:
         ia, ib = ref.solve(r, a), com.solve(r, b)
         assert ia == ib
-        for f in ("t_sample", "flags", "src", "valid", "quats", "conf"):
-            assert np.array_equal(a[f], b[f], equal_nan=True), f
-        d = float(np.max(np.abs(a["root"] - b["root"])))
-        assert d <= TOL or np.array_equal(a["root"], b["root"], equal_nan=True)
-        seen["max_diff"] = max(seen["max_diff"], d)
+        for f in ("t_sample", "flags", "src", "valid"):
+            assert np.array_equal(a[f], b[f]), f
+        for f, tol in (("root", TOL), ("quats", TOL_F32), ("conf", TOL_F32)):
+            if not np.array_equal(a[f], b[f], equal_nan=True):      # NaN only where both hold a NaN pose
+                d = float(np.max(np.abs(a[f] - b[f])))
+                assert d <= tol, f
+                seen["max_diff"] = max(seen["max_diff"], d)
         seen["frames"] += 1
         seen["held"] += ia.held
         seen["held_hands"] += bool(ia.held_hands)

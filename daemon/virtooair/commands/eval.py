@@ -8,8 +8,12 @@ from __future__ import annotations
 import argparse
 import logging
 from pathlib import Path
+from typing import TYPE_CHECKING
 
-from .. import exit_codes
+from .. import exit_codes, native
+
+if TYPE_CHECKING:
+    from ..ik.ccd import Solve
 
 log = logging.getLogger(__name__)
 
@@ -34,6 +38,8 @@ def _register_ik(esub: argparse._SubParsersAction) -> None:
     ik.add_argument("--scaled", type=float, default=0.15, metavar="SPREAD",
                     help="also evaluate on bodies with every limb scaled by U(1−SPREAD, 1+SPREAD), one per "
                          "motion (0 = skip)")
+    ik.add_argument("--compiled", choices=["auto", "on", "off"], default="auto",
+                    help="CCD in the compiled library (as [hot_path] compiled; off: the Python reference)")
     from .train import add_import_options
     add_import_options(ik)
     ik.set_defaults(func=_run_ik)
@@ -47,6 +53,16 @@ def _register_legs(esub: argparse._SubParsersAction) -> None:
     evlegs.add_arguments(p)
     legs_images.add_arguments(p)
     p.set_defaults(func=lambda a: legs_images.main(a) if a.images is not None else evlegs.main(a))
+
+
+def _ccd_solve(mode: str) -> tuple[Solve, str]:
+    """(``ccd.solve`` or its compiled twin, which) as ``--compiled`` asks."""
+    from ..ik import ccd
+    lib = native.load(mode)
+    if lib is None:
+        return ccd.solve, "python"
+    from ..native.upper import CompiledCCD
+    return CompiledCCD(lib).solve, "compiled"
 
 
 def _run_ik(args: argparse.Namespace) -> int:
@@ -72,13 +88,19 @@ def _run_ik(args: argparse.Namespace) -> int:
     if best_name != paper_name:
         models[best_name] = args.model
     try:
-        res = evik.evaluate(data, models, best=best_name, paper=paper_name, stride=args.stride)
+        solve, which = _ccd_solve(args.compiled)
+    except native.NativeUnavailable as e:
+        log.error("%s", e)
+        return exit_codes.CONFIG
+    try:
+        res = evik.evaluate(data, models, best=best_name, paper=paper_name, stride=args.stride, solve=solve)
         if args.scaled > 0:
             res["scaled"] = evik.evaluate_scaled(data, models, best=best_name, paper=paper_name, stride=args.stride,
-                                                 spread=args.scaled)
+                                                 spread=args.scaled, solve=solve)
     except (IKModelError, ValueError) as e:
         log.error("%s", e)
         return exit_codes.CONFIG
+    res["ccd"] = which
     res["skipped_files"] = data.meta.get("skipped", [])
     print(evik.terminal(res))
     if res["skipped_files"]:

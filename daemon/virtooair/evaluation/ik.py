@@ -66,12 +66,12 @@ class _Frame:
 Method = Callable[[_Frame, np.ndarray | None], asm.UpperBody]   # (frame, previous local or None)
 
 
-def _aim_neck(ub: asm.UpperBody, t: asm.Targets) -> None:
-    r = ccd.solve(asm.NECK, ub.spine3_pos, ub.spine3_rot, ub.local[[J["neck"]]], t.head_pos, max_iter=1)
+def _aim_neck(ub: asm.UpperBody, t: asm.Targets, solve: ccd.Solve = ccd.solve) -> None:
+    r = solve(asm.NECK, ub.spine3_pos, ub.spine3_rot, ub.local[[J["neck"]]], t.head_pos, max_iter=1)
     ub.local[J["neck"]] = r.local[0]
 
 
-def _solver_method(kind: str) -> Method:
+def _solver_method(kind: str, solve: ccd.Solve = ccd.solve) -> Method:
     """Limb / CCD / FABRIK on both arms (+ a one-joint aim of the neck at the head)."""
     def run(f: _Frame, prev: np.ndarray | None) -> asm.UpperBody:
         local = quat.identity((smpl.NUM_JOINTS,))
@@ -81,13 +81,13 @@ def _solver_method(kind: str) -> Method:
             for c in asm.ARMS.values():
                 local[list(c.joints)] = ch.rest_bent(c)
         ub = asm.UpperBody(f.s3_pos, f.s3_rot, local)
-        _aim_neck(ub, f.t)
+        _aim_neck(ub, f.t, solve)
         for side, c in asm.ARMS.items():
             idx = list(c.joints)
             if kind == "limb":
                 r = limb.solve(c, side, f.s3_pos, f.s3_rot, local[idx], f.t.wrist_pos[side])
             elif kind == "ccd":
-                r = ccd.solve(c, f.s3_pos, f.s3_rot, local[idx], f.t.wrist_pos[side])
+                r = solve(c, f.s3_pos, f.s3_rot, local[idx], f.t.wrist_pos[side])
             else:
                 r = fabrik.solve(c, f.s3_pos, f.s3_rot, local[idx], f.t.wrist_pos[side])
             local[idx] = r.local
@@ -96,7 +96,7 @@ def _solver_method(kind: str) -> Method:
 
 
 def _learned_method(model: IKModel, with_ccd: bool, windows: np.ndarray | None = None,
-                    span_reach: bool = False) -> Method:
+                    span_reach: bool = False, solve: ccd.Solve = ccd.solve) -> Method:
     """``windows``: a window model's inputs per evaluated frame (``window_inputs``).
     ``span_reach``: CCD aims at the wrist targets pulled toward spine3 by default span /
     calibrated span — the default body solving a pose of someone built bigger or smaller
@@ -114,7 +114,7 @@ def _learned_method(model: IKModel, with_ccd: bool, windows: np.ndarray | None =
             k = default_span / f.span
             t = asm.Targets(t.head_pos, t.head_rot, {s: f.s3_pos + (w - f.s3_pos) * k for s, w in t.wrist_pos.items()},
                             t.wrist_rot)
-        return asm.refine(ub, t)
+        return asm.refine(ub, t, solve=solve)
     return run
 
 
@@ -218,12 +218,13 @@ def _root_row(name: str, pos: np.ndarray, rot: np.ndarray, gp: np.ndarray, gr: n
 
 
 def evaluate(data: IKData, models: dict[str, Path], best: str, paper: str = "paper", stride: int = 1,
-             bodies: np.ndarray | None = None) -> dict:
+             bodies: np.ndarray | None = None, solve: ccd.Solve = ccd.solve) -> dict:
     """Full Table 1 + root table as a JSON-able dict.  ``models``: name → ONNX path.
 
     ``stride`` > 1 evaluates every stride-th frame (window models still see their past
     frames at the data rate).  ``bodies`` (N, 24, 3): each frame's true body (rest
-    offsets; default: the SMPL default body)."""
+    offsets; default: the SMPL default body).  ``solve``: the CCD (``ccd.solve`` or the
+    compiled ``native.upper.CompiledCCD.solve``)."""
     loaded = {k: IKModel(p) for k, p in models.items()}
     keep = np.arange(len(data)) % max(1, stride) == 0
     full_sig = virtual_vive(data.root, data.local, bodies) if bodies is not None else data.signals()
@@ -238,20 +239,20 @@ def evaluate(data: IKData, models: dict[str, Path], best: str, paper: str = "pap
     def row(name: str, method: Method, note: str = "") -> Row:
         return run_method(name, method, data, sig, note, spans, bodies)
     rows = [
-        row("Limb (analytic two-bone)", _solver_method("limb"), "closed form; pole down/back/out in the torso frame"),
-        row("CCD", _solver_method("ccd"),
+        row("Limb (analytic two-bone)", _solver_method("limb", solve), "closed form; pole down/back/out in the torso frame"),
+        row("CCD", _solver_method("ccd", solve),
             f"tol {ccd.DEFAULT_TOL * 1e3:g} mm, ≤ {ccd.DEFAULT_MAX_ITER} sweeps, warm start"),
-        row("FABRIK", _solver_method("fabrik"),
+        row("FABRIK", _solver_method("fabrik", solve),
             f"tol {fabrik.DEFAULT_TOL * 1e3:g} mm, ≤ {fabrik.DEFAULT_MAX_ITER} passes, warm start"),
         row(f"learned ({paper})", _learned_method(loaded[paper], False, windows.get(paper))),
-        row(f"learned ({paper}) + CCD", _learned_method(loaded[paper], True, windows.get(paper))),
+        row(f"learned ({paper}) + CCD", _learned_method(loaded[paper], True, windows.get(paper), solve=solve)),
     ]
     if best != paper:
         rows.append(row(f"best ({best})", _learned_method(loaded[best], False, windows.get(best))))
-        rows.append(row(f"best ({best}) + CCD", _learned_method(loaded[best], True, windows.get(best))))
+        rows.append(row(f"best ({best}) + CCD", _learned_method(loaded[best], True, windows.get(best), solve=solve)))
     if bodies is not None:
         rows.append(row(f"best ({best}) + CCD, reach ÷ span", _learned_method(loaded[best], True, windows.get(best),
-                                                                             span_reach=True),
+                                                                             span_reach=True, solve=solve),
                         "wrist targets scaled toward spine3 by default/calibrated span (not live)"))
     return {"frames": len(data), "motions": int(len(np.unique(data.motion))),
             "subjects": sorted(int(s) for s in np.unique(data.subject)),
@@ -269,19 +270,19 @@ def test_bodies(data: IKData, spread: float, seed: int = 0) -> np.ndarray:
 
 
 def evaluate_scaled(data: IKData, models: dict[str, Path], best: str, paper: str = "paper", stride: int = 1,
-                    spread: float = 0.15, seed: int = 0) -> dict:
+                    spread: float = 0.15, seed: int = 0, solve: ccd.Solve = ccd.solve) -> dict:
     """``evaluate`` on bodies scaled ±``spread`` per limb (one per motion); adds the arm
     spans calibration would report (min / median / max)."""
     bodies = test_bodies(data, spread, seed)
-    res = evaluate(data, models, best, paper, stride, bodies)
+    res = evaluate(data, models, best, paper, stride, bodies, solve)
     spans = body.arm_span(bodies[np.unique(data.motion, return_index=True)[1]])
     res.update(spread=spread, seed=seed, arm_span_m=[float(spans.min()), float(np.median(spans)), float(spans.max())])
-    res["uniform"] = uniform_rows(data, models[best], best, stride)
+    res["uniform"] = uniform_rows(data, models[best], best, stride, solve=solve)
     return res
 
 
 def uniform_rows(data: IKData, model: Path, name: str, stride: int = 1,
-                 scales: tuple[float, ...] = (0.85, 1.15)) -> list[dict]:
+                 scales: tuple[float, ...] = (0.85, 1.15), solve: ccd.Solve = ccd.solve) -> list[dict]:
     """The best model + CCD on people built like the default body but ``scales`` times its
     size (every limb alike), as live and with the span-scaled reach."""
     m = IKModel(model)
@@ -295,7 +296,7 @@ def uniform_rows(data: IKData, model: Path, name: str, stride: int = 1,
             if m.window > 1:
                 continue            # window inputs per body are not built here
             r = run_method(f"best ({name}) + CCD" + (", reach ÷ span" if reach else ""),
-                           _learned_method(m, True, None, reach), sub, sig, "", spans, b)
+                           _learned_method(m, True, None, reach, solve), sub, sig, "", spans, b)
             out.append({"scale": sc, "arm_span_m": float(spans[0]), **r.__dict__})
     return out
 

@@ -30,6 +30,7 @@ Run time: scalar Python on float tuples (``scalar``), ~20–40 µs per arm and s
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -53,6 +54,10 @@ class Result:
     iterations: int
     reachable: bool
     converged: bool
+
+
+Solve = Callable[..., Result]
+"""``solve``'s signature (``native.upper.CompiledCCD.solve`` is another)."""
 
 
 def _update(sc: ch.ScalarChain, br: s.Quat, local: list[s.Quat], pos: list[s.Vec], rot: list[s.Quat], i: int) -> None:

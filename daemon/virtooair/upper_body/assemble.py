@@ -120,13 +120,15 @@ def finish(ub: UpperBody, t: Targets) -> UpperBody:
     return ub
 
 
-def refine(ub: UpperBody, t: Targets, tol: float = ccd.DEFAULT_TOL, max_iter: int = ccd.DEFAULT_MAX_ITER) -> UpperBody:
-    """CCD: neck so the head joint meets the headset, each arm so the wrist meets its controller."""
-    r = ccd.solve(NECK, ub.spine3_pos, ub.spine3_rot, ub.local[[J["neck"]]], t.head_pos, tol, max_iter)
+def refine(ub: UpperBody, t: Targets, tol: float = ccd.DEFAULT_TOL, max_iter: int = ccd.DEFAULT_MAX_ITER,
+           solve: ccd.Solve = ccd.solve) -> UpperBody:
+    """CCD: neck so the head joint meets the headset, each arm so the wrist meets its controller
+    (``solve``: ``ccd.solve`` or the compiled one)."""
+    r = solve(NECK, ub.spine3_pos, ub.spine3_rot, ub.local[[J["neck"]]], t.head_pos, tol, max_iter)
     ub.local[J["neck"]] = r.local[0]
     for side, c in ARMS.items():
         idx = list(c.joints)
-        r = ccd.solve(c, ub.spine3_pos, ub.spine3_rot, ub.local[idx], t.wrist_pos[side], tol, max_iter)
+        r = solve(c, ub.spine3_pos, ub.spine3_rot, ub.local[idx], t.wrist_pos[side], tol, max_iter)
         ub.local[idx] = r.local
         ub.flags[f"{side}_unreachable"] = not r.reachable
         ub.flags[f"{side}_not_converged"] = r.reachable and not r.converged

@@ -33,9 +33,12 @@ static inline vt_vec vt_cross(vt_vec a, vt_vec b) {
     return vt_vec3(a.y * b.z - a.z * b.y, a.z * b.x - a.x * b.z, a.x * b.y - a.y * b.x);
 }
 static inline double vt_norm(vt_vec a) { return sqrt(a.x * a.x + a.y * a.y + a.z * a.z); }
+/* Python's ``x ** 2`` is libm's pow(x, 2.0), which differs from x * x in the last bit for
+ * about 0.1 % of doubles; the compiler folds a direct pow(x, 2.0) into x * x, the
+ * volatile pointer keeps the libm call (``scalar.dist`` squares with ``**``). */
+static double (*volatile const vt_libm_pow)(double, double) = pow;
 static inline double vt_dist(vt_vec a, vt_vec b) {
-    double dx = a.x - b.x, dy = a.y - b.y, dz = a.z - b.z;
-    return sqrt(dx * dx + dy * dy + dz * dz);
+    return sqrt(vt_libm_pow(a.x - b.x, 2.0) + vt_libm_pow(a.y - b.y, 2.0) + vt_libm_pow(a.z - b.z, 2.0));
 }
 static inline vt_vec vt_unit(vt_vec a) {
     double n = vt_norm(a);
