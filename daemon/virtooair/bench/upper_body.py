@@ -11,9 +11,11 @@ import time
 
 import numpy as np
 
+from .. import native
 from ..ik import ccd
 from ..ik import chain as ch
 from ..model_files import model_path
+from ..native.upper import CompiledCCD
 from ..shm import layouts
 from ..shm.ring import Ring, RingError, segment_name
 from ..sources.driver_synthetic import SyntheticSource
@@ -56,9 +58,20 @@ def bench_network(model: IKModel, recs: list[np.ndarray]) -> list[Result]:
             Result(G_NET, "predict (+ checks, reshape)", "us", pred)]
 
 
+def _compiled():
+    """The compiled library, or None with the reason (the compiled rows are then empty)."""
+    lib = native.load("auto")
+    return lib, (None if lib is not None else native.unavailable_reason())
+
+
 def bench_ccd(model: IKModel, recs: list[np.ndarray]) -> list[Result]:
-    t_net, t_rest, res_net, res_rest, it_net = [], [], [], [], []
+    """CCD per arm from the network's pose: the Python reference and the compiled one on the
+    same arms (and the Python one from a relaxed pose, what the network saves)."""
+    lib, why = _compiled()
+    cc = CompiledCCD(lib) if lib is not None else None
+    t_net, t_c, t_rest, res_net, res_rest, it_net = [], [], [], [], [], []
     unconverged = unreachable = 0
+    max_diff = 0.0
     for r in recs:
         x, h = features.build_inputs(r["dev_pos"][0], r["dev_rot"][0], r["dev_pos"][1], r["dev_pos"][2],
                                      float(r["arm_span"]), model.input_frame)
@@ -73,6 +86,11 @@ def bench_ccd(model: IKModel, recs: list[np.ndarray]) -> list[Result]:
             t2 = time.perf_counter_ns()
             t_net.append((t1 - t0) * 1e-3)
             t_rest.append((t2 - t1) * 1e-3)
+            if cc is not None:
+                t3 = time.perf_counter_ns()
+                k = cc.solve(c, ub.spine3_pos, ub.spine3_rot, ub.local[idx], t.wrist_pos[side])
+                t_c.append((time.perf_counter_ns() - t3) * 1e-3)
+                max_diff = max(max_diff, float(np.max(np.abs(k.local - a.local))))
             if a.reachable:                  # out of reach: straightened, residual = the gap
                 res_net.append(a.residual * 1e3)
             if b.reachable:
@@ -80,14 +98,24 @@ def bench_ccd(model: IKModel, recs: list[np.ndarray]) -> list[Result]:
             it_net.append(a.iterations)
             unconverged += a.reachable and not a.converged
             unreachable += not a.reachable
-    t_net_a = np.array(t_net)
-    p99 = float(np.percentile(t_net_a, 99))
+    t_net_a, t_c_a = np.array(t_net), np.array(t_c)
     rn = np.array(res_net)
+    extra = {"iterations_median": float(np.median(it_net)), "iterations_max": int(np.max(it_net)),
+             "not_converged": int(unconverged), "unreachable": int(unreachable), "arms": len(t_net)}
+    # The target is the live path's: the compiled CCD when it is there.
+    live = t_c_a if cc is not None else t_net_a
+    target_ok = float(np.percentile(live, 99)) <= 100.0
+    info = {"max_abs_diff_vs_python": max_diff} if cc is not None else {"unavailable": why}
+    compiled = Result(G_CCD, "CCD from the network's pose, compiled", "us", t_c_a,
+                      baseline="CCD from the network's pose", extra=info)
+    if cc is not None:
+        compiled.target, compiled.target_ok = "p99 <= 100 us", target_ok
+    python = Result(G_CCD, "CCD from the network's pose", "us", t_net_a, baseline="CCD from a relaxed pose",
+                    extra=extra)
+    if cc is None:
+        python.target, python.target_ok = "p99 <= 100 us", target_ok
     return [
-        Result(G_CCD, "CCD from the network's pose", "us", t_net_a, target="p99 <= 100 us", target_ok=p99 <= 100.0,
-               baseline="CCD from a relaxed pose",
-               extra={"iterations_median": float(np.median(it_net)), "iterations_max": int(np.max(it_net)),
-                      "not_converged": int(unconverged), "unreachable": int(unreachable), "arms": len(t_net)}),
+        python, compiled,
         Result(G_CCD, "CCD from a relaxed pose", "us", np.array(t_rest)),
         Result(G_CCD, "final residual, reachable (network start)", "mm", rn, target="<= 1 mm when reachable",
                target_ok=bool(np.mean(rn <= 1.0) >= 0.99)),
@@ -96,16 +124,33 @@ def bench_ccd(model: IKModel, recs: list[np.ndarray]) -> list[Result]:
 
 
 def bench_solve(model: IKModel, recs: list[np.ndarray]) -> list[Result]:
-    solver = UpperBodySolver(model)
-    out = np.zeros((), layouts.POSE)
+    """One whole solve (checks, inputs, network, assembly, CCD, the POSE record), the Python
+    reference and the compiled path alternating sample by sample (same machine state)."""
+    lib, why = _compiled()
+    solvers = {"python": UpperBodySolver(model)}
+    if lib is not None:
+        solvers["compiled"] = UpperBodySolver(model, native=lib)
+    outs = {k: np.zeros((), layouts.POSE) for k in solvers}
     for r in recs[:30]:
-        solver.solve(r, out)
-    ts = np.empty(len(recs))
+        for k, s in solvers.items():
+            s.solve(r, outs[k])
+    ts = {k: np.empty(len(recs)) for k in solvers}
+    same = True
     for i, r in enumerate(recs):
-        t0 = time.perf_counter_ns()
-        solver.solve(r, out)
-        ts[i] = (time.perf_counter_ns() - t0) * 1e-6
-    return [Result(G_SOLVE, "solve (whole upper body)", "ms", ts)]
+        for k, s in solvers.items():
+            t0 = time.perf_counter_ns()
+            s.solve(r, outs[k])
+            ts[k][i] = (time.perf_counter_ns() - t0) * 1e-3
+        if lib is not None:
+            same = same and outs["python"].tobytes() == outs["compiled"].tobytes()
+    python = Result(G_SOLVE, "solve (whole upper body)", "us", ts["python"])
+    if lib is None:
+        return [python, Result(G_SOLVE, "solve (whole upper body), compiled", "us", np.array([]),
+                               target="p50 <= 50 us", target_ok=False, extra={"unavailable": why})]
+    p50 = float(np.median(ts["compiled"]))
+    return [python, Result(G_SOLVE, "solve (whole upper body), compiled", "us", ts["compiled"],
+                           target="p50 <= 50 us", target_ok=p50 <= 50.0, baseline="solve (whole upper body)",
+                           extra={"records_equal_python": same})]
 
 
 def _upper_ring_latency(instance: str) -> np.ndarray:

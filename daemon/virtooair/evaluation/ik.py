@@ -239,7 +239,8 @@ def evaluate(data: IKData, models: dict[str, Path], best: str, paper: str = "pap
     def row(name: str, method: Method, note: str = "") -> Row:
         return run_method(name, method, data, sig, note, spans, bodies)
     rows = [
-        row("Limb (analytic two-bone)", _solver_method("limb", solve), "closed form; pole down/back/out in the torso frame"),
+        row("Limb (analytic two-bone)", _solver_method("limb", solve),
+            "closed form; pole down/back/out in the torso frame"),
         row("CCD", _solver_method("ccd", solve),
             f"tol {ccd.DEFAULT_TOL * 1e3:g} mm, ≤ {ccd.DEFAULT_MAX_ITER} sweeps, warm start"),
         row("FABRIK", _solver_method("fabrik", solve),

@@ -67,9 +67,12 @@ NONFINITE = 16
 _P = ctypes.c_void_p
 
 
+_bound: list[ctypes.CDLL] = []
+
+
 def bind(lib: ctypes.CDLL) -> ctypes.CDLL:
     """Declare the functions' types (once per library) and check the struct layouts."""
-    if getattr(lib, "_vt_upper_bound", False):
+    if any(lib is b for b in _bound):
         return lib
     for name, args, res in (
             ("vt_ccd_chain_size", [], ctypes.c_int), ("vt_ub_params_size", [], ctypes.c_int),
@@ -84,7 +87,7 @@ def bind(lib: ctypes.CDLL) -> ctypes.CDLL:
         if got != dt.itemsize:
             raise OSError(f"compiled library: {name}() = {got}, numpy layout has {dt.itemsize} bytes")
     _check_layouts()
-    lib._vt_upper_bound = True
+    _bound.append(lib)
     return lib
 
 
@@ -171,11 +174,10 @@ def solver_params() -> np.ndarray:
     p["target_index"] = features.TARGET_INDICES
     p["spine3"] = smpl.J["spine3"]
     p["slot"] = (layouts.HMD, layouts.LEFT, layouts.RIGHT)
-    ts, po = layouts.TRACKER_SAMPLE.fields, layouts.POSE.fields
     for name in ("t", "flags", "dev_valid", "dev_pos", "dev_rot", "arm_span"):
-        p[f"smp_{name}"] = ts["t_sample" if name == "t" else name][1]
+        p[f"smp_{name}"] = _field(layouts.TRACKER_SAMPLE, "t_sample" if name == "t" else name)[1]
     for name in ("t", "flags", "root", "quats", "src", "conf", "valid"):
-        p[f"pose_{name}"] = po["t_sample" if name == "t" else name][1]
+        p[f"pose_{name}"] = _field(layouts.POSE, "t_sample" if name == "t" else name)[1]
     p["pose_size"] = layouts.POSE.itemsize
     p["flag_ground_truth"] = int(Flag.GROUND_TRUTH)
     p["conf_template"], p["src_template"], p["valid_template"] = sv._CONF_TEMPLATE, sv._SRC_TEMPLATE, \
@@ -184,20 +186,28 @@ def solver_params() -> np.ndarray:
     return p
 
 
+def _field(dt: np.dtype, name: str) -> tuple[np.dtype, int]:
+    """(dtype, byte offset) of a record field."""
+    fields = dt.fields
+    if fields is None or name not in fields:
+        raise OSError(f"record layout has no field {name!r}: the compiled upper body needs updating")
+    return fields[name][0], fields[name][1]
+
+
 def _check_layouts() -> None:
     """The C code reads these fields with these types; a changed layout must fail here."""
     want = {"t_sample": "<i8", "flags": "<u4", "dev_valid": "|u1", "dev_pos": "<f8", "dev_rot": "<f8",
             "arm_span": "<f4"}
     for name, code in want.items():
-        if layouts.TRACKER_SAMPLE.fields[name][0].base.str != code:
+        if _field(layouts.TRACKER_SAMPLE, name)[0].base.str != code:
             raise OSError(f"TRACKER_SAMPLE.{name} is not {code}: the compiled upper body needs updating")
     want = {"t_sample": "<i8", "flags": "<u4", "root": "<f8", "quats": "<f4", "src": "|u1", "conf": "<f4",
             "valid": "|u1"}
     for name, code in want.items():
-        if layouts.POSE.fields[name][0].base.str != code:
+        if _field(layouts.POSE, name)[0].base.str != code:
             raise OSError(f"POSE.{name} is not {code}: the compiled upper body needs updating")
-    if layouts.TRACKER_SAMPLE.fields["dev_pos"][0].shape[1:] != (3,) or \
-            layouts.TRACKER_SAMPLE.fields["dev_rot"][0].shape[1:] != (4,):
+    if _field(layouts.TRACKER_SAMPLE, "dev_pos")[0].shape[1:] != (3,) or \
+            _field(layouts.TRACKER_SAMPLE, "dev_rot")[0].shape[1:] != (4,):
         raise OSError("TRACKER_SAMPLE device arrays changed shape: the compiled upper body needs updating")
 
 

@@ -2,7 +2,7 @@
  * method).  Each function mirrors the Python function of the same name, in the same
  * operation order, so results agree to the last bit (tests/native/test_upper_native.py):
  *
- *   vt_ccd_update         ccd._update
+ *   update                ccd._update
  *   wrap                  ccd._wrap
  *   hinge_geometry        ccd._hinge_geometry
  *   reach_range           ccd._reach_range
