@@ -25,7 +25,10 @@ chased: the collar leans toward it (≤ 30°), the arm is set straight (elbow fl
 removed, shoulder aimed) and the result is flagged ``reachable=False``.
 
 Run time: scalar Python on float tuples (``scalar``), ~20–40 µs per arm and sweep;
-``ccd_reference`` is the numpy original (the benchmark's baseline).
+``ccd_reference`` is the numpy original (the benchmark's baseline).  ``native/csrc/ccd.c``
+is this module in C (``native.upper.CompiledCCD.solve``, and the live solver's compiled
+path), held to it by ``tests/native/test_upper_native.py``: a change here needs the same
+change there.
 """
 from __future__ import annotations
 
