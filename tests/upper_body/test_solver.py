@@ -190,6 +190,7 @@ def _stage(tmp_path, model_value):
     cfg = config.from_dict({"upper_body": {"model": str(model_value)}})
     st = UpperBodyStage.__new__(UpperBodyStage)
     st.cfg, st.log = cfg, __import__("logging").getLogger("t")
+    st.topology = __import__("virtooair.pipeline").pipeline.resolve(cfg)
     return st
 
 

@@ -25,11 +25,15 @@ chased: the collar leans toward it (≤ 30°), the arm is set straight (elbow fl
 removed, shoulder aimed) and the result is flagged ``reachable=False``.
 
 Run time: scalar Python on float tuples (``scalar``), ~20–40 µs per arm and sweep;
-``ccd_reference`` is the numpy original (the benchmark's baseline).
+``ccd_reference`` is the numpy original (the benchmark's baseline).  ``native/csrc/ccd.c``
+is this module in C (``native.upper.CompiledCCD.solve``, and the live solver's compiled
+path), held to it by ``tests/native/test_upper_native.py``: a change here needs the same
+change there.
 """
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -53,6 +57,10 @@ class Result:
     iterations: int
     reachable: bool
     converged: bool
+
+
+Solve = Callable[..., Result]
+"""``solve``'s signature (``native.upper.CompiledCCD.solve`` is another)."""
 
 
 def _update(sc: ch.ScalarChain, br: s.Quat, local: list[s.Quat], pos: list[s.Vec], rot: list[s.Quat], i: int) -> None:

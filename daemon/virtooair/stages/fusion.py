@@ -65,7 +65,7 @@ class FusionStage(Stage):
         rings = {name: self.ring(name) for name in spec.reads}
         parts = self.topology.parts
         if parts.upper_body and parts.merged:   # the upper body solved here (hot_path.topology)
-            solver, prewarm_solver = load_solvers(self.cfg, self.log)
+            solver, prewarm_solver = load_solvers(self.cfg, self.log, parts.compiled)
             self.source: TrackerInput | UpperInput | SolvedInput = SolvedInput(
                 rings["tracker"], solver, prewarm_solver, self._upper_errors)
         else:

@@ -9,14 +9,17 @@ matters more than completeness.
 """
 from __future__ import annotations
 
+import ctypes
 import gc
 import logging
 import time
 
 import numpy as np
 
+from .. import native
 from ..config import Config
 from ..model_files import model_path
+from ..native import upper as native_upper
 from ..shm import layouts
 from ..shm.ring import Record
 from ..sources.driver_synthetic import SyntheticSource
@@ -33,7 +36,7 @@ class UpperBodyStage(Stage):
     name = "upper_body"
 
     def load(self) -> UpperBodySolver:
-        solver, self.prewarm_solver = load_solvers(self.cfg, self.log)
+        solver, self.prewarm_solver = load_solvers(self.cfg, self.log, self.topology.parts.compiled)
         return solver
 
     def run(self) -> int:
@@ -87,10 +90,11 @@ class UpperBodyStage(Stage):
         return 0
 
 
-def load_solvers(cfg: Config, log: logging.Logger) -> tuple[UpperBodySolver, UpperBodySolver]:
-    """(the live solver, the pre-warm solver), loaded and warmed up; StageConfigError
-    when the model cannot be used.  The upper-body stage and the merged fusion stage
-    (``hot_path.topology``) both run this."""
+def load_solvers(cfg: Config, log: logging.Logger, compiled: bool) -> tuple[UpperBodySolver, UpperBodySolver]:
+    """(the live solver, the pre-warm solver), loaded and warmed up, on the C library when
+    ``compiled`` (the topology's decision, ``pipeline.compiled_runs``); StageConfigError
+    when the model or the library cannot be used.  The upper-body stage and the merged
+    fusion stage (``hot_path.topology``) both run this."""
     ub = cfg.upper_body
     path = model_path(ub.model)
     try:
@@ -99,19 +103,37 @@ def load_solvers(cfg: Config, log: logging.Logger) -> tuple[UpperBodySolver, Upp
         raise StageConfigError(f"upper_body: {e} (set upper_body.model, or upper_body.enabled = false "
                                "to publish without the learned upper body)") from None
     hold_decay_s = cfg.fusion.hold_decay_s      # one decay for every held pose (core.hold)
-    solver = UpperBodySolver(model, ub.ccd_tol_mm * 1e-3, ub.ccd_max_iter, hold_decay_s)
+    lib = load_native("on" if compiled else "off")
+    solver = UpperBodySolver(model, ub.ccd_tol_mm * 1e-3, ub.ccd_max_iter, hold_decay_s, native=lib)
     warm_up(solver)
     # The pre-warm solver: its own state, only ever run on the previous sample just
     # before the next one is due, so the live solver's state stays its own; it shares
     # the model.
-    prewarm_solver = UpperBodySolver(model, ub.ccd_tol_mm * 1e-3, ub.ccd_max_iter, hold_decay_s)
+    prewarm_solver = UpperBodySolver(model, ub.ccd_tol_mm * 1e-3, ub.ccd_max_iter, hold_decay_s, native=lib)
     warm_up(prewarm_solver, 5)
     # Everything allocated so far (onnxruntime, numpy, modules) goes to the permanent
     # generation: the cyclic GC then never walks it between frames (fewer ms spikes).
     gc.collect()
     gc.freeze()
-    log.info("model %s (%s, %s frame) loaded and warmed up", path, model.variant, model.input_frame)
+    log.info("model %s (%s, %s frame) loaded and warmed up, %s arithmetic", path, model.variant,
+             model.input_frame, "compiled" if lib is not None else "Python")
     return solver, prewarm_solver
+
+
+def load_native(mode: str) -> ctypes.CDLL | None:
+    """The compiled library for ``[hot_path] compiled`` (None: the Python reference); a
+    library that ``on`` demands but cannot load is a configuration error of this stage."""
+    try:
+        lib = native.load(mode)
+        if lib is not None:
+            native_upper.bind(lib)
+        return lib
+    except (native.NativeUnavailable, OSError) as e:
+        if mode != "on":
+            native.log.warning("compiled upper body unavailable, using the Python reference: %s", e)
+            return None
+        raise StageConfigError(f"upper_body: {e} (install gcc, or set hot_path.compiled = \"auto\" or "
+                               "\"off\" to run the Python reference)") from None
 
 
 def warm_up(solver: UpperBodySolver, frames: int = WARMUP_FRAMES) -> None:
