@@ -15,6 +15,7 @@ import numpy as np
 
 from ..core import quat, smpl
 from ..core import scalar as S
+from ..native import fusion as fusion_native
 from ..protocol.v1 import Flag, JointSource
 from ..shm import layouts
 from ..shm.ring import Record
@@ -64,13 +65,20 @@ _J = smpl.J
 _TORSO_PARENTS = (0, _J["spine1"], _J["spine2"])  # the joints whose rotations carry spine1..3
 
 
-def compose_upper(sample: Record | None, upper: Record) -> ComposedPose:
+def compose_upper(sample: Record | None, upper: Record, native=None) -> ComposedPose:
     """Learned upper body (a POSE record of the upper stage) on the best lower body we have.
 
     The upper record's spine3 world pose is kept exactly (so head and hands stay on the
     devices); the pelvis is placed so that the lower body's torso reaches it.  Single
     quaternions are handled on floats (``core.scalar``): this runs on every published frame.
+    ``native``: the compiled library (``virtooair.native.load``), None: this Python.
     """
+    if native is not None:
+        c = fusion_native.composer(native)
+        if c(sample, upper):
+            return ComposedPose(t_sample=int(upper["t_sample"]), root=c.root.copy(), quats=c.quats.copy(),
+                                src=c.src.copy(), conf=c.conf.copy(), flags=int(c.ints[0]),
+                                trackers=trackers_of(sample) if sample is not None and c.ints[1] else {})
     if not upper["valid"][_J["spine3"]]:          # the stage has no estimate (yet)
         if sample is None:
             sample = np.zeros((), layouts.TRACKER_SAMPLE)

@@ -18,6 +18,7 @@ import numpy as np
 
 from ..core import fk, quat, smpl
 from ..core import scalar as S
+from ..native import fusion as fusion_native
 
 J = smpl.J
 _REST = fk.rest_positions()
@@ -121,22 +122,36 @@ class GroundingState:
 
 class Grounding:
     def __init__(self, floor_y: float = 0.0, params: ContactParams | None = None,
-                 offsets: np.ndarray = smpl.DEFAULT_OFFSETS) -> None:
+                 offsets: np.ndarray = smpl.DEFAULT_OFFSETS, native=None) -> None:
+        """``native``: the compiled library (``virtooair.native.load``) to run on, None: this
+        module's Python (the reference)."""
         self.floor_y = floor_y
         self.p = params or ContactParams()
         self.offsets = offsets
         self._off = [S.vec(o) for o in np.asarray(offsets, dtype=np.float64)]
-        self.state = GroundingState()
         self.ankle_h = floor_y + ANKLE_REST_HEIGHT
+        self.native: fusion_native.Ground | None = None
+        self.state: GroundingState | fusion_native.NativeGroundingState = GroundingState()
+        if native is not None:
+            self.native = fusion_native.Ground(native, fusion_native.ground_params(offsets, self.ankle_h, self.p))
+            self.state = fusion_native.NativeGroundingState()
 
     def reset(self) -> None:
-        self.state.feet = GroundingState().feet
+        if isinstance(self.state, fusion_native.NativeGroundingState):
+            self.state.buf[:] = 0.0
+        else:
+            self.state.feet = GroundingState().feet
 
     def __call__(self, root: np.ndarray, local: np.ndarray, t: float) -> tuple[np.ndarray, dict[str, bool]]:
         """Grounded local rotations (24, 4) and which feet are planted.
 
         Per leg on Python floats (one pose, a few dozen quaternion products: numpy's
         per-call overhead would cost ~0.5 ms a frame on the publish path)."""
+        if self.native is not None:
+            assert isinstance(self.state, fusion_native.NativeGroundingState)
+            bits = self.native(root, local, t, self.state)
+            return self.native.local.copy(), {s: bool(bits >> i & 1) for i, s in enumerate(SIDES)}
+        assert isinstance(self.state, GroundingState)
         out = quat.normalize(np.array(local, dtype=np.float64, copy=True))
         q = [tuple(r) for r in out.tolist()]
         off = self._off

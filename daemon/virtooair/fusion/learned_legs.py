@@ -25,6 +25,7 @@ from ..core import scalar as S
 from ..lower_body import features as F
 from ..lower_body import live
 from ..lower_body.model import LowerBodyModel, LowerBodyModelError
+from ..native import fusion as fusion_native
 from ..protocol.v1 import Flag
 
 log = logging.getLogger(__name__)
@@ -61,11 +62,13 @@ def valid_camera_legs(legs: np.ndarray | None, conf: np.ndarray | None) -> bool:
 @dataclass
 class LearnedState:
     """Everything ``LearnedLegs`` keeps between samples (part of ``FusionState``)."""
-    window: live.WindowState = field(default_factory=live.WindowState)
+    window: live.WindowState | fusion_native.NativeWindowState = field(default_factory=live.WindowState)
     cam: live.Camera | None = None                    # never changed once made
     ignored: int = 0
     """Camera estimates dropped as invalid (NaN/inf, non-unit, confidence out of range)."""
-    prev: tuple[int, list[S.Quat]] | None = None      # (t_ns, shown pelvis + 8 legs); replaced, not changed
+    prev: tuple[int, list[S.Quat] | np.ndarray] | None = None
+    """(t_ns, shown pelvis + 8 legs: a list, or a (9, 4) array from the compiled frame);
+    replaced, not changed."""
     published: deque[tuple[int, S.Quat]] = field(default_factory=lambda: deque(maxlen=PUBLISHED_KEPT))
 
     def copy(self) -> LearnedState:
@@ -76,10 +79,11 @@ class LearnedState:
 class LearnedLegs:
     def __init__(self, model_path, floor_y: float = 0.0, model: LowerBodyModel | None = None,
                  smooth_s: float = SMOOTH_S, camera_weight: float = CAMERA_WEIGHT,
-                 pelvis_tilt: float = PELVIS_TILT, with_camera: bool = False) -> None:
+                 pelvis_tilt: float = PELVIS_TILT, with_camera: bool = False, native=None) -> None:
         """``model``: an already loaded model to share (the evaluation runs many motions);
         ``with_camera`` False: the camera stage's legs while the camera sees the person,
-        the learned legs where that stage would show the standing stance."""
+        the learned legs where that stage would show the standing stance; ``native``: the
+        compiled library (``virtooair.native.load``) for the inputs, None: Python."""
         self.with_camera = with_camera
         self.smooth_s = smooth_s
         self.camera_weight = camera_weight
@@ -94,6 +98,20 @@ class LearnedLegs:
             log.warning("learned lower body unavailable, using the camera filter + stance (DEGRADED): %s", e)
         self.window = live.Window(floor_y=floor_y)
         self._state = LearnedState(window=self.window.state)
+        self.native: fusion_native.Inputs | None = None
+        if native is not None:
+            self.use_native(native)
+
+    def use_native(self, lib) -> None:
+        """Build the inputs with the compiled library from now on (the window moves into
+        arrays, ``fusion_native.NativeWindowState``)."""
+        if self.native is not None:
+            return
+        self.native = fusion_native.Inputs(lib, fusion_native.fusion_params(
+            floor_y=self.window.floor_y, step_ns=self.window.step_ns, pelvis_tilt=self.pelvis_tilt,
+            smooth_s=self.smooth_s, with_camera=self.with_camera))
+        if isinstance(self._state.window, live.WindowState):
+            self._state.window = fusion_native.NativeWindowState.of(self._state.window)
 
     @property
     def state(self) -> LearnedState:
@@ -102,7 +120,8 @@ class LearnedLegs:
     @state.setter
     def state(self, st: LearnedState) -> None:
         self._state = st
-        self.window.state = st.window
+        if isinstance(st.window, live.WindowState):
+            self.window.state = st.window
 
     @property
     def ignored(self) -> int:
@@ -140,11 +159,23 @@ class LearnedLegs:
 
     def inputs(self, t_ns: int, root: np.ndarray, local: np.ndarray) -> tuple[np.ndarray, S.Quat]:
         """(model input row (1, N_INPUTS), the current heading) for the sample at ``t_ns``."""
+        if self.native is not None:
+            return self.native_inputs(t_ns, root, local).copy(), S.quat(self.native.aux[11:15])
         hp, hr, lp, rp, s3 = live.devices(root, local)
         dev, h = self.window.push(t_ns, hp, hr, lp, rp)
         c = self._state.cam
         cam = c.features(t_ns, h) if c is not None else live.absent()
         return np.array([dev + list(live.six_d(S.mul(S.conj(h), s3))) + cam], np.float32), h
+
+    def native_inputs(self, t_ns: int, root: np.ndarray, local: np.ndarray) -> np.ndarray:
+        """``inputs`` in C: the row is the binding's buffer (``self.native.x``, overwritten by the
+        next call), ``self.native.aux`` has the heading and the fuser's torso."""
+        assert self.native is not None and isinstance(self._state.window, fusion_native.NativeWindowState)
+        n = self.native
+        n.root[:] = root
+        n.quats[:] = local
+        n(int(t_ns), self._state.window, self._state.cam)
+        return n.x
 
     def step(self, t_ns: int, root: np.ndarray, local: np.ndarray) -> F.Decoded | None:
         """Pelvis (world) and leg rotations for this sample, or None without a model."""
@@ -190,7 +221,9 @@ class LearnedLegs:
         prev = self._state.prev
         if prev is not None and self.smooth_s > 0 and 0 < t_ns - prev[0] < 0.25e9:
             a = 1.0 - math.exp(-(t_ns - prev[0]) * 1e-9 / self.smooth_s)
-            out = [_toward(p, c, a) for p, c in zip(prev[1], out, strict=True)]
+            # the compiled fusion frame keeps prev as a (9, 4) array
+            pq = prev[1].tolist() if isinstance(prev[1], np.ndarray) else prev[1]
+            out = [_toward(p, c, a) for p, c in zip(pq, out, strict=True)]
             if not smooth_pelvis:
                 out[0] = pelvis
         self._state.prev = (int(t_ns), out)
@@ -215,9 +248,9 @@ def _toward(p: S.Quat, q: S.Quat, a: float) -> S.Quat:
                         p[3] + a * (q[3] - p[3])))
 
 
-def from_config(cfg, floor_y: float) -> LearnedLegs | None:
+def from_config(cfg, floor_y: float, native=None) -> LearnedLegs | None:
     """``[lower_body]``: None when disabled (today's path, not degraded)."""
     if not cfg.enabled:
         return None
     from ..model_files import model_path
-    return LearnedLegs(model_path(cfg.model), floor_y, with_camera=cfg.with_camera)
+    return LearnedLegs(model_path(cfg.model), floor_y, with_camera=cfg.with_camera, native=native)

@@ -29,7 +29,9 @@ model, frames keep today's path and are flagged DEGRADED.
 """
 from __future__ import annotations
 
+import ctypes
 import dataclasses
+import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import TYPE_CHECKING
@@ -39,6 +41,7 @@ import numpy as np
 from ..core import quat, smpl
 from ..core import scalar as S
 from ..legs.record import read_legs
+from ..native import fusion as fusion_native
 from ..protocol.v1 import Flag, JointSource
 from ..shm.ring import Ring
 from .compose import ComposedPose
@@ -91,7 +94,7 @@ class FusionState:
     legs: LegsTrack
     predict: PredictorState
     blend: BlendState
-    ground: GroundingState
+    ground: GroundingState | fusion_native.NativeGroundingState
     pelvis: PelvisState | None
     learned: LearnedState | None
     trackers: TrackerState | None = None
@@ -109,9 +112,10 @@ class FusionState:
 class LowerBodyFuser:
     def __init__(self, fusion_cfg, legs: Ring | Sequence[Ring] | None, always: bool = False,
                  learned: LearnedLegs | None = None, trackers: TrackerFusion | None = None,
-                 views: int | None = None) -> None:
+                 views: int | None = None, native=None) -> None:
         """``legs``: the legs ring, or one per camera; ``views``: how many cameras
-        ``push_view`` combines (default: one per ring)."""
+        ``push_view`` combines (default: one per ring); ``native``: the compiled library
+        (``virtooair.native.load``; it is given to ``learned`` too), None: the Python reference."""
         self.cfg = fusion_cfg
         rings = [] if legs is None else [legs] if isinstance(legs, Ring) else list(legs)
         self.legs = rings[0] if len(rings) == 1 else rings or None
@@ -122,12 +126,22 @@ class LowerBodyFuser:
         self.predict = RotationPredictor(fusion_cfg.predict_alpha, fusion_cfg.predict_beta,
                                          fusion_cfg.predict_horizon_s, fusion_cfg.legs_max_age_s)
         self.blend = LossBlend(fusion_cfg.legs_blend_s)
-        self.ground = Grounding(fusion_cfg.floor_y)
+        self.ground = Grounding(fusion_cfg.floor_y, native=native)
         self.pelvis = CameraPelvis(fusion_cfg.legs_blend_s, fusion_cfg.legs_max_age_s) \
             if fusion_cfg.pelvis_from_camera else None
         self._track = LegsTrack(seqs=(0,) * len(rings))
         self.learned = learned  # the learned lower body, or None (today's path)
         self.trackers = trackers  # Vive trackers driving joints (fusion.trackers), or None
+        self._frame: fusion_native.Frame | None = None
+        self.native_frames = 0   # frames fused by the compiled path (the others ran this module's Python)
+        if native is not None and learned is not None:
+            learned.use_native(native)
+            self._frame = fusion_native.Frame(native)
+            self._frame_params = fusion_native.fusion_params(
+                pelvis_tilt=learned.pelvis_tilt, smooth_s=learned.smooth_s, blend_s=fusion_cfg.legs_blend_s,
+                learned_conf=LEARNED_CONFIDENCE, with_camera=learned.with_camera)
+            assert self.ground.native is not None
+            self._addr = (ctypes.addressof(self._frame_params), ctypes.addressof(self.ground.native.params))
 
     @property
     def new_legs_t(self) -> int | None:
@@ -233,6 +247,51 @@ class LowerBodyFuser:
         return ComposedPose(t_sample=pose.t_sample, root=root, quats=quat.canonical(quats).astype(np.float32),
                             src=src, conf=conf, flags=flags, trackers=pose.trackers)
 
+    def _native_frame(self, pose: ComposedPose, gt_lower: bool) -> ComposedPose | None:
+        """The rest of ``__call__`` in C for a frame without fresh camera legs, driving trackers
+        or several views (the devices-only frame): the same result, in two C calls around the
+        model and the camera pelvis.  None: the model output is not finite (only the window
+        changed, as ``step`` returning None leaves it)."""
+        learned, fr = self.learned, self._frame
+        assert learned is not None and fr is not None and learned.model is not None
+        t = pose.t_sample
+        inp = learned.native
+        assert inp is not None
+        y = learned.model.run(learned.native_inputs(t, pose.root, pose.quats))
+        if not np.isfinite(y).all():
+            return None
+        fr.y[:] = y[0]
+        a = inp.aux.tolist()
+        s3_pos, s3_rot, heading = (a[0], a[1], a[2]), (a[3], a[4], a[5], a[6]), (a[7], a[8], a[9], a[10])
+        from_camera, cam_pelvis = False, heading
+        if self.pelvis is not None:
+            cam_pelvis, from_camera = self.pelvis.pelvis(t, heading, s3_rot)
+            self.pelvis.remember(t, s3_pos, heading)
+        fr.cam_pelvis[:] = cam_pelvis
+        bs, ls = self.blend.state, learned.state
+        fr.weights[:] = bs.weights
+        fr.blend_t[0] = math.nan if bs.t is None else bs.t
+        fr.last_good[:] = bs.last_good
+        prev = ls.prev
+        if prev is not None:
+            fr.prev[:] = prev[1]
+        fr.src[:] = pose.src
+        fr.conf[:] = pose.conf
+        fr.flags[0] = pose.flags
+        fr.ints[:] = (t, 0 if prev is None else prev[0], self._track.flags, gt_lower, from_camera)
+        ground = self.ground.native
+        assert ground is not None and isinstance(self.ground.state, fusion_native.NativeGroundingState)
+        feet = ground.state_address(self.ground.state) if self.cfg.ground_feet else None
+        if not fr(self._addr[0], self._addr[1], inp, prev is not None, feet):
+            raise RuntimeError("native fusion frame: a non-finite model output passed the check")
+        bs.weights, bs.t = fr.weights.copy(), t * 1e-9
+        shown = fr.prev_out.copy()
+        ls.prev = (t, shown)
+        ls.published.append((t, tuple(shown[0].tolist())))
+        self.native_frames += 1
+        return ComposedPose(t_sample=t, root=fr.root_out.copy(), quats=fr.quats_out.copy(), src=fr.src.copy(),
+                            conf=fr.conf.copy(), flags=int(fr.flags[0]), trackers=pose.trackers)
+
     def __call__(self, pose: ComposedPose, poll: bool = True) -> ComposedPose:
         gt_lower = bool(np.all(pose.src[LEG] == _GT))
         trk = self.trackers is not None and self.trackers.engaged(pose.trackers)
@@ -244,9 +303,6 @@ class LowerBodyFuser:
         if poll:
             self._poll_legs()
         t = pose.t_sample
-        quats = pose.quats.astype(np.float64)
-        q = {j: S.normalize(S.quat(quats[j])) for j in _TORSO}
-        s3_pos, s3_rot = spine3_world(S.vec(pose.root), *(q[j] for j in _TORSO))
 
         # Fresh = a recent estimate with the person in view; each joint is then shown from
         # the camera when its own confidence is high enough, else it alone blends to the
@@ -263,8 +319,18 @@ class LowerBodyFuser:
             track.new_t = track.used_t = track.t
         if not fresh:
             self.predict.reset()
+        learned_done = False
+        if (self._frame is not None and not fresh and not trk and self.views is None and self.learned is not None
+                and self.learned.model is not None):
+            out = self._native_frame(pose, gt_lower)
+            if out is not None:
+                return out
+            learned_done = True                 # the model output was not finite: step gave None
+        quats = pose.quats.astype(np.float64)
+        q = {j: S.normalize(S.quat(quats[j])) for j in _TORSO}
+        s3_pos, s3_rot = spine3_world(S.vec(pose.root), *(q[j] for j in _TORSO))
         shown, w = self.blend(legs, t * 1e-9, ok)
-        learned = self.learned.step(t, pose.root, quats) if self.learned is not None else None
+        learned = self.learned.step(t, pose.root, quats) if self.learned is not None and not learned_done else None
         # stage_first: the camera stage's legs where it sees them, the learned legs in
         # place of the stance (blended by the stance weights w)
         stage_first = learned is not None and self.learned is not None and not self.learned.with_camera

@@ -1,0 +1,296 @@
+"""ctypes bindings of ``csrc/fusion.c``: the fusion stage's per-sample arithmetic.
+
+Why buffers are preallocated and copied: taking a numpy array's address costs about a
+microsecond per array and call, copying a (24, 4) array into a buffer whose address is
+known a fraction of that.  So each binding keeps its scratch buffers (addresses taken
+once), the callers copy their inputs in and their results out, and the state the C code
+changes between frames lives in arrays of its own (``NativeWindowState``,
+``NativeGroundingState``: their ``copy`` copies them, so pre-warm on a copy of the fusion
+state leaves the live state alone).
+
+The constants the C code uses (bone and rig offsets, configuration, protocol values) are
+filled from the Python modules here, so they are defined once.
+"""
+from __future__ import annotations
+
+import ctypes
+import math
+from ctypes import c_double, c_int, c_int32, c_int64, c_void_p
+
+import numpy as np
+
+from ..core import rig, smpl
+from ..lower_body import features as F
+from ..protocol.v1 import Flag, JointSource
+from ..shm import layouts
+from . import address
+
+_NJ = smpl.NUM_JOINTS
+_FOOT_FIELDS = 13   # csrc/fusion.c vt_foot: planted, lock[3], has_heading, heading[4], has_last, last_xz[2], last_t
+CAM_SIZE = 76       # csrc/fusion.c: conf[8], thighs[2][4], rest[6][4], rest6[36]
+AUX_SIZE = 16
+
+
+class FusionParams(ctypes.Structure):
+    """csrc/fusion.c ``vt_fusion_params``."""
+    _fields_ = [("off", c_double * 3 * _NJ), ("hmd_pos", c_double * 3), ("hmd_rot", c_double * 4),
+                ("ctrl_pos", c_double * 3 * 2), ("window_floor_y", c_double), ("max_age_s", c_double),
+                ("base_min_conf", c_double), ("pelvis_tilt", c_double), ("smooth_s", c_double),
+                ("blend_s", c_double), ("learned_conf", c_double), ("step_ns", c_int64),
+                ("with_camera", c_int32), ("src_gt", c_int32), ("src_camera", c_int32),
+                ("src_fallback", c_int32), ("src_tracker", c_int32), ("src_learned", c_int32),
+                ("flag_gt", c_int64), ("flag_person", c_int64), ("flag_camera_ok", c_int64),
+                ("flag_legs_fallback", c_int64), ("flag_grounded", c_int64), ("flag_degraded", c_int64)]
+
+
+class GroundParams(ctypes.Structure):
+    """csrc/fusion.c ``vt_ground_params``."""
+    _fields_ = [("off", c_double * 3 * _NJ), ("ankle_h", c_double), ("enter_height", c_double),
+                ("enter_speed", c_double), ("exit_height", c_double), ("exit_drift", c_double),
+                ("pivot_rad", c_double)]
+
+
+def _fill(dst, values) -> None:
+    for i, row in enumerate(np.asarray(values, np.float64).reshape(len(dst), -1).tolist()):
+        for k, v in enumerate(row):
+            dst[i][k] = v
+
+
+def fusion_params(*, floor_y: float = 0.0, step_ns: int = 0, pelvis_tilt: float = 0.5, smooth_s: float = 0.03,
+                  blend_s: float = 0.5, learned_conf: float = 0.5, with_camera: bool = False) -> FusionParams:
+    """The constants of one fuser / learned lower body (the Python modules' values)."""
+    p = FusionParams()
+    _fill(p.off, smpl.DEFAULT_OFFSETS)
+    p.hmd_pos[:] = np.asarray(rig.HEAD_TO_HMD_POS, np.float64).tolist()
+    p.hmd_rot[:] = np.asarray(rig.HEAD_TO_HMD_ROT, np.float64).tolist()
+    _fill(p.ctrl_pos, [rig.WRIST_TO_CONTROLLER_POS[s] for s in ("left", "right")])
+    p.window_floor_y, p.max_age_s, p.base_min_conf = floor_y, F.MAX_AGE_S, F.BASE_MIN_CONFIDENCE
+    p.pelvis_tilt, p.smooth_s, p.blend_s, p.learned_conf = pelvis_tilt, smooth_s, blend_s, learned_conf
+    p.step_ns, p.with_camera = step_ns, int(with_camera)
+    p.src_gt, p.src_camera, p.src_fallback = int(JointSource.GROUND_TRUTH), int(JointSource.CAMERA), \
+        int(JointSource.FALLBACK)
+    p.src_tracker, p.src_learned = int(JointSource.TRACKER), int(JointSource.LEARNED_IK)
+    p.flag_gt, p.flag_person, p.flag_camera_ok = int(Flag.GROUND_TRUTH), int(Flag.PERSON_VISIBLE), int(Flag.CAMERA_OK)
+    p.flag_legs_fallback, p.flag_grounded, p.flag_degraded = int(Flag.LEGS_FALLBACK), int(Flag.FEET_GROUNDED), \
+        int(Flag.DEGRADED)
+    return p
+
+
+def _sig(lib, name: str, *args):
+    f = getattr(lib, name)
+    f.argtypes, f.restype = list(args), c_int
+    return f
+
+
+_P = c_void_p
+
+
+# ---- compose_upper ----------------------------------------------------------------------
+def _offsets() -> np.ndarray:
+    p, s = layouts.POSE.fields, layouts.TRACKER_SAMPLE.fields
+    assert p is not None and s is not None
+    return np.array([p["t_sample"][1], p["flags"][1], p["root"][1], p["quats"][1], p["src"][1], p["conf"][1],
+                     p["valid"][1], s["flags"][1], s["has_gt"][1], s["gt_quats"][1], s["dev_valid"][1],
+                     s["dev_role"][1]], np.int64)
+
+
+class Composer:
+    """``fusion.compose.compose_upper``'s arithmetic for one process (the records are copied
+    into buffers of their own dtype: a ring record may be a view or a numpy void)."""
+
+    def __init__(self, lib) -> None:
+        self._f = _sig(lib, "vt_fusion_compose_upper", _P, _P, _P, _P, c_int32, c_int32, _P, _P, _P, _P, _P, _P)
+        self._params = fusion_params()
+        self._ap = ctypes.addressof(self._params)
+        self.upper = np.zeros((), layouts.POSE)
+        self.sample = np.zeros((), layouts.TRACKER_SAMPLE)
+        self.root, self.quats = np.zeros(3), np.zeros((_NJ, 4), np.float32)
+        self.src, self.conf = np.zeros(_NJ, np.uint8), np.zeros(_NJ)
+        self.ints = np.zeros(2, np.int64)          # flags, tracker slots
+        self._rec_off = _offsets()
+        self._a = [address(a) for a in (self._rec_off, self.root, self.quats, self.src, self.conf, self.ints)]
+        self._a_upper, self._a_sample = address(self.upper), address(self.sample)
+        self._a_flags, self._a_trk = self._a[5], self._a[5] + 8
+
+    def __call__(self, sample, upper) -> bool:
+        """Fill root, quats, src, conf and ints; False: the upper record has no spine3."""
+        self.upper[()] = upper
+        if sample is not None:
+            self.sample[()] = sample
+        a = self._a
+        return self._f(self._ap, self._a_upper, None if sample is None else self._a_sample,
+                       a[0], layouts.MAX_DEVICES, len(layouts.TRACKER_ROLES), a[1], a[2], a[3], a[4],
+                       self._a_flags, self._a_trk) == 0
+
+
+_composers: dict[int, Composer] = {}
+
+
+def composer(lib) -> Composer:
+    """The process's ``Composer`` for ``lib`` (compose_upper is a function: its buffers are shared)."""
+    c = _composers.get(id(lib))
+    if c is None:
+        c = _composers[id(lib)] = Composer(lib)
+    return c
+
+
+# ---- state held in arrays ---------------------------------------------------------------------
+class NativeWindowState:
+    """``lower_body.live.WindowState`` in arrays: ``ts`` (cap,) sample times, ``v`` (cap, 13)
+    headset position + rotation and controller positions, ``n[0]`` how many are held."""
+
+    def __init__(self, cap: int = 256) -> None:
+        self.ts = np.zeros(cap, np.int64)
+        self.v = np.zeros((cap, 13))
+        self.n = np.zeros(1, np.int64)
+
+    def copy(self) -> NativeWindowState:
+        c = NativeWindowState.__new__(NativeWindowState)
+        c.ts, c.v, c.n = self.ts.copy(), self.v.copy(), self.n.copy()
+        return c
+
+    def grow(self) -> bool:
+        """Room for one more sample (a denser stream than 90 Hz holds more in the window);
+        True when the arrays were replaced."""
+        n = int(self.n[0])
+        if n + 1 < len(self.ts):
+            return False
+        ts, v = np.zeros(2 * len(self.ts), np.int64), np.zeros((2 * len(self.ts), 13))
+        ts[:n], v[:n] = self.ts[:n], self.v[:n]
+        self.ts, self.v = ts, v
+        return True
+
+    @classmethod
+    def of(cls, st) -> NativeWindowState:
+        """From a Python ``WindowState`` (deques of times and device tuples)."""
+        out = cls(max(256, 2 * len(st.t)))
+        for i, (t, (hp, hr, lp, rp)) in enumerate(zip(st.t, st.v, strict=True)):
+            out.ts[i] = t
+            out.v[i] = (*hp, *hr, *lp, *rp)
+        out.n[0] = len(st.t)
+        return out
+
+
+def pack_camera(cam) -> np.ndarray:
+    """A ``lower_body.live.Camera`` as ``csrc/fusion.c`` reads it (made once per estimate)."""
+    return np.array([*cam.conf, *cam.thighs[0], *cam.thighs[1], *(v for r in cam.rest for v in r), *cam.rest6],
+                    np.float64)
+
+
+class Inputs:
+    """``LearnedLegs.inputs`` (devices, window, camera) and the fuser's torso, one C call."""
+
+    def __init__(self, lib, params: FusionParams) -> None:
+        self._f = _sig(lib, "vt_fusion_inputs", _P, _P, _P, c_int64, _P, _P, _P, _P, c_int64, _P, _P)
+        self.params = params
+        self._ap = ctypes.addressof(params)
+        self.root, self.quats = np.zeros(3), np.zeros((_NJ, 4))
+        self.x = np.zeros((1, F.N_INPUTS), np.float32)
+        self.aux = np.zeros(AUX_SIZE)
+        self.cam = np.zeros(CAM_SIZE)
+        self._a_root, self._a_quats, self._a_x, self._a_aux, self._a_cam = (
+            address(a) for a in (self.root, self.quats, self.x, self.aux, self.cam))
+        self._win: NativeWindowState | None = None
+        self._win_a = (0, 0, 0)
+        self._cam_obj = None
+
+    def __call__(self, t_ns: int, win: NativeWindowState, cam) -> None:
+        """Model input row in ``x`` and the torso in ``aux`` for root / quats already copied in;
+        ``cam`` the held ``live.Camera`` or None."""
+        if win.grow() or win is not self._win:
+            self._win = win
+            self._win_a = (address(win.ts), address(win.v), address(win.n))
+        if cam is not None and cam is not self._cam_obj:
+            self._cam_obj = cam
+            self.cam[:] = pack_camera(cam)
+        wt, wv, wn = self._win_a
+        got = self._f(self._ap, self._a_root, self._a_quats, t_ns, wt, wv, wn,
+                      None if cam is None else self._a_cam, 0 if cam is None else cam.t_ns, self._a_x, self._a_aux)
+        if got != F.N_INPUTS:
+            raise RuntimeError(f"native fusion inputs: {got} model inputs, the model takes {F.N_INPUTS}")
+
+
+class NativeGroundingState:
+    """``fusion.grounding.GroundingState`` in one array (left foot, right foot; csrc/fusion.c
+    ``vt_foot``).  ``feet`` decodes it for reading."""
+
+    def __init__(self) -> None:
+        self.buf = np.zeros((2, _FOOT_FIELDS))
+
+    def copy(self) -> NativeGroundingState:
+        c = NativeGroundingState.__new__(NativeGroundingState)
+        c.buf = self.buf.copy()
+        return c
+
+    @property
+    def feet(self) -> dict:
+        from ..fusion.grounding import SIDES, _Foot
+        out = {}
+        for s, b in zip(SIDES, self.buf.tolist(), strict=True):
+            out[s] = _Foot(planted=bool(b[0]), lock=(b[1], b[2], b[3]),
+                           heading=(b[5], b[6], b[7], b[8]) if b[4] else None,
+                           last_xz=(b[10], b[11]) if b[9] else None, last_t=b[12] if b[9] else None)
+        return out
+
+
+def ground_params(offsets: np.ndarray, ankle_h: float, p) -> GroundParams:
+    g = GroundParams()
+    _fill(g.off, offsets)
+    g.ankle_h, g.enter_height, g.enter_speed = ankle_h, p.enter_height, p.enter_speed
+    g.exit_height, g.exit_drift, g.pivot_rad = p.exit_height, p.exit_drift, math.radians(p.pivot_deg)
+    return g
+
+
+class Ground:
+    """``Grounding.__call__`` on a (24, 4) array."""
+
+    def __init__(self, lib, params: GroundParams) -> None:
+        self._f = _sig(lib, "vt_fusion_ground", _P, _P, _P, c_double, _P)
+        self.params = params
+        self._ap = ctypes.addressof(params)
+        self.root, self.local = np.zeros(3), np.zeros((_NJ, 4))
+        self._a_root, self._a_local = address(self.root), address(self.local)
+        self._buf: np.ndarray | None = None
+        self._a_buf = 0
+
+    def state_address(self, st: NativeGroundingState) -> int:
+        if st.buf is not self._buf:
+            self._buf, self._a_buf = st.buf, address(st.buf)
+        return self._a_buf
+
+    def __call__(self, root, local, t: float, st: NativeGroundingState) -> int:
+        """Grounds ``local`` (copied into ``self.local``, the result there); the planted bits."""
+        self.root[:] = root
+        self.local[:] = local
+        return self._f(self._ap, self._a_root, self._a_local, t, self.state_address(st))
+
+
+class Frame:
+    """The devices-only fusion frame after the model ran (``vt_fusion_learned_frame``)."""
+
+    def __init__(self, lib) -> None:
+        self._f = _sig(lib, "vt_fusion_learned_frame", *([_P] * 19))
+        self.ints = np.zeros(5, np.int64)
+        self.y = np.zeros(F.N_OUTPUTS, np.float32)
+        self.cam_pelvis = np.zeros(4)
+        self.last_good = np.zeros((F.N_LEG, 4))
+        self.prev = np.zeros((F.N_QUATS, 4))
+        self.src, self.conf = np.zeros(_NJ, np.uint8), np.zeros(_NJ)
+        self.weights, self.blend_t = np.zeros(F.N_LEG), np.zeros(1)
+        self.prev_out = np.zeros((F.N_QUATS, 4))
+        self.root_out, self.quats_out = np.zeros(3), np.zeros((_NJ, 4), np.float32)
+        self.flags = np.zeros(1, np.int64)
+        self._a = {k: address(getattr(self, k)) for k in (
+            "ints", "y", "cam_pelvis", "last_good", "prev", "src", "conf", "weights", "blend_t",
+            "prev_out", "root_out", "quats_out", "flags")}
+
+    def __call__(self, params: int, ground: int, inputs: Inputs, has_prev: bool, feet: int | None) -> bool:
+        """``params`` / ``ground``: addresses of the FusionParams / GroundParams; ``feet`` the
+        NativeGroundingState's address, None: no grounding.  False: the model output is not
+        finite (nothing was changed)."""
+        a = self._a
+        return self._f(params, ground, a["ints"], a["y"], inputs._a_aux,
+                       a["cam_pelvis"], inputs._a_root, inputs._a_quats, a["last_good"],
+                       a["prev"] if has_prev else None, a["src"], a["conf"], a["weights"], a["blend_t"],
+                       feet, a["prev_out"], a["root_out"], a["quats_out"],
+                       a["flags"]) == 0

@@ -1,0 +1,300 @@
+"""The compiled fusion (native/csrc/fusion.c) against the Python reference: compose_upper,
+the lower-body fuser frame by frame (state carried), grounding, the learned inputs.
+
+Every output within 1e-6 (root, quaternions, confidences), sources and flags exactly, on
+synthetic devices-only motion, the recorded demo session, random upper-body records,
+camera legs pushed on and off (fresh / lost / hip centre), Vive trackers, floors the feet
+go through, a model that returns NaN, and with pre-warm runs on the compiled side (which
+must not change what the next frame gives)."""
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import virtooair
+from virtooair import native
+from virtooair.config import FusionConfig
+from virtooair.core import quat, smpl
+from virtooair.fusion import trackers as T
+from virtooair.fusion.compose import ComposedPose, compose_upper
+from virtooair.fusion.grounding import Grounding
+from virtooair.fusion.learned_legs import LearnedLegs
+from virtooair.fusion.lower_body import LEG, LowerBodyFuser
+from virtooair.lower_body import features as F
+from virtooair.lower_body.model import LowerBodyModel
+from virtooair.model_files import model_path
+from virtooair.protocol.v1 import Flag, JointSource
+from virtooair.session.reader import load as load_session
+from virtooair.shm import layouts
+from virtooair.sources.driver_synthetic import SyntheticSource
+from virtooair.upper_body.onnx_model import IKModel
+from virtooair.upper_body.solver import UpperBodySolver
+
+TOL = 1e-6
+IK, LOWER = model_path("ik_upper.onnx"), model_path("lower_body.onnx")
+pytestmark = pytest.mark.skipif(not (IK.is_file() and LOWER.is_file()), reason="models not built (make train)")
+DEMO = Path(virtooair.__file__).with_name("data") / "demo_session.vts"
+WORST: dict[str, float] = {}
+
+
+@pytest.fixture(scope="module", autouse=True)
+def _worst():
+    """The largest differences the tests met, printed at the end (pytest -s)."""
+    yield
+    print("\nworst compiled - Python differences:", {k: f"{v:.1e}" for k, v in sorted(WORST.items())})
+
+
+@pytest.fixture(scope="module")
+def lib():
+    return native.load("on")
+
+
+@pytest.fixture(scope="module")
+def solver():
+    return UpperBodySolver(IKModel(IK, threads=1))
+
+
+@pytest.fixture(scope="module")
+def model():
+    return LowerBodyModel(LOWER, threads=1)
+
+
+def _solve(solver, samples) -> list[tuple[np.ndarray, np.ndarray]]:
+    out = []
+    for r in samples:
+        up = np.zeros((), layouts.POSE)
+        solver.solve(r, up)
+        out.append((r, up))
+    return out
+
+
+def _synthetic(n: int, seed: int = 0, trackers: list[str] | None = None, gt: bool = False) -> list[np.ndarray]:
+    src = SyntheticSource(seed, ground_truth=gt, trackers=trackers)
+    out = []
+    for i in range(n):
+        r = np.zeros((), layouts.TRACKER_SAMPLE)
+        src.read(r, 0)
+        src.idle()
+        r["t_sample"] = 10**9 + int(i * 11.1e6)
+        out.append(r)
+    return out
+
+
+@pytest.fixture(scope="module")
+def devices_only(solver):
+    return _solve(solver, _synthetic(1500, seed=0))
+
+
+def _diff(a: np.ndarray, b: np.ndarray) -> float:
+    a, b = np.asarray(a, np.float64), np.asarray(b, np.float64)
+    assert a.shape == b.shape
+    both_nan = np.isnan(a) & np.isnan(b)
+    return float(np.max(np.where(both_nan, 0.0, np.abs(a - b)), initial=0.0))
+
+
+def same(ref: ComposedPose, got: ComposedPose, what: str) -> None:
+    assert got.t_sample == ref.t_sample
+    for name in ("root", "quats", "conf"):
+        d = _diff(getattr(ref, name), getattr(got, name))
+        WORST[f"{what}.{name}"] = max(WORST.get(f"{what}.{name}", 0.0), d)
+        assert d <= TOL, f"{what}: {name} differs by {d}"
+    np.testing.assert_array_equal(got.src, ref.src, err_msg=what)
+    assert int(got.flags) == int(ref.flags), what
+    assert got.quats.dtype == ref.quats.dtype and got.src.dtype == ref.src.dtype
+    assert sorted(got.trackers) == sorted(ref.trackers)
+
+
+def _pair(lib, model, cfg: FusionConfig | None = None, trackers: bool = True, with_camera: bool = False,
+          always: bool = False):
+    cfg = cfg or FusionConfig()
+    made = []
+    for nat in (None, lib):
+        ll = LearnedLegs(None, cfg.floor_y, model=model, with_camera=with_camera, native=nat)
+        made.append(LowerBodyFuser(cfg, None, always=always, learned=ll,
+                                   trackers=T.TrackerFusion() if trackers else None, native=nat))
+    return made
+
+
+def _run(lib, pairs, ref: LowerBodyFuser, got: LowerBodyFuser, what: str, camera=None, prewarm: bool = True):
+    """Both fusers over the (sample, upper) pairs; ``camera(i, pose)`` gives push_legs args."""
+    outs = []
+    for i, (r, up) in enumerate(pairs):
+        pr, pg = compose_upper(r, up), compose_upper(r, up, native=lib)
+        same(pr, pg, f"{what}: compose")
+        if camera is not None:
+            args = camera(i, pr)
+            if args is not None:
+                ref.push_legs(*args)
+                got.push_legs(*args)
+        if prewarm and i % 2:
+            got.prewarm(pg)
+        a, b = ref(pr), got(pg)
+        same(a, b, what)
+        outs.append(a)
+    return outs
+
+
+def test_devices_only_frames_match_with_prewarm(lib, model, devices_only):
+    ref, got = _pair(lib, model)
+    outs = _run(lib, devices_only, ref, got, "devices-only")
+    assert got.native_frames == len(devices_only) + len(devices_only) // 2 and ref.native_frames == 0  # + pre-warm
+    assert got._frame is not None and got.ground.native is not None and got.learned.native is not None
+    assert any(o.flags & Flag.FEET_GROUNDED for o in outs) and any(not o.flags & Flag.FEET_GROUNDED for o in outs)
+    assert all((o.src[LEG] == JointSource.LEARNED_IK).all() for o in outs[100:])
+
+
+def test_state_copy_and_restore_give_the_same_continuation(lib, model, devices_only):
+    _, got = _pair(lib, model)
+    for r, up in devices_only[:200]:
+        got(compose_upper(r, up, native=lib))
+    saved = got.state.copy()
+    later = [got(compose_upper(r, up, native=lib)) for r, up in devices_only[200:260]]
+    got.state = saved
+    again = [got(compose_upper(r, up, native=lib)) for r, up in devices_only[200:260]]
+    for a, b in zip(later, again, strict=True):
+        same(a, b, "restored state")
+
+
+def test_floor_penetration_and_a_raised_floor(lib, model, devices_only):
+    for floor in (0.08, -0.05):               # feet through the floor (planted) / above it (free)
+        ref, got = _pair(lib, model, FusionConfig(floor_y=floor))
+        outs = _run(lib, devices_only[:600], ref, got, f"floor {floor}")
+        assert any(o.flags & Flag.FEET_GROUNDED for o in outs) == (floor > 0)
+
+
+def test_with_camera_model_and_no_grounding(lib, model, devices_only):
+    ref, got = _pair(lib, model, FusionConfig(ground_feet=False, pelvis_from_camera=False), with_camera=True)
+    _run(lib, devices_only[:500], ref, got, "with_camera, no grounding")
+
+
+def _camera(seed: int, gap: tuple[int, int] = (150, 260)):
+    """push_legs arguments every 3rd frame, none in ``gap`` (the camera loses the person),
+    person-less and low-confidence estimates in between, a hip centre near the hips."""
+    rng = np.random.default_rng(seed)
+
+    def cam(i: int, pose: ComposedPose):
+        if i % 3 or gap[0] <= i < gap[1]:
+            return None
+        legs = quat.normalize(pose.quats[list(LEG)].astype(np.float64) + rng.normal(0, 0.05, (F.N_LEG, 4)))
+        conf = rng.uniform(0.0, 1.0, F.N_LEG) if i % 9 else np.full(F.N_LEG, 0.9)
+        flags = int(Flag.CAMERA_OK | Flag.PERSON_VISIBLE) if i % 27 else int(Flag.CAMERA_OK)
+        hip = np.asarray(pose.root) + rng.normal(0, 0.03, 3)
+        return pose.t_sample - 40_000_000, legs, conf, flags, hip, float(rng.uniform(0.2, 1.0))
+    return cam
+
+
+@pytest.mark.parametrize("with_camera", [False, True])
+def test_camera_legs_on_and_off(lib, model, devices_only, with_camera):
+    ref, got = _pair(lib, model, with_camera=with_camera, always=True)
+    outs = _run(lib, devices_only[:700], ref, got, f"camera with_camera={with_camera}", camera=_camera(1))
+    assert any(o.flags & Flag.PERSON_VISIBLE for o in outs)
+    assert 0 < got.native_frames < 700           # the camera frames took the Python path
+
+
+def test_trackers_blend_in_and_out(lib, model, solver):
+    pairs = _solve(solver, _synthetic(500, seed=2, trackers=["hip", "left_foot", "right_foot"]))
+    # trackers present in the first half only: they blend out, the compiled path takes over
+    for r, _ in pairs[250:]:
+        r["dev_valid"][3:] = 0
+    ref, got = _pair(lib, model)
+    _run(lib, pairs, ref, got, "trackers", prewarm=False)
+    assert 200 <= got.native_frames < 250       # once the trackers have blended out
+
+
+def test_recorded_demo_session(lib, model, solver):
+    samples = load_session(DEMO).samples[:900]
+    recs = []
+    for i, s in enumerate(samples):
+        r = np.array(s)
+        if i < 600:                       # devices only, as a real headset; then ground truth
+            r["has_gt"] = 0
+        recs.append(r)
+    ref, got = _pair(lib, model)
+    _run(lib, _solve(solver, recs), ref, got, "demo session")
+
+
+def test_non_finite_model_output(lib, model, devices_only):
+    class Flaky:
+        def __init__(self):
+            self.n = 0
+
+        def run(self, x):
+            self.n += 1
+            y = model.run(x)
+            return np.full_like(y, np.nan) if self.n % 7 == 0 else y
+
+    ref, got = _pair(lib, model)
+    ref.learned.model, got.learned.model = Flaky(), Flaky()
+    _run(lib, devices_only[:200], ref, got, "non-finite model", prewarm=False)
+
+
+def test_random_upper_records(lib):
+    rng = np.random.default_rng(5)
+    base = _synthetic(60, seed=3, gt=True)
+    for k in range(3000):
+        up = np.zeros((), layouts.POSE)
+        up["t_sample"] = 10**9 + k
+        up["flags"] = int(rng.integers(0, 2**16))
+        up["root"] = rng.normal(0, 1, 3)
+        up["quats"] = rng.normal(0, 1, (24, 4)) * (rng.random((24, 1)) > 0.05)   # some zero quaternions
+        up["src"] = rng.integers(0, 8, 24)
+        up["conf"] = rng.random(24)
+        up["valid"] = rng.random(24) > 0.3
+        if k % 5 == 0:
+            up["valid"][smpl.J["spine3"]] = 0
+        sample = None if k % 4 == 0 else np.array(base[k % len(base)])
+        if sample is not None:
+            sample["has_gt"] = k % 3 == 0
+            sample["dev_valid"][3:] = rng.random(layouts.MAX_DEVICES - 3) > 0.7
+            sample["dev_role"][3:] = rng.integers(0, len(layouts.TRACKER_ROLES) + 1, layouts.MAX_DEVICES - 3)
+        same(compose_upper(sample, up), compose_upper(sample, up, native=lib), "random compose")
+
+
+def test_grounding_on_random_poses(lib):
+    rng = np.random.default_rng(7)
+    ref, got = Grounding(0.02), Grounding(0.02, native=lib)
+    local = quat.identity((24,))
+    root = np.array([0.0, smpl.PELVIS_HEIGHT, 0.0])
+    planted_seen = set()
+    for i in range(3000):
+        if i % 200 == 0:
+            ref.reset()
+            got.reset()
+        local = quat.normalize(local + rng.normal(0, 0.03, (24, 4)))
+        root = root + rng.normal(0, 0.01, 3)
+        root[1] = np.clip(root[1], smpl.PELVIS_HEIGHT - 0.15, smpl.PELVIS_HEIGHT + 0.1)
+        t = i / 90.0 if i % 50 else (i - 3) / 90.0              # now and then time goes back
+        a, pa = ref(root, local, t)
+        b, pb = got(root, local, t)
+        assert pa == pb
+        d = _diff(a, b)
+        WORST["grounding.quats"] = max(WORST.get("grounding.quats", 0.0), d)
+        assert d <= TOL
+        planted_seen.add(tuple(pa.values()))
+        fa, fb = ref.state.feet, got.state.feet
+        for s in fa:
+            assert fa[s].planted == fb[s].planted
+            assert (fa[s].heading is None) == (fb[s].heading is None)
+    assert len(planted_seen) >= 3
+
+
+def test_learned_inputs_match(lib, model, devices_only):
+    ref = LearnedLegs(None, model=model)
+    got = LearnedLegs(None, model=model, native=lib)
+    rng = np.random.default_rng(9)
+    for i, (r, up) in enumerate(devices_only[:800]):
+        p = compose_upper(r, up)
+        t = p.t_sample if i % 97 else p.t_sample - 5 * 11_100_000     # a clock step back resets the window
+        if i % 3 == 0:
+            legs = quat.normalize(p.quats[list(LEG)].astype(np.float64) + rng.normal(0, 0.05, (F.N_LEG, 4)))
+            conf = rng.uniform(0, 1, F.N_LEG)
+            for ll in (ref, got):
+                ll.state.published.append((t, (0.0, 0.0, 0.0, 1.0)))
+                ll.observe(t - 30_000_000, legs, conf, int(Flag.PERSON_VISIBLE))
+        xa, ha = ref.inputs(t, p.root, p.quats.astype(np.float64))
+        xb, hb = got.inputs(t, p.root, p.quats.astype(np.float64))
+        d = _diff(xa, xb)
+        WORST["inputs.x"] = max(WORST.get("inputs.x", 0.0), d)
+        assert d <= TOL and _diff(ha, hb) <= TOL
