@@ -43,7 +43,9 @@ WORST: dict[str, float] = {}
 def _worst():
     """The largest differences the tests met, printed at the end (pytest -s)."""
     yield
-    print("\nworst compiled - Python differences:", {k: f"{v:.1e}" for k, v in sorted(WORST.items())})
+    fields = (".root", ".quats", ".conf", ".x")
+    worst = {f: max((v for k, v in WORST.items() if k.endswith(f)), default=0.0) for f in fields}
+    print(f"\nworst compiled - Python difference over {len(WORST)} checks:", {k: f"{v:.1e}" for k, v in worst.items()})
 
 
 @pytest.fixture(scope="module")
@@ -228,6 +230,50 @@ def test_non_finite_model_output(lib, model, devices_only):
     ref, got = _pair(lib, model)
     ref.learned.model, got.learned.model = Flaky(), Flaky()
     _run(lib, devices_only[:200], ref, got, "non-finite model", prewarm=False)
+
+
+def _random_poses(n: int, seed: int, bad: bool = False) -> list[ComposedPose]:
+    """A random walk of the body (root, all rotations), sample times with jitter, gaps
+    longer than the smoothing and now and then a step back; ``bad``: NaN rotations and
+    zero quaternions on some frames."""
+    rng = np.random.default_rng(seed)
+    q = quat.identity((24,))
+    root = np.array([0.0, smpl.PELVIS_HEIGHT, 0.0])
+    t = 10**9
+    out = []
+    for i in range(n):
+        q = quat.normalize(q + rng.normal(0, 0.04, (24, 4)))
+        root = root + rng.normal(0, 0.01, 3)
+        root[1] = float(np.clip(root[1], smpl.PELVIS_HEIGHT - 0.3, smpl.PELVIS_HEIGHT + 0.1))
+        t += int(rng.normal(11.1e6, 1e6)) if i % 150 else (-30_000_000 if i % 300 else 400_000_000)
+        pq = q.astype(np.float32)
+        if bad and i % 37 == 5:
+            pq[rng.integers(0, 24)] = np.nan
+        if bad and i % 41 == 7:
+            pq[rng.integers(0, 24)] = 0.0
+        src = np.full(24, JointSource.LEARNED_IK, np.uint8)
+        src[list(LEG)] = JointSource.GROUND_TRUTH if i % 200 < 20 else JointSource.FALLBACK
+        out.append(ComposedPose(t_sample=t, root=root.copy(), quats=pq, src=src, conf=rng.random(24),
+                                flags=int(rng.integers(0, 2**16))))
+    return out
+
+
+@pytest.mark.parametrize("bad", [False, True])
+def test_random_poses_through_the_fuser(lib, model, bad):
+    ref, got = _pair(lib, model, always=bool(bad))
+    for i, p in enumerate(_random_poses(2000, seed=11 + bad, bad=bad)):
+        if i % 3 == 0:
+            got.prewarm(p)
+        same(ref(p), got(p), f"random poses bad={bad}")
+    assert got.native_frames > 1000
+
+
+def test_no_learned_lower_body(lib, devices_only):
+    """[lower_body] disabled: only the grounding is compiled; the camera filter + stance path."""
+    ref = LowerBodyFuser(FusionConfig(floor_y=0.05), None, always=True)
+    got = LowerBodyFuser(FusionConfig(floor_y=0.05), None, always=True, native=lib)
+    _run(lib, devices_only[:400], ref, got, "no learned", camera=_camera(3))
+    assert got.native_frames == 0 and got.ground.native is not None
 
 
 def test_random_upper_records(lib):

@@ -21,6 +21,8 @@ from .pipeline import collect, start_daemon, stop_daemon
 G_MODEL = "lower body: learned model (onnxruntime, 1 thread, batch 1)"
 G_FRAME = "lower body: one fusion frame in-process (legs, pelvis, spine, grounding)"
 G_LIVE = "lower body: live daemon at 90 Hz (synthetic source, devices only)"
+G_COMPILED = ("lower body: devices-only fusion of one sample, Python vs compiled "
+              "(compose_upper + fuser, the model run excluded)")
 
 
 def _poses(n: int) -> list[ComposedPose]:
@@ -69,6 +71,67 @@ def bench_frame(model: LowerBodyModel, poses: list[ComposedPose]) -> list[Result
     return out
 
 
+def _devices_only(n: int) -> list[tuple[np.ndarray, np.ndarray]]:
+    """(sample, upper-body record) pairs of the synthetic source without ground truth, 90 Hz
+    sample times; the upper body by the learned solver, as the fusion stage receives it."""
+    from ..shm import layouts
+    from ..sources.driver_synthetic import SyntheticSource
+    from ..upper_body.onnx_model import IKModel
+    from ..upper_body.solver import UpperBodySolver
+    src = SyntheticSource(0, ground_truth=False)
+    solver = UpperBodySolver(IKModel(model_path("ik_upper.onnx"), threads=1))
+    out = []
+    for i in range(n):
+        r = np.zeros((), layouts.TRACKER_SAMPLE)
+        src.read(r, 0)
+        src.idle()
+        r["t_sample"] = 10**9 + int(i * 1e9 / 90)
+        up = np.zeros((), layouts.POSE)
+        solver.solve(r, up)
+        out.append((r, up))
+    return out
+
+
+class _TimedModel:
+    """The model with its run time kept, so the frame time can leave it out (it is the
+    same network either way and measured in its own group)."""
+
+    def __init__(self, model: LowerBodyModel) -> None:
+        self.model, self.ns = model, 0
+
+    def run(self, x: np.ndarray) -> np.ndarray:
+        t0 = time.perf_counter_ns()
+        y = self.model.run(x)
+        self.ns += time.perf_counter_ns() - t0
+        return y
+
+
+def bench_compiled(model: LowerBodyModel, n: int) -> list[Result]:
+    """The 90 Hz fusion arithmetic on the Python reference and on the C library, one run."""
+    from .. import native
+    from ..fusion.compose import compose_upper
+    lib = native.load("auto")
+    if lib is None:
+        return [Result(G_COMPILED, f"skipped: {native.unavailable_reason()}", "us", np.zeros(0))]
+    pairs = _devices_only(n)
+    out = []
+    for name, nat in (("Python reference", None), ("compiled (C)", lib)):
+        timed = _TimedModel(model)
+        f = LowerBodyFuser(FusionConfig(), None, learned=LearnedLegs(None, model=timed, native=nat), native=nat)  # type: ignore[arg-type]
+        ts = np.empty(len(pairs))
+        for i, (r, up) in enumerate(pairs):
+            timed.ns = 0
+            t0 = time.perf_counter_ns()
+            f(compose_upper(r, up, native=nat))
+            ts[i] = (time.perf_counter_ns() - t0 - timed.ns) * 1e-3
+        ts = ts[min(100, len(ts) // 4):]
+        p50 = float(np.median(ts))
+        out.append(Result(G_COMPILED, name, "us", ts, baseline=None if nat is None else "Python reference",
+                          target="" if nat is None else "p50 <= 60 us",
+                          target_ok=None if nat is None else p50 <= 60.0))
+    return out
+
+
 def bench_live(secs: float) -> list[Result]:
     out = []
     for name, extra in (("sample -> published, today", ["--set", "lower_body.enabled=false"]),
@@ -90,4 +153,5 @@ def run(opts: BenchOptions) -> list[Result]:
         return [Result(G_MODEL, f"skipped: {e}", "us", np.zeros(0))]
     n = 330 if opts.quick else min(opts.samples, 2000)
     poses = _poses(n)
-    return bench_model(model, poses) + bench_frame(model, poses) + bench_live(5.0 if opts.quick else opts.seconds)
+    return (bench_model(model, poses) + bench_frame(model, poses) + bench_compiled(model, n)
+            + bench_live(5.0 if opts.quick else opts.seconds))
