@@ -29,7 +29,6 @@ model, frames keep today's path and are flagged DEGRADED.
 """
 from __future__ import annotations
 
-import ctypes
 import dataclasses
 import math
 from collections.abc import Sequence
@@ -136,12 +135,11 @@ class LowerBodyFuser:
         self.native_frames = 0   # frames fused by the compiled path (the others ran this module's Python)
         if native is not None and learned is not None:
             learned.use_native(native)
-            self._frame = fusion_native.Frame(native)
-            self._frame_params = fusion_native.fusion_params(
+            params = fusion_native.fusion_params(
                 pelvis_tilt=learned.pelvis_tilt, smooth_s=learned.smooth_s, blend_s=fusion_cfg.legs_blend_s,
                 learned_conf=LEARNED_CONFIDENCE, with_camera=learned.with_camera)
-            assert self.ground.native is not None
-            self._addr = (ctypes.addressof(self._frame_params), ctypes.addressof(self.ground.native.params))
+            assert self.ground.native is not None and learned.native is not None
+            self._frame = fusion_native.Frame(native, params, self.ground.native.params, learned.native)
 
     @property
     def new_legs_t(self) -> int | None:
@@ -282,7 +280,7 @@ class LowerBodyFuser:
         ground = self.ground.native
         assert ground is not None and isinstance(self.ground.state, fusion_native.NativeGroundingState)
         feet = ground.state_address(self.ground.state) if self.cfg.ground_feet else None
-        if not fr(self._addr[0], self._addr[1], inp, prev is not None, feet):
+        if not fr(prev is not None, feet):
             raise RuntimeError("native fusion frame: a non-finite model output passed the check")
         bs.weights, bs.t = fr.weights.copy(), t * 1e-9
         shown = fr.prev_out.copy()
@@ -293,7 +291,7 @@ class LowerBodyFuser:
                             conf=fr.conf.copy(), flags=int(fr.flags[0]), trackers=pose.trackers)
 
     def __call__(self, pose: ComposedPose, poll: bool = True) -> ComposedPose:
-        gt_lower = bool(np.all(pose.src[LEG] == _GT))
+        gt_lower = bool((pose.src[LEG] == _GT).all())
         trk = self.trackers is not None and self.trackers.engaged(pose.trackers)
         if gt_lower and self.legs is None and not self.always:
             # a ground-truth body (synthetic demo, mocap replay) is already complete

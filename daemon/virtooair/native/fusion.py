@@ -177,35 +177,44 @@ def pack_camera(cam) -> np.ndarray:
                     np.float64)
 
 
+class InputsArgs(ctypes.Structure):
+    """csrc/fusion.c ``vt_inputs_args``."""
+    _fields_ = [("P", _P), ("root", _P), ("quats", _P), ("t_ns", c_int64), ("win_ts", _P), ("win_v", _P),
+                ("win_n", _P), ("cam", _P), ("cam_t", c_int64), ("x_out", _P), ("aux", _P)]
+
+
 class Inputs:
     """``LearnedLegs.inputs`` (devices, window, camera) and the fuser's torso, one C call."""
 
     def __init__(self, lib, params: FusionParams) -> None:
-        self._f = _sig(lib, "vt_fusion_inputs", _P, _P, _P, c_int64, _P, _P, _P, _P, c_int64, _P, _P)
+        self._f = _sig(lib, "vt_fusion_inputs_packed", _P)
         self.params = params
-        self._ap = ctypes.addressof(params)
         self.root, self.quats = np.zeros(3), np.zeros((_NJ, 4))
         self.x = np.zeros((1, F.N_INPUTS), np.float32)
         self.aux = np.zeros(AUX_SIZE)
         self.cam = np.zeros(CAM_SIZE)
-        self._a_root, self._a_quats, self._a_x, self._a_aux, self._a_cam = (
-            address(a) for a in (self.root, self.quats, self.x, self.aux, self.cam))
+        self.a_root, self.a_quats, self.a_aux = address(self.root), address(self.quats), address(self.aux)
+        self._args = InputsArgs(P=ctypes.addressof(params), root=self.a_root, quats=self.a_quats,
+                                x_out=address(self.x), aux=self.a_aux)
+        self._a_args = ctypes.addressof(self._args)
+        self._a_cam = address(self.cam)
         self._win: NativeWindowState | None = None
-        self._win_a = (0, 0, 0)
         self._cam_obj = None
 
     def __call__(self, t_ns: int, win: NativeWindowState, cam) -> None:
         """Model input row in ``x`` and the torso in ``aux`` for root / quats already copied in;
         ``cam`` the held ``live.Camera`` or None."""
+        args = self._args
         if win.grow() or win is not self._win:
             self._win = win
-            self._win_a = (address(win.ts), address(win.v), address(win.n))
-        if cam is not None and cam is not self._cam_obj:
+            args.win_ts, args.win_v, args.win_n = address(win.ts), address(win.v), address(win.n)
+        if cam is not self._cam_obj:
             self._cam_obj = cam
-            self.cam[:] = pack_camera(cam)
-        wt, wv, wn = self._win_a
-        got = self._f(self._ap, self._a_root, self._a_quats, t_ns, wt, wv, wn,
-                      None if cam is None else self._a_cam, 0 if cam is None else cam.t_ns, self._a_x, self._a_aux)
+            if cam is not None:
+                self.cam[:] = pack_camera(cam)
+            args.cam, args.cam_t = (None, 0) if cam is None else (self._a_cam, cam.t_ns)
+        args.t_ns = t_ns
+        got = self._f(self._a_args)
         if got != F.N_INPUTS:
             raise RuntimeError(f"native fusion inputs: {got} model inputs, the model takes {F.N_INPUTS}")
 
@@ -265,11 +274,21 @@ class Ground:
         return self._f(self._ap, self._a_root, self._a_local, t, self.state_address(st))
 
 
-class Frame:
-    """The devices-only fusion frame after the model ran (``vt_fusion_learned_frame``)."""
+class FrameArgs(ctypes.Structure):
+    """csrc/fusion.c ``vt_frame_args``."""
+    _fields_ = [(n, _P) for n in ("P", "G", "ints", "y", "aux", "cam_pelvis", "root", "quats_in", "last_good", "prev",
+                                  "src", "conf", "weights", "blend_t", "feet", "prev_out", "root_out", "quats_out",
+                                  "flags_io")]
 
-    def __init__(self, lib) -> None:
-        self._f = _sig(lib, "vt_fusion_learned_frame", *([_P] * 19))
+
+class Frame:
+    """The devices-only fusion frame after the model ran (``vt_fusion_learned_frame``):
+    ``params`` / ``ground`` the fuser's constants, ``inputs`` the binding whose ``aux``,
+    ``root`` and ``quats`` it reads."""
+
+    def __init__(self, lib, params: FusionParams, ground: GroundParams, inputs: Inputs) -> None:
+        self._f = _sig(lib, "vt_fusion_learned_frame_packed", _P)
+        self._keep = (params, ground, inputs)        # the structs' memory must outlive the pointers
         self.ints = np.zeros(5, np.int64)
         self.y = np.zeros(F.N_OUTPUTS, np.float32)
         self.cam_pelvis = np.zeros(4)
@@ -280,17 +299,18 @@ class Frame:
         self.prev_out = np.zeros((F.N_QUATS, 4))
         self.root_out, self.quats_out = np.zeros(3), np.zeros((_NJ, 4), np.float32)
         self.flags = np.zeros(1, np.int64)
-        self._a = {k: address(getattr(self, k)) for k in (
-            "ints", "y", "cam_pelvis", "last_good", "prev", "src", "conf", "weights", "blend_t",
-            "prev_out", "root_out", "quats_out", "flags")}
+        a = {k: address(getattr(self, k)) for k in (
+            "ints", "y", "cam_pelvis", "last_good", "src", "conf", "weights", "blend_t", "prev_out", "root_out",
+            "quats_out")}
+        self._a_prev = address(self.prev)
+        self._args = FrameArgs(P=ctypes.addressof(params), G=ctypes.addressof(ground), aux=inputs.a_aux,
+                               root=inputs.a_root, quats_in=inputs.a_quats, flags_io=address(self.flags), **a)
+        self._a_args = ctypes.addressof(self._args)
 
-    def __call__(self, params: int, ground: int, inputs: Inputs, has_prev: bool, feet: int | None) -> bool:
-        """``params`` / ``ground``: addresses of the FusionParams / GroundParams; ``feet`` the
-        NativeGroundingState's address, None: no grounding.  False: the model output is not
-        finite (nothing was changed)."""
-        a = self._a
-        return self._f(params, ground, a["ints"], a["y"], inputs._a_aux,
-                       a["cam_pelvis"], inputs._a_root, inputs._a_quats, a["last_good"],
-                       a["prev"] if has_prev else None, a["src"], a["conf"], a["weights"], a["blend_t"],
-                       feet, a["prev_out"], a["root_out"], a["quats_out"],
-                       a["flags"]) == 0
+    def __call__(self, has_prev: bool, feet: int | None) -> bool:
+        """``feet``: the NativeGroundingState's address, None: no grounding.  False: the model
+        output is not finite (nothing was changed)."""
+        args = self._args
+        args.prev = self._a_prev if has_prev else None
+        args.feet = feet
+        return self._f(self._a_args) == 0

@@ -610,3 +610,44 @@ int vt_fusion_learned_frame(const vt_fusion_params *P, const vt_ground_params *G
     *flags_io = flags;
     return 0;
 }
+
+/* ---- the same entry points with their arguments in one struct ------------------------------
+ * ctypes converts each argument on every call (a few hundred ns each): the bindings fill these
+ * structs once and change only what changes per frame. */
+typedef struct {
+    const vt_fusion_params *P;
+    const double *root, *quats;
+    int64_t t_ns;
+    int64_t *win_ts;
+    double *win_v;
+    int64_t *win_n;
+    const double *cam;
+    int64_t cam_t;
+    float *x_out;
+    double *aux;
+} vt_inputs_args;
+
+int vt_fusion_inputs_packed(const vt_inputs_args *a) {
+    return vt_fusion_inputs(a->P, a->root, a->quats, a->t_ns, a->win_ts, a->win_v, a->win_n, a->cam, a->cam_t,
+                            a->x_out, a->aux);
+}
+
+typedef struct {
+    const vt_fusion_params *P;
+    const vt_ground_params *G;
+    const int64_t *ints;
+    const float *y;
+    const double *aux, *cam_pelvis, *root, *quats_in, *last_good, *prev;
+    uint8_t *src;
+    double *conf, *weights, *blend_t;
+    vt_foot *feet;
+    double *prev_out, *root_out;
+    float *quats_out;
+    int64_t *flags_io;
+} vt_frame_args;
+
+int vt_fusion_learned_frame_packed(const vt_frame_args *a) {
+    return vt_fusion_learned_frame(a->P, a->G, a->ints, a->y, a->aux, a->cam_pelvis, a->root, a->quats_in,
+                                   a->last_good, a->prev, a->src, a->conf, a->weights, a->blend_t, a->feet,
+                                   a->prev_out, a->root_out, a->quats_out, a->flags_io);
+}
