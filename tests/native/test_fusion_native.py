@@ -192,7 +192,9 @@ def test_camera_legs_on_and_off(lib, model, devices_only, with_camera):
     ref, got = _pair(lib, model, with_camera=with_camera, always=True)
     outs = _run(lib, devices_only[:700], ref, got, f"camera with_camera={with_camera}", camera=_camera(1))
     assert any(o.flags & Flag.PERSON_VISIBLE for o in outs)
-    assert 0 < got.native_frames < 700           # the camera frames took the Python path
+    assert got.native_frames == 700 + 350        # every frame and pre-warm compiled, fresh camera or not
+    assert any((o.src[LEG] == JointSource.CAMERA).any() for o in outs) != with_camera   # the camera's own legs
+    assert any(o.src[0] == JointSource.CAMERA for o in outs)                             # its hips tilt the pelvis
 
 
 def test_trackers_blend_in_and_out(lib, model, solver):
@@ -295,6 +297,9 @@ def test_random_upper_records(lib):
             sample["has_gt"] = k % 3 == 0
             sample["dev_valid"][3:] = rng.random(layouts.MAX_DEVICES - 3) > 0.7
             sample["dev_role"][3:] = rng.integers(0, len(layouts.TRACKER_ROLES) + 1, layouts.MAX_DEVICES - 3)
+        if k % 2:                                   # a ring hands out numpy voids too
+            up = np.array([up])[0]
+            sample = None if sample is None else np.array([sample])[0]
         same(compose_upper(sample, up), compose_upper(sample, up, native=lib), "random compose")
 
 

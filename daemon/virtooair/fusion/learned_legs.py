@@ -109,7 +109,7 @@ class LearnedLegs:
             return
         self.native = fusion_native.Inputs(lib, fusion_native.fusion_params(
             floor_y=self.window.floor_y, step_ns=self.window.step_ns, pelvis_tilt=self.pelvis_tilt,
-            smooth_s=self.smooth_s, with_camera=self.with_camera))
+            smooth_s=self.smooth_s, camera_weight=self.camera_weight, with_camera=self.with_camera))
         if isinstance(self._state.window, live.WindowState):
             self._state.window = fusion_native.NativeWindowState.of(self._state.window)
 

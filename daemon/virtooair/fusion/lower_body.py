@@ -136,7 +136,8 @@ class LowerBodyFuser:
         if native is not None and learned is not None:
             learned.use_native(native)
             params = fusion_native.fusion_params(
-                pelvis_tilt=learned.pelvis_tilt, smooth_s=learned.smooth_s, blend_s=fusion_cfg.legs_blend_s,
+                pelvis_tilt=learned.pelvis_tilt, smooth_s=learned.smooth_s, camera_weight=learned.camera_weight,
+                blend_s=fusion_cfg.legs_blend_s,
                 learned_conf=LEARNED_CONFIDENCE, with_camera=learned.with_camera)
             assert self.ground.native is not None and learned.native is not None
             self._frame = fusion_native.Frame(native, params, self.ground.native.params, learned.native)
@@ -245,11 +246,12 @@ class LowerBodyFuser:
         return ComposedPose(t_sample=pose.t_sample, root=root, quats=quat.canonical(quats).astype(np.float32),
                             src=src, conf=conf, flags=flags, trackers=pose.trackers)
 
-    def _native_frame(self, pose: ComposedPose, gt_lower: bool) -> ComposedPose | None:
-        """The rest of ``__call__`` in C for a frame without fresh camera legs, driving trackers
-        or several views (the devices-only frame): the same result, in two C calls around the
-        model and the camera pelvis.  None: the model output is not finite (only the window
-        changed, as ``step`` returning None leaves it)."""
+    def _native_frame(self, pose: ComposedPose, gt_lower: bool, fresh: bool, legs: np.ndarray | None,
+                      ok: np.ndarray) -> ComposedPose | None:
+        """The rest of ``__call__`` with the learned lower body in C, for a frame without
+        driving trackers or several views: the same result, in two C calls around the model and
+        the camera pelvis (and, with fresh camera legs, the LossBlend).  None: the model output
+        is not finite (only the window changed, as ``step`` returning None leaves it)."""
         learned, fr = self.learned, self._frame
         assert learned is not None and fr is not None and learned.model is not None
         t = pose.t_sample
@@ -267,8 +269,18 @@ class LowerBodyFuser:
             self.pelvis.remember(t, s3_pos, heading)
         fr.cam_pelvis[:] = cam_pelvis
         bs, ls = self.blend.state, learned.state
-        fr.weights[:] = bs.weights
-        fr.blend_t[0] = math.nan if bs.t is None else bs.t
+        took = False
+        if fresh:                               # the camera filter's legs: the LossBlend in numpy
+            _, camera_w = self.blend(legs, t * 1e-9, ok)
+            fr.weights[:] = camera_w
+            fr.track_conf[:] = self._track.conf
+            fr.ok[:] = ok
+            took = legs is not None and learned.took(self._track.t)
+            if took:
+                fr.camera_legs[:] = legs
+        else:
+            fr.weights[:] = bs.weights
+            fr.blend_t[0] = math.nan if bs.t is None else bs.t
         fr.last_good[:] = bs.last_good
         prev = ls.prev
         if prev is not None:
@@ -276,13 +288,14 @@ class LowerBodyFuser:
         fr.src[:] = pose.src
         fr.conf[:] = pose.conf
         fr.flags[0] = pose.flags
-        fr.ints[:] = (t, 0 if prev is None else prev[0], self._track.flags, gt_lower, from_camera)
+        fr.ints[:] = (t, 0 if prev is None else prev[0], self._track.flags, gt_lower, from_camera, fresh, took)
         ground = self.ground.native
         assert ground is not None and isinstance(self.ground.state, fusion_native.NativeGroundingState)
         feet = ground.state_address(self.ground.state) if self.cfg.ground_feet else None
         if not fr(prev is not None, feet):
             raise RuntimeError("native fusion frame: a non-finite model output passed the check")
-        bs.weights, bs.t = fr.weights.copy(), t * 1e-9
+        if not fresh:
+            bs.weights, bs.t = fr.weights.copy(), t * 1e-9
         shown = fr.prev_out.copy()
         ls.prev = (t, shown)
         ls.published.append((t, tuple(shown[0].tolist())))
@@ -318,9 +331,9 @@ class LowerBodyFuser:
         if not fresh:
             self.predict.reset()
         learned_done = False
-        if (self._frame is not None and not fresh and not trk and self.views is None and self.learned is not None
+        if (self._frame is not None and not trk and self.views is None and self.learned is not None
                 and self.learned.model is not None):
-            out = self._native_frame(pose, gt_lower)
+            out = self._native_frame(pose, gt_lower, fresh, legs, ok)
             if out is not None:
                 return out
             learned_done = True                 # the model output was not finite: step gave None

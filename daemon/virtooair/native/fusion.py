@@ -36,7 +36,7 @@ class FusionParams(ctypes.Structure):
     _fields_ = [("off", c_double * 3 * _NJ), ("hmd_pos", c_double * 3), ("hmd_rot", c_double * 4),
                 ("ctrl_pos", c_double * 3 * 2), ("window_floor_y", c_double), ("max_age_s", c_double),
                 ("base_min_conf", c_double), ("pelvis_tilt", c_double), ("smooth_s", c_double),
-                ("blend_s", c_double), ("learned_conf", c_double), ("step_ns", c_int64),
+                ("camera_weight", c_double), ("blend_s", c_double), ("learned_conf", c_double), ("step_ns", c_int64),
                 ("with_camera", c_int32), ("src_gt", c_int32), ("src_camera", c_int32),
                 ("src_fallback", c_int32), ("src_tracker", c_int32), ("src_learned", c_int32),
                 ("flag_gt", c_int64), ("flag_person", c_int64), ("flag_camera_ok", c_int64),
@@ -57,7 +57,8 @@ def _fill(dst, values) -> None:
 
 
 def fusion_params(*, floor_y: float = 0.0, step_ns: int = 0, pelvis_tilt: float = 0.5, smooth_s: float = 0.03,
-                  blend_s: float = 0.5, learned_conf: float = 0.5, with_camera: bool = False) -> FusionParams:
+                  camera_weight: float = 0.7, blend_s: float = 0.5, learned_conf: float = 0.5,
+                  with_camera: bool = False) -> FusionParams:
     """The constants of one fuser / learned lower body (the Python modules' values)."""
     p = FusionParams()
     _fill(p.off, smpl.DEFAULT_OFFSETS)
@@ -65,7 +66,8 @@ def fusion_params(*, floor_y: float = 0.0, step_ns: int = 0, pelvis_tilt: float 
     p.hmd_rot[:] = np.asarray(rig.HEAD_TO_HMD_ROT, np.float64).tolist()
     _fill(p.ctrl_pos, [rig.WRIST_TO_CONTROLLER_POS[s] for s in ("left", "right")])
     p.window_floor_y, p.max_age_s, p.base_min_conf = floor_y, F.MAX_AGE_S, F.BASE_MIN_CONFIDENCE
-    p.pelvis_tilt, p.smooth_s, p.blend_s, p.learned_conf = pelvis_tilt, smooth_s, blend_s, learned_conf
+    p.pelvis_tilt, p.smooth_s, p.camera_weight = pelvis_tilt, smooth_s, camera_weight
+    p.blend_s, p.learned_conf = blend_s, learned_conf
     p.step_ns, p.with_camera = step_ns, int(with_camera)
     p.src_gt, p.src_camera, p.src_fallback = int(JointSource.GROUND_TRUTH), int(JointSource.CAMERA), \
         int(JointSource.FALLBACK)
@@ -277,31 +279,33 @@ class Ground:
 class FrameArgs(ctypes.Structure):
     """csrc/fusion.c ``vt_frame_args``."""
     _fields_ = [(n, _P) for n in ("P", "G", "ints", "y", "aux", "cam_pelvis", "root", "quats_in", "last_good", "prev",
-                                  "src", "conf", "weights", "blend_t", "feet", "prev_out", "root_out", "quats_out",
-                                  "flags_io")]
+                                  "track_conf", "ok", "camera_legs", "src", "conf", "weights", "blend_t", "feet",
+                                  "prev_out", "root_out", "quats_out", "flags_io")]
 
 
 class Frame:
-    """The devices-only fusion frame after the model ran (``vt_fusion_learned_frame``):
+    """The learned-lower-body fusion frame after the model ran (``vt_fusion_learned_frame``):
     ``params`` / ``ground`` the fuser's constants, ``inputs`` the binding whose ``aux``,
     ``root`` and ``quats`` it reads."""
 
     def __init__(self, lib, params: FusionParams, ground: GroundParams, inputs: Inputs) -> None:
         self._f = _sig(lib, "vt_fusion_learned_frame_packed", _P)
         self._keep = (params, ground, inputs)        # the structs' memory must outlive the pointers
-        self.ints = np.zeros(5, np.int64)
+        self.ints = np.zeros(7, np.int64)
         self.y = np.zeros(F.N_OUTPUTS, np.float32)
         self.cam_pelvis = np.zeros(4)
         self.last_good = np.zeros((F.N_LEG, 4))
         self.prev = np.zeros((F.N_QUATS, 4))
+        self.track_conf, self.ok = np.zeros(F.N_LEG), np.zeros(F.N_LEG, np.uint8)
+        self.camera_legs = np.zeros((F.N_LEG, 4))
         self.src, self.conf = np.zeros(_NJ, np.uint8), np.zeros(_NJ)
         self.weights, self.blend_t = np.zeros(F.N_LEG), np.zeros(1)
         self.prev_out = np.zeros((F.N_QUATS, 4))
         self.root_out, self.quats_out = np.zeros(3), np.zeros((_NJ, 4), np.float32)
         self.flags = np.zeros(1, np.int64)
         a = {k: address(getattr(self, k)) for k in (
-            "ints", "y", "cam_pelvis", "last_good", "src", "conf", "weights", "blend_t", "prev_out", "root_out",
-            "quats_out")}
+            "ints", "y", "cam_pelvis", "last_good", "track_conf", "ok", "camera_legs", "src", "conf", "weights",
+            "blend_t", "prev_out", "root_out", "quats_out")}
         self._a_prev = address(self.prev)
         self._args = FrameArgs(P=ctypes.addressof(params), G=ctypes.addressof(ground), aux=inputs.a_aux,
                                root=inputs.a_root, quats_in=inputs.a_quats, flags_io=address(self.flags), **a)

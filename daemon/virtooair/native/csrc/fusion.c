@@ -47,7 +47,7 @@ typedef struct {
     double window_floor_y;       /* live.Window.floor_y */
     double max_age_s;            /* features.MAX_AGE_S */
     double base_min_conf;        /* features.BASE_MIN_CONFIDENCE */
-    double pelvis_tilt, smooth_s;   /* LearnedLegs */
+    double pelvis_tilt, smooth_s, camera_weight;   /* LearnedLegs */
     double blend_s;              /* LossBlend.blend_s */
     double learned_conf;         /* lower_body.LEARNED_CONFIDENCE */
     int64_t step_ns;             /* live.Window.step_ns */
@@ -340,12 +340,14 @@ static int decode(const vt_fusion_params *P, const float *y, int cam_present, vt
     return 1;
 }
 
-/* attach without camera legs (the devices-only frame): ``camera_pelvis`` NULL = the model's
- * pelvis.  ``prev`` (9 quats, NULL = none) and ``prev_t`` the state's ``prev``; ``out`` the new
- * one (pelvis + 8 legs).  Returns the published pelvis; ``legs_out`` the canonical legs. */
+/* attach: ``camera_pelvis`` NULL = the model's pelvis; ``camera_legs`` (8, 4) NULL = none, else
+ * each joint where ``camera_ok`` goes ``camera_weight`` of the way to it.  ``prev`` (9 quats,
+ * NULL = none) and ``prev_t`` the state's ``prev``; ``out`` the new one (pelvis + 8 legs).
+ * Returns the published pelvis; ``legs_out`` the canonical legs. */
 static vt_quat attach(const vt_fusion_params *P, vt_quat model_pelvis, const vt_quat model_legs[N_LEG],
-                      const vt_quat *camera_pelvis, int smooth_pelvis, int64_t t_ns, const double *prev,
-                      int64_t prev_t, double *out, vt_quat legs_out[N_LEG]) {
+                      const vt_quat *camera_pelvis, const double *camera_legs, const uint8_t *camera_ok,
+                      int smooth_pelvis, int64_t t_ns, const double *prev, int64_t prev_t, double *out,
+                      vt_quat legs_out[N_LEG]) {
     vt_quat o[N_QUATS], pelvis;
     for (int i = 0; i < N_LEG; i++) o[1 + i] = model_legs[i];
     if (!camera_pelvis) {
@@ -355,6 +357,9 @@ static vt_quat attach(const vt_fusion_params *P, vt_quat model_pelvis, const vt_
         vt_quat rel = vt_mul(vt_conj(*camera_pelvis), model_pelvis);
         for (int i = 0; i < 2; i++) o[1 + i] = vt_mul(rel, o[1 + i]);
     }
+    if (camera_legs && P->camera_weight > 0)
+        for (int i = 0; i < N_LEG; i++)
+            if (camera_ok[i]) o[1 + i] = toward(o[1 + i], vt_normalize(vt_q(camera_legs + 4 * i)), P->camera_weight);
     o[0] = pelvis;
     if (prev && P->smooth_s > 0 && 0 < t_ns - prev_t && (double)(t_ns - prev_t) < 0.25e9) {
         double a = 1.0 - exp(-(double)(t_ns - prev_t) * 1e-9 / P->smooth_s);
@@ -513,42 +518,53 @@ int vt_fusion_ground(const vt_ground_params *G, const double *root, double *loca
     return planted;
 }
 
-/* ---- fusion/lower_body.py LowerBodyFuser.__call__, the devices-only frame ---------------
- * From ``learned = self.learned.step(...)`` on, for a frame without fresh camera legs, hip or
- * foot trackers or several views, once ``vt_fusion_inputs`` made the model input and Python ran
- * the model (``y``) and the camera pelvis (``cam_pelvis``, ``from_camera``).
+/* ---- fusion/lower_body.py LowerBodyFuser.__call__ with the learned lower body ---------------
+ * From ``learned = self.learned.step(...)`` on, for a frame without hip or foot trackers or
+ * several views, once ``vt_fusion_inputs`` made the model input and Python ran the model (``y``)
+ * and the camera pelvis (``cam_pelvis``, ``from_camera``); with fresh camera legs Python also ran
+ * the camera filter and the LossBlend (``camera_legs``, ``weights``: numpy, the camera's rate).
  *
  * In: ``root`` / ``quats`` the composed pose, ``aux`` from vt_fusion_inputs, ``last_good`` the
- * LossBlend's (8, 4), ``prev`` the LearnedState's (9, 4) or NULL.  In/out: ``src`` / ``conf``
- * (the pose's copies), ``weights`` the LossBlend's (8) with ``blend_t`` (seconds, NaN = None),
- * ``feet`` the GroundingState or NULL (no grounding).  Out: ``prev_out`` (9, 4) the new
- * LearnedState.prev (its first row the published pelvis), ``root_out``, ``quats_out``
- * (canonical float32), ``flags_io`` (in: the pose's flags, out: the frame's).
- * ``ints``: t_ns, prev_t, track_flags, gt_lower, from_camera.
+ * LossBlend's (8, 4), ``prev`` the LearnedState's (9, 4) or NULL, ``track_conf`` / ``ok`` the
+ * camera's per-joint confidence and usable mask, ``camera_legs`` the filtered camera legs (read
+ * when fresh and taken by the model).  In/out: ``src`` / ``conf`` (the pose's copies),
+ * ``weights`` the LossBlend's (8) with ``blend_t`` (seconds, NaN = None): computed here when not
+ * fresh (no legs: all toward the stance), given when fresh; ``feet`` the GroundingState or NULL
+ * (no grounding).  Out: ``prev_out`` (9, 4) the new LearnedState.prev (its first row the
+ * published pelvis), ``root_out``, ``quats_out`` (canonical float32), ``flags_io`` (in: the
+ * pose's flags, out: the frame's).
+ * ``ints``: t_ns, prev_t, track_flags, gt_lower, from_camera, fresh, took (the model holds the
+ * camera estimate ``camera_legs`` came from).
  * Returns 0, or -1 when the model output is not finite (nothing changed: step gives None). */
 int vt_fusion_learned_frame(const vt_fusion_params *P, const vt_ground_params *G, const int64_t *ints,
                             const float *y, const double *aux, const double *cam_pelvis, const double *root,
-                            const double *quats_in, const double *last_good, const double *prev, uint8_t *src,
+                            const double *quats_in, const double *last_good, const double *prev,
+                            const double *track_conf, const uint8_t *ok, const double *camera_legs, uint8_t *src,
                             double *conf, double *weights, double *blend_t, vt_foot *feet, double *prev_out,
                             double *root_out, float *quats_out, int64_t *flags_io) {
     int64_t t_ns = ints[0], prev_t = ints[1], track_flags = ints[2];
-    int gt_lower = ints[3] != 0, from_camera = ints[4] != 0, cam_present = aux[15] > 0;
+    int gt_lower = ints[3] != 0, from_camera = ints[4] != 0, fresh = ints[5] != 0, took = ints[6] != 0;
+    int cam_present = aux[15] > 0;
     vt_quat h = vt_q(aux + 11), s3_rot = vt_q(aux + 3);
     vt_vec s3_pos = vt_v(aux);
     vt_quat model_pelvis, model_legs[N_LEG];
     if (!decode(P, y, cam_present, h, &model_pelvis, model_legs)) return -1;
 
-    /* LossBlend.__call__ with no legs: every joint blends toward the stance */
+    /* LossBlend.__call__ with no legs (not fresh): every joint blends toward the stance */
     double t = (double)t_ns * 1e-9;
     double dt = isnan(*blend_t) ? 0.0 : (t - *blend_t > 0.0 ? t - *blend_t : 0.0);
-    *blend_t = t;
     double step = P->blend_s > 0 ? dt / P->blend_s : 1.0;
+    if (!fresh) *blend_t = t;
     double cw[N_LEG], cw_min = INFINITY, cw_max = -INFINITY;
     int cw_any = 0, cw_nan = 0;
     for (int i = 0; i < N_LEG; i++) {
-        double v = weights[i] + step;
-        v = v < 0.0 ? 0.0 : (v > 1.0 ? 1.0 : v);
-        weights[i] = cw[i] = v;
+        double v = weights[i];
+        if (!fresh) {
+            v += step;
+            v = v < 0.0 ? 0.0 : (v > 1.0 ? 1.0 : v);
+            weights[i] = v;
+        }
+        cw[i] = v;
         if (isnan(v)) cw_nan = 1;
         if (v < cw_min) cw_min = v;
         if (v > cw_max) cw_max = v;
@@ -559,12 +575,14 @@ int vt_fusion_learned_frame(const vt_fusion_params *P, const vt_ground_params *G
     for (int j = 0; j < NJ; j++) q[j] = vt_q(quats_in + 4 * j);
     for (int i = 0; i < N_LEG; i++) {
         int j = LEG[i];
+        double seen = fresh ? track_conf[i] : 0.0;
         if (stage_first) {
             src[j] = (uint8_t)(cw[i] < 0.5 ? P->src_camera : P->src_learned);
-            conf[j] = (1.0 - cw[i]) * 0.0 + cw[i] * P->learned_conf;
+            conf[j] = (1.0 - cw[i]) * seen + cw[i] * P->learned_conf;
         } else {
             src[j] = (uint8_t)P->src_learned;
-            conf[j] = P->learned_conf;          /* max(0.0, LEARNED_CONFIDENCE): w is zero */
+            double c = (1.0 - 0.0) * seen + 0.0 * 0.3;              /* w is zero */
+            conf[j] = isnan(c) || c >= P->learned_conf ? c : P->learned_conf;   /* np.maximum */
         }
     }
     int64_t flags = *flags_io & (gt_lower ? ~(int64_t)0 : ~P->flag_gt);
@@ -574,7 +592,8 @@ int vt_fusion_learned_frame(const vt_fusion_params *P, const vt_ground_params *G
 
     vt_quat cp = vt_q(cam_pelvis), pelvis, legs[N_LEG];
     if (stage_first) {
-        pelvis = attach(P, model_pelvis, model_legs, from_camera ? &cp : NULL, !from_camera, t_ns, prev, prev_t,
+        int placed = from_camera || fresh;      /* while the camera is fresh the pelvis is today's */
+        pelvis = attach(P, model_pelvis, model_legs, placed ? &cp : NULL, NULL, NULL, !placed, t_ns, prev, prev_t,
                         prev_out, legs);
         if (!cw_nan && cw_min >= 1.0) {
             for (int i = 0; i < N_LEG; i++) q[LEG[i]] = legs[i];
@@ -584,8 +603,8 @@ int vt_fusion_learned_frame(const vt_fusion_params *P, const vt_ground_params *G
             for (int i = 0; i < N_LEG; i++) q[LEG[i]] = row_slerp(vt_q(last_good + 4 * i), legs[i], cw[i]);
         }
     } else {
-        pelvis = attach(P, model_pelvis, model_legs, from_camera ? &cp : NULL, 1, t_ns, prev, prev_t, prev_out,
-                        legs);
+        pelvis = attach(P, model_pelvis, model_legs, from_camera ? &cp : NULL, fresh && took ? camera_legs : NULL, ok,
+                        1, t_ns, prev, prev_t, prev_out, legs);
         for (int i = 0; i < N_LEG; i++) q[LEG[i]] = legs[i];
     }
     pelvis = vt_canonical(pelvis);
@@ -637,7 +656,9 @@ typedef struct {
     const vt_ground_params *G;
     const int64_t *ints;
     const float *y;
-    const double *aux, *cam_pelvis, *root, *quats_in, *last_good, *prev;
+    const double *aux, *cam_pelvis, *root, *quats_in, *last_good, *prev, *track_conf;
+    const uint8_t *ok;
+    const double *camera_legs;
     uint8_t *src;
     double *conf, *weights, *blend_t;
     vt_foot *feet;
@@ -648,6 +669,6 @@ typedef struct {
 
 int vt_fusion_learned_frame_packed(const vt_frame_args *a) {
     return vt_fusion_learned_frame(a->P, a->G, a->ints, a->y, a->aux, a->cam_pelvis, a->root, a->quats_in,
-                                   a->last_good, a->prev, a->src, a->conf, a->weights, a->blend_t, a->feet,
+                                   a->last_good, a->prev, a->track_conf, a->ok, a->camera_legs, a->src, a->conf, a->weights, a->blend_t, a->feet,
                                    a->prev_out, a->root_out, a->quats_out, a->flags_io);
 }
