@@ -25,6 +25,7 @@ from virtooair.fusion.lower_body import LEG, LowerBodyFuser
 from virtooair.lower_body import features as F
 from virtooair.lower_body.model import LowerBodyModel
 from virtooair.model_files import model_path
+from virtooair.native import fusion as native_fusion
 from virtooair.protocol.v1 import Flag, JointSource
 from virtooair.session.reader import load as load_session
 from virtooair.shm import layouts
@@ -349,3 +350,27 @@ def test_learned_inputs_match(lib, model, devices_only):
         d = _diff(xa, xb)
         WORST["inputs.x"] = max(WORST.get("inputs.x", 0.0), d)
         assert d <= TOL and _diff(ha, hb) <= TOL
+
+
+def test_pelvis_toward_and_the_camera_filter_prediction(lib):
+    from virtooair.core import scalar as S
+    from virtooair.fusion import pelvis as P
+    from virtooair.fusion.predict import RotationPredictor
+    rng = np.random.default_rng(13)
+    toward = native_fusion.PelvisToward(lib)
+    for _ in range(2000):
+        h = S.canonical(S.twist_y(S.normalize(S.quat(rng.normal(size=4)))))
+        s3 = S.normalize(S.quat(rng.normal(size=4)))
+        up = S.vec(rng.normal(size=3) + (0.0, 2.0, 0.0))
+        d = _diff(P.pelvis_toward(h, s3, up), toward(h, s3, up))
+        WORST["pelvis_toward.quats"] = max(WORST.get("pelvis_toward.quats", 0.0), d)
+        assert d <= TOL
+    ref, got = RotationPredictor(), RotationPredictor(native=lib)
+    for i in range(600):
+        q = quat.normalize(rng.normal(size=(F.N_LEG, 4)))
+        t = 10**9 + i * 33_000_000
+        ref.add(t, q)
+        got.add(t, q)
+        d = _diff(ref.at(t + 40_000_000), got.at(t + 40_000_000))
+        WORST["predict.quats"] = max(WORST.get("predict.quats", 0.0), d)
+        assert d <= TOL

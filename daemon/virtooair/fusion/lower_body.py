@@ -123,10 +123,10 @@ class LowerBodyFuser:
         self.views = ViewCombiner(n, fusion_cfg.legs_max_age_s, fusion_cfg.legs_min_confidence) if n > 1 else None
         self.always = always  # fuse even without a legs ring (evaluation feeds push_legs)
         self.predict = RotationPredictor(fusion_cfg.predict_alpha, fusion_cfg.predict_beta,
-                                         fusion_cfg.predict_horizon_s, fusion_cfg.legs_max_age_s)
+                                         fusion_cfg.predict_horizon_s, fusion_cfg.legs_max_age_s, native=native)
         self.blend = LossBlend(fusion_cfg.legs_blend_s)
         self.ground = Grounding(fusion_cfg.floor_y, native=native)
-        self.pelvis = CameraPelvis(fusion_cfg.legs_blend_s, fusion_cfg.legs_max_age_s) \
+        self.pelvis = CameraPelvis(fusion_cfg.legs_blend_s, fusion_cfg.legs_max_age_s, native=native) \
             if fusion_cfg.pelvis_from_camera else None
         self._track = LegsTrack(seqs=(0,) * len(rings))
         self.learned = learned  # the learned lower body, or None (today's path)
@@ -250,7 +250,7 @@ class LowerBodyFuser:
                       ok: np.ndarray) -> ComposedPose | None:
         """The rest of ``__call__`` with the learned lower body in C, for a frame without
         driving trackers or several views: the same result, in two C calls around the model and
-        the camera pelvis (and, with fresh camera legs, the LossBlend).  None: the model output
+        the camera pelvis (the LossBlend included).  None: the model output
         is not finite (only the window changed, as ``step`` returning None leaves it)."""
         learned, fr = self.learned, self._frame
         assert learned is not None and fr is not None and learned.model is not None
@@ -269,18 +269,14 @@ class LowerBodyFuser:
             self.pelvis.remember(t, s3_pos, heading)
         fr.cam_pelvis[:] = cam_pelvis
         bs, ls = self.blend.state, learned.state
-        took = False
-        if fresh:                               # the camera filter's legs: the LossBlend in numpy
-            _, camera_w = self.blend(legs, t * 1e-9, ok)
-            fr.weights[:] = camera_w
-            fr.track_conf[:] = self._track.conf
+        took = legs is not None and learned.took(self._track.t)
+        if legs is not None:                    # the camera filter's legs (fresh)
+            fr.camera_legs[:] = legs
             fr.ok[:] = ok
-            took = legs is not None and learned.took(self._track.t)
-            if took:
-                fr.camera_legs[:] = legs
-        else:
-            fr.weights[:] = bs.weights
-            fr.blend_t[0] = math.nan if bs.t is None else bs.t
+        if fresh:
+            fr.track_conf[:] = self._track.conf
+        fr.weights[:] = bs.weights
+        fr.blend_t[0] = math.nan if bs.t is None else bs.t
         fr.last_good[:] = bs.last_good
         prev = ls.prev
         if prev is not None:
@@ -288,14 +284,16 @@ class LowerBodyFuser:
         fr.src[:] = pose.src
         fr.conf[:] = pose.conf
         fr.flags[0] = pose.flags
-        fr.ints[:] = (t, 0 if prev is None else prev[0], self._track.flags, gt_lower, from_camera, fresh, took)
+        fr.ints[:] = (t, 0 if prev is None else prev[0], self._track.flags, gt_lower, from_camera, fresh, took,
+                      legs is not None)
         ground = self.ground.native
         assert ground is not None and isinstance(self.ground.state, fusion_native.NativeGroundingState)
         feet = ground.state_address(self.ground.state) if self.cfg.ground_feet else None
         if not fr(prev is not None, feet):
             raise RuntimeError("native fusion frame: a non-finite model output passed the check")
-        if not fresh:
-            bs.weights, bs.t = fr.weights.copy(), t * 1e-9
+        bs.weights, bs.t = fr.weights.copy(), t * 1e-9
+        if legs is not None:
+            bs.last_good[:] = fr.last_good      # LossBlend updates it in place
         shown = fr.prev_out.copy()
         ls.prev = (t, shown)
         ls.published.append((t, tuple(shown[0].tolist())))

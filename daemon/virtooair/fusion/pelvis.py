@@ -18,6 +18,7 @@ from dataclasses import dataclass, field
 
 from ..core import scalar as S
 from ..core import smpl
+from ..native import fusion as fusion_native
 
 J = smpl.J
 _OFF = {j: S.vec(smpl.DEFAULT_OFFSETS[j]) for j in (J["spine1"], J["spine2"], J["spine3"])}
@@ -95,9 +96,12 @@ class CameraPelvis:
     """Per published frame: ``remember`` the torso, ``pelvis`` to get the one to show;
     per camera estimate with a hip centre: ``observe``."""
 
-    def __init__(self, blend_s: float = 0.5, max_age_s: float = 0.25, alpha: float = 0.5) -> None:
+    def __init__(self, blend_s: float = 0.5, max_age_s: float = 0.25, alpha: float = 0.5, native=None) -> None:
+        """``native``: the compiled library (``virtooair.native.load``) for ``pelvis_toward``,
+        None: this module's Python."""
         self.blend_s, self.max_age_s, self.alpha = blend_s, max_age_s, alpha
         self.state = PelvisState()
+        self._toward = pelvis_toward if native is None else fusion_native.PelvisToward(native)
 
     @property
     def weight(self) -> float:
@@ -142,7 +146,7 @@ class CameraPelvis:
         if st.offset is not None and t_ns - st.t_obs <= self.max_age_s * 1e9:
             up = S.scale(S.rotate(heading, st.offset), -1.0)
             if 0.7 * _REACH <= S.norm(up) <= 1.4 * _REACH:          # a plausible torso length
-                cand = pelvis_toward(heading, spine3, up)
+                cand = self._toward(heading, spine3, up)
                 if tilt_of(cand, heading) <= MAX_TILT:
                     target = cand
         st.weight = w = min(1.0, st.weight + step) if target is not None else max(0.0, st.weight - step)

@@ -20,6 +20,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..core import quat
+from ..native import fusion as fusion_native
 
 
 def variance_ratio(alpha: float, beta: float) -> float:
@@ -42,9 +43,12 @@ class RotationPredictor:
     i.e. q(t + h) = exp(omega h) q(t)."""
 
     def __init__(self, alpha: float = 0.6, beta: float = 0.02, horizon_s: float = 0.1,
-                 max_gap_s: float = 0.3) -> None:
+                 max_gap_s: float = 0.3, native=None) -> None:
+        """``native``: the compiled library (``virtooair.native.load``) for ``at`` on the legs'
+        (8, 4), None: numpy."""
         self.alpha, self.beta, self.horizon_s, self.max_gap_s = alpha, beta, horizon_s, max_gap_s
         self.state = PredictorState()
+        self._at = None if native is None else fusion_native.PredictAt(native)
 
     def reset(self) -> None:
         self.state.q = self.state.w = None
@@ -73,4 +77,6 @@ class RotationPredictor:
         if s.q is None or s.w is None:
             return None
         h = min(max(t_ns * 1e-9 - s.t, 0.0), self.horizon_s)
+        if self._at is not None and s.q.shape == self._at.q.shape and s.w.shape == self._at.w.shape:
+            return self._at(s.q, s.w, h)
         return quat.normalize(quat.mul(quat.from_rotvec(s.w * h), s.q))

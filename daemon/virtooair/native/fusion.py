@@ -283,6 +283,39 @@ class FrameArgs(ctypes.Structure):
                                   "prev_out", "root_out", "quats_out", "flags_io")]
 
 
+class PelvisToward:
+    """``fusion.pelvis.pelvis_toward`` (the camera hips' pelvis tilt)."""
+
+    def __init__(self, lib) -> None:
+        self._f = _sig(lib, "vt_fusion_pelvis_toward", _P, _P, c_int)
+        self._params = fusion_params()
+        self._ap = ctypes.addressof(self._params)
+        self.io = np.zeros(15)
+        self._a_io = address(self.io)
+
+    def __call__(self, heading, spine3, up, iterations: int = 3) -> tuple[float, float, float, float]:
+        self.io[:11] = (*heading, *spine3, *up)
+        self._f(self._ap, self._a_io, iterations)
+        x, y, z, w = self.io[11:15].tolist()
+        return (x, y, z, w)
+
+
+class PredictAt:
+    """``fusion.predict.RotationPredictor.at`` for (n, 4) rotations."""
+
+    def __init__(self, lib, n: int = F.N_LEG) -> None:
+        self._f = _sig(lib, "vt_fusion_predict_at", _P, _P, c_double, c_int, _P)
+        self.n = n
+        self.q, self.w, self.out = np.zeros((n, 4)), np.zeros((n, 3)), np.zeros((n, 4))
+        self._a = (address(self.q), address(self.w), address(self.out))
+
+    def __call__(self, q: np.ndarray, w: np.ndarray, h: float) -> np.ndarray:
+        self.q[:] = q
+        self.w[:] = w
+        self._f(self._a[0], self._a[1], h, self.n, self._a[2])
+        return self.out.copy()
+
+
 class Frame:
     """The learned-lower-body fusion frame after the model ran (``vt_fusion_learned_frame``):
     ``params`` / ``ground`` the fuser's constants, ``inputs`` the binding whose ``aux``,
@@ -291,7 +324,7 @@ class Frame:
     def __init__(self, lib, params: FusionParams, ground: GroundParams, inputs: Inputs) -> None:
         self._f = _sig(lib, "vt_fusion_learned_frame_packed", _P)
         self._keep = (params, ground, inputs)        # the structs' memory must outlive the pointers
-        self.ints = np.zeros(7, np.int64)
+        self.ints = np.zeros(8, np.int64)
         self.y = np.zeros(F.N_OUTPUTS, np.float32)
         self.cam_pelvis = np.zeros(4)
         self.last_good = np.zeros((F.N_LEG, 4))

@@ -12,10 +12,12 @@
  *   vt_fusion_inputs                              fusion/learned_legs.py LearnedLegs.inputs (+ the torso
  *                                                 of fusion/lower_body.py LowerBodyFuser.__call__)
  *   decode / attach / toward / scaled_tilt        fusion/learned_legs.py step, attach, _toward, scaled_tilt
+ *   hips_to_spine3 / vt_fusion_pelvis_toward      fusion/pelvis.py hips_to_spine3, pelvis_toward
+ *   vt_fusion_predict_at / from_rotvec            fusion/predict.py RotationPredictor.at, core.quat.from_rotvec
  *   vt_fusion_ground and its helpers              fusion/grounding.py Grounding.__call__, _leg, _target,
  *                                                 _sole, _two_bone, _bent_locals
- *   vt_fusion_learned_frame                       the rest of LowerBodyFuser.__call__ on the devices-only
- *                                                 frame (no fresh camera legs, no trackers, one view)
+ *   vt_fusion_learned_frame                       the rest of LowerBodyFuser.__call__ with the learned
+ *                                                 lower body (no driving trackers, one view), LossBlend
  */
 #include <stdint.h>
 #include <string.h>
@@ -96,6 +98,29 @@ static void split_spine(vt_quat pelvis, vt_quat spine3, vt_quat out[3]) {
     out[0] = third;
     out[1] = third;
     out[2] = vt_mul(vt_conj(vt_mul(third, third)), rel);
+}
+
+/* hips_to_spine3: world vector from the hip centre to spine3 for this pelvis */
+static vt_vec hips_to_spine3(const vt_fusion_params *P, vt_quat pelvis, vt_quat spine3) {
+    vt_quat sp[3], rot;
+    split_spine(pelvis, spine3, sp);
+    vt_vec chain = spine_chain(P, pelvis, sp[0], sp[1], sp[2], &rot);
+    vt_vec hip_mid = vt_scale(vt_add(off_of(P->off, L_HIP), off_of(P->off, R_HIP)), 0.5);
+    return vt_sub(chain, vt_rotate(pelvis, hip_mid));
+}
+
+/* pelvis_toward: the pelvis with ``heading``'s yaw whose hip -> spine3 vector points along ``up``.
+ * ``io``: heading[4], spine3[4], up[3] in, the pelvis out at io[11..14]. */
+int vt_fusion_pelvis_toward(const vt_fusion_params *P, double *io, int iterations) {
+    vt_quat heading = vt_q(io), spine3 = vt_q(io + 4), p = heading;
+    vt_vec up = vt_v(io + 8);
+    for (int k = 0; k < iterations; k++) {
+        vt_quat d = vt_from_two_vectors(hips_to_spine3(P, p, spine3), up);
+        vt_quat q = vt_mul(vt_conj(heading), vt_mul(d, p));
+        p = vt_normalize(vt_mul(heading, vt_mul(q, vt_conj(vt_twist_y(q)))));
+    }
+    vt_q_store(io + 11, p);
+    return 0;
 }
 
 /* core.quat.normalize / canonical of one row of an array, as the array path computes them */
@@ -385,6 +410,25 @@ static vt_quat row_slerp(vt_quat a, vt_quat b, double t) {
                                   wa * a.w + wb * b.w));
 }
 
+/* ---- fusion/predict.py RotationPredictor.at ------------------------------------------------ */
+
+/* core.quat.from_rotvec of one rotation vector */
+static vt_quat from_rotvec(vt_vec rv) {
+    double angle = sqrt(rv.x * rv.x + rv.y * rv.y + rv.z * rv.z), half = 0.5 * angle;
+    double k = angle < 1e-6 ? 0.5 - angle * angle / 48.0 : sin(half) / angle;   /* sin(x/2)/x, Taylor near 0 */
+    return vt_quat4(rv.x * k, rv.y * k, rv.z * k, cos(half));
+}
+
+/* at(): ``n`` rotations ``q`` (n, 4) extrapolated ``h`` seconds at the angular velocities ``w``
+ * (n, 3): normalize(mul(from_rotvec(w * h), q)) into ``out`` (n, 4). */
+int vt_fusion_predict_at(const double *q, const double *w, double h, int n, double *out) {
+    for (int i = 0; i < n; i++) {
+        vt_vec rv = vt_vec3(w[3 * i] * h, w[3 * i + 1] * h, w[3 * i + 2] * h);
+        vt_q_store(out + 4 * i, row_normalize(vt_mul(from_rotvec(rv), vt_q(q + 4 * i))));
+    }
+    return 0;
+}
+
 /* ---- fusion/grounding.py ----------------------------------------------------------------- */
 
 typedef struct { vt_quat g_hip; vt_vec p_hip; vt_quat g_knee; vt_vec p_knee; vt_quat g_ankle; vt_vec p_ankle; } leg_fk;
@@ -522,48 +566,47 @@ int vt_fusion_ground(const vt_ground_params *G, const double *root, double *loca
  * From ``learned = self.learned.step(...)`` on, for a frame without hip or foot trackers or
  * several views, once ``vt_fusion_inputs`` made the model input and Python ran the model (``y``)
  * and the camera pelvis (``cam_pelvis``, ``from_camera``); with fresh camera legs Python also ran
- * the camera filter and the LossBlend (``camera_legs``, ``weights``: numpy, the camera's rate).
+ * the camera filter (``camera_legs``).
  *
- * In: ``root`` / ``quats`` the composed pose, ``aux`` from vt_fusion_inputs, ``last_good`` the
- * LossBlend's (8, 4), ``prev`` the LearnedState's (9, 4) or NULL, ``track_conf`` / ``ok`` the
- * camera's per-joint confidence and usable mask, ``camera_legs`` the filtered camera legs (read
- * when fresh and taken by the model).  In/out: ``src`` / ``conf`` (the pose's copies),
- * ``weights`` the LossBlend's (8) with ``blend_t`` (seconds, NaN = None): computed here when not
- * fresh (no legs: all toward the stance), given when fresh; ``feet`` the GroundingState or NULL
- * (no grounding).  Out: ``prev_out`` (9, 4) the new LearnedState.prev (its first row the
+ * In: ``root`` / ``quats`` the composed pose, ``aux`` from vt_fusion_inputs, ``prev`` the
+ * LearnedState's (9, 4) or NULL, ``track_conf`` / ``ok`` the camera's per-joint confidence and
+ * usable mask, ``camera_legs`` the filtered camera legs (read when ``legs_given``).  In/out:
+ * ``src`` / ``conf`` (the pose's copies), the LossBlend's ``weights`` (8), ``blend_t`` (seconds,
+ * NaN = None) and ``last_good`` (8, 4); ``feet`` the GroundingState or NULL (no grounding).  Out: ``prev_out`` (9, 4) the new LearnedState.prev (its first row the
  * published pelvis), ``root_out``, ``quats_out`` (canonical float32), ``flags_io`` (in: the
  * pose's flags, out: the frame's).
  * ``ints``: t_ns, prev_t, track_flags, gt_lower, from_camera, fresh, took (the model holds the
- * camera estimate ``camera_legs`` came from).
+ * camera estimate ``camera_legs`` came from), legs_given.
  * Returns 0, or -1 when the model output is not finite (nothing changed: step gives None). */
 int vt_fusion_learned_frame(const vt_fusion_params *P, const vt_ground_params *G, const int64_t *ints,
                             const float *y, const double *aux, const double *cam_pelvis, const double *root,
-                            const double *quats_in, const double *last_good, const double *prev,
+                            const double *quats_in, double *last_good, const double *prev,
                             const double *track_conf, const uint8_t *ok, const double *camera_legs, uint8_t *src,
                             double *conf, double *weights, double *blend_t, vt_foot *feet, double *prev_out,
                             double *root_out, float *quats_out, int64_t *flags_io) {
     int64_t t_ns = ints[0], prev_t = ints[1], track_flags = ints[2];
     int gt_lower = ints[3] != 0, from_camera = ints[4] != 0, fresh = ints[5] != 0, took = ints[6] != 0;
+    int legs_given = ints[7] != 0;
     int cam_present = aux[15] > 0;
     vt_quat h = vt_q(aux + 11), s3_rot = vt_q(aux + 3);
     vt_vec s3_pos = vt_v(aux);
     vt_quat model_pelvis, model_legs[N_LEG];
     if (!decode(P, y, cam_present, h, &model_pelvis, model_legs)) return -1;
 
-    /* LossBlend.__call__ with no legs (not fresh): every joint blends toward the stance */
+    /* LossBlend.__call__(legs, t, ok): its weights and last_good (the stance pose it would
+     * show is not: the learned legs stand in for it) */
     double t = (double)t_ns * 1e-9;
     double dt = isnan(*blend_t) ? 0.0 : (t - *blend_t > 0.0 ? t - *blend_t : 0.0);
     double step = P->blend_s > 0 ? dt / P->blend_s : 1.0;
-    if (!fresh) *blend_t = t;
+    *blend_t = t;
     double cw[N_LEG], cw_min = INFINITY, cw_max = -INFINITY;
     int cw_any = 0, cw_nan = 0;
     for (int i = 0; i < N_LEG; i++) {
-        double v = weights[i];
-        if (!fresh) {
-            v += step;
-            v = v < 0.0 ? 0.0 : (v > 1.0 ? 1.0 : v);
-            weights[i] = v;
-        }
+        int good = legs_given && ok[i];
+        if (good) vt_q_store(last_good + 4 * i, vt_q(camera_legs + 4 * i));
+        double v = good ? weights[i] - step : weights[i] + step;
+        v = v < 0.0 ? 0.0 : (v > 1.0 ? 1.0 : v);
+        weights[i] = v;
         cw[i] = v;
         if (isnan(v)) cw_nan = 1;
         if (v < cw_min) cw_min = v;
@@ -656,7 +699,9 @@ typedef struct {
     const vt_ground_params *G;
     const int64_t *ints;
     const float *y;
-    const double *aux, *cam_pelvis, *root, *quats_in, *last_good, *prev, *track_conf;
+    const double *aux, *cam_pelvis, *root, *quats_in;
+    double *last_good;
+    const double *prev, *track_conf;
     const uint8_t *ok;
     const double *camera_legs;
     uint8_t *src;
