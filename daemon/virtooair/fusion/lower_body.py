@@ -276,16 +276,17 @@ class LowerBodyFuser:
         if fresh:
             fr.track_conf[:] = self._track.conf
         fr.weights[:] = bs.weights
-        fr.blend_t[0] = math.nan if bs.t is None else bs.t
+        args = fr.args
+        args.blend_t = math.nan if bs.t is None else bs.t
         fr.last_good[:] = bs.last_good
         prev = ls.prev
         if prev is not None:
             fr.prev[:] = prev[1]
         fr.src[:] = pose.src
         fr.conf[:] = pose.conf
-        fr.flags[0] = pose.flags
-        fr.ints[:] = (t, 0 if prev is None else prev[0], self._track.flags, gt_lower, from_camera, fresh, took,
-                      legs is not None)
+        args.flags = pose.flags
+        args.ints[:] = (t, 0 if prev is None else prev[0], self._track.flags, gt_lower, from_camera, fresh, took,
+                        legs is not None)
         ground = self.ground.native
         assert ground is not None and isinstance(self.ground.state, fusion_native.NativeGroundingState)
         feet = ground.state_address(self.ground.state) if self.cfg.ground_feet else None
@@ -299,7 +300,7 @@ class LowerBodyFuser:
         ls.published.append((t, tuple(shown[0].tolist())))
         self.native_frames += 1
         return ComposedPose(t_sample=t, root=fr.root_out.copy(), quats=fr.quats_out.copy(), src=fr.src.copy(),
-                            conf=fr.conf.copy(), flags=int(fr.flags[0]), trackers=pose.trackers)
+                            conf=fr.conf.copy(), flags=args.flags, trackers=pose.trackers)
 
     def __call__(self, pose: ComposedPose, poll: bool = True) -> ComposedPose:
         gt_lower = bool((pose.src[LEG] == _GT).all())

@@ -278,9 +278,10 @@ class Ground:
 
 class FrameArgs(ctypes.Structure):
     """csrc/fusion.c ``vt_frame_args``."""
-    _fields_ = [(n, _P) for n in ("P", "G", "ints", "y", "aux", "cam_pelvis", "root", "quats_in", "last_good", "prev",
-                                  "track_conf", "ok", "camera_legs", "src", "conf", "weights", "blend_t", "feet",
-                                  "prev_out", "root_out", "quats_out", "flags_io")]
+    _fields_ = [*((n, _P) for n in ("P", "G", "y", "aux", "cam_pelvis", "root", "quats_in", "last_good", "prev",
+                                    "track_conf", "ok", "camera_legs", "src", "conf", "weights", "feet", "prev_out",
+                                    "root_out", "quats_out")),
+                ("ints", c_int64 * 8), ("flags", c_int64), ("blend_t", c_double)]
 
 
 class PelvisToward:
@@ -324,7 +325,6 @@ class Frame:
     def __init__(self, lib, params: FusionParams, ground: GroundParams, inputs: Inputs) -> None:
         self._f = _sig(lib, "vt_fusion_learned_frame_packed", _P)
         self._keep = (params, ground, inputs)        # the structs' memory must outlive the pointers
-        self.ints = np.zeros(8, np.int64)
         self.y = np.zeros(F.N_OUTPUTS, np.float32)
         self.cam_pelvis = np.zeros(4)
         self.last_good = np.zeros((F.N_LEG, 4))
@@ -332,16 +332,16 @@ class Frame:
         self.track_conf, self.ok = np.zeros(F.N_LEG), np.zeros(F.N_LEG, np.uint8)
         self.camera_legs = np.zeros((F.N_LEG, 4))
         self.src, self.conf = np.zeros(_NJ, np.uint8), np.zeros(_NJ)
-        self.weights, self.blend_t = np.zeros(F.N_LEG), np.zeros(1)
+        self.weights = np.zeros(F.N_LEG)
         self.prev_out = np.zeros((F.N_QUATS, 4))
         self.root_out, self.quats_out = np.zeros(3), np.zeros((_NJ, 4), np.float32)
-        self.flags = np.zeros(1, np.int64)
         a = {k: address(getattr(self, k)) for k in (
-            "ints", "y", "cam_pelvis", "last_good", "track_conf", "ok", "camera_legs", "src", "conf", "weights",
-            "blend_t", "prev_out", "root_out", "quats_out")}
+            "y", "cam_pelvis", "last_good", "track_conf", "ok", "camera_legs", "src", "conf", "weights", "prev_out",
+            "root_out", "quats_out")}
         self._a_prev = address(self.prev)
         self._args = FrameArgs(P=ctypes.addressof(params), G=ctypes.addressof(ground), aux=inputs.a_aux,
-                               root=inputs.a_root, quats_in=inputs.a_quats, flags_io=address(self.flags), **a)
+                               root=inputs.a_root, quats_in=inputs.a_quats, **a)
+        self.args = self._args                  # ints (see csrc/fusion.c), flags and blend_t: set per call
         self._a_args = ctypes.addressof(self._args)
 
     def __call__(self, has_prev: bool, feet: int | None) -> bool:

@@ -697,7 +697,6 @@ int vt_fusion_inputs_packed(const vt_inputs_args *a) {
 typedef struct {
     const vt_fusion_params *P;
     const vt_ground_params *G;
-    const int64_t *ints;
     const float *y;
     const double *aux, *cam_pelvis, *root, *quats_in;
     double *last_good;
@@ -705,15 +704,18 @@ typedef struct {
     const uint8_t *ok;
     const double *camera_legs;
     uint8_t *src;
-    double *conf, *weights, *blend_t;
+    double *conf, *weights;
     vt_foot *feet;
     double *prev_out, *root_out;
     float *quats_out;
-    int64_t *flags_io;
+    int64_t ints[8];             /* the scalars, set per call without an array */
+    int64_t flags;
+    double blend_t;
 } vt_frame_args;
 
-int vt_fusion_learned_frame_packed(const vt_frame_args *a) {
+int vt_fusion_learned_frame_packed(vt_frame_args *a) {
     return vt_fusion_learned_frame(a->P, a->G, a->ints, a->y, a->aux, a->cam_pelvis, a->root, a->quats_in,
-                                   a->last_good, a->prev, a->track_conf, a->ok, a->camera_legs, a->src, a->conf, a->weights, a->blend_t, a->feet,
-                                   a->prev_out, a->root_out, a->quats_out, a->flags_io);
+                                   a->last_good, a->prev, a->track_conf, a->ok, a->camera_legs, a->src, a->conf,
+                                   a->weights, &a->blend_t, a->feet, a->prev_out, a->root_out, a->quats_out,
+                                   &a->flags);
 }
