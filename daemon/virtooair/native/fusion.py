@@ -40,7 +40,7 @@ class FusionParams(ctypes.Structure):
                 ("with_camera", c_int32), ("src_gt", c_int32), ("src_camera", c_int32),
                 ("src_fallback", c_int32), ("src_tracker", c_int32), ("src_learned", c_int32),
                 ("flag_gt", c_int64), ("flag_person", c_int64), ("flag_camera_ok", c_int64),
-                ("flag_legs_fallback", c_int64), ("flag_grounded", c_int64), ("flag_degraded", c_int64)]
+                ("flag_legs_fallback", c_int64), ("flag_grounded", c_int64)]
 
 
 class GroundParams(ctypes.Structure):
@@ -73,15 +73,43 @@ def fusion_params(*, floor_y: float = 0.0, step_ns: int = 0, pelvis_tilt: float 
         int(JointSource.FALLBACK)
     p.src_tracker, p.src_learned = int(JointSource.TRACKER), int(JointSource.LEARNED_IK)
     p.flag_gt, p.flag_person, p.flag_camera_ok = int(Flag.GROUND_TRUTH), int(Flag.PERSON_VISIBLE), int(Flag.CAMERA_OK)
-    p.flag_legs_fallback, p.flag_grounded, p.flag_degraded = int(Flag.LEGS_FALLBACK), int(Flag.FEET_GROUNDED), \
-        int(Flag.DEGRADED)
+    p.flag_legs_fallback, p.flag_grounded = int(Flag.LEGS_FALLBACK), int(Flag.FEET_GROUNDED)
     return p
 
 
 def _sig(lib, name: str, *args):
+    _check_layout(lib)
     f = getattr(lib, name)
     f.argtypes, f.restype = list(args), c_int
     return f
+
+
+_checked: set[int] = set()
+
+
+def _check_layout(lib) -> None:
+    """The ctypes structs here against the C ones, and the C layout constants against the
+    Python modules' (once per library): a drift is a clear error, not wrong numbers."""
+    if id(lib) in _checked:
+        return
+    from ..lower_body import live
+    layout = np.zeros(50, np.int64)
+    g = lib.vt_fusion_layout
+    g.argtypes, g.restype = [_P], None
+    g(address(layout))
+    expect = [F.WINDOW, F.N_LEG, F.CAMERA_OFFSET, F.N_INPUTS, F.N_OUTPUTS, *smpl.LOWER_BODY, *smpl.PARENTS,
+              *live._NEEDED[1:]]
+    if layout.tolist() != expect:
+        raise RuntimeError(f"native fusion: csrc/fusion.c layout {layout.tolist()} != the Python modules' {expect}")
+    got = np.zeros(5, np.int64)
+    f = lib.vt_fusion_sizes
+    f.argtypes, f.restype = [_P], None
+    f(address(got))
+    want = [ctypes.sizeof(c) for c in (FusionParams, GroundParams)] + [8 * _FOOT_FIELDS] + \
+        [ctypes.sizeof(c) for c in (InputsArgs, FrameArgs)]
+    if got.tolist() != want:
+        raise RuntimeError(f"native fusion: C struct sizes {got.tolist()} != the bindings' {want}")
+    _checked.add(id(lib))
 
 
 _P = c_void_p

@@ -40,7 +40,9 @@ static const int NEEDED[] = {3, 6, 9, 12, 13, 14, 15, 16, 17, 18, 19, 20, 21};  
 #define N_QUATS (1 + N_LEG)
 #define N_OUTPUTS (4 * N_QUATS + 1)
 
-/* protocol/v1.py JointSource and Flag values, passed at init (vt_fusion_params.src_*, flag_*) */
+/* The joint indices and feature layout above are the structure of SMPL and of the model's
+ * input; the bindings compare them with the Python modules' (vt_fusion_layout) before any use.
+ * protocol/v1.py JointSource and Flag values come in vt_fusion_params (src_*, flag_*). */
 
 /* Everything constant for one fuser; filled by native/fusion.py from the Python modules. */
 typedef struct {
@@ -55,7 +57,7 @@ typedef struct {
     int64_t step_ns;             /* live.Window.step_ns */
     int32_t with_camera;
     int32_t src_gt, src_camera, src_fallback, src_tracker, src_learned;
-    int64_t flag_gt, flag_person, flag_camera_ok, flag_legs_fallback, flag_grounded, flag_degraded;
+    int64_t flag_gt, flag_person, flag_camera_ok, flag_legs_fallback, flag_grounded;
 } vt_fusion_params;
 
 /* fusion/grounding.py Grounding's constants */
@@ -718,4 +720,25 @@ int vt_fusion_learned_frame_packed(vt_frame_args *a) {
                                    a->last_good, a->prev, a->track_conf, a->ok, a->camera_legs, a->src, a->conf,
                                    a->weights, &a->blend_t, a->feet, a->prev_out, a->root_out, a->quats_out,
                                    &a->flags);
+}
+
+/* The struct sizes, for the bindings to check their ctypes mirrors against (a field added on
+ * one side only would otherwise read garbage). */
+void vt_fusion_sizes(int64_t *out) {
+    out[0] = (int64_t)sizeof(vt_fusion_params);
+    out[1] = (int64_t)sizeof(vt_ground_params);
+    out[2] = (int64_t)sizeof(vt_foot);
+    out[3] = (int64_t)sizeof(vt_inputs_args);
+    out[4] = (int64_t)sizeof(vt_frame_args);
+}
+
+/* The layout constants, for the bindings to compare with core/smpl.py, lower_body/features.py
+ * and lower_body/live.py: WINDOW, N_LEG, CAMERA_OFFSET, N_INPUTS, N_OUTPUTS, LEG[8], PARENTS[24],
+ * NEEDED[13] (50 values). */
+void vt_fusion_layout(int64_t *out) {
+    int k = 0;
+    out[k++] = WINDOW; out[k++] = N_LEG; out[k++] = CAMERA_OFFSET; out[k++] = N_INPUTS; out[k++] = N_OUTPUTS;
+    for (int i = 0; i < N_LEG; i++) out[k++] = LEG[i];
+    for (int i = 0; i < NJ; i++) out[k++] = PARENTS[i];
+    for (size_t i = 0; i < sizeof NEEDED / sizeof NEEDED[0]; i++) out[k++] = NEEDED[i];
 }
