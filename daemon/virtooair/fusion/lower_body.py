@@ -132,7 +132,7 @@ class LowerBodyFuser:
         self.learned = learned  # the learned lower body, or None (today's path)
         self.trackers = trackers  # Vive trackers driving joints (fusion.trackers), or None
         self._frame: fusion_native.Frame | None = None
-        self.native_frames = 0   # frames fused by the compiled path (the others ran this module's Python)
+        self.native_frames = 0   # frames (pre-warm runs included) fused by the compiled path; the rest ran Python
         if native is not None and learned is not None:
             learned.use_native(native)
             params = fusion_native.fusion_params(
