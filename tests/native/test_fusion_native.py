@@ -374,3 +374,17 @@ def test_pelvis_toward_and_the_camera_filter_prediction(lib):
         d = _diff(ref.at(t + 40_000_000), got.at(t + 40_000_000))
         WORST["predict.quats"] = max(WORST.get("predict.quats", 0.0), d)
         assert d <= TOL
+
+
+def test_switching_a_running_learned_lower_body_to_native(lib, model, devices_only):
+    """``use_native`` on a LearnedLegs that has a window already: it moves into arrays as it is."""
+    ref = LearnedLegs(None, model=model)
+    got = LearnedLegs(None, model=model)
+    for i, (r, up) in enumerate(devices_only[:300]):
+        if i == 150:
+            got.use_native(lib)
+        p = compose_upper(r, up)
+        xa, _ = ref.inputs(p.t_sample, p.root, p.quats.astype(np.float64))
+        xb, _ = got.inputs(p.t_sample, p.root, p.quats.astype(np.float64))
+        assert _diff(xa, xb) <= TOL
+    assert got.native is not None
