@@ -366,14 +366,18 @@ def test_pelvis_toward_and_the_camera_filter_prediction(lib):
         WORST["pelvis_toward.quats"] = max(WORST.get("pelvis_toward.quats", 0.0), d)
         assert d <= TOL
     ref, got = RotationPredictor(), RotationPredictor(native=lib)
-    for i in range(600):
-        q = quat.normalize(rng.normal(size=(F.N_LEG, 4)))
-        t = 10**9 + i * 33_000_000
+    q = quat.normalize(rng.normal(size=(F.N_LEG, 4)))
+    t = 10**9
+    for i in range(2000):
+        q = q + rng.normal(0, 0.05, (F.N_LEG, 4)) * (3.0 if i % 50 == 0 else 1.0)   # not unit: add normalises
+        t += 33_000_000 if i % 100 else (-10_000_000 if i % 200 else 500_000_000)  # older / after a gap
         ref.add(t, q)
         got.add(t, q)
-        d = _diff(ref.at(t + 40_000_000), got.at(t + 40_000_000))
-        WORST["predict.quats"] = max(WORST.get("predict.quats", 0.0), d)
-        assert d <= TOL
+        for a, b in ((ref.state.q, got.state.q), (ref.state.w, got.state.w), (ref.at(t + 40_000_000),
+                                                                               got.at(t + 40_000_000))):
+            d = _diff(a, b)
+            WORST["predict.quats"] = max(WORST.get("predict.quats", 0.0), d)
+            assert d <= TOL
 
 
 def test_switching_a_running_learned_lower_body_to_native(lib, model, devices_only):

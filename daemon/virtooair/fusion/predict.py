@@ -44,11 +44,11 @@ class RotationPredictor:
 
     def __init__(self, alpha: float = 0.6, beta: float = 0.02, horizon_s: float = 0.1,
                  max_gap_s: float = 0.3, native=None) -> None:
-        """``native``: the compiled library (``virtooair.native.load``) for ``at`` on the legs'
-        (8, 4), None: numpy."""
+        """``native``: the compiled library (``virtooair.native.load``) for the legs' (8, 4)
+        rotations, None: numpy."""
         self.alpha, self.beta, self.horizon_s, self.max_gap_s = alpha, beta, horizon_s, max_gap_s
         self.state = PredictorState()
-        self._at = None if native is None else fusion_native.PredictAt(native)
+        self._native = None if native is None else fusion_native.Predict(native)
 
     def reset(self) -> None:
         self.state.q = self.state.w = None
@@ -58,13 +58,18 @@ class RotationPredictor:
         longer than ``max_gap_s`` restarts the filter (no velocity across a loss)."""
         s = self.state
         t = t_ns * 1e-9
-        q = quat.normalize(np.asarray(q, dtype=np.float64))
+        raw = np.asarray(q, dtype=np.float64)
         if s.q is not None and t <= s.t:
             return
-        if s.q is None or s.w is None or t - s.t > self.max_gap_s or s.q.shape != q.shape:
-            s.q, s.w, s.t = q, np.zeros(q.shape[:-1] + (3,)), t
+        if s.q is None or s.w is None or t - s.t > self.max_gap_s or s.q.shape != raw.shape:
+            s.q, s.w, s.t = quat.normalize(raw), np.zeros(raw.shape[:-1] + (3,)), t
             return
         dt = t - s.t
+        if self._native is not None and raw.shape == self._native.q.shape:
+            s.q, s.w = self._native.update(raw, s.q, s.w, dt, self.alpha, self.beta)
+            s.t = t
+            return
+        q = quat.normalize(raw)
         pred = quat.mul(quat.from_rotvec(s.w * dt), s.q)
         r = quat.to_rotvec(quat.canonical(quat.mul(q, quat.conj(pred))))
         s.q = quat.normalize(quat.mul(quat.from_rotvec(self.alpha * r), pred))
@@ -77,6 +82,6 @@ class RotationPredictor:
         if s.q is None or s.w is None:
             return None
         h = min(max(t_ns * 1e-9 - s.t, 0.0), self.horizon_s)
-        if self._at is not None and s.q.shape == self._at.q.shape and s.w.shape == self._at.w.shape:
-            return self._at(s.q, s.w, h)
+        if self._native is not None and s.q.shape == self._native.q.shape and s.w.shape == self._native.w.shape:
+            return self._native.at(s.q, s.w, h)
         return quat.normalize(quat.mul(quat.from_rotvec(s.w * h), s.q))

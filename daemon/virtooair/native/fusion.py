@@ -329,20 +329,33 @@ class PelvisToward:
         return (x, y, z, w)
 
 
-class PredictAt:
-    """``fusion.predict.RotationPredictor.at`` for (n, 4) rotations."""
+class Predict:
+    """``fusion.predict.RotationPredictor.at`` and ``add``'s filter update for (n, 4) rotations."""
 
     def __init__(self, lib, n: int = F.N_LEG) -> None:
-        self._f = _sig(lib, "vt_fusion_predict_at", _P, _P, c_double, c_int, _P)
+        self._at = _sig(lib, "vt_fusion_predict_at", _P, _P, c_double, c_int, _P)
+        self._update = _sig(lib, "vt_fusion_predict_update", _P, _P, _P, c_double, c_double, c_double, c_int, _P,
+                            _P)
         self.n = n
         self.q, self.w, self.out = np.zeros((n, 4)), np.zeros((n, 3)), np.zeros((n, 4))
-        self._a = (address(self.q), address(self.w), address(self.out))
+        self.q_new, self.w_out = np.zeros((n, 4)), np.zeros((n, 3))
+        self._a = (address(self.q), address(self.w), address(self.out), address(self.q_new), address(self.w_out))
 
-    def __call__(self, q: np.ndarray, w: np.ndarray, h: float) -> np.ndarray:
+    def at(self, q: np.ndarray, w: np.ndarray, h: float) -> np.ndarray:
         self.q[:] = q
         self.w[:] = w
-        self._f(self._a[0], self._a[1], h, self.n, self._a[2])
+        self._at(self._a[0], self._a[1], h, self.n, self._a[2])
         return self.out.copy()
+
+    def update(self, q_new, q: np.ndarray, w: np.ndarray, dt: float, alpha: float,
+               beta: float) -> tuple[np.ndarray, np.ndarray]:
+        """(corrected rotations, velocities), new arrays."""
+        self.q_new[:] = q_new
+        self.q[:] = q
+        self.w[:] = w
+        a = self._a
+        self._update(a[3], a[0], a[1], dt, alpha, beta, self.n, a[2], a[4])
+        return self.out.copy(), self.w_out.copy()
 
 
 class Frame:

@@ -13,7 +13,8 @@
  *                                                 of fusion/lower_body.py LowerBodyFuser.__call__)
  *   decode / attach / toward / scaled_tilt        fusion/learned_legs.py step, attach, _toward, scaled_tilt
  *   hips_to_spine3 / vt_fusion_pelvis_toward      fusion/pelvis.py hips_to_spine3, pelvis_toward
- *   vt_fusion_predict_at / from_rotvec            fusion/predict.py RotationPredictor.at, core.quat.from_rotvec
+ *   vt_fusion_predict_at / _update                fusion/predict.py RotationPredictor.at, add
+ *   from_rotvec / to_rotvec                       core/quat.py from_rotvec, to_rotvec
  *   vt_fusion_ground and its helpers              fusion/grounding.py Grounding.__call__, _leg, _target,
  *                                                 _sole, _two_bone, _bent_locals
  *   vt_fusion_learned_frame                       the rest of LowerBodyFuser.__call__ with the learned
@@ -427,6 +428,30 @@ int vt_fusion_predict_at(const double *q, const double *w, double h, int n, doub
     for (int i = 0; i < n; i++) {
         vt_vec rv = vt_vec3(w[3 * i] * h, w[3 * i + 1] * h, w[3 * i + 2] * h);
         vt_q_store(out + 4 * i, row_normalize(vt_mul(from_rotvec(rv), vt_q(q + 4 * i))));
+    }
+    return 0;
+}
+
+/* core.quat.to_rotvec of one rotation (canonical(normalize(q)) first, as the array path) */
+static vt_vec to_rotvec(vt_quat q) {
+    q = vt_canonical(row_normalize(q));
+    double s = sqrt(q.x * q.x + q.y * q.y + q.z * q.z), angle = 2.0 * atan2(s, q.w);
+    double k = s < 1e-9 ? 2.0 : angle / s;
+    return vt_vec3(q.x * k, q.y * k, q.z * k);
+}
+
+/* add()'s filter update (a new estimate ``q_new`` (n, 4) ``dt`` seconds after the filtered ``q`` /
+ * ``w``): the corrected rotations into ``q_out``, velocities into ``w_out``. */
+int vt_fusion_predict_update(const double *q_new, const double *q, const double *w, double dt, double alpha,
+                             double beta, int n, double *q_out, double *w_out) {
+    for (int i = 0; i < n; i++) {
+        vt_quat qn = row_normalize(vt_q(q_new + 4 * i));
+        vt_vec wi = vt_v(w + 3 * i);
+        vt_quat pred = vt_mul(from_rotvec(vt_scale(wi, dt)), vt_q(q + 4 * i));
+        vt_vec r = to_rotvec(vt_canonical(vt_mul(qn, vt_conj(pred))));
+        vt_q_store(q_out + 4 * i, row_normalize(vt_mul(from_rotvec(vt_scale(r, alpha)), pred)));
+        double g = beta / dt;
+        vt_v_store(w_out + 3 * i, vt_vec3(wi.x + g * r.x, wi.y + g * r.y, wi.z + g * r.z));
     }
     return 0;
 }
