@@ -392,3 +392,24 @@ def test_switching_a_running_learned_lower_body_to_native(lib, model, devices_on
         xb, _ = got.inputs(p.t_sample, p.root, p.quats.astype(np.float64))
         assert _diff(xa, xb) <= TOL
     assert got.native is not None
+
+
+def test_two_camera_views(lib, model, devices_only):
+    """Several views stay on the Python path; its compiled parts (filter, pelvis, grounding) match."""
+    made = []
+    for nat in (None, lib):
+        ll = LearnedLegs(None, model=model, native=nat)
+        made.append(LowerBodyFuser(FusionConfig(), None, always=True, learned=ll, views=2, native=nat))
+    ref, got = made
+    cam = _camera(4, gap=(200, 300))
+    rng = np.random.default_rng(4)
+    for i, (r, up) in enumerate(devices_only[:400]):
+        pr, pg = compose_upper(r, up), compose_upper(r, up, native=lib)
+        args = cam(i, pr)
+        if args is not None:
+            t, legs, conf, flags, hip, hip_conf = args
+            trust = float(rng.uniform(0.5, 1.0))
+            for f in (ref, got):
+                f.push_view(i % 2, t, legs, conf, flags, hip, hip_conf, trust)
+        same(ref(pr), got(pg), "two views")
+    assert got.native_frames == 0
