@@ -56,10 +56,12 @@ def _fill(dst, values) -> None:
             dst[i][k] = v
 
 
-def fusion_params(*, floor_y: float = 0.0, step_ns: int = 0, pelvis_tilt: float = 0.5, smooth_s: float = 0.03,
-                  camera_weight: float = 0.7, blend_s: float = 0.5, learned_conf: float = 0.5,
+def fusion_params(*, floor_y: float = 0.0, step_ns: int = 0, pelvis_tilt: float = 0.0, smooth_s: float = 0.0,
+                  camera_weight: float = 0.0, blend_s: float = 0.0, learned_conf: float = 0.0,
                   with_camera: bool = False) -> FusionParams:
-    """The constants of one fuser / learned lower body (the Python modules' values)."""
+    """The constants of one fuser / learned lower body: the module constants here, the
+    configuration from the caller (the values of the Python objects it mirrors; a C function
+    reads only the ones of its Python counterpart, so the others may stay zero)."""
     p = FusionParams()
     _fill(p.off, smpl.DEFAULT_OFFSETS)
     p.hmd_pos[:] = np.asarray(rig.HEAD_TO_HMD_POS, np.float64).tolist()
