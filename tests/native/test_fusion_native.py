@@ -1,4 +1,4 @@
-"""The compiled fusion (native/csrc/fusion.c) against the Python reference: compose_upper,
+"""The compiled fusion (native/csrc/fusion*.c) against the Python reference: compose_upper,
 the lower-body fuser frame by frame (state carried), grounding, the learned inputs.
 
 Every output within 1e-6 (root, quaternions, confidences), sources and flags exactly, on

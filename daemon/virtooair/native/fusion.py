@@ -1,4 +1,4 @@
-"""ctypes bindings of ``csrc/fusion.c``: the fusion stage's per-sample arithmetic.
+"""ctypes bindings of ``csrc/fusion*.c``: the fusion stage's per-sample arithmetic.
 
 Why buffers are preallocated and copied: taking a numpy array's address costs about a
 microsecond per array and call, copying a (24, 4) array into a buffer whose address is
@@ -26,13 +26,13 @@ from ..shm import layouts
 from . import address
 
 _NJ = smpl.NUM_JOINTS
-_FOOT_FIELDS = 13   # csrc/fusion.c vt_foot: planted, lock[3], has_heading, heading[4], has_last, last_xz[2], last_t
-CAM_SIZE = 76       # csrc/fusion.c: conf[8], thighs[2][4], rest[6][4], rest6[36]
+_FOOT_FIELDS = 13   # csrc/fusion.h vt_foot: planted, lock[3], has_heading, heading[4], has_last, last_xz[2], last_t
+CAM_SIZE = 76       # csrc/fusion_learned.c: conf[8], thighs[2][4], rest[6][4], rest6[36]
 AUX_SIZE = 16
 
 
 class FusionParams(ctypes.Structure):
-    """csrc/fusion.c ``vt_fusion_params``."""
+    """csrc/fusion.h ``vt_fusion_params``."""
     _fields_ = [("off", c_double * 3 * _NJ), ("hmd_pos", c_double * 3), ("hmd_rot", c_double * 4),
                 ("ctrl_pos", c_double * 3 * 2), ("window_floor_y", c_double), ("max_age_s", c_double),
                 ("base_min_conf", c_double), ("pelvis_tilt", c_double), ("smooth_s", c_double),
@@ -44,7 +44,7 @@ class FusionParams(ctypes.Structure):
 
 
 class GroundParams(ctypes.Structure):
-    """csrc/fusion.c ``vt_ground_params``."""
+    """csrc/fusion.h ``vt_ground_params``."""
     _fields_ = [("off", c_double * 3 * _NJ), ("ankle_h", c_double), ("enter_height", c_double),
                 ("enter_speed", c_double), ("exit_height", c_double), ("exit_drift", c_double),
                 ("pivot_rad", c_double)]
@@ -102,7 +102,8 @@ def _check_layout(lib) -> None:
     expect = [F.WINDOW, F.N_LEG, F.CAMERA_OFFSET, F.N_INPUTS, F.N_OUTPUTS, *smpl.LOWER_BODY, *smpl.PARENTS,
               *live._NEEDED[1:]]
     if layout.tolist() != expect:
-        raise RuntimeError(f"native fusion: csrc/fusion.c layout {layout.tolist()} != the Python modules' {expect}")
+        raise RuntimeError(f"native fusion: csrc/fusion_learned.c layout {layout.tolist()} "
+                           f"!= the Python modules' {expect}")
     got = np.zeros(5, np.int64)
     f = lib.vt_fusion_sizes
     f.argtypes, f.restype = [_P], None
@@ -204,13 +205,13 @@ class NativeWindowState:
 
 
 def pack_camera(cam) -> np.ndarray:
-    """A ``lower_body.live.Camera`` as ``csrc/fusion.c`` reads it (made once per estimate)."""
+    """A ``lower_body.live.Camera`` as ``csrc/fusion_learned.c`` reads it (made once per estimate)."""
     return np.array([*cam.conf, *cam.thighs[0], *cam.thighs[1], *(v for r in cam.rest for v in r), *cam.rest6],
                     np.float64)
 
 
 class InputsArgs(ctypes.Structure):
-    """csrc/fusion.c ``vt_inputs_args``."""
+    """csrc/fusion_learned.c ``vt_inputs_args``."""
     _fields_ = [("P", _P), ("root", _P), ("quats", _P), ("t_ns", c_int64), ("win_ts", _P), ("win_v", _P),
                 ("win_n", _P), ("cam", _P), ("cam_t", c_int64), ("x_out", _P), ("aux", _P)]
 
@@ -252,7 +253,7 @@ class Inputs:
 
 
 class NativeGroundingState:
-    """``fusion.grounding.GroundingState`` in one array (left foot, right foot; csrc/fusion.c
+    """``fusion.grounding.GroundingState`` in one array (left foot, right foot; csrc/fusion.h
     ``vt_foot``).  ``feet`` decodes it for reading."""
 
     def __init__(self) -> None:
@@ -307,7 +308,7 @@ class Ground:
 
 
 class FrameArgs(ctypes.Structure):
-    """csrc/fusion.c ``vt_frame_args``."""
+    """csrc/fusion_learned.c ``vt_frame_args``."""
     _fields_ = [*((n, _P) for n in ("P", "G", "y", "aux", "cam_pelvis", "root", "quats_in", "last_good", "prev",
                                     "track_conf", "ok", "camera_legs", "src", "conf", "weights", "feet", "prev_out",
                                     "root_out", "quats_out")),
@@ -384,7 +385,7 @@ class Frame:
         self._a_prev = address(self.prev)
         self._args = FrameArgs(P=ctypes.addressof(params), G=ctypes.addressof(ground), aux=inputs.a_aux,
                                root=inputs.a_root, quats_in=inputs.a_quats, **a)
-        self.args = self._args                  # ints (see csrc/fusion.c), flags and blend_t: set per call
+        self.args = self._args                  # ints (see csrc/fusion_learned.c), flags and blend_t: set per call
         self._a_args = ctypes.addressof(self._args)
 
     def __call__(self, has_prev: bool, feet: int | None) -> bool:
