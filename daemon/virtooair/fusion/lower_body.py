@@ -26,6 +26,12 @@ one camera is read exactly as before.
 With ``[lower_body] enabled`` the learned lower body (``fusion.learned_legs``) gives the
 legs of step 1 and the pelvis of step 2 where the camera does not place it; without its
 model, frames keep today's path and are flagged DEGRADED.
+
+With the compiled library (``native=``, ``[hot_path] compiled``) a frame with the learned
+lower body and without driving trackers or several views runs in C from the model's inputs
+to the grounded pose (``_native_frame``, ``native/csrc/fusion*.c``): the 90 Hz budget leaves
+no room for this module's ~0.3 ms of Python and numpy, which stays the reference the C is
+tested against; the other frames run it with their compiled parts (filter, pelvis, grounding).
 """
 from __future__ import annotations
 
