@@ -16,7 +16,7 @@ from __future__ import annotations
 
 import time
 from collections.abc import Callable
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -64,8 +64,9 @@ class SolvedInput:
     """
 
     def __init__(self, tracker: Ring, solver: UpperBodySolver, prewarm_solver: UpperBodySolver | None = None,
-                 on_errors: Callable[[list[str]], None] | None = None) -> None:
+                 on_errors: Callable[[list[str]], None] | None = None, native: Any = None) -> None:
         self.tracker = tracker
+        self.native = native                         # the C library for compose_upper, or None
         self.after = tracker.write_seq
         self.solver, self.prewarm_solver = solver, prewarm_solver
         self.on_errors = on_errors
@@ -101,7 +102,7 @@ class SolvedInput:
         rec["t_out"] = time.monotonic_ns()
         if errors and self.on_errors is not None:
             self.on_errors(errors)
-        return missed, compose_upper(res.record, rec)
+        return missed, compose_upper(res.record, rec, self.native)
 
     def prewarm(self) -> None:
         """The pre-warm solver and the composition on the last sample (no output, the
@@ -113,12 +114,13 @@ class SolvedInput:
                 self.prewarm_solver.solve(self._last, self._scratch)
             except Exception:      # noqa: BLE001 - warming only; the live solve reports errors
                 pass
-        compose_upper(self._last, self.upper)
+        compose_upper(self._last, self.upper, self.native)
 
 
 class UpperInput:
-    def __init__(self, upper: Ring, tracker: Ring, silent_s: float = UPPER_SILENT_S) -> None:
+    def __init__(self, upper: Ring, tracker: Ring, silent_s: float = UPPER_SILENT_S, native: Any = None) -> None:
         self.upper, self.tracker = upper, tracker
+        self.native = native
         self.after = upper.write_seq
         self.tracker_after = tracker.write_seq   # newest sample already published (either way)
         self.silent_s = silent_s
@@ -140,12 +142,12 @@ class UpperInput:
         except Overrun:                           # the sample was overwritten (upper stage stalled)
             sample = None
         self._last = (sample, res.record)
-        return res.missed, compose_upper(sample, res.record)
+        return res.missed, compose_upper(sample, res.record, self.native)
 
     def prewarm(self) -> None:
         """Run the (pure) composition on the last pair again: warms caches, no output."""
         if self._last is not None:
-            compose_upper(*self._last)
+            compose_upper(*self._last, native=self.native)
 
     def _upper_down(self) -> bool:
         """A sample has waited ``silent_s`` for its upper-body result (not: no samples came);
@@ -195,7 +197,7 @@ class UpperInput:
                 return None
 
 
-def make_input(rings: dict[str, Ring]) -> TrackerInput | UpperInput:
+def make_input(rings: dict[str, Ring], native: Any = None) -> TrackerInput | UpperInput:
     if "upper" in rings:
-        return UpperInput(rings["upper"], rings["tracker"])
+        return UpperInput(rings["upper"], rings["tracker"], native=native)
     return TrackerInput(rings["tracker"])

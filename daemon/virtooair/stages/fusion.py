@@ -32,7 +32,7 @@ from ..shm.ring import Ring, segment_name
 from ..shm.telemetry import State, Telemetry, status_names
 from .base import Stage, StageConfigError
 from .prewarm import PrewarmTimer
-from .upper_body import load_solvers
+from .upper_body import load_native, load_solvers
 
 _STATE_NAMES = {s.value: s.name.lower() for s in State}
 
@@ -64,16 +64,17 @@ class FusionStage(Stage):
         spec = self.spec
         rings = {name: self.ring(name) for name in spec.reads}
         parts = self.topology.parts
+        lib = load_native("on" if parts.compiled else "off")    # the C library, or None (Python)
         if parts.upper_body and parts.merged:   # the upper body solved here (hot_path.topology)
             solver, prewarm_solver = load_solvers(self.cfg, self.log, parts.compiled)
             self.source: TrackerInput | UpperInput | SolvedInput = SolvedInput(
-                rings["tracker"], solver, prewarm_solver, self._upper_errors)
+                rings["tracker"], solver, prewarm_solver, self._upper_errors, native=lib)
         else:
-            self.source = make_input(rings)
+            self.source = make_input(rings, native=lib)
         self.legs_names = [n for n in spec.reads if camera_index(n) is not None]   # legs, legs1, ...
         self.lower = LowerBodyFuser(self.cfg.fusion, [rings[n] for n in self.legs_names] or None,
                                     learned=learned_legs.from_config(self.cfg.lower_body, self.cfg.fusion.floor_y),
-                                    trackers=trackers.from_config(self.cfg))
+                                    trackers=trackers.from_config(self.cfg), native=lib)
         self.fused = self.ring("fused") if "fused" in spec.writes else None
         self.tel = Telemetry.attach(segment_name(self.cfg.daemon.instance, "telemetry"))
         self._ladder = ladder_for(self.cfg) if parts.camera else ()

@@ -132,7 +132,7 @@ def load_native(mode: str) -> ctypes.CDLL | None:
         if mode != "on":
             native.log.warning("compiled upper body unavailable, using the Python reference: %s", e)
             return None
-        raise StageConfigError(f"upper_body: {e} (install gcc, or set hot_path.compiled = \"auto\" or "
+        raise StageConfigError(f"hot path: {e} (install gcc, or set hot_path.compiled = \"auto\" or "
                                "\"off\" to run the Python reference)") from None
 
 
