@@ -3,6 +3,7 @@ stages share two cores with a game), sequential execution, all graph optimisatio
 and errors that say which model and how to get it back."""
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -20,6 +21,29 @@ class Session:
 
     def run(self, x: Any) -> Any:
         return self.sess.run([self.output], {self.input: x})[0]
+
+    def bind(self, x: Any, y: Any) -> Callable[[], None]:
+        """A run of this session reading ``x`` and writing ``y`` in place (onnxruntime's
+        IOBinding over the two numpy buffers; each must be C-contiguous float32 of one
+        row's size, and stays bound: refill ``x``, call, read ``y``).  It skips the
+        per-call numpy conversion of ``run``: for the IK model at 90 Hz (caches cold
+        between samples) that is about half of the call."""
+        import numpy as np
+        import onnxruntime as ort
+        bufs = []
+        for a in (x, y):
+            if not (isinstance(a, np.ndarray) and a.dtype == np.float32 and a.flags["C_CONTIGUOUS"]):
+                raise ValueError("bound buffers must be C-contiguous float32 numpy arrays")
+            bufs.append(a.reshape(1, -1))      # a view: ORT reads and writes the caller's memory
+        binding = self.sess.io_binding()
+        binding.bind_ortvalue_input(self.input, ort.OrtValue.ortvalue_from_numpy(bufs[0]))
+        binding.bind_ortvalue_output(self.output, ort.OrtValue.ortvalue_from_numpy(bufs[1]))
+        opts = ort.RunOptions()
+        sess = self.sess
+
+        def run() -> None:
+            sess.run_with_iobinding(binding, opts)
+        return run
 
     def describe(self) -> str:
         ins, outs = self.sess.get_inputs(), self.sess.get_outputs()

@@ -37,7 +37,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
@@ -72,6 +72,18 @@ _GT_FLAG, _PERSON, _CAMERA_OK = int(Flag.GROUND_TRUTH), int(Flag.PERSON_VISIBLE)
 _LEGS_FALLBACK, _GROUNDED = int(Flag.LEGS_FALLBACK), int(Flag.FEET_GROUNDED)
 _DEGRADED = int(Flag.DEGRADED)
 LEARNED_CONFIDENCE = 0.5  # learned legs without a fresh camera: plausible, not observed
+
+
+def _bound_run(model, x: np.ndarray, y: np.ndarray) -> Callable[[], None]:
+    """The lower-body model from ``x`` into ``y`` in place; a model whose ``run`` is not
+    LowerBodyModel's (a test double) keeps its own ``run``."""
+    from ..lower_body.model import LowerBodyModel
+    if type(model).run is LowerBodyModel.run:
+        return model.bound(x, y)
+
+    def run() -> None:
+        np.copyto(y, model.run(x)[0])
+    return run
 
 
 @dataclass
@@ -138,6 +150,8 @@ class LowerBodyFuser:
         self.learned = learned  # the learned lower body, or None (today's path)
         self.trackers = trackers  # Vive trackers driving joints (fusion.trackers), or None
         self._frame: fusion_native.Frame | None = None
+        self._run_bound: Callable[[], None] | None = None    # the lower-body model bound to the frame's buffers
+        self._bound_to: tuple = (None, None, None)
         self.native_frames = 0   # frames (pre-warm runs included) fused by the compiled path; the rest ran Python
         if native is not None and learned is not None:
             learned.use_native(native)
@@ -263,10 +277,13 @@ class LowerBodyFuser:
         t = pose.t_sample
         inp = learned.native
         assert inp is not None
-        y = learned.model.run(learned.native_inputs(t, pose.root, pose.quats))
-        if not np.isfinite(y).all():
+        x = learned.native_inputs(t, pose.root, pose.quats)
+        key = (learned.model, x, fr.y)
+        if self._run_bound is None or any(a is not b for a, b in zip(self._bound_to, key, strict=True)):
+            self._run_bound, self._bound_to = _bound_run(learned.model, x, fr.y), key
+        self._run_bound()
+        if not np.isfinite(fr.y).all():
             return None
-        fr.y[:] = y[0]
         a = inp.aux.tolist()
         s3_pos, s3_rot, heading = (a[0], a[1], a[2]), (a[3], a[4], a[5], a[6]), (a[7], a[8], a[9], a[10])
         from_camera, cam_pelvis = False, heading

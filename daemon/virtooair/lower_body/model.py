@@ -2,6 +2,7 @@
 clear errors (``LowerBodyModelError``) for a missing or foreign file."""
 from __future__ import annotations
 
+from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
@@ -20,6 +21,7 @@ class LowerBodyModel:
         session = open_session(self.path, "lower-body model", LowerBodyModelError,
                                "expected models/lower_body.onnx; re-create it with `virtooair train legs`", threads)
         self._sess = session.sess
+        self.session = session
         self.metadata: dict[str, str] = session.metadata
         if session.n_in != F.N_INPUTS or session.n_out != F.N_OUTPUTS:
             raise LowerBodyModelError(f"lower-body model {self.path} has {session.describe()}; "
@@ -32,6 +34,11 @@ class LowerBodyModel:
         x = np.zeros((1, F.N_INPUTS), np.float32)
         for _ in range(warmup):
             self._sess.run([self._out], {self._in: x})
+
+    def bound(self, x: np.ndarray, y: np.ndarray) -> Callable[[], None]:
+        """``run`` from the buffer ``x`` (N_INPUTS float32) into ``y`` (N_OUTPUTS float32),
+        in place, for one row (``Session.bind``): the compiled fusion's call."""
+        return self.session.bind(x, y)
 
     def run(self, x: np.ndarray) -> np.ndarray:
         """(N, N_INPUTS) float32 → (N, N_OUTPUTS) float32, quaternions already unit length."""

@@ -14,6 +14,7 @@ Run-time dependencies: onnxruntime and numpy only.
 from __future__ import annotations
 
 import json
+from collections.abc import Callable
 from pathlib import Path
 from typing import cast
 
@@ -33,6 +34,7 @@ class IKModel:
         session = open_session(self.path, "IK model", IKModelError,
                                "expected models/ik_upper.onnx; re-create it with `make train`", threads)
         self._sess = session.sess
+        self.session = session
         meta = session.metadata
         self.metadata: dict[str, str] = meta
         try:
@@ -63,6 +65,11 @@ class IKModel:
     def run(self, x: np.ndarray) -> np.ndarray:
         """Raw ONNX call: (N, n_inputs) float32 → (N, 32) float32 (already normalised)."""
         return self._sess.run([self._out], {self._in: x})[0]
+
+    def bound(self, x: np.ndarray, y: np.ndarray) -> Callable[[], None]:
+        """``run`` from the buffer ``x`` (n_inputs float32) into ``y`` (32 float32), in
+        place, for one row (``Session.bind``): the compiled solver's call."""
+        return self.session.bind(x, y)
 
     def predict(self, x: np.ndarray) -> np.ndarray:
         """(n_inputs,) → (8, 4) or (N, n_inputs) → (N, 8, 4) unit quaternions in TARGET_JOINTS order

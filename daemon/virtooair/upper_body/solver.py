@@ -26,6 +26,7 @@ from __future__ import annotations
 
 import ctypes
 import math
+from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -106,6 +107,17 @@ def check_device(pos: np.ndarray, rot: np.ndarray) -> tuple[np.ndarray, np.ndarr
     return np.array(p), np.array(q) / n
 
 
+def _bound_run(model: IKModel, x: np.ndarray, y: np.ndarray) -> Callable[[], None]:
+    """The model from ``x`` into ``y`` in place; a model whose ``run`` is not IKModel's
+    (a test double, a wrapper) keeps its own ``run``."""
+    if type(model).run is IKModel.run:
+        return model.bound(x, y)
+
+    def run() -> None:
+        np.copyto(y, model.run(x)[0])
+    return run
+
+
 @dataclass
 class SolveInfo:
     """What happened to one sample (for counters and tests)."""
@@ -132,6 +144,7 @@ class UpperBodySolver:
             {s: None for s in SIDES}
         self._kernel = native_upper.UpperBodyKernel(native, model.input_frame == "heading") \
             if native is not None else None
+        self._run_bound: Callable[[], None] | None = None   # the model bound to the kernel's buffers
         # A compiled frame leaves its hands in the kernel's work struct; they are copied
         # into _last_hand only when the Python path next needs them.
         self._hands_in_kernel = False
@@ -202,8 +215,11 @@ class UpperBodySolver:
         if status:
             return None
         self._hands_in_kernel = True
-        # Inputs are finite by construction (devices and span checked): the raw call.
-        np.copyto(k.y, self.model.run(k.x)[0])
+        # Inputs are finite by construction (devices and span checked): the raw call,
+        # bound to the kernel's buffers.
+        if self._run_bound is None:
+            self._run_bound = _bound_run(self.model, k.x, k.y)
+        self._run_bound()
         status = k.finish(self.tol, self.max_iter, out.ctypes.data)
         info = SolveInfo()
         t = int(k.work["t"])

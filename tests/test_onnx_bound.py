@@ -1,0 +1,36 @@
+"""Session.bind: the IOBinding run the compiled hot path uses equals the plain run."""
+import numpy as np
+import pytest
+
+from virtooair.lower_body import features as LF
+from virtooair.lower_body.model import LowerBodyModel
+from virtooair.model_files import model_path
+from virtooair.upper_body.onnx_model import IKModel
+
+
+@pytest.mark.parametrize("kind", ["ik", "lower"])
+def test_bound_run_reads_and_writes_the_callers_buffers(kind):
+    path = model_path("ik_upper.onnx" if kind == "ik" else "lower_body.onnx")
+    if not path.is_file():
+        pytest.skip(f"{path} missing")
+    m = IKModel(path, warmup=1) if kind == "ik" else LowerBodyModel(path, warmup=1)
+    n_in = 10 if kind == "ik" else LF.N_INPUTS
+    x = np.zeros(n_in, np.float32)
+    y = np.zeros(32 if kind == "ik" else LF.N_OUTPUTS, np.float32)
+    run = m.bound(x, y)
+    rng = np.random.default_rng(0)
+    for _ in range(50):
+        x[:] = rng.normal(scale=0.3, size=n_in)        # refilled in place, never rebound
+        run()
+        assert np.array_equal(y, m.run(x.reshape(1, -1))[0])
+
+
+def test_bind_refuses_buffers_it_cannot_share():
+    path = model_path("ik_upper.onnx")
+    if not path.is_file():
+        pytest.skip(f"{path} missing")
+    m = IKModel(path, warmup=1)
+    with pytest.raises(ValueError, match="float32"):
+        m.bound(np.zeros(10), np.zeros(32, np.float32))
+    with pytest.raises(ValueError, match="contiguous"):
+        m.bound(np.zeros(20, np.float32)[::2], np.zeros(32, np.float32))
