@@ -6,7 +6,9 @@ learned legs, spine, grounding), measured at a subscriber from the frames themse
 
 - the ground-truth-only daemon (no learned upper body): the baseline;
 - ``hot_path.topology`` split (upper body its own process) vs merged (solved in the
-  fusion process), each with ``hot_path.compiled`` off (Python) and on (the C library).
+  fusion process), each with ``hot_path.compiled`` off (Python) and on (the C library);
+- merged and compiled without the pre-warm (``fusion.prewarm_lead_ms = 0``): what the
+  pre-warm's extra wake-up per period buys in latency and costs in CPU.
 
 Per configuration: sample -> published p50/p99 and each stage's CPU (``/proc``, both
 processes of a stage with a standby summed).  ``run`` (``bench --only hot_path``): 10
@@ -36,6 +38,8 @@ CONFIGS: tuple[tuple[str, list[str]], ...] = (
     ("split, compiled", DEVICES + ["--set", 'hot_path.topology="split"', "--set", 'hot_path.compiled="on"']),
     ("merged, Python", DEVICES + ["--set", 'hot_path.topology="merged"', "--set", 'hot_path.compiled="off"']),
     ("merged, compiled", DEVICES + ["--set", 'hot_path.topology="merged"', "--set", 'hot_path.compiled="on"']),
+    ("merged, compiled, no pre-warm", DEVICES + ["--set", 'hot_path.topology="merged"', "--set",
+                                                 'hot_path.compiled="on"', "--set", "fusion.prewarm_lead_ms=0"]),
 )
 TARGET = "merged, compiled"
 CHAIN = ("tracking", "upper_body", "fusion")
