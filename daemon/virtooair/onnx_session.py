@@ -39,11 +39,19 @@ class Session:
         binding.bind_ortvalue_input(self.input, ort.OrtValue.ortvalue_from_numpy(bufs[0]))
         binding.bind_ortvalue_output(self.output, ort.OrtValue.ortvalue_from_numpy(bufs[1]))
         opts = ort.RunOptions()
-        sess = self.sess
+        # The binding's own C++ entry point: the public ``run_with_iobinding`` wraps it in
+        # Python checks for GPU graph capture that cost more than the run itself here.
+        raw_sess, raw_binding = getattr(self.sess, "_sess", None), getattr(binding, "_iobinding", None)
+        if raw_sess is None or raw_binding is None or not hasattr(raw_sess, "run_with_iobinding"):
+            sess = self.sess
 
-        def run() -> None:
-            sess.run_with_iobinding(binding, opts)
-        return run
+            def run() -> None:
+                sess.run_with_iobinding(binding, opts)
+            return run
+
+        def run_raw() -> None:
+            raw_sess.run_with_iobinding(raw_binding, opts)
+        return run_raw
 
     def describe(self) -> str:
         ins, outs = self.sess.get_inputs(), self.sess.get_outputs()
