@@ -22,7 +22,7 @@ from virtooair.native import upper as nu
 from virtooair.session import load as load_session
 from virtooair.shm import layouts
 from virtooair.sources.driver_replay import demo_path
-from virtooair.sources.driver_synthetic import SyntheticSource
+from virtooair.sources.driver_synthetic import sample_records
 from virtooair.stages import upper_body as stage
 from virtooair.stages.base import StageConfigError
 from virtooair.training.dataset import virtual_vive
@@ -174,14 +174,7 @@ def compare(model, lib, records, **kw) -> dict:
 
 
 def synthetic(n: int, seed: int, ground_truth: bool) -> list[np.ndarray]:
-    src = SyntheticSource(seed, ground_truth=ground_truth)
-    out = []
-    for _ in range(n):
-        r = np.zeros((), layouts.TRACKER_SAMPLE)
-        src.read(r, 0)
-        src.idle()
-        out.append(r)
-    return out
+    return sample_records(n, seed, ground_truth)
 
 
 def damaged(records: list[np.ndarray], seed: int) -> list[np.ndarray]:

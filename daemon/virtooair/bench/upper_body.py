@@ -17,7 +17,7 @@ from ..ik import chain as ch
 from ..model_files import model_path
 from ..native.upper import CompiledCCD
 from ..shm import layouts
-from ..sources.driver_synthetic import SyntheticSource
+from ..sources.driver_synthetic import sample_records
 from ..upper_body import assemble, features
 from ..upper_body.onnx_model import IKModel
 from ..upper_body.solver import UpperBodySolver
@@ -29,14 +29,7 @@ G_SOLVE = "upper body: one sample in-process (inputs + network + assembly + CCD)
 
 
 def _samples(n: int, seed: int = 0) -> list[np.ndarray]:
-    src = SyntheticSource(seed)
-    out = []
-    for _ in range(n):
-        r = np.zeros((), layouts.TRACKER_SAMPLE)
-        src.read(r, 0)
-        src.idle()
-        out.append(r)
-    return out
+    return sample_records(n, seed)
 
 
 def bench_network(model: IKModel, recs: list[np.ndarray]) -> list[Result]:

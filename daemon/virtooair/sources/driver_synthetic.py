@@ -117,3 +117,15 @@ class SyntheticSource(TrackerSource):
     def idle(self) -> None:
         if self._chunk is None:
             self._chunk = self._prepare(self._n - self._n % self.CHUNK)
+
+
+def sample_records(n: int, seed: int = 0, ground_truth: bool = True) -> list[np.ndarray]:
+    """``n`` consecutive samples as separate 0-d TRACKER_SAMPLE records (benchmarks, tests)."""
+    src = SyntheticSource(seed, ground_truth=ground_truth)
+    out = []
+    for _ in range(n):
+        r = np.zeros((), layouts.TRACKER_SAMPLE)
+        src.read(r, 0)
+        src.idle()
+        out.append(r)
+    return out
