@@ -64,7 +64,11 @@ def _sigterm_ms(proc: subprocess.Popen) -> float:
 
 
 def _restarts(rounds: int, topology: str) -> tuple[dict[str, list[float]], float]:
-    proc, zport, _, _ = start_daemon(["--set", f'hot_path.topology="{topology}"'])
+    # Each kill is a crash of its own, not a crash loop: with the default 10 s the third
+    # kill of a stage would wait out the doubled restart backoff (0.8 s), which is the
+    # supervisor protecting itself, not the restart time this measures.
+    proc, zport, _, _ = start_daemon(["--set", f'hot_path.topology="{topology}"',
+                                      "--set", "supervisor.stable_after_s=1.0"])
     stages = TOPOLOGIES[topology]
     out: dict[str, list[float]] = {s: [] for s in stages}
     try:
