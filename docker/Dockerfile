@@ -1,10 +1,12 @@
 # virtooair daemon image: `docker build -f docker/Dockerfile -t virtooair .` from the repository root.
 # No Docker engine runs on the project's machines: this file is linted in `make test` (hadolint), not built.
 
-FROM python:3.11-slim-bookworm AS build
+# The full image has gcc: the hot path's C library (virtooair.native) is compiled here.
+FROM python:3.11-bookworm AS build
 WORKDIR /src
 COPY daemon/ daemon/
-RUN pip wheel --no-cache-dir --wheel-dir /wheels ./daemon
+RUN pip wheel --no-cache-dir --wheel-dir /wheels ./daemon \
+    && PYTHONPATH=daemon python -m virtooair.native.build
 
 FROM python:3.11-slim-bookworm
 LABEL org.opencontainers.image.title="virtooair" \
@@ -15,6 +17,8 @@ RUN groupadd --system --gid 10001 virtooair \
     && useradd --system --uid 10001 --gid virtooair --groups video --create-home virtooair
 COPY --from=build /wheels /wheels
 RUN pip install --no-cache-dir /wheels/*.whl && rm -rf /wheels
+# Same sources, same hash: the installed package finds the library built above.
+COPY --from=build /src/daemon/virtooair/native/_lib/ /usr/local/lib/python3.11/site-packages/virtooair/native/_lib/
 # The ONNX models (upper-body IK, BlazePose) and their model cards travel with the image.
 COPY models/*.onnx models/*.md /opt/virtooair/models/
 COPY LICENSE NOTICE /opt/virtooair/
