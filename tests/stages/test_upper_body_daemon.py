@@ -101,6 +101,12 @@ def test_merged_stage_killed_its_standby_takes_over(daemon):
             assert (after[0].t_pub - before[-1].t_pub) / 1e9 <= harness.STALL_S, d.log()
             harness.assert_flowing(after, 1.0)     # the standby's stream: every seq, no stall
             assert harness.stage_pids(sub)["fusion"] != pid
+        time.sleep(1.0)
+        _, st = sub.frames(0.6)
+        assert st[-1].stages["fusion"]["restarts"] == 2 and st[-1].stages["fusion"]["state"] == "running"
+        import urllib.request
+        body = urllib.request.urlopen(f"http://127.0.0.1:{d.metrics_port}/metrics", timeout=5).read().decode()
+        assert 'virtooair_process_cpu_seconds_total{process="fusion_standby"}' in body   # the new standby
     finally:
         sub.close()
     assert d.log().count("its standby takes over") == 2, d.log()
