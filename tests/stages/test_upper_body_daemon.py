@@ -98,8 +98,12 @@ def test_merged_stage_killed_its_standby_takes_over(daemon):
             learned = [f for f in after if f.t_sample > t_kill and f.src[J["spine3"]] == v1.JointSource.LEARNED_IK
                        and not f.flags & (v1.Flag.DEGRADED | v1.Flag.STALE_INPUT)]
             assert learned, d.log()
-            assert (after[0].t_pub - before[-1].t_pub) / 1e9 <= harness.STALL_S, d.log()
-            harness.assert_flowing(after, 1.0)     # the standby's stream: every seq, no stall
+            # frames the dead publisher sent just before the kill may still arrive first; the
+            # standby's publisher counts seq from 1 again
+            cut = next((i for i in range(1, len(after)) if after[i].seq < after[i - 1].seq), 0)
+            old, new = before + after[:cut], after[cut:]
+            assert (new[0].t_pub - old[-1].t_pub) / 1e9 <= harness.STALL_S, d.log()
+            harness.assert_flowing(new, 1.0 - (new[0].t_pub - t_kill) / 1e9)   # every seq, no stall
             assert harness.stage_pids(sub)["fusion"] != pid
         time.sleep(1.0)
         _, st = sub.frames(0.6)
