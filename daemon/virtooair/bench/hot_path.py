@@ -43,7 +43,6 @@ CONFIGS: tuple[tuple[str, list[str]], ...] = (
 )
 TARGET = "merged, compiled"
 CHAIN = ("tracking", "upper_body", "fusion")
-_TICK = os.sysconf("SC_CLK_TCK")
 
 
 def _children(pid: int) -> dict[int, str]:
