@@ -11,7 +11,7 @@ from virtooair.fusion.lower_body import LEG, LowerBodyFuser
 from virtooair.lower_body import features as F
 from virtooair.lower_body.model import LowerBodyModel, LowerBodyModelError
 from virtooair.protocol.v1 import Flag, JointSource
-from virtooair.training import dataset, lower_body as L, network
+from virtooair.training import dataset, lower_body as L, mlp
 
 from conftest import SHARED_CMU
 from .motions import walk
@@ -69,14 +69,17 @@ def test_direct_model_onnx_equals_numpy_too(tmp_path):
 def test_residual_output_is_the_camera_rotation_times_the_network_output(tiny):
     s, net, _, _ = tiny
     y = L.predict(net, s.x[:64])
-    raw = network.normalise(network.forward(net, s.x[:64])[:, :4 * F.N_QUATS])
+    out = mlp.forward(net, s.x[:64])[:, :4 * F.N_QUATS].astype(np.float64).reshape(64, -1, 4)
+    raw = out / np.linalg.norm(out, axis=-1, keepdims=True)
     b = F.bases(s.x[:64])
-    np.testing.assert_allclose(y[:, :4 * F.N_QUATS].reshape(64, -1, 4), quat.mul(b, raw), atol=1e-9)
+    np.testing.assert_allclose(y[:, :4 * F.N_QUATS].reshape(64, -1, 4), quat.mul(b, raw), atol=2e-6)
 
 
 def test_model_of_another_layout_is_refused(tmp_path):
     from virtooair.training import export
-    net = network.init_mlp((8,), 0, n_in=10, n_out=32)
+    from virtooair.training import models
+    from virtooair.training.jaxenv import jax
+    net = mlp.MLP.from_params(models.mlp_init(jax.random.PRNGKey(0), (10, 8, 32), quat_outputs=8))
     path = export.save(net, tmp_path / "ik.onnx")
     with pytest.raises(LowerBodyModelError, match="expected"):
         LowerBodyModel(path)

@@ -3,7 +3,7 @@ import numpy as np
 
 from virtooair.core import smpl
 from virtooair.evaluation import ik as evik
-from virtooair.training import body, export, train
+from virtooair.training import body, export, ik
 from virtooair.upper_body.features import default_arm_span
 
 from ik.helpers import random_poses
@@ -28,7 +28,7 @@ def test_scaled_bodies_are_symmetric_within_the_spread_and_calibrate():
 def test_scaled_evaluation(tmp_path):
     fit = random_poses(400, seed=5)
     x, y = fit.arrays("world")
-    net, _ = train.train(train.Variant("tiny", (8,), "world", epochs=1, batch=64), x, y, x[:50], y[:50], progress=False)
+    net, _ = ik.train(ik.Variant("tiny", (8,), "world", epochs=1, batch=64), x, y, x[:50], y[:50], progress=False)
     paths = {"tiny": export.save(net, tmp_path / "tiny.onnx", {"variant": "tiny", "input_frame": "world"})}
     test = random_poses(20, seed=6, motions=2, subject=3)
     plain = evik.evaluate(test, paths, best="tiny", paper="tiny")

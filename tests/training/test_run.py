@@ -3,7 +3,7 @@ import json
 import numpy as np
 
 from virtooair.evaluation import ik as evik
-from virtooair.training import export, train
+from virtooair.training import export, ik
 
 from ik.helpers import random_poses
 
@@ -14,7 +14,7 @@ def test_table1_pipeline_end_to_end_on_a_tiny_model(tmp_path):
     paths = {}
     for name, frame in (("tiny", "world"), ("tiny-heading", "heading")):
         x, y = fit.arrays(frame)
-        net, _ = train.train(train.Variant(name, (8,), frame, epochs=2, batch=64), x, y, x[:100], y[:100],
+        net, _ = ik.train(ik.Variant(name, (8,), frame, epochs=2, batch=64), x, y, x[:100], y[:100],
                              progress=False)
         paths[name] = export.save(net, tmp_path / f"{name}.onnx", {"variant": name, "input_frame": frame})
     res = evik.evaluate(test, paths, best="tiny-heading", paper="tiny")

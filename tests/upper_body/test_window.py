@@ -2,7 +2,7 @@
 import numpy as np
 import pytest
 
-from virtooair.training import export, train
+from virtooair.training import export, ik
 from virtooair.upper_body import features
 from virtooair.upper_body.onnx_model import IKModel
 
@@ -40,10 +40,10 @@ def test_input_history_matches_stack_window_at_the_training_rate_and_at_90hz():
 
 def test_window_model_exports_and_runs(tmp_path):
     data = random_poses(400, seed=8)
-    v = train.Variant("win", (8,), "heading", epochs=1, batch=64, window=3, window_step=2)
+    v = ik.Variant("win", (8,), "heading", epochs=1, batch=64, window=3, window_step=2)
     x, y = data.arrays("heading", window=v.window, step=v.window_step)
     assert x.shape == (400, 30)
-    net, _ = train.train(v, x, y, x[:50], y[:50], progress=False)
+    net, _ = ik.train(v, x, y, x[:50], y[:50], progress=False)
     path = export.save(net, tmp_path / "w.onnx", {"variant": "win", "input_frame": "heading", "window": 3,
                                                   "window_dt_s": 2 / 30})
     assert export.max_difference(net, path, x[:64]) <= 1e-5
@@ -53,17 +53,17 @@ def test_window_model_exports_and_runs(tmp_path):
     with pytest.raises(ValueError, match="30 values"):
         m.predict(x[0, :10])
     with pytest.raises(ValueError, match="heading"):
-        train.Variant("bad", (8,), "world", window=3)
+        ik.Variant("bad", (8,), "world", window=3)
 
 
 def test_table1_evaluates_a_window_model_with_stride(tmp_path):
     from virtooair.evaluation import ik as evik
     fit = random_poses(300, seed=9)
     paths = {}
-    for name, v in (("tiny", train.Variant("tiny", (8,), "world", epochs=1, batch=64)),
-                    ("win", train.Variant("win", (8,), "heading", epochs=1, batch=64, window=3, window_step=2))):
+    for name, v in (("tiny", ik.Variant("tiny", (8,), "world", epochs=1, batch=64)),
+                    ("win", ik.Variant("win", (8,), "heading", epochs=1, batch=64, window=3, window_step=2))):
         x, y = fit.arrays(v.frame, window=v.window, step=v.window_step)
-        net, _ = train.train(v, x, y, x[:50], y[:50], progress=False)
+        net, _ = ik.train(v, x, y, x[:50], y[:50], progress=False)
         paths[name] = export.save(net, tmp_path / f"{name}.onnx", {
             "variant": name, "input_frame": v.frame, "window": v.window, "window_dt_s": v.window_step / 30})
     test = random_poses(30, seed=10, motions=2, subject=3)

@@ -21,7 +21,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     ik = tsub.add_parser("ik", help="upper-body IK network (paper §3.2)")
     _add_common(ik, "paper,ensemble4",
                 "comma list of variants: paper, paper-heading, wide, mid, temporal3, world64, "
-                "world128, ensemble4 (virtooair.training.train.VARIANTS)",
+                "world128, ensemble4 (virtooair.training.ik.VARIANTS)",
                 "where ik_upper.onnx / ik_upper_paper.onnx are written ('' = don't ship)", many_data=True)
     ik.add_argument("--fps", type=float, default=30.0,
                     help="resample every motion to this rate (dataset cache per rate)")
@@ -53,6 +53,8 @@ def _add_common(p: argparse.ArgumentParser, variants: str, variants_help: str, m
     p.add_argument("--cache", type=Path, default=Path(".cache/ik"), help="npz dataset cache folder")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--epochs", type=int, default=None, help="override every variant's epoch count")
+    p.add_argument("--resume", action="store_true",
+                   help="continue each variant from its checkpoint in --out (kept after Ctrl-C)")
 
 
 def add_import_options(p: argparse.ArgumentParser) -> None:
@@ -77,12 +79,11 @@ def import_options(args: argparse.Namespace) -> tuple[ImportOptions, SplitFile |
 
 
 def _run_ik(args: argparse.Namespace) -> int:
-    from ..training import dataset, train
-    from ..training import run as pipeline
+    from ..training import dataset, ik
     names = [v.strip() for v in args.variants.split(",") if v.strip()]
-    unknown = [v for v in names if v not in train.VARIANTS]
+    unknown = [v for v in names if v not in ik.VARIANTS]
     if unknown:
-        log.error("unknown variant(s) %s; known: %s", unknown, ", ".join(train.VARIANTS))
+        log.error("unknown variant(s) %s; known: %s", unknown, ", ".join(ik.VARIANTS))
         return exit_codes.CONFIG
     try:
         options, split = import_options(args)
@@ -97,14 +98,16 @@ def _run_ik(args: argparse.Namespace) -> int:
         log.info("skipped %s: %s", f, why)
     ship = Path(args.models) if args.models else None     # Path("") would be "." (the cwd)
     try:
-        s = pipeline.run(data, names, args.out, seed=args.seed, epochs=args.epochs, ship_dir=ship,
-                         mirror=not args.no_mirror, split_file=split)
+        s = ik.run(data, names, args.out, seed=args.seed, epochs=args.epochs, ship_dir=ship,
+                   mirror=not args.no_mirror, split_file=split, resume=args.resume)
     except RuntimeError as e:
         log.error("%s", e)
         return exit_codes.CONFIG
+    except KeyboardInterrupt as e:
+        return _interrupted(e)
     for k, v in s["variants"].items():
         print(f"{k:>14}: best val {v['history']['best_val_deg']:.2f}° (epoch {v['history']['best_epoch']}), "
-              f"{v['params']} params, |ORT−numpy| {v['ort_max_diff']:.1e}")
+              f"{v['params']} params, |ORT−JAX| {v['ort_max_diff']:.1e}, {v['history']['seconds']:.0f} s")
     print(f"best on validation: {s['best']}" + (f" → {ship}/ik_upper.onnx" if ship else ""))
     return 0
 
@@ -122,12 +125,22 @@ def _run_legs(args: argparse.Namespace) -> int:
         log.error("%s", e)
         return 2
     ship = Path(args.models) if args.models else None     # Path("") would be "." (the cwd)
-    s = lower_body.run(data, names, args.out, seed=args.seed, epochs=args.epochs, ship_dir=ship, passes=args.passes)
+    try:
+        s = lower_body.run(data, names, args.out, seed=args.seed, epochs=args.epochs, ship_dir=ship,
+                           passes=args.passes, resume=args.resume)
+    except KeyboardInterrupt as e:
+        return _interrupted(e)
     for k, v in s["variants"].items():
         h = v["history"]
         cam, dev = v["val_deg_with_camera"] or float("nan"), v["val_deg_devices_only"] or float("nan")
         print(f"{k:>10}: best val {h['best_val_deg']:.2f}° (epoch {h['best_epoch']}; camera {cam:.2f}°, "
               f"devices only {dev:.2f}°), {v['params']} params, {v['bytes']} bytes, "
-              f"|ORT−numpy| {v['ort_max_diff']:.1e}")
+              f"|ORT−JAX| {v['ort_max_diff']:.1e}, {h['seconds']:.0f} s")
     print(f"best on validation: {s['best']}" + (f" → {ship}/lower_body.onnx" if ship else ""))
     return 0
+
+
+def _interrupted(e: KeyboardInterrupt) -> int:
+    """Ctrl-C: say where the last checkpoint is; exit 130 (the shell's code for SIGINT)."""
+    log.error("%s", e if str(e) else "training interrupted")
+    return exit_codes.INTERRUPTED

@@ -1,5 +1,11 @@
-"""Export a trained MLP to ONNX (opset 17) with the per-quaternion normalisation in
-the graph, and check onnxruntime against the numpy forward pass."""
+"""Export trained networks to ONNX (opset 17), built with ``onnx.helper`` from the trained
+parameters, and check onnxruntime against the trainer's own (JAX) forward pass.
+
+* ``to_onnx``: the IK MLP with the per-quaternion normalisation in the graph;
+* ``mlp_nodes``: the Gemm/Relu layers any MLP graph starts with;
+* ``gru_step_model``: one step of a GRU model (inputs + state in, outputs + state out),
+  so the 90 Hz path runs one onnxruntime call per sample with no window to rebuild.
+"""
 from __future__ import annotations
 
 import json
@@ -10,29 +16,29 @@ import onnx
 from onnx import TensorProto, helper, numpy_helper
 
 from ..upper_body.features import N_OUTPUTS, TARGET_JOINTS
-from . import network
+from .mlp import MLP, predict_quats
 
 OPSET = 17
 INPUT_NAME = "inputs"
 OUTPUT_NAME = "rotations"
 
 
-def mlp_nodes(net: network.MLP, input_name: str) -> tuple[list, list, str]:
+def mlp_nodes(net: MLP, input_name: str, prefix: str = "") -> tuple[list, list, str]:
     """(nodes, initialisers, name of the raw output) of the MLP's Gemm/Relu layers."""
     nodes, inits = [], []
     h = input_name
     for k, (w, b) in enumerate(zip(net.W, net.b, strict=True)):
-        inits += [numpy_helper.from_array(w.astype(np.float32), f"W{k}"),
-                  numpy_helper.from_array(b.astype(np.float32), f"b{k}")]
-        nodes.append(helper.make_node("Gemm", [h, f"W{k}", f"b{k}"], [f"z{k}"]))
-        h = f"z{k}"
+        inits += [numpy_helper.from_array(w.astype(np.float32), f"{prefix}W{k}"),
+                  numpy_helper.from_array(b.astype(np.float32), f"{prefix}b{k}")]
+        nodes.append(helper.make_node("Gemm", [h, f"{prefix}W{k}", f"{prefix}b{k}"], [f"{prefix}z{k}"]))
+        h = f"{prefix}z{k}"
         if k < len(net.W) - 1:
-            nodes.append(helper.make_node("Relu", [h], [f"a{k}"]))
-            h = f"a{k}"
+            nodes.append(helper.make_node("Relu", [h], [f"{prefix}a{k}"]))
+            h = f"{prefix}a{k}"
     return nodes, inits, h
 
 
-def to_onnx(net: network.MLP, metadata: dict[str, object] | None = None) -> onnx.ModelProto:
+def to_onnx(net: MLP, metadata: dict[str, object] | None = None) -> onnx.ModelProto:
     """inputs (N, 10·window) float32 → rotations (N, 32) float32, 8 unit quaternions (x, y, z, w)."""
     nodes, inits, h = mlp_nodes(net, INPUT_NAME)
     inits += [numpy_helper.from_array(np.array([-1, len(TARGET_JOINTS), 4], np.int64), "shape_q"),
@@ -80,16 +86,124 @@ def write(model: onnx.ModelProto, path: Path) -> Path:
     return path
 
 
-def save(net: network.MLP, path: Path, metadata: dict[str, object] | None = None) -> Path:
+def save(net: MLP, path: Path, metadata: dict[str, object] | None = None) -> Path:
     return write(to_onnx(net, metadata), path)
 
 
-def max_difference(net: network.MLP, path: Path, x: np.ndarray) -> float:
-    """Largest |onnxruntime − numpy| over the normalised outputs for inputs x, both in
-    float32 (the graph's precision: what is left is summation order; a float64 reference
-    would mostly measure float32 rounding, which grows with the layer width)."""
+def max_difference(net: MLP, path: Path, x: np.ndarray) -> float:
+    """Largest |onnxruntime − JAX| over the normalised outputs for inputs x, both in
+    float32 (what is left is summation order)."""
     from ..upper_body.onnx_model import IKModel
     model = IKModel(path, warmup=0)
     ort_out = model.run(np.asarray(x, np.float32))
-    ref = network.normalise(network.forward(net, np.asarray(x, np.float32), dtype=np.float32))
+    ref = predict_quats(net, x)
     return float(np.max(np.abs(ort_out - ref.reshape(ref.shape[0], -1))))
+
+
+# --- stateful models: one step --------------------------------------------------------------
+
+STATE_IN = "state"
+STATE_OUT = "state_out"
+
+
+def quat_head_nodes(raw: str, n_quats: int, n_rest: int, out_name: str, prefix: str = "head_") -> tuple[list, list]:
+    """Nodes turning ``raw`` (batch, 4·n_quats + n_rest) into ``out_name``: the first
+    n_quats 4-vectors normalised to unit quaternions, the rest passed through."""
+    nq = 4 * n_quats
+    inits = [numpy_helper.from_array(np.array([0], np.int64), f"{prefix}s0"),
+             numpy_helper.from_array(np.array([nq], np.int64), f"{prefix}s1"),
+             numpy_helper.from_array(np.array([nq + n_rest], np.int64), f"{prefix}s2"),
+             numpy_helper.from_array(np.array([1], np.int64), f"{prefix}axis1"),
+             numpy_helper.from_array(np.array([-1, n_quats, 4], np.int64), f"{prefix}shape_q"),
+             numpy_helper.from_array(np.array([-1, nq], np.int64), f"{prefix}shape_flat"),
+             numpy_helper.from_array(np.array([-1], np.int64), f"{prefix}axis_last"),
+             numpy_helper.from_array(np.array(1e-9, np.float32), f"{prefix}eps")]
+    p = prefix
+    nodes = [helper.make_node("Slice", [raw, f"{p}s0", f"{p}s1", f"{p}axis1"], [f"{p}qraw"]),
+             helper.make_node("Reshape", [f"{p}qraw", f"{p}shape_q"], [f"{p}q"]),
+             helper.make_node("Mul", [f"{p}q", f"{p}q"], [f"{p}q2"]),
+             helper.make_node("ReduceSum", [f"{p}q2", f"{p}axis_last"], [f"{p}n2"], keepdims=1),
+             helper.make_node("Sqrt", [f"{p}n2"], [f"{p}n"]),
+             helper.make_node("Max", [f"{p}n", f"{p}eps"], [f"{p}nsafe"]),
+             helper.make_node("Div", [f"{p}q", f"{p}nsafe"], [f"{p}qn"]),
+             helper.make_node("Reshape", [f"{p}qn", f"{p}shape_flat"], [f"{p}qflat"])]
+    if n_rest:
+        nodes += [helper.make_node("Slice", [raw, f"{p}s1", f"{p}s2", f"{p}axis1"], [f"{p}rest"]),
+                  helper.make_node("Concat", [f"{p}qflat", f"{p}rest"], [out_name], axis=1)]
+    else:
+        nodes.append(helper.make_node("Identity", [f"{p}qflat"], [out_name]))
+    return nodes, inits
+
+
+def gru_step_model(params: dict, n_quats: int, graph_name: str, meta: dict[str, object] | None = None,
+                   output: str = "outputs") -> onnx.ModelProto:
+    """One step of ``models.gru_step``: ``inputs`` (batch, n_in) and ``state`` (batch, H)
+    → ``output`` (batch, n_out; the first ``n_quats`` quaternions normalised) and
+    ``state_out`` (batch, H).  Zero state = the start of a sequence."""
+    p = {k: np.asarray(v, np.float32) for k, v in params.items() if k != "head"}
+    n_in, h3 = p["Wx"].shape
+    hid = h3 // 3
+    inits = [numpy_helper.from_array(p["Wx"], "Wx"), numpy_helper.from_array(p["bx"], "bx"),
+             numpy_helper.from_array(p["Wh"], "Wh"), numpy_helper.from_array(p["bh"], "bh"),
+             numpy_helper.from_array(np.array([1], np.int64), "g_axis")]
+    for k, (a, b) in enumerate(((0, hid), (hid, 2 * hid), (2 * hid, 3 * hid))):
+        inits += [numpy_helper.from_array(np.array([a], np.int64), f"g_lo{k}"),
+                  numpy_helper.from_array(np.array([b], np.int64), f"g_hi{k}")]
+    nodes = [helper.make_node("Gemm", [INPUT_NAME, "Wx", "bx"], ["gx"]),
+             helper.make_node("Gemm", [STATE_IN, "Wh", "bh"], ["gh"])]
+    for src in ("gx", "gh"):
+        for k in range(3):
+            nodes.append(helper.make_node("Slice", [src, f"g_lo{k}", f"g_hi{k}", "g_axis"], [f"{src}{k}"]))
+    nodes += [helper.make_node("Add", ["gx0", "gh0"], ["r_pre"]), helper.make_node("Sigmoid", ["r_pre"], ["r"]),
+              helper.make_node("Add", ["gx1", "gh1"], ["z_pre"]), helper.make_node("Sigmoid", ["z_pre"], ["z"]),
+              helper.make_node("Mul", ["r", "gh2"], ["rgh"]), helper.make_node("Add", ["gx2", "rgh"], ["n_pre"]),
+              helper.make_node("Tanh", ["n_pre"], ["n"]),
+              # (1 − z)·n + z·h written as n + z·(h − n): one node fewer, same value to rounding
+              helper.make_node("Sub", [STATE_IN, "n"], ["h_n"]), helper.make_node("Mul", ["z", "h_n"], ["zh"]),
+              helper.make_node("Add", ["n", "zh"], [STATE_OUT])]
+    head = MLP.from_params(params["head"])
+    hn, hi, raw = mlp_nodes(head, STATE_OUT, prefix="head")
+    nodes += hn
+    inits += hi
+    n_out = int(head.W[-1].shape[1])
+    qn, qi = quat_head_nodes(raw, n_quats, n_out - 4 * n_quats, output)
+    nodes += qn
+    inits += qi
+    graph = helper.make_graph(
+        nodes, graph_name,
+        [helper.make_tensor_value_info(INPUT_NAME, TensorProto.FLOAT, ["batch", n_in]),
+         helper.make_tensor_value_info(STATE_IN, TensorProto.FLOAT, ["batch", hid])],
+        [helper.make_tensor_value_info(output, TensorProto.FLOAT, ["batch", n_out]),
+         helper.make_tensor_value_info(STATE_OUT, TensorProto.FLOAT, ["batch", hid])], inits)
+    model = helper.make_model(graph, opset_imports=[helper.make_opsetid("", OPSET)],
+                              producer_name="virtooair.training.export")
+    model.ir_version = 8
+    for key, val in sorted({"stateful": "gru", "state_size": hid, **(meta or {})}.items()):
+        prop = model.metadata_props.add()
+        prop.key, prop.value = key, val if isinstance(val, str) else json.dumps(val)
+    onnx.checker.check_model(model)
+    return model
+
+
+def gru_step_difference(params: dict, n_quats: int, path: Path, xs: np.ndarray) -> float:
+    """Largest |onnxruntime − JAX| over a sequence xs (T, B, n_in) run step by step through
+    the exported graph (its state fed back) and by ``models.gru_scan``."""
+    import onnxruntime as ort
+
+    from .jaxenv import jnp
+    from .models import gru_scan, normalise_quats
+    so = ort.SessionOptions()
+    so.intra_op_num_threads = 1
+    sess = ort.InferenceSession(str(path), so, providers=["CPUExecutionProvider"])
+    hid = int(np.asarray(params["Wh"]).shape[0])
+    h = np.zeros((xs.shape[1], hid), np.float32)
+    outs = []
+    for t in range(xs.shape[0]):
+        y, h = sess.run(None, {INPUT_NAME: np.asarray(xs[t], np.float32), STATE_IN: h})
+        outs.append(y)
+    ys_j, _ = gru_scan(params, jnp.asarray(xs, jnp.float32), jnp.zeros((xs.shape[1], hid), jnp.float32))
+    ys = np.asarray(ys_j)
+    nq = 4 * n_quats
+    ref = np.concatenate((np.asarray(normalise_quats(jnp.asarray(ys[..., :nq]))).reshape(ys.shape[:-1] + (nq,)),
+                          ys[..., nq:]), axis=-1)
+    return float(np.max(np.abs(np.stack(outs) - ref)))

@@ -11,7 +11,7 @@ of the samples with the camera masked entirely (the camera-lost legs).  Validati
 whole training subjects held out (``dataset.validation_subjects``).
 
 Loss: geodesic angle of the pelvis (heading frame) and the eight leg rotations
-(``network.geodesic_loss``), plus the squared root-height error.
+(``losses.geodesic``), plus the squared root-height error; trained on JAX (``training.fit``).
 """
 from __future__ import annotations
 
@@ -19,9 +19,8 @@ import hashlib
 import json
 import logging
 import math
-import sys
 import time
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass
 from pathlib import Path
 
 import numpy as np
@@ -32,7 +31,10 @@ from ..core import quat, smpl
 from ..legs import extrinsics, solver
 from ..legs import synthetic as syn
 from ..lower_body import features as F
-from . import dataset, export, history, network
+from . import dataset, export, fit, models
+from .jaxenv import jax, jnp
+from .losses import geodesic
+from .mlp import MLP
 
 log = logging.getLogger(__name__)
 FPS = 90.0
@@ -232,10 +234,7 @@ def _targets(s: Samples, residual: bool) -> np.ndarray:
     return residual_targets(s) if residual else s.q
 
 
-@dataclass
-class History(history.History):
-    train_loss: list[float] = field(default_factory=list)
-    val_height_mm: list[float] = field(default_factory=list)
+History = fit.History
 
 
 def input_mask(variant: Variant) -> np.ndarray:
@@ -245,111 +244,115 @@ def input_mask(variant: Variant) -> np.ndarray:
     return m
 
 
-def loss(out: np.ndarray, q: np.ndarray, h: np.ndarray, weights: tuple[float, ...] | None = None
-         ) -> tuple[float, np.ndarray, np.ndarray]:
-    """(loss, d loss / d out, per-quaternion angles (N, 9)); ``weights`` (9,) weigh the
-    rotations' angles (mean 1)."""
-    nq = 4 * F.N_QUATS
-    ang, gq = network.geodesic_loss(out[:, :nq], q)
-    if weights is not None:
-        w = np.asarray(weights, float) / np.mean(weights)
-        gq = (gq.reshape(-1, F.N_QUATS, 4) * w[None, :, None]).reshape(gq.shape)
-        lq = float((ang * w).mean())
-    else:
-        lq = float(ang.mean())
-    d = out[:, nq] - h
-    g = np.concatenate((gq, (2.0 * HEIGHT_WEIGHT / len(h)) * d[:, None]), axis=1)
-    return lq + HEIGHT_WEIGHT * float(np.mean(d * d)), g, ang
+def _norm_weights(weights: tuple[float, ...] | None) -> np.ndarray:
+    w = np.ones(F.N_QUATS, np.float32) if weights is None else np.asarray(weights, np.float32)
+    return w / w.mean()
 
 
-def predict(net: network.MLP, x: np.ndarray, dtype: type = np.float64) -> np.ndarray:
-    """Numpy forward as the ONNX graph computes it: quaternions normalised (and for a
-    residual model multiplied onto the bases), height raw."""
-    y = network.forward(net, x, dtype=dtype)
+def _angles_height(params: list[dict], x: jax.Array, q: jax.Array) -> tuple[jax.Array, jax.Array]:
+    """(angles (N, 9) rad against the quaternion targets q, predicted heights (N,))."""
+    out = models.mlp(params, x)
     nq = 4 * F.N_QUATS
-    qn = network.normalise(y[:, :nq])
+    return geodesic(models.normalise_quats(out[:, :nq]), q), out[:, nq]
+
+
+def loss_fn(variant: Variant, mask: np.ndarray) -> fit.LossFn:
+    """Weighted geodesic angle of the 9 rotations + ``HEIGHT_WEIGHT`` × squared height error
+    (m²), on inputs with Gaussian noise of std ``input_noise`` on the device features.
+    A residual model's targets are ``conj(base) ⊗ target`` (``residual_targets``): the
+    angle is the same as that of ``base ⊗ output`` against the target, without the product."""
+    w = _norm_weights(variant.weights)
+    noise = np.zeros(F.N_INPUTS, np.float32)
+    noise[:F.WINDOW * F.DEVICE_FEATURES] = variant.input_noise * mask[:F.WINDOW * F.DEVICE_FEATURES]
+    mask_j = jnp.asarray(mask)
+
+    def loss(params: list[dict], batch: fit.Batch, key: jax.Array) -> jax.Array:
+        x = batch["x"] * mask_j
+        if variant.input_noise > 0:
+            x = x + noise * jax.random.normal(key, x.shape, jnp.float32)
+        ang, h = _angles_height(params, x, batch["q"])
+        d = h - batch["h"]
+        return jnp.mean(ang * w) + HEIGHT_WEIGHT * jnp.mean(d * d)
+    return loss
+
+
+_angles_height_jit = jax.jit(_angles_height)
+
+
+def _params(net: MLP | list[dict]) -> list[dict]:
+    return net.params() if isinstance(net, MLP) else net
+
+
+def predict(net: MLP, x: np.ndarray) -> np.ndarray:
+    """Outputs as the ONNX graph computes them (float32, by JAX): quaternions normalised
+    (and for a residual model multiplied onto the bases), height raw."""
+    xj = jnp.asarray(np.asarray(x, np.float32))
+    out = models.mlp(net.params(), xj)
+    nq = 4 * F.N_QUATS
+    qn = models.normalise_quats(out[:, :nq])
     if net.meta.get("residual"):
-        c: np.ndarray = F.quat_left_matrix().astype(dtype)
-        b: np.ndarray = np.asarray(x, dtype)[:, F.BASE_OFFSET:F.BASE_OFFSET + F.BASE_FEATURES].reshape(-1, F.N_LEG, 4)
-        m = (b @ c).reshape(-1, F.N_LEG, 4, 4)
-        qn = np.concatenate((qn[:, :1], (m @ qn[:, 1:, :, None])[..., 0]), axis=1)
-    return np.concatenate((qn.reshape(len(y), nq).astype(dtype), y[:, nq:]), axis=1)
+        base = xj[:, F.BASE_OFFSET:F.BASE_OFFSET + F.BASE_FEATURES].reshape(-1, F.N_LEG, 4)
+        qn = jnp.concatenate((qn[:, :1], models.left_multiply(base, qn[:, 1:])), axis=1)
+    return np.asarray(jnp.concatenate((qn.reshape(-1, nq), out[:, nq:]), axis=1))
 
 
-def evaluate(net: network.MLP, s: Samples, mask: np.ndarray, residual: bool, chunk: int = 8192
-             ) -> tuple[float, float]:
-    """(mean angle of the 9 rotations (°), mean |height error| (mm))."""
-    ang, herr = 0.0, 0.0
-    q = _targets(s, residual)
+def _angle_sums(net: MLP | list[dict], s: Samples, mask: np.ndarray, residual: bool, chunk: int = 16384
+                ) -> tuple[np.ndarray, float]:
+    """(per-output angle sums (9,) rad, |height error| sum (m)) over the samples."""
+    params = _params(net)
+    q = _targets(s, residual).astype(np.float32)
+    ang = np.zeros(F.N_QUATS)
+    herr = 0.0
     for i in range(0, len(s), chunk):
-        out = network.forward(net, s.x[i:i + chunk] * mask)
-        _, _, a = loss(out, q[i:i + chunk], s.h[i:i + chunk])
-        ang += float(a.sum())
-        herr += float(np.abs(out[:, -1] - s.h[i:i + chunk]).sum())
-    return float(np.rad2deg(ang / (len(s) * F.N_QUATS))), 1e3 * herr / len(s)
+        a, h = _angles_height_jit(params, jnp.asarray(s.x[i:i + chunk] * mask), jnp.asarray(q[i:i + chunk]))
+        ang += np.asarray(a, np.float64).sum(axis=0)
+        herr += float(np.abs(np.asarray(h, np.float64) - s.h[i:i + chunk]).sum())
+    return ang, herr
 
 
-def per_output_deg(net: network.MLP, s: Samples, mask: np.ndarray, residual: bool) -> dict[str, float]:
+def evaluate(net: MLP | list[dict], s: Samples, mask: np.ndarray, residual: bool) -> tuple[float, float]:
+    """(mean angle of the 9 rotations (°), mean |height error| (mm))."""
+    ang, herr = _angle_sums(net, s, mask, residual)
+    return float(np.rad2deg(ang.sum() / (len(s) * F.N_QUATS))), 1e3 * herr / len(s)
+
+
+def per_output_deg(net: MLP, s: Samples, mask: np.ndarray, residual: bool) -> dict[str, float]:
     """Mean angle (°) of each output rotation: pelvis, then ``smpl.LOWER_BODY``."""
-    out = network.forward(net, s.x * mask)
-    _, _, a = loss(out, _targets(s, residual), s.h)
+    ang, _ = _angle_sums(net, s, mask, residual)
     names = ["pelvis"] + [smpl.JOINT_NAMES[j] for j in smpl.LOWER_BODY]
-    return {n: round(float(v), 2) for n, v in zip(names, np.rad2deg(a.mean(axis=0)), strict=True)}
+    return {n: round(float(v), 2) for n, v in zip(names, np.rad2deg(ang / len(s)), strict=True)}
 
 
-def train(variant: Variant, fit: Samples, val: Samples, seed: int = 0, epochs: int | None = None,
-          progress: bool = True) -> tuple[network.MLP, History]:
-    """Adam with a cosine learning rate; the weights of the best validation epoch."""
-    epochs = epochs or variant.epochs
-    rng = np.random.default_rng(seed)
+def train(variant: Variant, fit_s: Samples, val: Samples, seed: int = 0, epochs: int | None = None,
+          progress: bool = True, checkpoint: Path | None = None, resume: bool = False) -> tuple[MLP, History]:
+    """AdamW with a cosine learning rate (``training.fit``); the weights of the best validation epoch."""
     mask = input_mask(variant)
-    noise_scale = np.zeros(F.N_INPUTS)
-    noise_scale[:F.WINDOW * F.DEVICE_FEATURES] = mask[:F.WINDOW * F.DEVICE_FEATURES]
-    net = network.init_mlp(variant.hidden, seed, n_in=F.N_INPUTS, n_out=F.N_OUTPUTS)
-    fit_q = _targets(fit, variant.residual)
-    opt = network.Adam(net)
-    hist = History(variant.name)
-    best = net.copy()
-    n = len(fit)
-    steps = max(1, n // variant.batch)
-    total = epochs * steps
-    t0 = time.perf_counter()
-    for ep in range(1, epochs + 1):
-        order = rng.permutation(n)
-        run = 0.0
-        for k in range(steps):
-            idx = order[k * variant.batch:(k + 1) * variant.batch]
-            xb = fit.x[idx] * mask
-            if variant.input_noise > 0:
-                xb = xb + noise_scale * rng.normal(0.0, variant.input_noise, size=xb.shape)
-            out, acts = network.forward(net, xb, keep=True)
-            lv, g, _ = loss(out, fit_q[idx], fit.h[idx], variant.weights)
-            run += lv
-            gW, gb = network.backward(net, acts, g)
-            lr = history.cosine_lr(variant.lr, opt.t, total)
-            opt.step(net, gW, gb, lr, variant.weight_decay)
-        va, vh = evaluate(net, val, mask, variant.residual)
-        hist.train_loss.append(run / steps)
-        hist.val_height_mm.append(vh)
-        if hist.add_epoch(ep, va):
-            best = net.copy()
-        if progress:
-            sys.stderr.write(f"[{variant.name:>10}] epoch {ep}/{epochs} loss {run / steps:.4f} val {va:.2f}° "
-                             f"height {vh:.0f} mm {time.perf_counter() - t0:5.0f}s\n")
-    hist.seconds = time.perf_counter() - t0
+    cfg = fit.FitConfig(epochs or variant.epochs, variant.lr, variant.batch, variant.weight_decay, seed)
+    params = models.mlp_init(jax.random.PRNGKey(seed), (F.N_INPUTS, *variant.hidden, F.N_OUTPUTS),
+                             quat_outputs=F.N_QUATS)
+    data = {"x": np.asarray(fit_s.x, np.float32), "q": _targets(fit_s, variant.residual).astype(np.float32),
+            "h": np.asarray(fit_s.h, np.float32)}
+    heights: list[float] = []
+
+    def validate(p: list[dict]) -> float:
+        va, vh = evaluate(p, val, mask, variant.residual)
+        heights.append(vh)
+        return va
+
+    best, hist = fit.fit(variant.name, params, loss_fn(variant, mask), data, cfg, validate,
+                         checkpoint=checkpoint, resume=resume, progress=progress)
+    hist.extra["val_height_mm"] = heights
+    net = MLP.from_params(best)
     # the older device frames a variant does not use are cut from its first layer
-    best.W[0] = best.W[0] * mask[:, None]
-    best.W = [w.astype(np.float32).astype(np.float64) for w in best.W]
-    best.b = [b.astype(np.float32).astype(np.float64) for b in best.b]
-    best.meta.update(variant=variant.name, hidden=list(variant.hidden), best_epoch=hist.best_epoch,
-                     residual=variant.residual,
-                     val_deg=hist.best_val_deg, seed=seed)
-    return best, hist
+    net.W[0] = net.W[0] * mask[:, None]
+    net.meta.update(variant=variant.name, hidden=list(variant.hidden), best_epoch=hist.best_epoch,
+                    residual=variant.residual, val_deg=hist.best_val_deg, seed=seed)
+    return net, hist
 
 
 # --- export -----------------------------------------------------------------------------------
 
-def to_onnx(net: network.MLP, metadata: dict[str, object] | None = None) -> onnx.ModelProto:
+def to_onnx(net: MLP, metadata: dict[str, object] | None = None) -> onnx.ModelProto:
     """inputs (N, N_INPUTS) → outputs (N, N_OUTPUTS): 9 unit quaternions (x, y, z, w), then the height."""
     nodes, inits, h = export.mlp_nodes(net, export.INPUT_NAME)
     nq = 4 * F.N_QUATS
@@ -405,21 +408,22 @@ def to_onnx(net: network.MLP, metadata: dict[str, object] | None = None) -> onnx
                                 "virtooair.training.lower_body", meta)
 
 
-def save(net: network.MLP, path: Path, metadata: dict[str, object] | None = None) -> Path:
+def save(net: MLP, path: Path, metadata: dict[str, object] | None = None) -> Path:
     return export.write(to_onnx(net, metadata), path)
 
 
-def max_difference(net: network.MLP, path: Path, x: np.ndarray) -> float:
-    """Largest |onnxruntime − numpy| over the outputs for inputs x, both float32."""
+def max_difference(net: MLP, path: Path, x: np.ndarray) -> float:
+    """Largest |onnxruntime − JAX| over the outputs for inputs x, both float32."""
     from ..lower_body.model import LowerBodyModel
     ort_out = LowerBodyModel(path, warmup=0).run(np.asarray(x, np.float32))
-    return float(np.max(np.abs(ort_out - predict(net, np.asarray(x, np.float32), dtype=np.float32))))
+    return float(np.max(np.abs(ort_out - predict(net, x))))
 
 
 # --- the run ----------------------------------------------------------------------------------
 
 def run(data: dataset.IKData, variants: list[str], out_dir: Path, seed: int = 0, epochs: int | None = None,
-        ship_dir: Path | None = None, passes: int = 2, progress: bool = True, mirror: bool = True) -> dict:
+        ship_dir: Path | None = None, passes: int = 2, progress: bool = True, mirror: bool = True,
+        resume: bool = False) -> dict:
     """Build the samples (the fitted motions also mirrored left/right unless ``mirror`` is
     False: the camera is then simulated on the mirrored motion), train ``variants``, export
     each; ship the best on devices-only validation as ``ship_dir``/lower_body.onnx."""
@@ -448,7 +452,8 @@ def run(data: dataset.IKData, variants: list[str], out_dir: Path, seed: int = 0,
                     parts.append(build_samples(w.mirrored(), seed + 2500 + int(100 * sp), passes=passes))
                 warped[sp] = Samples.concat(parts)
         fit_v = Samples.concat([fit, *(warped[sp] for sp in v.speeds)]) if v.speeds else fit
-        net, hist = train(v, fit_v, val, seed=seed, epochs=epochs, progress=progress)
+        net, hist = train(v, fit_v, val, seed=seed, epochs=epochs, progress=progress,
+                          checkpoint=out_dir / f"ckpt_legs_{name}.npz", resume=resume)
         mask = input_mask(v)
         with_cam = evaluate(net, val.subset(val_cam), mask, v.residual)[0] if val_cam.any() else None
         without = evaluate(net, val.subset(~val_cam), mask, v.residual)[0] if (~val_cam).any() else None
@@ -456,11 +461,11 @@ def run(data: dataset.IKData, variants: list[str], out_dir: Path, seed: int = 0,
                 "residual": v.residual,
                 "val_mean_angle_deg": round(hist.best_val_deg, 3), "data_fps": FPS,
                 "data_key": data.meta.get("key", ""),
-                "window": F.WINDOW, "window_dt_s": round(F.STEP_S, 6), "producer": "virtooair train legs"}
+                "window": F.WINDOW, "window_dt_s": round(F.STEP_S, 6), "producer": "virtooair train legs (jax)"}
         path = save(net, out_dir / f"lower_body_{name}.onnx", meta)
         diff = max_difference(net, path, val.x[:4096])
         if diff > ORT_TOLERANCE:
-            raise RuntimeError(f"{path}: onnxruntime differs from numpy by {diff:.2e} > {ORT_TOLERANCE}")
+            raise RuntimeError(f"{path}: onnxruntime differs from JAX by {diff:.2e} > {ORT_TOLERANCE}")
         results[name] = {"path": str(path), "history": hist.to_json(), "ort_max_diff": diff,
                          "params": net.n_params(), "bytes": path.stat().st_size, "description": v.description,
                          "val_deg_with_camera": with_cam, "val_deg_devices_only": without,
