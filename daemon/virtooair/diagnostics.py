@@ -355,9 +355,12 @@ def check_native(cfg: Any) -> list[Finding]:
         path = build.build()
         native.load("on")
     except (build.BuildError, native.NativeUnavailable, OSError) as e:
+        unreadable = build.unreadable_libraries()
+        fix = (f"as the library's owner: `chmod 0755 {unreadable[0]}`, or rebuild it (`python -m "
+               "virtooair.native.build --force` makes it readable by every user)" if unreadable else
+               "install a C compiler: `apt-get install gcc` (make does), then `make native`")
         return [Finding("Hot path", FAIL if mode == "on" else WARN,
-                        f"compiled hot path unavailable, the Python reference runs (slower): {e}",
-                        "install a C compiler: `apt-get install gcc` (make does), then `make native`")]
+                        f"compiled hot path unavailable, the Python reference runs (slower): {e}", fix)]
     return [Finding("Hot path", OK, f"compiled hot path: {path.name}", details=[str(path)])]
 
 

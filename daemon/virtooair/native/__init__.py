@@ -52,10 +52,13 @@ def load(mode: str = "auto") -> ctypes.CDLL | None:
         return None
     if _lib is None and _why is None:
         from . import build as _build  # here, not at import: `python -m virtooair.native.build` runs it
+        path: Path | None = None
         try:
-            _lib = _open(_build.build())
+            path = _build.build()
+            _lib = _open(path)
         except (_build.BuildError, OSError) as e:
-            _why = str(e)
+            # a library that exists but does not load: say why (mode/owner, noexec, ...)
+            _why = _build.describe_load_error(path, e) if path is not None and isinstance(e, OSError) else str(e)
             log.warning("compiled hot path unavailable, using the Python reference: %s", _why)
     if _lib is None and mode == "on":
         raise NativeUnavailable(f"hot_path.compiled = \"on\" but the compiled library is unavailable: {_why}")
