@@ -8,7 +8,7 @@ STAMP := $(VENV)/.installed
 CMU ?= ../shared/data/cmu
 ARGS ?=
 
-.PHONY: help run test lint test-py test-unity native bench train eval replay demo-session soak fuzz clean deps-apt view screenshot
+.PHONY: help run test lint test-py test-unity native bench train eval replay demo-session soak fuzz clean deps-apt view screenshot image
 
 help: ## list targets
 	@grep -E '^[a-z-]+:.*## ' $(MAKEFILE_LIST) | awk -F':.*## ' '{printf "  make %-12s %s\n", $$1, $$2}'
@@ -86,6 +86,24 @@ soak: $(STAMP) ## 30-minute soak: replay 90 Hz + camera 30 fps; RSS, drops, p99 
 
 fuzz: $(STAMP) ## long fuzz of the protocol, session and config parsers (Python) and the C# decoder corpus
 	VIRTOOAIR_FUZZ_EXAMPLES=20000 $(PY) -m pytest -q tests/fuzz tests/session $(ARGS)
+
+# Docker when an engine answers (a docker CLI alone is not enough), else buildah, else podman. buildah and
+# podman write OCI images by default, which have no HEALTHCHECK: --format docker keeps it. They read the
+# Dockerfile's own ignore file only when told (--ignorefile). BUILD_ARGS=... passes more flags, e.g.
+# BUILD_ARGS="--isolation chroot --storage-driver vfs" for buildah inside an unprivileged container.
+IMAGE ?= virtooair:latest
+BUILD_ARGS ?=
+image: ## build the daemon's image (IMAGE=virtooair:latest): docker build, else buildah bud / podman build --format docker
+	@if command -v docker >/dev/null 2>&1 && docker info >/dev/null 2>&1; then \
+	  set -x; DOCKER_BUILDKIT=1 docker build -f docker/Dockerfile -t $(IMAGE) $(BUILD_ARGS) .; \
+	elif command -v buildah >/dev/null 2>&1; then \
+	  set -x; buildah bud --format docker --ignorefile docker/Dockerfile.dockerignore -f docker/Dockerfile \
+	    -t $(IMAGE) $(BUILD_ARGS) .; \
+	elif command -v podman >/dev/null 2>&1; then \
+	  set -x; podman build --format docker --ignorefile docker/Dockerfile.dockerignore -f docker/Dockerfile \
+	    -t $(IMAGE) $(BUILD_ARGS) .; \
+	else echo "make image: no container engine: a running Docker, or buildah / podman (apt-get install buildah)" >&2; \
+	  exit 2; fi
 
 clean: ## remove the venv and build outputs
 	rm -rf $(VENV) out tests/unity/build

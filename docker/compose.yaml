@@ -13,10 +13,14 @@ services:
     ipc: host            # SteamVR's shared memory, when the openvr source is used
     restart: unless-stopped
     command: ["run"]     # e.g. ["run", "--source", "openvr", "--set", "camera.enabled=true"], or ["replay", "--loop"]
+    # The device's group, so the image's user may open --device /dev/video0. "video" is the image's gid 44
+    # (Debian's); a host whose video group has another gid: VIDEO_GID=$(stat -c %g /dev/video0) docker compose up
+    group_add:
+      - "${VIDEO_GID:-video}"
+      # - plugdev        # hidraw nodes, when the host's udev rules use that group
     # devices:
     #   - /dev/video0:/dev/video0
     #   - /dev/hidraw0:/dev/hidraw0
-    # group_add: ["plugdev"]
     # volumes:
     #   - ${HOME}/.local/share/Steam:/home/virtooair/.local/share/Steam:ro
     #   - ${XDG_RUNTIME_DIR}:/run/user/1000

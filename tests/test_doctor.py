@@ -114,3 +114,77 @@ def test_corrupt_ik_model_is_required_even_for_synthetic(tmp_path):
     assert f[0].status == dg.FAIL and f[0].required        # the daemon would stop on it (exit 2)
     f = dg.check_models(config.from_dict({"upper_body": {"model": str(tmp_path / "none.onnx")}}))
     assert f[0].status == dg.WARN and not f[0].required    # synthetic publishes ground truth instead
+
+
+# ---- why a video device cannot be opened (issue 30: the camera in a container) ----------
+_NO_DAC = ["--bounding-set", "-dac_override,-dac_read_search", "--inh-caps", "-dac_override,-dac_read_search"]
+
+
+def _fake_video_device(tmp_path, mode=0o660):
+    """A node owned like a webcam's (uid 10001, group video 44) that root without
+    CAP_DAC_OVERRIDE may open only through the group."""
+    import os
+    d = tmp_path / "dev"
+    d.mkdir()
+    d.chmod(0o755)
+    node = d / "video0"
+    node.write_bytes(b"")
+    os.chown(node, 10001, 44)
+    node.chmod(mode)
+    return node
+
+
+def _unprivileged(*argv, groups="", container=False):
+    import os
+    import shutil
+
+    import pytest
+    if os.geteuid() != 0 or shutil.which("setpriv") is None:
+        pytest.skip("needs root and setpriv (util-linux) to drop CAP_DAC_OVERRIDE for a real EACCES")
+    env = {k: v for k, v in os.environ.items() if k != "container"}
+    if container:
+        env["container"] = "podman"    # what podman sets; in_container() reads it
+    grp_args = [f"--groups={groups}"] if groups else ["--clear-groups"]
+    return subprocess.run(["setpriv", *_NO_DAC, *grp_args, sys.executable, *argv], capture_output=True, text=True,
+                          timeout=90, env=env)
+
+
+def test_doctor_in_a_container_says_the_process_is_not_in_the_devices_group(tmp_path):
+    node = _fake_video_device(tmp_path)
+    r = _unprivileged("-m", "virtooair", "doctor", "--set", "camera.enabled=true",
+                      "--set", f'camera.device="{node}"', "--zmq-port", str(free_port()),
+                      "--metrics-port", str(free_port()), container=True)
+    assert r.returncode == 1, r.stdout + r.stderr          # the camera is required with camera.enabled
+    assert f"{node} (camera / legs)" not in r.stdout       # not listed as fine
+    assert "permission denied: not in the device's group" in r.stdout and "(44)" in r.stdout, r.stdout
+    assert "--group-add 44" in r.stdout and "VIDEO_GID=44" in r.stdout
+
+
+def test_open_problem_names_the_cause(tmp_path):
+    node = _fake_video_device(tmp_path)
+    probe = ("import sys; from virtooair import diagnostics as dg; w = dg.open_problem(sys.argv[1]); "
+             "print('OPEN' if w is None else w[0] + ' || ' + w[1])")
+    out = _unprivileged("-c", probe, str(node)).stdout
+    assert "not in the device's group video (44)" in out and "this process is uid 0 in groups root (0)" in out, out
+    member = _unprivileged("-c", probe, str(node), groups="44")
+    assert member.stdout.strip() == "OPEN", member.stdout + member.stderr
+    node.chmod(0o600)
+    no_rw = _unprivileged("-c", probe, str(node), groups="44")
+    assert "the group may not read and write it" in no_rw.stdout, no_rw.stdout
+    gone = _unprivileged("-c", probe, str(tmp_path / "dev" / "video7"), container=True)
+    assert "not present || pass it into the container: --device" in gone.stdout, gone.stdout
+
+
+def test_device_errors_in_and_outside_a_container(monkeypatch, tmp_path):
+    import errno
+    node = _fake_video_device(tmp_path)
+    denied = PermissionError(errno.EACCES, "Permission denied")
+    monkeypatch.setattr(dg, "in_container", lambda: False)
+    what, fix = dg.explain_open_error(str(node), denied)
+    assert "not in the device's group video (44)" in what and fix == "sudo usermod -aG video $USER, then log in again"
+    monkeypatch.setattr(dg, "in_container", lambda: True)
+    assert "--group-add 44" in dg.explain_open_error(str(node), denied)[1]
+    what, fix = dg.explain_open_error("/dev/video0", PermissionError(errno.EPERM, "Operation not permitted"))
+    assert "device cgroup" in what and "--device /dev/video0" in fix
+    what, fix = dg.explain_open_error("/dev/video0", OSError(errno.EBUSY, "busy"))
+    assert what.startswith("busy")

@@ -9,9 +9,12 @@ into a throwaway onnxruntime session.
 """
 from __future__ import annotations
 
+import errno
+import grp
 import hashlib
 import os
 import socket
+import stat
 import sys
 import time
 from dataclasses import dataclass, field
@@ -177,16 +180,75 @@ def check_hid(cfg: Any, enum=None) -> list[Finding]:
 
 
 # ---- cameras ------------------------------------------------------------------------
+def in_container() -> bool:
+    """Docker (/.dockerenv), podman (/run/.containerenv, $container): the fixes differ."""
+    return Path("/.dockerenv").exists() or Path("/run/.containerenv").exists() or bool(os.environ.get("container"))
+
+
+def _group_name(gid: int) -> str:
+    try:
+        return grp.getgrgid(gid).gr_name
+    except KeyError:
+        return f"gid {gid}"
+
+
+def open_problem(path: str | Path) -> tuple[str, str] | None:
+    """None when this process can open the video device read-write (as the camera stage
+    does); else (what is wrong, what to do) from the error, the node's owner and mode and
+    this process's groups (the usual case in a container: not in the device's group)."""
+    try:
+        fd = os.open(path, os.O_RDWR | os.O_NONBLOCK | getattr(os, "O_CLOEXEC", 0))
+    except OSError as e:
+        return explain_open_error(str(path), e)
+    os.close(fd)
+    return None
+
+
+def explain_open_error(path: str, e: OSError) -> tuple[str, str]:
+    box = in_container()
+    if e.errno == errno.ENOENT:
+        return "not present", ("pass it into the container: --device " + path if box else "plug it in")
+    if e.errno == errno.EBUSY:
+        return "busy (another program has it)", "close the other program that uses the camera"
+    if e.errno in (errno.ENODEV, errno.ENXIO):
+        return "no device behind the node (unplugged?)", "plug it in again" + (
+            "; in a container pass it with --device, not a /dev bind mount" if box else "")
+    if e.errno == errno.EPERM and box:
+        return ("not permitted: the container's device cgroup refuses it",
+                f"pass the device itself: docker/podman run --device {path} (a -v /dev mount is not enough)")
+    if e.errno not in (errno.EACCES, errno.EPERM):
+        return f"cannot be opened: {e.strerror or e}", "check the device (dmesg) and the driver"
+    try:
+        st = os.stat(path)
+    except OSError:
+        return "no permission", "add your user to the device's group"
+    groups = sorted({os.getegid(), *os.getgroups()})
+    mode, gname = stat.filemode(st.st_mode), _group_name(st.st_gid)
+    who = f"{path} is {mode} owner uid {st.st_uid} group {gname} ({st.st_gid})"
+    me = f"this process is uid {os.geteuid()} in groups {', '.join(f'{_group_name(g)} ({g})' for g in groups)}"
+    if st.st_gid not in groups:
+        fix = (f"add the device's group to the container: --group-add {st.st_gid} (compose: group_add, "
+               f"VIDEO_GID={st.st_gid}); the image's user is in its own 'video' group, which only helps when "
+               f"the host's video gid is the same" if box else
+               f"sudo usermod -aG {gname} $USER, then log in again")
+        return f"permission denied: not in the device's group {gname} ({st.st_gid}); {who}; {me}", fix
+    if not st.st_mode & stat.S_IRGRP or not st.st_mode & stat.S_IWGRP:
+        return (f"permission denied: in group {gname} but the group may not read and write it; {who}",
+                "fix the device's mode (a udev rule, MODE=\"0660\")")
+    return (f"permission denied although in group {gname} ({who}; {me}): a security module (AppArmor, "
+            "SELinux) refuses it", "check the security module's log (dmesg, journalctl)")
+
+
 def v4l2_devices(dev_dir: Path = Path("/dev"),
-                 sys_dir: Path = Path("/sys/class/video4linux")) -> list[tuple[str, str, bool]]:
-    """(device path, name, accessible) for every /dev/video*."""
+                 sys_dir: Path = Path("/sys/class/video4linux")) -> list[tuple[str, str, tuple[str, str] | None]]:
+    """(device path, name, why it cannot be opened or None) for every /dev/video*."""
     out = []
     for p in sorted(dev_dir.glob("video*"), key=lambda x: (len(x.name), x.name)):
         try:
             name = (sys_dir / p.name / "name").read_text().strip()
         except OSError:
             name = "?"
-        out.append((str(p), name, os.access(p, os.R_OK | os.W_OK)))
+        out.append((str(p), name, open_problem(p)))
     return out
 
 
@@ -195,36 +257,37 @@ def check_cameras(cfg: Any, dev_dir: Path = Path("/dev"),
     cam = getattr(cfg, "camera", None)
     need = bool(cam is not None and getattr(cam, "enabled", False) and getattr(cam, "source", "v4l2") == "v4l2")
     devs = v4l2_devices(dev_dir, sys_dir)
-    configured = configured_cameras(cfg, dev_dir, {p: (n, ok) for p, n, ok in devs}) \
+    configured = configured_cameras(cfg, dev_dir, {p: (n, why) for p, n, why in devs}) \
         if cam is not None and getattr(cam, "enabled", False) else []
     if not devs:
         return [Finding("Cameras (V4L2)", FAIL if need else INFO, "no /dev/video* devices",
-                        "plug in a USB webcam (UVC); in a container pass --device /dev/video0" +
-                        ("" if need else " (only needed with camera.enabled)"), need)] + configured
+                        "plug in a USB webcam (UVC); in a container pass --device /dev/video0 and "
+                        "--group-add video" + ("" if need else " (only needed with camera.enabled)"), need)] + configured
     out = [Finding("Cameras (V4L2)", OK, f"{len(devs)} video device(s)",
-                   details=[f"{p}: {n}" + ("" if ok else " (no permission)") for p, n, ok in devs])]
-    if not any(ok for _, _, ok in devs):
-        out.append(Finding("Cameras (V4L2)", FAIL if need else WARN, "no video device is accessible",
-                           "add your user to the 'video' group and log in again", need))
+                   details=[f"{p}: {n}" + ("" if why is None else f" ({why[0]})") for p, n, why in devs])]
+    if all(why is not None for _, _, why in devs):
+        first = next(why for _, _, why in devs if why is not None)
+        out.append(Finding("Cameras (V4L2)", FAIL if need else WARN, "no video device can be opened", first[1], need,
+                           [f"{p}: {why[0]}" for p, _, why in devs if why is not None]))
     return out + configured
 
 
-def configured_cameras(cfg: Any, dev_dir: Path, devs: dict[str, tuple[str, bool]]) -> list[Finding]:
+def configured_cameras(cfg: Any, dev_dir: Path,
+                       devs: dict[str, tuple[str, tuple[str, str] | None]]) -> list[Finding]:
     """One line per configured camera (``camera.devices``): its stages and whether its
     device (or video file) is there.  With several cameras one missing is a warning — the
     daemon runs with the others and shows that one reconnecting; all missing fail."""
     from .config import camera_devices
     cam = cfg.camera
     entries = camera_devices(cam)
-    found: list[tuple[int, str, str | None]] = []     # (index, device, problem)
+    found: list[tuple[int, str, tuple[str, str] | None]] = []     # (index, device, (problem, fix))
     for i, d in enumerate(entries):
         if cam.source == "v4l2":
             path = str(dev_dir / f"video{d}") if d.isdigit() else d
-            name, ok = devs.get(path, ("", os.access(path, os.R_OK | os.W_OK)))
-            problem = None if ok else ("not present" if not Path(path).exists() else "no permission")
-            found.append((i, f"{path}" + (f" ({name})" if name else ""), problem))
+            name, why = devs[path] if path in devs else ("", open_problem(path))
+            found.append((i, f"{path}" + (f" ({name})" if name else ""), why))
         elif cam.source == "video":
-            found.append((i, d, None if Path(d).is_file() else "no such file"))
+            found.append((i, d, None if Path(d).is_file() else ("no such file", f"fix camera.devices[{i}]")))
         else:
             found.append((i, f"{cam.source}: the session's camera", None))
     missing = sum(1 for _, _, p in found if p)
@@ -235,9 +298,9 @@ def configured_cameras(cfg: Any, dev_dir: Path, devs: dict[str, tuple[str, bool]
             out.append(Finding("Cameras", OK, label))
             continue
         all_gone = missing == len(found)
-        out.append(Finding("Cameras", FAIL if all_gone else WARN, f"{label}: {problem}",
-                           f"plug it in or fix camera.devices[{i}]" +
-                           ("" if all_gone else "; the daemon runs with the other cameras and retries this one"),
+        fix = f"{problem[1]} or fix camera.devices[{i}]" if problem[0] == "not present" else problem[1]
+        out.append(Finding("Cameras", FAIL if all_gone else WARN, f"{label}: {problem[0]}",
+                           fix + ("" if all_gone else "; the daemon runs with the other cameras and retries this one"),
                            all_gone))
     return out
 
