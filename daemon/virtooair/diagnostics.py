@@ -262,7 +262,8 @@ def check_cameras(cfg: Any, dev_dir: Path = Path("/dev"),
     if not devs:
         return [Finding("Cameras (V4L2)", FAIL if need else INFO, "no /dev/video* devices",
                         "plug in a USB webcam (UVC); in a container pass --device /dev/video0 and "
-                        "--group-add video" + ("" if need else " (only needed with camera.enabled)"), need)] + configured
+                        "--group-add video" + ("" if need else " (only needed with camera.enabled)"),
+                        need)] + configured
     out = [Finding("Cameras (V4L2)", OK, f"{len(devs)} video device(s)",
                    details=[f"{p}: {n}" + ("" if why is None else f" ({why[0]})") for p, n, why in devs])]
     if all(why is not None for _, _, why in devs):

@@ -14,6 +14,9 @@ CONFIG = 2
 """Bad configuration or usage; the message names the problem."""
 BUDGET = 3
 """`virtooair replay --budget`: a latency or drop budget was exceeded."""
+INCOMPLETE = 4
+"""`virtooair record`: the recording ended early (disk full, a write error, the recorder
+crashed); the file holds what was kept, and the command says how much."""
 FINISHED = 10
 """A finite stage is done (end of a replay, recording duration reached)."""
 INTERRUPTED = 130

@@ -34,7 +34,7 @@ from .native import NativeUnavailable
 from .publish.zmq_publisher import BindError, check_bindable
 from .shm import registry
 from .shm.ring import Ring, RingError, segment_name
-from .shm.telemetry import State, Telemetry
+from .shm.telemetry import COUNTERS, State, Telemetry
 
 log = logging.getLogger("virtooair.supervisor")
 
@@ -78,6 +78,8 @@ class Supervisor:
         self._tmpdir: Path | None = None
         self._http: tuple[ThreadingWSGIServer, threading.Thread] | None = None
         self.exit_code = exit_codes.OK
+        self.final_stats: dict[str, dict[str, int]] = {}
+        """Each stage's restarts and counters when the daemon stopped (``record`` reads the recorder's)."""
         try:
             self.topology = pipeline.resolve(cfg)
             self._resolve_error: str | None = None
@@ -259,8 +261,17 @@ class Supervisor:
         for c in self._children.values():
             if self._tel is not None:
                 self._row(c).set_state(State.STOPPED, 0)
+        self._snapshot()
         self._cleanup()
         log.info("stopped")
+
+    def _snapshot(self) -> None:
+        if self._tel is None:
+            return
+        for name in self._tel.names():
+            row = self._tel.rows[self._tel.index(name)]
+            self.final_stats[name] = {"restarts": int(row["restarts"]),
+                                      **{k: int(row["counters"][i]) for i, k in enumerate(COUNTERS)}}
 
     def _cleanup(self) -> None:
         if self._http is not None:

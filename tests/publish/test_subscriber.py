@@ -1,12 +1,14 @@
 """The shared subscriber against a real ZeroMQ PUB socket on loopback: seq gaps, held
 frames, exact topic match, bad payloads, timeouts, and `virtooair listen` on top of it."""
-import argparse
+import subprocess
+import sys
 import threading
 import time
 
 import numpy as np
 import pytest
 import zmq
+from virtooair.cli import build_parser
 from virtooair.commands import listen
 from virtooair.net import free_port
 from virtooair.protocol import v1
@@ -151,10 +153,42 @@ def test_listen_counts_frames_and_fails_without_any(pub_port):
     th = threading.Thread(target=publish, daemon=True)
     th.start()
     try:
-        args = argparse.Namespace(host="127.0.0.1", port=port, duration=30.0, count=20, json=True)
+        args = build_parser().parse_args(["listen", "--zmq-port", str(port), "--duration", "30", "--count", "20",
+                                          "--json"])
         assert listen.main(args) == 0
     finally:
         stop.set()
         th.join(5)
-    args = argparse.Namespace(host="127.0.0.1", port=free_port(), duration=0.5, count=1, json=True)
+    args = build_parser().parse_args(["listen", "--zmq-port", str(free_port()), "--duration", "0.5", "--count", "1"])
     assert listen.main(args) == 1
+
+
+def test_listen_finds_the_daemon_from_its_config_and_keeps_the_old_flag(pub_port, tmp_path):
+    """The file the daemon runs with tells listen where it is (a wildcard bind is reached
+    on loopback); the old `listen --port` still works, with a deprecation line."""
+    pub, port = pub_port
+    stop = threading.Event()
+
+    def publish() -> None:
+        seq = 0
+        while not stop.is_set():
+            seq += 1
+            pub.send_multipart((v1.POSE_TOPIC, _pose(seq)))
+            time.sleep(0.005)
+
+    conf = tmp_path / "daemon.toml"
+    conf.write_text(f'[publish]\nhost = "0.0.0.0"\nport = {port}\nallow_remote = true\nauth = "ip"\n'
+                    'allow_ips = ["127.0.0.1"]\n')
+    th = threading.Thread(target=publish, daemon=True)
+    th.start()
+    try:
+        cli = [sys.executable, "-m", "virtooair", "listen", "--duration", "30", "--count", "5", "--json"]
+        r = subprocess.run([*cli, "--config", str(conf)], capture_output=True, text=True, timeout=60)
+        assert r.returncode == 0, r.stderr
+        assert f"listening to tcp://127.0.0.1:{port}" in r.stderr and "deprecated" not in r.stderr
+        r = subprocess.run([*cli, "--port", str(port)], capture_output=True, text=True, timeout=60)
+        assert r.returncode == 0, r.stderr
+        assert "virtooair listen: --port is deprecated, use --zmq-port" in r.stderr
+    finally:
+        stop.set()
+        th.join(5)

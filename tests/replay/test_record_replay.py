@@ -14,6 +14,7 @@ import numpy as np
 import pytest
 
 import harness
+from virtooair import exit_codes
 from virtooair.net import free_port
 from virtooair.protocol import v1
 from virtooair.session import load
@@ -179,10 +180,87 @@ def test_write_error_stops_recording_not_the_pipeline(tmp_path):
         sub.close()
         proc.send_signal(signal.SIGTERM)
         proc.wait(10)
-    assert proc.returncode == 0, log.read_text()
+    # the recording ended early: a documented non-zero exit and how much the file kept
+    text = log.read_text()
+    assert proc.returncode == exit_codes.INCOMPLETE == 4, text
     s = load(out)
     assert 10 < len(s.samples) and out.stat().st_size <= limit
     assert any("no end marker" in w or "file ends inside" in w for w in s.warnings)
+    assert "recording ended early: a write error stopped it" in text
+    assert f"({len(s.samples)} tracker samples, 0 camera frames, {out.stat().st_size} bytes) in {out}" in text
+
+
+def _children(pid):
+    """Direct children of ``pid`` and their command lines (from /proc)."""
+    out = {}
+    for d in os.listdir("/proc"):
+        if d.isdigit():
+            try:
+                stat = open(f"/proc/{d}/stat").read()
+                if int(stat.rsplit(")", 1)[1].split()[1]) == pid:
+                    out[int(d)] = open(f"/proc/{d}/cmdline").read().replace("\0", " ")
+            except (OSError, ValueError, IndexError):
+                pass
+    return out
+
+
+def test_a_recorder_crash_is_an_incomplete_recording(tmp_path):
+    out = tmp_path / "crash.vts"
+    ports = _ports()
+    log = tmp_path / "log.txt"
+    with open(log, "wb") as lf:
+        proc = subprocess.Popen([sys.executable, "-m", "virtooair", "record", "--out", str(out), "--duration", "4",
+                                 "--set", "upper_body.enabled=false", *ports],
+                                stdout=lf, stderr=subprocess.STDOUT, env=ENV)
+    try:
+        deadline = time.monotonic() + 40
+        while time.monotonic() < deadline and (not out.exists() or out.stat().st_size < 20_000):
+            time.sleep(0.1)
+        rec = [p for p, cmd in _children(proc.pid).items() if " stage recorder " in cmd + " "]
+        assert rec, log.read_text()
+        os.kill(rec[0], signal.SIGKILL)
+        proc.wait(60)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait()
+    text = log.read_text()
+    assert proc.returncode == exit_codes.INCOMPLETE, text
+    second = out.with_name("crash.restart1.vts")
+    assert "recording ended early: the recorder crashed and was restarted 1 time(s)" in text, text
+    assert f"what it recorded after that is in {second}" in text and "of the 4 s asked" in text
+    assert load(out).end is None and load(second).end["reason"] == "duration reached"
+
+
+def _session(path, n, end=True):
+    from virtooair.session import SessionWriter
+    from virtooair.shm import layouts
+    rec = np.zeros((), layouts.TRACKER_SAMPLE)
+    w = SessionWriter(path, {"source": "synthetic"})
+    for i in range(n):
+        rec["t_sample"] = 10_000_000_000 + i * 11_111_111
+        w.write_sample(rec)
+    if end:
+        w.close("duration reached")
+    else:
+        w._abort()        # as a failed write leaves it: no end marker
+
+
+def test_record_outcome(tmp_path, caplog):
+    from virtooair.commands.record import outcome
+    caplog.set_level("INFO", logger="virtooair")
+    done, cut = tmp_path / "done.vts", tmp_path / "cut.vts"
+    _session(done, 91)
+    _session(cut, 46, end=False)
+    assert outcome(done, 1.0, {"restarts": 0, "errors": 0}) == exit_codes.OK
+    assert "recorded 1.0 s of the 1 s asked (91 tracker samples, 0 camera frames" in caplog.text
+    caplog.clear()
+    assert outcome(cut, 8.0, {"restarts": 0, "errors": 1}) == exit_codes.INCOMPLETE
+    assert "ended early: a write error stopped it (logged above); kept 0.5 s of the 8 s asked (46 tracker" in caplog.text
+    assert outcome(cut, 0.0, {}) == exit_codes.INCOMPLETE and "no end marker" in caplog.text
+    assert outcome(tmp_path / "none.vts", 5.0, {}) == exit_codes.INCOMPLETE and "nothing was recorded" in caplog.text
+    (tmp_path / "bad.vts").write_bytes(b"not a session")
+    assert outcome(tmp_path / "bad.vts", 5.0, {}) == exit_codes.FAIL
 
 
 def _camera_session(path, n_samples=90, n_frames=30):

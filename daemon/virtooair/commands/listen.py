@@ -3,6 +3,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import logging
 import sys
 import time
 
@@ -11,12 +12,17 @@ import numpy as np
 from .. import exit_codes
 from ..protocol import v1
 from ..publish.subscriber import POSE_AND_STATUS, StreamStats, Subscriber, receive_latency_ms
+from ..publish.zmq_publisher import endpoint
+from . import _config_args
+
+log = logging.getLogger("virtooair")
 
 
 def register(sub: argparse._SubParsersAction) -> None:
-    p = sub.add_parser("listen", help="subscribe to a daemon and print frames/s, seq gaps and latency")
-    p.add_argument("--host", default="127.0.0.1")
-    p.add_argument("--port", type=int, default=5556)
+    p = sub.add_parser("listen", help="subscribe to a daemon and print frames/s, seq gaps and latency",
+                       description="Connects to the daemon that --config describes (default: the built-in "
+                                   "127.0.0.1:5556), or to --zmq-host / --zmq-port, the flags `run` takes.")
+    _config_args.add_daemon(p, "listen", deprecated={"--host": "--zmq-host", "--port": "--zmq-port"})
     p.add_argument("--duration", type=float, default=0.0, help="stop after this many seconds (0: never)")
     p.add_argument("--count", type=int, default=0, help="stop after this many pose frames (0: never)")
     p.add_argument("--json", action="store_true", help="one JSON line per second instead of text")
@@ -45,7 +51,14 @@ class Stats:
 
 
 def main(args: argparse.Namespace) -> int:
-    sub = Subscriber(args.port, args.host, topics=POSE_AND_STATUS, rcvhwm=1000)
+    cfg, code = _config_args.resolve_daemon(args)
+    if cfg is None:
+        return code
+    host, port = cfg.publish.host, cfg.publish.port
+    if cfg.publish.auth == "curve":
+        log.warning("publish.auth = curve: listen subscribes without CURVE keys, so that daemon will not let it in")
+    print(f"listening to {endpoint(host, port)}", file=sys.stderr, flush=True)
+    sub = Subscriber(port, host, topics=POSE_AND_STATUS, rcvhwm=1000)
     st = Stats(sub.stats)
     start = last = time.monotonic()
     status = None

@@ -40,14 +40,42 @@ def main(args: argparse.Namespace) -> int:
     if cfg is None:
         return code
     from ..supervisor import Supervisor
-    code = Supervisor(cfg).run()
-    if code == 0 and args.out.exists():
-        from ..session import SessionError, load
-        try:
-            s = load(args.out)
-            log.info("%s: %d tracker samples, %d camera frames, %.1f s, %d bytes", args.out, len(s.samples),
-                     len(s.camera), s.duration_s, args.out.stat().st_size)
-        except SessionError as e:
-            log.error("%s", e)
-            return exit_codes.FAIL
-    return code
+    sup = Supervisor(cfg)
+    code = sup.run()
+    if code != exit_codes.OK:
+        return code         # the daemon's own failure (config, ports, ...) says more than the file
+    return outcome(args.out, cfg.record.duration_s, sup.final_stats.get("recorder", {}))
+
+
+def outcome(path: Path, asked_s: float, recorder: dict[str, int]) -> int:
+    """OK when the recorder wrote until it was asked to stop (duration reached, Ctrl-C,
+    the pipeline ended); INCOMPLETE when it stopped early (a write error such as a full
+    disk, a crash and restart, a file left without its end marker).  Logs how much was kept."""
+    from ..session import SessionError, load
+    from ..stages.recorder import restart_path
+    restarts = recorder.get("restarts", 0)
+    if not path.exists():
+        log.error("%s: nothing was recorded", path)
+        return exit_codes.INCOMPLETE
+    try:
+        s = load(path)
+    except SessionError as e:
+        log.error("%s", e)
+        return exit_codes.FAIL
+    kept = (f"{s.duration_s:.1f} s" + (f" of the {asked_s:g} s asked" if asked_s else "") +
+            f" ({len(s.samples)} tracker samples, {len(s.camera)} camera frames, {path.stat().st_size} bytes) "
+            f"in {path}")
+    why = []
+    if recorder.get("errors"):
+        why.append("a write error stopped it (logged above)")
+    if restarts:
+        more = [str(q) for q in (restart_path(path, n) for n in range(1, restarts + 1)) if q.exists()]
+        why.append(f"the recorder crashed and was restarted {restarts} time(s)" +
+                   (f"; what it recorded after that is in {', '.join(more)}" if more else ""))
+    if s.end is None and not why:
+        why.append("the file has no end marker (the recorder did not close it)")
+    if why:
+        log.error("recording ended early: %s; kept %s (exit code %d)", "; ".join(why), kept, exit_codes.INCOMPLETE)
+        return exit_codes.INCOMPLETE
+    log.info("recorded %s", kept)
+    return exit_codes.OK

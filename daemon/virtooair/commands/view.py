@@ -3,10 +3,10 @@ from __future__ import annotations
 
 import argparse
 import logging
-from pathlib import Path
 from typing import Any
 
-from .. import config, exit_codes
+from .. import exit_codes
+from . import _config_args
 
 log = logging.getLogger("virtooair")
 
@@ -22,33 +22,16 @@ def register(sub: argparse._SubParsersAction) -> None:
                                               "default: live from the daemon")
     p.add_argument("--host", dest="view_host", help="address the page is served on [view.host]")
     p.add_argument("--port", dest="view_port", type=int, help="port of the page [view.port]")
-    p.add_argument("--zmq-host", dest="zmq_host", help="daemon's ZeroMQ publisher address [publish.host]")
-    p.add_argument("--zmq-port", dest="zmq_port", type=int, help="daemon's ZeroMQ publisher port [publish.port]")
-    p.add_argument("--config", type=Path, help="TOML config file (the daemon's; its [view] section is used)")
-    p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
-                   help="override a config key, e.g. --set view.max_hz=30 (repeatable)")
-    p.add_argument("--print-config", action="store_true", help="print the effective config and exit")
+    _config_args.add_daemon(p, "view")
     p.set_defaults(func=main)
 
 
-def _load(args: argparse.Namespace) -> config.Config:
-    overrides: dict[str, Any] = dict(config.parse_override(t) for t in args.set)
-    for key, v in (("view.host", args.view_host), ("view.port", args.view_port), ("publish.host", args.zmq_host),
-                   ("publish.port", args.zmq_port)):
-        if v is not None:
-            overrides[key] = v
-    return config.load(args.config, overrides)
-
-
 def main(args: argparse.Namespace) -> int:
-    try:
-        cfg = _load(args)
-    except config.ConfigError as e:
-        log.error("config: %s", e)
-        return exit_codes.CONFIG
-    if args.print_config:
-        print(config.to_toml(cfg), end="")
-        return exit_codes.OK
+    extra: dict[str, Any] = {k: v for k, v in (("view.host", args.view_host), ("view.port", args.view_port))
+                             if v is not None}
+    cfg, code = _config_args.resolve_daemon(args, extra)
+    if cfg is None:
+        return code
     try:
         from ..view import server
     except ImportError as e:  # aiohttp is a declared dependency; a broken install says so

@@ -55,14 +55,17 @@ def write_camera_record(w: SessionWriter, rec: np.ndarray, codec: str, quality: 
                   int(rec["flags"]), codec, quality)
 
 
+def restart_path(p: Path, n: int) -> Path:
+    """Where the recorder writes after its n-th restart: a restarted recorder never
+    overwrites what the crashed one wrote (s.vts, s.restart1.vts, ...)."""
+    return p if n == 0 else p.with_name(f"{p.stem}.restart{n}{p.suffix or '.vts'}")
+
+
 class RecorderStage(Stage):
     name = "recorder"
 
     def _path(self) -> Path:
-        p = Path(self.cfg.record.file).expanduser()
-        n = int(self.stats.row["restarts"])
-        # A restarted recorder never overwrites what the crashed one wrote.
-        return p if n == 0 else p.with_name(f"{p.stem}.restart{n}{p.suffix or '.vts'}")
+        return restart_path(Path(self.cfg.record.file).expanduser(), int(self.stats.row["restarts"]))
 
     def run(self) -> int:
         rc = self.cfg.record
