@@ -1,8 +1,9 @@
 """`virtooair` command line: one module per sub-command in virtooair/commands/.
 
 Each command module defines ``register(subparsers) -> None`` that adds its parser and
-sets ``func`` (args -> exit code).  Exit codes: 0 ok, 1 runtime failure, 2 bad
-configuration or usage (the message names the problem).
+sets ``func`` (args -> exit code).  Exit codes (all in ``exit_codes``): 0 ok, 1 runtime
+failure, 2 bad configuration or usage (the message names the problem), 3 a replay budget
+exceeded, 4 a recording that ended early.
 """
 from __future__ import annotations
 
