@@ -210,3 +210,34 @@ def test_make_image_picks_the_engine(tmp_path):
         (tmp_path / name).unlink()
     r = _make_image(tmp_path)
     assert r.returncode == 2 and "no container engine" in r.stderr
+
+
+@pytest.mark.skipif(shutil.which("buildah") is None, reason="buildah not installed (apt-get install buildah): "
+                                                           "the context is checked by the matcher above only")
+def test_buildah_sends_exactly_what_the_image_needs(tmp_path):
+    """A real engine's matcher: a FROM-scratch probe that copies the build context (no base
+    image, no registry, not the daemon's image), in a throwaway store under tmp_path."""
+    probe = tmp_path / "Probe"
+    probe.write_text("FROM scratch\nCOPY . /ctx/\n")
+    store = ["buildah", "--root", str(tmp_path / "root"), "--runroot", str(tmp_path / "run"), "--storage-driver", "vfs"]
+    r = subprocess.run([*store, "bud", "-q", "--isolation", "chroot", "--ignorefile",
+                        str(DOCKER / "Dockerfile.dockerignore"), "-f", str(probe), "-t", "ctxprobe", str(ROOT)],
+                       capture_output=True, text=True, timeout=240)
+    if r.returncode != 0 and ("permission" in r.stderr.lower() or "not permitted" in r.stderr.lower()):
+        pytest.skip(f"buildah cannot build here: {r.stderr.strip()[-200:]}")
+    assert r.returncode == 0, r.stderr
+    c = subprocess.run([*store, "from", "ctxprobe"], capture_output=True, text=True, timeout=60, check=True).stdout.strip()
+    try:
+        mnt = Path(subprocess.run([*store, "mount", c], capture_output=True, text=True, timeout=60,
+                                  check=True).stdout.strip())
+        sent = sorted(str(p.relative_to(mnt / "ctx")) for p in (mnt / "ctx").rglob("*") if not p.is_dir())
+    finally:
+        subprocess.run([*store, "rm", c], capture_output=True, timeout=60)
+        subprocess.run([*store, "rmi", "-a", "-f"], capture_output=True, timeout=60)
+        shutil.rmtree(tmp_path / "root", ignore_errors=True)    # the copied context (models: tens of MB)
+    # tracked files, and new ones not yet committed (not git-ignored): build outputs are git-ignored
+    new = subprocess.run(["git", "ls-files", "--others", "--exclude-standard"], cwd=ROOT, capture_output=True,
+                         text=True, timeout=30).stdout.split()
+    needed = sorted(p for p in {*_tracked(), *new} if p.split("/")[0] in ("daemon", "models", "LICENSE", "NOTICE"))
+    assert sent == needed, (f"sent, not needed: {sorted(set(sent) - set(needed))[:10]}; "
+                            f"needed, not sent: {sorted(set(needed) - set(sent))[:10]}")
