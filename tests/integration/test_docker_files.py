@@ -138,7 +138,8 @@ def test_the_matcher_follows_dockers_rules():
 BUILD_OUTPUTS = ["daemon/virtooair/native/_lib/libvirtooair_hot-0123456789abcdef.so",
                  "daemon/virtooair/native/_lib/.build-x.so", "daemon/.mypy_cache/3.11/cache.db",
                  "daemon/.ruff_cache/0.6.0/123", "daemon/.pytest_cache/v/cache", "daemon/.venv/bin/python",
-                 ".venv/bin/python", "out/bench.json", "daemon/out/x", "daemon/virtooair/__pycache__/cli.cpython-311.pyc",
+                 ".venv/bin/python", "out/bench.json", "daemon/out/x",
+                 "daemon/virtooair/__pycache__/cli.cpython-311.pyc",
                  "daemon/virtooair/core/quat.pyc", "daemon/virtooair.egg-info/PKG-INFO", "daemon/build/lib/x.py",
                  "daemon/dist/virtooair-0.1.0.whl", "models/__pycache__/convert.cpython-311.pyc",
                  "tests/unity/build/x.dll", ".mypy_cache/x", ".ruff_cache/x"]
@@ -156,7 +157,8 @@ def test_the_dockerignore_leaves_build_outputs_and_caches_out():
     sent = [p for p in BUILD_OUTPUTS if not _ignored(p, rules)]
     assert not sent, f"build outputs in the build context: {sent}"
     # what is on disk now (the library `make native` built, caches of ruff/mypy/pytest) stays out too
-    for d in ("daemon/virtooair/native/_lib", "daemon/.ruff_cache", "daemon/.mypy_cache", "daemon/virtooair/__pycache__"):
+    for d in ("daemon/virtooair/native/_lib", "daemon/.ruff_cache", "daemon/.mypy_cache",
+              "daemon/virtooair/__pycache__"):
         for f in (ROOT / d).rglob("*") if (ROOT / d).is_dir() else []:
             assert _ignored(str(f.relative_to(ROOT)), rules), f
     # and every tracked file the image needs is sent; nothing else is
@@ -219,14 +221,16 @@ def test_buildah_sends_exactly_what_the_image_needs(tmp_path):
     image, no registry, not the daemon's image), in a throwaway store under tmp_path."""
     probe = tmp_path / "Probe"
     probe.write_text("FROM scratch\nCOPY . /ctx/\n")
-    store = ["buildah", "--root", str(tmp_path / "root"), "--runroot", str(tmp_path / "run"), "--storage-driver", "vfs"]
+    store = ["buildah", "--root", str(tmp_path / "root"), "--runroot", str(tmp_path / "run"),
+             "--storage-driver", "vfs"]
     r = subprocess.run([*store, "bud", "-q", "--isolation", "chroot", "--ignorefile",
                         str(DOCKER / "Dockerfile.dockerignore"), "-f", str(probe), "-t", "ctxprobe", str(ROOT)],
                        capture_output=True, text=True, timeout=240)
     if r.returncode != 0 and ("permission" in r.stderr.lower() or "not permitted" in r.stderr.lower()):
         pytest.skip(f"buildah cannot build here: {r.stderr.strip()[-200:]}")
     assert r.returncode == 0, r.stderr
-    c = subprocess.run([*store, "from", "ctxprobe"], capture_output=True, text=True, timeout=60, check=True).stdout.strip()
+    c = subprocess.run([*store, "from", "ctxprobe"], capture_output=True, text=True, timeout=60,
+                       check=True).stdout.strip()
     try:
         mnt = Path(subprocess.run([*store, "mount", c], capture_output=True, text=True, timeout=60,
                                   check=True).stdout.strip())

@@ -256,7 +256,8 @@ def test_record_outcome(tmp_path, caplog):
     assert "recorded 1.0 s of the 1 s asked (91 tracker samples, 0 camera frames" in caplog.text
     caplog.clear()
     assert outcome(cut, 8.0, {"restarts": 0, "errors": 1}) == exit_codes.INCOMPLETE
-    assert "ended early: a write error stopped it (logged above); kept 0.5 s of the 8 s asked (46 tracker" in caplog.text
+    assert ("ended early: a write error stopped it (logged above); kept 0.5 s of the 8 s asked (46 tracker"
+            in caplog.text)
     assert outcome(cut, 0.0, {}) == exit_codes.INCOMPLETE and "no end marker" in caplog.text
     assert outcome(tmp_path / "none.vts", 5.0, {}) == exit_codes.INCOMPLETE and "nothing was recorded" in caplog.text
     (tmp_path / "bad.vts").write_bytes(b"not a session")
