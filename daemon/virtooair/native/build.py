@@ -82,7 +82,7 @@ def describe_load_error(p: Path, e: OSError) -> str:
         return (f"cannot map {p} ({text}): its mode allows reading, so a mount without exec (noexec) or a "
                 "security module (SELinux, AppArmor) refuses it; build it on an exec-able path "
                 "(XDG_CACHE_HOME) or allow it")
-    return f"cannot load {p}: {text}"
+    return text if str(p) in text else f"cannot load {p}: {text}"
 
 
 def library_path() -> Path | None:
