@@ -103,10 +103,10 @@ def add_daemon(p: argparse.ArgumentParser, command: str, deprecated: dict[str, s
                    help="the daemon's TOML config file: its [publish] host and port say where the daemon is")
     p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
                    help="override a config key, e.g. --set publish.port=6000 (repeatable)")
-    p.add_argument("--zmq-host", dest="daemon_host",
+    p.add_argument("--zmq-host", dest="daemon_host", metavar="HOST",
                    help="the daemon's ZeroMQ publisher address (an IP or host name) [publish.host; "
                         "0.0.0.0 / :: are reached on loopback]")
-    p.add_argument("--zmq-port", dest="daemon_port", type=_port,
+    p.add_argument("--zmq-port", dest="daemon_port", type=_port, metavar="PORT",
                    help="the daemon's ZeroMQ publisher port [publish.port]")
     for old, new in (deprecated or {}).items():
         p.add_argument(old, dest={"--zmq-host": "daemon_host", "--zmq-port": "daemon_port"}[new],
