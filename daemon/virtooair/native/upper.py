@@ -42,7 +42,7 @@ PARAMS = np.dtype([
     ("off_head", "<f8", (3,)), ("off_neck", "<f8", (3,)), ("hmd_pos", "<f8", (3,)), ("hmd_rot_inv", "<f8", (4,)),
     ("ctrl_pos", "<f8", (2, 3)), ("ctrl_rot_inv", "<f8", (2, 4)), ("hmd_off_inv", "<f8", (4,)), ("up", "<f8", (3,)),
     ("lift", "<f8", (3,)), ("cos_half_changed", "<f8"), ("max_abs_pos", "<f8"), ("unit_tol", "<f8"),
-    ("span_lo", "<f8"), ("span_hi", "<f8"), ("default_span", "<f8"),
+    ("span_lo", "<f8"), ("span_hi", "<f8"), ("default_span", "<f8"), ("max_reach", "<f8"),
     ("target_index", "<i4", (8,)), ("spine3", "<i4"), ("slot", "<i4", (3,)),
     ("smp_t", "<i4"), ("smp_flags", "<i4"), ("smp_dev_valid", "<i4"), ("smp_dev_pos", "<i4"), ("smp_dev_rot", "<i4"),
     ("smp_arm_span", "<i4"),
@@ -171,6 +171,7 @@ def solver_params() -> np.ndarray:
     p["max_abs_pos"], p["unit_tol"] = sv._MAX_ABS_POS, sv._UNIT_TOL
     p["span_lo"], p["span_hi"] = ARM_SPAN_RANGE
     p["default_span"] = features.default_arm_span()
+    p["max_reach"] = features.MAX_REACH
     p["target_index"] = features.TARGET_INDICES
     p["spine3"] = smpl.J["spine3"]
     p["slot"] = (layouts.HMD, layouts.LEFT, layouts.RIGHT)

@@ -79,6 +79,25 @@ def heading(hmd_rot: ArrayLike) -> np.ndarray:
     return quat.from_axis_angle(_UP, yaw)
 
 
+MAX_REACH: Final[float] = 0.62
+"""Longest head → controller vector the network is shown, in arm spans.  The CMU training
+frames reach at most 0.603 spans (a straight arm); a controller farther away (out of reach:
+thrown, lost, 2 m to the side) is shown at this distance in its own direction, so the
+network never extrapolates — an input it has never seen once turned the whole chest and
+put the other arm out of reach too.  CCD still aims the arm at the true controller and
+flags it out of reach."""
+
+
+def clamp_reach(v: np.ndarray) -> np.ndarray:
+    """(..., 3) head → controller vectors (arm spans) no longer than ``MAX_REACH``; the
+    norm written out as the compiled path computes it, so both round alike."""
+    n = np.sqrt(v[..., 0] * v[..., 0] + v[..., 1] * v[..., 1] + v[..., 2] * v[..., 2])
+    far = n > MAX_REACH
+    if not np.any(far):
+        return v
+    return np.where(far[..., None], v * (MAX_REACH / np.where(far, n, 1.0))[..., None], v)
+
+
 def build_inputs(hmd_pos: ArrayLike, hmd_rot: ArrayLike, left_pos: ArrayLike, right_pos: ArrayLike,
                  arm_span: float | ArrayLike, frame: InputFrame = "world") -> tuple[np.ndarray, np.ndarray]:
     """Network inputs (..., 10) float32 and the heading used (..., 4).
@@ -97,6 +116,7 @@ def build_inputs(hmd_pos: ArrayLike, hmd_rot: ArrayLike, left_pos: ArrayLike, ri
         (np.asarray(left_pos, dtype=np.float64) - hmd_pos) / float(span)
     vr = (np.asarray(right_pos, dtype=np.float64) - hmd_pos) / span[..., None] if span.ndim else \
         (np.asarray(right_pos, dtype=np.float64) - hmd_pos) / float(span)
+    vl, vr = clamp_reach(vl), clamp_reach(vr)
     if frame == "heading":
         h = heading(q)
         hi = quat.conj(h)

@@ -35,6 +35,7 @@ typedef struct {
     double cos_half_changed;         /* solver._COS_HALF_CHANGED */
     double max_abs_pos, unit_tol;    /* solver._MAX_ABS_POS, _UNIT_TOL */
     double span_lo, span_hi, default_span;   /* calibration.ARM_SPAN_RANGE, default_arm_span() */
+    double max_reach;                /* features.MAX_REACH */
     int32_t target_index[N_TARGETS]; /* features.TARGET_INDICES */
     int32_t spine3;
     int32_t slot[3];                 /* layouts.HMD, LEFT, RIGHT */
@@ -93,6 +94,14 @@ static vt_quat heading(const vt_ub_params *P, vt_quat hmd_rot) {
     return vt_from_axis_angle(vt_v(P->up), yaw);
 }
 
+/* features.clamp_reach */
+static vt_vec clamp_reach(double max_reach, vt_vec v) {
+    double n = sqrt(v.x * v.x + v.y * v.y + v.z * v.z);
+    if (!(n > max_reach)) return v;
+    double s = max_reach / n;
+    return vt_vec3(v.x * s, v.y * s, v.z * s);
+}
+
 int vt_ub_prepare(const vt_ub_params *P, const uint8_t *smp, vt_ub_work *w, int heading_frame) {
     double raw_pos[3][3], raw_rot[3][4], pos[3][3], rot[3][4];
     for (int d = 0; d < 3; d++) {
@@ -126,6 +135,8 @@ int vt_ub_prepare(const vt_ub_params *P, const uint8_t *smp, vt_ub_work *w, int 
     vt_vec vl = vt_sub(vt_v(w->ctrl_pos[0]), hp), vr = vt_sub(vt_v(w->ctrl_pos[1]), hp);
     vl = vt_vec3(vl.x / span, vl.y / span, vl.z / span);
     vr = vt_vec3(vr.x / span, vr.y / span, vr.z / span);
+    vl = clamp_reach(P->max_reach, vl);
+    vr = clamp_reach(P->max_reach, vr);
     vt_quat h = VT_IDENTITY;
     if (heading_frame) {
         h = heading(P, q);
