@@ -67,9 +67,12 @@ bench: $(STAMP) native ## benchmarks: terminal tables + out/bench.json (+ C# cli
 	@$(MAKE) --no-print-directory deps-apt APT="mono-devel nunit-console libnunit-cil-dev"
 	VIRTOOAIR_PYTHON=$(abspath $(PY)) tests/unity/bench.sh out/bench_unity.json
 
-train: $(STAMP) ## train the upper-body IK variants on $(CMU) → models/ik_upper*.onnx (numpy, ~2 min)
+# JAX on one CPU thread (training/jaxenv.py): the same machine and pins give the same files.
+train: $(STAMP) ## train both networks on $(CMU) → models/ik_upper*.onnx, models/lower_body.onnx (JAX, ~5 min)
 	$(PY) -m pip install -q -e 'daemon[train]'
 	$(VENV)/bin/virtooair train ik --data $(CMU) --out out/train --models models $(ARGS)
+	$(VENV)/bin/virtooair train legs --data $(CMU) --out out/train --models models $(ARGS)
+	@sha256sum models/ik_upper.onnx models/ik_upper_paper.onnx models/lower_body.onnx
 
 eval: $(STAMP) ## Table 1 (upper-body IK) on the CMU test subjects → out/eval/eval_ik.{md,json}
 	$(VENV)/bin/virtooair eval ik --data $(CMU) --subjects 1-30 --out out/eval $(ARGS)
