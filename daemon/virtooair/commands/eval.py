@@ -23,6 +23,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     esub = p.add_subparsers(dest="what", metavar="EVAL")
     _register_ik(esub)
     _register_legs(esub)
+    _register_body(esub)
     p.set_defaults(func=lambda a: (p.print_help(), 2)[1])
 
 
@@ -53,6 +54,14 @@ def _register_legs(esub: argparse._SubParsersAction) -> None:
     evlegs.add_arguments(p)
     legs_images.add_arguments(p)
     p.set_defaults(func=lambda a: legs_images.main(a) if a.images is not None else evlegs.main(a))
+
+
+def _register_body(esub: argparse._SubParsersAction) -> None:
+    from ..evaluation import body
+    p = esub.add_parser("body", help="the whole published body (learned upper body + CCD, lower body, cameras, "
+                                     "trackers, grounding) through the daemon's code on CMU test subjects")
+    body.add_arguments(p)
+    p.set_defaults(func=body.main)
 
 
 def _ccd_solve(mode: str) -> tuple[Solve, str]:

@@ -47,6 +47,25 @@ def _float_box(box: bg.Box, scale: float = 1.0) -> tuple[float, float, float, fl
     return float(x0) * scale, float(y0) * scale, float(x1) * scale, float(y1) * scale
 
 
+def solve_landmarks(ext: CameraExtrinsics, world: np.ndarray, vis: np.ndarray,
+                    body: tuple[np.ndarray, np.ndarray] | None,
+                    per_leg_hips: bool = False) -> tuple[solver.LegSolution, tuple[np.ndarray, float] | None]:
+    """BlazePose world landmarks (33, 3) and visibility (33,) -> (leg solution, (hip centre
+    in the universe, confidence) or None).  ``body`` as ``CameraLegs.__call__``'s: the
+    published body at capture time teaches ``ext`` the camera's orientation, after which
+    the legs are solved relative to the published pelvis.  The legs stage (through
+    ``CameraLegs``) and `eval body` (on synthetic landmarks) both run this."""
+    pelvis_camera = None
+    hip = None
+    if body is not None:
+        gpos, pelvis_world = body
+        ext.update(world, gpos, vis)
+        if ext.converged:
+            pelvis_camera = ext.pelvis_in_camera(pelvis_world)
+            hip = ext.mid_hip_world(world, gpos, vis)
+    return solver.solve(world, vis, pelvis_camera=pelvis_camera, per_leg_hips=per_leg_hips), hip
+
+
 class CameraLegs:
     def __init__(self, model_dir: Path | None = None, threads: int = 1, background: str = "adaptive",
                  background_file: Path | None = None, min_visibility: float = 0.5, model: str = "full",
@@ -122,16 +141,7 @@ class CameraLegs:
             state = LegsState.LOST if tr.state is TrackState.LOST else LegsState.NO_PERSON
             return LegsEstimate(state, None, none, tr.people, box, timings)
         self._tracked = True
-        world, vis = tr.pose.world, tr.pose.visibility
-        pelvis_camera = None
-        hip = None
-        if body is not None:
-            gpos, pelvis_world = body
-            self.extrinsics.update(world, gpos, vis)
-            if self.extrinsics.converged:
-                pelvis_camera = self.extrinsics.pelvis_in_camera(pelvis_world)
-                hip = self.extrinsics.mid_hip_world(world, gpos, vis)
-        sol = solver.solve(world, vis, pelvis_camera=pelvis_camera, per_leg_hips=self.per_leg_hips)
+        sol, hip = solve_landmarks(self.extrinsics, tr.pose.world, tr.pose.visibility, body, self.per_leg_hips)
         timings["solver"] = (time.perf_counter() - t2) * 1e3
         return LegsEstimate(LegsState.OK, sol.local, sol.confidence, tr.people, tr.pose.roi.bounds(), timings,
                             hip_world=None if hip is None else hip[0], hip_confidence=0.0 if hip is None else hip[1],

@@ -102,14 +102,13 @@ def load_solvers(cfg: Config, log: logging.Logger, compiled: bool) -> tuple[Uppe
     except IKModelError as e:
         raise StageConfigError(f"upper_body: {e} (set upper_body.model, or upper_body.enabled = false "
                                "to publish without the learned upper body)") from None
-    hold_decay_s = cfg.fusion.hold_decay_s      # one decay for every held pose (core.hold)
     lib = load_native("on" if compiled else "off")
-    solver = UpperBodySolver(model, ub.ccd_tol_mm * 1e-3, ub.ccd_max_iter, hold_decay_s, native=lib)
+    solver = new_solver(cfg, model, lib)
     warm_up(solver)
     # The pre-warm solver: its own state, only ever run on the previous sample just
     # before the next one is due, so the live solver's state stays its own; it shares
     # the model.
-    prewarm_solver = UpperBodySolver(model, ub.ccd_tol_mm * 1e-3, ub.ccd_max_iter, hold_decay_s, native=lib)
+    prewarm_solver = new_solver(cfg, model, lib)
     warm_up(prewarm_solver, 5)
     # Everything allocated so far (onnxruntime, numpy, modules) goes to the permanent
     # generation: the cyclic GC then never walks it between frames (fewer ms spikes).
@@ -118,6 +117,13 @@ def load_solvers(cfg: Config, log: logging.Logger, compiled: bool) -> tuple[Uppe
     log.info("model %s (%s, %s frame) loaded and warmed up, %s arithmetic", path, model.variant,
              model.input_frame, "compiled" if lib is not None else "Python")
     return solver, prewarm_solver
+
+
+def new_solver(cfg: Config, model: IKModel, lib: ctypes.CDLL | None) -> UpperBodySolver:
+    """The upper-body solver as the stages configure it (`eval body` builds its own with this)."""
+    ub = cfg.upper_body
+    # one decay for every held pose (core.hold)
+    return UpperBodySolver(model, ub.ccd_tol_mm * 1e-3, ub.ccd_max_iter, cfg.fusion.hold_decay_s, native=lib)
 
 
 def load_native(mode: str) -> ctypes.CDLL | None:
