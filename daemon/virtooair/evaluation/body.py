@@ -362,8 +362,9 @@ def _pooled(d: dict[str, list[float]], key: str, scale: float) -> float | None:
     return _r(scale * s / c) if c else None
 
 
-def _r(x: float | None, nd: int = 2) -> float | None:
-    return None if x is None else round(float(x), nd)
+def _r(x: float | None) -> float | None:
+    """A JSON number at full precision (the tables round; the known-answer tests compare)."""
+    return None if x is None else float(x)
 
 
 # ---- the run ----------------------------------------------------------------------------------------------
@@ -399,7 +400,7 @@ def evaluate(sequences, pipeline: Pipeline, rows: tuple[str, ...] = tuple(ROWS),
         motions += 1
         frames += len(root)
         log.info("eval body: %s (%s, %d frames) done", mid, mtype, len(root))
-    return {"motions": motions, "frames": frames, "fps": fps, "seconds_of_motion": _r(frames / fps, 1),
+    return {"motions": motions, "frames": frames, "fps": fps, "seconds_of_motion": round(frames / fps, 1),
             "joints": [smpl.JOINT_NAMES[j] for j in BODY_JOINTS], "seed": seed,
             "rows": {r: summarize_row(a) for r, a in accs.items()}, "motion_types": counts}
 
