@@ -113,26 +113,28 @@ class _Daemon:
         from ..fusion.inputs import SolvedInput
         from ..fusion.learned_legs import LearnedLegs
         from ..fusion.lower_body import LowerBodyFuser
+        from ..fusion.trackers import TrackerFusion
         from ..legs.record import LEGS
         from ..shm import layouts
         from ..shm.ring import Ring
         from ..stages.upper_body import new_solver
         tag = f"vt_evb{os.getpid()}_{uuid.uuid4().hex[:8]}"
         self._rings: list[Ring] = []
-        try:
+        self.errors = 0
+        try:                                   # nothing left in /dev/shm if any part cannot be built
             self.tracker = self._ring(Ring.create(f"{tag}_tracker", layouts.TRACKER_SAMPLE, 16))
             self.fused = self._ring(Ring.create(f"{tag}_fused", layouts.POSE, 256))
             self.legs = [self._ring(Ring.create(f"{tag}_legs{k}", LEGS, 8)) for k in range(n_views)]
+            self.input = SolvedInput(self.tracker, new_solver(cfg, ik, lib), None, self._on_errors, native=lib)
+            fusion_cfg = dataclasses.replace(cfg.fusion, floor_y=floor_y)
+            learned = LearnedLegs(None, floor_y, model=lower, with_camera=cfg.lower_body.with_camera, native=lib) \
+                if lower is not None else None
+            # as the stage: a tracker fusion always (no calibration file: the typical mountings)
+            self.fuser = LowerBodyFuser(fusion_cfg, self.legs or None, learned=learned,
+                                        trackers=trackers if trackers is not None else TrackerFusion({}), native=lib)
         except BaseException:
             self.close()
             raise
-        self.errors = 0
-        self.input = SolvedInput(self.tracker, new_solver(cfg, ik, lib), None, self._on_errors, native=lib)
-        fusion_cfg = dataclasses.replace(cfg.fusion, floor_y=floor_y)
-        learned = LearnedLegs(None, floor_y, model=lower, with_camera=cfg.lower_body.with_camera, native=lib) \
-            if lower is not None else None
-        self.fuser = LowerBodyFuser(fusion_cfg, self.legs or None, always=True, learned=learned, trackers=trackers,
-                                    native=lib)
         self.per_leg_hips = n_views > 1
         self.frame_seq = 0
 
