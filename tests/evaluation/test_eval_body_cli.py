@@ -67,7 +67,7 @@ def test_the_cli_prints_the_table_and_writes_json_and_markdown(run):
 
 
 def test_unreadable_files_are_named_and_skipped(run):
-    rc, text, out = run
+    _, text, out = run
     res = json.loads((out / "eval_body.json").read_text())
     skipped = {f.rsplit("/", 1)[-1] for f, _ in res["skipped_files"]}
     assert skipped == {"broken.bvh", "latin1.bvh"}
@@ -119,3 +119,19 @@ def test_a_missing_folder_and_unknown_rows_are_refused(tmp_path, capsys):
     assert "does not exist" in capsys.readouterr().out
     with pytest.raises(SystemExit):
         cli.main(["eval", "body", "--rows", "devices,legs"])
+
+
+def test_a_split_file_picks_the_test_motions_of_any_folder(tmp_path):
+    """As `eval ik --split`: only the motions the split file's test patterns match."""
+    d = tmp_path / "data"
+    for name, seed in (("actor1/stand_a.bvh", 1), ("actor2/stand_b.bvh", 2)):
+        (d / name).parent.mkdir(parents=True, exist_ok=True)
+        root, local = bvh_gen.random_pose(40, seed)
+        bvh_gen.write(d / name, bvh_gen.Layout(fps=30.0), root, local)
+    split = tmp_path / "split.toml"
+    split.write_text('test = ["actor2/*"]\ntrain = ["*"]\n')
+    out = tmp_path / "out"
+    rc = cli.main(["eval", "body", "--data", str(d), "--split", str(split), "--out", str(out), "--rows", "devices"])
+    assert rc == 0
+    res = json.loads((out / "eval_body.json").read_text())
+    assert res["motions"] == 1 and res["split"] == str(split) and res["subjects"] is None
