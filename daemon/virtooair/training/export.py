@@ -90,14 +90,39 @@ def save(net: MLP, path: Path, metadata: dict[str, object] | None = None) -> Pat
     return write(to_onnx(net, metadata), path)
 
 
+def raw_outputs(path: Path, x: np.ndarray, raw_name: str) -> tuple[np.ndarray, np.ndarray]:
+    """(the graph's output, its intermediate tensor ``raw_name``) for inputs x: the model
+    file with that tensor added as a second output, run by onnxruntime."""
+    import onnxruntime as ort
+    model = onnx.load(str(path))
+    model.graph.output.append(helper.make_tensor_value_info(raw_name, TensorProto.FLOAT, None))
+    so = ort.SessionOptions()
+    so.intra_op_num_threads = 1
+    sess = ort.InferenceSession(model.SerializeToString(), so, providers=["CPUExecutionProvider"])
+    out, raw = sess.run(None, {INPUT_NAME: np.asarray(x, np.float32)})
+    return np.asarray(out), np.asarray(raw)
+
+
+def compare(ort_out: np.ndarray, ort_raw: np.ndarray, ref_out: np.ndarray, ref_raw: np.ndarray,
+            n_quats: int) -> float:
+    """Largest difference between onnxruntime and the trainer, in the raw outputs' units.
+
+    Normalising a raw 4-vector of length r divides float32 rounding by r (validation inputs
+    reach r = 0.01, i.e. ×90), so the normalised quaternions are compared after scaling each
+    back by min(1, r): an exporter bug shows at full size, rounding does not."""
+    nq = 4 * n_quats
+    r = np.linalg.norm(np.asarray(ref_raw, np.float64)[:, :nq].reshape(-1, n_quats, 4), axis=-1)
+    dq = np.abs(ort_out[:, :nq] - ref_out[:, :nq]).reshape(-1, n_quats, 4) * np.minimum(1.0, r)[..., None]
+    rest = np.abs(ort_out[:, nq:] - ref_out[:, nq:])
+    return float(max(np.max(np.abs(ort_raw - ref_raw)), np.max(dq), np.max(rest) if rest.size else 0.0))
+
+
 def max_difference(net: MLP, path: Path, x: np.ndarray) -> float:
-    """Largest |onnxruntime − JAX| over the normalised outputs for inputs x, both in
-    float32 (what is left is summation order)."""
-    from ..upper_body.onnx_model import IKModel
-    model = IKModel(path, warmup=0)
-    ort_out = model.run(np.asarray(x, np.float32))
+    """|onnxruntime − JAX| of an IK model on inputs x, both float32 (``compare``)."""
+    out, raw = raw_outputs(path, x, f"z{len(net.W) - 1}")
     ref = predict_quats(net, x)
-    return float(np.max(np.abs(ort_out - ref.reshape(ref.shape[0], -1))))
+    from .mlp import forward
+    return compare(out, raw, ref.reshape(ref.shape[0], -1), forward(net, x), len(TARGET_JOINTS))
 
 
 # --- stateful models: one step --------------------------------------------------------------

@@ -73,6 +73,9 @@ VARIANTS: dict[str, Variant] = {
     "ensemble4": Variant("ensemble4", (64, 64), "world", epochs=40, input_noise=0.02, members=4,
                          description="4 × world64 (seeds 0–3) averaged, exported as one 10 → 256 → 256 → 32 MLP "
                                      "(block-diagonal middle layer)"),
+    "ensemble4r": Variant("ensemble4r", (64, 64), "world", epochs=40, input_noise=0.02, members=4, root_weight=4.0,
+                          description="ensemble4 with spine3's angle weighted ×4 in the loss (the chest turns the "
+                                      "whole avatar)"),
 }
 
 

@@ -413,10 +413,12 @@ def save(net: MLP, path: Path, metadata: dict[str, object] | None = None) -> Pat
 
 
 def max_difference(net: MLP, path: Path, x: np.ndarray) -> float:
-    """Largest |onnxruntime − JAX| over the outputs for inputs x, both float32."""
+    """|onnxruntime − JAX| of a lower-body model on inputs x, both float32 (``export.compare``)."""
     from ..lower_body.model import LowerBodyModel
-    ort_out = LowerBodyModel(path, warmup=0).run(np.asarray(x, np.float32))
-    return float(np.max(np.abs(ort_out - predict(net, x))))
+    LowerBodyModel(path, warmup=0)          # the file loads as the fusion loads it
+    out, raw = export.raw_outputs(path, x, f"z{len(net.W) - 1}")
+    from .mlp import forward
+    return export.compare(out, raw, predict(net, x), forward(net, x), F.N_QUATS)
 
 
 # --- the run ----------------------------------------------------------------------------------
