@@ -25,7 +25,7 @@ def test_rows_for_one_and_two_cameras():
 
 def test_views_rows_in_the_command_output(tmp_path, monkeypatch, capsys):
     root, local = walk(300, turn=0.05)
-    monkeypatch.setattr(ev, "cmu_sequences", lambda data, limit: iter([("walk", root, local)]))
+    monkeypatch.setattr(ev, "test_sequences", lambda data, limit, **kw: iter([("walk", root, local)]))
     args = argparse.Namespace(data=tmp_path, seed=0, limit=1, noise="realistic", out=tmp_path, model="",
                               views="all")
     assert ev.main(args) == 0

@@ -27,7 +27,8 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def _register_ik(esub: argparse._SubParsersAction) -> None:
-    ik = esub.add_parser("ik", help="upper-body IK: Limb, CCD, FABRIK, learned (+CCD) on CMU test subjects")
+    ik = esub.add_parser("ik", help="upper-body IK: Limb, CCD, FABRIK, learned (+CCD) on held-out mocap "
+                                    "(CMU test subjects, HDM05's held-out actor)")
     ik.add_argument("--data", type=Path, default=Path("../shared/data/cmu"), help="mocap folder")
     ik.add_argument("--subjects", default="1-30", help="CMU test subjects, e.g. 1-30 or 1,2,5-9 (CMU-named motions)")
     ik.add_argument("--out", type=Path, default=Path("out/eval"), help="folder for eval_ik.json / eval_ik.md")
@@ -48,9 +49,12 @@ def _register_ik(esub: argparse._SubParsersAction) -> None:
 def _register_legs(esub: argparse._SubParsersAction) -> None:
     from ..evaluation import legs as evlegs
     from ..evaluation import legs_images
-    p = esub.add_parser("legs", help="lower-body solver on CMU test subjects through random virtual cameras "
+    from .train import add_import_options
+    p = esub.add_parser("legs", help="lower-body solver on held-out mocap (CMU test subjects, HDM05's held-out "
+                                     "actor) through random virtual cameras "
                                      "(--images DIR: the camera path on photographs with 3-D ground truth)")
     evlegs.add_arguments(p)
+    add_import_options(p)
     legs_images.add_arguments(p)
     p.set_defaults(func=lambda a: legs_images.main(a) if a.images is not None else evlegs.main(a))
 

@@ -44,7 +44,8 @@ def _add_common(p: argparse.ArgumentParser, variants: str, variants_help: str, m
     model goes differ in default and help; ``many_data``: --data may repeat)."""
     if many_data:
         p.add_argument("--data", type=Path, action="append", default=None,
-                       help="mocap folder (CMU ASF/AMC, any BVH); repeat to mix folders (default ../shared/data/cmu)")
+                       help="mocap folder (CMU ASF/AMC, HDM05, any BVH); repeat to mix folders "
+                            "(default ../shared/data/cmu)")
     else:
         p.add_argument("--data", type=Path, default=Path("../shared/data/cmu"), help="mocap folder (CMU ASF/AMC, BVH)")
     p.add_argument("--variants", default=variants, help=variants_help)
@@ -59,7 +60,8 @@ def add_import_options(p: argparse.ArgumentParser) -> None:
     """How `train ik` / `eval ik` read folders that are not CMU's."""
     p.add_argument("--split", type=Path, default=None,
                    help="TOML: test/validation/train = [glob patterns] over the motions' paths "
-                        "(default: CMU subjects; other folders: eval = all test, train = all train)")
+                        "(default: CMU subjects; HDM05: bd, bk train, mm validates / is tested; other folders: "
+                        "eval = all test, train = all train)")
     p.add_argument("--skeleton-map", type=Path, default=None,
                    help="TOML: SMPL joint = \"file joint\" for skeletons no built-in profile knows")
     p.add_argument("--units", choices=["m", "cm", "mm", "in", "ft"], default=None,

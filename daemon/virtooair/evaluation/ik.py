@@ -121,13 +121,15 @@ def _learned_method(model: IKModel, with_ccd: bool, windows: np.ndarray | None =
 def test_data(data_dir: Path, cache: Path, subjects: str = "1-30", options: ImportOptions = DEFAULT_IMPORT,
               split: SplitFile | None = None) -> IKData:
     """The frames to evaluate: with a split file its test motions; else CMU-named motions of
-    ``subjects`` and every motion of other folders."""
+    ``subjects`` and the test motions of other folders (``training.split``: HDM05's held-out
+    actor, every motion of a folder without a default split)."""
     data = dataset.load_cached(data_dir, cache, options=options)
     if split is not None:
         return frames_with(data, motion_roles(data, "eval", split), "test")
     want = dataset.parse_subjects(subjects)
+    roles = motion_roles(data, "eval")
     keep = [i for i, rec in enumerate(data.meta["motions"])
-            if not rec.get("cmu", True) or int(rec["subject"]) in want]
+            if (roles[i] == "test" if not rec.get("cmu", True) else int(rec["subject"]) in want)]
     return data.subset(np.isin(data.motion, keep))
 
 
@@ -256,10 +258,18 @@ def evaluate(data: IKData, models: dict[str, Path], best: str, paper: str = "pap
                                                                              span_reach=True, solve=solve),
                         "wrist targets scaled toward spine3 by default/calibrated span (not live)"))
     return {"frames": len(data), "motions": int(len(np.unique(data.motion))),
-            "subjects": sorted(int(s) for s in np.unique(data.subject)),
+            "subjects": sorted(int(s) for s in np.unique(data.subject)), "people": _people(data),
             "joints": list(asm.EVAL_JOINTS),
             "table1": [r.__dict__ for r in rows], "root": root_rows(loaded, data, sig, windows, spans),
             "stride": stride, "models": {k: str(p) for k, p in models.items()}}
+
+
+def _people(data: IKData) -> dict[str, str]:
+    """Subject number → the person's name where the data knows it (HDM05 actors)."""
+    recs = data.meta.get("motions", [])
+    used = {int(m) for m in np.unique(data.motion)}
+    return {str(r["subject"]): str(r["person"]) for i, r in enumerate(recs)
+            if i in used and r.get("person") and "subject" in r}
 
 
 def test_bodies(data: IKData, spread: float, seed: int = 0) -> np.ndarray:
@@ -305,8 +315,11 @@ def uniform_rows(data: IKData, model: Path, name: str, stride: int = 1,
 def markdown(res: dict) -> str:
     every = f" (every {res['stride']}-th frame)" if res.get("stride", 1) > 1 else " (all frames)"
     cmu = [s for s in res["subjects"] if s < GENERIC_SUBJECT_BASE]
-    others = len(res["subjects"]) - len(cmu)
+    people = res.get("people", {})
+    named = [f"{people[str(s)]} ({s})" for s in res["subjects"] if str(s) in people]
+    others = len(res["subjects"]) - len(cmu) - len(named)
     who = ", ".join([f"subjects {', '.join(str(s) for s in cmu)}"] * bool(cmu)
+                    + [f"{'actor' if len(named) == 1 else 'actors'} {', '.join(named)}"] * bool(named)
                     + [f"{others} other {'person' if others == 1 else 'people'} (one per folder)"] * bool(others))
     lines = [f"Test frames: {res['frames']}{every} from {res['motions']} motions, {who} "
              "(spine3 aligned to ground truth).", ""]

@@ -1,6 +1,7 @@
 """`virtooair eval legs --data DIR`: accuracy of the lower-body solver on held-out mocap.
 
-Protocol: CMU test subjects (01–30) retargeted to SMPL (virtooair.mocap) at 90 fps (the
+Protocol: the test motions of ``--data`` (CMU: test subjects 01–30; HDM05: the held-out
+actor; ``training.split``, as `eval ik`) retargeted to SMPL (virtooair.mocap) at 90 fps (the
 fusion rate); the virtual webcam sees every third frame (30 fps).
 Every 10 s a new virtual webcam is drawn in front of the user (±60° yaw, 2.5–4 m,
 0.8–2 m high, 56–77° horizontal field of view, 640 x 480); landmarks are synthesised from the SMPL pose
@@ -41,6 +42,7 @@ import time
 from collections.abc import Iterable, Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -50,12 +52,15 @@ from ..legs import extrinsics, solver
 from ..legs import synthetic as syn
 from . import legs_metrics as M
 
+if TYPE_CHECKING:       # the eval command registers this module: keep the mocap/training imports lazy
+    from ..mocap.loader import ImportOptions
+    from ..training.split import SplitFile
+
 log = logging.getLogger(__name__)
 
 JOINT_TYPES = ("hip", "knee", "ankle", "foot")
 PAPER_MM = {"hip": 132.0, "knee": 196.0, "ankle": None, "foot": 366.0}
 TARGET_MM = {"hip": 50.0, "knee": 70.0, "ankle": None, "foot": 100.0}
-TEST_SUBJECTS = set(range(1, 31))
 WINDOW_S = 10.0
 DEFAULT_NOISE = syn.NoiseModel()   # frozen: one shared default is safe
 SYSTEMS = ("stance", "learned-devices", "stage", "learned+camera", "stage+learned")
@@ -426,14 +431,21 @@ def format_table(summary: dict) -> str:
     return "\n".join(lines)
 
 
-def cmu_sequences(data: Path, limit: int | None = None,
-                  fps: float = 90.0) -> Iterator[tuple[str, np.ndarray, np.ndarray]]:
-    """(motion id, root, local) of the CMU test subjects, one per motion id (the copy
-    holds some motions in several file formats)."""
-    from ..mocap.loader import LoadReport, load_all
+def test_sequences(data: Path, limit: int | None = None, fps: float = 90.0, split: SplitFile | None = None,
+                   options: ImportOptions | None = None) -> Iterator[tuple[str, np.ndarray, np.ndarray]]:
+    """(motion id, root, local) of a folder's test motions (``training.split``, as `eval ik`:
+    CMU's test subjects 01–30, HDM05's held-out actor, every motion of other folders; with
+    ``split`` its test motions), one per motion id (the CMU copy holds some motions in
+    several file formats)."""
+    from ..mocap.loader import DEFAULT_IMPORT, LoadReport, discover, load_all
+    from ..training.split import record_roles
+    data = Path(data)
+    refs = discover(data)
+    roles = record_roles([r.record(data) for r in refs], "eval", split)
     report = LoadReport()
     seen: set[str] = set()
-    for m in load_all(data, subjects=TEST_SUBJECTS, target_fps=fps, report=report):
+    for m in load_all(data, target_fps=fps, report=report, options=options or DEFAULT_IMPORT,
+                      refs=[r for r, role in zip(refs, roles, strict=True) if role == "test"]):
         if m.ref.motion_id in seen:
             continue
         seen.add(m.ref.motion_id)
@@ -441,7 +453,7 @@ def cmu_sequences(data: Path, limit: int | None = None,
         if limit is not None and len(seen) >= limit:
             break
     if report.skipped:
-        log.warning("skipped %d files", len(report.skipped))
+        log.warning("skipped %d files: %s", len(report.skipped), "; ".join(f"{f}: {why}" for f, why in report.skipped))
 
 
 def run(sequences: Iterable[tuple[str, np.ndarray, np.ndarray]], seed: int = 0,
@@ -472,7 +484,8 @@ def run(sequences: Iterable[tuple[str, np.ndarray, np.ndarray]], seed: int = 0,
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--data", type=Path, default=Path("../shared/data/cmu"), help="CMU mocap folder")
+    p.add_argument("--data", type=Path, default=Path("../shared/data/cmu"),
+                   help="mocap folder (CMU: test subjects 01–30; HDM05: the held-out actor; see --split)")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--limit", type=int, default=None, help="at most this many motions")
     p.add_argument("--noise", choices=("realistic", "none"), default="realistic",
@@ -514,11 +527,17 @@ def main(args: argparse.Namespace) -> int:
         except LowerBodyModelError as e:
             print(f"eval legs: {e}")
             return 2
-    summary = run(cmu_sequences(Path(args.data), args.limit), seed=args.seed, noise=noise, learned=learned,
-                  descriptions=M.read_descriptions(Path(args.data)), trackers=getattr(args, "trackers", ()),
-                  views=getattr(args, "views", "none") == "all")
+    from ..commands.train import import_options
+    try:
+        options, split = import_options(args) if hasattr(args, "split") else (None, None)
+    except ValueError as e:
+        print(f"eval legs: {e}")
+        return exit_codes.CONFIG
+    summary = run(test_sequences(Path(args.data), args.limit, split=split, options=options), seed=args.seed,
+                  noise=noise, learned=learned, descriptions=M.read_descriptions(Path(args.data)),
+                  trackers=getattr(args, "trackers", ()), views=getattr(args, "views", "none") == "all")
     if summary["motions"] == 0:
-        print(f"eval legs: no usable test-subject motions under {args.data}")
+        print(f"eval legs: no usable test motions under {args.data}")
         return exit_codes.FAIL
     summary["noise"] = args.noise
     summary["seconds"] = round(time.perf_counter() - t0, 1)

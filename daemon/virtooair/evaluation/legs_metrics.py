@@ -7,8 +7,8 @@ motion type of a CMU motion (for the per-type breakdown).
 * foot skating: mean horizontal speed (cm/s) of an estimated foot (SMPL ``*_foot``)
   over the frames where the ground truth has that foot planted (within 5 cm of its
   lowest height in the motion and moving slower than 10 cm/s);
-* motion type from the CMU index description: run, crouch-sit, turn, walk, stand,
-  other (first match in that order).
+* motion type from the CMU index description or HDM05's motion class: run, crouch-sit,
+  turn, walk, stand, other (first match in that order).
 """
 from __future__ import annotations
 
@@ -68,11 +68,15 @@ def motion_type(description: str) -> str:
 
 
 def read_descriptions(data: Path) -> dict[str, str]:
-    """motion id "SS_TT" → CMU index description ({} without index.csv)."""
+    """motion id → description: CMU's index description ("SS_TT", from index.csv) and an
+    HDM05 motion's class in words (``jogLeftCircle4StepsRstart`` → "jog left circle 4 steps
+    rstart": run)."""
+    from ..mocap import hdm05
+    from ..mocap.loader import discover
+    out = {r.motion_id: hdm05.class_words(r.motion_class) for r in discover(Path(data)) if r.motion_class}
     f = Path(data) / "index.csv"
     if not f.is_file():
-        return {}
-    out = {}
+        return out
     with f.open(newline="", encoding="utf-8", errors="replace") as fh:
         for row in csv.DictReader(fh):
             try:

@@ -61,7 +61,7 @@ def read_asf(path: Path) -> AsfSkeleton:
     length_unit = 1.0
     cur: dict[str, Any] = {}  # the bone being read: name, direction, length, axis, dof
     try:
-        for raw in text.splitlines():
+        for raw in text.split("\n"):
             line = raw.split("#", 1)[0].strip()
             if not line:
                 continue
@@ -122,7 +122,7 @@ def read_asf(path: Path) -> AsfSkeleton:
 def read_amc(path: Path, skel: AsfSkeleton) -> dict[str, np.ndarray]:
     """Per-bone (T, n_dof) values (root: (T, 6)).  Incomplete frames → MocapError."""
     path = Path(path)
-    lines = read_text(path).splitlines()
+    lines = read_text(path).split("\n")
     frames: list[dict[str, list[float]]] = []
     cur: dict[str, list[float]] | None = None
     try:

@@ -1,11 +1,20 @@
 """Find motions in a folder, parse them, retarget to SMPL and resample.
 
-Works on this project's partial copy (``MANIFEST.json``), a full CMU ``allasfamc``
-download (``subjects/SS/SS_TT.amc`` + ``SS.asf``), any folder of cgspeed BVH files, and
-any folder of BVH files from elsewhere (Mixamo, LaFAN, game rigs, a ``--skeleton-map``).
-CMU-named files (``SS_TT.*``) keep CMU's subject and trial; every other file gets a
-pseudo subject per folder (``GENERIC_SUBJECT_BASE`` + the folder's rank), so a folder
-of one actor's takes stays one person in subject-wise splits.
+Works on this project's partial copies (``MANIFEST.json``), a full CMU ``allasfamc``
+download (``subjects/SS/SS_TT.amc`` + ``SS.asf``), HDM05 (``<actor>/HDM_<actor>_<class>_
+<take>_120.amc`` + ``HDM_<actor>.asf``), any folder of cgspeed BVH files, and any folder
+of BVH files from elsewhere (Mixamo, LaFAN, game rigs, a ``--skeleton-map``).
+
+Subjects (one number per person, for subject-wise splits): CMU-named files (``SS_TT.*``)
+keep CMU's subject and trial (1–144); HDM05 actors have fixed numbers (``hdm05.SUBJECTS``,
+1001–1005); every other file gets a pseudo subject per folder — or per actor, when a
+manifest names one — from ``PSEUDO_SUBJECT_BASE`` up, so a folder of one actor's takes
+stays one person.  HDM05 motions also carry their actor and motion class (``person``,
+``motion_class``) for per-motion-type results.
+
+A manifest lists the motions in order, one JSON record per motion with ``path`` (under
+the folder) and optionally ``actor``, ``class``, ``take``, ``asf`` and ``fps``; without one
+(or when it cannot be read: logged) the files are found by name.
 A file that cannot be used is reported (one line naming it and why), counted and
 skipped; the run goes on.
 """
@@ -23,6 +32,7 @@ from typing import Final
 import numpy as np
 
 from ..core import quat
+from . import hdm05
 from .asfamc import ASF_DEFAULT_FPS, load_asfamc
 from .bvh import load_bvh
 from .normalize import height, metres_per_unit, to_y_up
@@ -32,7 +42,8 @@ from .source import MocapError, SourceMotion
 
 log = logging.getLogger(__name__)
 _ID = re.compile(r"^(\d+)_(\d+)")
-GENERIC_SUBJECT_BASE = 1000       # above every CMU subject number
+GENERIC_SUBJECT_BASE = 1000       # every person not CMU's is numbered from here (CMU: 1–144)
+PSEUDO_SUBJECT_BASE = 2000        # pseudo subjects (one per folder / actor); 1000–1999: named people (HDM05)
 
 
 @dataclass
@@ -43,6 +54,21 @@ class MotionRef:
     trial: int
     asf: Path | None = None       # for .amc files
     cmu: bool = True              # CMU-named (subject/trial from the name)
+    dataset: str | None = None    # a known data set's name ("hdm05"), None for CMU and other files
+    person: str | None = None     # the actor's name where known (HDM05: bd, bk, mm, ...)
+    motion_class: str | None = None   # HDM05's motion class, e.g. "squat1Reps"
+    fps: float | None = None      # the frame rate the manifest or the file name states
+    frames: int | None = None     # the frame count the manifest states (checked on load)
+
+    def record(self, root: Path) -> dict:
+        """What a split decides on (``training.split``): id, file under ``root``, subject,
+        CMU-named, and the data set / person / motion class where known."""
+        return {"id": self.motion_id, "file": self.path.relative_to(root).as_posix(), "subject": self.subject,
+                "cmu": self.cmu, **self.labels()}
+
+    def labels(self) -> dict[str, str]:
+        return {k: v for k, v in (("dataset", self.dataset), ("person", self.person),
+                                  ("motion_class", self.motion_class)) if v is not None}
 
 
 @dataclass
@@ -101,28 +127,86 @@ def _ref_for(path: Path) -> MotionRef | None:
     return MotionRef(path, f"{subj:02d}_{trial:02d}", subj, trial, asf)
 
 
+def read_manifest(root: Path) -> list[dict] | None:
+    """``root/MANIFEST.json``'s records (each with a string ``path``); None without one or
+    when it cannot be used (logged: the files are then found by name)."""
+    f = Path(root) / "MANIFEST.json"
+    if not f.is_file():
+        return None
+    try:
+        recs = json.loads(f.read_text(encoding="utf-8"))
+    except (OSError, UnicodeDecodeError, ValueError) as e:
+        log.warning("%s: cannot read (%s); finding the motions by file name", f, e)
+        return None
+    if not isinstance(recs, list) or not all(isinstance(r, dict) and isinstance(r.get("path"), str) for r in recs):
+        log.warning("%s: not a list of records with a \"path\"; finding the motions by file name", f)
+        return None
+    inside = [r for r in recs if not Path(r["path"]).is_absolute() and ".." not in Path(r["path"]).parts]
+    for r in recs:
+        if r not in inside:
+            log.warning("%s: ignored the record of %s (not a path under the folder)", f, r["path"])
+    return inside
+
+
+def _number(v: object) -> float | None:
+    return float(v) if isinstance(v, int | float) and not isinstance(v, bool) and v > 0 else None
+
+
+def _named_ref(path: Path, root: Path, rec: dict) -> MotionRef | None:
+    """An HDM05-named motion, or one whose manifest record names its actor; None otherwise.
+    The manifest's fields win over the file name's."""
+    name = hdm05.parse_name(path.stem)
+    actor = rec.get("actor") if isinstance(rec.get("actor"), str) and rec.get("actor") else None
+    if name is None and actor is None:
+        return None
+    actor = actor or (name.actor if name else None)
+    cls = rec.get("class") if isinstance(rec.get("class"), str) else (name.motion_class if name else None)
+    take_v = _number(rec.get("take"))
+    take = int(take_v) if take_v is not None else (name.take if name else 0)
+    fps = _number(rec.get("fps")) or (name.fps if name else None)
+    frames_v = _number(rec.get("frames"))
+    asf: Path | None = None
+    if path.suffix.lower() == ".amc":
+        if isinstance(rec.get("asf"), str):
+            asf = root / rec["asf"]
+        elif actor and path.with_name(hdm05.asf_name(actor)).is_file():
+            asf = path.with_name(hdm05.asf_name(actor))
+        else:
+            asf = _asf_for(path, ())
+    dataset = hdm05.DATASET if name is not None else None
+    subject = hdm05.SUBJECTS.get(actor or "", 0) if dataset else 0
+    return MotionRef(path, path.relative_to(root).with_suffix("").as_posix(), subject, take, asf, cmu=False,
+                     dataset=dataset, person=actor, motion_class=cls, fps=fps,
+                     frames=int(frames_v) if frames_v is not None else None)
+
+
 def discover(root: Path, subjects: set[int] | None = None) -> list[MotionRef]:
     """Every .amc / .bvh motion under root (MANIFEST.json order when present, else sorted).
 
     ``subjects`` filters CMU-named motions only; other files are always listed."""
     root = Path(root)
-    manifest = root / "MANIFEST.json"
-    if manifest.is_file():
-        paths = [root / r["path"] for r in json.loads(manifest.read_text())]
+    records = read_manifest(root)
+    if records is not None:
+        listed = [(root / r["path"], r) for r in records]
     else:
-        paths = sorted(p for p in root.rglob("*") if p.suffix.lower() in (".amc", ".bvh"))
+        listed = [(p, {}) for p in sorted(p for p in root.rglob("*") if p.suffix.lower() in (".amc", ".bvh"))]
     refs: list[MotionRef] = []
-    folders: dict[Path, int] = {}
-    takes: dict[Path, int] = {}
-    for p in paths:
+    pseudo: dict[object, int] = {}      # folder (or actor) → pseudo subject
+    takes: dict[object, int] = {}
+    for p, rec in listed:
         r = _ref_for(p)
         if r is None:
-            rank = folders.setdefault(p.parent, len(folders))
-            trial = takes[p.parent] = takes.get(p.parent, 0) + 1
+            r = _named_ref(p, root, rec)
+            if r is not None and r.subject == 0:        # an actor no table numbers: a pseudo subject per actor
+                r.subject = PSEUDO_SUBJECT_BASE + pseudo.setdefault(("actor", r.person), len(pseudo))
+        if r is None:
+            key: object = p.parent
+            rank = pseudo.setdefault(key, len(pseudo))
+            trial = takes[key] = takes.get(key, 0) + 1
             asf = _asf_for(p, ()) if p.suffix.lower() == ".amc" else None
-            r = MotionRef(p, p.relative_to(root).with_suffix("").as_posix(), GENERIC_SUBJECT_BASE + rank, trial,
+            r = MotionRef(p, p.relative_to(root).with_suffix("").as_posix(), PSEUDO_SUBJECT_BASE + rank, trial,
                           asf, cmu=False)
-        elif subjects is not None and r.subject not in subjects:
+        elif subjects is not None and r.cmu and r.subject not in subjects:
             continue
         refs.append(r)
     return refs
@@ -149,7 +233,7 @@ def resample(data: Retargeted, fps: float) -> Retargeted:
 
 
 def parse(ref: MotionRef, fps_index: dict[tuple[int, int], float]) -> SourceMotion:
-    fps = fps_index.get((ref.subject, ref.trial))
+    fps = ref.fps or (fps_index.get((ref.subject, ref.trial)) if ref.cmu else None)
     if ref.path.suffix.lower() == ".amc":
         if ref.asf is None:
             raise MocapError(f"{ref.path}: no ASF skeleton file next to it")
@@ -177,6 +261,9 @@ def load_one(ref: MotionRef, fps_index: dict[tuple[int, int], float], target_fps
     if not ref.cmu and ref.path.suffix.lower() == ".amc" and ref.asf is None:
         raise MocapError(f"{ref.path}: no single ASF skeleton file next to it")
     src = parse(ref, fps_index)
+    if ref.frames is not None and src.frames != ref.frames:
+        src.notes.append(f"{src.frames} frames where the manifest lists {ref.frames}")
+        log.warning("%s: %d frames where the manifest lists %d", ref.path, src.frames, ref.frames)
     prof = resolve_with(options.skeleton_map, src.names, str(ref.path))
     head = prof.source("head") or prof.source("neck") or prof.source("spine3")
     src = to_y_up(src, src.index(prof.source("pelvis") or ""), src.index(head or ""))
@@ -194,14 +281,16 @@ def load_one(ref: MotionRef, fps_index: dict[tuple[int, int], float], target_fps
 
 def load_all(root: Path, subjects: set[int] | None = None, target_fps: float = 30.0,
              min_frames: int = 2, report: LoadReport | None = None,
-             limit: int | None = None, options: ImportOptions = DEFAULT_IMPORT) -> Iterator[Motion]:
-    """Yield retargeted motions; unusable files are skipped and recorded in ``report``."""
+             limit: int | None = None, options: ImportOptions = DEFAULT_IMPORT,
+             refs: list[MotionRef] | None = None) -> Iterator[Motion]:
+    """Yield retargeted motions (``refs``: these of ``discover(root)``, else all of ``subjects``);
+    unusable files are skipped and recorded in ``report``."""
     root = Path(root)
     if not root.is_dir():
         raise FileNotFoundError(f"mocap folder {root} does not exist")
     report = report if report is not None else LoadReport()
     fps_index = read_index(root)
-    refs = discover(root, subjects)
+    refs = discover(root, subjects) if refs is None else refs
     if limit is not None:
         refs = refs[:limit]
     for ref in refs:

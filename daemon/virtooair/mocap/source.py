@@ -64,11 +64,21 @@ def euler_to_quat(angles_deg: np.ndarray, order: str) -> np.ndarray:
 
 
 def read_text(path: Path) -> str:
-    """A mocap file's text (undecodable bytes replaced); unreadable -> MocapError naming it."""
+    """A mocap file's text with LF line ends; unreadable -> MocapError naming it.
+
+    UTF-8 (a byte-order mark dropped), else Latin-1, which decodes every byte: HDM05's
+    AMC files carry a Latin-1 path in their first line.  CRLF (HDM05, Windows exports) and
+    lone CR line ends become LF, so parsers split on LF alone — ``str.splitlines``
+    would also break at characters such as U+0085 that Latin-1 text can hold."""
     try:
-        return Path(path).read_text(errors="replace")
+        raw = Path(path).read_bytes()
     except OSError as e:
         raise MocapError(f"{path}: cannot read ({e})") from e
+    try:
+        text = raw.decode("utf-8-sig")
+    except UnicodeDecodeError:
+        text = raw.decode("latin-1")
+    return text.replace("\r\n", "\n").replace("\r", "\n")
 
 
 def check_finite(path: Path, values: np.ndarray, what: str) -> None:

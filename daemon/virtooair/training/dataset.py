@@ -8,28 +8,30 @@ the same file by ``features.build_inputs``.
 
 Split by subject (paper): test 1–30, train 31–144; validation = a fixed subset of the
 training subjects (whole subjects, so validation measures generalisation to new people).
-Folders without CMU's naming and ``--split`` files: ``training.split``.  Several folders
-are merged by ``load_many`` (their pseudo subjects kept apart).
+HDM05's actors, folders without CMU's naming and ``--split`` files: ``training.split``.
+Several folders are merged by ``load_many`` (their pseudo subjects kept apart).
 """
 from __future__ import annotations
 
 import hashlib
 import json
 import logging
+import zlib
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 
 from ..core import fk, quat, rig, smpl
-from ..mocap.loader import DEFAULT_IMPORT, GENERIC_SUBJECT_BASE, ImportOptions, LoadReport, discover, load_all
+from ..mocap.loader import DEFAULT_IMPORT, PSEUDO_SUBJECT_BASE, ImportOptions, LoadReport, discover, load_all
 from ..upper_body import features
 
 log = logging.getLogger(__name__)
-CACHE_VERSION = 4
+CACHE_VERSION = 5           # 5: HDM05 (fixed actor subjects, motion classes), up axis of bent-over takes
 TEST_SUBJECTS = frozenset(range(1, 31))
 TRAIN_SUBJECTS = frozenset(range(31, 145))
 DEFAULT_FPS = 30.0
+FOLDER_STRIDE = 1000        # load_many: the k-th folder's pseudo subjects move up by k times this
 _UP = np.array([0.0, 1.0, 0.0])
 
 
@@ -157,8 +159,11 @@ def build(data_dir: Path, subjects: set[int] | None = None, fps: float = DEFAULT
     subj, mot, roots, locs, info = [], [], [], [], []
     ids: list[str] = []
     for m in load_all(Path(data_dir), subjects, fps, report=report, limit=limit, options=options):
-        # Seed from the motion id so one motion's augmentation does not depend on the others.
-        rng = np.random.default_rng([seed, m.ref.subject, m.ref.trial])
+        # Seed from the motion id so one motion's augmentation does not depend on the others
+        # (CMU: subject and trial; other files: a checksum of the id, their trial being a running count
+        # or, in HDM05, a take number the actor's other classes share).
+        rng = np.random.default_rng([seed, m.ref.subject, m.ref.trial if m.ref.cmu else zlib.crc32(
+            m.ref.motion_id.encode())])
         local, root = _random_yaw(m.data.local, m.data.root, rng)
         n = local.shape[0]
         subj.append(np.full(n, m.ref.subject, np.int16))
@@ -166,8 +171,7 @@ def build(data_dir: Path, subjects: set[int] | None = None, fps: float = DEFAULT
         roots.append(root)
         locs.append(local)
         ids.append(m.ref.motion_id)
-        info.append({"id": m.ref.motion_id, "file": m.ref.path.relative_to(data_dir).as_posix(),
-                     "subject": m.ref.subject, "cmu": m.ref.cmu, "height_m": m.height_m,
+        info.append({**m.ref.record(Path(data_dir)), "height_m": m.height_m,
                      "flavour": m.flavour, "source_fps": m.source_fps, "frames": n,
                      "dropped_tpose": m.dropped_tpose, "notes": m.notes,
                      "limb_error_deg": m.data.limb_error_deg,
@@ -205,9 +209,10 @@ def load_cached(data_dir: Path, cache_dir: Path = Path(".cache/ik"), subjects: s
 
 def load_many(data_dirs: list[Path], cache_dir: Path = Path(".cache/ik"), fps: float = DEFAULT_FPS, seed: int = 0,
               options: ImportOptions = DEFAULT_IMPORT) -> IKData:
-    """Several folders as one data set.  CMU subjects keep their numbers; the k-th folder's
-    pseudo subjects move up by k·``GENERIC_SUBJECT_BASE`` so two folders never share one.
-    Each motion's record gains ``source`` (its folder)."""
+    """Several folders as one data set.  CMU subjects and named people (HDM05's actors) keep
+    their numbers — the same person in two folders stays one; the k-th folder's pseudo subjects
+    move up by k·``FOLDER_STRIDE`` so two folders never share one.  Each motion's record gains
+    ``source`` (its folder)."""
     parts = [load_cached(d, cache_dir, fps=fps, seed=seed, options=options) for d in data_dirs]
     if len(parts) == 1:
         for rec in parts[0].meta["motions"]:
@@ -217,14 +222,14 @@ def load_many(data_dirs: list[Path], cache_dir: Path = Path(".cache/ik"), fps: f
     ids: list[str] = []
     for k, (d, p) in enumerate(zip(data_dirs, parts, strict=True)):
         s = p.subject.astype(np.int32)
-        s = np.where(s >= GENERIC_SUBJECT_BASE, s + k * GENERIC_SUBJECT_BASE, s)
+        s = np.where(s >= PSEUDO_SUBJECT_BASE, s + k * FOLDER_STRIDE, s)
         subj.append(s)
         mot.append(p.motion + len(ids))
         ids.extend(p.motion_ids)
         for rec in p.meta["motions"]:
             rec = dict(rec, source=str(d))
-            if rec.get("subject", 0) >= GENERIC_SUBJECT_BASE:
-                rec["subject"] += k * GENERIC_SUBJECT_BASE
+            if rec.get("subject", 0) >= PSEUDO_SUBJECT_BASE:
+                rec["subject"] += k * FOLDER_STRIDE
             motions.append(rec)
         skipped.extend(p.meta.get("skipped", []))
     meta = {"fps": fps, "seed": seed, "motions": motions, "skipped": skipped,
