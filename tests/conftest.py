@@ -6,6 +6,7 @@ import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
 SHARED_CMU = Path(os.environ.get("VIRTOOAIR_CMU", ROOT.parent / "shared" / "data" / "cmu"))
+SHARED_HDM05 = Path(os.environ.get("VIRTOOAIR_HDM05", ROOT.parent / "shared" / "data" / "hdm05"))
 
 
 @pytest.fixture

@@ -144,12 +144,28 @@ def _random_yaw(local: np.ndarray, root: np.ndarray, rng: np.random.Generator) -
 
 def _cache_key(data_dir: Path, subjects: set[int] | None, fps: float, seed: int,
                options: ImportOptions = DEFAULT_IMPORT) -> str:
+    """Changes with the loader (``CACHE_VERSION``), the options, and each motion's file —
+    name, size, mtime — its skeleton file and what the manifest or file name says of it
+    (person, class, frame rate), so editing a MANIFEST.json or an ASF rebuilds."""
     refs = discover(data_dir, subjects)
     h = hashlib.sha1(f"v{CACHE_VERSION} fps={fps} seed={seed} {options.key()}".encode())
     for r in refs:
-        st = r.path.stat()
-        h.update(f"{r.path.relative_to(data_dir)}:{st.st_size}:{int(st.st_mtime)}".encode())
+        h.update(f"{r.path.relative_to(data_dir)}:{_stamp(r.path)}".encode())
+        if r.asf is not None:
+            h.update(f" asf={r.asf.relative_to(data_dir) if r.asf.is_relative_to(data_dir) else r.asf}:"
+                     f"{_stamp(r.asf)}".encode())
+        if not r.cmu:
+            h.update(f" {r.subject} {sorted(r.labels().items())} fps={r.fps} frames={r.frames}".encode())
     return h.hexdigest()[:16]
+
+
+def _stamp(path: Path) -> str:
+    """size:mtime (ns) of a file; "missing" when it is not there (its load is then a skip, not a crash)."""
+    try:
+        st = path.stat()
+    except OSError:
+        return "missing"
+    return f"{st.st_size}:{st.st_mtime_ns}"
 
 
 def build(data_dir: Path, subjects: set[int] | None = None, fps: float = DEFAULT_FPS, seed: int = 0,
