@@ -121,7 +121,11 @@ def test_eval_ik_and_eval_legs_take_the_held_out_actor(tmp_path, capsys):
     assert res["subjects"] == [1004] and res["people"] == {"1004": "mm"}
     assert res["motions"] == 2 and res["frames"] == 2 * 24                       # 96 frames at 120 fps → 24 at 30
     assert res["skipped_files"][0][0].endswith(recs[0]["path"])
-    assert "actor mm (1004)" in (out / "eval_ik.md").read_text()
+    md = (out / "eval_ik.md").read_text()
+    assert "actor mm (1004)" in md and "Per motion class" in md
+    for row in res["table1"]:                                       # one take of each of mm's classes
+        assert {c: v[2] for c, v in row["per_class"].items()} == {"squat1Reps": 24, "hopBothLegs1hops": 24}
+        assert np.mean([v[1] for v in row["per_class"].values()]) == pytest.approx(row["mpjre_deg"])
     rc = cli.main(["eval", "legs", "--data", str(tmp_path / "hdm"), "--model", "", "--views", "none",
                    "--out", str(out)])
     assert rc == 0

@@ -19,7 +19,7 @@ from __future__ import annotations
 import json
 import time
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
@@ -49,6 +49,8 @@ class Row:
     per_joint_mpjpe_mm: dict[str, float]
     per_joint_mpjre_deg: dict[str, float]
     note: str = ""
+    # motion class (HDM05's, where the data has them) → (MPJPE mm, MPJRE °, frames)
+    per_class: dict[str, tuple[float, float, int]] = field(default_factory=dict)
 
 
 class _Frame:
@@ -174,7 +176,18 @@ def run_method(name: str, method: Method, data: IKData, sig: Signals, note: str 
     return Row(name, float(pe.mean()), float(re.mean()), float(times.mean() * 1e3),
                float(np.percentile(times, 99) * 1e3),
                {j: float(v) for j, v in zip(asm.EVAL_JOINTS, pe.mean(axis=0), strict=True)},
-               {j: float(v) for j, v in zip(asm.EVAL_JOINTS, re.mean(axis=0), strict=True)}, note)
+               {j: float(v) for j, v in zip(asm.EVAL_JOINTS, re.mean(axis=0), strict=True)}, note,
+               _per_class(data, pe, re))
+
+
+def _per_class(data: IKData, pe: np.ndarray, re: np.ndarray) -> dict[str, tuple[float, float, int]]:
+    """Errors per frame (N, joints) → per motion class; {} when the motions have none."""
+    recs = data.meta.get("motions", [])
+    if len(recs) != len(data.motion_ids) or not any(r.get("motion_class") for r in recs):
+        return {}
+    cls = np.array([str(recs[m].get("motion_class") or "(none)") for m in data.motion])
+    return {c: (float(pe[cls == c].mean()), float(re[cls == c].mean()), int((cls == c).sum()))
+            for c in sorted(set(cls.tolist()))}
 
 
 def window_inputs(model: IKModel, full: IKData, sig: Signals | None = None,
@@ -360,6 +373,16 @@ def _tables(res: dict) -> list[str]:
     for r in res["table1"]:
         cells = " | ".join(f"{r['per_joint_mpjpe_mm'][j]:.1f}" for j in res["joints"])
         lines.append(f"| {r['method']} | {cells} |")
+    classes = sorted({c for r in res["table1"] for c in r.get("per_class", {})})
+    if classes:
+        lines += ["", "Per motion class, MPJRE (°) / MPJPE (mm):", "",
+                  "| Motion class | frames | " + " | ".join(r["method"] for r in res["table1"]) + " |",
+                  "|---|---:|" + "---:|" * len(res["table1"])]
+        for c in classes:
+            frames = next(r["per_class"][c][2] for r in res["table1"] if c in r.get("per_class", {}))
+            cells = " | ".join(f"{r['per_class'][c][1]:.1f} / {r['per_class'][c][0]:.1f}" if c in r.get("per_class", {})
+                               else "" for r in res["table1"])
+            lines.append(f"| {c} | {frames} | {cells} |")
     return lines
 
 
