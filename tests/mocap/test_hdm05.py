@@ -45,6 +45,15 @@ def test_folder_loads_names_the_broken_file_and_goes_on(tmp_path, caplog):
     assert {g.ref.subject for g in got} == {1001, 1004}
 
 
+def test_a_broken_skeleton_skips_that_actor_only(tmp_path):
+    recs = gen.folder(tmp_path, ACTORS)
+    (tmp_path / "bd" / "HDM_bd.asf").write_bytes(b":bonedata\r\n  begin\r\n     name lfemur\r\n  end\r\n")
+    rep = loader.LoadReport()
+    got = list(loader.load_all(tmp_path, report=rep))
+    assert {m.ref.person for m in got} == {"mm"} and len(got) + len(rep.skipped) == len(recs)
+    assert all(f.split("/")[-2] == "bd" and "HDM_bd.asf" in why for f, why in rep.skipped), rep.skipped
+
+
 def test_crlf_and_latin1_read_as_plain_ascii_does(tmp_path):
     """The same motion written with LF and no Latin-1 bytes loads to the same bits."""
     vals = gen.pose(30, seed=3, knee_deg=50.0)
@@ -108,6 +117,16 @@ def test_unknown_actors_are_one_pseudo_person_each(tmp_path):
     assert subj["bd"] == {1001}
     assert len(subj["xy"]) == len(subj["zz"]) == 1 and subj["xy"] != subj["zz"]
     assert min(subj["xy"] | subj["zz"]) >= loader.PSEUDO_SUBJECT_BASE
+
+
+def test_names_and_classes():
+    n = hdm05.parse_name("HDM_bk_rotateArmsBothBackward1Reps_012_120")
+    assert (n.actor, n.motion_class, n.take, n.fps) == ("bk", "rotateArmsBothBackward1Reps", 12, 120.0)
+    n = hdm05.parse_name("HDM_tr_03-02_02_120")                     # a full (uncut) HDM05 recording
+    assert (n.actor, n.motion_class, n.take) == ("tr", "03-02", 2)
+    assert hdm05.parse_name("07_01") is None and hdm05.parse_name("HDM_bd_squat") is None
+    assert hdm05.class_words("jogLeftCircle4StepsRstart") == "jog left circle 4 steps rstart"
+    assert hdm05.class_words("kickLFront1Reps") == "kick l front 1 reps"
 
 
 def test_a_take_bent_over_most_of_the_time_is_not_turned_on_its_side(tmp_path):
