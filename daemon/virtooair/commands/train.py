@@ -124,7 +124,12 @@ def _run_legs(args: argparse.Namespace) -> int:
         log.error("%s", e)
         return 2
     ship = Path(args.models) if args.models else None     # Path("") would be "." (the cwd)
-    s = lower_body.run(data, names, args.out, seed=args.seed, epochs=args.epochs, ship_dir=ship, passes=args.passes)
+    try:
+        s = lower_body.run(data, names, args.out, seed=args.seed, epochs=args.epochs, ship_dir=ship,
+                           passes=args.passes)
+    except RuntimeError as e:       # e.g. no CMU training subjects in the folder (HDM05 alone)
+        log.error("%s", e)
+        return exit_codes.CONFIG
     for k, v in s["variants"].items():
         h = v["history"]
         cam, dev = v["val_deg_with_camera"] or float("nan"), v["val_deg_devices_only"] or float("nan")

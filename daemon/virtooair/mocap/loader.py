@@ -141,10 +141,13 @@ def read_manifest(root: Path) -> list[dict] | None:
     if not isinstance(recs, list) or not all(isinstance(r, dict) and isinstance(r.get("path"), str) for r in recs):
         log.warning("%s: not a list of records with a \"path\"; finding the motions by file name", f)
         return None
-    inside = [r for r in recs if not Path(r["path"]).is_absolute() and ".." not in Path(r["path"]).parts]
+    inside = []
     for r in recs:
-        if r not in inside:
+        p = Path(r["path"])
+        if p.is_absolute() or ".." in p.parts:
             log.warning("%s: ignored the record of %s (not a path under the folder)", f, r["path"])
+        else:
+            inside.append(r)
     return inside
 
 
