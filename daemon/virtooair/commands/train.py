@@ -44,7 +44,8 @@ def _add_common(p: argparse.ArgumentParser, variants: str, variants_help: str, m
     model goes differ in default and help; ``many_data``: --data may repeat)."""
     if many_data:
         p.add_argument("--data", type=Path, action="append", default=None,
-                       help="mocap folder (CMU ASF/AMC, any BVH); repeat to mix folders (default ../shared/data/cmu)")
+                       help="mocap folder (CMU ASF/AMC, HDM05, any BVH); repeat to mix folders "
+                            "(default ../shared/data/cmu)")
     else:
         p.add_argument("--data", type=Path, default=Path("../shared/data/cmu"), help="mocap folder (CMU ASF/AMC, BVH)")
     p.add_argument("--variants", default=variants, help=variants_help)
@@ -61,7 +62,8 @@ def add_import_options(p: argparse.ArgumentParser) -> None:
     """How `train ik` / `eval ik` read folders that are not CMU's."""
     p.add_argument("--split", type=Path, default=None,
                    help="TOML: test/validation/train = [glob patterns] over the motions' paths "
-                        "(default: CMU subjects; other folders: eval = all test, train = all train)")
+                        "(default: CMU subjects; HDM05: bd, bk train, mm validates / is tested; other folders: "
+                        "eval = all test, train = all train)")
     p.add_argument("--skeleton-map", type=Path, default=None,
                    help="TOML: SMPL joint = \"file joint\" for skeletons no built-in profile knows")
     p.add_argument("--units", choices=["m", "cm", "mm", "in", "ft"], default=None,
@@ -128,6 +130,9 @@ def _run_legs(args: argparse.Namespace) -> int:
     try:
         s = lower_body.run(data, names, args.out, seed=args.seed, epochs=args.epochs, ship_dir=ship,
                            passes=args.passes, resume=args.resume)
+    except RuntimeError as e:       # e.g. no training subjects in the folder
+        log.error("%s", e)
+        return exit_codes.CONFIG
     except KeyboardInterrupt as e:
         return _interrupted(e)
     for k, v in s["variants"].items():
