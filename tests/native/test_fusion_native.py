@@ -144,7 +144,9 @@ def test_devices_only_frames_match_with_prewarm(lib, model, devices_only):
     outs = _run(lib, devices_only, ref, got, "devices-only")
     assert got.native_frames == len(devices_only) + len(devices_only) // 2 and ref.native_frames == 0  # + pre-warm
     assert got._frame is not None and got.ground.native is not None and got.learned.native is not None
-    assert any(o.flags & Flag.FEET_GROUNDED for o in outs) and any(not o.flags & Flag.FEET_GROUNDED for o in outs)
+    # a foot is planted on (nearly) every frame of a walk; the no-plant branch runs in
+    # test_floor_penetration_and_a_raised_floor (floor below the feet)
+    assert any(o.flags & Flag.FEET_GROUNDED for o in outs)
     assert all((o.src[LEG] == JointSource.LEARNED_IK).all() for o in outs[100:])
 
 

@@ -1,5 +1,5 @@
-"""HDM05 in training and evaluation: actors as persons, the default split (bd, bk train; mm
-validates / is tested), beside CMU and other folders, the cache key, `eval ik` / `eval legs`."""
+"""HDM05 in training and evaluation: actors as persons, the default split (bd trains, bk
+validates, mm is tested), beside CMU and other folders, the cache key, `eval ik` / `eval legs`."""
 import json
 from pathlib import Path
 
@@ -37,8 +37,8 @@ def test_actors_are_persons_and_mm_is_held_out(tmp_path):
     assert sorted(np.unique(data.subject).tolist()) == [1001, 1002, 1004]
     ev, tr = _roles(data, "eval"), _roles(data, "train")
     assert {k for k, v in ev.items() if v == "test"} == {k for k in ev if k[0] == "mm"}
-    assert all(tr[k] == ("validation" if k[0] == "mm" else "train") for k in tr)
-    assert "*HDM_mm_*" in default_split("hdm05").patterns["validation"]
+    assert all(tr[k] == {"mm": "test", "bk": "validation"}.get(k[0], "train") for k in tr)
+    assert "*HDM_bk_*" in default_split("hdm05").patterns["validation"]
 
 
 def test_beside_cmu_each_folder_keeps_its_default(tmp_path):
@@ -54,7 +54,7 @@ def test_beside_cmu_each_folder_keeps_its_default(tmp_path):
         if role:
             by_subject[role].add(rec["subject"])
     # CMU: the paper's split, validation whole training subjects; HDM05: its split file
-    assert by_subject == {"train": {35, 40, 1001, 1002}, "validation": {45, 1004}, "test": {7}}
+    assert by_subject == {"train": {35, 40, 1001}, "validation": {45, 1002}, "test": {7, 1004}}
     tested = {rec["subject"] for rec, role in zip(data.meta["motions"], motion_roles(data, "eval"), strict=True)
               if role == "test"}
     assert tested == {7, 1004}
@@ -141,8 +141,8 @@ needs_hdm05 = pytest.mark.skipif(not (SHARED_HDM05 / "MANIFEST.json").is_file(),
 def test_the_shared_copy_splits_by_actor():
     refs = loader.discover(SHARED_HDM05)
     recs = [r.record(SHARED_HDM05) for r in refs]
-    for purpose, want in (("eval", {"test": {"mm"}, "train": {"bd", "bk"}}),
-                          ("train", {"validation": {"mm"}, "train": {"bd", "bk"}})):
+    for purpose, want in (("eval", {"test": {"mm"}, "validation": {"bk"}, "train": {"bd"}}),
+                          ("train", {"validation": {"bk"}, "test": {"mm"}, "train": {"bd"}})):
         got: dict[str, set] = {}
         for rec, role in zip(recs, record_roles(recs, purpose), strict=True):
             got.setdefault(str(role), set()).add(rec["person"])

@@ -32,7 +32,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     _add_common(legs, "residual256,direct256,residual128x3,nohistory",
                 "comma list of variants: residual256, direct256, residual128x3, nohistory "
                 "(virtooair.training.lower_body.VARIANTS)",
-                "where lower_body.onnx is written ('' = don't ship)")
+                "where lower_body.onnx is written ('' = don't ship)", many_data=True)
+    add_import_options(legs)
     legs.add_argument("--passes", type=int, default=2, help="camera draws per training motion")
     legs.set_defaults(func=_run_legs)
     p.set_defaults(func=lambda a: (p.print_help(), 2)[1])
@@ -62,7 +63,7 @@ def add_import_options(p: argparse.ArgumentParser) -> None:
     """How `train ik` / `eval ik` read folders that are not CMU's."""
     p.add_argument("--split", type=Path, default=None,
                    help="TOML: test/validation/train = [glob patterns] over the motions' paths "
-                        "(default: CMU subjects; HDM05: bd, bk train, mm validates / is tested; other folders: "
+                        "(default: CMU subjects; HDM05: bd trains, bk validates, mm is tested; other folders: "
                         "eval = all test, train = all train)")
     p.add_argument("--skeleton-map", type=Path, default=None,
                    help="TOML: SMPL joint = \"file joint\" for skeletons no built-in profile knows")
@@ -109,8 +110,10 @@ def _run_ik(args: argparse.Namespace) -> int:
         return _interrupted(e)
     for k, v in s["variants"].items():
         print(f"{k:>14}: best val {v['history']['best_val_deg']:.2f}° (epoch {v['history']['best_epoch']}), "
-              f"{v['params']} params, |ORT−JAX| {v['ort_max_diff']:.1e}, {v['history']['seconds']:.0f} s")
-    print(f"best on validation: {s['best']}" + (f" → {ship}/ik_upper.onnx" if ship else ""))
+              f"{v['params']} params, |ORT−JAX| {v['ort_max_diff']:.1e}, {v['history']['seconds']:.0f} s, "
+              f"demo frames out of reach {v['demo_reach_misses']}")
+    print(f"shipped (lowest validation angle among those passing the demo reach gate): {s['best']}"
+          + (f" → {ship}/ik_upper.onnx" if ship else ""))
     return 0
 
 
@@ -122,14 +125,16 @@ def _run_legs(args: argparse.Namespace) -> int:
         log.error("unknown variant(s) %s; known: %s", unknown, ", ".join(lower_body.VARIANTS))
         return 2
     try:
-        data = dataset.load_cached(args.data, args.cache, fps=lower_body.FPS)
-    except FileNotFoundError as e:
+        options, split = import_options(args)
+        data = dataset.load_many(args.data or [Path("../shared/data/cmu")], args.cache, fps=lower_body.FPS,
+                                 options=options)
+    except (FileNotFoundError, ValueError, RuntimeError) as e:
         log.error("%s", e)
-        return 2
+        return exit_codes.CONFIG
     ship = Path(args.models) if args.models else None     # Path("") would be "." (the cwd)
     try:
         s = lower_body.run(data, names, args.out, seed=args.seed, epochs=args.epochs, ship_dir=ship,
-                           passes=args.passes, resume=args.resume)
+                           passes=args.passes, resume=args.resume, split_file=split)
     except RuntimeError as e:       # e.g. no training subjects in the folder
         log.error("%s", e)
         return exit_codes.CONFIG

@@ -187,6 +187,30 @@ def _train_ensemble(variant: Variant, x: np.ndarray, y: np.ndarray, xv: np.ndarr
 
 # --- `virtooair train ik` ---------------------------------------------------------------------
 
+def demo_reach_misses(path: Path, frames: int = 240, seed: int = 3) -> int:
+    """Frames of the daemon's own synthetic motion (``sources.driver_synthetic``, what `make
+    run` shows; every 4th sample of ``frames``) on which the upper-body solver with this
+    model leaves a hand off its controller because the network's spine3 put it out of reach.
+
+    A shipping gate, not a score: the validation angle picks the model, but a model that
+    turns the chest of the demo so far that its arms cannot reach is not shipped (a seed
+    of ensemble4 did this on 9 of 60 frames with the best validation angle of its run)."""
+    from ..shm import layouts
+    from ..sources.driver_synthetic import SyntheticSource
+    from ..upper_body.onnx_model import IKModel
+    from ..upper_body.solver import UpperBodySolver
+    solver = UpperBodySolver(IKModel(path, warmup=0))
+    src = SyntheticSource(seed)
+    rec = np.zeros((), layouts.TRACKER_SAMPLE)
+    out = np.zeros((), layouts.POSE)
+    misses = 0
+    for i in range(frames):
+        src.read(rec, 0)
+        src.idle()
+        if i % 4 == 0:
+            misses += bool(solver.solve(rec, out).unreachable)
+    return misses
+
 def split(data: dataset.IKData, mirror: bool = True,
           split_file: SplitFile | None = None) -> tuple[dataset.IKData, dataset.IKData, set[int]]:
     """(fitted, validation, validation subjects); the fitted part doubled by its left/right
@@ -245,7 +269,11 @@ def run(data: dataset.IKData, variants: list[str], out_dir: Path, seed: int = 0,
                                      for k, val in v.__dict__.items()}}
         log.info("%s: best val %.2f° at epoch %d, |ORT − JAX| = %.1e, %.0f s", name, hist.best_val_deg,
                  hist.best_epoch, diff, hist.seconds)
-    best = min(results, key=lambda k: results[k]["history"]["best_val_deg"])
+    for name in results:
+        results[name]["demo_reach_misses"] = demo_reach_misses(Path(results[name]["path"]))
+    # the lowest validation angle among the models that pass the demo's reach gate (all fail: the lowest)
+    gated = [k for k in results if results[k]["demo_reach_misses"] == 0] or list(results)
+    best = min(gated, key=lambda k: results[k]["history"]["best_val_deg"])
     sources = sorted({str(m.get("source", "")) for m in data.meta.get("motions", [])} - {""})
     summary = {"date": time.strftime("%Y-%m-%d"), "seed": seed, "best": best, "fps": fps, "mirror": mirror,
                "data": sources, "split_file": str(split_file.path) if split_file and split_file.path else None,

@@ -35,6 +35,7 @@ from . import dataset, export, fit, models
 from .jaxenv import jax, jnp
 from .losses import geodesic
 from .mlp import MLP
+from .split import SplitFile
 
 log = logging.getLogger(__name__)
 FPS = 90.0
@@ -425,21 +426,20 @@ def max_difference(net: MLP, path: Path, x: np.ndarray) -> float:
 
 def run(data: dataset.IKData, variants: list[str], out_dir: Path, seed: int = 0, epochs: int | None = None,
         ship_dir: Path | None = None, passes: int = 2, progress: bool = True, mirror: bool = True,
-        resume: bool = False) -> dict:
+        resume: bool = False, split_file: SplitFile | None = None) -> dict:
     """Build the samples (the fitted motions also mirrored left/right unless ``mirror`` is
     False: the camera is then simulated on the mirrored motion), train ``variants``, export
-    each; ship the best on devices-only validation as ``ship_dir``/lower_body.onnx."""
+    each; ship the best on devices-only validation as ``ship_dir``/lower_body.onnx.  The
+    split is `train ik`'s (``ik.split_parts``: CMU subjects 31–144 with 5 held out, HDM05's
+    actors by ``training/splits/hdm05.toml``, ``split_file`` for other folders)."""
+    from .ik import split_parts
     out_dir.mkdir(parents=True, exist_ok=True)
-    tr = data.of_subjects(dataset.TRAIN_SUBJECTS)
-    if len(tr) == 0:
-        raise RuntimeError("no training frames (subjects 31–144) in the data")
-    val_subj = dataset.validation_subjects(sorted({int(s) for s in np.unique(tr.subject)}))
+    fit_data, val_data, val_subj = split_parts(data, split_file)
     t0 = time.perf_counter()
-    fit_data = tr.subset(~np.isin(tr.subject, sorted(val_subj)))
     fit = build_samples(fit_data, seed, passes=passes)
     if mirror:
         fit = Samples.concat([fit, build_samples(fit_data.mirrored(), seed + 500, passes=passes)])
-    val = build_samples(tr.of_subjects(val_subj), seed + 1000, passes=1)
+    val = build_samples(val_data, seed + 1000, passes=1)
     log.info("samples: %d fit, %d validation (%.0f s)", len(fit), len(val), time.perf_counter() - t0)
     val_cam = val.x[:, F.CAMERA_OFFSET] > 0
     results: dict[str, dict] = {}

@@ -4,7 +4,7 @@ default split file, or the user's split file.
 Without a split file: CMU-named motions follow the paper (test subjects 1–30, training
 31–144, validation = whole training subjects, ``dataset.validation_subjects``); motions of
 a data set with a shipped split file (``DEFAULT_SPLITS``: HDM05, ``splits/hdm05.toml`` —
-actors bd and bk train, mm validates and is the test person) follow that file; any other
+actor bd trains, bk validates, mm is the test person) follow that file; any other
 folder is one test set for ``eval`` and training data for ``train``, its validation
 again whole (pseudo) subjects — or every 5th motion when the folder is one person.
 Folders mixed with ``--data A --data B`` each keep their own default.
