@@ -1,0 +1,77 @@
+"""The shipped networks (models/ik_upper.onnx, ik_upper_paper.onnx, lower_body.onnx) against
+committed references made by make_references.py (read its docstring before regenerating).
+
+* network_io.json: fixed inputs -> the outputs these files gave when committed, to 1e-5.
+  A missing model is a failure: the files are committed, a checkout without them is broken.
+* card_subset.json (needs ../shared/data/cmu): the cards' evaluation rows on a fixed small
+  subset of the CMU test subjects (subject 9), reproduced within the tolerances below.  The
+  computation is deterministic on one machine; the tolerances allow another CPU / BLAS /
+  onnxruntime build to sum in another order (which moves these means in the 4th digit or
+  later), and are far below what a changed model, loader, retargeting or fusion step moves.
+"""
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from networks import make_references as ref
+
+HERE = Path(__file__).resolve().parent
+IO = json.loads((HERE / "network_io.json").read_text())
+REGEN = ("if the model was retrained or re-exported on purpose, regenerate the references: "
+         "PYTHONPATH=daemon .venv/bin/python tests/networks/make_references.py")
+TOL_IK = 0.05          # mm and degrees (means over ~390 frames, full float64 precision stored)
+TOL_LEGS = {"hip": 0.1, "knee": 0.1, "ankle": 0.1, "foot": 0.1, "rot_deg": 0.05, "pelvis_deg": 0.05,
+            "jitter_ratio": 0.02, "skate_cm_s": 0.2}   # the command rounds to 2 decimals
+
+
+def test_every_shipped_network_has_a_reference():
+    assert sorted(IO) == sorted(ref.NETWORKS)
+
+
+@pytest.mark.parametrize("name", ref.NETWORKS)
+def test_network_outputs_match_the_committed_reference(name):
+    path = ref.MODELS / name
+    assert path.is_file(), f"{path} is committed with the project and missing here"
+    r = IO[name]
+    x = np.array(r["inputs"], np.float32)
+    want = np.array(r["outputs"])
+    got = ref.run_network(path, x)
+    assert got.shape == want.shape
+    err = float(np.max(np.abs(got - want)))
+    changed = "" if ref.sha256(path) == r["sha256"] else f" ({name} is not the file the references were made from)"
+    assert err <= 1e-5, f"{name}: max |output - reference| = {err:.3g}{changed}; {REGEN}"
+
+
+needs_cmu = pytest.mark.skipif(not ref.CMU.is_dir(), reason=f"CMU data not at {ref.CMU}")
+
+
+@pytest.fixture(scope="module")
+def subset():
+    return json.loads((HERE / "card_subset.json").read_text())
+
+
+@needs_cmu
+def test_eval_ik_card_rows_on_the_fixed_subset(subset, tmp_path):
+    want = subset["ik"]
+    got = ref.ik_subset(tmp_path / "cache")
+    assert (got["frames"], got["motions"]) == (want["frames"], want["motions"])
+    assert set(got["table1"]) == set(want["table1"]) and set(got["root"]) == set(want["root"])
+    for part in ("table1", "root"):
+        for method, row in want[part].items():
+            for k, v in row.items():
+                assert got[part][method][k] == pytest.approx(v, abs=TOL_IK), (part, method, k, REGEN)
+
+
+@needs_cmu
+def test_eval_legs_learned_rows_on_the_fixed_subset(subset):
+    want = subset["legs"]
+    got = ref.legs_subset()
+    assert (got["frames"], got["motions"]) == (want["frames"], want["motions"])
+    assert set(got["systems"]) == set(want["systems"])
+    for name, row in want["systems"].items():
+        for k, v in row.items():
+            assert got["systems"][name][k] == pytest.approx(v, abs=TOL_LEGS[k]), (name, k, REGEN)
