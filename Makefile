@@ -52,11 +52,17 @@ lint: $(STAMP) ## ruff (lint + import order) and mypy on daemon/virtooair (rules
 	exit $$rc
 
 # pytest exits 5 when it collected nothing (tests/ missing, a bad -k): a failure, said so.
+# -rs lists every skip with its reason; tests/check_skips.py then fails the run on a skip
+# that names no known machine dependency, and, with CI=true, on one that CI must never see.
+# The soak (marker "soak") is `make soak`'s.
 test-py: $(STAMP) native
 	@$(MAKE) --no-print-directory deps-apt APT="prometheus" || echo "prometheus not installed: tests/integration/test_prometheus.py skips"
 	@$(MAKE) --no-print-directory deps-apt APT="chromium" || echo "chromium not installed: tests/view/test_view_browser.py skips"
-	@echo "$(PY) -m pytest -q tests"; $(PY) -m pytest -q tests; rc=$$?; \
-	if [ $$rc -eq 5 ]; then echo "FAILED: pytest collected no tests" >&2; fi; exit $$rc
+	@$(MAKE) --no-print-directory deps-apt APT="openssl" || echo "openssl not installed: tests/test_metrics_remote.py skips"
+	@mkdir -p out; echo "$(PY) -m pytest -q -rs -m 'not soak' tests"; set -o pipefail; \
+	$(PY) -m pytest -q -rs -m "not soak" tests 2>&1 | tee out/pytest.log; rc=$$?; \
+	if [ $$rc -eq 5 ]; then echo "FAILED: pytest collected no tests" >&2; fi; \
+	$(PY) tests/check_skips.py out/pytest.log || { [ $$rc -ne 0 ] || rc=1; }; exit $$rc
 
 test-unity: $(STAMP) ## C# client tests (mono + NUnit 2.6.4)
 	@$(MAKE) --no-print-directory deps-apt APT="mono-devel nunit-console libnunit-cil-dev"
@@ -81,11 +87,12 @@ demo-session: $(STAMP) # re-record the embedded demo session (synthetic source, 
 	$(VENV)/bin/virtooair record --out daemon/virtooair/data/demo_session.vts --duration 10 --seed 0 --force \
 	  --instance demo-rec --set upper_body.enabled=false $(ARGS)
 
-soak: $(STAMP) ## 30-minute soak: replay 90 Hz + camera 30 fps; RSS, drops, p99 drift → out/soak.json
+soak: $(STAMP) native ## the 2-min soak test, then the 30-min soak (replay 90 Hz + camera 30 fps) → out/soak.json
+	$(PY) -m pytest -q -rs -m soak tests/bench/test_soak.py
 	$(VENV)/bin/virtooair soak --minutes 30 --report out/soak.json $(ARGS)
 
 fuzz: $(STAMP) ## long fuzz of the protocol, session and config parsers (Python) and the C# decoder corpus
-	VIRTOOAIR_FUZZ_EXAMPLES=20000 $(PY) -m pytest -q tests/fuzz tests/session $(ARGS)
+	VIRTOOAIR_FUZZ_EXAMPLES=20000 $(PY) -m pytest -q -rs --timeout 3600 tests/fuzz tests/session $(ARGS)
 
 clean: ## remove the venv and build outputs
 	rm -rf $(VENV) out tests/unity/build

@@ -2,17 +2,16 @@
 import numpy as np
 import pytest
 
+import committed
+
 from virtooair.lower_body import features as LF
 from virtooair.lower_body.model import LowerBodyModel
-from virtooair.model_files import model_path
 from virtooair.upper_body.onnx_model import IKModel
 
 
 @pytest.mark.parametrize("kind", ["ik", "lower"])
 def test_bound_run_reads_and_writes_the_callers_buffers(kind):
-    path = model_path("ik_upper.onnx" if kind == "ik" else "lower_body.onnx")
-    if not path.is_file():
-        pytest.skip(f"{path} missing")
+    path = committed.model("ik_upper.onnx" if kind == "ik" else "lower_body.onnx")
     m = IKModel(path, warmup=1) if kind == "ik" else LowerBodyModel(path, warmup=1)
     n_in = 10 if kind == "ik" else LF.N_INPUTS
     x = np.zeros(n_in, np.float32)
@@ -26,9 +25,7 @@ def test_bound_run_reads_and_writes_the_callers_buffers(kind):
 
 
 def test_bind_refuses_buffers_it_cannot_share():
-    path = model_path("ik_upper.onnx")
-    if not path.is_file():
-        pytest.skip(f"{path} missing")
+    path = committed.model("ik_upper.onnx")
     m = IKModel(path, warmup=1)
     with pytest.raises(ValueError, match="float32"):
         m.bound(np.zeros(10), np.zeros(32, np.float32))

@@ -1,4 +1,5 @@
-"""The short soak of `make test` (the long one is `make soak`, 30 minutes).
+"""The short soak, run by `make soak` before its 30-minute run; not part of `make test`
+(marker ``soak``: two minutes of wall clock is a benchmark's budget, not a test's).
 
 It asserts what cannot flake on a loaded machine (clean exit, memory growth, no frame
 lost on the way to a subscriber); the p99 drift check is a timing comparison and is
@@ -15,6 +16,7 @@ from virtooair.bench.soak import format_report, soak
 SECONDS = float(os.environ.get("VIRTOOAIR_SOAK_S", "120"))
 
 
+@pytest.mark.soak
 @pytest.mark.timeout(SECONDS + 120)
 def test_short_soak(tmp_path):
     r = soak(SECONDS, camera=True, out=tmp_path / "soak.json", send_hwm=1000)

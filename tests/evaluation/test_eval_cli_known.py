@@ -59,7 +59,6 @@ def test_eval_ik_head_heuristic_row_on_a_nod(tmp_path):
     assert chord_mm > 50.0               # spine3 -> neck is ~21 cm: the case is not degenerate
 
 
-@pytest.mark.timeout(600)
 def test_eval_legs_ground_truth_skating_of_a_glide(tmp_path):
     fps, seconds, speed = 90.0, 3.0, 0.05
     frames = int(fps * seconds)

@@ -6,6 +6,8 @@ import uuid
 import numpy as np
 import pytest
 
+import committed
+
 from virtooair.core import smpl
 from virtooair.fusion.inputs import SolvedInput
 from virtooair.model_files import model_path
@@ -17,8 +19,13 @@ from virtooair.upper_body.onnx_model import IKModel
 from virtooair.upper_body.solver import UpperBodySolver
 
 MODEL = model_path("ik_upper.onnx")
-pytestmark = pytest.mark.skipif(not MODEL.is_file(), reason="no IK model")
 J = smpl.J
+
+
+@pytest.fixture(autouse=True)
+def _committed_model():
+    """A missing committed model fails every test here (tests/committed.py)."""
+    committed.model("ik_upper.onnx")
 
 
 @pytest.fixture

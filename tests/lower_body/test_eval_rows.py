@@ -2,12 +2,10 @@
 import argparse
 
 import numpy as np
-import pytest
 
 from virtooair.evaluation import legs as ev
 from virtooair.evaluation import legs_metrics as M
 from virtooair.lower_body.model import LowerBodyModel
-from virtooair.model_files import model_path
 
 from .motions import walk
 
@@ -41,10 +39,10 @@ def test_read_descriptions(tmp_path):
     assert M.read_descriptions(tmp_path / "nope") == {}
 
 
-@pytest.mark.skipif(not model_path("lower_body.onnx").is_file(), reason="models/lower_body.onnx not shipped")
 def test_learned_rows_on_a_walk():
+    import committed
     root, local = walk(720)
-    s = ev.run([("02_01", root, local)], learned=LowerBodyModel(model_path("lower_body.onnx")),
+    s = ev.run([("02_01", root, local)], learned=LowerBodyModel(committed.model("lower_body.onnx")),
                descriptions={"02_01": "walk"})
     rows = s["systems"]
     assert list(rows) == list(ev.SYSTEMS)

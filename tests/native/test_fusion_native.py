@@ -13,6 +13,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+import committed
+
 import virtooair
 from virtooair import native
 from virtooair.config import FusionConfig
@@ -35,9 +37,15 @@ from virtooair.upper_body.solver import UpperBodySolver
 
 TOL = 1e-6
 IK, LOWER = model_path("ik_upper.onnx"), model_path("lower_body.onnx")
-pytestmark = pytest.mark.skipif(not (IK.is_file() and LOWER.is_file()), reason="models not built (make train)")
 DEMO = Path(virtooair.__file__).with_name("data") / "demo_session.vts"
 WORST: dict[str, float] = {}
+
+
+@pytest.fixture(autouse=True)
+def _committed_model():
+    """A missing committed model fails every test here (tests/committed.py)."""
+    committed.model("ik_upper.onnx")
+    committed.model("lower_body.onnx")
 
 
 @pytest.fixture(scope="module", autouse=True)

@@ -33,7 +33,7 @@ from ik.helpers import random_poses
 
 MODEL = paths.model_path("ik_upper.onnx")
 CMU = Path(__file__).resolve().parents[2] / ".." / "shared" / "data" / "cmu"
-needs_model = pytest.mark.skipif(not MODEL.is_file(), reason=f"{MODEL} not built (make train)")
+needs_model = pytest.mark.usefixtures("model")     # a missing committed model fails (tests/committed.py)
 TOL = 1e-12
 TOL_F32 = 1e-6           # float32 fields: a last-bit difference in a double may round either way
 
@@ -138,9 +138,8 @@ class FlakyModel:
 
 @pytest.fixture(scope="module")
 def model():
-    if not MODEL.is_file():
-        pytest.skip(f"{MODEL} not built (make train)")
-    return IKModel(MODEL)
+    import committed
+    return IKModel(committed.model("ik_upper.onnx"))
 
 
 def compare(model, lib, records, **kw) -> dict:

@@ -226,8 +226,8 @@ def test_openvr_samples_drive_the_upper_body_like_synthetic_ones():
     from virtooair.sources.driver_synthetic import SyntheticSource
     from virtooair import model_files as paths
     from virtooair.upper_body.solver import UpperBodySolver
-    if not paths.model_path("ik_upper.onnx").is_file():
-        pytest.skip("no IK model")
+    import committed
+    committed.model("ik_upper.onnx")
     syn = SyntheticSource(2)
     gt = np.zeros((), layouts.TRACKER_SAMPLE)
     for _ in range(40):

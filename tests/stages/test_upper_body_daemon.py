@@ -6,16 +6,21 @@ import time
 import numpy as np
 import pytest
 
+import committed
 import harness
 from virtooair.core import fk, rig, smpl
 from virtooair.protocol import v1
 from virtooair.shm import layouts
 from virtooair.shm.ring import Ring, segment_name
-from virtooair import model_files as paths
 
-pytestmark = [pytest.mark.timeout(120),
-              pytest.mark.skipif(not paths.model_path("ik_upper.onnx").is_file(), reason="no IK model")]
+pytestmark = pytest.mark.timeout(120)
 J = smpl.J
+
+
+@pytest.fixture(autouse=True)
+def _committed_model():
+    """A missing committed model fails every test here (tests/committed.py)."""
+    committed.model("ik_upper.onnx")
 
 
 def _samples_by_time(instance: str) -> dict[int, np.ndarray]:

@@ -94,9 +94,8 @@ def test_default_arm_span_is_the_tpose_controller_distance():
 @pytest.mark.parametrize("name", ["ik_upper.onnx", "ik_upper_paper.onnx"])
 def test_shipped_models_load_and_match_their_card(name):
     from conftest import ROOT
-    path = ROOT / "models" / name
-    if not path.is_file():
-        pytest.skip(f"{path} not built yet (make train)")
+    import committed
+    path = committed.model(name)
     m = IKModel(path)
     assert m.input_frame in features.INPUT_FRAMES
     assert m.variant in (ROOT / "models" / "ik_upper.md").read_text()

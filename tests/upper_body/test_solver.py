@@ -4,6 +4,8 @@ missing/corrupt model."""
 import numpy as np
 import pytest
 
+import committed
+
 from virtooair import config
 from virtooair.core import fk, quat, smpl
 from virtooair.fusion.compose import compose_upper
@@ -18,7 +20,10 @@ from virtooair.upper_body.solver import ARM_JOINTS, ESTIMATED, UpperBodySolver
 
 J = smpl.J
 MODEL = paths.model_path("ik_upper.onnx")
-pytestmark = pytest.mark.skipif(not MODEL.is_file(), reason=f"{MODEL} not built (make train)")
+@pytest.fixture(autouse=True)
+def _committed_model():
+    """A missing committed model fails every test here (tests/committed.py)."""
+    committed.model("ik_upper.onnx")
 
 
 @pytest.fixture(scope="module")
