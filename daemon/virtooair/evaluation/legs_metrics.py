@@ -6,7 +6,8 @@ motion type of a CMU motion (for the per-type breakdown).
   frames (1 = as smooth as the motion itself);
 * foot skating: mean horizontal speed (cm/s) of an estimated foot (SMPL ``*_foot``)
   over the frames where the ground truth has that foot planted (within 5 cm of its
-  lowest height in the motion and moving slower than 10 cm/s);
+  lowest height in the stretch scored, and moving slower than 10 cm/s; `eval legs`
+  scores each 10 s camera window on its own, so the lowest height is the window's);
 * motion type from the CMU index description: run, crouch-sit, turn, walk, stand,
   other (first match in that order).
 """
@@ -40,7 +41,9 @@ def jerk_sum(pos: np.ndarray, fps: float) -> tuple[float, int]:
 
 
 def planted(gt: np.ndarray, fps: float) -> np.ndarray:
-    """(T, 2) where the ground truth's feet (positions (T, 24, 3)) are planted."""
+    """(T, 2) where the ground truth's feet (positions (T, 24, 3)) are planted: within
+    ``PLANT_HEIGHT_M`` of the foot's lowest height in these T frames and slower than
+    ``PLANT_SPEED_MS`` horizontally (frame 0 takes frame 1's speed)."""
     f = gt[:, FEET]
     low = f[:, :, 1].min(axis=0, keepdims=True)
     v = np.zeros(f.shape[:2])
