@@ -120,7 +120,9 @@ scrape_configs:
         # two scrapes a second apart are needed for rate(); the daemon publishes at 90 Hz
         rate = _wait_value(port, 'rate(virtooair_frames_published_total{stage="fusion"}[5s])',
                            lambda v: v > 0, 30)
-        assert 5 < rate < 150, rate  # 90 Hz nominal; a busy 2-core machine publishes fewer
+        # 90 Hz nominal: a loaded machine publishes fewer (how many is `make bench`'s), never
+        # more than the source's rate (150: rate()'s extrapolation over a 5 s window included)
+        assert 0 < rate < 150, rate
         p99 = _wait_value(port, "histogram_quantile(0.99, sum by (le) "
                                 "(rate(virtooair_publish_latency_seconds_bucket[5s])))",
                           lambda v: not math.isnan(v), 30)

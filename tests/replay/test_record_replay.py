@@ -117,8 +117,9 @@ def test_replay_report_and_budget_exit_code(recorded, tmp_path):
     # at 4x a slow stage may skip samples (its policy when behind); the report must say so
     skipped = n - sum(1 for f in poses if not f.flags & v1.Flag.DEGRADED)
     assert d["dropped"]["not_published"] >= 0 and d["dropped"]["ring_overruns"] >= skipped
-    # 4x speed: the replay took about a quarter of the recording
-    assert d["run"]["wall_s"] < load(path).duration_s / 2
+    # 4x speed: the report says so; the pacing itself (sample i due at t0 + (t_i - t_0) / 4, never
+    # injected early) is checked without a wall clock in tests/replay/test_replay_pacing.py
+    assert d["session"]["speed"] == 4.0 and d["run"]["wall_s"] > 0
     html = rep.with_suffix(".html").read_text()
     assert html.startswith("<!doctype html>") and "<svg" in html and "<polyline" in html and "<rect" in html
     assert "http" not in html.replace('xmlns="http://www.w3.org/2000/svg"', "")  # no external assets

@@ -101,22 +101,37 @@ def _late_writer(name, dtype_descr, delay):
     r.write({"x": 7})
 
 
-def test_waiting_reader_is_woken_and_sleeps_without_cpu(ring):
+def test_waiting_reader_is_woken_and_sleeps_without_cpu(ring, monkeypatch):
+    """The reader sleeps in the kernel (futex) until the deadline or the writer's wake-up,
+    instead of polling: counted futex waits and how each ended, not CPU time (which a
+    loaded machine moves)."""
+    from virtooair.shm import futex
+    assert futex.AVAILABLE, "Linux futex expected"
+    calls: list[bool] = []
+    real_wait = futex.wait
+
+    def counting_wait(addr, expected, timeout_s):
+        woken = real_wait(addr, expected, timeout_s)
+        calls.append(woken)
+        return woken
+    monkeypatch.setattr(futex, "wait", counting_wait)
     dt = np.dtype([("x", "<u8")])
     r = ring(dtype=dt)
     reader = Ring.attach(r.name, dt)
-    cpu0 = time.process_time()
     t0 = time.monotonic()
     assert reader.next(0, timeout_s=0.3) is None  # times out
     assert time.monotonic() - t0 >= 0.29
+    # one sleep to the deadline, ended by the kernel's timeout (a spurious wake-up or two at most)
+    assert 1 <= len(calls) <= 3 and calls[-1] is False, calls
+    calls.clear()
     p = mp.get_context("spawn").Process(target=_late_writer, args=(r.name, dt.descr, 0.5))
     p.start()
-    res = reader.next(0, timeout_s=10)
-    p.join(5)
+    res = reader.next(0, timeout_s=60)
+    p.join(30)
     assert res is not None and res.record["x"] == 7
-    waited = time.monotonic() - t0
-    # ~0.8 s of waiting in total; a spinning reader would burn about that much CPU
-    assert time.process_time() - cpu0 < 0.1 * waited
+    # asleep until the writer's wake-up: a handful of waits (a polling reader makes thousands),
+    # the last one woken, not timed out
+    assert 1 <= len(calls) <= 5 and calls[-1] is True, calls
 
 
 def test_reattach_after_writer_restart_keeps_sequence(ring):
