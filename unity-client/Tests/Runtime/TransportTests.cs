@@ -145,13 +145,13 @@ namespace Virtooair.Tests
         [Test]
         public void SilentPeerTriggersReceiveTimeoutAndReconnect()
         {
+            var sw = Stopwatch.StartNew();      // before the first connection: the timeout runs after it
             using (var pub = new FakeZmtpPublisher())
             using (var c = Client(pub, o => o.ReceiveTimeoutMs = 300))
             {
                 Assert.IsTrue(pub.Accept());
-                var sw = Stopwatch.StartNew();
                 Assert.IsTrue(pub.Accept(5000), "no reconnect after the receive timeout");
-                Assert.That(sw.ElapsedMilliseconds, Is.GreaterThanOrEqualTo(250));
+                Assert.That(sw.ElapsedMilliseconds, Is.GreaterThanOrEqualTo(290));
                 Assert.That(c.Status.Transport.Disconnects, Is.GreaterThanOrEqualTo(1));
             }
         }
@@ -262,17 +262,27 @@ namespace Virtooair.Tests
             Assert.AreEqual(0, ZmtpSubscriber.EffectiveHeartbeatMs(new ZmtpSubscriberOptions { ReceiveTimeoutMs = 600, HeartbeatIntervalMs = 0 }));
         }
 
+        // "Prompt" without a stopwatch threshold that a loaded machine could break: every wait
+        // the worker could be in (receive, connect, reconnect backoff) is set to 60 s, and Stop must
+        // end the worker well inside that (its 30 s join, before the socket-close fallback fires).
+        const int LongWaitMs = 60000, StopJoinMs = 30000;
+
+        static void AssertStopsWithoutWaitingOut(VirtooairClient c)
+        {
+            var sw = Stopwatch.StartNew();
+            Assert.IsTrue(c.Stop(StopJoinMs));
+            Assert.Less(sw.ElapsedMilliseconds, StopJoinMs, "Stop waited out a timeout instead of waking the worker");
+            Assert.AreEqual(ConnectionState.Stopped, c.Status.State);
+        }
+
         [Test]
         public void StopIsPromptWhileConnectedConnectingAndBackingOff()
         {
             using (var pub = new FakeZmtpPublisher())
             {
-                var c = Client(pub);
+                var c = Client(pub, o => o.ReceiveTimeoutMs = LongWaitMs);
                 Assert.IsTrue(pub.Accept());
-                var sw = Stopwatch.StartNew();
-                Assert.IsTrue(c.Stop(2000));
-                Assert.Less(sw.ElapsedMilliseconds, 500);
-                Assert.AreEqual(ConnectionState.Stopped, c.Status.State);
+                AssertStopsWithoutWaitingOut(c);
             }
             // A listener that never accepts: the connect is pending in the kernel backlog / handshake.
             var l = new TcpListener(IPAddress.Loopback, 0);
@@ -280,13 +290,12 @@ namespace Virtooair.Tests
             try
             {
                 var o = FastOptions("tcp://127.0.0.1:" + ((IPEndPoint)l.LocalEndpoint).Port);
-                o.ReceiveTimeoutMs = 60000;
+                o.ReceiveTimeoutMs = LongWaitMs;
+                o.ConnectTimeoutMs = LongWaitMs;
                 var c = new VirtooairClient(new VirtooairClientOptions { Transport = o });
                 c.Start();
                 Thread.Sleep(100);
-                var sw = Stopwatch.StartNew();
-                Assert.IsTrue(c.Stop(2000));
-                Assert.Less(sw.ElapsedMilliseconds, 500);
+                AssertStopsWithoutWaitingOut(c);
             }
             finally { l.Stop(); }
             // Nothing listening: refused connects with backoff.
@@ -294,12 +303,13 @@ namespace Virtooair.Tests
             free.Start();
             int port = ((IPEndPoint)free.LocalEndpoint).Port;
             free.Stop();
-            var c3 = new VirtooairClient(new VirtooairClientOptions { Transport = FastOptions("tcp://127.0.0.1:" + port) });
+            var o3 = FastOptions("tcp://127.0.0.1:" + port);
+            o3.ReconnectMinMs = LongWaitMs;
+            o3.ReconnectMaxMs = LongWaitMs;
+            var c3 = new VirtooairClient(new VirtooairClientOptions { Transport = o3 });
             c3.Start();
             Assert.IsTrue(FakeZmtpPublisher.WaitUntil(() => (c3.Status.LastError ?? "").Contains("refused"), 5000), c3.Status.LastError);
-            var sw3 = Stopwatch.StartNew();
-            Assert.IsTrue(c3.Stop(2000));
-            Assert.Less(sw3.ElapsedMilliseconds, 500);
+            AssertStopsWithoutWaitingOut(c3);
         }
 
         [Test]
