@@ -3,6 +3,12 @@ committed references made by make_references.py (read its docstring before regen
 
 * network_io.json: fixed inputs -> the outputs these files gave when committed, to 1e-5.
   A missing model is a failure: the files are committed, a checkout without them is broken.
+* (needs ../shared/data/cmu) the IK card's validation numbers -- the mean angle over the 8
+  outputs on the 5 validation subjects, 14,983 frames, also stored in each file's metadata
+  (`val_mean_angle_deg`) -- recomputed from the ONNX files on the whole validation set (a
+  few seconds), within 0.01 deg (the metadata keeps 4 decimals; the trainer ran float32
+  numpy, these run onnxruntime).  lower_body.onnx's validation number needs the trainer's
+  camera-sample builder, so its card is checked through the `eval legs` rows below.
 * card_subset.json (needs ../shared/data/cmu): the cards' evaluation rows on a fixed small
   subset of the CMU test subjects (subject 9), reproduced within the tolerances below.  The
   computation is deterministic on one machine; the tolerances allow another CPU / BLAS /
@@ -75,3 +81,31 @@ def test_eval_legs_learned_rows_on_the_fixed_subset(subset):
     for name, row in want["systems"].items():
         for k, v in row.items():
             assert got["systems"][name][k] == pytest.approx(v, abs=TOL_LEGS[k]), (name, k, REGEN)
+
+
+IK_VALIDATION_SUBJECTS = {38, 60, 90, 120, 138}        # models/ik_upper.md, "Data"
+IK_VALIDATION_FRAMES = 14_983
+
+
+@needs_cmu
+def test_ik_cards_validation_numbers_reproduced_from_the_onnx_files(tmp_path):
+    from virtooair.core import quat
+    from virtooair.training import dataset
+    from virtooair.upper_body import features
+    from virtooair.upper_body.onnx_model import IKModel
+    data = dataset.load_cached(ref.CMU, tmp_path / "cache", subjects=IK_VALIDATION_SUBJECTS)
+    assert len(data) == IK_VALIDATION_FRAMES
+    sig = data.signals()
+    card = (ref.MODELS / "ik_upper.md").read_text()
+    for name in ("ik_upper.onnx", "ik_upper_paper.onnx"):
+        m = IKModel(ref.MODELS / name)
+        x, h = features.build_inputs(sig.hmd_pos, sig.hmd_rot, sig.ctrl_pos[:, 0], sig.ctrl_pos[:, 1],
+                                     features.default_arm_span(), m.input_frame)
+        y = features.targets_from_pose(data.local, sig.grot, h if m.input_frame == "heading" else None)
+        if m.window > 1:
+            x = features.stack_window(x, data.motion, m.window, 1)
+        q = m.predict(x).reshape(len(x), 8, 4)
+        got = float(np.rad2deg(quat.geodesic_angle(q, y)).mean())
+        want = float(m.metadata["val_mean_angle_deg"])
+        assert got == pytest.approx(want, abs=0.01), (name, got, want)
+        assert f"{want:.2f}°" in card, f"{name}: the card does not state its validation angle {want:.2f}°"
