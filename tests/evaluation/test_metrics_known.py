@@ -260,3 +260,39 @@ def test_root_row_of_a_known_offset_and_turn():
     gr = quat.identity((n,))
     r = ev_ik._root_row("x", gp + [0.0, 0.0, 0.03], np.repeat(_axis_angle([0, 0, 1], 25.0)[None], n, 0), gp, gr)
     assert r["spine3_pos_mm"] == pytest.approx(30.0) and r["spine3_mpjre_deg"] == pytest.approx(25.0)
+
+
+def test_joint_table_statistics_and_units():
+    # errors 1, 2, ..., 100 mm (stored in metres): mean = median = 50.5 mm; p95 by linear
+    # interpolation at rank 0.95 * 99 = 94.05 -> 95 + 0.05 = 95.05 mm.  Confidence: 30 of the
+    # 100 samples at >= 0.5 -> confident fraction 0.3, mean error over them (71..100) 85.5 mm.
+    acc = ev_legs.Accumulator()
+    e = np.arange(1, 101) / 1000.0
+    conf = np.zeros(100)
+    conf[70:] = 0.5
+    for kind in ev_legs.JOINT_TYPES:
+        acc.pos_camera[kind].append(2 * e)
+        acc.pos_fused[kind].append(e)
+        acc.pos_stage[kind].append(e[:50])
+        acc.rot[kind].append(np.full(100, 12.5))
+        acc.conf[kind].append(conf)
+    j = ev_legs.summarize(acc)["joints"]["knee"]
+    assert j["pos_fused_mm"] == {"mean": 50.5, "median": 50.5, "p95": 95.05}
+    assert j["pos_camera_mm"]["mean"] == 101.0
+    assert j["pos_stage_mm"]["mean"] == 25.5                  # 1..50 mm
+    assert j["confident_fraction"] == 0.3 and j["pos_fused_confident_mm"] == 85.5
+    assert j["rot_deg"] == {"mean": 12.5, "median": 12.5}
+    assert j["paper_mm"] == ev_legs.PAPER_MM["knee"]
+
+
+def test_per_motion_type_means_weight_every_sample():
+    # a walk window with 10 mm errors (60 frames) and a run window with 40 mm errors (30 frames):
+    # per type 10 and 40 mm; the row's overall mean is sample-weighted: (60*10 + 30*40) / 90 = 20 mm.
+    a = ev_legs.SystemAcc()
+    for frames, err, mtype in ((60, 0.01, "walk"), (30, 0.04, "run")):
+        gt, local = _gt(frames)
+        ev_legs._score(a, gt + [err, 0.0, 0.0], local, gt, local[:, 0], local, np.ones(frames, bool), FPS, mtype)
+    row = ev_legs.summarize_row(a)
+    assert row["by_type"]["walk"]["foot"] == pytest.approx(10.0) and row["by_type"]["run"]["foot"] == pytest.approx(40.0)
+    assert row["by_type"]["run"]["samples"] == 2 * 30
+    assert row["foot"]["mean"] == pytest.approx(20.0)
