@@ -6,6 +6,8 @@
   straight on the neck), its rotation error is exactly the nod, 30 deg, and its position
   error the chord the neck's offset n sweeps: 2 |n_perp| sin(15 deg) (n_perp: n without its
   component along the nod's axis).
+  Table 1: the virtual controllers are the true wrists, so the analytic Limb row and every
+  "+ CCD" row put both wrists on them (0 mm, within CCD's tolerance).
 * eval legs: a person standing still on a floor that glides at 5 cm/s has both feet
   planted in every frame (under the 10 cm/s plant speed) moving at 5 cm/s, so every
   system row's ground-truth foot skating is 5.0 cm/s.
@@ -19,6 +21,7 @@ import numpy as np
 import pytest
 from virtooair import cli
 from virtooair.core import quat, smpl
+from virtooair.ik import ccd
 
 from mocap import bvh_gen
 
@@ -57,6 +60,15 @@ def test_eval_ik_head_heuristic_row_on_a_nod(tmp_path):
     assert heur["spine3_mpjre_deg"] == pytest.approx(NOD_DEG, abs=0.02)
     assert heur["spine3_pos_mm"] == pytest.approx(chord_mm, abs=0.05)
     assert chord_mm > 50.0               # spine3 -> neck is ~21 cm: the case is not degenerate
+    # Table 1: the virtual controllers sit on the true wrists, and hanging arms are in reach, so
+    # the analytic solver puts both wrists exactly on them and every "+ CCD" row to within CCD's
+    # tolerance.
+    rows = {r["method"]: r for r in res["table1"]}
+    for side in ("left_wrist", "right_wrist"):
+        assert rows["Limb (analytic two-bone)"]["per_joint_mpjpe_mm"][side] < 1e-3
+        for name, r in rows.items():
+            if name.endswith("+ CCD"):
+                assert r["per_joint_mpjpe_mm"][side] <= ccd.DEFAULT_TOL * 1000, (name, side)
 
 
 def test_eval_legs_ground_truth_skating_of_a_glide(tmp_path):
