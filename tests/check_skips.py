@@ -54,8 +54,10 @@ ALLOWED: tuple[Allowed, ...] = (
             "the test photograph comes from a PyPI wheel; CI must have it", False),
 )
 
-# pytest -rs: "SKIPPED [3] tests/x/test_y.py:12: reason"
+# pytest -rs: "SKIPPED [3] tests/x/test_y.py:12: reason" (colour codes removed first: PY_COLORS /
+# FORCE_COLOR make pytest colour even a piped summary)
 SKIP_LINE = re.compile(r"^SKIPPED \[(\d+)\] (\S+?):(\d+): (.*)$")
+ANSI = re.compile(r"\x1b\[[0-9;]*m")
 
 
 @dataclass(frozen=True)
@@ -69,7 +71,7 @@ def parse(text: str) -> list[Skip]:
     """The skips of a pytest ``-rs`` summary."""
     out = []
     for line in text.splitlines():
-        m = SKIP_LINE.match(line.strip())
+        m = SKIP_LINE.match(ANSI.sub("", line).strip())
         if m:
             out.append(Skip(int(m.group(1)), f"{m.group(2)}:{m.group(3)}", m.group(4)))
     return out

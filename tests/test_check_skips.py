@@ -52,5 +52,7 @@ def test_exit_status_follows_ci(tmp_path):
     assert ci.returncode == 1 and "must not happen in CI" in ci.stdout and "openssl" in ci.stdout
     log.write_text("3 passed in 0.1s\n")
     assert run("true").returncode == 0                                # no skip at all
+    log.write_text("\x1b[33mSKIPPED\x1b[0m [1] tests/y.py:3: needs the openssl CLI\n")     # a coloured summary
+    assert run("true").returncode == 1
     assert subprocess.run([sys.executable, str(SCRIPT), str(tmp_path / "none")], capture_output=True,
                           timeout=60).returncode == 2
