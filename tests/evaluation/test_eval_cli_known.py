@@ -10,7 +10,8 @@
   "+ CCD" row put both wrists on them (0 mm, within CCD's tolerance).
 * eval legs: a person standing still on a floor that glides at 5 cm/s has both feet
   planted in every frame (under the 10 cm/s plant speed) moving at 5 cm/s, so every
-  system row's ground-truth foot skating is 5.0 cm/s.
+  system row's ground-truth foot skating is 5.0 cm/s; the "fused" variant poses the legs under
+  the true pelvis at the true root, so its hip error is exactly 0.
 """
 from __future__ import annotations
 
@@ -87,3 +88,11 @@ def test_eval_legs_ground_truth_skating_of_a_glide(tmp_path):
     assert set(res["systems"]) == {"stage", "stance"}
     for name, row in res["systems"].items():
         assert row["skate_gt_cm_s"] == pytest.approx(100 * speed, abs=0.011), name   # rounded to 2 dp
+    # "fused" poses the solved legs under the true pelvis at the true root: the hips, children of
+    # the pelvis, are exact whatever the solver does
+    hip = res["joints"]["hip"]
+    assert hip["pos_fused_mm"] == {"mean": 0.0, "median": 0.0, "p95": 0.0}
+    # --noise none is the solver's self-check (exact landmarks): every joint within 1 mm, 0.1 deg
+    for kind, j in res["joints"].items():
+        assert j["pos_camera_mm"]["mean"] <= 1.0 and j["pos_fused_mm"]["mean"] <= 1.0, kind
+        assert j["rot_deg"]["mean"] <= 0.1, kind
