@@ -219,3 +219,35 @@ def test_training_an_ensemble_variant_gives_one_exportable_network(tmp_path):
 
 def test_shipped_joint_count_matches_the_feature_code():
     assert len(features.TARGET_JOINTS) * 4 == features.N_OUTPUTS and smpl.NUM_JOINTS == 24
+
+
+def test_ctrl_c_of_the_train_command_exits_130_naming_the_kept_checkpoint(tmp_path):
+    """SIGINT to a real `virtooair train ik` while it trains: exit 130 (INTERRUPTED), the
+    message names the checkpoint, the checkpoint loads, and `--resume` finishes the run."""
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    from mocap.synth import write_bvh
+    data = tmp_path / "cmu"
+    data.mkdir()
+    for s in (35, 40, 45):
+        write_bvh(data / f"{s:02d}_01.bvh", frames=60, seed=s)
+    out = tmp_path / "out"
+    cmd = [sys.executable, "-m", "virtooair", "train", "ik", "--data", str(data), "--out", str(out),
+           "--models", "", "--variants", "paper", "--cache", str(tmp_path / "cache")]
+    proc = subprocess.Popen([*cmd, "--epochs", "100000"], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    ck = out / "ckpt_ik_paper.npz"
+    deadline = time.monotonic() + 120
+    while not ck.is_file() and proc.poll() is None and time.monotonic() < deadline:
+        time.sleep(0.05)
+    assert ck.is_file(), proc.communicate()[1][-2000:]
+    proc.send_signal(signal.SIGINT)
+    _, err = proc.communicate(timeout=120)
+    assert proc.returncode == 130, err[-2000:]
+    assert str(ck) in err and "--resume" in err
+    z = np.load(ck)
+    assert int(__import__("json").loads(str(z["meta"]))["epoch"]) >= 1
+    done = subprocess.run([*cmd, "--epochs", "3"], capture_output=True, text=True, timeout=180)
+    assert done.returncode == 0, done.stderr[-2000:]

@@ -122,7 +122,10 @@ def fit(name: str, params: Params, loss_fn: LossFn, data: Mapping[str, np.ndarra
     and the history.  ``epoch_data(epoch)`` replaces ``data`` per epoch (augmentation drawn
     per epoch, e.g. a fresh yaw)."""
     n = int(next(iter(data.values())).shape[0])
-    steps = max(1, n // cfg.batch)
+    if n == 0:
+        raise ValueError(f"{name}: no training samples")
+    batch = min(cfg.batch, n)           # a data set smaller than a batch is one batch
+    steps = n // batch
     opt = optimizer(cfg, cfg.epochs * steps)
     state = opt.init(params)
     run = _epoch_fn(loss_fn, opt)
@@ -138,8 +141,8 @@ def fit(name: str, params: Params, loss_fn: LossFn, data: Mapping[str, np.ndarra
     try:
         for ep in range(start + 1, cfg.epochs + 1):
             arrays = epoch_data(ep) if epoch_data is not None else data
-            order = np.random.default_rng([cfg.seed, ep]).permutation(n)[:steps * cfg.batch]
-            batches = {k: jnp.asarray(v[order].reshape((steps, cfg.batch) + v.shape[1:])) for k, v in arrays.items()}
+            order = np.random.default_rng([cfg.seed, ep]).permutation(n)[:steps * batch]
+            batches = {k: jnp.asarray(v[order].reshape((steps, batch) + v.shape[1:])) for k, v in arrays.items()}
             params, state, loss = run(params, state, batches, jax.random.fold_in(key, ep))
             val = float(validate(params))
             hist.train_loss.append(float(loss))
