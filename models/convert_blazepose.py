@@ -35,12 +35,29 @@ Steps (each checked, the script stops on the first failure):
 7. ``--fp16``: also write float16-compute encodings of the landmark models (float32
    inputs and outputs kept) to the work folder, with the same comparison, for measuring
    them (on ONNX Runtime's CPU provider they are slower and less exact: not shipped).
+
+``--int8`` (run-time venv only: onnxruntime, onnx, opencv and virtooair itself; no
+tensorflow) quantises the committed float landmark models instead (their sha256 checked
+first): onnxruntime static quantisation, QDQ, per-channel int8 weights, uint8
+activations, MinMax calibration on ROI crops of real photographs of people from the
+Debian package ``opencv-doc`` (``apt-get download``; OpenCV's sample data, Apache-2.0 AND
+BSD-3-Clause per the package's copyright file), then compares int8 with float on held-out
+photographs (``bus.jpg``, ``zidane.jpg`` of the ultralytics wheel): landmark pixels,
+world landmarks, thigh/shin/foot directions, pose flag, and run time, interleaved.
+The int8 files go to the work folder; ``--ship lite,full,heavy`` also writes the named
+ones to ``--out`` (only models whose agreement holds belong there: models/blazepose.md).
+
+``--test-assets DIR`` fetches what the vision tests read and the repository does not
+commit (``make test`` runs it): the two ultralytics photographs and the three landmark
+.tflite files of the npm package (for the comparison with the TFLite interpreter), each
+checked against its sha256.
 """
 from __future__ import annotations
 
 import argparse
 import hashlib
 import json
+import math
 import re
 import subprocess
 import sys
@@ -70,6 +87,26 @@ GRAPHS = ("PoseDetectionCpu", "PoseDetectionToRoi", "PoseLandmarksToRoi", "PoseL
 SAMPLE_WHEEL = "ultralytics==8.3.0"
 SAMPLE_IMAGES = ("ultralytics/assets/bus.jpg", "ultralytics/assets/zidane.jpg")
 MODELS_DIR = Path(__file__).resolve().parent
+SAMPLE_SHA256 = {
+    "ultralytics/assets/bus.jpg": "c02019c4979c191eb739ddd944445ef408dad5679acab6fd520ef9d434bfbc63",
+    "ultralytics/assets/zidane.jpg": "16d73869e3267a7d4ed00de8e860833bd1657c1b252e94c0c348277adc7b6edb",
+}
+# The committed float models the int8 ones are made from (models/blazepose.md).
+ONNX_SHA256 = {
+    "lite": "86b167b9b6621daa348652f8cecbcf8e4665104453ad1529ffcf9b636b5fd5f2",
+    "full": "8f8e04b0ee8fc1c3359e151fb00d26030030d61b02ed41ec00ae44d9c972f1be",
+    "heavy": "0452b15fce4ac66e28c67cc1f002c44e558f31c914013533c25d1758785ee220",
+}
+# Calibration photographs: OpenCV's sample data as Debian ships it (opencv-doc), people in
+# an office, a footballer mid-kick and a pedestrian scene; none of them is committed.
+CALIB_DEB = ("opencv-doc", "4.6.0+dfsg-12", "4b12681df35878207ac7097dc66184b2ae552e4bf4ddd2af04a0f03ed0b8682a")
+CALIB_DIR = "usr/share/doc/opencv-doc/examples/data"
+CALIB_SHA256 = {
+    "basketball1.png": "ba06f6701f7260998b430c39b6557f775497e6ce7b1a74f0b7ea6af371bf54a6",
+    "basketball2.png": "b3047772e0dc6c9d83c26f64894ca1a897f799f855c5574ac24b2ef934c2978e",
+    "messi5.jpg": "1d570e49654e84c7a943918537bd9e5e1ef82920152e147c834006e235be97c9",
+    "vtest.avi": "45cddc9490be69345cbdab64ca583be65987e864ca408038e648db99e10516cf",
+}
 
 
 def sha256(path: Path) -> str:
@@ -365,12 +402,280 @@ def ort_diff(a: Path, b: Path, inputs: list[np.ndarray]) -> float:
     return worst
 
 
+# ---------------------------------------------------------------- int8
+def apt_download(pkg: str, version: str, want_sha: str, dest: Path) -> Path:
+    """``apt-get download pkg=version`` (Debian's own client; no root needed) into dest."""
+    dest.mkdir(parents=True, exist_ok=True)
+    deb = dest / f"{pkg}_{version.replace(':', '%3a')}_all.deb"
+    if not deb.is_file():
+        subprocess.run(["apt-get", "download", f"{pkg}={version}"], cwd=dest, check=True)
+    got = sha256(deb)
+    if got != want_sha:
+        raise RuntimeError(f"{deb}: sha256 {got}, expected {want_sha}")
+    return deb
+
+
+def calibration_files(work: Path) -> dict[str, Path]:
+    """The opencv-doc sample files (checked), extracted from the .deb with dpkg-deb."""
+    deb = apt_download(*CALIB_DEB, work / "deb")
+    root = work / "opencv-doc"
+    if not (root / CALIB_DIR).is_dir():
+        subprocess.run(["dpkg-deb", "-x", str(deb), str(root)], check=True)
+    out = {}
+    for name, want in CALIB_SHA256.items():
+        path = root / CALIB_DIR / name
+        if sha256(path) != want:
+            raise RuntimeError(f"{path}: sha256 {sha256(path)}, expected {want}")
+        out[name] = path
+    return out
+
+
+def sample_photos(work: Path) -> dict[str, Path]:
+    """bus.jpg and zidane.jpg from the ultralytics wheel (checked)."""
+    wheel = pip_download(SAMPLE_WHEEL, work / "wheels")
+    extract(wheel, list(SAMPLE_IMAGES), work / "samples")
+    out = {}
+    for m in SAMPLE_IMAGES:
+        path = work / "samples" / m
+        if sha256(path) != SAMPLE_SHA256[m]:
+            raise RuntimeError(f"{path}: sha256 {sha256(path)}, expected {SAMPLE_SHA256[m]}")
+        out[Path(m).name] = path
+    return out
+
+
+def fetch_test_assets(dest: Path) -> None:
+    """What the vision tests read and git does not hold (``make test``): the photographs
+    and the source .tflite landmark models, each checked; cheap when already there."""
+    dest.mkdir(parents=True, exist_ok=True)
+    for name, path in sample_photos(dest / "work").items():
+        if not (dest / name).is_file() or sha256(dest / name) != sha256(path):
+            (dest / name).write_bytes(path.read_bytes())
+    members = [f"package/pose_landmark_{m}.tflite" for m in LANDMARK_MODELS]
+    if not all((dest / m).is_file() and sha256(dest / m) == SOURCE_SHA256[m] for m in members):
+        tgz = npm_pack(NPM_POSE, dest / "work" / "npm")
+        extract_tgz(tgz, members, dest)
+        for m in members:
+            check_sha(dest / m, m)
+    print(f"test assets in {dest}: {', '.join(SAMPLE_IMAGES)} and {', '.join(members)}")
+
+
+def _blazepose(model: str = "full"):
+    sys.path.insert(0, str(MODELS_DIR.parent / "daemon"))
+    from virtooair.legs.vision.blazepose import BlazePose
+    return BlazePose(MODELS_DIR, intra_op_threads=1, segmentation=False, model=model)
+
+
+def _frames(files: dict[str, Path]) -> list[tuple[str, np.ndarray]]:
+    """The still photographs, plus every 40th frame of vtest.avi at twice its size (its
+    walkers are ~90 px tall: the detector needs them larger)."""
+    import cv2
+    out = []
+    for name, path in files.items():
+        if path.suffix == ".avi":
+            cap = cv2.VideoCapture(str(path))
+            i = 0
+            while True:
+                ok, f = cap.read()
+                if not ok:
+                    break
+                if i % 40 == 0:
+                    out.append((f"{name}#{i}", cv2.resize(f, None, fx=2.0, fy=2.0, interpolation=cv2.INTER_CUBIC)))
+                i += 1
+        else:
+            out.append((name, cv2.imread(str(path))))
+    return out
+
+
+def landmark_crops(frames: list[tuple[str, np.ndarray]], augment: bool) -> list[tuple[str, np.ndarray]]:
+    """Landmark-model inputs as the legs stage makes them: for each person the detector
+    finds (mirror images too), the ROI from the detection and the ROI from the landmarks
+    (what tracking feeds the model); ``augment`` adds scaled, rotated, darker and brighter
+    versions of the tracking crop (calibration must see the ranges the camera produces)."""
+    import itertools
+
+    from virtooair.legs.vision.roi import RotatedRect
+    bp = _blazepose()
+    out = []
+    for name, im in frames:
+        for flip in (False, True):
+            img = np.ascontiguousarray(im[:, ::-1]) if flip else im
+            for k, det in enumerate(bp.detect(img)[:4]):
+                tag = f"{name}{'/flip' if flip else ''}/p{k}"
+                roi = bp.roi_from_detection(det)
+                out.append((tag + "/det", bp.landmark_input(img, roi)[0]))
+                res = bp.landmarks(img, roi)
+                if not res.present:
+                    continue
+                track = bp.roi_from_landmarks(res)
+                out.append((tag + "/track", bp.landmark_input(img, track)[0]))
+                if not augment:
+                    continue
+                for sc, ang, gain in itertools.product((0.85, 1.15), (-0.2, 0.2), (0.7, 1.3)):
+                    r = RotatedRect(track.cx, track.cy, track.w * sc, track.h * sc, track.rotation + ang)
+                    x = np.clip(bp.landmark_input(img, r)[0] * gain, 0.0, 1.0).astype(np.float32)
+                    out.append((f"{tag}/aug{sc},{ang},{gain}", x))
+    return out
+
+
+def float32_weights(src: Path, dst: Path) -> None:
+    """The committed file with its float16-stored weights back as float32 initializers
+    (the quantiser needs the weights as initializers of the Conv nodes, not Cast outputs)."""
+    import onnx
+    from onnx import numpy_helper
+    model = onnx.load(str(src))
+    g = model.graph
+    inits = {i.name: i for i in g.initializer}
+    nodes, unfolded = [], []
+    for n in g.node:
+        if n.op_type == "Cast" and n.input[0].endswith("__fp16") and n.input[0] in inits:
+            unfolded.append(numpy_helper.from_array(numpy_helper.to_array(inits[n.input[0]]).astype(np.float32),
+                                                    n.output[0]))
+            continue
+        nodes.append(n)
+    keep = [i for i in g.initializer if not i.name.endswith("__fp16")] + unfolded
+    del g.initializer[:]
+    g.initializer.extend(keep)
+    del g.node[:]
+    g.node.extend(nodes)
+    onnx.checker.check_model(model)
+    onnx.save(model, str(dst))
+
+
+def quantize_int8(model: str, calib: list[np.ndarray], work: Path) -> Path:
+    from onnxruntime.quantization import CalibrationDataReader, CalibrationMethod, QuantFormat, QuantType
+    from onnxruntime.quantization import quantize_static
+    from onnxruntime.quantization.shape_inference import quant_pre_process
+
+    src = MODELS_DIR / f"pose_landmark_{model}.onnx"
+    if sha256(src) != ONNX_SHA256[model]:
+        raise RuntimeError(f"{src}: sha256 {sha256(src)}, expected {ONNX_SHA256[model]} (models/blazepose.md)")
+    f32, pre, dst = (work / f"pose_landmark_{model}_{k}.onnx" for k in ("f32", "pre", "int8"))
+    float32_weights(src, f32)
+    quant_pre_process(str(f32), str(pre), skip_symbolic_shape=True)
+
+    class Reader(CalibrationDataReader):
+        def __init__(self) -> None:
+            self._it = iter(calib)
+
+        def get_next(self) -> dict[str, np.ndarray] | None:
+            x = next(self._it, None)
+            return None if x is None else {"input_1": x}
+
+    quantize_static(str(pre), str(dst), Reader(), quant_format=QuantFormat.QDQ, per_channel=True,
+                    activation_type=QuantType.QUInt8, weight_type=QuantType.QInt8,
+                    calibrate_method=CalibrationMethod.MinMax)
+    return dst
+
+
+def _angle_deg(a: np.ndarray, b: np.ndarray) -> float:
+    c = float(np.dot(a, b) / max(np.linalg.norm(a) * np.linalg.norm(b), 1e-12))
+    return math.degrees(math.acos(max(-1.0, min(1.0, c))))
+
+
+SEGMENT_ENDS = {"thigh": ("hip", "knee"), "shin": ("knee", "ankle"), "foot": ("heel", "foot_index")}
+LEG_POINTS = ("hip", "knee", "ankle", "heel", "foot_index")
+
+
+def agreement(ref_path: Path, test_path: Path, crops: list[tuple[str, np.ndarray]]) -> dict[str, float]:
+    """How far ``test`` is from ``ref`` on the same crops (where ref sees a person): all
+    33 landmarks and the 10 leg landmarks in crop pixels, world landmarks in mm, leg segment
+    directions of the world landmarks in degrees, pose flag and leg visibility."""
+    sys.path.insert(0, str(MODELS_DIR.parent / "daemon"))
+    from virtooair.legs.vision.blazepose import L, _session
+    ref, test = _session(ref_path, 1), _session(test_path, 1)
+    legs = [L[f"{s}_{p}"] for s in ("left", "right") for p in LEG_POINTS]
+    rows: dict[str, list[float]] = {k: [] for k in ("px", "legs_px", "world_mm", "flag", "leg_visibility",
+                                                    "thigh_deg", "shin_deg", "foot_deg")}
+    for _, x in crops:
+        a, b = ref.run(None, {"input_1": x}), test.run(None, {"input_1": x})
+        if float(a[1].ravel()[0]) < 0.5:
+            continue
+        la, lb = a[0].reshape(39, 5)[:33], b[0].reshape(39, 5)[:33]
+        wa, wb = a[4].reshape(39, 3)[:33], b[4].reshape(39, 3)[:33]
+        d = np.linalg.norm(la[:, :2] - lb[:, :2], axis=1)
+        rows["px"].append(float(d.mean()))
+        rows["legs_px"].append(float(d[legs].mean()))
+        rows["world_mm"].append(1e3 * float(np.linalg.norm(wa - wb, axis=1).mean()))
+        rows["flag"].append(abs(float(a[1].ravel()[0]) - float(b[1].ravel()[0])))
+        rows["leg_visibility"].append(float(np.abs(_sigmoid(la[legs, 3]) - _sigmoid(lb[legs, 3])).mean()))
+        for seg, (p0, p1) in SEGMENT_ENDS.items():
+            for side in ("left", "right"):
+                i0, i1 = L[f"{side}_{p0}"], L[f"{side}_{p1}"]
+                rows[f"{seg}_deg"].append(_angle_deg(wa[i1] - wa[i0], wb[i1] - wb[i0]))
+    out: dict[str, float] = {"crops": float(len(rows["px"]))}
+    for k, v in rows.items():
+        out[k + "_mean"] = round(float(np.mean(v)), 3) if v else float("nan")
+        out[k + "_max"] = round(float(np.max(v)), 3) if v else float("nan")
+    return out
+
+
+def time_ms(paths: dict[str, Path], x: np.ndarray, rounds: int = 5, runs: int = 20) -> dict[str, float]:
+    """Inference p50 per file, one thread, interleaved in rounds (a loaded machine's
+    slow spells hit every file alike)."""
+    import time
+    sys.path.insert(0, str(MODELS_DIR.parent / "daemon"))
+    from virtooair.legs.vision.blazepose import _session
+    sessions = {k: _session(p, 1) for k, p in paths.items()}
+    ts: dict[str, list[float]] = {k: [] for k in paths}
+    for s in sessions.values():
+        s.run(None, {"input_1": x})
+    for _ in range(rounds):
+        for k, s in sessions.items():
+            for _ in range(runs):
+                t = time.perf_counter()
+                s.run(None, {"input_1": x})
+                ts[k].append(time.perf_counter() - t)
+    return {k: round(1e3 * float(np.median(v)), 2) for k, v in ts.items()}
+
+
+def int8_main(args: argparse.Namespace) -> int:
+    work: Path = args.work
+    work.mkdir(parents=True, exist_ok=True)
+    calib_frames = _frames(calibration_files(work))
+    held_out = _frames(sample_photos(work))
+    calib = landmark_crops(calib_frames, augment=True)
+    evaluation = landmark_crops(held_out, augment=False)
+    in_sample = [c for c in calib if "/aug" not in c[0]]
+    print(f"calibration: {len(calib)} crops of {len(calib_frames)} frames; held out: {len(evaluation)} crops")
+    report: dict[str, dict] = {"calibration_crops": {"n": len(calib)}, "models": {}}
+    ship = set(args.ship.split(",")) if args.ship else set()
+    for m in LANDMARK_MODELS:
+        dst = quantize_int8(m, [x for _, x in calib], work)
+        flt = MODELS_DIR / f"pose_landmark_{m}.onnx"
+        heavy = MODELS_DIR / "pose_landmark_heavy.onnx"
+        r = {"int8_sha256": sha256(dst), "bytes": dst.stat().st_size, "float_bytes": flt.stat().st_size,
+             "held_out_vs_float": agreement(flt, dst, evaluation),
+             "calibration_photos_vs_float": agreement(flt, dst, in_sample),
+             "held_out_float_vs_heavy": agreement(heavy, flt, evaluation),
+             "held_out_int8_vs_heavy": agreement(heavy, dst, evaluation),
+             "inference_ms_p50": time_ms({"float": flt, "int8": dst}, evaluation[0][1])}
+        report["models"][m] = r
+        print(m, json.dumps(r, indent=1))
+        if m in ship:
+            out = args.out / f"pose_landmark_{m}_int8.onnx"
+            out.write_bytes(dst.read_bytes())
+            print("wrote", out)
+    (work / "int8_report.json").write_text(json.dumps(report, indent=2))
+    print("report:", work / "int8_report.json")
+    return 0
+
+
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--work", type=Path, default=MODELS_DIR.parent / ".cache" / "blazepose")
     ap.add_argument("--out", type=Path, default=MODELS_DIR)
     ap.add_argument("--fp16", action="store_true", help="also write and check float16 landmark models (work folder)")
+    ap.add_argument("--int8", action="store_true",
+                    help="quantise the committed float landmark models to int8 and compare (no tensorflow needed)")
+    ap.add_argument("--ship", default="", help="with --int8: models (lite,full,heavy) whose int8 file goes to --out")
+    ap.add_argument("--test-assets", type=Path, default=None, metavar="DIR",
+                    help="only fetch the vision tests' photographs and .tflite models into DIR")
     args = ap.parse_args()
+    if args.test_assets is not None:
+        fetch_test_assets(args.test_assets)
+        return 0
+    if args.int8:
+        return int8_main(args)
     work: Path = args.work
     wheel = pip_download(MEDIAPIPE, work / "wheels")
     print("wheel", wheel.name, sha256(wheel))

@@ -161,8 +161,15 @@ class LegsConfig:
     """The legs stage: the pose model that turns camera frames into leg rotations."""
     model_dir: str = ""
     """Directory of pose_detection.onnx and pose_landmark_<model>.onnx; "" = the repository's models/."""
-    model: Literal["lite", "full", "heavy"] = "full"
-    """BlazePose GHUM landmark model: lite (fastest) | full | heavy (most accurate, ~2.5x full's cost)."""
+    model: Literal["lite", "full", "heavy", "lite_int8", "full_int8", "heavy_int8"] = "full"
+    """BlazePose GHUM landmark model: lite (fastest) | full | heavy (most accurate, ~2.5x full's cost);
+    <model>_int8: an int8 encoding made by models/convert_blazepose.py --int8 (not shipped: less
+    accurate, models/blazepose.md), used, and a frame-budget rung, only where its file is."""
+    provider: Literal["auto", "cpu", "cuda", "directml", "coreml"] = "auto"
+    """onnxruntime execution provider of the pose models: auto (a GPU provider when the installed
+    onnxruntime build has one, else the CPU) | cpu | cuda (onnxruntime-gpu) | directml
+    (onnxruntime-directml) | coreml (macOS); one the build lacks falls back to the CPU, logged
+    once (`virtooair doctor` lists what is available)."""
     threads: Annotated[int, Range(1, 16)] = 1
     """onnxruntime intra-op threads of the pose model."""
     nice: Annotated[int, Range(0, 19)] = 10

@@ -8,7 +8,13 @@ with none), so the stage trades detail for rate.  Rungs, from the configured bes
 1. the configured model at the camera's rate, background model running;
 2. the same without the background model while the person is tracked (the ROI tracker
    alone keeps the crop);
-3. each lighter pose model in turn (heavy -> full -> lite);
+3. each lighter pose model in turn (heavy -> full -> lite), int8 encodings among them
+   where their files are in the model folder (``<model>_int8``, made by
+   models/convert_blazepose.py --int8): each step down takes the most accurate model
+   (``ACCURACY_ORDER``) that is cheaper (``_DEFAULT_RATIO``) than the rung above it, so a
+   model that another is cheaper *and* more accurate than never runs.  With the int8 files the
+   converter makes today that is all of them: each agrees with heavy less than float lite
+   does (models/blazepose.md), and only heavy's is cheaper than full;
 4. fewer frames per second (20, 15, 10; the rest are skipped, newest kept).
 
 ``load`` = wall time spent per processed frame x processed frames per second: the
@@ -25,10 +31,18 @@ from dataclasses import dataclass, field
 from typing import Any
 
 MODELS = ("lite", "full", "heavy")
-"""Lightest first."""
-_DEFAULT_RATIO = {"lite": 0.45, "full": 1.0, "heavy": 3.0}
+"""The float networks, lightest first."""
+INT8 = "_int8"
+ACCURACY_ORDER = ("lite_int8", "full_int8", "heavy_int8", "lite", "full", "heavy")
+"""Every pose model, least accurate first, as measured against heavy on held-out real
+photographs (models/blazepose.md: every int8 encoding disagrees with heavy more than float
+lite does)."""
+_DEFAULT_RATIO = {"lite": 0.45, "full": 1.0, "heavy": 3.0,
+                  "lite_int8": 0.47, "full_int8": 0.95, "heavy_int8": 1.62}
 """Cost of a frame relative to full before a model's own cost is measured (a first guess,
-replaced by the measured moving average as soon as that rung has run)."""
+replaced by the measured moving average as soon as that rung has run).  The int8 ones:
+landmark inference int8 / float on the development machine's CPU (AVX-512 VNNI, ONNX
+Runtime 1.32; models/blazepose.md) times the float model's ratio."""
 
 
 @dataclass(frozen=True)
@@ -41,14 +55,33 @@ class Rung:
         return f"{self.model} @ {self.fps:g} fps{'' if self.background else ', no background model'}"
 
 
-def ladder(model: str, camera_fps: float, min_fps: float = 10.0, background: bool = True) -> tuple[Rung, ...]:
-    """The rungs from the configured best (index 0) down."""
-    if model not in MODELS:
+def lighter_models(model: str, int8: tuple[str, ...] | frozenset[str] = (),
+                   accuracy: tuple[str, ...] = ACCURACY_ORDER) -> list[str]:
+    """The models below ``model`` on the ladder, heaviest first: each step takes the most
+    accurate model (``accuracy``, least first) that costs less than the current one;
+    ``int8``: the networks whose int8 file exists."""
+    if model not in accuracy:
+        raise ValueError(f"unknown pose model {model!r}")
+    have = [m for m in accuracy if m in MODELS or m.removesuffix(INT8) in int8]
+    out, cost = [], _DEFAULT_RATIO[model]
+    while True:
+        cheaper = [m for m in have if _DEFAULT_RATIO[m] < cost]
+        if not cheaper:
+            return out
+        out.append(cheaper[-1])
+        cost = _DEFAULT_RATIO[cheaper[-1]]
+
+
+def ladder(model: str, camera_fps: float, min_fps: float = 10.0, background: bool = True,
+           int8: tuple[str, ...] | frozenset[str] = (), accuracy: tuple[str, ...] = ACCURACY_ORDER) -> tuple[Rung, ...]:
+    """The rungs from the configured best (index 0) down.  ``int8``: the networks (lite,
+    full, heavy) whose int8 encoding is available; ``accuracy``: lighter_models'."""
+    if model not in accuracy:
         raise ValueError(f"unknown pose model {model!r}")
     rungs = [Rung(model, camera_fps, background)]
     if background:
         rungs.append(Rung(model, camera_fps, False))
-    for m in reversed(MODELS[:MODELS.index(model)]):
+    for m in lighter_models(model, int8, accuracy):
         rungs.append(Rung(m, camera_fps, False))
     for f in (20.0, 15.0, 10.0):
         if min_fps <= f < camera_fps:
@@ -69,7 +102,18 @@ def ladder_for(cfg: Any) -> tuple[Rung, ...]:
     c = cfg.legs
     if not adapting(cfg):
         return (Rung(c.model, cfg.camera.fps, c.background == "adaptive"),)
-    return ladder(c.model, cfg.camera.fps, min(c.min_fps, cfg.camera.fps), background=c.background == "adaptive")
+    return ladder(c.model, cfg.camera.fps, min(c.min_fps, cfg.camera.fps), background=c.background == "adaptive",
+                  int8=int8_available(c.model_dir))
+
+
+def int8_available(model_dir: str = "") -> frozenset[str]:
+    """The networks whose int8 file (pose_landmark_<model>_int8.onnx) is in the legs model
+    folder (``legs.model_dir``, else models/)."""
+    from pathlib import Path
+
+    from ..model_files import models_dir
+    d = Path(model_dir) if model_dir else models_dir()
+    return frozenset(m for m in MODELS if (d / f"pose_landmark_{m}{INT8}.onnx").is_file())
 
 
 @dataclass

@@ -50,10 +50,10 @@ def _float_box(box: bg.Box, scale: float = 1.0) -> tuple[float, float, float, fl
 class CameraLegs:
     def __init__(self, model_dir: Path | None = None, threads: int = 1, background: str = "adaptive",
                  background_file: Path | None = None, min_visibility: float = 0.5, model: str = "full",
-                 per_leg_hips: bool = False) -> None:
+                 per_leg_hips: bool = False, provider: str = "cpu") -> None:
         """``per_leg_hips``: one of several cameras — a leg needs only its own hip seen
-        (``legs.solver``), another camera may see the other leg."""
-        self.model = BlazePose(model_dir, intra_op_threads=threads, model=model)
+        (``legs.solver``), another camera may see the other leg.  ``provider``: legs.provider."""
+        self.model = BlazePose(model_dir, intra_op_threads=threads, model=model, provider=provider)
         self.tracker = RoiTracker(self.model)
         self.quality = FrameQuality()
         self.min_visibility = min_visibility

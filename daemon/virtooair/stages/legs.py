@@ -100,7 +100,8 @@ class LegsStage(Stage):
                                  "%d`): finding the person without one", bg_file, camera_index(self.name) or 0)
             est = CameraLegs(Path(c.model_dir) if c.model_dir else None, threads=c.threads, background=c.background,
                              background_file=Path(bg_file) if bg_file else None,
-                             model=c.model, per_leg_hips=self.topology.parts.cameras > 1)
+                             model=c.model, per_leg_hips=self.topology.parts.cameras > 1,
+                             provider=c.provider)
         except (ModelMissingError, OSError, ValueError) as e:
             raise StageConfigError(f"legs: cannot load the pose model: {e}") from None
         cam = self.ring(self.spec.reads[0])

@@ -21,7 +21,7 @@ import cv2
 import numpy as np
 
 from ...model_files import models_dir
-from . import detector_decode
+from . import detector_decode, providers
 from .detector_decode import Detection
 from .roi import RotatedRect, apply_affine, crop_matrix, invert_affine, rect_from_alignment
 
@@ -42,14 +42,25 @@ LANDMARK_NAMES: tuple[str, ...] = (
 )
 L: dict[str, int] = {n: i for i, n in enumerate(LANDMARK_NAMES)}
 LANDMARK_MODELS: tuple[str, ...] = ("lite", "full", "heavy")
+"""The shipped (float) landmark models."""
+INT8 = "_int8"
+INT8_MODELS: tuple[str, ...] = tuple(m + INT8 for m in LANDMARK_MODELS)
+"""Their int8 encodings (``models/convert_blazepose.py --int8``; not shipped: they do not
+agree with float closely enough, models/blazepose.md), used when present in the model folder."""
+ALL_MODELS: tuple[str, ...] = LANDMARK_MODELS + INT8_MODELS
 DETECTOR_FILE = "pose_detection.onnx"
 
 
 def landmark_file(model: str) -> str:
     """File name of a landmark model (``legs.model``)."""
-    if model not in LANDMARK_MODELS:
-        raise ValueError(f"unknown pose model {model!r}: use one of {', '.join(LANDMARK_MODELS)}")
+    if model not in ALL_MODELS:
+        raise ValueError(f"unknown pose model {model!r}: use one of {', '.join(ALL_MODELS)}")
     return f"pose_landmark_{model}.onnx"
+
+
+def network(model: str) -> str:
+    """The float network a model name encodes ("full_int8" -> "full")."""
+    return model.removesuffix(INT8)
 
 
 class ModelMissingError(FileNotFoundError):
@@ -88,16 +99,18 @@ class PoseResult:
         return cached
 
 
-def _session(path: Path, threads: int):
+def _session(path: Path, threads: int, provider: str = "cpu"):
     import onnxruntime as ort
     if not path.is_file():
-        raise ModelMissingError(f"{path} not found (convert with models/convert_blazepose.py)")
+        hint = "models/convert_blazepose.py --int8 --ship ... writes it" if INT8 in path.stem \
+            else "convert with models/convert_blazepose.py"
+        raise ModelMissingError(f"{path} not found ({hint})")
     opts = ort.SessionOptions()
     opts.intra_op_num_threads = max(1, int(threads))
     opts.inter_op_num_threads = 1
     opts.execution_mode = ort.ExecutionMode.ORT_SEQUENTIAL
     opts.graph_optimization_level = ort.GraphOptimizationLevel.ORT_ENABLE_ALL
-    return ort.InferenceSession(str(path), sess_options=opts, providers=["CPUExecutionProvider"])
+    return providers.session(path, opts, provider, ort)
 
 
 def _sigmoid(x: np.ndarray) -> np.ndarray:
@@ -138,17 +151,24 @@ class BlazePose:
 
     def __init__(self, model_dir: Path | None = None, intra_op_threads: int = 1,
                  min_detection_score: float = detector_decode.MIN_SCORE,
-                 segmentation: bool = True, model: str = "full") -> None:
+                 segmentation: bool = True, model: str = "full", provider: str = "cpu") -> None:
+        """``provider``: ``legs.provider`` (legs.vision.providers; the CPU when the build
+        lacks the one asked for)."""
         d = Path(model_dir) if model_dir else models_dir()
-        self._dir, self._threads = d, intra_op_threads
+        self._dir, self._threads, self._provider = d, intra_op_threads, provider
         self.model = model
-        self.detector = _session(d / DETECTOR_FILE, intra_op_threads)
-        self.landmarker = _session(d / landmark_file(model), intra_op_threads)
+        self.detector = _session(d / DETECTOR_FILE, intra_op_threads, provider)
+        self.landmarker = _session(d / landmark_file(model), intra_op_threads, provider)
         self._landmarkers = {model: self.landmarker}
         self._det_in = self.detector.get_inputs()[0].name
         self._lmk_in = self.landmarker.get_inputs()[0].name
         self.min_detection_score = min_detection_score
         self.segmentation = segmentation
+
+    @property
+    def provider(self) -> str:
+        """The ``legs.provider`` name the landmark model really runs on."""
+        return providers.used(self.landmarker)
 
     def use_model(self, model: str) -> None:
         """Switch the landmark model (lite / full / heavy; same input and outputs); each is
@@ -156,7 +176,7 @@ class BlazePose:
         if model == self.model:
             return
         if model not in self._landmarkers:
-            self._landmarkers[model] = _session(self._dir / landmark_file(model), self._threads)
+            self._landmarkers[model] = _session(self._dir / landmark_file(model), self._threads, self._provider)
         self.model, self.landmarker = model, self._landmarkers[model]
         self._lmk_in = self.landmarker.get_inputs()[0].name
 
