@@ -361,10 +361,32 @@ def check_native(cfg: Any) -> list[Finding]:
     return [Finding("Hot path", OK, f"compiled hot path: {path.name}", details=[str(path)])]
 
 
+def check_legs_provider(cfg: Any, have: list[str] | None = None) -> list[Finding]:
+    """``legs.provider``: which onnxruntime execution providers the installed build has and
+    which one the pose models will get (``have``: the available ones, for tests)."""
+    from .legs.vision import providers as pv
+    cam = getattr(cfg, "camera", None)
+    requested = getattr(getattr(cfg, "legs", None), "provider", "auto")
+    try:
+        have = pv.available() if have is None else have
+    except ImportError as e:
+        return [Finding("Pose model provider", WARN, f"onnxruntime is not installed: {e}")]
+    c = pv.choose(requested, have)
+    details = [f"available: {', '.join(have)}"] + \
+        [f"{k}: {pv.INSTALL_HINT[k]}" for k in pv.AUTO_ORDER if k not in have]
+    msg = f"legs.provider = {requested}: the pose models run on {c.provider} ({pv.PROVIDERS[c.provider]})"
+    if requested not in ("auto", "cpu") and c.provider == "cpu":
+        enabled = bool(cam is not None and getattr(cam, "enabled", False))
+        return [Finding("Pose model provider", WARN if enabled else INFO, f"{msg}: {c.note}",
+                        pv.INSTALL_HINT[requested], details=details)]
+    return [Finding("Pose model provider", OK if c.provider != "cpu" or requested == "cpu" else INFO, msg,
+                    details=details)]
+
+
 def run_all(cfg: Any) -> list[Finding]:
     out: list[Finding] = []
-    for check in (check_openvr, check_tracker_roles, check_hid, check_cameras, check_models, check_ports,
-                  check_calibration, check_priority, check_native):
+    for check in (check_openvr, check_tracker_roles, check_hid, check_cameras, check_models, check_legs_provider,
+                  check_ports, check_calibration, check_priority, check_native):
         try:
             out += check(cfg)
         except Exception as e:      # a broken probe must not hide the other checks

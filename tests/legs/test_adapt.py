@@ -94,3 +94,50 @@ def test_take_keeps_the_rungs_rate():
     c = BudgetController((Rung("lite", 15.0, False),), 30.0)
     taken = sum(c.take(i / 30) for i in range(300))          # 10 s of 30 fps frames
     assert 148 <= taken <= 151
+
+
+# A better int8 encoding than today's (each just below its float model) shows how int8 rungs
+# take part; today's measured order (ACCURACY_ORDER: every int8 below float lite) drops them.
+INT8_CLOSE = ("lite_int8", "lite", "full_int8", "full", "heavy_int8", "heavy")
+
+
+def test_int8_rungs_join_the_ladder_only_where_they_are_cheaper_and_more_accurate():
+    all8 = ("lite", "full", "heavy")
+    assert [r.model for r in ladder("heavy", 30.0, int8=all8, accuracy=INT8_CLOSE, min_fps=30.0)] == \
+        ["heavy", "heavy", "heavy_int8", "full", "full_int8", "lite"]          # lite_int8 costs more than lite
+    assert [r.model for r in ladder("heavy", 30.0, int8=("heavy",), accuracy=INT8_CLOSE, min_fps=30.0)] == \
+        ["heavy", "heavy", "heavy_int8", "full", "lite"]                       # only the files that exist
+    # measured: every int8 encoding agrees with heavy less than float lite does -> none is a rung
+    assert [r.model for r in ladder("heavy", 30.0, int8=all8, min_fps=30.0)] == ["heavy", "heavy", "full", "lite"]
+    # a configured int8 model steps down to what is cheaper and, of that, the most accurate
+    assert [r.model for r in ladder("full_int8", 30.0, int8=all8, min_fps=30.0)] == ["full_int8", "full_int8", "lite"]
+    assert [r.model for r in ladder("heavy_int8", 30.0, accuracy=INT8_CLOSE, min_fps=30.0)] == \
+        ["heavy_int8", "heavy_int8", "full", "lite"]
+
+
+def test_int8_rungs_step_with_the_same_hysteresis(monkeypatch):
+    for m, ms in {"heavy_int8": 22.0, "full_int8": 12.0, "lite_int8": 6.0}.items():
+        monkeypatch.setitem(QUIET_MS, m, ms)
+    c = BudgetController(ladder("heavy", 30.0, int8=("heavy", "full"), accuracy=INT8_CLOSE), 30.0)
+    assert [r.model for r in c.rungs[:5]] == ["heavy", "heavy", "heavy_int8", "full", "full_int8"]
+    # a little contention (x1.2): heavy, 48 ms x 30 fps = 1.44, is behind; heavy_int8, 26 ms x 30 = 0.79,
+    # fits (below down_load) and stays: the step down ends there, not on full
+    _, moves = _simulate(c, 60.0, lambda t: 1.2)
+    assert moves and moves[-1][1] == Rung("heavy_int8", 30.0, False), moves
+    assert [r.model for (_, r) in moves] == ["heavy", "heavy_int8"]           # one step at a time, no oscillation
+    assert c.steps_up == 0
+    # the game stops: up only after up_after_s of room, and only where the estimate fits
+    t, moves = _simulate(c, 60.0, lambda t: 0.5, t0=60.0)
+    assert all(t1 - 60.0 >= c.cfg.up_after_s - 0.1 for t1, _ in moves), moves
+    assert c.rung.model == "heavy" and c.steps_up >= 1
+
+
+def test_ladder_for_reads_the_int8_files_of_the_model_folder(tmp_path):
+    from virtooair import config
+    from virtooair.legs.adapt import int8_available, ladder_for
+    cfg = config.from_dict({"camera": {"enabled": True}, "legs": {"model": "heavy", "model_dir": str(tmp_path)}})
+    assert int8_available(str(tmp_path)) == frozenset()
+    (tmp_path / "pose_landmark_heavy_int8.onnx").write_bytes(b"")
+    assert int8_available(str(tmp_path)) == frozenset({"heavy"})
+    assert "heavy_int8" not in [r.model for r in ladder_for(cfg)]              # measured: less accurate than full
+    assert int8_available() == frozenset()                                     # none shipped in models/
