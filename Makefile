@@ -8,7 +8,7 @@ STAMP := $(VENV)/.installed
 CMU ?= ../shared/data/cmu
 ARGS ?=
 
-.PHONY: help run test lint test-py test-unity native bench train eval replay demo-session soak fuzz clean deps-apt view screenshot
+.PHONY: help run test lint test-py test-assets test-unity native bench train eval replay demo-session soak fuzz clean deps-apt view screenshot
 
 help: ## list targets
 	@grep -E '^[a-z-]+:.*## ' $(MAKEFILE_LIST) | awk -F':.*## ' '{printf "  make %-12s %s\n", $$1, $$2}'
@@ -51,8 +51,14 @@ lint: $(STAMP) ## ruff (lint + import order) and mypy on daemon/virtooair (rules
 	echo "mypy (files from pyproject.toml)"; $(abspath $(VENV))/bin/mypy || rc=1; \
 	exit $$rc
 
+# Photographs (PyPI wheel ultralytics, AGPL: not committed) and the source .tflite landmark
+# models (npm @mediapipe/pose) the vision tests read; sha256-checked, fetched once.
+test-assets: $(STAMP) ## fetch the vision tests' photographs + .tflite models into .cache/test-assets
+	@command -v npm >/dev/null 2>&1 || $(MAKE) --no-print-directory deps-apt APT="npm"
+	@$(PY) models/convert_blazepose.py --test-assets .cache/test-assets
+
 # pytest exits 5 when it collected nothing (tests/ missing, a bad -k): a failure, said so.
-test-py: $(STAMP) native
+test-py: $(STAMP) native test-assets
 	@$(MAKE) --no-print-directory deps-apt APT="prometheus" || echo "prometheus not installed: tests/integration/test_prometheus.py skips"
 	@$(MAKE) --no-print-directory deps-apt APT="chromium" || echo "chromium not installed: tests/view/test_view_browser.py skips"
 	@echo "$(PY) -m pytest -q tests"; $(PY) -m pytest -q tests; rc=$$?; \

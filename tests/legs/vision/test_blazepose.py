@@ -1,11 +1,10 @@
 """BlazePose ONNX on real and degenerate inputs.
 
-The photograph (bus.jpg, fetched at test time) shows, among others, a man in a beige
+The photograph (bus.jpg, put in .cache/test-assets by `make test-assets`) shows, among others, a man in a beige
 coat at the left (roughly x 50-250, y 390-910 at 810 x 1080) with both legs and feet
 visible; the boxes below were read off the image by hand with generous margins."""
 from __future__ import annotations
 
-import importlib.util
 from pathlib import Path
 
 import cv2
@@ -131,43 +130,59 @@ def test_partial_body_has_low_leg_visibility(bus_photo, blazepose):
     assert np.max(res.visibility[[L["left_ankle"], L["right_ankle"]]]) < 0.5
 
 
-def _tflite_interpreter():
-    for mod in ("ai_edge_litert.interpreter", "tflite_runtime.interpreter", "tensorflow"):
-        if importlib.util.find_spec(mod.split(".")[0]) is not None:
-            return mod
-    return None
+# Where models/convert_blazepose.py --test-assets (make test-assets) puts each source .tflite:
+# the npm package @mediapipe/pose's, byte-identical for "full" to the mediapipe wheel's.
+def _tflite(model: str) -> Path:
+    from legs.vision.conftest import fetched
+    return fetched(f"package/pose_landmark_{model}.tflite")
 
 
-# Where models/convert_blazepose.py extracts each source .tflite.
-TFLITE_SOURCES = {"full": "mediapipe/modules/pose_landmark/pose_landmark_full.tflite",
-                  "lite": "package/pose_landmark_lite.tflite", "heavy": "package/pose_landmark_heavy.tflite"}
-
-
-@pytest.mark.skipif(_tflite_interpreter() is None, reason="no TFLite interpreter installed (conversion-only tool)")
 @pytest.mark.parametrize("model", LANDMARK_MODELS)
-def test_onnx_matches_tflite_on_the_photograph(bus_photo, blazepose, model):
-    root = Path(__file__).resolve().parents[3]
-    tfl = root / ".cache/blazepose/src" / TFLITE_SOURCES[model]
+def test_onnx_matches_tflite_on_real_photographs(bus_photo, basketball_photos, blazepose, model):
+    """Our ONNX port against the reference TFLite interpreter (ai-edge-litert, XNNPACK off as
+    in the conversion's verification) on person crops of three real photographs: the bus
+    photo's detections and both people of basketball2 (one of them cut by the frame)."""
+    from ai_edge_litert.interpreter import Interpreter, OpResolverType
     if model != "full":
         blazepose = BlazePose(intra_op_threads=2, model=model)
-    if not tfl.is_file():
-        pytest.skip("run models/convert_blazepose.py first (it extracts the .tflite)")
-    mod = _tflite_interpreter()
-    if mod == "tensorflow":
-        import tensorflow as tf
-        Interpreter = tf.lite.Interpreter
-    else:
-        Interpreter = __import__(mod, fromlist=["Interpreter"]).Interpreter
-    it = Interpreter(model_path=str(tfl))
+    it = Interpreter(model_path=str(_tflite(model)),
+                     experimental_op_resolver_type=OpResolverType.BUILTIN_WITHOUT_DEFAULT_DELEGATES)
     it.allocate_tensors()
-    roi = blazepose.roi_from_detection(blazepose.detect(bus_photo)[0])
-    x, _ = blazepose.landmark_input(bus_photo, roi)
-    it.set_tensor(it.get_input_details()[0]["index"], x)
-    it.invoke()
-    ref = {d["name"]: it.get_tensor(d["index"]) for d in it.get_output_details()}
-    got = dict(zip([o.name for o in blazepose.landmarker.get_outputs()], blazepose.landmarker.run(None, {"input_1": x})))
-    assert np.max(np.abs(ref["Identity"] - got["Identity"])) < 0.01
-    assert np.max(np.abs(ref["Identity_4"] - got["Identity_4"])) < 1e-4
+    crops = []
+    for img in (bus_photo, basketball_photos[1]):
+        dets = blazepose.detect(img)
+        assert dets, "no person detected"
+        crops += [blazepose.landmark_input(img, blazepose.roi_from_detection(d))[0] for d in dets[:2]]
+    assert len(crops) >= 3
+    names = [o.name for o in blazepose.landmarker.get_outputs()]
+    for x in crops:
+        it.set_tensor(it.get_input_details()[0]["index"], x)
+        it.invoke()
+        ref = {d["name"]: it.get_tensor(d["index"]) for d in it.get_output_details()}
+        got = dict(zip(names, blazepose.landmarker.run(None, {"input_1": x}), strict=True))
+        assert set(ref) == set(got)
+        assert np.max(np.abs(ref["Identity"] - got["Identity"])) < 0.01            # landmarks, crop px
+        assert np.max(np.abs(ref["Identity_4"] - got["Identity_4"])) < 1e-4          # world landmarks, m
+        assert np.max(np.abs(ref["Identity_1"] - got["Identity_1"])) < 1e-4          # pose flag
+        assert np.max(np.abs(ref["Identity_3"] - got["Identity_3"])) < 5e-3          # heatmap logits
+        ref_seg, got_seg = (np.clip(a["Identity_2"], -80.0, 80.0) for a in (ref, got))
+        seg = np.abs(1 / (1 + np.exp(-ref_seg)) - 1 / (1 + np.exp(-got_seg)))
+        assert np.max(seg) < 1e-2                                                   # segmentation, after sigmoid
+
+
+def test_basketball_player_stands_on_both_legs(basketball_photos, blazepose):
+    """The committed photograph: the man at the left stands upright, feet at the bottom."""
+    for img in basketball_photos:
+        det = max(blazepose.detect(img), key=lambda d: d.score)
+        assert det.score > 0.6 and det.keypoints[0][0] < 200
+        res = blazepose.landmarks(img, blazepose.roi_from_detection(det))
+        assert res.present and res.pose_score > 0.9
+        px = res.image_px
+        for side in ("left", "right"):
+            assert px[L[f"{side}_hip"], 1] < px[L[f"{side}_knee"], 1] < px[L[f"{side}_ankle"], 1]
+            assert 400 < px[L[f"{side}_ankle"], 1] < 480 and res.visibility[L[f"{side}_ankle"]] > 0.8
+        sol = solver.solve(res.world, res.visibility)
+        assert np.all(sol.confidence > 0.5) and np.all(np.rad2deg(sol.knee_bend) < 35)
 
 
 def test_doctor_checks_the_chosen_landmark_model(tmp_path):

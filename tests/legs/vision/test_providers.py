@@ -77,18 +77,16 @@ def test_auto_without_a_gpu_build_is_silent(caplog):
     assert pv.used(s) == "cpu" and not caplog.records
 
 
-def test_blazepose_asked_for_cuda_runs_on_the_cpu_of_this_build(caplog):
-    """The real fallback: this machine's onnxruntime has no CUDA provider."""
-    import onnxruntime as ort
-
+def test_blazepose_asked_for_a_provider_this_build_lacks_runs_on_the_cpu(caplog):
+    """The real fallback on this machine's onnxruntime (CPU build: no CUDA; DirectML exists
+    on Windows builds only, so one of them is always missing here)."""
     from virtooair.legs.vision.blazepose import BlazePose, RotatedRect
-    if "CUDAExecutionProvider" in ort.get_available_providers():
-        pytest.skip("this onnxruntime build has CUDA: the fallback is tested with the stand-in above")
+    missing = next(p for p in ("cuda", "directml", "coreml") if p not in pv.available())
     with caplog.at_level(logging.WARNING, logger="virtooair.legs.provider"):
-        bp = BlazePose(model="lite", provider="cuda", segmentation=False)
+        bp = BlazePose(model="lite", provider=missing, segmentation=False)
         bp.use_model("full")
     assert bp.provider == "cpu" and pv.used(bp.detector) == "cpu"
-    assert len(caplog.records) == 1 and "CUDAExecutionProvider" in caplog.records[0].getMessage()
+    assert len(caplog.records) == 1 and pv.PROVIDERS[missing] in caplog.records[0].getMessage()
     res = bp.landmarks(np.zeros((480, 640, 3), np.uint8), RotatedRect(320, 240, 400, 400))
     assert not res.present and np.all(np.isfinite(res.world))
 
