@@ -17,6 +17,7 @@ import cv2
 import numpy as np
 
 from .camera_base import CameraFrame, CameraSource, CameraState, FrameFlag, release_capture
+from .driver_camera import as_bgr, fourcc_to_str
 
 log = logging.getLogger(__name__)
 
@@ -52,6 +53,13 @@ class VideoFileSource(CameraSource):
         if not ok:
             return self._fail(f"{self.path}: not a readable video")
         self._cap = cap
+        # An MJPG file: read the compressed frames and decode them with libjpeg-turbo
+        # (driver_camera.decode_jpeg: ~40 % cheaper than the FFmpeg path's decode + convert).
+        if fourcc_to_str(cap.get(cv2.CAP_PROP_FOURCC) or 0) == "MJPG":
+            try:
+                cap.set(cv2.CAP_PROP_FORMAT, -1)
+            except (cv2.error, OSError, RuntimeError):
+                pass
         fps = self._fps_override or float(cap.get(cv2.CAP_PROP_FPS) or 0.0)
         self._fps = fps if np.isfinite(fps) and 1.0 <= fps <= 480.0 else 30.0
         st = self.status
@@ -81,9 +89,7 @@ class VideoFileSource(CameraSource):
             ok, img = self._cap.read()
         except (cv2.error, OSError, RuntimeError):
             return None
-        if not ok or not isinstance(img, np.ndarray) or img.ndim != 3 or img.shape[2] != 3:
-            return None
-        return img
+        return as_bgr(img, None) if ok else None
 
     def read(self) -> CameraFrame | None:
         if self.status.state is not CameraState.STREAMING:

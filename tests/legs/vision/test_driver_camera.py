@@ -157,3 +157,81 @@ def test_settings_validation_and_fourcc_names():
     with pytest.raises(ValueError):
         V4L2Camera(CameraSettings(width=0))
     assert fourcc_to_str(cv2.VideoWriter_fourcc(*"MJPG")) == "MJPG" and fourcc_to_str(0.0) == ""
+
+
+class FakeMjpgCapture(FakeVideoCapture):
+    """A driver that hands out the compressed MJPG frame when CAP_PROP_CONVERT_RGB is off,
+    as OpenCV's V4L2 backend does (one row of bytes); ``frames`` is what it streams."""
+
+    def __init__(self, device, index, api, frames):
+        super().__init__(device, index, api)
+        self.frames = frames
+
+    def retrieve(self, image=None, flag=0):
+        if not self.grabbed:
+            return False, None
+        self.grabbed = False
+        img = self.frames[self.dev.counter % len(self.frames)]
+        self.dev.counter += 1
+        if self.props.get(cv2.CAP_PROP_CONVERT_RGB, 1.0) == 0.0 and cv2.CAP_PROP_CONVERT_RGB in self.dev.supported:
+            return True, img if img.ndim == 1 else cv2.imencode(".jpg", img, [cv2.IMWRITE_JPEG_QUALITY, 95])[1].reshape(1, -1)
+        return True, img if img.ndim == 3 else cv2.imdecode(img, cv2.IMREAD_COLOR)
+
+
+def _mjpg_camera(dev, frames, **kw):
+    return V4L2Camera(CameraSettings(device=2, **kw),
+                      capture_factory=lambda i, api: FakeMjpgCapture(dev, i, api, frames), clock=Clock())
+
+
+def _scene(h=480, w=640):
+    rng = np.random.default_rng(1)
+    img = cv2.resize(rng.integers(0, 255, (h // 16, w // 16, 3), dtype=np.uint8), (w, h),
+                     interpolation=cv2.INTER_LINEAR)
+    return img
+
+
+def test_mjpg_frames_are_decoded_here_from_the_compressed_bytes():
+    dev = FakeDevice()
+    dev.supported = dev.supported | {cv2.CAP_PROP_CONVERT_RGB}
+    scene = _scene()
+    cam = _mjpg_camera(dev, [scene])
+    assert cam.open()
+    assert cv2.CAP_PROP_CONVERT_RGB in dev.set_order and cam._raw
+    f = cam.read()
+    assert f is not None and f.image.shape == (480, 640, 3) and f.image.dtype == np.uint8
+    assert np.abs(f.image.astype(int) - scene).mean() < 2.0                 # JPEG q95 of the same scene
+    assert "raw MJPG frames" not in cam.status.unsupported
+
+
+def test_a_backend_that_keeps_converting_still_gives_bgr_frames():
+    dev = FakeDevice()                                                     # CONVERT_RGB not supported
+    cam = _mjpg_camera(dev, [_scene()])
+    assert cam.open() and not cam._raw and "raw MJPG frames" in cam.status.unsupported
+    f = cam.read()
+    assert f is not None and f.image.shape == (480, 640, 3)
+
+
+def test_an_oversized_mjpg_frame_is_decoded_at_a_reduction():
+    from virtooair.sources.driver_camera import decode_jpeg, jpeg_size
+    big = _scene(960, 1280)
+    enc = cv2.imencode(".jpg", big)[1]
+    assert jpeg_size(enc) == (1280, 960)
+    assert decode_jpeg(enc, (640, 480)).shape == (480, 640, 3)             # 1/2 in the DCT, no resize
+    assert decode_jpeg(enc, (320, 240)).shape == (240, 320, 3)             # 1/4
+    assert decode_jpeg(enc, (800, 600)).shape == (960, 1280, 3)            # no reduction keeps 800 x 600
+    assert decode_jpeg(enc, None).shape == (960, 1280, 3)
+
+
+def test_corrupt_or_truncated_mjpg_frames_are_dropped_not_raised():
+    from virtooair.sources.driver_camera import decode_jpeg, jpeg_size
+    good = cv2.imencode(".jpg", _scene())[1].reshape(-1)
+    assert decode_jpeg(np.zeros(1000, np.uint8)) is None
+    assert decode_jpeg(good[:3]) is None
+    assert jpeg_size(b"\xff\xd8\xff") is None and jpeg_size(b"not a jpeg") is None
+    dev = FakeDevice()
+    dev.supported = dev.supported | {cv2.CAP_PROP_CONVERT_RGB}
+    cam = _mjpg_camera(dev, [np.zeros(500, np.uint8), good])               # garbage, then a good frame
+    assert cam.open()
+    assert cam.read() is None and cam.status.failures == 1
+    f = cam.read()
+    assert f is not None and f.flags & FrameFlag.DROPPED and f.image.shape == (480, 640, 3)

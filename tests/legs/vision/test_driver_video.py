@@ -40,3 +40,28 @@ def test_loop_and_failures(tmp_path):
     bad = VideoFileSource(junk)
     assert not bad.open() or bad.read() is None
     assert bad.state in (CameraState.FAILED, CameraState.ENDED)
+
+
+def test_mjpg_file_frames_decode_like_the_ffmpeg_path(tmp_path):
+    """An MJPG file is read as compressed frames and decoded by libjpeg-turbo: the same
+    pictures as FFmpeg's decode (chroma upsampling and IDCT rounding aside), every frame,
+    in order."""
+    rng = np.random.default_rng(3)
+    frames = [cv2.resize(rng.integers(0, 255, (30, 40, 3), dtype=np.uint8), (640, 480)) for _ in range(5)]
+    path = tmp_path / "m.avi"
+    w = cv2.VideoWriter(str(path), cv2.VideoWriter.fourcc(*"MJPG"), 30.0, (640, 480))
+    for f in frames:
+        w.write(f)
+    w.release()
+    src = VideoFileSource(path)
+    assert src.open()
+    ref = cv2.VideoCapture(str(path))
+    for i in range(5):
+        got = src.read()
+        ok, want = ref.read()
+        assert got is not None and ok and got.image.shape == want.shape == (480, 640, 3)
+        err, ffmpeg_err = (np.abs(a.astype(int) - frames[i]).mean() for a in (got.image, want))
+        assert err <= ffmpeg_err < 5.0          # as close to what was written as FFmpeg's decode (closer here)
+        assert np.abs(got.image.astype(int) - want).mean() < 4.0
+        assert err < np.abs(frames[(i + 1) % 5].astype(int) - frames[i]).mean() / 10      # this frame, not another
+    assert src.read() is None and src.state is CameraState.ENDED
