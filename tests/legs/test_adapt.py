@@ -127,7 +127,7 @@ def test_int8_rungs_step_with_the_same_hysteresis(monkeypatch):
     assert [r.model for (_, r) in moves] == ["heavy", "heavy_int8"]           # one step at a time, no oscillation
     assert c.steps_up == 0
     # the game stops: up only after up_after_s of room, and only where the estimate fits
-    t, moves = _simulate(c, 60.0, lambda t: 0.5, t0=60.0)
+    _, moves = _simulate(c, 60.0, lambda t: 0.5, t0=60.0)
     assert all(t1 - 60.0 >= c.cfg.up_after_s - 0.1 for t1, _ in moves), moves
     assert c.rung.model == "heavy" and c.steps_up >= 1
 

@@ -128,6 +128,36 @@ def _quantiles(m0: dict, m1: dict, hist: str, stage: str) -> tuple[dict, int]:
     return q, int(cum[-1]) if cum else 0
 
 
+def capture_decode(video: Path, n: int) -> list[Result]:
+    """The capture stage's per-frame decode, in this process on the bench video: the
+    compressed MJPG frame decoded by libjpeg-turbo (what sources/driver_video and
+    driver_camera do) against OpenCV's FFmpeg path decoding and converting it (before),
+    interleaved frame by frame."""
+    import cv2
+
+    from ..sources.driver_video import VideoFileSource
+    group = "camera capture 640x480 MJPG, one frame read + decoded, 1 thread"
+    ffmpeg = cv2.VideoCapture(str(video))
+    ours = VideoFileSource(video, loop=True)
+    ours.open()
+    ts: dict[str, list[float]] = {"ffmpeg": [], "ours": []}
+    for _ in range(n):
+        t = time.perf_counter()
+        ok, _img = ffmpeg.read()
+        ts["ffmpeg"].append((time.perf_counter() - t) * 1e3)
+        if not ok:
+            ffmpeg.set(cv2.CAP_PROP_POS_FRAMES, 0)
+        t = time.perf_counter()
+        ours.read()
+        ts["ours"].append((time.perf_counter() - t) * 1e3)
+    ffmpeg.release()
+    ours.close()
+    base = "FFmpeg decode + convert (OpenCV's default, before)"
+    return [Result(group, base, "ms", np.array(ts["ffmpeg"])),
+            Result(group, "compressed frame + libjpeg-turbo decode (sources/driver_video)", "ms",
+                   np.array(ts["ours"]), baseline=base)]
+
+
 def run(opts: BenchOptions) -> list[Result]:
     """The whole daemon (devices-only samples, as from a real Vive) as configured by
     default — legs on 1 intra-op thread, camera and legs processes at niceness +10 —
@@ -138,6 +168,7 @@ def run(opts: BenchOptions) -> list[Result]:
     with tempfile.TemporaryDirectory() as d:
         video = Path(d) / "person.avi"
         what = make_video(video)
+        out += capture_decode(video, 90 if opts.quick else 300)
         for threads, nice in ((1, 10), (1, 0), (2, 10)):
             out += _one(video, secs, threads, nice, what)
         out += per_model(video, secs, what)

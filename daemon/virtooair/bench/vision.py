@@ -3,7 +3,10 @@
 tracking-path step (crop -> landmarks -> heatmap refinement -> back-projection ->
 segmentation warp), the leg solver, frame-quality and background masks; then the
 landmark inference and tracking step of each pose model (legs.model), 1 thread, timed
-in turns so that the machine's load drifts alike for all three (full is the baseline).
+in turns so that the machine's load drifts alike for all three (full is the baseline),
+and each int8 encoding found (``int8_files``: models/, or the converter's work folder
+.cache/blazepose after ``models/convert_blazepose.py --int8``) against its float model in
+the same turns.
 
 The frame is the bus.jpg photograph when tests have fetched it (.cache/test-assets),
 else a synthetic frame — inference cost does not depend on the content.
@@ -63,6 +66,20 @@ def _interleaved(fns: dict[str, Callable[[], object]], n: int, warmup: int = 3) 
     return out
 
 
+def int8_files() -> dict[str, Path]:
+    """Int8 landmark models to time: models/ first, else the converter's work folder."""
+    from ..legs.vision.blazepose import LANDMARK_MODELS, landmark_file
+    from ..model_files import models_dir
+    out = {}
+    for m in LANDMARK_MODELS:
+        name = landmark_file(m + "_int8")
+        for d in (models_dir(), _PHOTO.parents[1] / "blazepose"):
+            if (d / name).is_file():
+                out[m] = d / name
+                break
+    return out
+
+
 def per_model(frame: np.ndarray, n: int) -> list[Result]:
     """Landmark inference and tracking step of lite / full / heavy on the same frame and ROI."""
     from ..legs.vision.blazepose import LANDMARK_MODELS, BlazePose
@@ -77,13 +94,24 @@ def per_model(frame: np.ndarray, n: int) -> list[Result]:
     trackers = {m: RoiTracker(bp) for m, bp in models.items()}
     for t in trackers.values():
         t.step(frame)
-    lmk = _interleaved({m: partial(bp.landmarker.run, None, {"input_1": inputs[m]}) for m, bp in models.items()}, n)
+    from ..legs.vision.blazepose import _session
+    int8 = {m + "_int8": _session(p, 1) for m, p in int8_files().items()}
+    runs: dict[str, Callable[[], object]] = {
+        m: partial(bp.landmarker.run, None, {"input_1": inputs[m]}) for m, bp in models.items()}
+    runs.update({m: partial(sess.run, None, {"input_1": inputs[m.removesuffix("_int8")]}) for m, sess in int8.items()})
+    lmk = _interleaved(runs, n)
     step = _interleaved({m: partial(t.step, frame) for m, t in trackers.items()}, n)
     out = []
     for m in LANDMARK_MODELS:
         base = None if m == "full" else "full"
         out.append(Result(group, f"landmark inference, {m}", "ms", lmk[m],
                           baseline=None if base is None else f"landmark inference, {base}"))
+    for m in int8:
+        out.append(Result(group, f"landmark inference, {m}", "ms", lmk[m],
+                          baseline=f"landmark inference, {m.removesuffix('_int8')}",
+                          target="p50 <= 11 ms (issue 29)" if m == "full_int8" else "",
+                          target_ok=bool(np.median(lmk[m]) <= 11.0) if m == "full_int8" else None,
+                          extra={"file": str(int8_files()[m.removesuffix("_int8")])}))
     for m in LANDMARK_MODELS:
         base = None if m == "full" else "full"
         out.append(Result(group, f"tracking step (landmarks+post), {m}", "ms", step[m],

@@ -63,7 +63,8 @@ def lighter_models(model: str, int8: tuple[str, ...] | frozenset[str] = (),
     if model not in accuracy:
         raise ValueError(f"unknown pose model {model!r}")
     have = [m for m in accuracy if m in MODELS or m.removesuffix(INT8) in int8]
-    out, cost = [], _DEFAULT_RATIO[model]
+    out: list[str] = []
+    cost = _DEFAULT_RATIO[model]
     while True:
         cheaper = [m for m in have if _DEFAULT_RATIO[m] < cost]
         if not cheaper:

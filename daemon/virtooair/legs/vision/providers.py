@@ -39,11 +39,16 @@ def _warn_once(msg: str) -> None:
         log.warning("%s", msg)
 
 
+def _onnxruntime(ort: Any) -> Any:
+    if ort is None:
+        import onnxruntime
+        return onnxruntime
+    return ort
+
+
 def available(ort: Any = None) -> list[str]:
     """The ``legs.provider`` names the installed onnxruntime build offers ("cpu" always)."""
-    if ort is None:
-        import onnxruntime as ort
-    have = set(ort.get_available_providers())
+    have = set(_onnxruntime(ort).get_available_providers())
     return [k for k, v in PROVIDERS.items() if v in have or k == "cpu"]
 
 
@@ -77,8 +82,7 @@ def choose(requested: str, have: list[str] | None = None) -> Choice:
 def session(path: Any, options: Any, requested: str = "cpu", ort: Any = None) -> Any:
     """An InferenceSession of ``path`` on the provider ``requested`` asks for, falling back
     to the CPU (logged once) when the build lacks it or the session cannot be made on it."""
-    if ort is None:
-        import onnxruntime as ort
+    ort = _onnxruntime(ort)
     c = choose(requested, available(ort))
     if c.note and requested != "auto":
         _warn_once(f"legs.provider = {requested}: using the CPU: {c.note}")
