@@ -97,6 +97,13 @@ ONNX_SHA256 = {
     "full": "8f8e04b0ee8fc1c3359e151fb00d26030030d61b02ed41ec00ae44d9c972f1be",
     "heavy": "0452b15fce4ac66e28c67cc1f002c44e558f31c914013533c25d1758785ee220",
 }
+# The int8 files this script made with onnxruntime 1.32.0 from the inputs above (the
+# quantiser is deterministic for fixed inputs; another onnxruntime may write other bytes).
+INT8_SHA256 = {
+    "lite": "3337a48ea0005278383b646df8abe81e7acc8d4adfe8e1c2010ff6cc7a6dc5bd",
+    "full": "a696250fddba53cb596fd0c82f9f2d743e66fac6ac29aa2660c45e4be769be8a",
+    "heavy": "9798404d194ce21b2a5e6ddaa058a5dcde054341c73204b56ab39c67d72401ca",
+}
 # Calibration photographs: OpenCV's sample data as Debian ships it (opencv-doc), people in
 # an office, a footballer mid-kick and a pedestrian scene; none of them is committed.
 CALIB_DEB = ("opencv-doc", "4.6.0+dfsg-12", "4b12681df35878207ac7097dc66184b2ae552e4bf4ddd2af04a0f03ed0b8682a")
@@ -634,7 +641,8 @@ def int8_main(args: argparse.Namespace) -> int:
     calib_frames = _frames(calibration_files(work))
     held_out = _frames(sample_photos(work))
     calib = landmark_crops(calib_frames, augment=True)
-    evaluation = landmark_crops(held_out, augment=False)
+    # held out: the same crop recipe as the calibration (augmented too: more views of few people)
+    evaluation = landmark_crops(held_out, augment=True)
     in_sample = [c for c in calib if "/aug" not in c[0]]
     print(f"calibration: {len(calib)} crops of {len(calib_frames)} frames; held out: {len(evaluation)} crops")
     report: dict[str, dict] = {"calibration_crops": {"n": len(calib)}, "models": {}}
@@ -649,6 +657,11 @@ def int8_main(args: argparse.Namespace) -> int:
              "held_out_float_vs_heavy": agreement(heavy, flt, evaluation),
              "held_out_int8_vs_heavy": agreement(heavy, dst, evaluation),
              "inference_ms_p50": time_ms({"float": flt, "int8": dst}, evaluation[0][1])}
+        import onnxruntime
+        r["matches_pinned_sha256"] = r["int8_sha256"] == INT8_SHA256[m]
+        if not r["matches_pinned_sha256"]:
+            print(f"note: {m} int8 sha256 {r['int8_sha256']} differs from the pinned {INT8_SHA256[m]} "
+                  f"(pinned with onnxruntime 1.32.0; this is {onnxruntime.__version__})")
         report["models"][m] = r
         print(m, json.dumps(r, indent=1))
         if m in ship:

@@ -104,6 +104,7 @@ class LegsStage(Stage):
                              provider=c.provider)
         except (ModelMissingError, OSError, ValueError) as e:
             raise StageConfigError(f"legs: cannot load the pose model: {e}") from None
+        self.log.info("pose model %s on %s (legs.provider = %s)", c.model, est.model.provider, c.provider)
         cam = self.ring(self.spec.reads[0])
         out = self.ring(self.spec.writes[0])
         fused = self.ring("fused")
