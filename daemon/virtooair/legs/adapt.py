@@ -38,7 +38,7 @@ ACCURACY_ORDER = ("lite_int8", "full_int8", "heavy_int8", "lite", "full", "heavy
 photographs (models/blazepose.md: every int8 encoding disagrees with heavy more than float
 lite does)."""
 _DEFAULT_RATIO = {"lite": 0.45, "full": 1.0, "heavy": 3.0,
-                  "lite_int8": 0.47, "full_int8": 0.95, "heavy_int8": 1.62}
+                  "lite_int8": 0.49, "full_int8": 0.94, "heavy_int8": 1.65}
 """Cost of a frame relative to full before a model's own cost is measured (a first guess,
 replaced by the measured moving average as soon as that rung has run).  The int8 ones:
 landmark inference int8 / float on the development machine's CPU (AVX-512 VNNI, ONNX
