@@ -225,3 +225,38 @@ def test_use_model_missing_file_raises_and_keeps_the_current(tmp_path):
     with pytest.raises(ModelMissingError):
         bp.use_model("lite")
     assert bp.model == "full"
+
+
+def _refine_reference(xy, heatmap, kernel=7, min_conf=0.5):
+    """The calculator's loop, one landmark at a time (the implementation before it was vectorised)."""
+    hh, hw, n = heatmap.shape
+    out = xy.copy()
+    off = (kernel - 1) // 2
+    for i in range(min(n, xy.shape[0])):
+        col, row = int(xy[i, 0] * hw), int(xy[i, 1] * hh)
+        if not (0 <= col < hw and 0 <= row < hh):
+            continue
+        r0, r1 = max(0, row - off), min(hh, row + off + 1)
+        c0, c1 = max(0, col - off), min(hw, col + off + 1)
+        conf = 1 / (1 + np.exp(-np.clip(heatmap[r0:r1, c0:c1, i], -80, 80)))
+        if conf.max() >= min_conf and conf.sum() > 0:
+            rr, cc = np.mgrid[r0:r1, c0:c1]
+            out[i, 0] = float((cc * conf).sum()) / hw / conf.sum()
+            out[i, 1] = float((rr * conf).sum()) / hh / conf.sum()
+    return out
+
+
+def test_heatmap_refinement_matches_the_calculator_loop(bus_photo, blazepose):
+    from virtooair.legs.vision.blazepose import refine_from_heatmap
+    roi = blazepose.roi_from_detection(blazepose.detect(bus_photo)[0])
+    x, _ = blazepose.landmark_input(bus_photo, roi)
+    raw, _, _, heat, _ = blazepose.landmarker.run(None, {"input_1": x})
+    xy = raw.reshape(39, 5)[:, :2] / 256.0
+    assert np.allclose(refine_from_heatmap(xy, heat[0]), _refine_reference(xy, heat[0]), atol=1e-6)
+    rng = np.random.default_rng(4)
+    for _ in range(20):   # landmarks at the borders and outside (negative: truncated toward 0), random maps
+        pts = rng.uniform(-0.1, 1.1, (39, 2)).astype(np.float32)
+        pts[:4] = [[0.0, 0.0], [0.999, 0.999], [-0.01, 0.5], [0.5, 1.0]]
+        hm = rng.normal(0.0, 3.0, (64, 64, 39)).astype(np.float32)
+        assert np.allclose(refine_from_heatmap(pts, hm), _refine_reference(pts, hm), atol=1e-6)
+    assert np.array_equal(refine_from_heatmap(pts, np.full((64, 64, 39), -10.0, np.float32)), pts)  # no peak

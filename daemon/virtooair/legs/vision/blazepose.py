@@ -127,22 +127,34 @@ def refine_from_heatmap(xy: np.ndarray, heatmap: np.ndarray, kernel: int = HEATM
                         min_conf: float = HEATMAP_MIN_CONFIDENCE) -> np.ndarray:
     """RefineLandmarksFromHeatmapCalculator: replace each landmark (normalised crop
     coordinates) by the sigmoid-weighted centroid of the heatmap window around it, when
-    the window's peak confidence reaches ``min_conf``."""
+    the window's peak confidence reaches ``min_conf``.  All landmarks at once: the
+    windows are gathered from the heatmap (cells outside it weigh 0, as the calculator's
+    clipped window) and only their cells go through the sigmoid (a per-landmark loop was
+    ~1.4 ms of a 17 ms frame)."""
     hh, hw, n = heatmap.shape
     out = xy.copy()
+    m = min(n, xy.shape[0])
     off = (kernel - 1) // 2
-    for i in range(min(n, xy.shape[0])):
-        col, row = int(xy[i, 0] * hw), int(xy[i, 1] * hh)
-        if not (0 <= col < hw and 0 <= row < hh):
-            continue
-        r0, r1 = max(0, row - off), min(hh, row + off + 1)
-        c0, c1 = max(0, col - off), min(hw, col + off + 1)
-        conf = _sigmoid(heatmap[r0:r1, c0:c1, i])
-        total = float(conf.sum())
-        if conf.max() >= min_conf and total > 0:
-            rr, cc = np.mgrid[r0:r1, c0:c1]
-            out[i, 0] = float((cc * conf).sum()) / hw / total
-            out[i, 1] = float((rr * conf).sum()) / hh / total
+    # static_cast<int> in the calculator: truncation toward zero
+    col = (xy[:m, 0] * hw).astype(np.int64)
+    row = (xy[:m, 1] * hh).astype(np.int64)
+    idx = np.flatnonzero((col >= 0) & (col < hw) & (row >= 0) & (row < hh))
+    if idx.size == 0:
+        return out
+    d = np.arange(-off, off + 1)
+    rr = row[idx, None, None] + d[None, :, None]                       # (k, K, 1)
+    cc = col[idx, None, None] + d[None, None, :]                       # (k, 1, K)
+    inside = (rr >= 0) & (rr < hh) & (cc >= 0) & (cc < hw)             # (k, K, K)
+    vals = heatmap[np.clip(rr, 0, hh - 1), np.clip(cc, 0, hw - 1), idx[:, None, None]]
+    conf = np.where(inside, _sigmoid(vals), 0.0)
+    total = conf.sum(axis=(1, 2))
+    ok = (conf.max(axis=(1, 2)) >= min_conf) & (total > 0)
+    if np.any(ok):
+        safe = np.where(total > 0, total, 1.0)
+        cx = (conf * cc).sum(axis=(1, 2)) / hw / safe
+        cy = (conf * rr).sum(axis=(1, 2)) / hh / safe
+        out[idx[ok], 0] = cx[ok]
+        out[idx[ok], 1] = cy[ok]
     return out
 
 
