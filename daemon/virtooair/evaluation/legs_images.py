@@ -245,11 +245,11 @@ def format_table(res: dict[str, Any]) -> str:
 
 # ---------------------------------------------------------------- CLI
 def _models_list(text: str) -> tuple[str, ...]:
-    from ..legs.vision.blazepose import LANDMARK_MODELS
+    from ..legs.vision.blazepose import ALL_MODELS
     items = tuple(x.strip() for x in text.split(",") if x.strip())
-    bad = [x for x in items if x not in LANDMARK_MODELS]
+    bad = [x for x in items if x not in ALL_MODELS]
     if bad or not items:
-        raise argparse.ArgumentTypeError(f"{','.join(bad) or text!r}: use a subset of {','.join(LANDMARK_MODELS)}")
+        raise argparse.ArgumentTypeError(f"{','.join(bad) or text!r}: use a subset of {','.join(ALL_MODELS)}")
     return items
 
 
@@ -260,7 +260,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--joints", default="h36m",
                    help="joint order of S with --images: h36m, mpi_inf_3dhp or a .json list of names")
     p.add_argument("--models", default="lite,full,heavy", type=_models_list,
-                   help="pose models to compare with --images (comma-separated)")
+                   help="pose models to compare with --images (comma-separated; <model>_int8: a file made by "
+                        "models/convert_blazepose.py --int8 --ship)")
 
 
 def main(args: argparse.Namespace) -> int:

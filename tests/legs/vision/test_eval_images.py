@@ -72,3 +72,12 @@ def test_cli_writes_the_report_and_names_bad_input(folder, tmp_path, capsys):
     assert "problem: wrong.npz: key 'S'" in out and "gone.png: no such file" in out
     assert cli.main(["eval", "legs", "--images", str(folder), "--joints", "coco", "--out", str(tmp_path)]) == 2
     assert "unknown joint order 'coco'" in capsys.readouterr().out
+
+
+def test_models_option_takes_int8_names_and_refuses_others():
+    import argparse
+
+    from virtooair.evaluation.legs_images import _models_list
+    assert _models_list("full,heavy_int8") == ("full", "heavy_int8")
+    with pytest.raises(argparse.ArgumentTypeError, match="huge"):
+        _models_list("full,huge")
