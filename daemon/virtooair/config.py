@@ -166,10 +166,10 @@ class LegsConfig:
     <model>_int8: an int8 encoding made by models/convert_blazepose.py --int8 (not shipped: less
     accurate, models/blazepose.md), used, and a frame-budget rung, only where its file is."""
     provider: Literal["auto", "cpu", "cuda", "directml", "coreml"] = "auto"
-    """onnxruntime execution provider of the pose models: auto (a GPU provider when the installed
-    onnxruntime build has one, else the CPU) | cpu | cuda (onnxruntime-gpu) | directml
-    (onnxruntime-directml) | coreml (macOS); one the build lacks falls back to the CPU, logged
-    once (`virtooair doctor` lists what is available)."""
+    """onnxruntime execution provider of the pose models: auto (CUDA or DirectML when the installed
+    onnxruntime build has it, else the CPU) | cpu | cuda (onnxruntime-gpu) | directml
+    (onnxruntime-directml) | coreml (macOS, only when asked for); one the build lacks falls back
+    to the CPU, logged once (`virtooair doctor` lists what is available)."""
     threads: Annotated[int, Range(1, 16)] = 1
     """onnxruntime intra-op threads of the pose model."""
     nice: Annotated[int, Range(0, 19)] = 10

@@ -373,7 +373,7 @@ def check_legs_provider(cfg: Any, have: list[str] | None = None) -> list[Finding
         return [Finding("Pose model provider", WARN, f"onnxruntime is not installed: {e}")]
     c = pv.choose(requested, have)
     details = [f"available: {', '.join(have)}"] + \
-        [f"{k}: {pv.INSTALL_HINT[k]}" for k in pv.AUTO_ORDER if k not in have]
+        [f"{k}: {pv.INSTALL_HINT[k]}" for k in pv.INSTALL_HINT if k not in have]
     msg = f"legs.provider = {requested}: the pose models run on {c.provider} ({pv.PROVIDERS[c.provider]})"
     if requested not in ("auto", "cpu") and c.provider == "cpu":
         enabled = bool(cam is not None and getattr(cam, "enabled", False))

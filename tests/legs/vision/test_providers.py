@@ -19,6 +19,8 @@ def _fresh_log_once(monkeypatch):
 def test_choose_maps_names_and_falls_back_to_the_cpu():
     assert pv.choose("auto", ["cpu"]).provider == "cpu"
     assert pv.choose("auto", ["cpu", "coreml", "cuda"]).provider == "cuda"          # AUTO_ORDER, not listing order
+    assert pv.choose("auto", ["cpu", "coreml"]).provider == "cpu"                   # CoreML only when asked for
+    assert pv.choose("coreml", ["cpu", "coreml"]).provider == "coreml"
     assert pv.choose("cuda", ["cpu", "cuda"]).ort_providers == ["CUDAExecutionProvider", "CPUExecutionProvider"]
     c = pv.choose("directml", ["cpu", "cuda"])
     assert c.provider == "cpu" and "DmlExecutionProvider" in c.note and "onnxruntime-directml" in c.note
