@@ -25,8 +25,8 @@ PROVIDERS: dict[str, str] = {
 """``legs.provider`` values -> onnxruntime provider names."""
 AUTO_ORDER = ("cuda", "directml")
 """``auto`` takes the first of these the installed build has, else the CPU: the builds a user
-installs on purpose for a GPU.  CoreML comes with every macOS wheel and covers only part of
-these graphs (the rest falls back to the CPU, with copies between them): asked for only."""
+installs on purpose for a GPU.  CoreML comes with every macOS wheel, whether or not the user
+wants the pose models off the CPU, and was not tried with these graphs here: asked for only."""
 INSTALL_HINT = {
     "cuda": "pip install onnxruntime-gpu (in place of onnxruntime; needs the NVIDIA driver, CUDA 12 and cuDNN 9)",
     "directml": "pip install onnxruntime-directml (Windows, in place of onnxruntime)",
