@@ -1,6 +1,6 @@
 """Camera frame arrival -> legs published at 640x480, 30 fps, with the whole pipeline
 running (tracking, upper body, camera, legs, fusion): a real daemon fed by a video
-file of a real photograph (fetched from a PyPI wheel, like the tests) or, offline, of
+file of a real photograph (bus.jpg, as `make test-assets` fetches it for the tests) or, offline, of
 noise (no person: measures the detector path).  Latencies come from the daemon's own
 histograms (quantiles interpolated within buckets, as Prometheus does), rates and CPU
 from /metrics."""
@@ -11,7 +11,6 @@ import sys
 import tempfile
 import time
 import urllib.request
-import zipfile
 from pathlib import Path
 
 import numpy as np
@@ -19,28 +18,27 @@ import numpy as np
 from . import BenchOptions, Result
 from .pipeline import start_daemon, stop_daemon
 
-WHEEL, MEMBER = "ultralytics==8.3.0", "ultralytics/assets/bus.jpg"
+ASSETS = Path(__file__).resolve().parents[3] / ".cache" / "test-assets"
 
 
-def _photo(cache: Path) -> np.ndarray | None:
+def _photo(cache: Path = ASSETS) -> np.ndarray | None:
+    """bus.jpg as `make test-assets` leaves it (models/convert_blazepose.py --test-assets,
+    which is run here when it is missing); None offline."""
     import cv2
     out = cache / "bus.jpg"
     if not out.is_file():
-        cache.mkdir(parents=True, exist_ok=True)
+        script = Path(__file__).resolve().parents[3] / "models" / "convert_blazepose.py"
         try:
-            subprocess.run([sys.executable, "-m", "pip", "download", "-q", "--no-deps", WHEEL, "-d", str(cache)],
-                           check=True, timeout=180, capture_output=True)
-            whl = sorted(cache.glob("ultralytics-8.3.0-*.whl"))[0]
-            with zipfile.ZipFile(whl) as z:
-                out.write_bytes(z.read(MEMBER))
-        except (subprocess.SubprocessError, OSError, IndexError, KeyError):
+            subprocess.run([sys.executable, str(script), "--test-assets", str(cache)], check=True, timeout=300,
+                           capture_output=True)
+        except (subprocess.SubprocessError, OSError):
             return None
-    return cv2.imread(str(out))
+    return cv2.imread(str(out)) if out.is_file() else None
 
 
 def make_video(path: Path, seconds: float = 4.0) -> str:
     import cv2
-    img = _photo(Path(".cache/test-assets"))
+    img = _photo()
     rng = np.random.default_rng(0)
     if img is not None:
         s = 480 / img.shape[0]
