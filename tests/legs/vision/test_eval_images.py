@@ -1,4 +1,4 @@
-"""`eval legs --images` end to end on the bus photograph (fetched at test time, written
+"""`eval legs --images` end to end on the bus photograph (from `make test-assets`, written
 to a temporary folder, never committed).  Its ground truth is generated here: the full
 model's own landmarks of the man on the left, moved into another camera frame, so the
 full model must score (nearly) zero, and a ground truth with a bent knee must not."""
