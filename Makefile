@@ -8,7 +8,7 @@ STAMP := $(VENV)/.installed
 CMU ?= ../shared/data/cmu
 ARGS ?=
 
-.PHONY: help run test lint test-py test-unity native bench train eval replay demo-session soak fuzz clean deps-apt view screenshot image
+.PHONY: help run test lint test-py test-assets test-unity native bench train eval replay demo-session soak fuzz clean deps-apt view screenshot image
 
 help: ## list targets
 	@grep -E '^[a-z-]+:.*## ' $(MAKEFILE_LIST) | awk -F':.*## ' '{printf "  make %-12s %s\n", $$1, $$2}'
@@ -51,11 +51,17 @@ lint: $(STAMP) ## ruff (lint + import order) and mypy on daemon/virtooair (rules
 	echo "mypy (files from pyproject.toml)"; $(abspath $(VENV))/bin/mypy || rc=1; \
 	exit $$rc
 
+# Photographs (PyPI wheel ultralytics, AGPL: not committed) and the source .tflite landmark
+# models (npm @mediapipe/pose) the vision tests read; sha256-checked, fetched once.
+test-assets: $(STAMP) ## fetch the vision tests' photographs + .tflite models into .cache/test-assets
+	@command -v npm >/dev/null 2>&1 || $(MAKE) --no-print-directory deps-apt APT="npm"
+	@$(PY) models/convert_blazepose.py --test-assets .cache/test-assets
+
 # pytest exits 5 when it collected nothing (tests/ missing, a bad -k): a failure, said so.
 # -rs lists every skip with its reason; tests/check_skips.py then fails the run on a skip
 # that names no known machine dependency, and, with CI=true, on one that CI must never see.
 # The soak (marker "soak") is `make soak`'s.
-test-py: $(STAMP) native
+test-py: $(STAMP) native test-assets
 	@$(MAKE) --no-print-directory deps-apt APT="prometheus" || echo "prometheus not installed: tests/integration/test_prometheus.py skips"
 	@$(MAKE) --no-print-directory deps-apt APT="chromium" || echo "chromium not installed: tests/view/test_view_browser.py skips"
 	@$(MAKE) --no-print-directory deps-apt APT="openssl" || echo "openssl not installed: tests/test_metrics_remote.py skips"

@@ -1,4 +1,4 @@
-"""`eval legs --images` end to end on the bus photograph (fetched at test time, written
+"""`eval legs --images` end to end on the bus photograph (from `make test-assets`, written
 to a temporary folder, never committed).  Its ground truth is generated here: the full
 model's own landmarks of the man on the left, moved into another camera frame, so the
 full model must score (nearly) zero, and a ground truth with a bent knee must not."""
@@ -72,3 +72,12 @@ def test_cli_writes_the_report_and_names_bad_input(folder, tmp_path, capsys):
     assert "problem: wrong.npz: key 'S'" in out and "gone.png: no such file" in out
     assert cli.main(["eval", "legs", "--images", str(folder), "--joints", "coco", "--out", str(tmp_path)]) == 2
     assert "unknown joint order 'coco'" in capsys.readouterr().out
+
+
+def test_models_option_takes_int8_names_and_refuses_others():
+    import argparse
+
+    from virtooair.evaluation.legs_images import _models_list
+    assert _models_list("full,heavy_int8") == ("full", "heavy_int8")
+    with pytest.raises(argparse.ArgumentTypeError, match="huge"):
+        _models_list("full,huge")

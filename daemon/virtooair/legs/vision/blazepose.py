@@ -21,7 +21,7 @@ import cv2
 import numpy as np
 
 from ...model_files import models_dir
-from . import detector_decode
+from . import detector_decode, providers
 from .detector_decode import Detection
 from .roi import RotatedRect, apply_affine, crop_matrix, invert_affine, rect_from_alignment
 
@@ -42,14 +42,25 @@ LANDMARK_NAMES: tuple[str, ...] = (
 )
 L: dict[str, int] = {n: i for i, n in enumerate(LANDMARK_NAMES)}
 LANDMARK_MODELS: tuple[str, ...] = ("lite", "full", "heavy")
+"""The shipped (float) landmark models."""
+INT8 = "_int8"
+INT8_MODELS: tuple[str, ...] = tuple(m + INT8 for m in LANDMARK_MODELS)
+"""Their int8 encodings (``models/convert_blazepose.py --int8``; not shipped: they do not
+agree with float closely enough, models/blazepose.md), used when present in the model folder."""
+ALL_MODELS: tuple[str, ...] = LANDMARK_MODELS + INT8_MODELS
 DETECTOR_FILE = "pose_detection.onnx"
 
 
 def landmark_file(model: str) -> str:
     """File name of a landmark model (``legs.model``)."""
-    if model not in LANDMARK_MODELS:
-        raise ValueError(f"unknown pose model {model!r}: use one of {', '.join(LANDMARK_MODELS)}")
+    if model not in ALL_MODELS:
+        raise ValueError(f"unknown pose model {model!r}: use one of {', '.join(ALL_MODELS)}")
     return f"pose_landmark_{model}.onnx"
+
+
+def network(model: str) -> str:
+    """The float network a model name encodes ("full_int8" -> "full")."""
+    return model.removesuffix(INT8)
 
 
 class ModelMissingError(FileNotFoundError):
@@ -88,16 +99,18 @@ class PoseResult:
         return cached
 
 
-def _session(path: Path, threads: int):
+def _session(path: Path, threads: int, provider: str = "cpu"):
     import onnxruntime as ort
     if not path.is_file():
-        raise ModelMissingError(f"{path} not found (convert with models/convert_blazepose.py)")
+        hint = "models/convert_blazepose.py --int8 --ship ... writes it" if INT8 in path.stem \
+            else "convert with models/convert_blazepose.py"
+        raise ModelMissingError(f"{path} not found ({hint})")
     opts = ort.SessionOptions()
     opts.intra_op_num_threads = max(1, int(threads))
     opts.inter_op_num_threads = 1
     opts.execution_mode = ort.ExecutionMode.ORT_SEQUENTIAL
     opts.graph_optimization_level = ort.GraphOptimizationLevel.ORT_ENABLE_ALL
-    return ort.InferenceSession(str(path), sess_options=opts, providers=["CPUExecutionProvider"])
+    return providers.session(path, opts, provider, ort)
 
 
 def _sigmoid(x: np.ndarray) -> np.ndarray:
@@ -114,22 +127,34 @@ def refine_from_heatmap(xy: np.ndarray, heatmap: np.ndarray, kernel: int = HEATM
                         min_conf: float = HEATMAP_MIN_CONFIDENCE) -> np.ndarray:
     """RefineLandmarksFromHeatmapCalculator: replace each landmark (normalised crop
     coordinates) by the sigmoid-weighted centroid of the heatmap window around it, when
-    the window's peak confidence reaches ``min_conf``."""
+    the window's peak confidence reaches ``min_conf``.  All landmarks at once: the
+    windows are gathered from the heatmap (cells outside it weigh 0, as the calculator's
+    clipped window) and only their cells go through the sigmoid (a per-landmark loop was
+    ~1.4 ms of a 17 ms frame)."""
     hh, hw, n = heatmap.shape
     out = xy.copy()
+    m = min(n, xy.shape[0])
     off = (kernel - 1) // 2
-    for i in range(min(n, xy.shape[0])):
-        col, row = int(xy[i, 0] * hw), int(xy[i, 1] * hh)
-        if not (0 <= col < hw and 0 <= row < hh):
-            continue
-        r0, r1 = max(0, row - off), min(hh, row + off + 1)
-        c0, c1 = max(0, col - off), min(hw, col + off + 1)
-        conf = _sigmoid(heatmap[r0:r1, c0:c1, i])
-        total = float(conf.sum())
-        if conf.max() >= min_conf and total > 0:
-            rr, cc = np.mgrid[r0:r1, c0:c1]
-            out[i, 0] = float((cc * conf).sum()) / hw / total
-            out[i, 1] = float((rr * conf).sum()) / hh / total
+    # static_cast<int> in the calculator: truncation toward zero
+    col = (xy[:m, 0] * hw).astype(np.int64)
+    row = (xy[:m, 1] * hh).astype(np.int64)
+    idx = np.flatnonzero((col >= 0) & (col < hw) & (row >= 0) & (row < hh))
+    if idx.size == 0:
+        return out
+    d = np.arange(-off, off + 1)
+    rr = row[idx, None, None] + d[None, :, None]                       # (k, K, 1)
+    cc = col[idx, None, None] + d[None, None, :]                       # (k, 1, K)
+    inside = (rr >= 0) & (rr < hh) & (cc >= 0) & (cc < hw)             # (k, K, K)
+    vals = heatmap[np.clip(rr, 0, hh - 1), np.clip(cc, 0, hw - 1), idx[:, None, None]]
+    conf = np.where(inside, _sigmoid(vals), 0.0)
+    total = conf.sum(axis=(1, 2))
+    ok = (conf.max(axis=(1, 2)) >= min_conf) & (total > 0)
+    if np.any(ok):
+        safe = np.where(total > 0, total, 1.0)
+        cx = (conf * cc).sum(axis=(1, 2)) / hw / safe
+        cy = (conf * rr).sum(axis=(1, 2)) / hh / safe
+        out[idx[ok], 0] = cx[ok]
+        out[idx[ok], 1] = cy[ok]
     return out
 
 
@@ -138,17 +163,24 @@ class BlazePose:
 
     def __init__(self, model_dir: Path | None = None, intra_op_threads: int = 1,
                  min_detection_score: float = detector_decode.MIN_SCORE,
-                 segmentation: bool = True, model: str = "full") -> None:
+                 segmentation: bool = True, model: str = "full", provider: str = "cpu") -> None:
+        """``provider``: ``legs.provider`` (legs.vision.providers; the CPU when the build
+        lacks the one asked for)."""
         d = Path(model_dir) if model_dir else models_dir()
-        self._dir, self._threads = d, intra_op_threads
+        self._dir, self._threads, self._provider = d, intra_op_threads, provider
         self.model = model
-        self.detector = _session(d / DETECTOR_FILE, intra_op_threads)
-        self.landmarker = _session(d / landmark_file(model), intra_op_threads)
+        self.detector = _session(d / DETECTOR_FILE, intra_op_threads, provider)
+        self.landmarker = _session(d / landmark_file(model), intra_op_threads, provider)
         self._landmarkers = {model: self.landmarker}
         self._det_in = self.detector.get_inputs()[0].name
         self._lmk_in = self.landmarker.get_inputs()[0].name
         self.min_detection_score = min_detection_score
         self.segmentation = segmentation
+
+    @property
+    def provider(self) -> str:
+        """The ``legs.provider`` name the landmark model really runs on."""
+        return providers.used(self.landmarker)
 
     def use_model(self, model: str) -> None:
         """Switch the landmark model (lite / full / heavy; same input and outputs); each is
@@ -156,7 +188,7 @@ class BlazePose:
         if model == self.model:
             return
         if model not in self._landmarkers:
-            self._landmarkers[model] = _session(self._dir / landmark_file(model), self._threads)
+            self._landmarkers[model] = _session(self._dir / landmark_file(model), self._threads, self._provider)
         self.model, self.landmarker = model, self._landmarkers[model]
         self._lmk_in = self.landmarker.get_inputs()[0].name
 
