@@ -109,3 +109,28 @@ def test_ik_cards_validation_numbers_reproduced_from_the_onnx_files(tmp_path):
         want = float(m.metadata["val_mean_angle_deg"])
         assert got == pytest.approx(want, abs=0.01), (name, got, want)
         assert f"{want:.2f}°" in card, f"{name}: the card does not state its validation angle {want:.2f}°"
+
+
+@needs_cmu
+def test_lower_body_cards_validation_number_reproduced_from_the_onnx_file(tmp_path):
+    """The shipped lower body's validation angle (metadata and card) from the ONNX file alone:
+    the trainer's validation samples (5 held-out subjects, the eval legs camera protocol,
+    seed + 1000) rebuilt, run through onnxruntime as the fusion runs it, scored with the
+    trainer's targets."""
+    from virtooair.core import quat
+    from virtooair.lower_body import features as F
+    from virtooair.lower_body.model import LowerBodyModel
+    from virtooair.training import dataset, ik
+    from virtooair.training import lower_body as L
+    m = LowerBodyModel(ref.MODELS / "lower_body.onnx")
+    # the whole data set: the samples are seeded by each motion's index in it
+    data = dataset.load_cached(ref.CMU, ref.ROOT / ".cache" / "ik", fps=L.FPS)
+    _, val, subjects = ik.split_parts(data)
+    assert subjects == IK_VALIDATION_SUBJECTS
+    s = L.build_samples(val, int(m.metadata["seed"]) + 1000, passes=1)
+    y = m.run(s.x)
+    q = y[:, :4 * F.N_QUATS].reshape(-1, F.N_QUATS, 4).astype(np.float64)
+    got = float(np.rad2deg(quat.geodesic_angle(q, s.q)).mean())
+    want = float(m.metadata["val_mean_angle_deg"])
+    assert got == pytest.approx(want, abs=0.01), (got, want)
+    assert f"{want:.2f}" in (ref.MODELS / "lower_body.md").read_text()
