@@ -10,6 +10,13 @@ global rotations G_j the file's joint j turns by S_j = W · G_j · Rg_j⁻¹ · 
 the rest swing's global rotation, W the canonical→file axes and Z the frame the rest
 offsets are written in (W itself, or the canonical frame under an ``extra_root`` that
 carries W as a constant rotation, the way some game exports hold a z-up conversion).
+
+``joint_orient``: the rig's joint frames are not the world axes but, as in Maya or
+MotionBuilder exports with joint orients, each joint's x axis runs along its bone
+(to its first child; a leaf continues its parent's), with a roll about it that differs
+per joint.  Z⁻¹ above becomes that frame O_j (the rest offsets are written in the
+parent's O_p), so the zero-rotation pose is no standing pose: every bone lies along
+the same x axis.  ``rest_local`` gives the bind pose, to place as a T-pose frame.
 """
 from __future__ import annotations
 
@@ -34,6 +41,7 @@ class Layout:
     orders: tuple[str, ...] = ("ZXY",)            # rotation channel orders, cycled over the joints
     six_channels: bool = False                    # every joint: full local translation + rotation
     fps: float = 30.0
+    joint_orient: bool = False                    # joint frames with x along the bone (zero pose ≠ standing)
 
 
 A_POSE: dict[str, tuple[tuple[float, float, float], float]] = {
@@ -55,8 +63,8 @@ def random_pose(frames: int, seed: int) -> tuple[np.ndarray, np.ndarray]:
     return root, quat.from_rotvec(rv)
 
 
-def _rest(layout: Layout) -> tuple[np.ndarray, np.ndarray]:
-    """Rest-pose global rotations Rg (24, 4) and positions (24, 3), canonical frame."""
+def rest_local(layout: Layout) -> np.ndarray:
+    """The layout's rest (bind) pose as SMPL local rotations (24, 4)."""
     loc = quat.identity((24,))
     for name, (axis, deg) in layout.rest_swing.items():
         j = smpl.J[name]
@@ -64,8 +72,29 @@ def _rest(layout: Layout) -> tuple[np.ndarray, np.ndarray]:
         bone = bone / np.linalg.norm(bone)
         ax = np.array(axis, float) - (np.array(axis, float) @ bone) * bone     # a swing: no twist
         loc[j] = quat.from_axis_angle(ax / np.linalg.norm(ax), np.deg2rad(deg))
-    pos, rot = fk.forward_kinematics(np.zeros(3), loc)
+    return loc
+
+
+def _rest(layout: Layout) -> tuple[np.ndarray, np.ndarray]:
+    """Rest-pose global rotations Rg (24, 4) and positions (24, 3), canonical frame."""
+    pos, rot = fk.forward_kinematics(np.zeros(3), rest_local(layout))
     return rot, pos
+
+
+_X = np.array([1.0, 0.0, 0.0])
+
+
+def _joint_frames(rpos: np.ndarray) -> np.ndarray:
+    """Per joint (24, 4): x along its bone in the rest pose (its first child, a leaf its
+    parent's bone), rolled about it by an angle that differs per joint."""
+    out = np.empty((24, 4))
+    for j in range(24):
+        kids = smpl.children(j)
+        a, b = (j, kids[0]) if kids else (smpl.PARENTS[j], j)
+        d = rpos[b] - rpos[a]
+        roll = quat.from_axis_angle(_X, np.deg2rad(37.0 * j - 100.0))
+        out[j] = quat.mul(quat.from_two_vectors(_X, d / np.linalg.norm(d)), roll)
+    return out
 
 
 def _name(layout: Layout, j: int) -> str:
@@ -80,7 +109,9 @@ def write(path: Path, layout: Layout, root: np.ndarray, local: np.ndarray) -> Pa
     z = quat.identity() if layout.extra_root else w
     s = layout.units
     T = root.shape[0]
-    glob = quat.mul(quat.mul(w, quat.mul(grot, quat.conj(rg))), quat.conj(z))      # (T, 24, 4)
+    # each joint's frame in the rest pose (canonical): the offsets below it are written in it
+    frames = _joint_frames(rpos) if layout.joint_orient else np.broadcast_to(quat.conj(z), (24, 4))
+    glob = quat.mul(quat.mul(w, quat.mul(grot, quat.conj(rg))), frames)            # (T, 24, 4)
     e = quat.mul(w, quat.conj(z))                                                   # the extra root
     names = [_name(layout, j) for j in range(24)]
     lines = ["HIERARCHY"]
@@ -96,7 +127,7 @@ def write(path: Path, layout: Layout, root: np.ndarray, local: np.ndarray) -> Pa
     def emit(j: int, depth: int) -> None:
         ind = "  " * depth
         p = smpl.PARENTS[j]
-        off = s * quat.rotate(z, rpos[j] - (rpos[p] if p >= 0 else 0.0))
+        off = s * quat.rotate(quat.conj(frames[p]) if p >= 0 else z, rpos[j] - (rpos[p] if p >= 0 else 0.0))
         kw = "ROOT" if (p < 0 and not layout.extra_root) else "JOINT"
         lines.extend([f"{ind}{kw} {names[j]}", f"{ind}{{", f"{ind}  OFFSET {off[0]:.6f} {off[1]:.6f} {off[2]:.6f}"])
         parent_g = glob[:, p] if p >= 0 else np.broadcast_to(e, (T, 4))
@@ -116,7 +147,8 @@ def write(path: Path, layout: Layout, root: np.ndarray, local: np.ndarray) -> Pa
         for k in kids:
             emit(k, depth + 1)
         if not kids:
-            lines.extend([f"{ind}  End Site", f"{ind}  {{", f"{ind}    OFFSET 0 {0.05 * s:.4f} 0", f"{ind}  }}"])
+            end = f"{0.05 * s:.4f} 0 0" if layout.joint_orient else f"0 {0.05 * s:.4f} 0"
+            lines.extend([f"{ind}  End Site", f"{ind}  {{", f"{ind}    OFFSET {end}", f"{ind}  }}"])
         lines.append(f"{ind}}}")
 
     if layout.extra_root:

@@ -2,8 +2,9 @@
 import numpy as np
 import pytest
 
-from virtooair.core import quat, smpl
+from virtooair.core import fk, quat, smpl
 from virtooair.mocap import loader, profiles
+from virtooair.mocap import retarget as retarget_mod
 from virtooair.mocap.bvh import load_bvh
 from virtooair.mocap.normalize import to_y_up
 from virtooair.mocap.retarget import retarget, use_leading_tpose
@@ -16,11 +17,11 @@ Z_UP = quat.from_axis_angle(np.array([1.0, 0.0, 0.0]), np.pi / 2)     # canonica
 FACING_X = quat.from_axis_angle(np.array([0.0, 1.0, 0.0]), np.pi / 2)  # rest pose faces +x
 
 
-def _retarget(path, skeleton_map=None):
+def _retarget(path, skeleton_map=None, tpose_frame=None):
     src = load_bvh(path)
     prof = profiles.resolve_with(skeleton_map, src.names, str(path))
     src = to_y_up(src, src.index(prof.source("pelvis")), src.index(prof.source("head")))
-    src = use_leading_tpose(src, prof)
+    src = use_leading_tpose(src, prof, tpose_frame)
     return retarget(src, prof), prof, src
 
 
@@ -155,3 +156,89 @@ def test_rest_pose_with_legs_along_the_spine(tmp_path):
     res, _, src = _retarget(bvh_gen.write(tmp_path / "pike.bvh", Layout(rest_swing=fold), root, local))
     assert "not a T-pose" in " ".join(src.notes)
     assert _max_error_deg(res, root, local) < 0.05
+
+
+# Rigs with joint orients, as Maya / MotionBuilder export them: every bone along its joint's
+# local x axis (the zero pose is a line), position channels on every joint, an extra root
+# above the hips, centimetres.
+ORIENTED = {
+    "zxy": Layout(profiles.PROFILES["mobu"], units=100.0, extra_root="Reference", six_channels=True,
+                  joint_orient=True, orders=("ZXY",)),
+    "xyz-zup": Layout(profiles.PROFILES["game"], axes=Z_UP, units=100.0, extra_root="joint_Root",
+                      six_channels=True, joint_orient=True, orders=("XYZ",)),
+    "mixed": Layout(profiles.PROFILES["mixamo"], prefix="mixamorig:", units=100.0, extra_root="Armature",
+                    six_channels=True, joint_orient=True, orders=("ZXY", "XYZ")),
+}
+
+
+def _with_rest_frame(lay, root, local, at):
+    """The motion with the rig's bind pose (its rest pose, T or A) inserted as frame ``at``."""
+    bind = bvh_gen.rest_local(lay)[None]
+    return (np.concatenate((root[:at], root[at:at + 1], root[at:])),
+            np.concatenate((local[:at], bind, local[at:])))
+
+
+@pytest.mark.parametrize("case", sorted(ORIENTED))
+@pytest.mark.parametrize("rest", ["tpose", "apose"])
+def test_joint_orient_rig_from_its_first_frame(tmp_path, case, rest):
+    lay = ORIENTED[case]
+    if rest == "apose":
+        lay = Layout(**{**lay.__dict__, "rest_swing": A_POSE})
+    root, local = _with_rest_frame(lay, *bvh_gen.random_pose(12, seed=len(case)), at=0)
+    path = bvh_gen.write(tmp_path / "take.bvh", lay, root, local)
+    raw = load_bvh(path)
+    prof = profiles.detect(raw.names, str(path))
+    assert retarget_mod.is_line_pose(raw.ref_positions, retarget_mod.source_indices(raw, prof))
+    res, _, src = _retarget(path)
+    # a leading T-pose is the reference and dropped; a leading A-pose is the reference and kept
+    assert src.dropped_tpose == (rest == "tpose")
+    if src.dropped_tpose:
+        root, local = root[1:], local[1:]
+    assert _max_error_deg(res, root, local) < 0.05, case
+    assert np.allclose(res.root - res.root[0], root - root[0], atol=1e-4)
+    assert res.rest_align_error_deg < 1e-3
+
+
+@pytest.mark.parametrize("case", sorted(ORIENTED))
+def test_joint_orient_rig_with_a_given_tpose_frame(tmp_path, case):
+    lay = ORIENTED[case]
+    root, local = _with_rest_frame(lay, *bvh_gen.random_pose(10, seed=7), at=6)
+    bvh_gen.write(tmp_path / "take.bvh", lay, root, local)
+    (m,) = loader.load_all(tmp_path, target_fps=30.0, options=loader.ImportOptions(tpose_frame=6))
+    assert not m.dropped_tpose and m.data.local.shape[0] == 11
+    assert _max_error_deg(m.data, root, local) < 0.05, case
+    assert m.height_m is not None and 1.3 < m.height_m < 1.8          # centimetres detected
+    # without the frame the first (random) pose is taken for the rest pose: far off, and said so
+    (m0,) = loader.load_all(tmp_path, target_fps=30.0)
+    assert any("zero pose is no body" in n for n in m0.notes)
+    assert _max_error_deg(m0.data, root, local) > 5.0
+
+
+def test_tpose_frame_outside_the_file_is_named(tmp_path):
+    root, local = bvh_gen.random_pose(5, seed=8)
+    bvh_gen.write(tmp_path / "short.bvh", ORIENTED["zxy"], root, local)
+    rep = loader.LoadReport()
+    assert list(loader.load_all(tmp_path, target_fps=30.0, report=rep,
+                                options=loader.ImportOptions(tpose_frame=5))) == []
+    assert "T-pose frame 5 is outside the file's 5 frames" in rep.skipped[0][1]
+
+
+def test_tpose_frame_zero_is_dropped_and_keys_the_cache(tmp_path):
+    lay = ORIENTED["zxy"]
+    root, local = _with_rest_frame(lay, *bvh_gen.random_pose(6, seed=9), at=0)
+    res, _, src = _retarget(bvh_gen.write(tmp_path / "a.bvh", Layout(**{**lay.__dict__, "rest_swing": A_POSE}),
+                                          root, local), tpose_frame=0)
+    assert src.dropped_tpose and res.local.shape[0] == 6
+    assert loader.ImportOptions().key() == "map= units=None"        # imports without one keep their keys
+    assert loader.ImportOptions(tpose_frame=0).key() != loader.ImportOptions().key()
+
+
+def test_zero_pose_line_test():
+    """A standing rest pose with hanging arms is a line but a body; a T-pose is no line."""
+    si = list(range(24))
+    assert not retarget_mod.is_line_pose(fk.rest_positions(), si)
+    hang = quat.identity((24,))
+    for side, sgn in (("left", -1.0), ("right", 1.0)):
+        hang[smpl.J[f"{side}_shoulder"]] = quat.from_axis_angle(np.array([0.0, 0.0, 1.0]), sgn * np.pi / 2)
+    pos, _ = fk.forward_kinematics(np.zeros(3), hang)
+    assert not retarget_mod.is_line_pose(pos, si)

@@ -66,6 +66,20 @@ def add_import_options(p: argparse.ArgumentParser) -> None:
                    help="TOML: SMPL joint = \"file joint\" for skeletons no built-in profile knows")
     p.add_argument("--units", choices=["m", "cm", "mm", "in", "ft"], default=None,
                    help="the BVH files' length unit (default: detected from the skeleton's height)")
+    p.add_argument("--tpose-frame", type=_frame_index, default=None, metavar="N",
+                   help="the frame (0 = the first) in which every file holds the rig's T-pose (or A-pose): "
+                        "the retarget's reference (default: a leading T-pose frame, else the zero pose, "
+                        "else the first frame for rigs with joint orients)")
+
+
+def _frame_index(text: str) -> int:
+    try:
+        n = int(text)
+    except ValueError:
+        n = -1
+    if n < 0:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a frame number (0 = the first frame)")
+    return n
 
 
 def import_options(args: argparse.Namespace) -> tuple[ImportOptions, SplitFile | None]:
@@ -75,7 +89,7 @@ def import_options(args: argparse.Namespace) -> tuple[ImportOptions, SplitFile |
     from ..training.split import SplitFile
     smap = load_skeleton_map(args.skeleton_map) if args.skeleton_map else None
     split = SplitFile.load(args.split) if args.split else None
-    return ImportOptions(smap, args.units), split
+    return ImportOptions(smap, args.units, args.tpose_frame), split
 
 
 def _run_ik(args: argparse.Namespace) -> int:

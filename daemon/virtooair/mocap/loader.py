@@ -160,13 +160,17 @@ def parse(ref: MotionRef, fps_index: dict[tuple[int, int], float]) -> SourceMoti
 @dataclass(frozen=True)
 class ImportOptions:
     """How to read files that are not CMU's: a skeleton map instead of auto-detection,
-    and units instead of detecting them from the skeleton's height."""
+    units instead of detecting them from the skeleton's height, and the frame that holds
+    the rig's T-pose (the retarget reference; 0 = the first) instead of looking for one."""
     skeleton_map: Profile | None = None
     units: str | None = None
+    tpose_frame: int | None = None
 
     def key(self) -> str:
         m = self.skeleton_map
-        return f"map={(m.name, sorted(m.candidates.items())) if m else ''} units={self.units}"
+        key = f"map={(m.name, sorted(m.candidates.items())) if m else ''} units={self.units}"
+        # only when given, so the keys (and caches) of imports without one stay as they were
+        return key + (f" tpose={self.tpose_frame}" if self.tpose_frame is not None else "")
 
 
 DEFAULT_IMPORT: Final = ImportOptions()
@@ -180,7 +184,7 @@ def load_one(ref: MotionRef, fps_index: dict[tuple[int, int], float], target_fps
     prof = resolve_with(options.skeleton_map, src.names, str(ref.path))
     head = prof.source("head") or prof.source("neck") or prof.source("spine3")
     src = to_y_up(src, src.index(prof.source("pelvis") or ""), src.index(head or ""))
-    src = use_leading_tpose(src, prof)
+    src = use_leading_tpose(src, prof, options.tpose_frame)
     mpu = metres_per_unit(src, options.units)
     if src.frames < min_frames:
         raise MocapError(f"{ref.path}: {src.frames} frames, shorter than the window of {min_frames}")

@@ -1,9 +1,15 @@
 """Retarget a parsed source motion onto the SMPL skeleton at its default size.
 
-The motion is y-up already (``normalize.to_y_up``).  The reference pose is the file's
-leading T-pose frame when it has one, else its rest offsets (the zero pose), turned by
-its body frame B to face +z with its left along +x (B snapped to the nearest axes when
-within 10° of them, as exported rest poses are).  A reference that is not a T-pose (an
+The motion is y-up already (``normalize.to_y_up``).  The reference pose is, in this
+order: a frame the user names as the T-pose (``tpose_frame``); the file's leading frame
+when it is a T-pose; the rest offsets (the zero pose) when they make a body; else the
+file's first frame.  The zero pose makes no body in rigs with joint orients (Maya,
+MotionBuilder): every bone runs along its joint's own x axis, so with all rotations zero
+the whole skeleton lies on one line, and the twist between the joints' frames is
+arbitrary — only a posed frame says how the rig's world joint frames sit on the body.
+The reference is turned by its body frame B to face +z with its left along +x (B snapped
+to the nearest axes when within 10° of them, as exported rest poses are).  A reference
+that is not a T-pose (an
 A-pose, bent elbows or knees, any rest pose) is first swung into SMPL's rest pose down
 each limb chain — shoulder→elbow, elbow→wrist, hip→knee, knee→ankle, each turning its
 whole subtree by the shortest arc onto SMPL's rest direction — which reproduces a rest
@@ -106,17 +112,55 @@ def is_tpose(pos: np.ndarray, si: list[int]) -> bool:
     return True
 
 
-def use_leading_tpose(motion: SourceMotion, profile: Resolved) -> SourceMotion:
-    """Set the retarget reference: frame 1 if it is a T-pose (then dropped), else the rest
-    pose; either turned to face +z, and swung into SMPL's rest pose if it is not a T-pose."""
+# Bones whose joint has one child: in a rig with joint orients each runs along its joint's
+# own x axis, so in the zero pose they all lie on one line.
+_CHAIN_BONES: tuple[tuple[str, str], ...] = (
+    ("spine1", "spine2"), ("spine2", "spine3"), ("neck", "head"),
+    *((f"{side}_{a}", f"{side}_{b}") for side in ("left", "right")
+      for a, b in (("hip", "knee"), ("knee", "ankle"), ("shoulder", "elbow"), ("elbow", "wrist"))))
+_LINE_COS = np.cos(np.deg2rad(15.0))
+_STANDING_COS = np.cos(np.deg2rad(30.0))
+
+
+def is_line_pose(pos: np.ndarray, si: list[int]) -> bool:
+    """Whether a pose lays every chain bone along one line without being a standing body
+    (legs pointing away from the head): the zero pose of a rig with joint orients.  A rest
+    pose with the arms hanging is a line too, but its legs point down."""
+    dirs = [unit(pos[si[J[b]]] - pos[si[J[a]]]) for a, b in _CHAIN_BONES
+            if si[J[a]] >= 0 and si[J[b]] >= 0 and np.linalg.norm(pos[si[J[b]]] - pos[si[J[a]]]) > 1e-9]
+    if len(dirs) < 4 or any(abs(float(d @ dirs[0])) < _LINE_COS for d in dirs):
+        return False
+    up = unit(pos[si[J["head"]]] - pos[si[J["pelvis"]]])
+    legs = [unit(pos[si[J[f"{side}_ankle"]]] - pos[si[J[f"{side}_hip"]]]) for side in ("left", "right")]
+    return not all(float(d @ up) < -_STANDING_COS for d in legs)
+
+
+def use_leading_tpose(motion: SourceMotion, profile: Resolved, tpose_frame: int | None = None) -> SourceMotion:
+    """Set the retarget reference: frame ``tpose_frame`` when given (dropped when it is
+    frame 0, as a leading T-pose is), else frame 0 if it is a T-pose (then dropped), else
+    the zero pose if it makes a body, else frame 0 (kept); turned to face +z, and swung
+    into SMPL's rest pose if it is not a T-pose."""
     si = source_indices(motion, profile)
-    if motion.frames >= 2 and is_tpose(motion.positions[0], si):
+    drop = False
+    if tpose_frame is not None:
+        if not 0 <= tpose_frame < motion.frames:
+            raise MocapError(f"{motion.path}: T-pose frame {tpose_frame} is outside the file's "
+                             f"{motion.frames} frames (0 = the first)")
+        ref_p, ref_r = motion.positions[tpose_frame].copy(), motion.rotations[tpose_frame].copy()
+        drop = tpose_frame == 0 and motion.frames >= 2
+    elif motion.frames >= 2 and is_tpose(motion.positions[0], si):
         ref_p, ref_r = motion.positions[0].copy(), motion.rotations[0].copy()
+        drop = True
+    elif is_line_pose(motion.ref_positions, si):
+        ref_p, ref_r = motion.positions[0].copy(), motion.rotations[0].copy()
+        motion.notes.append("zero pose is no body (joint orients: every bone along one line): frame 0 is the "
+                            "reference (pass the T-pose frame if the file has one elsewhere)")
+    else:
+        ref_p, ref_r = motion.ref_positions, motion.ref_rotations
+    if drop:
         motion.positions = motion.positions[1:]
         motion.rotations = motion.rotations[1:]
         motion.dropped_tpose = True
-    else:
-        ref_p, ref_r = motion.ref_positions, motion.ref_rotations
     b = body_frame(ref_p, si)
     ref_p, ref_r = quat.rotate(b, ref_p), quat.mul(b, ref_r)
     if not is_tpose(ref_p, si):

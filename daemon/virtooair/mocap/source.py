@@ -27,7 +27,8 @@ class SourceMotion:
     positions: (T, J, 3) global joint positions (file units); rotations: (T, J, 4)
     global joint rotations (identity = the file's zero pose).  ``ref_positions`` /
     ``ref_rotations`` (J, 3) / (J, 4) are the pose used as the T-pose reference for
-    retargeting (a leading T-pose frame when the file has one, else the zero pose).
+    retargeting (``retarget.use_leading_tpose``: a given or leading T-pose frame, else the
+    zero pose, else — rigs with joint orients, whose zero pose is no body — the first frame).
     """
 
     path: Path
