@@ -148,7 +148,8 @@ def compare(model, lib, records, **kw) -> dict:
     SolveInfo must agree.  Returns counts of what happened."""
     ref, com = UpperBodySolver(model, **kw), UpperBodySolver(model, native=lib, **kw)
     a, b = np.zeros((), layouts.POSE), np.zeros((), layouts.POSE)
-    seen = {"frames": 0, "held": 0, "held_hands": 0, "unreachable": 0, "errors": 0, "max_diff": 0.0, "compiled": 0}
+    seen = {"frames": 0, "held": 0, "held_hands": 0, "unreachable": 0, "errors": 0, "max_diff": 0.0, "compiled": 0,
+            "lowered": 0}
     kernel_finish = com._kernel.finish
 
     def counted(*args):
@@ -170,6 +171,7 @@ def compare(model, lib, records, **kw) -> dict:
         seen["held_hands"] += bool(ia.held_hands)
         seen["unreachable"] += bool(ia.unreachable)
         seen["errors"] += bool(ia.errors)
+        seen["lowered"] += ia.lowered
     return seen
 
 
@@ -218,6 +220,20 @@ def test_solver_equals_the_reference_with_dropouts_and_bad_input(model, lib):
     seen = compare(model, lib, damaged(synthetic(2500, 7, False), 1), hold_decay_s=0.3)
     assert seen["held"] > 20 and seen["held_hands"] > 50 and seen["unreachable"] > 20 and seen["errors"] > 20
     assert seen["compiled"] > 500
+
+
+@needs_model
+@pytest.mark.parametrize("floor_y", [0.0, -0.08])
+def test_spine3_limit_equals_the_reference(model, lib, floor_y):
+    """spine3 kept within the legs' reach (assemble.limit_spine3) alike: on the floor, and on
+    one 8 cm lower (so the limit bites on most frames); far controllers, calibrated heights."""
+    records = damaged(synthetic(1200, 13, False), 4)
+    rng = np.random.default_rng(5)
+    for r in records[::7]:
+        r["head_height"] = rng.choice([0.0, 1.45, 1.8, np.nan])
+    seen = compare(model, lib, records, floor_y=floor_y)
+    assert seen["compiled"] > 300, seen
+    assert seen["lowered"] > (100 if floor_y else 0)
 
 
 @needs_model

@@ -41,3 +41,11 @@ def detach(dev_pos: np.ndarray, dev_rot: np.ndarray, off_pos: np.ndarray,
     """Inverse of ``attach``: joint pose from a measured device pose."""
     jrot = quat.normalize(quat.mul(dev_rot, quat.conj(off_rot)))
     return dev_pos - quat.rotate(jrot, off_pos), jrot
+
+
+def default_head_height() -> float:
+    """Headset height above the floor of the default body in a T-pose (m): what the
+    calibration's head height is for a user of the default skeleton's size."""
+    from . import smpl
+    from .fk import rest_positions
+    return float(smpl.PELVIS_HEIGHT + rest_positions()[smpl.J["head"], 1] + HEAD_TO_HMD_POS[1])

@@ -125,7 +125,8 @@ class _Daemon:
             self.tracker = self._ring(Ring.create(f"{tag}_tracker", layouts.TRACKER_SAMPLE, 16))
             self.fused = self._ring(Ring.create(f"{tag}_fused", layouts.POSE, 256))
             self.legs = [self._ring(Ring.create(f"{tag}_legs{k}", LEGS, 8)) for k in range(n_views)]
-            self.input = SolvedInput(self.tracker, new_solver(cfg, ik, lib), None, self._on_errors, native=lib)
+            self.input = SolvedInput(self.tracker, new_solver(cfg, ik, lib, floor_y), None, self._on_errors,
+                                     native=lib)
             fusion_cfg = dataclasses.replace(cfg.fusion, floor_y=floor_y)
             learned = LearnedLegs(None, floor_y, model=lower, with_camera=cfg.lower_body.with_camera, native=lib) \
                 if lower is not None else None

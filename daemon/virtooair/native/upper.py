@@ -43,9 +43,10 @@ PARAMS = np.dtype([
     ("ctrl_pos", "<f8", (2, 3)), ("ctrl_rot_inv", "<f8", (2, 4)), ("hmd_off_inv", "<f8", (4,)), ("up", "<f8", (3,)),
     ("lift", "<f8", (3,)), ("cos_half_changed", "<f8"), ("max_abs_pos", "<f8"), ("unit_tol", "<f8"),
     ("span_lo", "<f8"), ("span_hi", "<f8"), ("default_span", "<f8"), ("max_reach", "<f8"),
+    ("floor_y", "<f8"), ("spine3_max_height", "<f8"), ("default_head_height", "<f8"),
     ("target_index", "<i4", (8,)), ("spine3", "<i4"), ("slot", "<i4", (3,)),
     ("smp_t", "<i4"), ("smp_flags", "<i4"), ("smp_dev_valid", "<i4"), ("smp_dev_pos", "<i4"), ("smp_dev_rot", "<i4"),
-    ("smp_arm_span", "<i4"),
+    ("smp_arm_span", "<i4"), ("smp_head_height", "<i4"), ("limit_spine3", "<i4"),
     ("pose_t", "<i4"), ("pose_flags", "<i4"), ("pose_root", "<i4"), ("pose_quats", "<i4"), ("pose_src", "<i4"),
     ("pose_conf", "<i4"), ("pose_valid", "<i4"), ("pose_size", "<i4"),
     ("flag_ground_truth", "<u4"), ("flag_out_of_reach", "<u4", (2,)),
@@ -55,6 +56,7 @@ PARAMS = np.dtype([
 WORK = np.dtype([
     ("t", "<i8"), ("hmd_pos", "<f8", (3,)), ("hmd_rot", "<f8", (4,)),
     ("ctrl_pos", "<f8", (2, 3)), ("ctrl_rot", "<f8", (2, 4)), ("heading", "<f8", (4,)), ("span", "<f8"),
+    ("max_y", "<f8"),
     ("residual", "<f8", (3,)), ("ccd", "<i4", (3,)), ("flags", "<u4"), ("x", "<f4", (10,)), ("y", "<f4", (32,)),
 ], align=True)
 
@@ -63,6 +65,7 @@ CCD_ITER_MASK, CCD_REACHABLE, CCD_CONVERGED = 0xFFFF, 1 << 16, 1 << 17
 UNREACHABLE = {"left": 1, "right": 2}
 NOT_CONVERGED = {"left": 4, "right": 8}
 NONFINITE = 16
+LOWERED = 32
 
 _P = ctypes.c_void_p
 
@@ -150,9 +153,9 @@ class CompiledCCD:
                           bool(r & CCD_REACHABLE), bool(r & CCD_CONVERGED))
 
 
-def solver_params() -> np.ndarray:
+def solver_params(floor_y: float | None = None) -> np.ndarray:
     """The ``vt_ub_params`` of ``UpperBodySolver``: its chains, rig, limits, templates and the
-    record layouts."""
+    record layouts; ``floor_y`` its floor (None: spine3 unlimited)."""
     from ..upper_body import assemble, features
     from ..upper_body import solver as sv
     p = np.zeros((), PARAMS)
@@ -172,10 +175,13 @@ def solver_params() -> np.ndarray:
     p["span_lo"], p["span_hi"] = ARM_SPAN_RANGE
     p["default_span"] = features.default_arm_span()
     p["max_reach"] = features.MAX_REACH
+    p["limit_spine3"] = 0 if floor_y is None else 1
+    p["floor_y"] = 0.0 if floor_y is None else floor_y
+    p["spine3_max_height"], p["default_head_height"] = assemble.SPINE3_MAX_HEIGHT, assemble.DEFAULT_HEAD_HEIGHT
     p["target_index"] = features.TARGET_INDICES
     p["spine3"] = smpl.J["spine3"]
     p["slot"] = (layouts.HMD, layouts.LEFT, layouts.RIGHT)
-    for name in ("t", "flags", "dev_valid", "dev_pos", "dev_rot", "arm_span"):
+    for name in ("t", "flags", "dev_valid", "dev_pos", "dev_rot", "arm_span", "head_height"):
         p[f"smp_{name}"] = _field(layouts.TRACKER_SAMPLE, "t_sample" if name == "t" else name)[1]
     for name in ("t", "flags", "root", "quats", "src", "conf", "valid"):
         p[f"pose_{name}"] = _field(layouts.POSE, "t_sample" if name == "t" else name)[1]
@@ -198,7 +204,7 @@ def _field(dt: np.dtype, name: str) -> tuple[np.dtype, int]:
 def _check_layouts() -> None:
     """The C code reads these fields with these types; a changed layout must fail here."""
     want = {"t_sample": "<i8", "flags": "<u4", "dev_valid": "|u1", "dev_pos": "<f8", "dev_rot": "<f8",
-            "arm_span": "<f4"}
+            "arm_span": "<f4", "head_height": "<f4"}
     for name, code in want.items():
         if _field(layouts.TRACKER_SAMPLE, name)[0].base.str != code:
             raise OSError(f"TRACKER_SAMPLE.{name} is not {code}: the compiled upper body needs updating")
@@ -215,9 +221,9 @@ def _check_layouts() -> None:
 class UpperBodyKernel:
     """One solver's compiled state: its parameters, work struct and a copy of the sample."""
 
-    def __init__(self, lib: ctypes.CDLL, heading_frame: bool) -> None:
+    def __init__(self, lib: ctypes.CDLL, heading_frame: bool, floor_y: float | None = None) -> None:
         bind(lib)
-        self.params = solver_params()
+        self.params = solver_params(floor_y)
         self.work = np.zeros((), WORK)
         self.sample = np.zeros((), layouts.TRACKER_SAMPLE)
         self.last = np.zeros((), layouts.POSE)     # the last good record, written by finish

@@ -17,8 +17,8 @@ from typing import Final
 import numpy as np
 from numpy.typing import ArrayLike
 
-from ..core import quat, rig, smpl
-from ..core.fk import rest_positions
+from ..core import quat, smpl
+from ..core.rig import default_head_height
 
 ARMS: Final[frozenset[int]] = frozenset(smpl.J[f"{s}_{j}"] for s in ("left", "right")
                                         for j in ("shoulder", "elbow", "wrist", "hand"))
@@ -37,11 +37,6 @@ def _depth_first(j: int = 0) -> tuple[int, ...]:
 
 ORDER: Final[tuple[int, ...]] = _depth_first()
 """SMPL joint indices in the order the hierarchy lists them (and the frame rows hold them)."""
-
-
-def default_head_height() -> float:
-    """Headset height above the floor of the default body in a T-pose (m)."""
-    return float(smpl.PELVIS_HEIGHT + rest_positions()[smpl.J["head"], 1] + rig.HEAD_TO_HMD_POS[1])
 
 
 def skeleton(head_height: float = 0.0, arm_span: float = 0.0) -> np.ndarray:

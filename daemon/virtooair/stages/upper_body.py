@@ -119,11 +119,14 @@ def load_solvers(cfg: Config, log: logging.Logger, compiled: bool) -> tuple[Uppe
     return solver, prewarm_solver
 
 
-def new_solver(cfg: Config, model: IKModel, lib: ctypes.CDLL | None) -> UpperBodySolver:
-    """The upper-body solver as the stages configure it (`eval body` builds its own with this)."""
+def new_solver(cfg: Config, model: IKModel, lib: ctypes.CDLL | None, floor_y: float | None = None) -> UpperBodySolver:
+    """The upper-body solver as the stages configure it (`eval body` builds its own with this,
+    on each motion's ``floor_y``; default: the fusion's floor, which spine3 must stay within
+    the legs' reach of)."""
     ub = cfg.upper_body
     # one decay for every held pose (core.hold)
-    return UpperBodySolver(model, ub.ccd_tol_mm * 1e-3, ub.ccd_max_iter, cfg.fusion.hold_decay_s, native=lib)
+    return UpperBodySolver(model, ub.ccd_tol_mm * 1e-3, ub.ccd_max_iter, cfg.fusion.hold_decay_s, native=lib,
+                           floor_y=cfg.fusion.floor_y if floor_y is None else floor_y)
 
 
 def load_native(mode: str) -> ctypes.CDLL | None:

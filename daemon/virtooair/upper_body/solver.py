@@ -126,23 +126,27 @@ class SolveInfo:
     bad_span: bool = False
     unreachable: tuple[str, ...] = ()
     not_converged: tuple[str, ...] = ()
+    lowered: bool = False           # spine3's lean taken back: it was higher than the legs allow
     errors: list[str] = field(default_factory=list)
 
 
 class UpperBodySolver:
     def __init__(self, model: IKModel, ccd_tol_m: float = 5e-4, ccd_max_iter: int = 40,
-                 hold_decay_s: float = 0.5, native: ctypes.CDLL | None = None) -> None:
+                 hold_decay_s: float = 0.5, native: ctypes.CDLL | None = None, floor_y: float | None = None) -> None:
         """``native``: the compiled library (``native.load``) for the common case, or None
-        for the Python reference throughout."""
+        for the Python reference throughout.  ``floor_y``: the floor the legs stand on —
+        spine3 is kept within what they allow (``assemble.limit_spine3``); None: no limit
+        (the network's spine3 as it is, as the evaluation of the network alone wants)."""
         self.model = model
         self.tol, self.max_iter, self.decay = ccd_tol_m, ccd_max_iter, hold_decay_s
+        self.floor_y = floor_y
         self.default_span = features.default_arm_span()
         self._last: np.ndarray | None = None            # last good POSE record
         self._last_t = 0
         # Last good controller pose with the headset pose of the same sample, per side.
         self._last_hand: dict[str, tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, int] | None] = \
             {s: None for s in SIDES}
-        self._kernel = native_upper.UpperBodyKernel(native, model.input_frame == "heading") \
+        self._kernel = native_upper.UpperBodyKernel(native, model.input_frame == "heading", floor_y) \
             if native is not None else None
         self._run_bound: Callable[[], None] | None = None   # the model bound to the kernel's buffers
         # A compiled frame leaves its hands in the kernel's work struct; they are copied
@@ -232,6 +236,7 @@ class UpperBodySolver:
         if status:
             info.unreachable = tuple(s for s in SIDES if status & native_upper.UNREACHABLE[s])
             info.not_converged = tuple(s for s in SIDES if status & native_upper.NOT_CONVERGED[s])
+            info.lowered = bool(status & native_upper.LOWERED)
         self._last = k.last                  # finish copied the record there
         self._last_t = t
         return info
@@ -286,6 +291,9 @@ class UpperBodySolver:
         q = self.model.run(x.reshape(1, -1))[0].reshape(-1, 4)
         targets = assemble.device_targets(hmd_pos, hmd_rot, ctrl_pos, ctrl_rot)
         ub = assemble.from_network(q, heading, targets)
+        if self.floor_y is not None:
+            info.lowered = assemble.limit_spine3(ub, targets,
+                                                 assemble.spine3_max_y(self.floor_y, float(sample["head_height"])))
         net_local = ub.local.copy()
         assemble.refine(ub, targets, self.tol, self.max_iter)
         if not math.isfinite(float(ub.local.sum()) + float(ub.spine3_pos.sum())):     # NaN/inf anywhere

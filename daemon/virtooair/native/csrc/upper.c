@@ -5,7 +5,8 @@
  *   vt_ub_prepare   solver.check_device (headset, both controllers), the span check of
  *                   UpperBodySolver.solve, features.build_inputs ("world" / "heading"),
  *                   features.heading
- *   vt_ub_finish    assemble.device_targets, assemble.from_network, assemble.refine (CCD of
+ *   vt_ub_finish    assemble.device_targets, assemble.from_network, assemble.limit_spine3
+ *                   (when the solver has a floor), assemble.refine (CCD of
  *                   the neck and both arms, ccd.c), assemble.finish, and the POSE record
  *                   writing of UpperBodySolver.solve (root, canonical float32 quats, src
  *                   with the CCD-moved test, conf, valid, flags)
@@ -36,10 +37,14 @@ typedef struct {
     double max_abs_pos, unit_tol;    /* solver._MAX_ABS_POS, _UNIT_TOL */
     double span_lo, span_hi, default_span;   /* calibration.ARM_SPAN_RANGE, default_arm_span() */
     double max_reach;                /* features.MAX_REACH */
+    double floor_y;                  /* UpperBodySolver.floor_y (when limit_spine3) */
+    double spine3_max_height, default_head_height;   /* assemble.SPINE3_MAX_HEIGHT, DEFAULT_HEAD_HEIGHT */
     int32_t target_index[N_TARGETS]; /* features.TARGET_INDICES */
     int32_t spine3;
     int32_t slot[3];                 /* layouts.HMD, LEFT, RIGHT */
     int32_t smp_t, smp_flags, smp_dev_valid, smp_dev_pos, smp_dev_rot, smp_arm_span;   /* TRACKER_SAMPLE offsets */
+    int32_t smp_head_height;
+    int32_t limit_spine3;            /* 0: UpperBodySolver.floor_y is None */
     int32_t pose_t, pose_flags, pose_root, pose_quats, pose_src, pose_conf, pose_valid, pose_size;  /* POSE */
     uint32_t flag_ground_truth, flag_out_of_reach[2];
     float conf_template[NJ];         /* solver._CONF_TEMPLATE */
@@ -54,6 +59,7 @@ typedef struct {
     double ctrl_pos[2][3], ctrl_rot[2][4];
     double heading[4];
     double span;
+    double max_y;                    /* assemble.spine3_max_y of the sample (+inf: no limit) */
     double residual[3];              /* CCD of neck, left, right (diagnostics, tests) */
     int32_t ccd[3];                  /* their vt_ccd_run bits */
     uint32_t flags;                  /* the sample's flags without GROUND_TRUTH */
@@ -67,6 +73,8 @@ typedef struct {
 #define VT_UB_NOT_CONVERGED_L 4
 #define VT_UB_NOT_CONVERGED_R 8
 #define VT_UB_NONFINITE 16
+#define VT_UB_LOWERED 32
+#define VT_UB_PI 3.14159265358979323846   /* math.pi */
 
 int vt_ub_params_size(void) { return (int)sizeof(vt_ub_params); }
 int vt_ub_work_size(void) { return (int)sizeof(vt_ub_work); }
@@ -129,6 +137,15 @@ int vt_ub_prepare(const vt_ub_params *P, const uint8_t *smp, vt_ub_work *w, int 
     w->t = t;
     w->flags = flags & ~P->flag_ground_truth;
     w->span = span;
+    /* assemble.spine3_max_y */
+    w->max_y = INFINITY;
+    if (P->limit_spine3) {
+        float hh32;
+        memcpy(&hh32, smp + P->smp_head_height, sizeof hh32);
+        double hh = (double)hh32;
+        double scale = isfinite(hh) && hh > 0.0 ? hh / P->default_head_height : 1.0;
+        w->max_y = P->floor_y + P->spine3_max_height * vt_py_max(1.0, scale);
+    }
     /* features.build_inputs */
     vt_vec hp = vt_v(w->hmd_pos);
     vt_quat q = vt_normalize(vt_q(w->hmd_rot));
@@ -175,6 +192,58 @@ static void finish(const vt_ub_params *P, vt_vec bp, vt_quat br, vt_quat *local,
     }
 }
 
+/* assemble.lowered_spine3: 1 and *out when a turn toward upright lowers spine3 to max_y
+ * (or as low as it goes). */
+static int lowered_spine3(const vt_ub_params *P, vt_vec head_pos, vt_quat s3r, vt_quat neck_local, double max_y,
+                          vt_quat *out) {
+    vt_vec v = vt_add(vt_v(P->off_neck), vt_rotate(neck_local, vt_v(P->off_head)));
+    double need = head_pos.y - max_y;
+    if (vt_rotate(s3r, v).y >= need) return 0;
+    vt_quat tw = vt_twist_y(s3r);
+    vt_quat sw = vt_mul(s3r, vt_conj(tw));
+    if (sw.w < 0.0) sw = vt_quat4(-sw.x, -sw.y, -sw.z, -sw.w);
+    double sn = sqrt(sw.x * sw.x + sw.z * sw.z);
+    if (sn < 1e-12) return 0;
+    vt_vec ax = vt_vec3(sw.x / sn, 0.0, sw.z / sn);
+    double theta = 2.0 * atan2(sn, sw.w);
+    vt_vec u = vt_rotate(tw, v);
+    double c = ax.z * u.x - ax.x * u.z;
+    double r = sqrt(u.y * u.y + c * c);
+    double phi0 = atan2(c, u.y);
+    double best = -1.0;
+    if (r > 0.0 && fabs(need) <= r) {
+        double a = acos(need / r);
+        double bases[2] = {phi0 - a, phi0 + a};
+        for (int b = 0; b < 2; b++)
+            for (int k = -1; k <= 1; k++) {
+                double x = bases[b] + (double)k * 2.0 * VT_UB_PI;
+                if (0.0 <= x && x <= theta && x > best) best = x;
+            }
+    }
+    if (best < 0.0) {
+        best = theta;
+        double top = r * cos(theta - phi0);
+        double cands[4] = {0.0, phi0, phi0 + 2.0 * VT_UB_PI, phi0 - 2.0 * VT_UB_PI};
+        for (int i = 0; i < 4; i++) {
+            double x = cands[i];
+            if (0.0 <= x && x <= theta && r * cos(x - phi0) > top) {
+                best = x;
+                top = r * cos(x - phi0);
+            }
+        }
+    }
+    if (best >= theta) return 0;
+    *out = vt_normalize(vt_mul(vt_from_axis_angle(ax, best), tw));
+    return 1;
+}
+
+/* assemble.spine3_from_head */
+static vt_vec spine3_from_head(const vt_ub_params *P, vt_vec head_pos, vt_quat s3r, vt_quat neck_local) {
+    vt_quat gn = vt_mul(s3r, neck_local);
+    vt_vec neck = vt_sub(head_pos, vt_rotate(gn, vt_v(P->off_head)));
+    return vt_sub(neck, vt_rotate(s3r, vt_v(P->off_neck)));
+}
+
 /* assemble.refine's CCD of one chain on the 24 local rotations. */
 static int refine_chain(const vt_chain *c, vt_vec bp, vt_quat br, vt_quat *local, vt_vec target, double tol,
                         int max_iter, double *residual) {
@@ -201,13 +270,19 @@ int vt_ub_finish(const vt_ub_params *P, vt_ub_work *w, double tol, int max_iter,
                                              (double)w->y[4 * i + 3]);
     vt_quat q0 = vt_quat4((double)w->y[0], (double)w->y[1], (double)w->y[2], (double)w->y[3]);
     vt_quat s3r = vt_normalize(vt_mul(vt_q(w->heading), q0));
-    /* assemble.spine3_from_head */
-    vt_quat gn = vt_mul(s3r, local[P->neck.joints[0]]);
-    vt_vec neck = vt_sub(head_pos, vt_rotate(gn, vt_v(P->off_head)));
-    vt_vec s3p = vt_sub(neck, vt_rotate(s3r, vt_v(P->off_neck)));
+    vt_vec s3p = spine3_from_head(P, head_pos, s3r, local[P->neck.joints[0]]);
+    int status = 0;
+    /* assemble.limit_spine3 */
+    if (s3p.y > w->max_y) {
+        vt_quat low;
+        if (lowered_spine3(P, head_pos, s3r, local[P->neck.joints[0]], w->max_y, &low)) {
+            s3r = low;
+            s3p = spine3_from_head(P, head_pos, s3r, local[P->neck.joints[0]]);
+            status |= VT_UB_LOWERED;
+        }
+    }
     memcpy(net, local, sizeof net);
     /* assemble.refine */
-    int status = 0;
     w->ccd[0] = refine_chain(&P->neck, s3p, s3r, local, head_pos, tol, max_iter, &w->residual[0]);
     for (int s = 0; s < 2; s++) {
         int r = refine_chain(&P->arm[s], s3p, s3r, local, wrist_pos[s], tol, max_iter, &w->residual[1 + s]);
