@@ -43,7 +43,8 @@ PARAMS = np.dtype([
     ("ctrl_pos", "<f8", (2, 3)), ("ctrl_rot_inv", "<f8", (2, 4)), ("hmd_off_inv", "<f8", (4,)), ("up", "<f8", (3,)),
     ("lift", "<f8", (3,)), ("cos_half_changed", "<f8"), ("max_abs_pos", "<f8"), ("unit_tol", "<f8"),
     ("span_lo", "<f8"), ("span_hi", "<f8"), ("default_span", "<f8"), ("max_reach", "<f8"),
-    ("floor_y", "<f8"), ("spine3_max_height", "<f8"), ("default_head_height", "<f8"),
+    ("floor_y", "<f8"), ("pelvis_max_height", "<f8"), ("spine_length", "<f8"), ("default_head_height", "<f8"),
+    ("off_spine", "<f8", (3, 3)),
     ("target_index", "<i4", (8,)), ("spine3", "<i4"), ("slot", "<i4", (3,)),
     ("smp_t", "<i4"), ("smp_flags", "<i4"), ("smp_dev_valid", "<i4"), ("smp_dev_pos", "<i4"), ("smp_dev_rot", "<i4"),
     ("smp_arm_span", "<i4"), ("smp_head_height", "<i4"), ("limit_spine3", "<i4"),
@@ -177,7 +178,9 @@ def solver_params(floor_y: float | None = None) -> np.ndarray:
     p["max_reach"] = features.MAX_REACH
     p["limit_spine3"] = 0 if floor_y is None else 1
     p["floor_y"] = 0.0 if floor_y is None else floor_y
-    p["spine3_max_height"], p["default_head_height"] = assemble.SPINE3_MAX_HEIGHT, assemble.DEFAULT_HEAD_HEIGHT
+    p["pelvis_max_height"], p["spine_length"] = assemble.PELVIS_MAX_HEIGHT, assemble.SPINE_LENGTH
+    p["default_head_height"] = assemble.DEFAULT_HEAD_HEIGHT
+    p["off_spine"] = smpl.DEFAULT_OFFSETS[[smpl.J["spine1"], smpl.J["spine2"], smpl.J["spine3"]]]
     p["target_index"] = features.TARGET_INDICES
     p["spine3"] = smpl.J["spine3"]
     p["slot"] = (layouts.HMD, layouts.LEFT, layouts.RIGHT)

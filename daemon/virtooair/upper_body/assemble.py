@@ -7,17 +7,14 @@ back from the headset through the head and neck offsets.  ``refine`` then runs C
 the wrists sit exactly on the controllers and the head joint on the headset.
 
 What the legs allow (``limit_spine3``): the network's spine3 rotation, walked back from the
-headset, puts spine3 higher the more it leans; a lean the body cannot have (typically
-when the controllers are out of reach and the network extrapolates) would lift spine3
-above the height the standing legs can reach from the floor, and the legs hung below it
-would float.  Above ``spine3_max_y`` the lean is taken back toward upright (same heading,
-the head still exactly on the headset) just far enough; when even upright is too high
-(the head itself is high: a jump, tiptoes) the headset wins and spine3 stays as low as
-the head allows.
-
-Single frames (the live stage, the evaluation) take scalar paths (``scalar``, float
-tuples: same formulas as ``core.quat``/``core.rig``, ~10× less numpy overhead); batches
-go through ``core.quat``.  Tests check both agree.
+headset, puts spine3 higher the more it leans, and the pelvis hung below it (upright with
+the chest's heading, the spine bent in thirds: the fusion's torso) higher still; a lean the
+body cannot have (typically when the controllers are out of reach and the network
+extrapolates) would lift that pelvis above what the legs reach from the floor, and the
+feet would float.  Above ``pelvis_max_y`` the lean is taken back toward upright (same
+heading, the head still exactly on the headset) just far enough; when even upright is too
+high (the head itself is high: a jump, tiptoes) the headset wins and the pelvis stays as
+low as the head allows.
 """
 from __future__ import annotations
 
@@ -29,6 +26,8 @@ import numpy as np
 
 from ..core import fk, quat, rig, smpl
 from ..core import scalar as s
+from ..fusion.grounding import ANKLE_REST_HEIGHT
+from ..fusion.pelvis import spine_chain, split_spine
 from ..ik import ccd
 from ..ik import chain as ch
 from .features import TARGET_INDICES, spine3_to_world
@@ -100,45 +99,52 @@ def spine3_from_head(head_pos: np.ndarray, spine3_rot: np.ndarray, neck_local: n
     return neck_pos - quat.rotate(spine3_rot, OFF[J["neck"]])
 
 
-def _standing_spine3_height() -> float:
-    """Highest spine3 of the default body above the floor with an ankle where a planted one
-    stands (``fusion.grounding``), that leg straight below its hip and the spine straight up."""
-    from ..fusion.grounding import ANKLE_REST_HEIGHT
+def _max_pelvis_height() -> float:
+    """Highest pelvis of the default body above the floor with an ankle where a planted one
+    stands (``fusion.grounding``) and that leg straight below its hip."""
     legs = [float(np.linalg.norm(OFF[J[f"{side}_knee"]]) + np.linalg.norm(OFF[J[f"{side}_ankle"]])
                   - OFF[J[f"{side}_hip"]][1]) for side in ("left", "right")]
-    return ANKLE_REST_HEIGHT + max(legs) + float(np.linalg.norm(OFF[J["spine1"]] + OFF[J["spine2"]] + OFF[J["spine3"]]))
+    return ANKLE_REST_HEIGHT + max(legs)
 
 
-SPINE3_MAX_HEIGHT: Final[float] = _standing_spine3_height()
-"""m above the floor: spine3 higher than this leaves the default body's feet in the air."""
+PELVIS_MAX_HEIGHT: Final[float] = _max_pelvis_height()
+"""m above the floor: a pelvis higher than this leaves the default body's feet in the air."""
+SPINE_LENGTH: Final[float] = float(np.linalg.norm(OFF[J["spine1"]] + OFF[J["spine2"]] + OFF[J["spine3"]]))
 DEFAULT_HEAD_HEIGHT: Final[float] = rig.default_head_height()
-
-
-def spine3_max_y(floor_y: float, head_height: float = 0.0) -> float:
-    """The highest spine3 (world y) the legs allow: the default body's, or a taller user's
-    standing one when the calibration's head height says so (never lower than the default
-    body's: the published skeleton is that size)."""
-    scale = head_height / DEFAULT_HEAD_HEIGHT if math.isfinite(head_height) and head_height > 0.0 else 1.0
-    return floor_y + SPINE3_MAX_HEIGHT * max(1.0, scale)
-
-
+_LIMIT_STEPS = 30           # bisection steps on the lean: θ / 2^30 < 1e-8 rad
+_LOWEST_GRID = 32           # no lean is low enough: the lowest of this many + 1 evenly spaced
 _AXIS_EPS = 1e-12
 
 
-def lowered_spine3(head_pos: s.Vec, spine3_rot: s.Quat, neck_local: s.Quat, max_y: float) -> s.Quat | None:
-    """spine3's world rotation with its lean taken back toward upright just so far that spine3,
-    hung from the head joint ``head_pos`` through the neck (local ``neck_local``), is no higher
-    than ``max_y``; None when no turn toward upright lowers it (already upright, or lower).
+def pelvis_max_y(floor_y: float, head_height: float = 0.0) -> float:
+    """The highest pelvis (world y) the legs allow: the default body's, or — a taller user by
+    the calibration's head height — raised by the difference of their standing spine3
+    heights (never lowered: the published skeleton is the default one)."""
+    scale = head_height / DEFAULT_HEAD_HEIGHT if math.isfinite(head_height) and head_height > 0.0 else 1.0
+    return floor_y + PELVIS_MAX_HEIGHT + (max(1.0, scale) - 1.0) * (PELVIS_MAX_HEIGHT + SPINE_LENGTH)
 
-    spine3 = head − R·v (v: spine3 → head joint in spine3's frame).  R = swing·twist_y; the
-    swing is a turn by θ about a horizontal axis a, so over the turns φ ∈ [0, θ] toward
-    upright (R(φ) = rot(a, φ)·twist) the height of R(φ)·v is u_y cos φ + (a × u)_y sin φ
-    (u = twist·v): closed form for the turn that meets ``max_y`` nearest the network's θ;
-    none reaching it, the turn with spine3 lowest.
+
+def hung_pelvis_y(head_pos: s.Vec, spine3_rot: s.Quat, neck_local: s.Quat) -> float:
+    """Height of the pelvis hung from the head joint: spine3 through the neck (local
+    ``neck_local``), then the fusion's torso below it (``fusion.pelvis``: upright pelvis with
+    spine3's heading, spine1..3 sharing the bend)."""
+    s3y = head_pos[1] - s.rotate(spine3_rot, s.add(_OFF_NECK, s.rotate(neck_local, _OFF_HEAD)))[1]
+    pelvis = s.canonical(s.twist_y(spine3_rot))
+    chain, _ = spine_chain(pelvis, *split_spine(pelvis, spine3_rot))
+    return s3y - chain[1]
+
+
+def lowered_spine3(head_pos: s.Vec, spine3_rot: s.Quat, neck_local: s.Quat, max_y: float) -> s.Quat | None:
+    """spine3's world rotation with its lean taken back toward upright just so far that the
+    pelvis hung from the head (``hung_pelvis_y``) is no higher than ``max_y``; None when it is
+    not above it, or no turn toward upright lowers it.
+
+    spine3's rotation is swing · twist_y, the swing a turn by θ about a horizontal axis a;
+    the candidates are rot(a, φ) · twist for φ in [0, θ] (0: upright).  The φ meeting
+    ``max_y`` is found by bisection between upright and θ; when upright is too high as well,
+    the lowest of evenly spaced φ is taken (the head is where the headset is).
     """
-    v = s.add(_OFF_NECK, s.rotate(neck_local, _OFF_HEAD))
-    need = head_pos[1] - max_y                          # the height R·v must at least have
-    if s.rotate(spine3_rot, v)[1] >= need:              # low enough as it is
+    if hung_pelvis_y(head_pos, spine3_rot, neck_local) <= max_y:
         return None
     tw = s.twist_y(spine3_rot)
     sw = s.mul(spine3_rot, s.conj(tw))                  # (x, 0, z, w): a horizontal axis
@@ -149,37 +155,41 @@ def lowered_spine3(head_pos: s.Vec, spine3_rot: s.Quat, neck_local: s.Quat, max_
         return None
     ax = (sw[0] / sn, 0.0, sw[2] / sn)
     theta = 2.0 * math.atan2(sn, sw[3])
-    u = s.rotate(tw, v)
-    c = ax[2] * u[0] - ax[0] * u[2]                     # (a × u)_y
-    r = math.sqrt(u[1] * u[1] + c * c)
-    phi0 = math.atan2(c, u[1])                          # height(φ) = r cos(φ − φ0)
-    best = -1.0
-    if r > 0.0 and abs(need) <= r:
-        a = math.acos(need / r)
-        for base in (phi0 - a, phi0 + a):
-            for k in (-1.0, 0.0, 1.0):
-                x = base + k * 2.0 * math.pi
-                if 0.0 <= x <= theta and x > best:
-                    best = x
-    if best < 0.0:                                      # unreachable: spine3 as low as it goes
-        best, top = theta, r * math.cos(theta - phi0)
-        for x in (0.0, phi0, phi0 + 2.0 * math.pi, phi0 - 2.0 * math.pi):
-            if 0.0 <= x <= theta and r * math.cos(x - phi0) > top:
-                best, top = x, r * math.cos(x - phi0)
-    if best >= theta:
-        return None
-    return s.normalize(s.mul(s.from_axis_angle(ax, best), tw))
+
+    def at(phi: float) -> s.Quat:
+        return s.normalize(s.mul(s.from_axis_angle(ax, phi), tw))
+
+    def height(phi: float) -> float:
+        return hung_pelvis_y(head_pos, at(phi), neck_local)
+
+    if height(0.0) <= max_y:
+        lo, hi = 0.0, theta                             # height(lo) <= max_y < height(hi)
+        for _ in range(_LIMIT_STEPS):
+            mid = 0.5 * (lo + hi)
+            if height(mid) <= max_y:
+                lo = mid
+            else:
+                hi = mid
+        best = lo
+    else:
+        best, top = theta, math.inf
+        for k in range(_LOWEST_GRID + 1):
+            phi = theta * k / _LOWEST_GRID
+            h = height(phi)
+            if h < top:
+                best, top = phi, h
+        if best >= theta:
+            return None
+    return at(best)
 
 
 def limit_spine3(ub: UpperBody, t: Targets, max_y: float) -> bool:
-    """Take back a lean that lifts spine3 above ``max_y`` (``lowered_spine3``) before the
-    CCD: spine3's rotation and position change, the head stays on the headset.  True when
-    it did."""
-    if not ub.spine3_pos[1] > max_y:
-        return False
+    """Take back a lean that lifts the hung pelvis above ``max_y`` (``lowered_spine3``) before
+    the CCD: spine3's rotation and position change, the head stays on the headset.  True
+    when it did."""
     head = s.vec(np.asarray(t.head_pos, dtype=np.float64))
-    r = lowered_spine3(head, s.quat(np.asarray(ub.spine3_rot, dtype=np.float64)),
-                       s.quat(np.asarray(ub.local[J["neck"]], dtype=np.float64)), max_y)
+    neck = s.quat(np.asarray(ub.local[J["neck"]], dtype=np.float64))
+    r = lowered_spine3(head, s.quat(np.asarray(ub.spine3_rot, dtype=np.float64)), neck, max_y)
     if r is None:
         return False
     ub.spine3_rot = np.array(r)

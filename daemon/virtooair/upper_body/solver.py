@@ -126,7 +126,7 @@ class SolveInfo:
     bad_span: bool = False
     unreachable: tuple[str, ...] = ()
     not_converged: tuple[str, ...] = ()
-    lowered: bool = False           # spine3's lean taken back: it was higher than the legs allow
+    lowered: bool = False           # spine3's lean taken back: the body hung below it would float
     errors: list[str] = field(default_factory=list)
 
 
@@ -293,7 +293,7 @@ class UpperBodySolver:
         ub = assemble.from_network(q, heading, targets)
         if self.floor_y is not None:
             info.lowered = assemble.limit_spine3(ub, targets,
-                                                 assemble.spine3_max_y(self.floor_y, float(sample["head_height"])))
+                                                 assemble.pelvis_max_y(self.floor_y, float(sample["head_height"])))
         net_local = ub.local.copy()
         assemble.refine(ub, targets, self.tol, self.max_iter)
         if not math.isfinite(float(ub.local.sum()) + float(ub.spine3_pos.sum())):     # NaN/inf anywhere

@@ -38,7 +38,9 @@ typedef struct {
     double span_lo, span_hi, default_span;   /* calibration.ARM_SPAN_RANGE, default_arm_span() */
     double max_reach;                /* features.MAX_REACH */
     double floor_y;                  /* UpperBodySolver.floor_y (when limit_spine3) */
-    double spine3_max_height, default_head_height;   /* assemble.SPINE3_MAX_HEIGHT, DEFAULT_HEAD_HEIGHT */
+    double pelvis_max_height, spine_length, default_head_height;  /* assemble.PELVIS_MAX_HEIGHT, SPINE_LENGTH, */
+                                                                   /* DEFAULT_HEAD_HEIGHT */
+    double off_spine[3][3];          /* smpl offsets of spine1..3 */
     int32_t target_index[N_TARGETS]; /* features.TARGET_INDICES */
     int32_t spine3;
     int32_t slot[3];                 /* layouts.HMD, LEFT, RIGHT */
@@ -59,7 +61,7 @@ typedef struct {
     double ctrl_pos[2][3], ctrl_rot[2][4];
     double heading[4];
     double span;
-    double max_y;                    /* assemble.spine3_max_y of the sample (+inf: no limit) */
+    double max_y;                    /* assemble.pelvis_max_y of the sample (+inf: no limit) */
     double residual[3];              /* CCD of neck, left, right (diagnostics, tests) */
     int32_t ccd[3];                  /* their vt_ccd_run bits */
     uint32_t flags;                  /* the sample's flags without GROUND_TRUTH */
@@ -74,7 +76,6 @@ typedef struct {
 #define VT_UB_NOT_CONVERGED_R 8
 #define VT_UB_NONFINITE 16
 #define VT_UB_LOWERED 32
-#define VT_UB_PI 3.14159265358979323846   /* math.pi */
 
 int vt_ub_params_size(void) { return (int)sizeof(vt_ub_params); }
 int vt_ub_work_size(void) { return (int)sizeof(vt_ub_work); }
@@ -137,14 +138,15 @@ int vt_ub_prepare(const vt_ub_params *P, const uint8_t *smp, vt_ub_work *w, int 
     w->t = t;
     w->flags = flags & ~P->flag_ground_truth;
     w->span = span;
-    /* assemble.spine3_max_y */
+    /* assemble.pelvis_max_y */
     w->max_y = INFINITY;
     if (P->limit_spine3) {
         float hh32;
         memcpy(&hh32, smp + P->smp_head_height, sizeof hh32);
         double hh = (double)hh32;
         double scale = isfinite(hh) && hh > 0.0 ? hh / P->default_head_height : 1.0;
-        w->max_y = P->floor_y + P->spine3_max_height * vt_py_max(1.0, scale);
+        w->max_y = P->floor_y + P->pelvis_max_height + (vt_py_max(1.0, scale) - 1.0) *
+                   (P->pelvis_max_height + P->spine_length);
     }
     /* features.build_inputs */
     vt_vec hp = vt_v(w->hmd_pos);
@@ -192,13 +194,31 @@ static void finish(const vt_ub_params *P, vt_vec bp, vt_quat br, vt_quat *local,
     }
 }
 
-/* assemble.lowered_spine3: 1 and *out when a turn toward upright lowers spine3 to max_y
- * (or as low as it goes). */
+/* assemble.hung_pelvis_y: the pelvis hung from the head joint through the neck and the
+ * fusion's torso (fusion.pelvis.split_spine / spine_chain: upright pelvis, bend in thirds). */
+static double hung_pelvis_y(const vt_ub_params *P, vt_vec head_pos, vt_quat s3r, vt_quat neck_local) {
+    vt_vec v = vt_add(vt_v(P->off_neck), vt_rotate(neck_local, vt_v(P->off_head)));
+    double s3y = head_pos.y - vt_rotate(s3r, v).y;
+    vt_quat pelvis = vt_canonical(vt_twist_y(s3r));
+    vt_quat rel = vt_mul(vt_conj(pelvis), s3r);
+    vt_quat third = vt_slerp_from_identity(rel, 1.0 / 3.0);
+    vt_quat g1 = vt_mul(pelvis, third);
+    vt_quat g2 = vt_mul(g1, third);
+    vt_vec chain = vt_add(vt_add(vt_rotate(pelvis, vt_v(P->off_spine[0])), vt_rotate(g1, vt_v(P->off_spine[1]))),
+                          vt_rotate(g2, vt_v(P->off_spine[2])));
+    return s3y - chain.y;
+}
+
+#define LIMIT_STEPS 30               /* assemble._LIMIT_STEPS */
+#define LOWEST_GRID 32               /* assemble._LOWEST_GRID */
+
+static vt_quat lean_at(vt_vec ax, double phi, vt_quat tw) { return vt_normalize(vt_mul(vt_from_axis_angle(ax, phi), tw)); }
+
+/* assemble.lowered_spine3: 1 and *out when a turn toward upright brings the hung pelvis to
+ * max_y (or as low as it goes). */
 static int lowered_spine3(const vt_ub_params *P, vt_vec head_pos, vt_quat s3r, vt_quat neck_local, double max_y,
                           vt_quat *out) {
-    vt_vec v = vt_add(vt_v(P->off_neck), vt_rotate(neck_local, vt_v(P->off_head)));
-    double need = head_pos.y - max_y;
-    if (vt_rotate(s3r, v).y >= need) return 0;
+    if (hung_pelvis_y(P, head_pos, s3r, neck_local) <= max_y) return 0;
     vt_quat tw = vt_twist_y(s3r);
     vt_quat sw = vt_mul(s3r, vt_conj(tw));
     if (sw.w < 0.0) sw = vt_quat4(-sw.x, -sw.y, -sw.z, -sw.w);
@@ -206,34 +226,29 @@ static int lowered_spine3(const vt_ub_params *P, vt_vec head_pos, vt_quat s3r, v
     if (sn < 1e-12) return 0;
     vt_vec ax = vt_vec3(sw.x / sn, 0.0, sw.z / sn);
     double theta = 2.0 * atan2(sn, sw.w);
-    vt_vec u = vt_rotate(tw, v);
-    double c = ax.z * u.x - ax.x * u.z;
-    double r = sqrt(u.y * u.y + c * c);
-    double phi0 = atan2(c, u.y);
-    double best = -1.0;
-    if (r > 0.0 && fabs(need) <= r) {
-        double a = acos(need / r);
-        double bases[2] = {phi0 - a, phi0 + a};
-        for (int b = 0; b < 2; b++)
-            for (int k = -1; k <= 1; k++) {
-                double x = bases[b] + (double)k * 2.0 * VT_UB_PI;
-                if (0.0 <= x && x <= theta && x > best) best = x;
-            }
-    }
-    if (best < 0.0) {
+    double best;
+    if (hung_pelvis_y(P, head_pos, lean_at(ax, 0.0, tw), neck_local) <= max_y) {
+        double lo = 0.0, hi = theta;
+        for (int i = 0; i < LIMIT_STEPS; i++) {
+            double mid = 0.5 * (lo + hi);
+            if (hung_pelvis_y(P, head_pos, lean_at(ax, mid, tw), neck_local) <= max_y) lo = mid;
+            else hi = mid;
+        }
+        best = lo;
+    } else {
+        double top = INFINITY;
         best = theta;
-        double top = r * cos(theta - phi0);
-        double cands[4] = {0.0, phi0, phi0 + 2.0 * VT_UB_PI, phi0 - 2.0 * VT_UB_PI};
-        for (int i = 0; i < 4; i++) {
-            double x = cands[i];
-            if (0.0 <= x && x <= theta && r * cos(x - phi0) > top) {
-                best = x;
-                top = r * cos(x - phi0);
+        for (int k = 0; k <= LOWEST_GRID; k++) {
+            double phi = theta * (double)k / (double)LOWEST_GRID;
+            double h = hung_pelvis_y(P, head_pos, lean_at(ax, phi, tw), neck_local);
+            if (h < top) {
+                best = phi;
+                top = h;
             }
         }
+        if (best >= theta) return 0;
     }
-    if (best >= theta) return 0;
-    *out = vt_normalize(vt_mul(vt_from_axis_angle(ax, best), tw));
+    *out = lean_at(ax, best, tw);
     return 1;
 }
 
@@ -273,7 +288,7 @@ int vt_ub_finish(const vt_ub_params *P, vt_ub_work *w, double tol, int max_iter,
     vt_vec s3p = spine3_from_head(P, head_pos, s3r, local[P->neck.joints[0]]);
     int status = 0;
     /* assemble.limit_spine3 */
-    if (s3p.y > w->max_y) {
+    if (w->max_y < INFINITY) {
         vt_quat low;
         if (lowered_spine3(P, head_pos, s3r, local[P->neck.joints[0]], w->max_y, &low)) {
             s3r = low;
