@@ -63,7 +63,7 @@ def test_lean_taken_back_just_to_the_limit(lean, yaw, axis):
     r = assemble.lowered_spine3(s.vec(head), s.quat(rot), s.quat(neck), max_y)
     assert r is not None
     r = np.array(r)
-    assert _pelvis_y(head, r, neck) == pytest.approx(max_y, abs=1e-7)
+    assert _pelvis_y(head, r, neck) == pytest.approx(max_y, abs=1.5e-6)
     assert _pelvis_y(head, r, neck) <= max_y
     # the head stays where it was, the heading is the network's, the lean only smaller
     local = quat.identity((24,))
@@ -105,6 +105,6 @@ def test_limit_spine3_moves_spine3_and_keeps_the_head():
     y0 = _pelvis_y(t.head_pos, rot, local[J["neck"]])
     assert not assemble.limit_spine3(ub, t, y0 + 1e-3)
     assert assemble.limit_spine3(ub, t, y0 - 0.05)
-    assert _pelvis_y(t.head_pos, ub.spine3_rot, local[J["neck"]]) == pytest.approx(y0 - 0.05, abs=1e-7)
+    assert _pelvis_y(t.head_pos, ub.spine3_rot, local[J["neck"]]) == pytest.approx(y0 - 0.05, abs=1.5e-6)
     assert np.allclose(ub.spine3_pos, assemble.spine3_from_head(t.head_pos, ub.spine3_rot, local[J["neck"]]))
     assert np.allclose(assemble.upper_fk(ub.spine3_pos, ub.spine3_rot, ub.local)[J["head"]], t.head_pos, atol=1e-12)

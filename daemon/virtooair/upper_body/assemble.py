@@ -111,7 +111,9 @@ PELVIS_MAX_HEIGHT: Final[float] = _max_pelvis_height()
 """m above the floor: a pelvis higher than this leaves the default body's feet in the air."""
 SPINE_LENGTH: Final[float] = float(np.linalg.norm(OFF[J["spine1"]] + OFF[J["spine2"]] + OFF[J["spine3"]]))
 DEFAULT_HEAD_HEIGHT: Final[float] = rig.default_head_height()
-_LIMIT_STEPS = 30           # bisection steps on the lean: θ / 2^30 < 1e-8 rad
+_LIMIT_STEPS = 40           # at most this many regula falsi steps on the lean (typically 3–6) ...
+_LIMIT_TOL = 1e-6           # ... until the pelvis is within this (m) below the limit
+_LIMIT_GAP = 1e-10          # ... or the bracket is this narrow (rad)
 _LOWEST_GRID = 32           # no lean is low enough: the lowest of this many + 1 evenly spaced
 _AXIS_EPS = 1e-12
 
@@ -141,8 +143,9 @@ def lowered_spine3(head_pos: s.Vec, spine3_rot: s.Quat, neck_local: s.Quat, max_
 
     spine3's rotation is swing · twist_y, the swing a turn by θ about a horizontal axis a;
     the candidates are rot(a, φ) · twist for φ in [0, θ] (0: upright).  The φ meeting
-    ``max_y`` is found by bisection between upright and θ; when upright is too high as well,
-    the lowest of evenly spaced φ is taken (the head is where the headset is).
+    ``max_y`` (to within ``_LIMIT_TOL`` below it) is found by regula falsi between upright and
+    θ; when upright is too high as well, the lowest of evenly spaced φ is taken (the head is
+    where the headset is).
     """
     if hung_pelvis_y(head_pos, spine3_rot, neck_local) <= max_y:
         return None
@@ -162,14 +165,29 @@ def lowered_spine3(head_pos: s.Vec, spine3_rot: s.Quat, neck_local: s.Quat, max_
     def height(phi: float) -> float:
         return hung_pelvis_y(head_pos, at(phi), neck_local)
 
-    if height(0.0) <= max_y:
-        lo, hi = 0.0, theta                             # height(lo) <= max_y < height(hi)
+    f_lo = height(0.0) - max_y
+    if f_lo <= 0.0:
+        # Illinois regula falsi on f = height − max_y, f(lo) <= 0 < f(hi): a few evaluations;
+        # lo (always within the limit) is the answer once it is within _LIMIT_TOL of it.
+        lo, hi, f_hi = 0.0, theta, height(theta) - max_y
+        w_lo, w_hi, kept = f_lo, f_hi, 0
         for _ in range(_LIMIT_STEPS):
-            mid = 0.5 * (lo + hi)
-            if height(mid) <= max_y:
-                lo = mid
+            if f_lo > -_LIMIT_TOL or hi - lo < _LIMIT_GAP:
+                break
+            x = (lo * w_hi - hi * w_lo) / (w_hi - w_lo)
+            if not lo < x < hi:
+                x = 0.5 * (lo + hi)
+            fx = height(x) - max_y
+            if fx <= 0.0:
+                lo, f_lo, w_lo = x, fx, fx
+                if kept == -1:
+                    w_hi *= 0.5
+                kept = -1
             else:
-                hi = mid
+                hi, w_hi = x, fx
+                if kept == 1:
+                    w_lo *= 0.5
+                kept = 1
         best = lo
     else:
         best, top = theta, math.inf

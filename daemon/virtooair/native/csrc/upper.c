@@ -209,7 +209,9 @@ static double hung_pelvis_y(const vt_ub_params *P, vt_vec head_pos, vt_quat s3r,
     return s3y - chain.y;
 }
 
-#define LIMIT_STEPS 30               /* assemble._LIMIT_STEPS */
+#define LIMIT_STEPS 40               /* assemble._LIMIT_STEPS, _LIMIT_TOL, _LIMIT_GAP */
+#define LIMIT_TOL 1e-6
+#define LIMIT_GAP 1e-10
 #define LOWEST_GRID 32               /* assemble._LOWEST_GRID */
 
 static vt_quat lean_at(vt_vec ax, double phi, vt_quat tw) { return vt_normalize(vt_mul(vt_from_axis_angle(ax, phi), tw)); }
@@ -227,12 +229,26 @@ static int lowered_spine3(const vt_ub_params *P, vt_vec head_pos, vt_quat s3r, v
     vt_vec ax = vt_vec3(sw.x / sn, 0.0, sw.z / sn);
     double theta = 2.0 * atan2(sn, sw.w);
     double best;
-    if (hung_pelvis_y(P, head_pos, lean_at(ax, 0.0, tw), neck_local) <= max_y) {
+    double f_lo = hung_pelvis_y(P, head_pos, lean_at(ax, 0.0, tw), neck_local) - max_y;
+    if (f_lo <= 0.0) {
         double lo = 0.0, hi = theta;
+        double f_hi = hung_pelvis_y(P, head_pos, lean_at(ax, theta, tw), neck_local) - max_y;
+        double w_lo = f_lo, w_hi = f_hi;
+        int kept = 0;
         for (int i = 0; i < LIMIT_STEPS; i++) {
-            double mid = 0.5 * (lo + hi);
-            if (hung_pelvis_y(P, head_pos, lean_at(ax, mid, tw), neck_local) <= max_y) lo = mid;
-            else hi = mid;
+            if (f_lo > -LIMIT_TOL || hi - lo < LIMIT_GAP) break;
+            double x = (lo * w_hi - hi * w_lo) / (w_hi - w_lo);
+            if (!(lo < x && x < hi)) x = 0.5 * (lo + hi);
+            double fx = hung_pelvis_y(P, head_pos, lean_at(ax, x, tw), neck_local) - max_y;
+            if (fx <= 0.0) {
+                lo = x; f_lo = fx; w_lo = fx;
+                if (kept == -1) w_hi *= 0.5;
+                kept = -1;
+            } else {
+                hi = x; w_hi = fx;
+                if (kept == 1) w_lo *= 0.5;
+                kept = 1;
+            }
         }
         best = lo;
     } else {
