@@ -15,6 +15,10 @@ feet would float.  Above ``pelvis_max_y`` the lean is taken back toward upright 
 heading, the head still exactly on the headset) just far enough; when even upright is too
 high (the head itself is high: a jump, tiptoes) the headset wins and the pelvis stays as
 low as the head allows.
+
+Single frames (the live stage, the evaluation) take scalar paths (``scalar``, float
+tuples: same formulas as ``core.quat``/``core.rig``, ~10× less numpy overhead); batches
+go through ``core.quat``.  Tests check both agree.
 """
 from __future__ import annotations
 

@@ -2,8 +2,10 @@
 
 Steps: check the inputs; network inputs (``ik.features``) → ONNX model (``ik.onnx_model``)
 → assembly and CCD (``ik.assemble``: spine3 from the network, placed under the headset
-through the head/neck offsets; head from the headset; wrists from the controllers with
-the grip offset; CCD so the head and wrists meet the devices).
+through the head/neck offsets, its lean taken back where the body hung below it would
+leave the floor (``assemble.limit_spine3``, given the solver's ``floor_y``); head from the
+headset; wrists from the controllers with the grip offset; CCD so the head and wrists meet
+the devices).
 
 The record is a complete, self-consistent pose: FK of it puts the head and wrists on the
 devices.  Below spine3 it is a rigid stand-in (pelvis rotation = spine3's world rotation,
