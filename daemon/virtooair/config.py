@@ -186,7 +186,8 @@ class LegsConfig:
 @dataclass
 class FusionConfig:
     floor_y: Annotated[float, Range(-5.0, 5.0)] = 0.0
-    """Floor height in the standing universe (m)."""
+    """Floor height in the standing universe (m).  The feet are grounded on it, and the upper
+    body never hangs the torso higher above it than the standing legs reach."""
     ground_feet: bool = True
     """Foot-contact IK: planted feet do not slide, no foot goes through the floor."""
     legs_max_age_s: Annotated[float, Range(0.01, 5.0)] = 0.25
