@@ -242,3 +242,17 @@ def test_zero_pose_line_test():
         hang[smpl.J[f"{side}_shoulder"]] = quat.from_axis_angle(np.array([0.0, 0.0, 1.0]), sgn * np.pi / 2)
     pos, _ = fk.forward_kinematics(np.zeros(3), hang)
     assert not retarget_mod.is_line_pose(pos, si)
+
+
+def test_tpose_frame_on_the_command_line():
+    import argparse
+
+    from virtooair.commands.train import add_import_options, import_options
+    p = argparse.ArgumentParser()
+    add_import_options(p)
+    opts, _ = import_options(p.parse_args(["--tpose-frame", "3", "--units", "cm"]))
+    assert opts.tpose_frame == 3 and opts.units == "cm"
+    assert import_options(p.parse_args([]))[0].tpose_frame is None
+    for bad in ("-1", "x", "1.5"):
+        with pytest.raises(SystemExit):
+            p.parse_args(["--tpose-frame", bad])
