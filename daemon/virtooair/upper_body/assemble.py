@@ -6,18 +6,32 @@ and wrist rotations from the controllers (``core.rig`` offsets); spine3 position
 back from the headset through the head and neck offsets.  ``refine`` then runs CCD so
 the wrists sit exactly on the controllers and the head joint on the headset.
 
+What the legs allow (``limit_spine3``): the network's spine3 rotation, walked back from the
+headset, puts spine3 higher the more it leans, and the pelvis hung below it (upright with
+the chest's heading, the spine bent in thirds: the fusion's torso) higher still; a lean the
+body cannot have (typically when the controllers are out of reach and the network
+extrapolates) would lift that pelvis above what the legs reach from the floor, and the
+feet would float.  Above ``pelvis_max_y`` the lean is taken back toward upright (same
+heading, the head still exactly on the headset) just far enough; when even upright is too
+high (the head itself is high: a jump, tiptoes) the headset wins and the pelvis stays as
+low as the head allows.
+
 Single frames (the live stage, the evaluation) take scalar paths (``scalar``, float
 tuples: same formulas as ``core.quat``/``core.rig``, ~10× less numpy overhead); batches
 go through ``core.quat``.  Tests check both agree.
 """
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
+from typing import Final
 
 import numpy as np
 
 from ..core import fk, quat, rig, smpl
 from ..core import scalar as s
+from ..fusion.grounding import ANKLE_REST_HEIGHT
+from ..fusion.pelvis import spine_chain, split_spine
 from ..ik import ccd
 from ..ik import chain as ch
 from .features import TARGET_INDICES, spine3_to_world
@@ -87,6 +101,122 @@ def spine3_from_head(head_pos: np.ndarray, spine3_rot: np.ndarray, neck_local: n
     g_neck = quat.mul(spine3_rot, neck_local)
     neck_pos = head_pos - quat.rotate(g_neck, OFF[J["head"]])
     return neck_pos - quat.rotate(spine3_rot, OFF[J["neck"]])
+
+
+def _max_pelvis_height() -> float:
+    """Highest pelvis of the default body above the floor with an ankle where a planted one
+    stands (``fusion.grounding``) and that leg straight below its hip."""
+    legs = [float(np.linalg.norm(OFF[J[f"{side}_knee"]]) + np.linalg.norm(OFF[J[f"{side}_ankle"]])
+                  - OFF[J[f"{side}_hip"]][1]) for side in ("left", "right")]
+    return ANKLE_REST_HEIGHT + max(legs)
+
+
+PELVIS_MAX_HEIGHT: Final[float] = _max_pelvis_height()
+"""m above the floor: a pelvis higher than this leaves the default body's feet in the air."""
+SPINE_LENGTH: Final[float] = float(np.linalg.norm(OFF[J["spine1"]] + OFF[J["spine2"]] + OFF[J["spine3"]]))
+DEFAULT_HEAD_HEIGHT: Final[float] = rig.default_head_height()
+_LIMIT_STEPS = 40           # at most this many regula falsi steps on the lean (typically 3–6) ...
+_LIMIT_TOL = 1e-6           # ... until the pelvis is within this (m) below the limit
+_LIMIT_GAP = 1e-10          # ... or the bracket is this narrow (rad)
+_LOWEST_GRID = 32           # no lean is low enough: the lowest of this many + 1 evenly spaced
+_AXIS_EPS = 1e-12
+
+
+def pelvis_max_y(floor_y: float, head_height: float = 0.0) -> float:
+    """The highest pelvis (world y) the legs allow: the default body's, or — a taller user by
+    the calibration's head height — raised by the difference of their standing spine3
+    heights (never lowered: the published skeleton is the default one)."""
+    scale = head_height / DEFAULT_HEAD_HEIGHT if math.isfinite(head_height) and head_height > 0.0 else 1.0
+    return floor_y + PELVIS_MAX_HEIGHT + (max(1.0, scale) - 1.0) * (PELVIS_MAX_HEIGHT + SPINE_LENGTH)
+
+
+def hung_pelvis_y(head_pos: s.Vec, spine3_rot: s.Quat, neck_local: s.Quat) -> float:
+    """Height of the pelvis hung from the head joint: spine3 through the neck (local
+    ``neck_local``), then the fusion's torso below it (``fusion.pelvis``: upright pelvis with
+    spine3's heading, spine1..3 sharing the bend)."""
+    s3y = head_pos[1] - s.rotate(spine3_rot, s.add(_OFF_NECK, s.rotate(neck_local, _OFF_HEAD)))[1]
+    pelvis = s.canonical(s.twist_y(spine3_rot))
+    chain, _ = spine_chain(pelvis, *split_spine(pelvis, spine3_rot))
+    return s3y - chain[1]
+
+
+def lowered_spine3(head_pos: s.Vec, spine3_rot: s.Quat, neck_local: s.Quat, max_y: float) -> s.Quat | None:
+    """spine3's world rotation with its lean taken back toward upright just so far that the
+    pelvis hung from the head (``hung_pelvis_y``) is no higher than ``max_y``; None when it is
+    not above it, or no turn toward upright lowers it.
+
+    spine3's rotation is swing · twist_y, the swing a turn by θ about a horizontal axis a;
+    the candidates are rot(a, φ) · twist for φ in [0, θ] (0: upright).  The φ meeting
+    ``max_y`` (to within ``_LIMIT_TOL`` below it) is found by regula falsi between upright and
+    θ; when upright is too high as well, the lowest of evenly spaced φ is taken (the head is
+    where the headset is).
+    """
+    if hung_pelvis_y(head_pos, spine3_rot, neck_local) <= max_y:
+        return None
+    tw = s.twist_y(spine3_rot)
+    sw = s.mul(spine3_rot, s.conj(tw))                  # (x, 0, z, w): a horizontal axis
+    if sw[3] < 0.0:
+        sw = (-sw[0], -sw[1], -sw[2], -sw[3])
+    sn = math.sqrt(sw[0] * sw[0] + sw[2] * sw[2])
+    if sn < _AXIS_EPS:
+        return None
+    ax = (sw[0] / sn, 0.0, sw[2] / sn)
+    theta = 2.0 * math.atan2(sn, sw[3])
+
+    def at(phi: float) -> s.Quat:
+        return s.normalize(s.mul(s.from_axis_angle(ax, phi), tw))
+
+    def height(phi: float) -> float:
+        return hung_pelvis_y(head_pos, at(phi), neck_local)
+
+    f_lo = height(0.0) - max_y
+    if f_lo <= 0.0:
+        # Illinois regula falsi on f = height − max_y, f(lo) <= 0 < f(hi): a few evaluations;
+        # lo (always within the limit) is the answer once it is within _LIMIT_TOL of it.
+        lo, hi, f_hi = 0.0, theta, height(theta) - max_y
+        w_lo, w_hi, kept = f_lo, f_hi, 0
+        for _ in range(_LIMIT_STEPS):
+            if f_lo > -_LIMIT_TOL or hi - lo < _LIMIT_GAP:
+                break
+            x = (lo * w_hi - hi * w_lo) / (w_hi - w_lo)
+            if not lo < x < hi:
+                x = 0.5 * (lo + hi)
+            fx = height(x) - max_y
+            if fx <= 0.0:
+                lo, f_lo, w_lo = x, fx, fx
+                if kept == -1:
+                    w_hi *= 0.5
+                kept = -1
+            else:
+                hi, w_hi = x, fx
+                if kept == 1:
+                    w_lo *= 0.5
+                kept = 1
+        best = lo
+    else:
+        best, top = theta, math.inf
+        for k in range(_LOWEST_GRID + 1):
+            phi = theta * k / _LOWEST_GRID
+            h = height(phi)
+            if h < top:
+                best, top = phi, h
+        if best >= theta:
+            return None
+    return at(best)
+
+
+def limit_spine3(ub: UpperBody, t: Targets, max_y: float) -> bool:
+    """Take back a lean that lifts the hung pelvis above ``max_y`` (``lowered_spine3``) before
+    the CCD: spine3's rotation and position change, the head stays on the headset.  True
+    when it did."""
+    head = s.vec(np.asarray(t.head_pos, dtype=np.float64))
+    neck = s.quat(np.asarray(ub.local[J["neck"]], dtype=np.float64))
+    r = lowered_spine3(head, s.quat(np.asarray(ub.spine3_rot, dtype=np.float64)), neck, max_y)
+    if r is None:
+        return False
+    ub.spine3_rot = np.array(r)
+    ub.spine3_pos = spine3_from_head(t.head_pos, ub.spine3_rot, ub.local[J["neck"]])
+    return True
 
 
 def from_network(q: np.ndarray, heading: np.ndarray, t: Targets, spine3_rot: np.ndarray | None = None,
