@@ -3,7 +3,6 @@ replays, the latency report and its budget exit code, bad files, and a recording
 hits a write error while the pipeline keeps running."""
 import json
 import os
-import resource
 import signal
 import subprocess
 import sys
@@ -163,10 +162,13 @@ def test_write_error_stops_recording_not_the_pipeline(tmp_path):
     log = tmp_path / "log.txt"
     with open(log, "wb") as lf:
         # small rings: the shared-memory segments must fit under the file-size limit too
-        proc = subprocess.Popen([sys.executable, "-m", "virtooair", "record", "--out", str(out), *ports,
+        # prlimit (util-linux) sets the limit in the child: a preexec_fn would make subprocess
+        # fork this test process, whose other threads (JAX's, once a training test ran) can
+        # hold locks the child then waits on
+        proc = subprocess.Popen(["prlimit", f"--fsize={limit}", sys.executable, "-m", "virtooair", "record",
+                                 "--out", str(out), *ports,
                                  "--set", "rings.tracker_slots=16", "--set", "rings.pose_slots=16"],
-                                stdout=lf, stderr=subprocess.STDOUT, env=ENV,
-                                preexec_fn=lambda: resource.setrlimit(resource.RLIMIT_FSIZE, (limit, limit)))
+                                stdout=lf, stderr=subprocess.STDOUT, env=ENV)
     sub = harness.Subscriber(int(ports[3]))
     try:
         deadline = time.monotonic() + 30
