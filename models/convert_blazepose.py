@@ -5,7 +5,8 @@ Conversion-only tooling: needs tensorflow-cpu, tf2onnx, onnx and onnxruntime in 
 separate venv (never the run-time .venv)::
 
     python3 -m venv .cache/convert-venv
-    .cache/convert-venv/bin/pip install tensorflow-cpu==2.22.0 tf2onnx==1.17.0 onnx onnxruntime opencv-python-headless onnxconverter-common
+    .cache/convert-venv/bin/pip install tensorflow-cpu==2.22.0 tf2onnx==1.17.0 onnx onnxruntime \
+        opencv-python-headless onnxconverter-common
     .cache/convert-venv/bin/python models/convert_blazepose.py --work .cache/blazepose
 
 Steps (each checked, the script stops on the first failure):
@@ -234,7 +235,6 @@ def dump_graphs(wheel: Path, root: Path, out_dir: Path) -> None:
     pkg.__path__ = [str(root / "mediapipe")]  # skip mediapipe/__init__ (it loads the .so)
     sys.modules["mediapipe"] = pkg
     from google.protobuf import text_format
-
     from mediapipe.framework import calculator_pb2  # type: ignore[import-not-found]
     for f in sorted(glob.glob(str(root / "mediapipe" / "**" / "*_pb2.py"), recursive=True)):
         mod = f[len(str(root)) + 1:-3].replace("/", ".")
@@ -350,7 +350,7 @@ def verify(tfl: Path, onnx_path: Path, inputs: list[np.ndarray]) -> dict[str, fl
         x = x[None].astype(np.float32)
         it.set_tensor(it.get_input_details()[0]["index"], x)
         it.invoke()
-        got = dict(zip(out_names, sess.run(None, {sess.get_inputs()[0].name: x})))
+        got = dict(zip(out_names, sess.run(None, {sess.get_inputs()[0].name: x}), strict=True))
         for d in tfl_outs:
             ref = it.get_tensor(d["index"])
             key = next(k for k in got if k.split(":")[0] == d["name"])
@@ -404,7 +404,7 @@ def ort_diff(a: Path, b: Path, inputs: list[np.ndarray]) -> float:
     worst = 0.0
     for x in inputs:
         feed = {sa.get_inputs()[0].name: x[None].astype(np.float32)}
-        for ya, yb in zip(sa.run(None, feed), sb.run(None, feed)):
+        for ya, yb in zip(sa.run(None, feed), sb.run(None, feed), strict=True):
             worst = max(worst, float(np.max(np.abs(ya - yb))))
     return worst
 
@@ -548,17 +548,161 @@ def float32_weights(src: Path, dst: Path) -> None:
     onnx.save(model, str(dst))
 
 
+def int8_weights(w: np.ndarray) -> np.ndarray:
+    """What ``quantize_static(per_channel=True, weight_type=QInt8)`` makes of a Conv weight,
+    dequantised: symmetric, one scale per output channel, max |w| -> 127 (checked against
+    the quantised file by tests/legs/vision/test_int8.py)."""
+    r = np.abs(w.reshape(w.shape[0], -1)).max(axis=1)
+    scale = np.where(r > 0, r / 127.0, 1.0).astype(np.float32).reshape((-1,) + (1,) * (w.ndim - 1))
+    return (np.clip(np.round(w / scale), -127, 127) * scale).astype(np.float32)
+
+
+def _plain_session(model):
+    """A session on an in-memory model, no graph rewrites (what the graph says is what runs)."""
+    import onnxruntime as ort
+    opts = ort.SessionOptions()
+    opts.graph_optimization_level = ort.GraphOptimizationLevel.ORT_DISABLE_ALL
+    opts.intra_op_num_threads = 1
+    return ort.InferenceSession(model.SerializeToString(), opts, providers=["CPUExecutionProvider"])
+
+
+def bias_correct(src: Path, dst: Path, calib: list[np.ndarray]) -> int:
+    """Bias correction for weight rounding (Nagel et al. 2019, "Data-free quantization"):
+    rounding a Conv's weights to int8 adds ``conv(a, W8 - W)`` to its output, and over the
+    calibration crops that term has a mean per output channel that is far from zero (the
+    2x2 landmark head alone: 2.6 px on every crop alike).  Each Conv's bias gets that mean
+    subtracted, measured exactly (the conv of its real float input with ``W8 - W``, borders
+    included).  Returns the number of Convs corrected."""
+    import onnx
+    from onnx import helper, numpy_helper
+    model = onnx.load(str(src))
+    inits = {i.name: i for i in model.graph.initializer}
+    convs = [n for n in model.graph.node if n.op_type == "Conv" and len(n.input) > 2
+             and n.input[1] in inits and n.input[2] in inits]
+    probe = onnx.ModelProto.FromString(model.SerializeToString())
+    outs = []
+    for k, c in enumerate(convs):
+        w = numpy_helper.to_array(inits[c.input[1]]).astype(np.float32)
+        probe.graph.initializer.append(numpy_helper.from_array(int8_weights(w) - w, f"bias_correct_dw_{k}"))
+        node = helper.make_node("Conv", [c.input[0], f"bias_correct_dw_{k}"], [f"bias_correct_out_{k}"])
+        node.attribute.extend(c.attribute)
+        probe.graph.node.append(node)
+        probe.graph.output.append(helper.make_empty_tensor_value_info(f"bias_correct_out_{k}"))
+        outs.append(f"bias_correct_out_{k}")
+    sess = _plain_session(probe)
+    total = [np.zeros(0)] * len(convs)
+    for x in calib:
+        for k, y in enumerate(sess.run(outs, {"input_1": x})):
+            m = y.mean(axis=(0, 2, 3), dtype=np.float64)
+            total[k] = m if total[k].size == 0 else total[k] + m
+    for c, t in zip(convs, total, strict=True):
+        b = numpy_helper.to_array(inits[c.input[2]]).astype(np.float64) - t / len(calib)
+        inits[c.input[2]].CopyFrom(numpy_helper.from_array(b.astype(np.float32), c.input[2]))
+    onnx.save(model, str(dst))
+    return len(convs)
+
+
+def fake_quant(pre: Path, int8: Path, dst: Path, act_bits: int | None, int32_biases: bool = True) -> None:
+    """The quantiser's input graph in float with the int8 file's rounding emulated: its
+    int8 Conv weights and int32 biases, dequantised (``int32_biases=False`` keeps the
+    graph's own float biases: another graph than the one quantised), and, with
+    ``act_bits``, every activation it quantises rounded on the same range [lo, hi] to
+    2**act_bits levels (8: the file's own QuantizeLinear/DequantizeLinear, bit-exact; more:
+    how many bits the network would need).  For the error budget in models/blazepose.md;
+    not a model to run."""
+    import onnx
+    from onnx import helper, numpy_helper
+    q = onnx.load(str(int8))
+    qi = {i.name: numpy_helper.to_array(i) for i in q.graph.initializer}
+    act: dict[str, tuple[float, float]] = {}
+    weights: dict[str, np.ndarray] = {}
+    for n in q.graph.node:
+        if n.op_type == "QuantizeLinear" and n.input[0] not in qi:
+            act[n.input[0]] = (float(qi[n.input[1]]), float(qi[n.input[2]]))
+        elif n.op_type == "DequantizeLinear" and n.input[0] in qi and n.input[0].endswith("_quantized") \
+                and (int32_biases or qi[n.input[0]].dtype == np.int8):
+            a, sc, zp = qi[n.input[0]].astype(np.float64), qi[n.input[1]], qi[n.input[2]].astype(np.float64)
+            if sc.ndim:
+                sc, zp = sc.reshape((-1,) + (1,) * (a.ndim - 1)), zp.reshape((-1,) + (1,) * (a.ndim - 1))
+            weights[n.input[0][:-len("_quantized")]] = ((a - zp) * sc).astype(np.float32)
+    model = onnx.load(str(pre))
+    g = model.graph
+    for init in g.initializer:
+        if init.name in weights:
+            init.CopyFrom(numpy_helper.from_array(weights[init.name], init.name))
+    after: dict[str, list] = {}
+    if act_bits is not None:
+        for k, (t, (scale, zp)) in enumerate(act.items()):
+            lo = -zp * scale
+            step = scale * 255.0 / (2 ** act_bits - 1)
+            names = [f"fq{k}_{s}" for s in ("step", "lo", "hi", "a", "b", "c", "out")]
+            if act_bits == 8:               # the file's own operators (bit-exact emulation)
+                g.initializer.extend([numpy_helper.from_array(np.float32(scale), names[0]),
+                                      numpy_helper.from_array(np.uint8(zp), names[1])])
+                after[t] = [helper.make_node("QuantizeLinear", [t, names[0], names[1]], [names[3]]),
+                            helper.make_node("DequantizeLinear", [names[3], names[0], names[1]], [names[6]])]
+                continue
+            g.initializer.extend(numpy_helper.from_array(np.float32(v), nm)
+                                 for v, nm in zip((step, lo, lo + 255.0 * scale), names[:3], strict=True))
+            after[t] = [helper.make_node("Div", [t, names[0]], [names[3]]),
+                        helper.make_node("Round", [names[3]], [names[4]]),
+                        helper.make_node("Mul", [names[4], names[0]], [names[5]]),
+                        helper.make_node("Clip", [names[5], names[1], names[2]], [names[6]])]
+    rename = {t: nodes[-1].output[0] for t, nodes in after.items()}
+    old = list(g.node)
+    for n in old:
+        for i, x in enumerate(n.input):
+            if x in rename:
+                n.input[i] = rename[x]
+    order = list(after.get(g.input[0].name, []))
+    for n in old:
+        order.append(n)
+        for o in n.output:
+            order.extend(after.get(o, []))
+    for o in g.output:                      # a quantised graph output: the rounded value
+        if o.name in rename:
+            order.append(helper.make_node("Identity", [rename[o.name]], [o.name + "_fq"]))
+            o.name = o.name + "_fq"
+    del g.node[:]
+    g.node.extend(order)
+    onnx.save(model, str(dst))
+
+
+def error_budget(model: str, work: Path, crops: list[tuple[str, np.ndarray]]) -> dict[str, dict[str, float]]:
+    """Where int8 loses its agreement with float (models/blazepose.md): int8 weights alone,
+    then int8 weights with activations rounded to 8 (the int8 file), 10, 12 and 16 bits."""
+    pre, dst = (work / f"pose_landmark_{model}_{k}.onnx" for k in ("pre", "int8"))
+    flt = MODELS_DIR / f"pose_landmark_{model}.onnx"
+    keep = ("px_mean", "legs_px_mean", "world_mm_mean", "thigh_deg_mean", "shin_deg_mean", "foot_deg_mean")
+    out = {}
+    for label, bits in (("int8 weights, float activations", None), ("int8 weights, 8-bit activations", 8),
+                        ("int8 weights, 10-bit activations", 10), ("int8 weights, 12-bit activations", 12),
+                        ("int8 weights, 16-bit activations", 16)):
+        fq = work / f"pose_landmark_{model}_fakequant.onnx"
+        fake_quant(pre, dst, fq, bits)
+        r = agreement(flt, fq, crops, plain=True)
+        out[label] = {k: r[k] for k in keep}
+        fq.unlink()
+    return out
+
+
 def quantize_int8(model: str, calib: list[np.ndarray], work: Path) -> Path:
-    from onnxruntime.quantization import CalibrationDataReader, CalibrationMethod, QuantFormat, QuantType
-    from onnxruntime.quantization import quantize_static
+    from onnxruntime.quantization import (
+        CalibrationDataReader,
+        CalibrationMethod,
+        QuantFormat,
+        QuantType,
+        quantize_static,
+    )
     from onnxruntime.quantization.shape_inference import quant_pre_process
 
     src = MODELS_DIR / f"pose_landmark_{model}.onnx"
     if sha256(src) != ONNX_SHA256[model]:
         raise RuntimeError(f"{src}: sha256 {sha256(src)}, expected {ONNX_SHA256[model]} (models/blazepose.md)")
-    f32, pre, dst = (work / f"pose_landmark_{model}_{k}.onnx" for k in ("f32", "pre", "int8"))
+    f32, bc, pre, dst = (work / f"pose_landmark_{model}_{k}.onnx" for k in ("f32", "bc", "pre", "int8"))
     float32_weights(src, f32)
-    quant_pre_process(str(f32), str(pre), skip_symbolic_shape=True)
+    bias_correct(f32, bc, calib)
+    quant_pre_process(str(bc), str(pre), skip_symbolic_shape=True)
 
     class Reader(CalibrationDataReader):
         def __init__(self) -> None:
@@ -583,13 +727,18 @@ SEGMENT_ENDS = {"thigh": ("hip", "knee"), "shin": ("knee", "ankle"), "foot": ("h
 LEG_POINTS = ("hip", "knee", "ankle", "heel", "foot_index")
 
 
-def agreement(ref_path: Path, test_path: Path, crops: list[tuple[str, np.ndarray]]) -> dict[str, float]:
+def agreement(ref_path: Path, test_path: Path, crops: list[tuple[str, np.ndarray]],
+              plain: bool = False) -> dict[str, float]:
     """How far ``test`` is from ``ref`` on the same crops (where ref sees a person): all
     33 landmarks and the 10 leg landmarks in crop pixels, world landmarks in mm, leg segment
-    directions of the world landmarks in degrees, pose flag and leg visibility."""
+    directions of the world landmarks in degrees, pose flag and leg visibility.  ``plain``:
+    run ``test`` without graph rewrites (an emulation graph, :func:`fake_quant`)."""
     sys.path.insert(0, str(MODELS_DIR.parent / "daemon"))
+    import onnx
+
     from virtooair.legs.vision.blazepose import L, _session
-    ref, test = _session(ref_path, 1), _session(test_path, 1)
+    ref = _session(ref_path, 1)
+    test = _plain_session(onnx.load(str(test_path))) if plain else _session(test_path, 1)
     legs = [L[f"{s}_{p}"] for s in ("left", "right") for p in LEG_POINTS]
     rows: dict[str, list[float]] = {k: [] for k in ("px", "legs_px", "world_mm", "flag", "leg_visibility",
                                                     "thigh_deg", "shin_deg", "foot_deg")}
@@ -656,7 +805,8 @@ def int8_main(args: argparse.Namespace) -> int:
              "calibration_photos_vs_float": agreement(flt, dst, in_sample),
              "held_out_float_vs_heavy": agreement(heavy, flt, evaluation),
              "held_out_int8_vs_heavy": agreement(heavy, dst, evaluation),
-             "inference_ms_p50": time_ms({"float": flt, "int8": dst}, evaluation[0][1])}
+             "inference_ms_p50": time_ms({"float": flt, "int8": dst}, evaluation[0][1]),
+             "held_out_error_budget": error_budget(m, work, evaluation)}
         import onnxruntime
         r["matches_pinned_sha256"] = r["int8_sha256"] == INT8_SHA256[m]
         if not r["matches_pinned_sha256"]:

@@ -81,3 +81,66 @@ def test_int8_still_finds_the_person_on_a_held_out_photograph(lite_int8, basketb
                               [("b2", q.landmark_input(img, roi)[0])])
     assert agree["crops"] == 1 and 0 < agree["px_mean"] < 25 and 0 < agree["thigh_deg_mean"] < 45
     assert agree["flag_max"] < 0.1
+
+
+def test_int8_weights_are_what_the_quantiser_wrote(convert, lite_int8):
+    """bias_correct() predicts the quantiser's weight rounding: if another onnxruntime
+    rounds differently, the correction would be computed for the wrong weights."""
+    import onnx
+    from onnx import numpy_helper
+    q = onnx.load(str(lite_int8))
+    pre = onnx.load(str(lite_int8.parent / "pose_landmark_lite_pre.onnx"))
+    floats = {i.name: numpy_helper.to_array(i) for i in pre.graph.initializer}
+    qi = {i.name: numpy_helper.to_array(i) for i in q.graph.initializer}
+    checked = 0
+    for n in q.graph.node:
+        if n.op_type != "DequantizeLinear" or not n.input[0].endswith("_quantized") or qi[n.input[0]].dtype != np.int8:
+            continue
+        w = floats[n.input[0][:-len("_quantized")]]
+        mine = convert.int8_weights(w)
+        theirs = qi[n.input[0]].astype(np.float32) * qi[n.input[1]].reshape((-1,) + (1,) * (w.ndim - 1))
+        assert np.array_equal(mine, theirs.astype(np.float32)), n.input[0]
+        checked += 1
+    assert checked > 30
+
+
+def test_bias_correction_removes_most_of_the_weight_rounding_error(convert, lite_int8, basketball_photos, tmp_path):
+    """int8 weights with float activations, on a photograph the calibration did not see:
+    with the corrected biases the landmarks stay far closer to float than without (on the
+    committed recipe's photographs 1.0 vs 4.4 px: models/blazepose.md)."""
+    d = lite_int8.parent
+    f = BlazePose(intra_op_threads=1, segmentation=False, model="lite")
+    img = basketball_photos[1]
+    roi = f.roi_from_detection(max(f.detect(img), key=lambda x: x.score))
+    track = f.roi_from_landmarks(f.landmarks(img, roi))
+    crops = [("b2", f.landmark_input(img, roi)[0]), ("b2/track", f.landmark_input(img, track)[0])]
+    ref = models_dir() / landmark_file("lite")
+    err = {}
+    for label, graph in (("corrected", d / "pose_landmark_lite_pre.onnx"),
+                         ("uncorrected", d / "pose_landmark_lite_f32.onnx")):
+        convert.fake_quant(graph, lite_int8, tmp_path / f"{label}.onnx", None, int32_biases=False)
+        err[label] = convert.agreement(ref, tmp_path / f"{label}.onnx", crops, plain=True)["px_mean"]
+    assert err["corrected"] < 0.6 * err["uncorrected"], err
+
+
+def test_fake_quant_at_8_bits_is_the_int8_file(convert, lite_int8, basketball_photos, tmp_path):
+    """The error budget's emulation is faithful: rounding every activation to 8 bits on the
+    file's own ranges gives what the int8 file computes (both without graph rewrites)."""
+    import onnx
+    f = BlazePose(intra_op_threads=1, segmentation=False, model="lite")
+    img = basketball_photos[1]
+    x = f.landmark_input(img, f.roi_from_detection(max(f.detect(img), key=lambda x: x.score)))[0]
+    convert.fake_quant(lite_int8.parent / "pose_landmark_lite_pre.onnx", lite_int8, tmp_path / "fq8.onnx", 8)
+    a = convert._plain_session(onnx.load(str(lite_int8))).run(None, {"input_1": x})
+    b = convert._plain_session(onnx.load(str(tmp_path / "fq8.onnx"))).run(None, {"input_1": x})
+    la, lb = a[0].reshape(39, 5)[:33, :2], b[0].reshape(39, 5)[:33, :2]
+    assert np.abs(la - lb).max() < 0.05
+    assert np.abs(a[4] - b[4]).max() < 1e-3
+    # the finer roundings (10-16 bits) are the same graph with Div/Round/Mul/Clip: at 16 bits
+    # they leave the int8-weights-only model as it is
+    convert.fake_quant(lite_int8.parent / "pose_landmark_lite_pre.onnx", lite_int8, tmp_path / "fq16.onnx", 16)
+    convert.fake_quant(lite_int8.parent / "pose_landmark_lite_pre.onnx", lite_int8, tmp_path / "w8.onnx", None)
+    c = convert._plain_session(onnx.load(str(tmp_path / "fq16.onnx"))).run(None, {"input_1": x})
+    w = convert._plain_session(onnx.load(str(tmp_path / "w8.onnx"))).run(None, {"input_1": x})
+    lc, lw = c[0].reshape(39, 5)[:33, :2], w[0].reshape(39, 5)[:33, :2]
+    assert np.linalg.norm(lc - lw, axis=1).mean() < 0.1
