@@ -39,12 +39,15 @@ Steps (each checked, the script stops on the first failure):
 
 ``--int8`` (run-time venv only: onnxruntime, onnx, opencv and virtooair itself; no
 tensorflow) quantises the committed float landmark models instead (their sha256 checked
-first): onnxruntime static quantisation, QDQ, per-channel int8 weights, uint8
-activations, MinMax calibration on ROI crops of real photographs of people from the
-Debian package ``opencv-doc`` (``apt-get download``; OpenCV's sample data, Apache-2.0 AND
-BSD-3-Clause per the package's copyright file), then compares int8 with float on held-out
-photographs (``bus.jpg``, ``zidane.jpg`` of the ultralytics wheel): landmark pixels,
-world landmarks, thigh/shin/foot directions, pose flag, and run time, interleaved.
+first): the biases corrected for the mean error of int8 weight rounding (bias correction,
+measured on the calibration crops), then onnxruntime static quantisation, QDQ, per-channel
+int8 weights, uint8 activations, MinMax calibration on ROI crops of real photographs of
+people from the Debian package ``opencv-doc`` (``apt-get download``; OpenCV's sample data,
+Apache-2.0 AND BSD-3-Clause per the package's copyright file), then compares int8 with
+float on held-out photographs (``bus.jpg``, ``zidane.jpg`` of the ultralytics wheel):
+landmark pixels, world landmarks, thigh/shin/foot directions, pose flag, run time
+(interleaved), and an error budget (int8 weights alone; int8 weights with the activations
+rounded to 8, 10, 12, 16 bits, emulated in float: where the disagreement comes from).
 The int8 files go to the work folder; ``--ship lite,full,heavy`` also writes the named
 ones to ``--out`` (only models whose agreement holds belong there: models/blazepose.md).
 
@@ -101,9 +104,9 @@ ONNX_SHA256 = {
 # The int8 files this script made with onnxruntime 1.32.0 from the inputs above (the
 # quantiser is deterministic for fixed inputs; another onnxruntime may write other bytes).
 INT8_SHA256 = {
-    "lite": "3337a48ea0005278383b646df8abe81e7acc8d4adfe8e1c2010ff6cc7a6dc5bd",
-    "full": "a696250fddba53cb596fd0c82f9f2d743e66fac6ac29aa2660c45e4be769be8a",
-    "heavy": "9798404d194ce21b2a5e6ddaa058a5dcde054341c73204b56ab39c67d72401ca",
+    "lite": "330589884ffc662382420bc9f9e2acecfbb5b634c24ecf3d5bd926894b52a97b",
+    "full": "fe487ac5f22b8ba0eb2301208b03393df97063b0df9b0544f2163ac060679a81",
+    "heavy": "0827072f7a58542d16ebc09170dcc0e12bc6333e2bfc69bf27b105a19dc70207",
 }
 # Calibration photographs: OpenCV's sample data as Debian ships it (opencv-doc), people in
 # an office, a footballer mid-kick and a pedestrian scene; none of them is committed.
