@@ -125,7 +125,7 @@ def test_bias_correction_removes_most_of_the_weight_rounding_error(convert, lite
 
 def test_fake_quant_at_8_bits_is_the_int8_file(convert, lite_int8, basketball_photos, tmp_path):
     """The error budget's emulation is faithful: rounding every activation to 8 bits on the
-    file's own ranges gives what the int8 file computes (both without graph rewrites)."""
+    file's own ranges gives exactly what the int8 file computes (both without graph rewrites)."""
     import onnx
     f = BlazePose(intra_op_threads=1, segmentation=False, model="lite")
     img = basketball_photos[1]
@@ -133,9 +133,8 @@ def test_fake_quant_at_8_bits_is_the_int8_file(convert, lite_int8, basketball_ph
     convert.fake_quant(lite_int8.parent / "pose_landmark_lite_pre.onnx", lite_int8, tmp_path / "fq8.onnx", 8)
     a = convert._plain_session(onnx.load(str(lite_int8))).run(None, {"input_1": x})
     b = convert._plain_session(onnx.load(str(tmp_path / "fq8.onnx"))).run(None, {"input_1": x})
-    la, lb = a[0].reshape(39, 5)[:33, :2], b[0].reshape(39, 5)[:33, :2]
-    assert np.abs(la - lb).max() < 0.05
-    assert np.abs(a[4] - b[4]).max() < 1e-3
+    for ya, yb in zip(a, b, strict=True):                       # bit-exact: the same roundings
+        assert np.array_equal(ya, yb)
     # the finer roundings (10-16 bits) are the same graph with Div/Round/Mul/Clip: at 16 bits
     # they leave the int8-weights-only model as it is
     convert.fake_quant(lite_int8.parent / "pose_landmark_lite_pre.onnx", lite_int8, tmp_path / "fq16.onnx", 16)
