@@ -35,8 +35,9 @@ MODELS = ("lite", "full", "heavy")
 INT8 = "_int8"
 ACCURACY_ORDER = ("lite_int8", "full_int8", "heavy_int8", "lite", "full", "heavy")
 """Every pose model, least accurate first, as measured against heavy on held-out real
-photographs (models/blazepose.md: every int8 encoding disagrees with heavy more than float
-lite does)."""
+photographs (models/blazepose.md: lite_int8 and full_int8 disagree with heavy more than float
+lite does; heavy_int8's thighs and shins are closer than float lite's (6.0 / 7.8° vs 10.6 /
+11.7°) but its feet are farther than full's (26.7° vs 19.9°), so it stays below the floats)."""
 _DEFAULT_RATIO = {"lite": 0.45, "full": 1.0, "heavy": 3.0,
                   "lite_int8": 0.49, "full_int8": 0.94, "heavy_int8": 1.65}
 """Cost of a frame relative to full before a model's own cost is measured (a first guess,
