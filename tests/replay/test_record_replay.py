@@ -16,6 +16,7 @@ import pytest
 import harness
 from virtooair import exit_codes
 from virtooair.net import free_port
+from virtooair.core import smpl
 from virtooair.protocol import v1
 from virtooair.session import load
 from virtooair.session import format as fmt
@@ -99,6 +100,39 @@ def test_two_replays_publish_identical_frames(recorded):
         runs.append([_content(f) for f in poses if not f.flags & v1.Flag.DEGRADED])
     assert len(runs[0]) == n and len(runs[1]) == n, (len(runs[0]), len(runs[1]), n)
     assert runs[0] == runs[1]
+
+
+@pytest.fixture(scope="module")
+def recorded_devices_only(tmp_path_factory):
+    """A session of headset + controllers only (no ground truth): replaying it runs the
+    learned upper body, the learned lower body, the spine and the grounding."""
+    path = tmp_path_factory.mktemp("rec") / "devices.vts"
+    r = _cli("record", "--out", str(path), "--duration", "1.5", "--set", "source.synthetic.ground_truth=false",
+             *_ports())
+    assert r.returncode == 0, r.stderr
+    return path
+
+
+def test_two_replays_of_a_devices_only_session_are_bit_identical(recorded_devices_only):
+    """Every time-dependent filter runs on the recorded sample clock (t_clock), not the
+    replay's injection times: at full speed those are nothing like the recording's, and two
+    runs of the same file publish the same bits (issue 27, item 6)."""
+    path = recorded_devices_only
+    s = load(path)
+    assert (s.samples["has_gt"] == 0).all()
+    n = len(s.samples)
+    runs = []
+    for speed in ("max", "max"):
+        code, out, err, poses = _replay_frames(path, "--speed", speed)
+        assert code == 0, err
+        fused = [f for f in poses if not f.flags & v1.Flag.GROUND_TRUTH]
+        assert fused, "the replay published no fused frames"
+        # the learned legs ran (not the DEGRADED stance path) on every frame
+        assert all(f.src[smpl.J["left_knee"]] == v1.JointSource.LEARNED_IK for f in fused)
+        runs.append([_content(f) for f in poses if not f.flags & v1.Flag.DEGRADED])
+    assert len(runs[0]) == n and len(runs[1]) == n, (len(runs[0]), len(runs[1]), n)
+    for k, (a, b) in enumerate(zip(*runs, strict=True)):
+        assert a == b, f"frame {k} differs between the two replays"
 
 
 def test_replay_report_and_budget_exit_code(recorded, tmp_path):

@@ -31,6 +31,14 @@ class ComposedPose:
     conf: np.ndarray  # (24,) float in [0, 1]
     flags: int
     trackers: dict[str, np.ndarray] = field(default_factory=dict)
+    t_clock: int | None = None
+    """The sample's time on its recorded clock (``layouts.sample_clock``); None: ``t_sample``."""
+
+    @property
+    def clock(self) -> int:
+        """What the time-dependent filters run on: the recorded sample clock (a replay's
+        recorded times), which is ``t_sample`` live."""
+        return self.t_sample if self.t_clock is None else self.t_clock
 
 
 def trackers_of(sample: Record) -> dict[str, np.ndarray]:
@@ -49,7 +57,7 @@ def compose(sample: Record) -> ComposedPose:
             t_sample=int(sample["t_sample"]), root=np.array(sample["gt_root"], dtype=np.float64),
             quats=quat.canonical(sample["gt_quats"]).astype(np.float32),
             src=np.full(24, JointSource.GROUND_TRUTH, np.uint8), conf=np.ones(24),
-            flags=flags | Flag.GROUND_TRUTH, trackers=trackers_of(sample))
+            flags=flags | Flag.GROUND_TRUTH, trackers=trackers_of(sample), t_clock=layouts.sample_clock(sample))
     # No body estimate: stand a rest pose under the headset, clearly flagged.
     q = quat.identity((24,)).astype(np.float32)
     root = np.array([0.0, smpl.PELVIS_HEIGHT, 0.0])
@@ -58,7 +66,7 @@ def compose(sample: Record) -> ComposedPose:
         root = np.array([hp[0], smpl.PELVIS_HEIGHT, hp[2]])
     return ComposedPose(t_sample=int(sample["t_sample"]), root=root, quats=q,
                         src=np.full(24, JointSource.FALLBACK, np.uint8), conf=np.zeros(24),
-                        flags=flags | Flag.DEGRADED, trackers=trackers_of(sample))
+                        flags=flags | Flag.DEGRADED, trackers=trackers_of(sample), t_clock=layouts.sample_clock(sample))
 
 
 _J = smpl.J
@@ -78,7 +86,8 @@ def compose_upper(sample: Record | None, upper: Record, native=None) -> Composed
         if c(sample, upper):
             return ComposedPose(t_sample=int(upper["t_sample"]), root=c.root.copy(), quats=c.quats.copy(),
                                 src=c.src.copy(), conf=c.conf.copy(), flags=int(c.ints[0]),
-                                trackers=trackers_of(sample) if sample is not None and c.ints[1] else {})
+                                trackers=trackers_of(sample) if sample is not None and c.ints[1] else {},
+                                t_clock=_clock(sample, upper))
     if not upper["valid"][_J["spine3"]]:          # the stage has no estimate (yet)
         if sample is None:
             sample = np.zeros((), layouts.TRACKER_SAMPLE)
@@ -118,4 +127,13 @@ def compose_upper(sample: Record | None, upper: Record, native=None) -> Composed
     conf[_J["spine3"]] = upper["conf"][_J["spine3"]]
     return ComposedPose(t_sample=int(upper["t_sample"]), root=root,
                         quats=quat.canonical(quat.normalize(quats)).astype(np.float32), src=src, conf=conf,
-                        flags=flags, trackers=trackers_of(sample) if sample is not None else {})
+                        flags=flags, trackers=trackers_of(sample) if sample is not None else {},
+                        t_clock=_clock(sample, upper))
+
+
+def _clock(sample: Record | None, upper: Record) -> int | None:
+    """The recorded sample clock of the sample ``upper`` was solved from (None: none, its
+    ``t_sample`` then)."""
+    if sample is None or int(sample["t_sample"]) != int(upper["t_sample"]):
+        return None
+    return layouts.sample_clock(sample)

@@ -152,6 +152,7 @@ class LowerBodyFuser:
         self._frame: fusion_native.Frame | None = None
         self._run_bound: Callable[[], None] | None = None    # the lower-body model bound to the frame's buffers
         self._bound_to: tuple = (None, None, None)
+        self._clock_offset = 0   # pose.clock - pose.t_sample of the last frame (0 live)
         self.native_frames = 0   # frames (pre-warm runs included) fused by the compiled path; the rest ran Python
         if native is not None and learned is not None:
             learned.use_native(native)
@@ -226,6 +227,7 @@ class LowerBodyFuser:
         """One camera estimate (what the legs ring carries: leg rotations, and the hip
         centre in the universe once the camera is calibrated); the evaluation calls it
         directly."""
+        t_ns = int(t_ns) + self._clock_offset      # onto the sample clock the filters run on
         if self.learned is not None and not self.learned.observe(t_ns, legs, conf, flags):
             return                              # invalid: ignored by the camera stage's filter too
         track = self._track
@@ -251,7 +253,7 @@ class LowerBodyFuser:
     def _trackers_on_complete(self, pose: ComposedPose) -> ComposedPose:
         """A complete body with trackers: only the joints they drive change."""
         assert self.trackers is not None
-        self.trackers.update(pose.t_sample, pose.trackers)
+        self.trackers.update(pose.clock, pose.trackers)
         quats, root = pose.quats.astype(np.float64), np.asarray(pose.root, dtype=np.float64)
         src, conf = pose.src.copy(), pose.conf.copy()
         hip = self.trackers.hip()
@@ -264,7 +266,7 @@ class LowerBodyFuser:
         quats = self.trackers.place_feet(root, quats, src, conf, _TRACKER)
         flags = int(pose.flags) & ~_GT_FLAG if np.any(src == _TRACKER) else pose.flags
         return ComposedPose(t_sample=pose.t_sample, root=root, quats=quat.canonical(quats).astype(np.float32),
-                            src=src, conf=conf, flags=flags, trackers=pose.trackers)
+                            src=src, conf=conf, flags=flags, trackers=pose.trackers, t_clock=pose.t_clock)
 
     def _native_frame(self, pose: ComposedPose, gt_lower: bool, fresh: bool, legs: np.ndarray | None,
                       ok: np.ndarray) -> ComposedPose | None:
@@ -274,7 +276,7 @@ class LowerBodyFuser:
         is not finite (only the window changed, as ``step`` returning None leaves it)."""
         learned, fr = self.learned, self._frame
         assert learned is not None and fr is not None and learned.model is not None
-        t = pose.t_sample
+        t = pose.clock
         inp = learned.native
         assert inp is not None
         x = learned.native_inputs(t, pose.root, pose.quats)
@@ -322,8 +324,9 @@ class LowerBodyFuser:
         ls.prev = (t, shown)
         ls.published.append((t, tuple(shown[0].tolist())))
         self.native_frames += 1
-        return ComposedPose(t_sample=t, root=fr.root_out.copy(), quats=fr.quats_out.copy(), src=fr.src.copy(),
-                            conf=fr.conf.copy(), flags=args.flags, trackers=pose.trackers)
+        return ComposedPose(t_sample=pose.t_sample, root=fr.root_out.copy(), quats=fr.quats_out.copy(),
+                            src=fr.src.copy(), conf=fr.conf.copy(), flags=args.flags, trackers=pose.trackers,
+                            t_clock=pose.t_clock)
 
     def __call__(self, pose: ComposedPose, poll: bool = True) -> ComposedPose:
         gt_lower = bool((pose.src[LEG] == _GT).all())
@@ -331,11 +334,15 @@ class LowerBodyFuser:
         if gt_lower and self.legs is None and not self.always:
             # a ground-truth body (synthetic demo, mocap replay) is already complete
             return self._trackers_on_complete(pose) if trk else pose
+        # Every filter runs on the recorded sample clock (``pose.clock``: a replay's recorded
+        # times, t_sample live); camera capture times come on t_sample's clock and are moved
+        # onto it by the offset between the two (0 live).
+        t = pose.clock
+        self._clock_offset = t - pose.t_sample
         if self.trackers is not None:
-            self.trackers.update(pose.t_sample, pose.trackers)
+            self.trackers.update(t, pose.trackers)
         if poll:
             self._poll_legs()
-        t = pose.t_sample
 
         # Fresh = a recent estimate with the person in view; each joint is then shown from
         # the camera when its own confidence is high enough, else it alone blends to the
@@ -349,7 +356,8 @@ class LowerBodyFuser:
         legs = self.predict.at(t) if fresh else None
         track.new_t = None
         if fresh and track.t != track.used_t:
-            track.new_t = track.used_t = track.t
+            track.used_t = track.t
+            track.new_t = track.t - self._clock_offset     # on t_sample's clock (latency)
         if not fresh:
             self.predict.reset()
         learned_done = False
@@ -440,5 +448,5 @@ class LowerBodyFuser:
             quats = self.trackers.place_feet(root, quats, src, conf, _TRACKER)
         if self.views is not None:
             track.shown = quat.canonical(quats[LEG]).copy()
-        return ComposedPose(t_sample=t, root=root, quats=quat.canonical(quats).astype(np.float32), src=src,
-                            conf=conf, flags=flags, trackers=pose.trackers)
+        return ComposedPose(t_sample=pose.t_sample, root=root, quats=quat.canonical(quats).astype(np.float32),
+                            src=src, conf=conf, flags=flags, trackers=pose.trackers, t_clock=pose.t_clock)

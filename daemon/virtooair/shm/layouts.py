@@ -42,7 +42,17 @@ TRACKER_SAMPLE: Final[np.dtype] = np.dtype([
     ("has_gt", "u1"),               # ground truth present (synthetic / mocap replay)
     ("gt_root", "<f8", (3,)),
     ("gt_quats", "<f4", (24, 4)),
+    ("t_clock", "<i8"),             # the sample's time on its recording's clock (replay); 0 = t_sample
 ], align=True)
+
+
+def sample_clock(rec) -> int:
+    """The time the time-dependent filters run on for a tracker sample: the recorded sample
+    clock (``t_clock``, set by a replay: the sample's recorded time, so two replays filter
+    alike however the host schedules them), else ``t_sample`` (live: the same clock)."""
+    t = int(rec["t_clock"])
+    return t if t != 0 else int(rec["t_sample"])
+
 
 POSE: Final[np.dtype] = np.dtype([
     ("t_sample", "<i8"),            # newest input sample used

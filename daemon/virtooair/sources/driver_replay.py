@@ -3,7 +3,10 @@ the tracking stage with the recording's own timing.
 
 Sample i is due at ``t0 + (t_i - t_0) / speed`` on this host's monotonic clock; it is
 published with ``t_sample`` = the moment it is injected (so every latency the pipeline
-measures is this run's own), its recorded ``source_seq`` and the REPLAY flag.  Speed 0
+measures is this run's own), its recorded ``source_seq``, the REPLAY flag and ``t_clock``
+= its recorded time (later laps continue that clock): the fusion's time-dependent filters
+run on ``t_clock``, so two replays of a devices-only session publish the same bits at any
+speed and load.  Speed 0
 means "as fast as the stages go": the stage then injects a sample only after the
 previous one was published (``stages/timed.py``), so nothing is dropped.
 """
@@ -41,6 +44,7 @@ class ReplaySource(TrackerSource):
         self.speed = float(speed)
         self.loop = loop
         t = self.samples["t_sample"].astype(np.int64)
+        self._t_first = int(t[0])
         self._rel = t - t[0]
         # A loop restarts one median sample period after the last sample.
         gaps = np.diff(self._rel)
@@ -96,6 +100,7 @@ class ReplaySource(TrackerSource):
     def read(self, rec: np.ndarray, now_ns: int) -> bool:
         rec[...] = self.samples[self._i]
         rec["t_sample"] = now_ns
+        rec["t_clock"] = max(1, self._t_first + self._lap * self._cycle + int(self._rel[self._i]))
         rec["flags"] = int(rec["flags"]) | int(Flag.REPLAY)
         self._i += 1
         return True
