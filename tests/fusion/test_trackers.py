@@ -33,13 +33,14 @@ def tracker_poses(root, local, roles=("hip", "left_foot", "right_foot")):
     return out
 
 
-def upper_only(t_ns: int, root, local, trackers) -> ComposedPose:
-    """The body's upper half as the upper-body stage gives it; legs unknown (fallback)."""
+def upper_only(t_ns: int, root, local, trackers, shift=(0.05, 0.03, 0.0)) -> ComposedPose:
+    """The body's upper half as the upper-body stage gives it (the root ``shift`` off the
+    truth, as from a stand-in torso); legs unknown (fallback)."""
     q = local.copy()
     q[list(smpl.LOWER_BODY)] = quat.identity((len(smpl.LOWER_BODY),))
     src = np.full(24, JointSource.LEARNED_IK, np.uint8)
     src[list(smpl.LOWER_BODY)] = JointSource.FALLBACK
-    return ComposedPose(t_sample=t_ns, root=np.asarray(root, float) + [0.05, 0.03, 0.0], quats=q.astype(np.float32),
+    return ComposedPose(t_sample=t_ns, root=np.asarray(root, float) + shift, quats=q.astype(np.float32),
                         src=src, conf=np.ones(24), flags=0, trackers=trackers)
 
 
@@ -47,32 +48,61 @@ def fuser() -> LowerBodyFuser:
     return LowerBodyFuser(FusionConfig(ground_feet=False), None, always=True, trackers=T.TrackerFusion())
 
 
-def run(f, frames, root, local, trackers_at):
+def run(f, frames, root, local, trackers_at, shift=(0.05, 0.03, 0.0)):
     out = []
     for i in range(frames):
-        out.append(f(upper_only(10**9 + i * DT, root, local, trackers_at(i))))
+        out.append(f(upper_only(10**9 + i * DT, root, local, trackers_at(i), shift)))
     return out
+
+
+UPPER_DEVICES = [J[n] for n in ("spine3", "neck", "head", "left_wrist", "right_wrist")]
 
 
 def test_hip_tracker_places_and_orients_the_pelvis_exactly():
     root, local = body()
     trk = tracker_poses(root, local, ("hip",))
     f = fuser()
-    p = run(f, 40, root, local, lambda i: trk)[-1]
+    p = run(f, 40, root, local, lambda i: trk, shift=(0.0, 0.0, 0.0))[-1]
     np.testing.assert_allclose(p.root, root, atol=1e-6)
     assert quat.geodesic_angle(p.quats[0], local[0]) < 1e-3
     assert p.src[0] == JointSource.TRACKER and p.conf[0] == 1.0
-    # the spine bends between the tracked pelvis and spine3, whose world rotation is kept
-    _, g_in = fk.forward_kinematics(root, local)
-    _, g_out = fk.forward_kinematics(p.root, p.quats.astype(np.float64))
-    assert quat.geodesic_angle(g_out[J["spine3"]], g_in[J["spine3"]]) < 1e-3
+    # the spine between the tracked pelvis and spine3, whose world pose is kept
+    g_in, r_in = fk.forward_kinematics(root, local)
+    g_out, r_out = fk.forward_kinematics(p.root, p.quats.astype(np.float64))
+    assert quat.geodesic_angle(r_out[J["spine3"]], r_in[J["spine3"]]) < 1e-3
+    np.testing.assert_allclose(g_out[UPPER_DEVICES], g_in[UPPER_DEVICES], atol=1e-6)
+
+
+@pytest.mark.parametrize("shift", [(0.05, 0.03, 0.0), (0.0, -0.04, 0.03), (-0.02, 0.0, -0.06)])
+def test_hip_tracker_keeps_head_and_hands_on_the_devices(shift):
+    """The upper body put spine3 (so head and hands) a few cm from where the tracked pelvis
+    and the default spine put it: the spine bends, the head and wrists stay exactly where
+    they were, the pelvis stays on the tracker as far as the spine reaches (issue 27)."""
+    root, local = body()
+    trk = tracker_poses(root, local, ("hip",))
+    f = fuser()
+    outs = run(f, 40, root, local, lambda i: trk, shift=shift)
+    p = outs[-1]
+    composed = upper_only(0, root, local, {}, shift)
+    g_in, r_in = fk.forward_kinematics(composed.root, composed.quats.astype(np.float64))
+    for o in outs:                                  # blending in too
+        g_out, r_out = fk.forward_kinematics(o.root, o.quats.astype(np.float64))
+        np.testing.assert_allclose(g_out[UPPER_DEVICES], g_in[UPPER_DEVICES], atol=1e-6)
+        assert quat.geodesic_angle(r_out[J["head"]], r_in[J["head"]]) < 1e-4
+    assert quat.geodesic_angle(p.quats[0], local[0]) < 1e-3          # the tracker's rotation
+    assert np.linalg.norm(p.root - root) < 0.6 * np.linalg.norm(shift)   # toward the tracker
+    plain = LowerBodyFuser(FusionConfig(ground_feet=False), None, always=True)
+    ref = plain(upper_only(10**9, root, local, {}, shift))
+    assert np.linalg.norm(p.root - root) < np.linalg.norm(ref.root - root) - 0.01
 
 
 def test_foot_trackers_put_the_ankles_on_target_with_their_rotation():
     root, local = body()
     trk = tracker_poses(root, local)
     f = fuser()
-    p = run(f, 40, root, local, lambda i: trk)[-1]
+    # the upper body where the trackers have the body (else the spine may not reach the
+    # hip tracker, and the legs the foot trackers from where the pelvis then is)
+    p = run(f, 40, root, local, lambda i: trk, shift=(0.0, 0.0, 0.0))[-1]
     g, r = fk.forward_kinematics(p.root, p.quats.astype(np.float64))
     g0, r0 = fk.forward_kinematics(root, local)
     for s in ("left", "right"):
@@ -92,11 +122,12 @@ def test_lost_tracker_falls_back_smoothly_within_blend_time():
     root, local = body()
     trk = tracker_poses(root, local)
     far = {k: v.copy() for k, v in trk.items()}
-    far["hip"][:3] += [0.0, 0.0, 0.25]             # tracked pelvis 25 cm from where the rest puts it
+    far["hip"][:3] += [0.0, 0.0, 0.10]             # tracked pelvis 10 cm ahead (as far as the spine reaches)
+    far["left_foot"][:3] += [0.0, 0.0, 0.10]       # and a foot 10 cm ahead of the truth
     lose = 60
     bad = {k: np.full(7, np.nan) for k in trk}     # NaN poses: tracking lost
     f = fuser()
-    outs = run(f, 120, root, local, lambda i: far if i < lose else (bad if i % 2 else {}))
+    outs = run(f, 120, root, local, lambda i: far if i < lose else (bad if i % 2 else {}), shift=(0.0, 0.0, 0.0))
     pos = np.array([fk.forward_kinematics(o.root, o.quats.astype(np.float64))[0] for o in outs])
     steps = np.linalg.norm(np.diff(pos, axis=0), axis=-1)[lose - 1:]
     gap = np.linalg.norm(pos[-1] - pos[lose - 1], axis=-1).max()      # the farthest a joint has to go
@@ -106,7 +137,7 @@ def test_lost_tracker_falls_back_smoothly_within_blend_time():
     assert all(o.src[0] != JointSource.TRACKER for o in outs[settle:])
     assert f.trackers.weight("hip") == 0.0 and f.trackers.weight("left_foot") == 0.0
     plain = LowerBodyFuser(FusionConfig(ground_feet=False), None, always=True)
-    ref = plain(upper_only(10**9 + 119 * DT, root, local, {}))
+    ref = plain(upper_only(10**9 + 119 * DT, root, local, {}, (0.0, 0.0, 0.0)))
     np.testing.assert_allclose(outs[-1].root, ref.root, atol=1e-6)
 
 

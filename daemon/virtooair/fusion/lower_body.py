@@ -15,7 +15,8 @@ Runs after ``compose`` on every frame that is not pure ground truth:
 3. Grounding: planted feet are locked (no sliding) and no foot goes below the floor.
 
 Vive trackers (``fusion.trackers``) override what they measure: a hip tracker the pelvis
-(position and rotation; the spine then bends from it to spine3) and foot trackers the
+(position and rotation; the spine then bends from it to spine3, which stays where the upper
+body put it, so head and hands stay on the devices: ``pelvis.reach_spine3``) and foot trackers the
 ankles and feet, after grounding (knees by two-bone IK); a tracker that stops tracking
 blends its joints back to the path above within 0.3 s.
 
@@ -51,7 +52,7 @@ from ..protocol.v1 import Flag, JointSource
 from ..shm.ring import Ring
 from .compose import ComposedPose
 from .grounding import Grounding, GroundingState
-from .pelvis import CameraPelvis, PelvisState, spine3_world, split_spine
+from .pelvis import CameraPelvis, PelvisState, reach_spine3, spine3_world, split_spine
 from .predict import PredictorState, RotationPredictor
 from .stance import BlendState, LossBlend
 from .views import ViewCombiner, ViewEstimate, ViewsState
@@ -435,7 +436,13 @@ class LowerBodyFuser:
         p1, _ = spine3_world(S.vec(pose.root), *(q[j] for j in _TORSO))
         root = np.asarray(pose.root, dtype=np.float64) + np.subtract(s3_pos, p1)
         if hip is not None:
-            root = (1.0 - hip[0]) * root + hip[0] * np.asarray(hip[1])
+            # the tracker's pelvis (blended in / out), the spine bending from it to spine3,
+            # which stays where the upper body put it: head and hands on the devices
+            goal = S.vec((1.0 - hip[0]) * root + hip[0] * np.asarray(hip[1]))
+            placed, spine = reach_spine3(goal, pelvis, s3_pos, s3_rot)
+            root = np.array(placed)
+            for j, r in zip(_TORSO[1:], spine, strict=True):
+                quats[j] = r
             conf[0] = max(float(conf[0]), hip[0])
             if hip[0] >= 0.5:
                 src[0] = _TRACKER

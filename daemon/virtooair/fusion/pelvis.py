@@ -19,6 +19,7 @@ from dataclasses import dataclass, field
 from ..core import scalar as S
 from ..core import smpl
 from ..native import fusion as fusion_native
+from .grounding import _bent_locals, _Leg, _two_bone
 
 J = smpl.J
 _OFF = {j: S.vec(smpl.DEFAULT_OFFSETS[j]) for j in (J["spine1"], J["spine2"], J["spine3"])}
@@ -32,6 +33,28 @@ def split_spine(pelvis: S.Quat, spine3: S.Quat) -> tuple[S.Quat, S.Quat, S.Quat]
     rel = S.mul(S.conj(pelvis), spine3)
     third = S.slerp_from_identity(rel, 1.0 / 3.0)
     return third, third, S.mul(S.conj(S.mul(third, third)), rel)
+
+
+def reach_spine3(root: S.Vec, pelvis: S.Quat, s3_pos: S.Vec, s3_rot: S.Quat
+                 ) -> tuple[S.Vec, tuple[S.Quat, S.Quat, S.Quat]]:
+    """(root, spine1..3 local rotations) with the pelvis at ``root`` turned ``pelvis`` (a hip
+    tracker's) and spine3 exactly at ``s3_pos`` / ``s3_rot`` (where the upper body put it,
+    so head and hands stay on the devices): the spine bends between them (two-bone IK over
+    spine1 -> spine2 -> spine3 from the spine split in thirds, its bend side kept).  Where the
+    default spine cannot reach (the user's is longer or shorter), the root gives way by what
+    is left, never spine3."""
+    s1, s2, s3 = split_spine(pelvis, s3_rot)
+    g1 = S.mul(pelvis, s1)
+    g2 = S.mul(g1, s2)
+    p1 = S.add(root, S.rotate(pelvis, _OFF[J["spine1"]]))
+    p2 = S.add(p1, S.rotate(g1, _OFF[J["spine2"]]))
+    p3 = S.add(p2, S.rotate(g2, _OFF[J["spine3"]]))
+    # a straight spine compresses by rounding the back: spine2 goes backward
+    back = S.rotate(pelvis, (0.0, 0.0, -1.0))
+    k_new, a_new, _ = _two_bone(p1, p2, p3, s3_pos, back)
+    chain = _Leg(g1, p1, g2, p2, S.mul(g2, s3), p3)
+    b1, b2, b3 = _bent_locals(pelvis, chain, k_new, a_new, s3_rot)
+    return S.add(root, S.sub(s3_pos, a_new)), (S.normalize(b1), S.normalize(b2), S.normalize(b3))
 
 
 def spine_chain(pelvis: S.Quat, s1: S.Quat, s2: S.Quat, s3: S.Quat) -> tuple[S.Vec, S.Quat]:
