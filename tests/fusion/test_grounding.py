@@ -37,31 +37,149 @@ def test_low_pelvis_bends_knees_instead_of_penetrating_floor():
     assert gpos[J["left_knee"], 2] < gpos[J["left_ankle"], 2]
 
 
-def test_planted_foot_does_not_slide_while_body_sways():
-    g = grounding.Grounding()
-    root, local = _standing()
-    locks = []
-    for i in range(90):
-        r = root + np.array([0.06 * np.sin(i / 10), -0.04 - 0.03 * abs(np.sin(i / 7)), 0.04 * np.cos(i / 13) - 0.04])
-        out, planted = g(r, local, i / 90)
-        assert planted["left"] and planted["right"]
-        gpos, _ = fk.forward_kinematics(r, out)
-        locks.append(gpos[J["left_ankle"]])
-    locks = np.array(locks)
-    assert np.ptp(locks, axis=0).max() < 1e-3  # the foot stayed put (sub-mm)
+FPS = 90.0
+BLEND_FRAMES = int(np.ceil(grounding.ContactParams().blend_s * FPS))
 
 
-def test_lifted_foot_is_released_and_stepping_replants():
-    g = grounding.Grounding()
-    root, local = _standing()
-    g(root, local, 0.0)
-    lifted = local.copy()
-    lifted[J["left_hip"]] = quat.from_axis_angle([1, 0, 0], -0.6)
-    lifted[J["left_knee"]] = quat.from_axis_angle([1, 0, 0], 1.0)
-    out, planted = g(root, lifted, 0.1)
-    assert not planted["left"] and planted["right"]
+def _joints(root, out, *names):
     gpos, _ = fk.forward_kinematics(root, out)
-    assert gpos[J["left_ankle"], 1] > grounding.ANKLE_REST_HEIGHT + 0.05  # stays lifted
+    return np.array([gpos[J[n]] for n in names])
+
+
+def test_planted_foot_is_pinned_while_the_body_sways():
+    g = grounding.Grounding()
+    root, local = _standing()
+    pinned = []
+    for i in range(120):
+        r = root + np.array([0.06 * np.sin(i / 10), -0.04 - 0.03 * abs(np.sin(i / 7)), 0.04 * np.cos(i / 13) - 0.04])
+        out, planted = g(r, local, i / FPS)
+        assert planted["left"] and planted["right"]
+        if g.state.feet["left"].w >= 1.0:
+            pinned.append(_joints(r, out, "left_ankle", "left_foot", "right_ankle", "right_foot"))
+    assert len(pinned) >= 120 - BLEND_FRAMES - 1           # pinned within the blend time
+    assert np.ptp(np.array(pinned), axis=0).max() < 1e-3   # ankles and toes stayed put (sub-mm)
+
+
+def _walk(n: int, speed: float = 1.2):
+    """A crude walk: the root moves forward, the legs swing out of phase (thighs and knees),
+    the pelvis bobs; (roots, locals) at 90 Hz."""
+    roots, locs = [], []
+    for i in range(n):
+        ph = 2 * np.pi * i / FPS
+        local = quat.identity((24,))
+        local[0] = quat.from_axis_angle([0, 1, 0], np.pi)
+        for s, sgn in (("left", 1.0), ("right", -1.0)):
+            swing = sgn * np.sin(ph)
+            local[J[f"{s}_hip"]] = quat.from_axis_angle([1, 0, 0], -0.45 * swing)
+            local[J[f"{s}_knee"]] = quat.from_axis_angle([1, 0, 0], 0.35 * (1.0 + sgn * np.cos(ph)))
+        roots.append([0.0, smpl.PELVIS_HEIGHT - 0.08 + 0.015 * np.cos(2 * ph), -speed * i / FPS])
+        locs.append(local)
+    return np.array(roots), np.array(locs)
+
+
+def test_touch_down_and_lift_off_blend_without_a_pop():
+    """A walk: feet plant and lift many times; the shown feet never jump more in a frame
+    than the incoming ones did plus what one frame of the blend may move (the leash over
+    the blend's frames); each pin reaches full weight within the blend time (100 ms)."""
+    p = grounding.ContactParams()
+    g = grounding.Grounding(params=p)
+    roots, locs = _walk(540)
+    names = ("left_ankle", "left_foot", "right_ankle", "right_foot")
+    shown, free, ws, plants = [], [], [], []
+    for i, (r, q) in enumerate(zip(roots, locs, strict=True)):
+        out, planted = g(r, q, i / FPS)
+        shown.append(_joints(r, out, *names))
+        free.append(_joints(r, q, *names))
+        ws.append([g.state.feet[s].w for s in ("left", "right")])
+        plants.append([planted["left"], planted["right"]])
+    shown, free, ws, plants = map(np.array, (shown, free, ws, plants))
+    step_shown = np.linalg.norm(np.diff(shown, axis=0), axis=-1)
+    step_free = np.linalg.norm(np.diff(free, axis=0), axis=-1)
+    bound = step_free.max() + p.leash / (p.blend_s * FPS) + 0.005
+    assert step_shown.max() <= bound, (step_shown.max(), bound)
+    for k in range(2):
+        starts = np.flatnonzero(np.diff(plants[:, k].astype(int)) == 1) + 1
+        lifts = np.flatnonzero(np.diff(plants[:, k].astype(int)) == -1) + 1
+        assert len(starts) >= 3 and len(lifts) >= 3            # it does step
+        for s0 in starts:
+            stance = plants[s0:, k]
+            if stance[:BLEND_FRAMES + 1].all() and s0 + BLEND_FRAMES < len(ws):
+                assert ws[s0 + BLEND_FRAMES, k] >= 1.0          # pinned within 100 ms
+        for l0 in lifts:
+            if not plants[l0:l0 + BLEND_FRAMES + 1, k].any() and l0 + BLEND_FRAMES < len(ws):
+                assert ws[l0 + BLEND_FRAMES, k] <= 0.0           # released within 100 ms
+
+
+def test_no_foot_below_the_floor():
+    rng = np.random.default_rng(5)
+    for floor in (0.0, 0.1):
+        g = grounding.Grounding(floor)
+        local = quat.identity((24,))
+        for i in range(600):
+            local = quat.normalize(local + rng.normal(0, 0.05, (24, 4)))
+            root = np.array([0.0, floor + smpl.PELVIS_HEIGHT + rng.uniform(-0.3, 0.05), 0.0])
+            contact = None if i < 300 else tuple(rng.uniform(0, 1, 2))
+            out, _ = g(root, local, i / FPS, contact)
+            gpos, _ = fk.forward_kinematics(root, out)
+            for s in ("left", "right"):
+                reach = np.linalg.norm(gpos[J[f"{s}_hip"], 1] - floor) < 0.9   # the leg reaches the floor
+                if reach:
+                    assert gpos[J[f"{s}_ankle"], 1] >= floor + grounding.ANKLE_REST_HEIGHT - 1e-6
+                    assert gpos[J[f"{s}_foot"], 1] >= floor + grounding.TOE_REST_HEIGHT - 1e-6
+
+
+def test_lifted_foot_is_released_and_stays_lifted():
+    g = grounding.Grounding()
+    root, local = _standing()
+    for i in range(20):
+        g(root, local, i / FPS)
+    lifted = local.copy()
+    lifted[J["left_hip"]] = quat.from_axis_angle([1, 0, 0], -1.0)     # the ankle 26 cm up: in the air
+    lifted[J["left_knee"]] = quat.from_axis_angle([1, 0, 0], 1.6)
+    want = _joints(root, lifted, "left_ankle")[0]
+    for i in range(20, 20 + BLEND_FRAMES + 1):
+        out, planted = g(root, lifted, i / FPS)
+    assert not planted["left"] and planted["right"]
+    got = _joints(root, out, "left_ankle")[0]
+    assert np.linalg.norm(got - want) < 1e-6             # released: the leg as it came
+    assert got[1] > grounding.ANKLE_REST_HEIGHT + 0.05
+
+
+def test_a_foot_on_a_step_is_pinned_where_it_stands():
+    """Stairs / uneven floors: a still foot 10 cm above the floor plane is planted at its own
+    height, not pulled down to the plane."""
+    g = grounding.Grounding()
+    root, local = _standing()
+    up = local.copy()
+    up[J["left_hip"]] = quat.from_axis_angle([1, 0, 0], -0.6)
+    up[J["left_knee"]] = quat.from_axis_angle([1, 0, 0], 1.0)
+    h = _joints(root, up, "left_ankle")[0, 1] - grounding.ANKLE_REST_HEIGHT
+    assert 0.08 < h < 0.14
+    for i in range(40):
+        out, planted = g(root, up, i / FPS)
+    assert planted["left"]
+    np.testing.assert_allclose(_joints(root, out, "left_ankle")[0], _joints(root, up, "left_ankle")[0], atol=1e-6)
+
+
+def test_contact_from_elsewhere_drives_the_pin():
+    """The contact interface a learned contact head will use: (left, right) probabilities
+    replace the estimate (here: the pose would plant both feet)."""
+    g = grounding.Grounding()
+    root, local = _standing()
+    pinned = []
+    for i in range(60):
+        r = root + np.array([0.05 * np.sin(i / 10), -0.05, 0.04 * np.cos(i / 13) - 0.04])
+        out, planted = g(r, local, i / FPS, (1.0, 0.0))
+        assert planted["left"] and not planted["right"]
+        if i > BLEND_FRAMES:
+            pinned.append(_joints(r, out, "left_ankle", "left_foot")[:, [0, 2]])
+    assert np.ptp(np.array(pinned), axis=0).max() < 1e-3
+    assert g.contacts() == (1.0, 0.0)
+    for c in ((0.0, 0.0), (float("nan"), -3.0)):          # no contact; NaN / out of range count as none
+        g2 = grounding.Grounding()
+        for i in range(30):
+            _, planted = g2(root, local, i / FPS, c)
+            assert not any(planted.values())
 
 
 def test_loss_blend_reaches_stance_within_half_a_second():
@@ -99,20 +217,26 @@ def _foot_heading(root, out):
     return np.degrees(np.arctan2(fwd[0], fwd[2]))
 
 
-def test_planted_sole_keeps_its_heading_until_a_pivot():
+def test_planted_sole_keeps_its_heading_and_turns_without_a_snap():
     g = grounding.Grounding()
     root, local = _standing()
-    g(root, local, 0.0)
-    g(root, local, 1 / 90)
+    for i in range(BLEND_FRAMES + 2):
+        g(root, local, i / FPS)
     headings = []
-    for i in range(2, 40):      # the estimated leg twists by a few degrees each frame
+    for i in range(BLEND_FRAMES + 2, 40):      # the estimated leg twists by a few degrees each frame
         wobble = local.copy()
         wobble[J["left_hip"]] = quat.from_axis_angle([0, 1, 0], np.radians(8.0 * np.sin(i / 3)))
-        out, planted = g(root, wobble, i / 90)
+        out, planted = g(root, wobble, i / FPS)
         assert planted["left"]
         headings.append(_foot_heading(root, out))
     assert np.ptp(headings) < 1e-3                    # the toe does not swing round the ankle
-    turned = local.copy()
-    turned[J["left_hip"]] = quat.from_axis_angle([0, 1, 0], np.radians(45.0))
-    out, planted = g(root, turned, 41 / 90)
-    assert planted["left"] and abs(headings[-1] - _foot_heading(root, out)) > 30.0   # a pivot re-locks
+    turns = []
+    for k in range(60):                               # a pivot: the leg turns 1.5 degrees a frame, to 90
+        turned = local.copy()
+        turned[J["left_hip"]] = quat.from_axis_angle([0, 1, 0], np.radians(1.5 * (k + 1)))
+        out, planted = g(root, turned, (40 + k) / FPS)
+        assert planted["left"]
+        turns.append(_foot_heading(root, out))
+    steps = np.abs(np.diff(np.unwrap(np.radians([headings[-1]] + turns))))
+    assert np.degrees(steps).max() <= 1.5 + 1e-6      # it follows, never snaps
+    assert abs(np.degrees(np.unwrap(np.radians([headings[-1], turns[-1]])))[1] - headings[-1]) > 50.0

@@ -161,7 +161,7 @@ def test_state_copy_and_restore_give_the_same_continuation(lib, model, devices_o
 
 
 def test_floor_penetration_and_a_raised_floor(lib, model, devices_only):
-    for floor in (0.08, -0.05):               # feet through the floor (planted) / above it (free)
+    for floor in (0.08, -0.25):               # feet through the floor (planted) / far above it (free)
         ref, got = _pair(lib, model, FusionConfig(floor_y=floor))
         outs = _run(lib, devices_only[:600], ref, got, f"floor {floor}")
         assert any(o.flags & Flag.FEET_GROUNDED for o in outs) == (floor > 0)
@@ -318,8 +318,10 @@ def test_grounding_on_random_poses(lib):
         root = root + rng.normal(0, 0.01, 3)
         root[1] = np.clip(root[1], smpl.PELVIS_HEIGHT - 0.15, smpl.PELVIS_HEIGHT + 0.1)
         t = i / 90.0 if i % 50 else (i - 3) / 90.0              # now and then time goes back
-        a, pa = ref(root, local, t)
-        b, pb = got(root, local, t)
+        # blocks of frames with contact probabilities from elsewhere (a learned head; NaN, out of range)
+        contact = None if (i // 200) % 2 == 0 else tuple(rng.choice([rng.uniform(-0.2, 1.2), np.nan, 1.0, 0.0], 2))
+        a, pa = ref(root, local, t, contact)
+        b, pb = got(root, local, t, contact)
         assert pa == pb
         d = _diff(a, b)
         WORST["grounding.quats"] = max(WORST.get("grounding.quats", 0.0), d)
@@ -327,8 +329,10 @@ def test_grounding_on_random_poses(lib):
         planted_seen.add(tuple(pa.values()))
         fa, fb = ref.state.feet, got.state.feet
         for s in fa:
-            assert fa[s].planted == fb[s].planted
-            assert (fa[s].heading is None) == (fb[s].heading is None)
+            assert fa[s].planted == fb[s].planted and abs(fa[s].w - fb[s].w) <= TOL
+            assert abs(fa[s].p - fb[s].p) <= TOL and abs(fa[s].speed - fb[s].speed) <= 1e-6 * max(1.0, fa[s].speed)
+            assert (fa[s].sole is None) == (fb[s].sole is None)
+            np.testing.assert_allclose(fa[s].lock, fb[s].lock, atol=TOL)
     assert len(planted_seen) >= 3
 
 

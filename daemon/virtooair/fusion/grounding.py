@@ -29,19 +29,33 @@ SIDES = ("left", "right")
 
 @dataclass
 class ContactParams:
-    enter_height: float = 0.03   # ankle within this of its standing height ...
-    enter_speed: float = 0.35    # ... and slower than this (m/s, horizontal) -> planted
-    exit_height: float = 0.07    # the tracked ankle rises this much -> lifted
-    exit_drift: float = 0.15     # or moves this far from the lock (a step) -> re-plant
-    pivot_deg: float = 30.0      # a planted foot's free heading this far from its locked one -> re-lock (a pivot)
+    """Contacts estimated from the pose the fusion has (``ContactEstimate``) and how a
+    planted foot is pinned.  A foot's contact probability is high when its ankle is near its
+    standing height and its (smoothed) horizontal speed is low; hysteresis between
+    ``enter_p`` and ``exit_p`` makes the contact state."""
+    speed_tau_s: float = 0.10    # the ankle's horizontal position is smoothed this much before its speed
+    speed_lo: float = 0.80       # m/s: at or below, speed says "planted" ...
+    speed_hi: float = 1.60       # ... at or above, "in the air" (linear between)
+    height_lo: float = 0.08      # m above the ankle's standing height: at or below, height says "planted" ...
+    height_hi: float = 0.16      # ... at or above, "in the air"
+    enter_p: float = 0.5         # contact probability at which a foot is planted ...
+    exit_p: float = 0.2          # ... and below which it lifts off
+    leash: float = 0.60          # the free ankle this far (m, horizontal) from the pinned point: a step the
+    #                              estimate took while pinned -> lift off (blended, never a jump)
+    blend_s: float = 0.1         # touch-down pins and lift-off releases the foot within this (no pop)
+    snap_height: float = 0.05    # a foot planted within this of the floor is pinned on it; higher: where it is (a step)
+    pivot_deg: float = 30.0      # the pinned sole turns with the leg once the leg's heading is this far from it
 
 
 @dataclass
 class _Foot:
     planted: bool = False
-    lock: S.Vec = (0.0, 0.0, 0.0)
-    heading: S.Quat | None = None    # the planted sole's locked heading (None: take it this frame)
-    last_xz: tuple[float, float] | None = None
+    w: float = 0.0                   # pin weight: 0 = the incoming (free) ankle, 1 = the pinned point
+    lock: S.Vec = (0.0, 0.0, 0.0)    # the pinned ankle position
+    sole: S.Quat | None = None       # the pinned global ankle rotation (flat, heading locked)
+    smooth_xz: tuple[float, float] | None = None   # the incoming ankle's smoothed horizontal position
+    speed: float = 0.0               # its speed (m/s)
+    p: float = 0.0                   # the last contact probability
     last_t: float | None = None
 
 
@@ -120,7 +134,27 @@ class GroundingState:
         return GroundingState({k: dataclasses.replace(f) for k, f in self.feet.items()})
 
 
+def _ramp(x: float, lo: float, hi: float) -> float:
+    """1 at or below ``lo``, 0 at or above ``hi``, linear between."""
+    return 1.0 if x <= lo else 0.0 if x >= hi else (hi - x) / (hi - lo)
+
+
+def contact_probability(p: ContactParams, height: float, speed: float) -> float:
+    """A foot's contact probability from its ankle's height above its standing height (m)
+    and its smoothed horizontal speed (m/s): the product of two ramps."""
+    return _ramp(height, p.height_lo, p.height_hi) * _ramp(speed, p.speed_lo, p.speed_hi)
+
+
 class Grounding:
+    """Contacts drive the feet.  Per frame and foot: a contact probability (given, e.g. by a
+    learned contact head, or estimated causally from the incoming pose: ankle height above
+    the floor and smoothed horizontal speed), with hysteresis a contact state; a planted foot
+    is pinned to its floor point (the pin weight rises to 1 within ``blend_s`` at touch-down
+    and falls to 0 within ``blend_s`` at lift-off, so neither pops) and the leg reaches it by
+    two-bone IK in the knee's bend plane; a pinned sole lies flat with its heading kept
+    (turning with the leg past ``pivot_deg``, never snapping).  No ankle or toe goes below
+    the floor.  Foot trackers are applied after this (``fusion.trackers``) and win."""
+
     def __init__(self, floor_y: float = 0.0, params: ContactParams | None = None,
                  offsets: np.ndarray = smpl.DEFAULT_OFFSETS, native=None) -> None:
         """``native``: the compiled library (``virtooair.native.load``) to run on, None: this
@@ -130,10 +164,12 @@ class Grounding:
         self.offsets = offsets
         self._off = [S.vec(o) for o in np.asarray(offsets, dtype=np.float64)]
         self.ankle_h = floor_y + ANKLE_REST_HEIGHT
+        self.toe_h = floor_y + TOE_REST_HEIGHT
         self.native: fusion_native.Ground | None = None
         self.state: GroundingState | fusion_native.NativeGroundingState = GroundingState()
         if native is not None:
-            self.native = fusion_native.Ground(native, fusion_native.ground_params(offsets, self.ankle_h, self.p))
+            self.native = fusion_native.Ground(native, fusion_native.ground_params(offsets, self.ankle_h, self.toe_h,
+                                                                                   self.p))
             self.state = fusion_native.NativeGroundingState()
 
     def reset(self) -> None:
@@ -142,14 +178,22 @@ class Grounding:
         else:
             self.state.feet = GroundingState().feet
 
-    def __call__(self, root: np.ndarray, local: np.ndarray, t: float) -> tuple[np.ndarray, dict[str, bool]]:
-        """Grounded local rotations (24, 4) and which feet are planted.
+    def contacts(self) -> tuple[float, float]:
+        """(left, right) contact probabilities of the last frame."""
+        feet = self.state.feet
+        return feet["left"].p, feet["right"].p
+
+    def __call__(self, root: np.ndarray, local: np.ndarray, t: float,
+                 contact: tuple[float, float] | None = None) -> tuple[np.ndarray, dict[str, bool]]:
+        """Grounded local rotations (24, 4) and which feet are planted.  ``t``: the sample
+        clock (s); ``contact``: (left, right) contact probabilities from elsewhere (a learned
+        contact head), None: estimated here from the pose.
 
         Per leg on Python floats (one pose, a few dozen quaternion products: numpy's
         per-call overhead would cost ~0.5 ms a frame on the publish path)."""
         if self.native is not None:
             assert isinstance(self.state, fusion_native.NativeGroundingState)
-            bits = self.native(root, local, t, self.state)
+            bits = self.native(root, local, t, self.state, contact)
             return self.native.local.copy(), {s: bool(bits >> i & 1) for i, s in enumerate(SIDES)}
         assert isinstance(self.state, GroundingState)
         out = quat.normalize(np.array(local, dtype=np.float64, copy=True))
@@ -160,47 +204,94 @@ class Grounding:
         forward = S.rotate(pelvis, (0.0, 0.0, 1.0))
         planted = {}
         feet = self.state.feet
-        for s in SIDES:
-            hip, knee, ankle = (J[f"{s}_{n}"] for n in ("hip", "knee", "ankle"))
-            leg = _leg(q, r0, off, hip, knee, ankle)
-            target = self._target(feet[s], leg.p_ankle, t)
-            planted[s] = feet[s].planted
-            if target is None:
-                continue
+        legs = [_leg(q, r0, off, *(J[f"{s}_{n}"] for n in ("hip", "knee", "ankle"))) for s in SIDES]
+        probs = self._estimate(legs[0].p_ankle, legs[1].p_ankle, t) if contact is None else \
+            (_unit(contact[0]), _unit(contact[1]))
+        for k, s in enumerate(SIDES):
+            hip, knee, ankle, toe = (J[f"{s}_{n}"] for n in ("hip", "knee", "ankle", "foot"))
+            leg, f = legs[k], feet[s]
+            target, g_ankle = self._pin(f, probs[k], leg.p_ankle, leg.g_ankle, t)
+            planted[s] = f.planted
+            # no foot below the floor: the ankle at least at its standing height, and raised
+            # further where the toe would go through
+            toe_y = target[1] + S.rotate(g_ankle, off[toe])[1]
+            lift = max(self.ankle_h - target[1], self.toe_h - toe_y, 0.0)
+            if lift > 0.0:
+                target = (target[0], target[1] + lift, target[2])
+            if f.w <= 0.0 and lift <= 0.0:
+                continue                 # free, above the floor: as it came
             k_new, a_new, _ = _two_bone(leg.p_hip, leg.p_knee, leg.p_ankle, target, forward)
-            g_ankle = self._sole(feet[s], S.twist_y(leg.g_ankle)) if planted[s] else leg.g_ankle
             # the toe joint keeps its local rotation; the legs' locals are re-derived
             out[hip], out[knee], out[ankle] = _bent_locals(pelvis, leg, k_new, a_new, g_ankle)
         return quat.canonical(out), planted
 
-    def _sole(self, f: _Foot, free: S.Quat) -> S.Quat:
-        """A planted foot's global ankle rotation: flat, with the heading it had when it
-        was planted, so the toe does not swing round the locked ankle with every small
-        change of the leg estimate; a turn beyond ``pivot_deg`` is a pivot and re-locks."""
-        h = f.heading
-        cos_half = abs(h[0] * free[0] + h[1] * free[1] + h[2] * free[2] + h[3] * free[3]) if h is not None else 0.0
-        if h is None or 2.0 * math.acos(min(1.0, cos_half)) > math.radians(self.p.pivot_deg):
-            f.heading = h = free
-        return h
+    def _estimate(self, left: S.Vec, right: S.Vec, t: float) -> tuple[float, float]:
+        """(left, right) contact probabilities estimated from the incoming ankles (causal:
+        this frame and the smoothed past): each foot's height and speed
+        (``contact_probability``)."""
+        feet = self.state.feet
+        for f, ankle in ((feet["left"], left), (feet["right"], right)):
+            xz = (ankle[0], ankle[2])
+            if f.smooth_xz is None:
+                f.smooth_xz, f.speed = xz, 0.0
+            elif f.last_t is not None and t > f.last_t:
+                dt = t - f.last_t
+                a = 1.0 - math.exp(-dt / self.p.speed_tau_s)
+                prev = f.smooth_xz
+                f.smooth_xz = (prev[0] + a * (xz[0] - prev[0]), prev[1] + a * (xz[1] - prev[1]))
+                f.speed = math.hypot(f.smooth_xz[0] - prev[0], f.smooth_xz[1] - prev[1]) / dt
+        out = []
+        for ankle, v in ((left, feet["left"].speed), (right, feet["right"].speed)):
+            out.append(contact_probability(self.p, ankle[1] - self.ankle_h, v))
+        return out[0], out[1]
 
-    def _target(self, f: _Foot, ankle: S.Vec, t: float) -> S.Vec | None:
-        """Where the ankle must be, or None when it is free (in the air, above the floor)."""
-        speed = 0.0
-        if f.last_xz is not None and f.last_t is not None and t > f.last_t:
-            speed = math.hypot(ankle[0] - f.last_xz[0], ankle[2] - f.last_xz[1]) / (t - f.last_t)
-        f.last_xz, f.last_t = (ankle[0], ankle[2]), t
-        height = ankle[1] - self.ankle_h
+    def _pin(self, f: _Foot, p: float, free: S.Vec, free_rot: S.Quat, t: float) -> tuple[S.Vec, S.Quat]:
+        """The contact state and pin weight for this frame; (ankle target, ankle global rotation).
+        A pinned point the leg cannot reach drags the foot (as far as the leg goes) rather
+        than lifting it off: on the CMU test motions that slides less than letting go."""
+        dt = 0.0 if f.last_t is None or not t > f.last_t else t - f.last_t
+        f.last_t = t
+        f.p = p
+        step = dt / self.p.blend_s if self.p.blend_s > 0 else 1.0
         if f.planted:
-            drift = math.hypot(ankle[0] - f.lock[0], ankle[2] - f.lock[2])
-            if height > self.p.exit_height:
-                f.planted, f.heading = False, None
-            elif drift > self.p.exit_drift:
-                f.lock, f.heading = (ankle[0], self.ankle_h, ankle[2]), None  # a step: plant anew
-        elif height < self.p.enter_height and speed < self.p.enter_speed:
-            f.planted, f.heading = True, None
-            f.lock = (ankle[0], self.ankle_h, ankle[2])
+            lifted = p < self.p.exit_p or math.hypot(free[0] - f.lock[0], free[2] - f.lock[2]) > self.p.leash
+            if lifted:
+                f.planted = False
+        elif p >= self.p.enter_p:
+            f.planted = True
+            if f.w > 0.0 and f.sole is not None:
+                # touch-down while the last pin is still letting go: pin where the foot is shown
+                f.lock = _lerp(free, f.lock, f.w)
+                f.sole = S.slerp_q(free_rot, f.sole, f.w)
+                f.w = 1.0
+            else:
+                y = self.ankle_h if free[1] - self.ankle_h < self.p.snap_height else free[1]
+                f.lock, f.sole, f.w = (free[0], y, free[2]), S.twist_y(free_rot), 0.0
+        f.w = min(1.0, f.w + step) if f.planted else max(0.0, f.w - step)
+        if f.w <= 0.0 or f.sole is None:
+            return free, free_rot
         if f.planted:
-            return f.lock
-        if ankle[1] < self.ankle_h:  # free foot below the floor: lift it onto it
-            return (ankle[0], self.ankle_h, ankle[2])
-        return None
+            f.sole = self._turn(f.sole, S.twist_y(free_rot))
+        w = f.w
+        return _lerp(free, f.lock, w), (f.sole if w >= 1.0 else S.slerp_q(free_rot, f.sole, w))
+
+    def _turn(self, sole: S.Quat, heading: S.Quat) -> S.Quat:
+        """The pinned sole turned about the vertical just enough to stay within ``pivot_deg``
+        of the leg's heading (a pivot turns it; a wobble of the estimate does not)."""
+        rel = S.twist_y(S.mul(heading, S.conj(S.twist_y(sole))))   # heading relative to the sole's, about y
+        ang = 2.0 * math.atan2(rel[1], rel[3])
+        ang = math.atan2(math.sin(ang), math.cos(ang))
+        lim = math.radians(self.p.pivot_deg)
+        if abs(ang) <= lim:
+            return sole
+        turn = ang - math.copysign(lim, ang)
+        return S.normalize(S.mul((0.0, math.sin(turn / 2), 0.0, math.cos(turn / 2)), sole))
+
+
+def _lerp(a: S.Vec, b: S.Vec, w: float) -> S.Vec:
+    return (a[0] + w * (b[0] - a[0]), a[1] + w * (b[1] - a[1]), a[2] + w * (b[2] - a[2]))
+
+
+def _unit(x: float) -> float:
+    """A contact probability from elsewhere, clamped to [0, 1]; NaN counts as 0 (no contact)."""
+    return min(1.0, max(0.0, x)) if math.isfinite(x) else 0.0

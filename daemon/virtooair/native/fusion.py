@@ -26,7 +26,8 @@ from ..shm import layouts
 from . import address
 
 _NJ = smpl.NUM_JOINTS
-_FOOT_FIELDS = 13   # csrc/fusion.h vt_foot: planted, lock[3], has_heading, heading[4], has_last, last_xz[2], last_t
+_FOOT_FIELDS = 17   # csrc/fusion.h vt_foot: planted, w, lock[3], has_sole, sole[4], has_smooth, smooth_xz[2], speed,
+#                     p, has_last, last_t
 CAM_SIZE = 76       # csrc/fusion_learned.c: conf[8], thighs[2][4], rest[6][4], rest6[36]
 AUX_SIZE = 16
 
@@ -45,9 +46,10 @@ class FusionParams(ctypes.Structure):
 
 class GroundParams(ctypes.Structure):
     """csrc/fusion.h ``vt_ground_params``."""
-    _fields_ = [("off", c_double * 3 * _NJ), ("ankle_h", c_double), ("enter_height", c_double),
-                ("enter_speed", c_double), ("exit_height", c_double), ("exit_drift", c_double),
-                ("pivot_rad", c_double)]
+    _fields_ = [("off", c_double * 3 * _NJ), ("ankle_h", c_double), ("toe_h", c_double),
+                ("speed_tau_s", c_double), ("speed_lo", c_double), ("speed_hi", c_double), ("height_lo", c_double),
+                ("height_hi", c_double), ("enter_p", c_double), ("exit_p", c_double), ("leash", c_double),
+                ("blend_s", c_double), ("snap_height", c_double), ("pivot_rad", c_double)]
 
 
 def _fill(dst, values) -> None:
@@ -269,17 +271,21 @@ class NativeGroundingState:
         from ..fusion.grounding import SIDES, _Foot
         out = {}
         for s, b in zip(SIDES, self.buf.tolist(), strict=True):
-            out[s] = _Foot(planted=bool(b[0]), lock=(b[1], b[2], b[3]),
-                           heading=(b[5], b[6], b[7], b[8]) if b[4] else None,
-                           last_xz=(b[10], b[11]) if b[9] else None, last_t=b[12] if b[9] else None)
+            out[s] = _Foot(planted=bool(b[0]), w=b[1], lock=(b[2], b[3], b[4]),
+                           sole=(b[6], b[7], b[8], b[9]) if b[5] else None,
+                           smooth_xz=(b[11], b[12]) if b[10] else None, speed=b[13], p=b[14],
+                           last_t=b[16] if b[15] else None)
         return out
 
 
-def ground_params(offsets: np.ndarray, ankle_h: float, p) -> GroundParams:
+def ground_params(offsets: np.ndarray, ankle_h: float, toe_h: float, p) -> GroundParams:
+    """``p``: ``fusion.grounding.ContactParams``."""
     g = GroundParams()
     _fill(g.off, offsets)
-    g.ankle_h, g.enter_height, g.enter_speed = ankle_h, p.enter_height, p.enter_speed
-    g.exit_height, g.exit_drift, g.pivot_rad = p.exit_height, p.exit_drift, math.radians(p.pivot_deg)
+    g.ankle_h, g.toe_h = ankle_h, toe_h
+    g.speed_tau_s, g.speed_lo, g.speed_hi = p.speed_tau_s, p.speed_lo, p.speed_hi
+    g.height_lo, g.height_hi, g.enter_p, g.exit_p = p.height_lo, p.height_hi, p.enter_p, p.exit_p
+    g.leash, g.blend_s, g.snap_height, g.pivot_rad = p.leash, p.blend_s, p.snap_height, math.radians(p.pivot_deg)
     return g
 
 
@@ -287,11 +293,11 @@ class Ground:
     """``Grounding.__call__`` on a (24, 4) array."""
 
     def __init__(self, lib, params: GroundParams) -> None:
-        self._f = _sig(lib, "vt_fusion_ground", _P, _P, _P, c_double, _P)
+        self._f = _sig(lib, "vt_fusion_ground", _P, _P, _P, c_double, _P, _P)
         self.params = params
         self._ap = ctypes.addressof(params)
-        self.root, self.local = np.zeros(3), np.zeros((_NJ, 4))
-        self._a_root, self._a_local = address(self.root), address(self.local)
+        self.root, self.local, self.contact = np.zeros(3), np.zeros((_NJ, 4)), np.zeros(2)
+        self._a_root, self._a_local, self._a_contact = address(self.root), address(self.local), address(self.contact)
         self._buf: np.ndarray | None = None
         self._a_buf = 0
 
@@ -300,11 +306,17 @@ class Ground:
             self._buf, self._a_buf = st.buf, address(st.buf)
         return self._a_buf
 
-    def __call__(self, root, local, t: float, st: NativeGroundingState) -> int:
-        """Grounds ``local`` (copied into ``self.local``, the result there); the planted bits."""
+    def __call__(self, root, local, t: float, st: NativeGroundingState,
+                 contact: tuple[float, float] | None = None) -> int:
+        """Grounds ``local`` (copied into ``self.local``, the result there); the planted bits.
+        ``contact``: (left, right) contact probabilities, None: estimated from the pose."""
         self.root[:] = root
         self.local[:] = local
-        return self._f(self._ap, self._a_root, self._a_local, t, self.state_address(st))
+        c = None
+        if contact is not None:
+            self.contact[:] = contact
+            c = self._a_contact
+        return self._f(self._ap, self._a_root, self._a_local, t, self.state_address(st), c)
 
 
 class FrameArgs(ctypes.Structure):

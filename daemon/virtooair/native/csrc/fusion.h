@@ -50,16 +50,17 @@ typedef struct {
     int64_t flag_gt, flag_person, flag_camera_ok, flag_legs_fallback, flag_grounded;
 } vt_fusion_params;
 
-/* fusion/grounding.py Grounding's constants */
+/* fusion/grounding.py Grounding's constants (ContactParams) */
 typedef struct {
     double off[NJ][3];
-    double ankle_h;
-    double enter_height, enter_speed, exit_height, exit_drift, pivot_rad;
+    double ankle_h, toe_h;
+    double speed_tau_s, speed_lo, speed_hi, height_lo, height_hi, enter_p, exit_p, leash, blend_s, snap_height,
+        pivot_rad;
 } vt_ground_params;
 
 /* One foot of GroundingState (fusion/grounding.py _Foot), as doubles. */
 typedef struct {
-    double planted, lock[3], has_heading, heading[4], has_last, last_xz[2], last_t;
+    double planted, w, lock[3], has_sole, sole[4], has_smooth, smooth_xz[2], speed, p, has_last, last_t;
 } vt_foot;
 
 static inline vt_vec off_of(const double off[NJ][3], int j) { return vt_v(off[j]); }
@@ -106,6 +107,7 @@ static inline void store_f32_canonical(float *p, vt_quat q) {
 }
 
 /* Grounding.__call__ on 24 local rotations in place (fusion_ground.c); the planted bits. */
-int vt_fusion_ground_quats(const vt_ground_params *G, vt_vec root, vt_quat *quats, double t, vt_foot feet[2]);
+int vt_fusion_ground_quats(const vt_ground_params *G, vt_vec root, vt_quat *quats, double t, vt_foot feet[2],
+                           const double *contact);
 
 #endif

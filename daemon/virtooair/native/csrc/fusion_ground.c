@@ -3,7 +3,8 @@
  *   leg_of                                        fusion/grounding.py _leg
  *   two_bone                                      _two_bone (without a pole)
  *   bent_locals                                   _bent_locals
- *   ground_target / ground_sole                   Grounding._target, Grounding._sole
+ *   ground_estimate                               Grounding._estimate (contact_probability)
+ *   ground_pin / ground_turn                      Grounding._pin, Grounding._turn
  *   vt_fusion_ground_quats / vt_fusion_ground     Grounding.__call__
  */
 #include "fusion.h"
@@ -59,70 +60,120 @@ static void bent_locals(vt_quat pelvis, const leg_fk *leg, vt_vec knee_new, vt_v
     out[2] = vt_mul(vt_conj(g_knee2), g_ankle);
 }
 
-/* Grounding._target: where the ankle must be (returns 1 and ``target``), or 0 when it is free */
-static int ground_target(const vt_ground_params *G, vt_foot *f, vt_vec ankle, double t, vt_vec *target) {
-    double speed = 0.0;
-    if (f->has_last != 0.0 && t > f->last_t)
-        speed = hypot(ankle.x - f->last_xz[0], ankle.z - f->last_xz[1]) / (t - f->last_t);
-    f->has_last = 1.0;
-    f->last_xz[0] = ankle.x;
-    f->last_xz[1] = ankle.z;
-    f->last_t = t;
-    double height = ankle.y - G->ankle_h;
-    if (f->planted != 0.0) {
-        double drift = hypot(ankle.x - f->lock[0], ankle.z - f->lock[2]);
-        if (height > G->exit_height) {
-            f->planted = 0.0;
-            f->has_heading = 0.0;
-        } else if (drift > G->exit_drift) {
-            f->lock[0] = ankle.x; f->lock[1] = G->ankle_h; f->lock[2] = ankle.z;
-            f->has_heading = 0.0;
-        }
-    } else if (height < G->enter_height && speed < G->enter_speed) {
-        f->planted = 1.0;
-        f->has_heading = 0.0;
-        f->lock[0] = ankle.x; f->lock[1] = G->ankle_h; f->lock[2] = ankle.z;
-    }
-    if (f->planted != 0.0) { *target = vt_v(f->lock); return 1; }
-    if (ankle.y < G->ankle_h) { *target = vt_vec3(ankle.x, G->ankle_h, ankle.z); return 1; }
-    return 0;
+/* _ramp: 1 at or below lo, 0 at or above hi, linear between */
+static double ramp(double x, double lo, double hi) { return x <= lo ? 1.0 : (x >= hi ? 0.0 : (hi - x) / (hi - lo)); }
+
+/* _unit: a contact probability from elsewhere, clamped; NaN / inf count as 0 */
+static double unit_p(double x) { return isfinite(x) ? (x < 0.0 ? 0.0 : (x > 1.0 ? 1.0 : x)) : 0.0; }
+
+static vt_vec lerp3(vt_vec a, vt_vec b, double w) {
+    return vt_vec3(a.x + w * (b.x - a.x), a.y + w * (b.y - a.y), a.z + w * (b.z - a.z));
 }
 
-/* Grounding._sole */
-static vt_quat ground_sole(const vt_ground_params *G, vt_foot *f, vt_quat free_q) {
-    vt_quat h = vt_q(f->heading);
-    double cos_half = f->has_heading != 0.0
-        ? fabs(h.x * free_q.x + h.y * free_q.y + h.z * free_q.z + h.w * free_q.w) : 0.0;
-    if (f->has_heading == 0.0 || 2.0 * acos(1.0 < cos_half ? 1.0 : cos_half) > G->pivot_rad) {
-        vt_q_store(f->heading, free_q);
-        f->has_heading = 1.0;
-        h = free_q;
+/* Grounding._estimate: the (left, right) contact probabilities from the incoming ankles */
+static void ground_estimate(const vt_ground_params *G, vt_foot feet[2], const vt_vec ankle[2], double t,
+                            double out[2]) {
+    for (int s = 0; s < 2; s++) {
+        vt_foot *f = &feet[s];
+        if (f->has_smooth == 0.0) {
+            f->has_smooth = 1.0;
+            f->smooth_xz[0] = ankle[s].x;
+            f->smooth_xz[1] = ankle[s].z;
+            f->speed = 0.0;
+        } else if (f->has_last != 0.0 && t > f->last_t) {
+            double dt = t - f->last_t;
+            double a = 1.0 - exp(-dt / G->speed_tau_s);
+            double px = f->smooth_xz[0], pz = f->smooth_xz[1];
+            f->smooth_xz[0] = px + a * (ankle[s].x - px);
+            f->smooth_xz[1] = pz + a * (ankle[s].z - pz);
+            f->speed = hypot(f->smooth_xz[0] - px, f->smooth_xz[1] - pz) / dt;
+        }
     }
-    return h;
+    for (int s = 0; s < 2; s++)
+        out[s] = ramp(ankle[s].y - G->ankle_h, G->height_lo, G->height_hi) * ramp(feet[s].speed, G->speed_lo, G->speed_hi);
+}
+
+/* Grounding._turn: the pinned sole turned about y to stay within pivot of the leg's heading */
+static vt_quat ground_turn(const vt_ground_params *G, vt_quat sole, vt_quat heading) {
+    vt_quat rel = vt_twist_y(vt_mul(heading, vt_conj(vt_twist_y(sole))));
+    double ang = 2.0 * atan2(rel.y, rel.w);
+    ang = atan2(sin(ang), cos(ang));
+    double lim = G->pivot_rad;
+    if (fabs(ang) <= lim) return sole;
+    double turn = ang - copysign(lim, ang);
+    return vt_normalize(vt_mul(vt_quat4(0.0, sin(turn / 2), 0.0, cos(turn / 2)), sole));
+}
+
+/* Grounding._pin: contact state and pin weight; the ankle target and global rotation */
+static void ground_pin(const vt_ground_params *G, vt_foot *f, double p, vt_vec free_p, vt_quat free_rot, double t,
+                       vt_vec *target, vt_quat *rot) {
+    double dt = (f->has_last == 0.0 || !(t > f->last_t)) ? 0.0 : t - f->last_t;
+    f->has_last = 1.0;
+    f->last_t = t;
+    f->p = p;
+    double step = G->blend_s > 0 ? dt / G->blend_s : 1.0;
+    if (f->planted != 0.0) {
+        if (p < G->exit_p || hypot(free_p.x - f->lock[0], free_p.z - f->lock[2]) > G->leash) f->planted = 0.0;
+    } else if (p >= G->enter_p) {
+        f->planted = 1.0;
+        if (f->w > 0.0 && f->has_sole != 0.0) {
+            vt_v_store(f->lock, lerp3(free_p, vt_v(f->lock), f->w));
+            vt_q_store(f->sole, vt_slerp_q(free_rot, vt_q(f->sole), f->w));
+            f->w = 1.0;
+        } else {
+            double y = free_p.y - G->ankle_h < G->snap_height ? G->ankle_h : free_p.y;
+            f->lock[0] = free_p.x; f->lock[1] = y; f->lock[2] = free_p.z;
+            vt_q_store(f->sole, vt_twist_y(free_rot));
+            f->has_sole = 1.0;
+            f->w = 0.0;
+        }
+    }
+    if (f->planted != 0.0) f->w = 1.0 < f->w + step ? 1.0 : f->w + step;
+    else f->w = 0.0 > f->w - step ? 0.0 : f->w - step;
+    if (f->w <= 0.0 || f->has_sole == 0.0) { *target = free_p; *rot = free_rot; return; }
+    if (f->planted != 0.0) vt_q_store(f->sole, ground_turn(G, vt_q(f->sole), vt_twist_y(free_rot)));
+    double w = f->w;
+    *target = lerp3(free_p, vt_v(f->lock), w);
+    *rot = w >= 1.0 ? vt_q(f->sole) : vt_slerp_q(free_rot, vt_q(f->sole), w);
 }
 
 /* Grounding.__call__ on ``quats`` (24 local rotations, replaced by the grounded, canonical ones);
- * ``feet`` the GroundingState (left, right); returns the planted bits (1 left, 2 right). */
-int vt_fusion_ground_quats(const vt_ground_params *G, vt_vec root, vt_quat *quats, double t, vt_foot feet[2]) {
-    static const int SIDE[2][3] = {{L_HIP, L_KNEE, L_ANKLE}, {R_HIP, R_KNEE, R_ANKLE}};
+ * ``feet`` the GroundingState (left, right); ``contact`` (left, right) probabilities from elsewhere,
+ * NULL: estimated from the pose.  Returns the planted bits (1 left, 2 right). */
+int vt_fusion_ground_quats(const vt_ground_params *G, vt_vec root, vt_quat *quats, double t, vt_foot feet[2],
+                           const double *contact) {
+    static const int SIDE[2][4] = {{L_HIP, L_KNEE, L_ANKLE, L_FOOT}, {R_HIP, R_KNEE, R_ANKLE, R_FOOT}};
     vt_quat q[NJ];
     for (int j = 0; j < NJ; j++) quats[j] = q[j] = row_normalize(quats[j]);
     vt_quat pelvis = q[0];
     vt_vec forward = vt_rotate(pelvis, vt_vec3(0.0, 0.0, 1.0));
+    leg_fk legs[2];
+    vt_vec ankles[2];
+    for (int s = 0; s < 2; s++) {
+        legs[s] = leg_of(q, root, G->off, SIDE[s][0], SIDE[s][1], SIDE[s][2]);
+        ankles[s] = legs[s].p_ankle;
+    }
+    double probs[2];
+    if (contact) { probs[0] = unit_p(contact[0]); probs[1] = unit_p(contact[1]); }
+    else ground_estimate(G, feet, ankles, t, probs);
     int planted = 0;
     for (int s = 0; s < 2; s++) {
-        int hip = SIDE[s][0], knee = SIDE[s][1], ankle = SIDE[s][2];
-        leg_fk leg = leg_of(q, root, G->off, hip, knee, ankle);
+        int hip = SIDE[s][0], knee = SIDE[s][1], ankle = SIDE[s][2], toe = SIDE[s][3];
+        const leg_fk *leg = &legs[s];
         vt_vec target;
-        int has_target = ground_target(G, &feet[s], leg.p_ankle, t, &target);
-        int is_planted = feet[s].planted != 0.0;
-        if (is_planted) planted |= 1 << s;
-        if (!has_target) continue;
+        vt_quat g_ankle;
+        ground_pin(G, &feet[s], probs[s], leg->p_ankle, leg->g_ankle, t, &target, &g_ankle);
+        if (feet[s].planted != 0.0) planted |= 1 << s;
+        double toe_y = target.y + vt_rotate(g_ankle, off_of(G->off, toe)).y;
+        double lift = G->ankle_h - target.y;
+        if (G->toe_h - toe_y > lift) lift = G->toe_h - toe_y;
+        if (lift < 0.0) lift = 0.0;
+        if (lift > 0.0) target.y += lift;
+        if (feet[s].w <= 0.0 && lift <= 0.0) continue;
         vt_vec k_new, a_new;
-        two_bone(leg.p_hip, leg.p_knee, leg.p_ankle, target, forward, &k_new, &a_new);
-        vt_quat g_ankle = is_planted ? ground_sole(G, &feet[s], vt_twist_y(leg.g_ankle)) : leg.g_ankle;
+        two_bone(leg->p_hip, leg->p_knee, leg->p_ankle, target, forward, &k_new, &a_new);
         vt_quat loc[3];
-        bent_locals(pelvis, &leg, k_new, a_new, g_ankle, loc);
+        bent_locals(pelvis, leg, k_new, a_new, g_ankle, loc);
         quats[hip] = loc[0];
         quats[knee] = loc[1];
         quats[ankle] = loc[2];
@@ -131,11 +182,12 @@ int vt_fusion_ground_quats(const vt_ground_params *G, vt_vec root, vt_quat *quat
     return planted;
 }
 
-/* Grounding.__call__ on a (24, 4) float64 array in place; returns the planted bits. */
-int vt_fusion_ground(const vt_ground_params *G, const double *root, double *local, double t, vt_foot *feet) {
+/* Grounding.__call__ on a (24, 4) float64 array in place; ``contact`` as above; returns the planted bits. */
+int vt_fusion_ground(const vt_ground_params *G, const double *root, double *local, double t, vt_foot *feet,
+                     const double *contact) {
     vt_quat q[NJ];
     for (int j = 0; j < NJ; j++) q[j] = vt_q(local + 4 * j);
-    int planted = vt_fusion_ground_quats(G, vt_v(root), q, t, feet);
+    int planted = vt_fusion_ground_quats(G, vt_v(root), q, t, feet, contact);
     for (int j = 0; j < NJ; j++) vt_q_store(local + 4 * j, q[j]);
     return planted;
 }
