@@ -40,7 +40,7 @@ class ContactParams:
     height_hi: float = 0.16      # ... at or above, "in the air"
     enter_p: float = 0.5         # contact probability at which a foot is planted ...
     exit_p: float = 0.2          # ... and below which it lifts off
-    leash: float = 0.60          # the free ankle this far (m, horizontal) from the pinned point: a step the
+    leash: float = 0.45          # the free ankle this far (m, horizontal) from the pinned point: a step the
     #                              estimate took while pinned -> lift off (blended, never a jump)
     blend_s: float = 0.1         # touch-down pins and lift-off releases the foot within this (no pop)
     snap_height: float = 0.05    # a foot planted within this of the floor is pinned on it; higher: where it is (a step)
