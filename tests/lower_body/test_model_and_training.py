@@ -243,9 +243,12 @@ def test_stage_first_shows_the_camera_stage_while_it_sees_and_the_model_when_los
     def camera(i):
         return (legs[i], conf, flags) if i < 90 else (None, np.zeros(F.N_LEG), 0)
 
-    today = _run(LowerBodyFuser(FusionConfig(), None, always=True), root, local, camera=camera)
+    # without grounding: its pins carry the (different) legs of the frames before the camera
+    # blended in, which is not what this compares
+    cfg = FusionConfig(ground_feet=False)
+    today = _run(LowerBodyFuser(cfg, None, always=True), root, local, camera=camera)
     ll = LearnedLegs(path, 0.0, with_camera=False)
-    mixed = _run(LowerBodyFuser(FusionConfig(), None, always=True, learned=ll), root, local, camera=camera)
+    mixed = _run(LowerBodyFuser(cfg, None, always=True, learned=ll), root, local, camera=camera)
     for a, b in zip(today[60:90], mixed[60:90]):          # camera fresh and blended in
         np.testing.assert_allclose(np.abs(np.sum(a.quats[LEG] * b.quats[LEG], axis=-1)), 1.0, atol=1e-5)
         np.testing.assert_allclose(np.abs(np.sum(a.quats[:1] * b.quats[:1], axis=-1)), 1.0, atol=1e-6)
