@@ -4,7 +4,6 @@ code itself is `make bench`'s)."""
 import math
 
 import numpy as np
-
 from virtooair.config import FusionConfig
 from virtooair.core import quat, smpl
 from virtooair.fusion import learned_legs as LL
