@@ -1,6 +1,7 @@
-"""Keep the feet on the floor: contact detection with hysteresis, foot locking (no
-sliding while planted), and two-bone leg IK (hip-knee-ankle) so a planted foot stays
-on its lock point and no foot goes through the floor.
+"""Contacts drive the feet: a contact probability per foot (estimated from the pose, or
+given by a learned contact head), hysteresis, a planted foot pinned to its floor point and
+blended in / out within 100 ms, two-bone leg IK (hip-knee-ankle) to reach it, and no foot
+through the floor (``Grounding``).  The compiled twin is ``native/csrc/fusion_ground.c``.
 
 Works on a full SMPL pose: forward kinematics gives global joints, the legs' global
 rotations are changed in place (thigh and shin swing in the knee's current bend
