@@ -35,13 +35,13 @@ class ContactParams:
     standing height and its (smoothed) horizontal speed is low; hysteresis between
     ``enter_p`` and ``exit_p`` makes the contact state."""
     speed_tau_s: float = 0.10    # the ankle's horizontal position is smoothed this much before its speed
-    speed_lo: float = 0.80       # m/s: at or below, speed says "planted" ...
-    speed_hi: float = 1.60       # ... at or above, "in the air" (linear between)
+    speed_lo: float = 0.60       # m/s: at or below, speed says "planted" ...
+    speed_hi: float = 1.20       # ... at or above, "in the air" (linear between)
     height_lo: float = 0.08      # m above the ankle's standing height: at or below, height says "planted" ...
     height_hi: float = 0.16      # ... at or above, "in the air"
     enter_p: float = 0.5         # contact probability at which a foot is planted ...
     exit_p: float = 0.2          # ... and below which it lifts off
-    leash: float = 0.45          # the free ankle this far (m, horizontal) from the pinned point: a step the
+    leash: float = 0.30          # the free ankle this far (m, horizontal) from the pinned point: a step the
     #                              estimate took while pinned -> lift off (blended, never a jump)
     blend_s: float = 0.1         # touch-down pins and lift-off releases the foot within this (no pop)
     snap_height: float = 0.05    # a foot planted within this of the floor is pinned on it; higher: where it is (a step)
