@@ -12,7 +12,8 @@ Runs after ``compose`` on every frame that is not pure ground truth:
    sees the hips (``fusion.pelvis``), and spine1..3 share the bend; the
    root moves so spine3 — hence head and hands — stays exactly where the upper body
    put it.
-3. Grounding: planted feet are locked (no sliding) and no foot goes below the floor.
+3. Contacts drive the feet (``fusion.grounding``): a planted foot is pinned to its floor
+   point (blended in / out within 100 ms), no foot goes below the floor.
 
 Vive trackers (``fusion.trackers``) override what they measure: a hip tracker the pelvis
 (position and rotation; the spine then bends from it to spine3, which stays where the upper
