@@ -12,10 +12,12 @@ Runs after ``compose`` on every frame that is not pure ground truth:
    sees the hips (``fusion.pelvis``), and spine1..3 share the bend; the
    root moves so spine3 — hence head and hands — stays exactly where the upper body
    put it.
-3. Grounding: planted feet are locked (no sliding) and no foot goes below the floor.
+3. Contacts drive the feet (``fusion.grounding``): a planted foot is pinned to its floor
+   point (blended in / out within 100 ms), no foot goes below the floor.
 
 Vive trackers (``fusion.trackers``) override what they measure: a hip tracker the pelvis
-(position and rotation; the spine then bends from it to spine3) and foot trackers the
+(position and rotation; the spine then bends from it to spine3, which stays where the upper
+body put it, so head and hands stay on the devices: ``pelvis.reach_spine3``) and foot trackers the
 ankles and feet, after grounding (knees by two-bone IK); a tracker that stops tracking
 blends its joints back to the path above within 0.3 s.
 
@@ -51,7 +53,7 @@ from ..protocol.v1 import Flag, JointSource
 from ..shm.ring import Ring
 from .compose import ComposedPose
 from .grounding import Grounding, GroundingState
-from .pelvis import CameraPelvis, PelvisState, spine3_world, split_spine
+from .pelvis import CameraPelvis, PelvisState, reach_spine3, spine3_world, split_spine
 from .predict import PredictorState, RotationPredictor
 from .stance import BlendState, LossBlend
 from .views import ViewCombiner, ViewEstimate, ViewsState
@@ -152,6 +154,7 @@ class LowerBodyFuser:
         self._frame: fusion_native.Frame | None = None
         self._run_bound: Callable[[], None] | None = None    # the lower-body model bound to the frame's buffers
         self._bound_to: tuple = (None, None, None)
+        self._clock_offset = 0   # pose.clock - pose.t_sample of the last frame (0 live)
         self.native_frames = 0   # frames (pre-warm runs included) fused by the compiled path; the rest ran Python
         if native is not None and learned is not None:
             learned.use_native(native)
@@ -226,6 +229,7 @@ class LowerBodyFuser:
         """One camera estimate (what the legs ring carries: leg rotations, and the hip
         centre in the universe once the camera is calibrated); the evaluation calls it
         directly."""
+        t_ns = int(t_ns) + self._clock_offset      # onto the sample clock the filters run on
         if self.learned is not None and not self.learned.observe(t_ns, legs, conf, flags):
             return                              # invalid: ignored by the camera stage's filter too
         track = self._track
@@ -251,7 +255,7 @@ class LowerBodyFuser:
     def _trackers_on_complete(self, pose: ComposedPose) -> ComposedPose:
         """A complete body with trackers: only the joints they drive change."""
         assert self.trackers is not None
-        self.trackers.update(pose.t_sample, pose.trackers)
+        self.trackers.update(pose.clock, pose.trackers)
         quats, root = pose.quats.astype(np.float64), np.asarray(pose.root, dtype=np.float64)
         src, conf = pose.src.copy(), pose.conf.copy()
         hip = self.trackers.hip()
@@ -264,7 +268,7 @@ class LowerBodyFuser:
         quats = self.trackers.place_feet(root, quats, src, conf, _TRACKER)
         flags = int(pose.flags) & ~_GT_FLAG if np.any(src == _TRACKER) else pose.flags
         return ComposedPose(t_sample=pose.t_sample, root=root, quats=quat.canonical(quats).astype(np.float32),
-                            src=src, conf=conf, flags=flags, trackers=pose.trackers)
+                            src=src, conf=conf, flags=flags, trackers=pose.trackers, t_clock=pose.t_clock)
 
     def _native_frame(self, pose: ComposedPose, gt_lower: bool, fresh: bool, legs: np.ndarray | None,
                       ok: np.ndarray) -> ComposedPose | None:
@@ -274,7 +278,7 @@ class LowerBodyFuser:
         is not finite (only the window changed, as ``step`` returning None leaves it)."""
         learned, fr = self.learned, self._frame
         assert learned is not None and fr is not None and learned.model is not None
-        t = pose.t_sample
+        t = pose.clock
         inp = learned.native
         assert inp is not None
         x = learned.native_inputs(t, pose.root, pose.quats)
@@ -322,8 +326,9 @@ class LowerBodyFuser:
         ls.prev = (t, shown)
         ls.published.append((t, tuple(shown[0].tolist())))
         self.native_frames += 1
-        return ComposedPose(t_sample=t, root=fr.root_out.copy(), quats=fr.quats_out.copy(), src=fr.src.copy(),
-                            conf=fr.conf.copy(), flags=args.flags, trackers=pose.trackers)
+        return ComposedPose(t_sample=pose.t_sample, root=fr.root_out.copy(), quats=fr.quats_out.copy(),
+                            src=fr.src.copy(), conf=fr.conf.copy(), flags=args.flags, trackers=pose.trackers,
+                            t_clock=pose.t_clock)
 
     def __call__(self, pose: ComposedPose, poll: bool = True) -> ComposedPose:
         gt_lower = bool((pose.src[LEG] == _GT).all())
@@ -331,11 +336,15 @@ class LowerBodyFuser:
         if gt_lower and self.legs is None and not self.always:
             # a ground-truth body (synthetic demo, mocap replay) is already complete
             return self._trackers_on_complete(pose) if trk else pose
+        # Every filter runs on the recorded sample clock (``pose.clock``: a replay's recorded
+        # times, t_sample live); camera capture times come on t_sample's clock and are moved
+        # onto it by the offset between the two (0 live).
+        t = pose.clock
+        self._clock_offset = t - pose.t_sample
         if self.trackers is not None:
-            self.trackers.update(pose.t_sample, pose.trackers)
+            self.trackers.update(t, pose.trackers)
         if poll:
             self._poll_legs()
-        t = pose.t_sample
 
         # Fresh = a recent estimate with the person in view; each joint is then shown from
         # the camera when its own confidence is high enough, else it alone blends to the
@@ -349,7 +358,8 @@ class LowerBodyFuser:
         legs = self.predict.at(t) if fresh else None
         track.new_t = None
         if fresh and track.t != track.used_t:
-            track.new_t = track.used_t = track.t
+            track.used_t = track.t
+            track.new_t = track.t - self._clock_offset     # on t_sample's clock (latency)
         if not fresh:
             self.predict.reset()
         learned_done = False
@@ -427,7 +437,13 @@ class LowerBodyFuser:
         p1, _ = spine3_world(S.vec(pose.root), *(q[j] for j in _TORSO))
         root = np.asarray(pose.root, dtype=np.float64) + np.subtract(s3_pos, p1)
         if hip is not None:
-            root = (1.0 - hip[0]) * root + hip[0] * np.asarray(hip[1])
+            # the tracker's pelvis (blended in / out), the spine bending from it to spine3,
+            # which stays where the upper body put it: head and hands on the devices
+            goal = S.vec((1.0 - hip[0]) * root + hip[0] * np.asarray(hip[1]))
+            placed, spine = reach_spine3(goal, pelvis, s3_pos, s3_rot)
+            root = np.array(placed)
+            for j, r in zip(_TORSO[1:], spine, strict=True):
+                quats[j] = r
             conf[0] = max(float(conf[0]), hip[0])
             if hip[0] >= 0.5:
                 src[0] = _TRACKER
@@ -440,5 +456,5 @@ class LowerBodyFuser:
             quats = self.trackers.place_feet(root, quats, src, conf, _TRACKER)
         if self.views is not None:
             track.shown = quat.canonical(quats[LEG]).copy()
-        return ComposedPose(t_sample=t, root=root, quats=quat.canonical(quats).astype(np.float32), src=src,
-                            conf=conf, flags=flags, trackers=pose.trackers)
+        return ComposedPose(t_sample=pose.t_sample, root=root, quats=quat.canonical(quats).astype(np.float32),
+                            src=src, conf=conf, flags=flags, trackers=pose.trackers, t_clock=pose.t_clock)
