@@ -17,7 +17,7 @@ from pathlib import Path
 
 import numpy as np
 from virtooair.core import quat
-from virtooair.training import dataset, fit, ik, losses, models
+from virtooair.training import dataset, fit, ik, losses, models, sequences
 from virtooair.training.jaxenv import jax, jnp
 
 T = int(sys.argv[1]) if len(sys.argv) > 1 else 60
@@ -32,22 +32,6 @@ def per_motion(d: dataset.IKData) -> list[tuple[np.ndarray, np.ndarray]]:
     return [(x[d.motion == m], y[d.motion == m].astype(np.float32)) for m in np.unique(d.motion)]
 
 
-def chunks(seqs: list) -> dict[str, np.ndarray]:
-    xs, ys, ms = [], [], []
-    for x, y in seqs:
-        for a in range(0, len(x), T - BURN):
-            b = min(len(x), a + T)
-            if b - a <= BURN:
-                continue
-            pad = T - (b - a)
-            xs.append(np.pad(x[a:b], ((0, pad), (0, 0))))
-            ys.append(np.pad(y[a:b], ((0, pad), (0, 0), (0, 0)), constant_values=0.5))
-            m = np.zeros(T, np.float32)
-            m[(BURN if a > 0 else 0):b - a] = 1.0
-            ms.append(m)
-    return {"x": np.stack(xs).astype(np.float32), "y": np.stack(ys), "m": np.stack(ms)}
-
-
 def turned(d: dict[str, np.ndarray], rng: np.random.Generator) -> dict[str, np.ndarray]:
     """Every chunk turned about +y by its own random yaw (inputs and spine3 target)."""
     c, t = d["x"].shape[:2]
@@ -58,14 +42,15 @@ def turned(d: dict[str, np.ndarray], rng: np.random.Generator) -> dict[str, np.n
     x[:, 4:7] = quat.rotate(yaw, x[:, 4:7])
     x[:, 7:10] = quat.rotate(yaw, x[:, 7:10])
     y[:, 0] = quat.canonical(quat.mul(yaw, y[:, 0]))
-    return {"x": x.reshape(c, t, -1).astype(np.float32), "y": y.reshape(c, t, 8, 4).astype(np.float32), "m": d["m"]}
+    return {"x": x.reshape(c, t, -1).astype(np.float32), "y": y.reshape(c, t, 8, 4).astype(np.float32), "mask": d["mask"]}
 
 
 def main() -> None:
     data = dataset.load_cached(Path("../shared/data/cmu"), Path(".cache/ik"), fps=30.0)
     fit_d, val_d, _ = ik.split_parts(data)
     t0 = time.time()
-    d = chunks(per_motion(fit_d) + per_motion(fit_d.mirrored()))
+    d = sequences.chunks([{"x": x, "y": y} for x, y in per_motion(fit_d) + per_motion(fit_d.mirrored())],
+                          T, BURN)
     val_seqs = per_motion(val_d)
     print(f"{d['x'].shape[0]} chunks of {T}, {len(val_seqs)} validation motions ({time.time() - t0:.0f} s)", flush=True)
     w = jnp.asarray(np.array([4.0, 1, 1, 1, 1, 1, 1, 1], np.float32))
@@ -74,7 +59,7 @@ def main() -> None:
         x = b["x"] + 0.02 * jax.random.normal(key, b["x"].shape)
         out, _ = models.gru_scan(p, jnp.swapaxes(x, 0, 1), jnp.zeros((x.shape[0], HID)))
         ang = losses.geodesic(models.normalise_quats(jnp.swapaxes(out, 0, 1)), b["y"])
-        return jnp.sum(jnp.mean(ang * w, axis=-1) * b["m"]) / jnp.maximum(jnp.sum(b["m"]), 1)
+        return jnp.sum(jnp.mean(ang * w, axis=-1) * b["mask"]) / jnp.maximum(jnp.sum(b["mask"]), 1)
 
     @jax.jit
     def run_seq(p, x):

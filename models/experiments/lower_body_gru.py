@@ -18,7 +18,7 @@ from pathlib import Path
 
 import numpy as np
 from virtooair.lower_body import features as F
-from virtooair.training import dataset, fit, ik, losses, models
+from virtooair.training import dataset, fit, ik, losses, models, sequences
 from virtooair.training import lower_body as L
 from virtooair.training.jaxenv import jax, jnp
 
@@ -28,7 +28,7 @@ EPOCHS = int(sys.argv[3]) if len(sys.argv) > 3 else 20
 BURN = 16
 
 
-def sequences(d: dataset.IKData, seed: int, passes: int) -> list[tuple[np.ndarray, np.ndarray, np.ndarray]]:
+def motion_sequences(d: dataset.IKData, seed: int, passes: int) -> list[tuple[np.ndarray, np.ndarray, np.ndarray]]:
     """Per motion and pass: (masked inputs, residual targets, heights), seeded as build_samples."""
     mask = L.input_mask(L.Variant("nohistory", (1,), history=False))
     out = []
@@ -42,30 +42,13 @@ def sequences(d: dataset.IKData, seed: int, passes: int) -> list[tuple[np.ndarra
     return out
 
 
-def chunks(seqs: list) -> dict[str, np.ndarray]:
-    xs, qs, hs, ms = [], [], [], []
-    for x, q, h in seqs:
-        for a in range(0, len(x), T - BURN):
-            b = min(len(x), a + T)
-            if b - a <= BURN:
-                continue
-            pad = T - (b - a)
-            xs.append(np.pad(x[a:b], ((0, pad), (0, 0))))
-            qs.append(np.pad(q[a:b], ((0, pad), (0, 0), (0, 0)), constant_values=0.5))
-            hs.append(np.pad(h[a:b], (0, pad)))
-            m = np.zeros(T, np.float32)
-            m[(BURN if a > 0 else 0):b - a] = 1.0
-            ms.append(m)
-    return {"x": np.stack(xs).astype(np.float32), "q": np.stack(qs), "h": np.stack(hs), "m": np.stack(ms)}
-
-
 def main() -> None:
     data = dataset.load_cached(Path("../shared/data/cmu"), Path(".cache/ik"), fps=L.FPS)
     fit_d, val_d, _ = ik.split_parts(data)
     t0 = time.time()
-    train_seqs = sequences(fit_d, 0, 2) + sequences(fit_d.mirrored(), 500, 2)
-    val_seqs = sequences(val_d, 1000, 1)
-    d = chunks(train_seqs)
+    train_seqs = motion_sequences(fit_d, 0, 2) + motion_sequences(fit_d.mirrored(), 500, 2)
+    val_seqs = motion_sequences(val_d, 1000, 1)
+    d = sequences.chunks([{"x": x, "q": q, "h": h} for x, q, h in train_seqs], T, BURN)
     print(f"{len(train_seqs)} training sequences → {d['x'].shape[0]} chunks, {len(val_seqs)} validation "
           f"({time.time() - t0:.0f} s)", flush=True)
     w = jnp.asarray(L._norm_weights(L.Variant("r", (1,)).weights))
@@ -80,7 +63,7 @@ def main() -> None:
         ang = losses.geodesic(models.normalise_quats(out[..., :nq]), b["q"])
         dh = out[..., nq] - b["h"]
         per = jnp.mean(ang * w, axis=-1) + L.HEIGHT_WEIGHT * dh * dh
-        return jnp.sum(per * b["m"]) / jnp.maximum(jnp.sum(b["m"]), 1)
+        return jnp.sum(per * b["mask"]) / jnp.maximum(jnp.sum(b["mask"]), 1)
 
     @jax.jit
     def run_seq(p, x):

@@ -251,3 +251,17 @@ def test_ctrl_c_of_the_train_command_exits_130_naming_the_kept_checkpoint(tmp_pa
     assert int(__import__("json").loads(str(z["meta"]))["epoch"]) >= 1
     done = subprocess.run([*cmd, "--epochs", "3"], capture_output=True, text=True, timeout=180)
     assert done.returncode == 0, done.stderr[-2000:]
+
+
+def test_sequence_chunks_score_every_step_once_and_warm_up_the_rest():
+    from virtooair.training import sequences
+    seqs = [{"x": np.arange(10, dtype=np.float32)[:, None], "q": np.arange(10)}, {"x": np.ones((3, 1)), "q": np.arange(3)}]
+    d = sequences.chunks(seqs, length=4, burn_in=1)
+    # motion 1: [0-3] [3-6] [6-9] [9] → steps scored 0..3, 4..6, 7..9; motion 2: [0-2] padded
+    assert d["x"].shape == (4, 4, 1) and d["q"].shape == (4, 4)
+    assert d["q"].tolist() == [[0, 1, 2, 3], [3, 4, 5, 6], [6, 7, 8, 9], [0, 1, 2, 2]]
+    assert d[sequences.MASK].tolist() == [[1, 1, 1, 1], [0, 1, 1, 1], [0, 1, 1, 1], [1, 1, 1, 0]]
+    scored = np.concatenate([d["q"][k][d[sequences.MASK][k] > 0] for k in range(3)])
+    assert scored.tolist() == list(range(10))
+    with pytest.raises(ValueError):
+        sequences.chunks(seqs, length=4, burn_in=4)
