@@ -1,5 +1,6 @@
 """The shared subscriber against a real ZeroMQ PUB socket on loopback: seq gaps, held
 frames, exact topic match, bad payloads, timeouts, and `virtooair listen` on top of it."""
+import contextlib
 import subprocess
 import sys
 import threading
@@ -139,8 +140,9 @@ def test_no_topics_is_an_error():
         Subscriber(free_port(), topics=())
 
 
-def test_listen_counts_frames_and_fails_without_any(pub_port):
-    pub, port = pub_port
+@contextlib.contextmanager
+def _publishing(pub):
+    """Pose frames published every 5 ms from a thread while the block runs."""
     stop = threading.Event()
 
     def publish() -> None:
@@ -153,12 +155,18 @@ def test_listen_counts_frames_and_fails_without_any(pub_port):
     th = threading.Thread(target=publish, daemon=True)
     th.start()
     try:
-        args = build_parser().parse_args(["listen", "--zmq-port", str(port), "--duration", "30", "--count", "20",
-                                          "--json"])
-        assert listen.main(args) == 0
+        yield
     finally:
         stop.set()
         th.join(5)
+
+
+def test_listen_counts_frames_and_fails_without_any(pub_port):
+    pub, port = pub_port
+    with _publishing(pub):
+        args = build_parser().parse_args(["listen", "--zmq-port", str(port), "--duration", "30", "--count", "20",
+                                          "--json"])
+        assert listen.main(args) == 0
     args = build_parser().parse_args(["listen", "--zmq-port", str(free_port()), "--duration", "0.5", "--count", "1"])
     assert listen.main(args) == 1
 
@@ -167,21 +175,10 @@ def test_listen_finds_the_daemon_from_its_config_and_keeps_the_old_flag(pub_port
     """The file the daemon runs with tells listen where it is (a wildcard bind is reached
     on loopback); the old `listen --port` still works, with a deprecation line."""
     pub, port = pub_port
-    stop = threading.Event()
-
-    def publish() -> None:
-        seq = 0
-        while not stop.is_set():
-            seq += 1
-            pub.send_multipart((v1.POSE_TOPIC, _pose(seq)))
-            time.sleep(0.005)
-
     conf = tmp_path / "daemon.toml"
     conf.write_text(f'[publish]\nhost = "0.0.0.0"\nport = {port}\nallow_remote = true\nauth = "ip"\n'
                     'allow_ips = ["127.0.0.1"]\n')
-    th = threading.Thread(target=publish, daemon=True)
-    th.start()
-    try:
+    with _publishing(pub):
         cli = [sys.executable, "-m", "virtooair", "listen", "--duration", "30", "--count", "5", "--json"]
         r = subprocess.run([*cli, "--config", str(conf)], capture_output=True, text=True, timeout=60)
         assert r.returncode == 0, r.stderr
@@ -189,6 +186,3 @@ def test_listen_finds_the_daemon_from_its_config_and_keeps_the_old_flag(pub_port
         r = subprocess.run([*cli, "--port", str(port)], capture_output=True, text=True, timeout=60)
         assert r.returncode == 0, r.stderr
         assert "virtooair listen: --port is deprecated, use --zmq-port" in r.stderr
-    finally:
-        stop.set()
-        th.join(5)
