@@ -180,8 +180,15 @@ def test_replay_bad_inputs(recorded, tmp_path):
     r = _cli("replay", str(path), "--budget", "p99=1", *_ports())
     assert r.returncode == 2 and "unit" in r.stderr
     # cut by a crash: replays what is complete, says so
+    # the cut must land inside a chunk: a cut on a chunk boundary is a clean (if unfinished) file, and
+    # where the boundaries fall depends on how many samples this run's recording holds
     cut = tmp_path / "cut.vts"
-    cut.write_bytes(data[: len(data) * 2 // 3 + 7])
+    for end in range(len(data) * 2 // 3, len(data)):
+        cut.write_bytes(data[:end])
+        if load(cut).truncated:
+            break
+    else:
+        raise AssertionError("no cut inside a chunk")
     n = len(load(cut).samples)
     code, out, err, poses = _replay_frames(cut, "--speed", "max", "--set", "upper_body.enabled=false")
     assert code == 0, err
