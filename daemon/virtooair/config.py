@@ -230,10 +230,16 @@ class LowerBodyConfig:
     flagged DEGRADED."""
     model: str = "lower_body.onnx"
     """ONNX model; a relative path is looked up in $VIRTOOAIR_MODELS, else the repository's models/."""
-    with_camera: bool = False
+    with_camera: bool = True
     """Also while the camera sees the person: the learned legs blended with the camera's
-    fresh confident joints.  False: the camera stage's legs there, the learned legs where
-    that stage would blend to the standing stance (camera lost, joints out of frame)."""
+    fresh confident joints, smoothed.  False: the camera stage's legs there, unsmoothed (4 mm
+    more accurate at the knee, 13 mm at the foot, but 2.4× the jitter and 1.5× the foot skating:
+    the default is the row with the better ``eval legs`` user score, models/lower_body.md), the
+    learned legs where that stage would blend to the standing stance."""
+    contacts: Literal["learned", "estimated"] = "estimated"
+    """Which foot contacts drive the grounding: the model's contact head (``learned``) or the
+    grounding's estimate from the shown ankles' height and speed (``estimated``; also what a
+    missing model gives)."""
 
 
 @dataclass

@@ -36,14 +36,14 @@ def motion_sequences(d: dataset.IKData, seed: int, passes: int) -> list[tuple[np
         for m in np.unique(d.motion):
             sel = d.motion == m
             rng = np.random.default_rng([seed, p, int(m)])
-            x, q, h = L.motion_samples(d.root[sel], d.local[sel], rng, L.Protocol(), 2)
-            s = L.Samples(x, q, h, np.zeros(len(x), np.int16))
+            x, q, h, c = L.motion_samples(d.root[sel], d.local[sel], rng, L.Protocol(), 2)
+            s = L.Samples(x, q, h, c, np.zeros(len(x), np.int16))
             out.append((x * mask, L.residual_targets(s).astype(np.float32), h.astype(np.float32)))
     return out
 
 
 def main() -> None:
-    data = dataset.load_cached(Path("../shared/data/cmu"), Path(".cache/ik"), fps=L.FPS)
+    data = L.load_data([Path("../shared/data/cmu")], Path(".cache/ik"))
     fit_d, val_d, _ = ik.split_parts(data)
     t0 = time.time()
     train_seqs = motion_sequences(fit_d, 0, 2) + motion_sequences(fit_d.mirrored(), 500, 2)

@@ -24,7 +24,7 @@ def test_shapes_and_layout():
     assert x.shape == (200, F.WINDOW * F.DEVICE_FEATURES) and x.dtype == np.float32
     assert F.camera_features(None, None, None).shape == (1, F.CAMERA_FEATURES + F.BASE_FEATURES)
     assert F.N_INPUTS == F.CAMERA_OFFSET + F.CAMERA_FEATURES + F.BASE_FEATURES
-    assert F.N_OUTPUTS == 4 * (1 + len(smpl.LOWER_BODY)) + 1
+    assert F.N_OUTPUTS == 4 * (1 + len(smpl.LOWER_BODY)) + 1 + F.N_CONTACTS == F.CONTACT_COLUMN + 2
     # the window reaches back ~0.6 s and never before the first sample
     w = F.window_frames(200, 90.0)
     assert w[150, 0] == 150 and 50 <= 150 - w[150, -1] <= 60 and w[0].max() == 0
@@ -96,11 +96,14 @@ def test_decode_round_trips_the_targets():
     root, local = walk(50)
     s = dataset.virtual_vive(root, local)
     q, h = F.targets(s.grot[:, 0], local[:, list(smpl.LOWER_BODY)], root[:, 1], s.hmd_pos, s.hmd_rot)
-    y = np.concatenate((q.reshape(50, -1), h[:, None]), axis=1)
+    contact = np.tile([0.25, 0.75], (50, 1))
+    y = np.concatenate((q.reshape(50, -1), h[:, None], contact), axis=1)
+    assert y.shape[1] == F.N_OUTPUTS
     d = F.decode(y[7], s.hmd_rot[7])
     assert quat.geodesic_angle(d.pelvis, s.grot[7, 0]) < 1e-6
     assert np.max(quat.geodesic_angle(d.legs, local[7, list(smpl.LOWER_BODY)])) < 1e-6
     assert abs(d.root_height - (root[7, 1] - s.hmd_pos[7, 1])) < 1e-9
+    assert d.contact == (0.25, 0.75)
 
 
 def test_camera_thighs_do_not_depend_on_the_pelvis_they_were_solved_against():

@@ -56,6 +56,7 @@ def test_onnx_equals_numpy_forward(tiny):
     assert L.max_difference(net, path, s.x[:512]) < 1e-5
     y = LowerBodyModel(path).run(s.x[:4])
     assert y.shape == (4, F.N_OUTPUTS)
+    assert np.all((y[:, F.CONTACT_COLUMN:] > 0) & (y[:, F.CONTACT_COLUMN:] < 1))    # sigmoid probabilities
     assert np.allclose(np.linalg.norm(y[:, :4 * F.N_QUATS].reshape(4, -1, 4), axis=-1), 1.0, atol=1e-5)
 
 
@@ -170,8 +171,9 @@ def test_prewarm_leaves_no_trace(tiny):
 def test_cmu_training_motion_makes_finite_samples():
     from virtooair.mocap.loader import load_all
     m = next(iter(load_all(SHARED_CMU, subjects=set(dataset.TRAIN_SUBJECTS), target_fps=L.FPS, limit=1)))
-    x, q, h = L.motion_samples(m.data.root, m.data.local, np.random.default_rng(0), L.Protocol())
-    assert np.isfinite(x).all() and np.isfinite(q).all() and len(x) == len(h) > 0
+    x, q, h, c = L.motion_samples(m.data.root, m.data.local, np.random.default_rng(0), L.Protocol())
+    assert np.isfinite(x).all() and np.isfinite(q).all() and len(x) == len(h) == len(c) > 0
+    assert set(np.unique(c)) <= {0.0, 1.0}
     assert np.all((h < 0) & (h > -1.5))                      # the root hangs below the headset
 
 
@@ -226,9 +228,34 @@ def test_time_warp_replays_a_motion_faster_or_slower():
     assert np.allclose(np.linalg.norm(slow.local, axis=-1), 1.0)
 
 
+def test_contact_labels_mark_a_still_foot_on_the_floor():
+    n = 90
+    gpos = np.zeros((n, 24, 3))
+    left, right = smpl.J["left_foot"], smpl.J["right_foot"]
+    gpos[:, left] = [0.1, 0.02, 0.0]                                   # planted
+    gpos[:, right, 2] = np.arange(n) * 1.0 / 90                       # sliding at 1 m/s on the floor
+    gpos[:, right, 1] = 0.02
+    gpos[60:, left, 1] = 0.15                                          # the left foot lifted
+    gpos[:, left, 0] += np.random.default_rng(0).normal(0, 0.001, n)  # 1 mm mocap noise: still planted
+    c = L.contact_labels(gpos, 90.0)
+    assert c.dtype == np.float32 and c.shape == (n, 2)
+    assert np.all(c[:60, 0] == 1) and np.all(c[60:, 0] == 0) and np.all(c[:, 1] == 0)
+
+
+def test_training_data_keeps_each_motion_one_coherent_motion(tmp_path):
+    """The lower body is trained on motions turned by one yaw each: a yaw per frame (the IK's
+    augmentation) would make the device window and the contact labels jump between frames."""
+    per_motion = dataset._random_yaw(*(lambda r, q: (q, r))(*walk(90)), np.random.default_rng(0), "motion")
+    per_frame = dataset._random_yaw(*(lambda r, q: (q, r))(*walk(90)), np.random.default_rng(0), "frame")
+    step = lambda root: np.abs(np.diff(root[1], axis=0)).max()       # noqa: E731
+    assert step(per_motion) < 0.02 < step(per_frame)
+    with pytest.raises(ValueError, match="yaw_per"):
+        dataset._random_yaw(*(lambda r, q: (q, r))(*walk(9)), np.random.default_rng(0), "sample")
+
+
 def test_motion_without_any_camera_frame_gives_masked_samples():
     root, local = walk(60)
-    x, _, _ = L.motion_samples(root, local, np.random.default_rng(0), L.Protocol(gap_per_s=1.0))
+    x, _, _, _ = L.motion_samples(root, local, np.random.default_rng(0), L.Protocol(gap_per_s=1.0))
     assert x.shape[1] == F.N_INPUTS and np.all(x[:, F.CAMERA_OFFSET] == 0)
     assert np.allclose(F.bases(x)[:, 1:], [0.0, 0.0, 0.0, 1.0])
 

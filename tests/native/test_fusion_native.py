@@ -118,11 +118,11 @@ def same(ref: ComposedPose, got: ComposedPose, what: str) -> None:
 
 
 def _pair(lib, model, cfg: FusionConfig | None = None, trackers: bool = True, with_camera: bool = False,
-          always: bool = False):
+          always: bool = False, contacts: str = "estimated"):
     cfg = cfg or FusionConfig()
     made = []
     for nat in (None, lib):
-        ll = LearnedLegs(None, cfg.floor_y, model=model, with_camera=with_camera, native=nat)
+        ll = LearnedLegs(None, cfg.floor_y, model=model, with_camera=with_camera, native=nat, contacts=contacts)
         made.append(LowerBodyFuser(cfg, None, always=always, learned=ll,
                                    trackers=T.TrackerFusion() if trackers else None, native=nat))
     return made
@@ -206,6 +206,20 @@ def test_camera_legs_on_and_off(lib, model, devices_only, with_camera):
     assert got.native_frames == 700 + 350        # every frame and pre-warm compiled, fresh camera or not
     assert any((o.src[LEG] == JointSource.CAMERA).any() for o in outs) != with_camera   # the camera's own legs
     assert any(o.src[0] == JointSource.CAMERA for o in outs)                             # its hips tilt the pelvis
+
+
+@pytest.mark.parametrize("with_camera", [False, True])
+def test_learned_contacts_drive_the_grounding_in_both(lib, model, devices_only, with_camera):
+    """``[lower_body] contacts = "learned"``: the model's contact head, not the estimate, plants
+    the feet — in Python and in C alike."""
+    ref, got = _pair(lib, model, with_camera=with_camera, always=True, contacts="learned")
+    outs = _run(lib, devices_only[:400], ref, got, f"learned contacts with_camera={with_camera}", camera=_camera(3))
+    assert got.native_frames == 400 + 200
+    y = got._frame.y                                        # the last frame's model output
+    want = tuple(min(1.0, max(0.0, float(v))) for v in y[F.CONTACT_COLUMN:])
+    assert ref.ground.contacts() == pytest.approx(want, abs=1e-6)
+    assert got.ground.contacts() == pytest.approx(want, abs=1e-6)
+    assert any(o.flags & Flag.FEET_GROUNDED for o in outs)
 
 
 def test_trackers_blend_in_and_out(lib, model, solver):

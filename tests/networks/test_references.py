@@ -124,7 +124,7 @@ def test_lower_body_cards_validation_number_reproduced_from_the_onnx_file(tmp_pa
     from virtooair.training import lower_body as L
     m = LowerBodyModel(ref.MODELS / "lower_body.onnx")
     # the whole data set: the samples are seeded by each motion's index in it
-    data = dataset.load_cached(ref.CMU, ref.ROOT / ".cache" / "ik", fps=L.FPS)
+    data = L.load_data([ref.CMU], ref.ROOT / ".cache" / "ik")
     _, val, subjects = ik.split_parts(data)
     assert subjects == IK_VALIDATION_SUBJECTS
     s = L.build_samples(val, int(m.metadata["seed"]) + 1000, passes=1)

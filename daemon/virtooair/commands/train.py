@@ -132,7 +132,7 @@ def _run_ik(args: argparse.Namespace) -> int:
 
 
 def _run_legs(args: argparse.Namespace) -> int:
-    from ..training import dataset, lower_body
+    from ..training import lower_body
     names = [v.strip() for v in args.variants.split(",") if v.strip()]
     unknown = [v for v in names if v not in lower_body.VARIANTS]
     if not names or unknown:
@@ -140,8 +140,7 @@ def _run_legs(args: argparse.Namespace) -> int:
         return 2
     try:
         options, split = import_options(args)
-        data = dataset.load_many(args.data or [Path("../shared/data/cmu")], args.cache, fps=lower_body.FPS,
-                                 options=options)
+        data = lower_body.load_data(args.data or [Path("../shared/data/cmu")], args.cache, options=options)
     except (FileNotFoundError, ValueError, RuntimeError) as e:
         log.error("%s", e)
         return exit_codes.CONFIG

@@ -128,8 +128,8 @@ class _Daemon:
             self.input = SolvedInput(self.tracker, new_solver(cfg, ik, lib, floor_y), None, self._on_errors,
                                      native=lib)
             fusion_cfg = dataclasses.replace(cfg.fusion, floor_y=floor_y)
-            learned = LearnedLegs(None, floor_y, model=lower, with_camera=cfg.lower_body.with_camera, native=lib) \
-                if lower is not None else None
+            learned = LearnedLegs(None, floor_y, model=lower, with_camera=cfg.lower_body.with_camera, native=lib,
+                                  contacts=cfg.lower_body.contacts) if lower is not None else None
             # as the stage: a tracker fusion always (no calibration file: the typical mountings)
             self.fuser = LowerBodyFuser(fusion_cfg, self.legs or None, learned=learned,
                                         trackers=trackers if trackers is not None else TrackerFusion({}), native=lib)

@@ -109,12 +109,13 @@ def evaluate_motion(root: np.ndarray, local: np.ndarray, rng: np.random.Generato
                     fps: float = 90.0, noise: syn.NoiseModel | None = DEFAULT_NOISE,
                     offsets: np.ndarray = smpl.DEFAULT_OFFSETS, camera_fps: float = 30.0,
                     learned=None, mtype: str = "other", trackers: tuple[str, ...] = (),
-                    tracker_rng: np.random.Generator | None = None) -> None:
+                    tracker_rng: np.random.Generator | None = None, contacts: str = "estimated") -> None:
     """Add one motion (root (T, 3), SMPL local quats (T, 24, 4) at ``fps``, the fusion
     rate) to ``acc``.  The camera sees every ``fps / camera_fps``-th frame.  ``learned``:
     a loaded ``lower_body.model.LowerBodyModel`` for the learned rows (None: no such rows);
     ``trackers``: ``TRACKER_ROWS`` keys, rows of the stage with simulated trackers, drawn
-    from ``tracker_rng`` (its own, so the cameras are the same with and without them)."""
+    from ``tracker_rng`` (its own, so the cameras are the same with and without them);
+    ``contacts``: what drives the learned rows' grounding (``[lower_body] contacts``)."""
     root = np.asarray(root, float)
     local = quat.normalize(local)
     pts, gpos, grot = syn.body_points(root, local, offsets)
@@ -124,9 +125,10 @@ def evaluate_motion(root: np.ndarray, local: np.ndarray, rng: np.random.Generato
     stage = _StageFusion(fps, floor_y=floor)
     others = {"stance": _StageFusion(fps, floor_y=floor, camera=False)}
     if learned is not None:
-        others["learned-devices"] = _StageFusion(fps, floor_y=floor, camera=False, learned=learned)
-        others["learned+camera"] = _StageFusion(fps, floor_y=floor, learned=learned)
-        others["stage+learned"] = _StageFusion(fps, floor_y=floor, learned=learned, with_camera=False)
+        others["learned-devices"] = _StageFusion(fps, floor_y=floor, camera=False, learned=learned, contacts=contacts)
+        others["learned+camera"] = _StageFusion(fps, floor_y=floor, learned=learned, contacts=contacts)
+        others["stage+learned"] = _StageFusion(fps, floor_y=floor, learned=learned, with_camera=False,
+                                               contacts=contacts)
     trk = _tracker_rows(trackers, gpos, grot, floor, tracker_rng or np.random.default_rng(0), fps)
     for name, (fusion, _) in trk.items():
         others[name] = _StageFusion(fps, floor_y=floor, trackers=fusion)
@@ -247,7 +249,7 @@ class _StageFusion:
     LATENCY_NS = 40_000_000
 
     def __init__(self, fps: float, floor_y: float = 0.0, camera: bool = True, learned=None,
-                 trackers=None, with_camera: bool = True) -> None:
+                 trackers=None, with_camera: bool = True, contacts: str = "estimated") -> None:
         """``camera`` False: the camera never delivers (the camera-lost path); ``learned``: a
         loaded lower-body model drives the legs (``fusion.learned_legs``, ``with_camera`` as
         ``lower_body.with_camera``); ``trackers``: a ``fusion.trackers.TrackerFusion`` for the
@@ -255,7 +257,8 @@ class _StageFusion:
         from ..config import FusionConfig
         from ..fusion.learned_legs import LearnedLegs
         from ..fusion.lower_body import LowerBodyFuser
-        ll = LearnedLegs(None, floor_y, model=learned, with_camera=with_camera) if learned is not None else None
+        ll = LearnedLegs(None, floor_y, model=learned, with_camera=with_camera, contacts=contacts) \
+            if learned is not None else None
         self.fuser = LowerBodyFuser(FusionConfig(floor_y=floor_y), None, always=True, learned=ll, trackers=trackers)
         self.camera = camera
         self.dt_ns = int(round(1e9 / fps))
@@ -365,6 +368,9 @@ def summarize_row(a: SystemAcc) -> dict:
         if a.jerk[1] and a.gt_jerk[0] > 0 else None
     row["skate_cm_s"] = _f(100 * sk.mean()) if sk.size else None
     row["skate_gt_cm_s"] = _f(100 * sg.mean()) if sg.size else None
+    score = M.user_score((row["knee"] or {}).get("mean"), (row["foot"] or {}).get("mean"), row["jitter_ratio"],
+                         row["skate_cm_s"])
+    row["score"] = None if score is None else _f(score)
     row["by_type"] = {t: {k: (_f(1e3 * v[0] / v[1]) if v[1] else None) for k, v in d.items()}
                       | {"samples": int(d["knee"][1])} for t, d in sorted(a.by_type.items())}
     return row
@@ -374,12 +380,12 @@ def format_systems(systems: dict, types: dict[str, int]) -> str:
     nw = max([16] + [len(n) for n in systems])
     lines = ["", "systems at 90 Hz (every fusion frame with the person in view; mm mean / p95):",
              f"{'system':{nw}} {'hip':>11} {'knee':>11} {'ankle':>11} {'foot':>11} {'rot °':>6} {'pelv °':>7} "
-             f"{'jitter×':>8} {'skate cm/s':>11}"]
+             f"{'jitter×':>8} {'skate cm/s':>11} {'score':>10}"]
     for name, r in systems.items():
         cells = [f"{r[k]['mean']:5.1f}/{r[k]['p95']:<5.0f}" if r[k] else f"{'—':>11}" for k in JOINT_TYPES]
         lines.append(f"{name:{nw}} {' '.join(cells)} {_nan(r['rot_deg']):>6.1f} {_nan(r['pelvis_deg']):>7.1f} "
                      f"{_nan(r['jitter_ratio']):>8.2f} {_nan(r['skate_cm_s']):>5.1f} "
-                     f"(gt {_nan(r['skate_gt_cm_s']):.1f})")
+                     f"(gt {_nan(r['skate_gt_cm_s']):.1f}) {_nan(r.get('score')):>5.2f}")
     names = list(systems)
     lines += ["", "per motion type, knee / foot mean mm (motions):",
               f"{'type':12} " + " ".join(f"{n:>16}" for n in names)]
@@ -395,7 +401,15 @@ def format_systems(systems: dict, types: dict[str, int]) -> str:
                  "camera masked; stage = today's camera legs stage; learned+camera = the learned lower body "
                  "with the camera legs (fresh confident joints blended with the stage's prediction); "
                  "stage+learned = the camera stage with the learned legs in place of its stance; "
-                 "all through grounding.  jitter× = mean jerk / the ground truth's.")
+                 "all through grounding.  jitter× = mean jerk / the ground truth's.  score = ½ (knee / 65 + "
+                 "foot / 95 mm) + jitter / 1.5 + skating / 8 cm/s (3 = every target met; lower is better).")
+    with_cam = {n: systems[n]["score"] for n in ("stage+learned", "learned+camera")
+                if n in systems and systems[n].get("score") is not None}
+    if len(with_cam) == 2:
+        best = min(with_cam, key=lambda n: with_cam[n])
+        flag = str(best == "learned+camera").lower()
+        lines.append(f"default by score: {best} ({with_cam[best]:.2f} against "
+                     f"{max(with_cam.values()):.2f}; [lower_body] with_camera = {flag})")
     if any(n in systems for n, _ in TRACKER_ROWS.values()):
         lines.append("+ trackers = the stage with simulated Vive trackers (2 mm / 0.5° jitter, 100 ms dropouts, "
                      "mountings measured by a simulated T-pose calibration).")
@@ -458,7 +472,8 @@ def test_sequences(data: Path, limit: int | None = None, fps: float = 90.0, spli
 
 def run(sequences: Iterable[tuple[str, np.ndarray, np.ndarray]], seed: int = 0,
         noise: syn.NoiseModel | None = DEFAULT_NOISE, fps: float = 90.0, learned=None,
-        descriptions: dict[str, str] | None = None, trackers: tuple[str, ...] = (), views: bool = False) -> dict:
+        descriptions: dict[str, str] | None = None, trackers: tuple[str, ...] = (), views: bool = False,
+        contacts: str = "estimated") -> dict:
     """``learned``: a loaded lower-body model (adds its rows); ``descriptions``: motion id →
     CMU description, for the per-type breakdown; ``trackers``: ``TRACKER_ROWS`` keys;
     ``views``: add the several-cameras rows (``evaluation.legs_views``, own random draws)."""
@@ -471,7 +486,7 @@ def run(sequences: Iterable[tuple[str, np.ndarray, np.ndarray]], seed: int = 0,
     for mid, root, local in sequences:
         mtype = M.motion_type((descriptions or {}).get(mid, ""))
         evaluate_motion(root, local, rng, acc, fps=fps, noise=noise, learned=learned, mtype=mtype,
-                        trackers=trackers, tracker_rng=tracker_rng)
+                        trackers=trackers, tracker_rng=tracker_rng, contacts=contacts)
         if views:
             legs_views.evaluate_motion(root, local, views_rng, views_acc, fps=fps, mtype=mtype, learned=learned,
                                        noise=legs_views.VIEW_NOISE if noise is not None else None)
@@ -497,6 +512,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--views", choices=("all", "none"), default="all",
                    help="rows with 1 and 2 virtual cameras (front, + side 90°, + 45°), each with its own occlusion "
                         "(evaluation.legs_views); none = leave them out")
+    p.add_argument("--contacts", choices=("estimated", "learned"), default=None,
+                   help="what drives the learned rows' foot grounding (default: [lower_body] contacts)")
     p.add_argument("--trackers", default="", type=_tracker_items,
                    help="add rows with simulated Vive trackers: 'hip' (+ hip tracker) or 'hip,feet' (also + hip "
                         "and foot trackers)")
@@ -516,6 +533,7 @@ def main(args: argparse.Namespace) -> int:
     if not Path(args.data).is_dir():
         print(f"eval legs: mocap folder {args.data} does not exist (pass --data DIR)")
         return exit_codes.CONFIG
+    from ..config import LowerBodyConfig
     t0 = time.perf_counter()
     noise = None if args.noise == "none" else syn.NoiseModel()
     learned = None
@@ -535,11 +553,13 @@ def main(args: argparse.Namespace) -> int:
         return exit_codes.CONFIG
     summary = run(test_sequences(Path(args.data), args.limit, split=split, options=options), seed=args.seed,
                   noise=noise, learned=learned, descriptions=M.read_descriptions(Path(args.data)),
-                  trackers=getattr(args, "trackers", ()), views=getattr(args, "views", "none") == "all")
+                  trackers=getattr(args, "trackers", ()), views=getattr(args, "views", "none") == "all",
+                  contacts=getattr(args, "contacts", None) or LowerBodyConfig().contacts)
     if summary["motions"] == 0:
         print(f"eval legs: no usable test motions under {args.data}")
         return exit_codes.FAIL
     summary["noise"] = args.noise
+    summary["contacts"] = getattr(args, "contacts", None) or LowerBodyConfig().contacts
     summary["seconds"] = round(time.perf_counter() - t0, 1)
     print(format_table(summary))
     print(format_systems(summary["systems"], summary["motion_types"]))

@@ -8,6 +8,11 @@ motion type of a CMU motion (for the per-type breakdown).
   over the frames where the ground truth has that foot planted (within 5 cm of its
   lowest height in the stretch scored, and moving slower than 10 cm/s; `eval legs`
   scores each 10 s camera window on its own, so the lowest height is the window's);
+* the user score (``user_score``): what a user sees in one number — leg error, jitter and
+  skating, each divided by issue 27's target for it (knee 65 / foot 95 mm with the camera,
+  jitter 1.5× the truth's, skating 8 cm/s) and the three terms added: 3 = every target just
+  met, lower is better.  The default of ``[lower_body] with_camera`` is the row with the lower
+  score, not the lower knee error;
 * motion type from the CMU index description or HDM05's motion class: run, crouch-sit,
   turn, walk, stand, other (first match in that order).
 """
@@ -29,6 +34,20 @@ MOTION_TYPES = ("walk", "run", "crouch-sit", "turn", "stand", "other")
 _TYPE_WORDS = (("run", r"\b(run|jog|sprint)"), ("crouch-sit", r"(crouch|sit|squat|kneel|stoop|bend|pick ?up)"),
                ("turn", r"\b(turn|spin|pivot)"), ("walk", r"\b(walk|step|march|stride)"),
                ("stand", r"\b(stand|idle|wait|talk|gesture|look)"))
+
+
+SCORE_TARGETS = {"knee_mm": 65.0, "foot_mm": 95.0, "jitter": 1.5, "skate_cm_s": 8.0}
+
+
+def user_score(knee_mm: float | None, foot_mm: float | None, jitter: float | None,
+               skate_cm_s: float | None) -> float | None:
+    """½ (knee / 65 + foot / 95) + jitter / 1.5 + skating / 8 (see the module docstring); None
+    when a term is missing."""
+    if None in (knee_mm, foot_mm, jitter, skate_cm_s):
+        return None
+    t = SCORE_TARGETS
+    return (0.5 * (float(knee_mm) / t["knee_mm"] + float(foot_mm) / t["foot_mm"])  # type: ignore[arg-type]
+            + float(jitter) / t["jitter"] + float(skate_cm_s) / t["skate_cm_s"])  # type: ignore[arg-type]
 
 
 def jerk_sum(pos: np.ndarray, fps: float) -> tuple[float, int]:

@@ -31,12 +31,15 @@ from ..protocol.v1 import Flag
 log = logging.getLogger(__name__)
 _PERSON = int(Flag.PERSON_VISIBLE)
 UNIT_TOLERANCE = 1e-3
+STATE_RESET_S = 0.5
+"""A recurrent model's state starts again from zeros after a gap in the samples longer than this
+(tracking lost, a paused replay): the state describes motion that is no longer going on."""
 PUBLISHED_KEPT = 45
 """Published pelvis rotations kept (0.5 s at 90 Hz: more than the camera's latency)."""
 SMOOTH_S = 0.03
 """Time constant of the exponential smoothing of the shown pelvis and legs: the camera
 input changes in 30 Hz steps, which the bare output would show as jerks."""
-CAMERA_WEIGHT = 0.7
+CAMERA_WEIGHT = 0.4
 """Share of a fresh, confident camera joint (the alpha-beta prediction of the camera
 stage) in the shown rotation; the model gives the rest and everything else."""
 PELVIS_TILT = 0.5
@@ -70,21 +73,49 @@ class LearnedState:
     """(t_ns, shown pelvis + 8 legs: a list, or a (9, 4) array from the compiled frame);
     replaced, not changed."""
     published: deque[tuple[int, S.Quat]] = field(default_factory=lambda: deque(maxlen=PUBLISHED_KEPT))
+    recurrent: tuple[int, np.ndarray] | None = None
+    """A recurrent model's (t_ns, state (1, H) float32) after its last sample; replaced, not changed."""
+    resets: int = 0
+    """Times a recurrent state was dropped for being non-finite."""
 
     def copy(self) -> LearnedState:
         return LearnedState(self.window.copy(), self.cam, self.ignored, self.prev,
-                            deque(self.published, maxlen=PUBLISHED_KEPT))
+                            deque(self.published, maxlen=PUBLISHED_KEPT), self.recurrent, self.resets)
+
+    def state_before(self, t_ns: int, initial: np.ndarray) -> np.ndarray:
+        """The recurrent state to step the sample at ``t_ns`` from: the last one, or ``initial``
+        at the start or after a gap of more than ``STATE_RESET_S``."""
+        r = self.recurrent
+        if r is None or not 0 < t_ns - r[0] <= STATE_RESET_S * 1e9:
+            return initial
+        return r[1]
+
+    def took_state(self, t_ns: int, state: np.ndarray) -> bool:
+        """Keep the state after the sample at ``t_ns``; a non-finite one is dropped (the next
+        sample starts from zeros) and counted: False."""
+        if not np.isfinite(state).all():
+            self.recurrent = None
+            self.resets += 1
+            return False
+        self.recurrent = (int(t_ns), state)
+        return True
 
 
 class LearnedLegs:
     def __init__(self, model_path, floor_y: float = 0.0, model: LowerBodyModel | None = None,
                  smooth_s: float = SMOOTH_S, camera_weight: float = CAMERA_WEIGHT,
-                 pelvis_tilt: float = PELVIS_TILT, with_camera: bool = False, native=None) -> None:
+                 pelvis_tilt: float = PELVIS_TILT, with_camera: bool = False, native=None,
+                 contacts: str = "estimated") -> None:
         """``model``: an already loaded model to share (the evaluation runs many motions);
         ``with_camera`` False: the camera stage's legs while the camera sees the person,
         the learned legs where that stage would show the standing stance; ``native``: the
-        compiled library (``virtooair.native.load``) for the inputs, None: Python."""
+        compiled library (``virtooair.native.load``) for the inputs, None: Python;
+        ``contacts`` ``learned``: the model's contact head drives the grounding (``[lower_body]
+        contacts``)."""
+        if contacts not in ("learned", "estimated"):
+            raise ValueError(f"contacts must be 'learned' or 'estimated', not {contacts!r}")
         self.with_camera = with_camera
+        self.learned_contact = contacts == "learned"
         self.smooth_s = smooth_s
         self.camera_weight = camera_weight
         self.pelvis_tilt = pelvis_tilt
@@ -109,7 +140,8 @@ class LearnedLegs:
             return
         self.native = fusion_native.Inputs(lib, fusion_native.fusion_params(
             floor_y=self.window.floor_y, step_ns=self.window.step_ns, pelvis_tilt=self.pelvis_tilt,
-            smooth_s=self.smooth_s, camera_weight=self.camera_weight, with_camera=self.with_camera))
+            smooth_s=self.smooth_s, camera_weight=self.camera_weight, with_camera=self.with_camera,
+            learned_contact=self.learned_contact))
         if isinstance(self._state.window, live.WindowState):
             self._state.window = fusion_native.NativeWindowState.of(self._state.window)
 
@@ -182,7 +214,13 @@ class LearnedLegs:
         if self.model is None:
             return None
         x, h = self.inputs(t_ns, root, local)
-        y = self.model.run(x)[0].tolist()
+        if getattr(self.model, "stateful", False):   # (a test double may be a bare run())
+            y_arr, state = self.model.step(x, self._state.state_before(int(t_ns), self.model.initial_state()))
+            if not self._state.took_state(int(t_ns), state):
+                return None
+            y = y_arr[0].tolist()
+        else:
+            y = self.model.run(x)[0].tolist()
         if not all(map(math.isfinite, y)):
             return None
         q = [S.normalize(tuple(y[4 * i:4 * i + 4])) for i in range(F.N_QUATS)]
@@ -191,7 +229,8 @@ class LearnedLegs:
         pelvis = q[0] if x[0, F.CAMERA_OFFSET] > 0 else scaled_tilt(q[0], self.pelvis_tilt)
         pc = S.conj(pelvis)
         legs = [S.mul(pc, q[1]), S.mul(pc, q[2]), *q[3:]]
-        return F.Decoded(np.array(S.canonical(S.mul(h, pelvis))), np.array([S.canonical(r) for r in legs]), y[-1])
+        return F.Decoded(np.array(S.canonical(S.mul(h, pelvis))), np.array([S.canonical(r) for r in legs]),
+                         y[F.HEIGHT_COLUMN], (y[F.CONTACT_COLUMN], y[F.CONTACT_COLUMN + 1]))
 
     def attach(self, d: F.Decoded, camera_pelvis: S.Quat | None, t_ns: int,
                camera_legs: np.ndarray | None = None, camera_ok: np.ndarray | None = None,
@@ -253,4 +292,5 @@ def from_config(cfg, floor_y: float, native=None) -> LearnedLegs | None:
     if not cfg.enabled:
         return None
     from ..model_files import model_path
-    return LearnedLegs(model_path(cfg.model), floor_y, with_camera=cfg.with_camera, native=native)
+    return LearnedLegs(model_path(cfg.model), floor_y, with_camera=cfg.with_camera, native=native,
+                       contacts=cfg.contacts)

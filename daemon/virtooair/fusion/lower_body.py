@@ -76,12 +76,14 @@ _DEGRADED = int(Flag.DEGRADED)
 LEARNED_CONFIDENCE = 0.5  # learned legs without a fresh camera: plausible, not observed
 
 
-def _bound_run(model, x: np.ndarray, y: np.ndarray) -> Callable[[], None]:
-    """The lower-body model from ``x`` into ``y`` in place; a model whose ``run`` is not
-    LowerBodyModel's (a test double) keeps its own ``run``."""
+def _bound_run(model, x: np.ndarray, y: np.ndarray, state: np.ndarray,
+               state_out: np.ndarray) -> Callable[[], None]:
+    """The lower-body model from ``x`` (and a stateful one's ``state``) into ``y`` (and
+    ``state_out``) in place; a model whose ``run`` is not LowerBodyModel's (a test double) keeps
+    its own ``run``."""
     from ..lower_body.model import LowerBodyModel
     if type(model).run is LowerBodyModel.run:
-        return model.bound(x, y)
+        return model.bound(x, y, state, state_out) if model.stateful else model.bound(x, y)
 
     def run() -> None:
         np.copyto(y, model.run(x)[0])
@@ -154,6 +156,7 @@ class LowerBodyFuser:
         self._frame: fusion_native.Frame | None = None
         self._run_bound: Callable[[], None] | None = None    # the lower-body model bound to the frame's buffers
         self._bound_to: tuple = (None, None, None)
+        self._state_in = self._state_out = np.zeros((1, 0), np.float32)   # a stateful model's bound state
         self._clock_offset = 0   # pose.clock - pose.t_sample of the last frame (0 live)
         self.native_frames = 0   # frames (pre-warm runs included) fused by the compiled path; the rest ran Python
         if native is not None and learned is not None:
@@ -161,7 +164,8 @@ class LowerBodyFuser:
             params = fusion_native.fusion_params(
                 pelvis_tilt=learned.pelvis_tilt, smooth_s=learned.smooth_s, camera_weight=learned.camera_weight,
                 blend_s=fusion_cfg.legs_blend_s,
-                learned_conf=LEARNED_CONFIDENCE, with_camera=learned.with_camera)
+                learned_conf=LEARNED_CONFIDENCE, with_camera=learned.with_camera,
+                learned_contact=learned.learned_contact)
             assert self.ground.native is not None and learned.native is not None
             self._frame = fusion_native.Frame(native, params, self.ground.native.params, learned.native)
 
@@ -283,9 +287,17 @@ class LowerBodyFuser:
         assert inp is not None
         x = learned.native_inputs(t, pose.root, pose.quats)
         key = (learned.model, x, fr.y)
+        stateful = bool(getattr(learned.model, "stateful", False))
         if self._run_bound is None or any(a is not b for a, b in zip(self._bound_to, key, strict=True)):
-            self._run_bound, self._bound_to = _bound_run(learned.model, x, fr.y), key
+            size = learned.model.state_size if stateful else 0
+            self._state_in, self._state_out = np.zeros((1, size), np.float32), np.zeros((1, size), np.float32)
+            self._run_bound = _bound_run(learned.model, x, fr.y, self._state_in, self._state_out)
+            self._bound_to = key
+        if stateful:
+            np.copyto(self._state_in, learned.state.state_before(t, learned.model.initial_state()))
         self._run_bound()
+        if stateful and not learned.state.took_state(t, self._state_out.copy()):
+            return None
         if not np.isfinite(fr.y).all():
             return None
         a = inp.aux.tolist()
@@ -449,7 +461,9 @@ class LowerBodyFuser:
                 src[0] = _TRACKER
 
         if self.cfg.ground_feet:
-            quats, planted = self.ground(root, quats, t * 1e-9)
+            contact = learned.contact if learned is not None and self.learned is not None \
+                and self.learned.learned_contact else None
+            quats, planted = self.ground(root, quats, t * 1e-9, contact)
             if any(planted.values()):
                 flags |= _GROUNDED
         if self.trackers is not None:   # foot trackers: measured, so they win over grounding

@@ -27,8 +27,11 @@ Inputs (one row per tracker sample, all float32):
 
 Outputs: the pelvis orientation and the two thigh rotations in the current heading
 frame, the six other leg local rotations (quaternions, ``smpl.LOWER_BODY`` order) and
-the root height relative to the headset (m): ``N_OUTPUTS`` = 9·4 + 1.  ``decode``
-turns them into the pelvis in the world and the eight SMPL local rotations.
+the root height relative to the headset (m), then a contact probability per foot (left,
+right; a sigmoid in the graph): ``N_OUTPUTS`` = 9·4 + 1 + 2.  ``decode`` turns them into the
+pelvis in the world, the eight SMPL local rotations and the contacts.  The training labels
+are ``evaluation.legs_metrics.planted`` on the motion (the definition foot skating is scored
+on: the toe near its lowest height and nearly still).
 """
 from __future__ import annotations
 
@@ -52,9 +55,13 @@ BASE_FEATURES = 4 * N_LEG
 BASE_MIN_CONFIDENCE = 0.3
 N_INPUTS = BASE_OFFSET + BASE_FEATURES
 N_QUATS = 1 + N_LEG
-N_OUTPUTS = 4 * N_QUATS + 1
+N_CONTACTS = 2
+HEIGHT_COLUMN = 4 * N_QUATS
+CONTACT_COLUMN = HEIGHT_COLUMN + 1
+N_OUTPUTS = CONTACT_COLUMN + N_CONTACTS
 LAYOUT = (f"devices{WINDOW}x{DEVICE_FEATURES}@{STEP_S:.5f}s+torso{TORSO_FEATURES}+camera{CAMERA_FEATURES}"
-          f"+base{BASE_FEATURES}->quat{N_QUATS}+height;hips=heading")
+          f"+base{BASE_FEATURES}->quat{N_QUATS}+height+contact{N_CONTACTS};hips=heading")
+
 """Written into the ONNX metadata: a model trained on other features is refused."""
 MAX_AGE_S = 0.5
 """Camera estimates older than this are masked (the model was trained with ages below it)."""
@@ -146,14 +153,16 @@ class Decoded:
     pelvis: np.ndarray     # (4,) pelvis orientation in the world
     legs: np.ndarray       # (8, 4) SMPL local rotations of smpl.LOWER_BODY
     root_height: float     # root height relative to the headset (m)
+    contact: tuple[float, float] = (0.0, 0.0)   # (left, right) contact probabilities
 
 
 def decode(y: np.ndarray, hmd_rot: np.ndarray) -> Decoded:
-    """One output row (N_OUTPUTS,) → world pelvis, leg rotations, root height."""
+    """One output row (N_OUTPUTS,) → world pelvis, leg rotations, root height, contacts."""
     q = quat.normalize(np.asarray(y[:4 * N_QUATS], np.float64).reshape(N_QUATS, 4))
     legs = q[1:].copy()
     legs[:2] = quat.mul(quat.conj(q[0]), legs[:2])
-    return Decoded(quat.canonical(quat.mul(heading(hmd_rot), q[0])), quat.canonical(legs), float(y[-1]))
+    return Decoded(quat.canonical(quat.mul(heading(hmd_rot), q[0])), quat.canonical(legs), float(y[HEIGHT_COLUMN]),
+                   (float(y[CONTACT_COLUMN]), float(y[CONTACT_COLUMN + 1])))
 
 
 def window_frames(n: int, fps: float, window: int = WINDOW, step_s: float = STEP_S) -> np.ndarray:

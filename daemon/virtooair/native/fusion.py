@@ -38,7 +38,7 @@ class FusionParams(ctypes.Structure):
                 ("ctrl_pos", c_double * 3 * 2), ("window_floor_y", c_double), ("max_age_s", c_double),
                 ("base_min_conf", c_double), ("pelvis_tilt", c_double), ("smooth_s", c_double),
                 ("camera_weight", c_double), ("blend_s", c_double), ("learned_conf", c_double), ("step_ns", c_int64),
-                ("with_camera", c_int32), ("src_gt", c_int32), ("src_camera", c_int32),
+                ("with_camera", c_int32), ("learned_contact", c_int32), ("src_gt", c_int32), ("src_camera", c_int32),
                 ("src_fallback", c_int32), ("src_tracker", c_int32), ("src_learned", c_int32),
                 ("flag_gt", c_int64), ("flag_person", c_int64), ("flag_camera_ok", c_int64),
                 ("flag_legs_fallback", c_int64), ("flag_grounded", c_int64)]
@@ -60,7 +60,7 @@ def _fill(dst, values) -> None:
 
 def fusion_params(*, floor_y: float = 0.0, step_ns: int = 0, pelvis_tilt: float = 0.0, smooth_s: float = 0.0,
                   camera_weight: float = 0.0, blend_s: float = 0.0, learned_conf: float = 0.0,
-                  with_camera: bool = False) -> FusionParams:
+                  with_camera: bool = False, learned_contact: bool = False) -> FusionParams:
     """The constants of one fuser / learned lower body: the module constants here, the
     configuration from the caller (the values of the Python objects it mirrors; a C function
     reads only the ones of its Python counterpart, so the others may stay zero)."""
@@ -72,7 +72,7 @@ def fusion_params(*, floor_y: float = 0.0, step_ns: int = 0, pelvis_tilt: float 
     p.window_floor_y, p.max_age_s, p.base_min_conf = floor_y, F.MAX_AGE_S, F.BASE_MIN_CONFIDENCE
     p.pelvis_tilt, p.smooth_s, p.camera_weight = pelvis_tilt, smooth_s, camera_weight
     p.blend_s, p.learned_conf = blend_s, learned_conf
-    p.step_ns, p.with_camera = step_ns, int(with_camera)
+    p.step_ns, p.with_camera, p.learned_contact = step_ns, int(with_camera), int(learned_contact)
     p.src_gt, p.src_camera, p.src_fallback = int(JointSource.GROUND_TRUTH), int(JointSource.CAMERA), \
         int(JointSource.FALLBACK)
     p.src_tracker, p.src_learned = int(JointSource.TRACKER), int(JointSource.LEARNED_IK)

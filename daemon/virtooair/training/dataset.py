@@ -135,20 +135,33 @@ class IKData:
         return x, y
 
 
-def _random_yaw(local: np.ndarray, root: np.ndarray, rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
-    yaw = quat.from_axis_angle(_UP, rng.uniform(-np.pi, np.pi, size=local.shape[0]))
+YAWS = ("frame", "motion")
+"""How ``build`` turns the motions about the vertical: ``frame`` a random yaw per frame (the
+upper-body IK sees one frame at a time: every frame is a new facing), ``motion`` one random yaw
+for the whole motion (models that see a motion's frames over time — the lower body's device
+window, a recurrent state, foot speeds — need the frames to stay one coherent motion)."""
+
+
+def _random_yaw(local: np.ndarray, root: np.ndarray, rng: np.random.Generator,
+                yaw_per: str = "frame") -> tuple[np.ndarray, np.ndarray]:
+    if yaw_per not in YAWS:
+        raise ValueError(f"yaw_per must be one of {YAWS}, not {yaw_per!r}")
+    n = local.shape[0] if yaw_per == "frame" else 1
+    yaw = np.broadcast_to(quat.from_axis_angle(_UP, rng.uniform(-np.pi, np.pi, size=n)), (local.shape[0], 4))
     local = local.copy()
     local[:, 0] = quat.mul(yaw, local[:, 0])
     return local, quat.rotate(yaw, root)
 
 
 def _cache_key(data_dir: Path, subjects: set[int] | None, fps: float, seed: int,
-               options: ImportOptions = DEFAULT_IMPORT) -> str:
+               options: ImportOptions = DEFAULT_IMPORT, yaw_per: str = "frame") -> str:
     """Changes with the loader (``CACHE_VERSION``), the options, and each motion's file —
     name, size, mtime — its skeleton file and what the manifest or file name says of it
     (person, class, frame rate), so editing a MANIFEST.json or an ASF rebuilds."""
     refs = discover(data_dir, subjects)
-    h = hashlib.sha1(f"v{CACHE_VERSION} fps={fps} seed={seed} {options.key()}".encode())
+    # the per-frame key is what it was before ``yaw_per`` existed (the IK caches stay valid)
+    per = "" if yaw_per == "frame" else f" yaw={yaw_per}"
+    h = hashlib.sha1(f"v{CACHE_VERSION} fps={fps} seed={seed} {options.key()}{per}".encode())
     for r in refs:
         h.update(f"{r.path.relative_to(data_dir)}:{_stamp(r.path)}".encode())
         if r.asf is not None:
@@ -169,8 +182,9 @@ def _stamp(path: Path) -> str:
 
 
 def build(data_dir: Path, subjects: set[int] | None = None, fps: float = DEFAULT_FPS, seed: int = 0,
-          limit: int | None = None, options: ImportOptions = DEFAULT_IMPORT) -> IKData:
-    """Parse + retarget + augment every motion under ``data_dir`` (no cache)."""
+          limit: int | None = None, options: ImportOptions = DEFAULT_IMPORT, yaw_per: str = "frame") -> IKData:
+    """Parse + retarget + augment (a random yaw per frame or per motion: ``YAWS``) every motion
+    under ``data_dir`` (no cache)."""
     report = LoadReport()
     subj, mot, roots, locs, info = [], [], [], [], []
     ids: list[str] = []
@@ -180,7 +194,7 @@ def build(data_dir: Path, subjects: set[int] | None = None, fps: float = DEFAULT
         # or, in HDM05, a take number the actor's other classes share).
         rng = np.random.default_rng([seed, m.ref.subject, m.ref.trial if m.ref.cmu else zlib.crc32(
             m.ref.motion_id.encode())])
-        local, root = _random_yaw(m.data.local, m.data.root, rng)
+        local, root = _random_yaw(m.data.local, m.data.root, rng, yaw_per)
         n = local.shape[0]
         subj.append(np.full(n, m.ref.subject, np.int16))
         mot.append(np.full(n, len(ids), np.int32))
@@ -194,24 +208,25 @@ def build(data_dir: Path, subjects: set[int] | None = None, fps: float = DEFAULT
                      "rest_align_error_deg": m.data.rest_align_error_deg})
     if not ids:
         raise RuntimeError(f"no usable motions under {data_dir} ({len(report.skipped)} skipped)")
-    meta = {"fps": fps, "seed": seed, "motions": info, "skipped": report.skipped}
+    meta = {"fps": fps, "seed": seed, "yaw_per": yaw_per, "motions": info, "skipped": report.skipped}
     return IKData(np.concatenate(subj), np.concatenate(mot), np.concatenate(roots),
                   np.concatenate(locs), ids, meta)
 
 
 def load_cached(data_dir: Path, cache_dir: Path = Path(".cache/ik"), subjects: set[int] | None = None,
-                fps: float = DEFAULT_FPS, seed: int = 0, options: ImportOptions = DEFAULT_IMPORT) -> IKData:
+                fps: float = DEFAULT_FPS, seed: int = 0, options: ImportOptions = DEFAULT_IMPORT,
+                yaw_per: str = "frame") -> IKData:
     """``build`` with an npz cache keyed by the files' names, sizes and mtimes."""
     data_dir = Path(data_dir)
     if not data_dir.is_dir():
         raise FileNotFoundError(f"mocap folder {data_dir} does not exist")
-    key = _cache_key(data_dir, subjects, fps, seed, options)
+    key = _cache_key(data_dir, subjects, fps, seed, options, yaw_per)
     f = Path(cache_dir) / f"cmu-{key}.npz"
     if f.is_file():
         z = np.load(f, allow_pickle=False)
         meta = dict(json.loads(str(z["meta"])), key=key)
         return IKData(z["subject"], z["motion"], z["root"], z["local"], list(meta["motion_ids"]), meta)
-    data = build(data_dir, subjects, fps, seed, options=options)
+    data = build(data_dir, subjects, fps, seed, options=options, yaw_per=yaw_per)
     f.parent.mkdir(parents=True, exist_ok=True)
     meta = dict(data.meta, motion_ids=data.motion_ids)
     tmp = f.with_suffix(".tmp.npz")
@@ -224,12 +239,12 @@ def load_cached(data_dir: Path, cache_dir: Path = Path(".cache/ik"), subjects: s
 
 
 def load_many(data_dirs: list[Path], cache_dir: Path = Path(".cache/ik"), fps: float = DEFAULT_FPS, seed: int = 0,
-              options: ImportOptions = DEFAULT_IMPORT) -> IKData:
+              options: ImportOptions = DEFAULT_IMPORT, yaw_per: str = "frame") -> IKData:
     """Several folders as one data set.  CMU subjects and named people (HDM05's actors) keep
     their numbers — the same person in two folders stays one; the k-th folder's pseudo subjects
     move up by k·``FOLDER_STRIDE`` so two folders never share one.  Each motion's record gains
     ``source`` (its folder)."""
-    parts = [load_cached(d, cache_dir, fps=fps, seed=seed, options=options) for d in data_dirs]
+    parts = [load_cached(d, cache_dir, fps=fps, seed=seed, options=options, yaw_per=yaw_per) for d in data_dirs]
     if len(parts) == 1:
         for rec in parts[0].meta["motions"]:
             rec.setdefault("source", str(data_dirs[0]))

@@ -9,6 +9,7 @@ parameters, and check onnxruntime against the trainer's own (JAX) forward pass.
 from __future__ import annotations
 
 import json
+from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
@@ -161,10 +162,13 @@ def quat_head_nodes(raw: str, n_quats: int, n_rest: int, out_name: str, prefix: 
 
 
 def gru_step_model(params: dict, n_quats: int, graph_name: str, meta: dict[str, object] | None = None,
-                   output: str = "outputs") -> onnx.ModelProto:
+                   output: str = "outputs",
+                   head_nodes: Callable[[str, str], tuple[list, list]] | None = None) -> onnx.ModelProto:
     """One step of ``models.gru_step``: ``inputs`` (batch, n_in) and ``state`` (batch, H)
     → ``output`` (batch, n_out; the first ``n_quats`` quaternions normalised) and
-    ``state_out`` (batch, H).  Zero state = the start of a sequence."""
+    ``state_out`` (batch, H).  Zero state = the start of a sequence.  ``head_nodes(raw,
+    output)``: the nodes (and initialisers) from the head MLP's raw outputs to ``output``
+    (default: ``quat_head_nodes``; a model with another head, e.g. a residual one, gives its own)."""
     p = {k: np.asarray(v, np.float32) for k, v in params.items() if k != "head"}
     n_in, h3 = p["Wx"].shape
     hid = h3 // 3
@@ -191,7 +195,8 @@ def gru_step_model(params: dict, n_quats: int, graph_name: str, meta: dict[str, 
     nodes += hn
     inits += hi
     n_out = int(head.W[-1].shape[1])
-    qn, qi = quat_head_nodes(raw, n_quats, n_out - 4 * n_quats, output)
+    qn, qi = quat_head_nodes(raw, n_quats, n_out - 4 * n_quats, output) if head_nodes is None \
+        else head_nodes(raw, output)
     nodes += qn
     inits += qi
     graph = helper.make_graph(

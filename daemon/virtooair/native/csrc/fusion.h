@@ -28,7 +28,7 @@ enum { PELVIS = 0, L_HIP = 1, R_HIP = 2, SPINE1 = 3, L_KNEE = 4, R_KNEE = 5, SPI
 #define CAMERA_OFFSET (WINDOW * 15 + 6)
 #define N_INPUTS (CAMERA_OFFSET + CAMERA_FEATURES + 4 * N_LEG)
 #define N_QUATS (1 + N_LEG)
-#define N_OUTPUTS (4 * N_QUATS + 1)
+#define N_OUTPUTS (4 * N_QUATS + 1 + 2)   /* quaternions, root height, (left, right) contact */
 
 /* The joint indices and feature layout above are the structure of SMPL and of the model's
  * input; the bindings compare them with the Python modules' (vt_fusion_layout) before any use.
@@ -46,6 +46,7 @@ typedef struct {
     double learned_conf;         /* lower_body.LEARNED_CONFIDENCE */
     int64_t step_ns;             /* live.Window.step_ns */
     int32_t with_camera;
+    int32_t learned_contact;     /* the model's contact head drives the grounding (LearnedLegs.contacts) */
     int32_t src_gt, src_camera, src_fallback, src_tracker, src_learned;
     int64_t flag_gt, flag_person, flag_camera_ok, flag_legs_fallback, flag_grounded;
 } vt_fusion_params;

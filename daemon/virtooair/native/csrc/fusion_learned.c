@@ -337,7 +337,8 @@ int vt_fusion_learned_frame(const vt_fusion_params *P, const vt_ground_params *G
     vt_vec r = vt_vec3(r0.x + (s3_pos.x - p1.x), r0.y + (s3_pos.y - p1.y), r0.z + (s3_pos.z - p1.z));
     vt_v_store(root_out, r);
     if (feet) {
-        if (vt_fusion_ground_quats(G, r, q, t, feet, NULL)) flags |= P->flag_grounded;
+        double contact[2] = {y[N_OUTPUTS - 2], y[N_OUTPUTS - 1]};
+        if (vt_fusion_ground_quats(G, r, q, t, feet, P->learned_contact ? contact : NULL)) flags |= P->flag_grounded;
     }
     for (int j = 0; j < NJ; j++) store_f32_canonical(quats_out + 4 * j, q[j]);
     *flags_io = flags;
