@@ -17,6 +17,7 @@ C's layout); ``bind`` checks their sizes against the library's before anything r
 from __future__ import annotations
 
 import ctypes
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -29,6 +30,9 @@ from ..protocol.v1 import Flag
 from ..protocol.v1 import JointSource as S
 from ..shm import layouts
 from . import address
+
+if TYPE_CHECKING:
+    from ..upper_body import assemble
 
 MAX_K = 3
 CHAIN = np.dtype([
@@ -48,6 +52,7 @@ PARAMS = np.dtype([
     ("target_index", "<i4", (8,)), ("spine3", "<i4"), ("slot", "<i4", (3,)),
     ("smp_t", "<i4"), ("smp_flags", "<i4"), ("smp_dev_valid", "<i4"), ("smp_dev_pos", "<i4"), ("smp_dev_rot", "<i4"),
     ("smp_arm_span", "<i4"), ("smp_head_height", "<i4"), ("limit_spine3", "<i4"),
+    ("skel_set", "<i4"), ("skel_span", "<u4"), ("skel_head_height", "<u4"),
     ("pose_t", "<i4"), ("pose_flags", "<i4"), ("pose_root", "<i4"), ("pose_quats", "<i4"), ("pose_src", "<i4"),
     ("pose_conf", "<i4"), ("pose_valid", "<i4"), ("pose_size", "<i4"),
     ("flag_ground_truth", "<u4"), ("flag_out_of_reach", "<u4", (2,)),
@@ -67,6 +72,7 @@ UNREACHABLE = {"left": 1, "right": 2}
 NOT_CONVERGED = {"left": 4, "right": 8}
 NONFINITE = 16
 LOWERED = 32
+RESCALE = 2                  # vt_ub_prepare: set the skeleton for the sample's calibration, then again
 
 _P = ctypes.c_void_p
 
@@ -154,20 +160,33 @@ class CompiledCCD:
                           bool(r & CCD_REACHABLE), bool(r & CCD_CONVERGED))
 
 
+def set_skeleton(p: np.ndarray, sk: assemble.Skeleton, arm_span: np.float32, head_height: np.float32) -> None:
+    """Put skeleton ``sk`` into the params ``p``, for samples whose float32 arm span and head
+    height are these (bit for bit)."""
+    p["neck"] = chain_struct(sk.neck)
+    for k, side in enumerate(("left", "right")):
+        p["arm"][k] = chain_struct(sk.arms[side])
+    p["off_head"], p["off_neck"] = sk.off_head, sk.off_neck
+    p["skel_span"] = np.float32(arm_span).view(np.uint32)
+    p["skel_head_height"] = np.float32(head_height).view(np.uint32)
+    p["skel_set"] = 1
+
+
 def solver_params(floor_y: float | None = None) -> np.ndarray:
     """The ``vt_ub_params`` of ``UpperBodySolver``: its chains, rig, limits, templates and the
-    record layouts; ``floor_y`` its floor (None: spine3 unlimited)."""
+    record layouts; ``floor_y`` its floor (None: spine3 unlimited).  The skeleton is the
+    default one, not yet bound to a calibration (``set_skeleton``)."""
     from ..upper_body import assemble, features
     from ..upper_body import solver as sv
     p = np.zeros((), PARAMS)
-    p["neck"] = chain_struct(assemble.NECK)
+    sk = assemble.DEFAULT_SKELETON
+    p["neck"] = chain_struct(sk.neck)
     for k, side in enumerate(("left", "right")):
-        p["arm"][k] = chain_struct(assemble.ARMS[side])
+        p["arm"][k] = chain_struct(sk.arms[side])
         p["ctrl_pos"][k] = rig.WRIST_TO_CONTROLLER_POS[side]
         p["ctrl_rot_inv"][k] = s.conj(s.quat(rig.WRIST_TO_CONTROLLER_ROT[side]))
         p["flag_out_of_reach"][k] = int(sv.OUT_OF_REACH[side])
-    off = smpl.DEFAULT_OFFSETS
-    p["off_head"], p["off_neck"] = off[smpl.J["head"]], off[smpl.J["neck"]]
+    p["off_head"], p["off_neck"] = sk.off_head, sk.off_neck
     p["hmd_pos"], p["hmd_rot_inv"] = rig.HEAD_TO_HMD_POS, s.conj(s.quat(rig.HEAD_TO_HMD_ROT))
     p["hmd_off_inv"], p["up"] = features._HMD_OFF_INV, features._UP
     p["lift"] = sv._LIFT
@@ -239,8 +258,13 @@ class UpperBodyKernel:
 
     def prepare(self, sample_addr: int | None) -> int:
         """Checks and network inputs of the sample at ``sample_addr`` (None: ``self.sample``);
-        0: go on (``self.x`` is filled), else leave the sample to the Python reference."""
+        0: go on (``self.x`` is filled), ``RESCALE``: ``set_skeleton`` for the sample's
+        calibration and call again, else leave the sample to the Python reference."""
         return self._prepare(self._ap, self._as if sample_addr is None else sample_addr, self._aw, self.heading)
+
+    def set_skeleton(self, sk: assemble.Skeleton, arm_span: np.float32, head_height: np.float32) -> None:
+        """Solve on ``sk`` the samples with this (float32) calibration (``set_skeleton``)."""
+        set_skeleton(self.params, sk, arm_span, head_height)
 
     def finish(self, tol: float, max_iter: int, rec_addr: int) -> int:
         """Assembly, CCD and the record at ``rec_addr`` from ``self.y``; status bits."""

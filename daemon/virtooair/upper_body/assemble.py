@@ -16,6 +16,13 @@ heading, the head still exactly on the headset) just far enough; when even uprig
 high (the head itself is high: a jump, tiptoes) the headset wins and the pelvis stays as
 low as the head allows.
 
+The bones solved on (``Skeleton``): the default body's (``DEFAULT_SKELETON``, today's
+constants) or a calibrated user's (``skeleton``: ``core.body_scale`` from arm span and head
+height) — the neck and head offsets that place spine3 under the headset and the arm chains
+CCD bends, so the hands reach the controllers with the user's own arm lengths.  The torso
+below spine3 (the hung pelvis of ``limit_spine3``, the record's rigid stand-in) stays the
+default one: that is the fusion's torso, which re-parents spine3 onto the lower body.
+
 Single frames (the live stage, the evaluation) take scalar paths (``scalar``, float
 tuples: same formulas as ``core.quat``/``core.rig``, ~10× less numpy overhead); batches
 go through ``core.quat``.  Tests check both agree.
@@ -24,11 +31,12 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
+from functools import lru_cache
 from typing import Final
 
 import numpy as np
 
-from ..core import fk, quat, rig, smpl
+from ..core import body_scale, fk, quat, rig, smpl
 from ..core import scalar as s
 from ..fusion.grounding import ANKLE_REST_HEIGHT
 from ..fusion.pelvis import spine_chain, split_spine
@@ -43,12 +51,41 @@ EVAL_JOINTS: tuple[str, ...] = ("neck", "head", "left_collar", "right_collar", "
 EVAL_INDICES: tuple[int, ...] = tuple(J[n] for n in EVAL_JOINTS)
 ARMS = {side: ch.arm(side) for side in ("left", "right")}
 NECK = ch.neck()
-_S_ARMS = {side: ch.scalar_chain(c) for side, c in ARMS.items()}
 _ARM_IDX = {side: list(c.joints) for side, c in ARMS.items()}
 _OFF_HEAD, _OFF_NECK = s.vec(OFF[J["head"]]), s.vec(OFF[J["neck"]])
 _HMD_POS, _HMD_ROT_INV = s.vec(rig.HEAD_TO_HMD_POS), s.conj(s.quat(rig.HEAD_TO_HMD_ROT))
 _CTRL = {side: (s.vec(rig.WRIST_TO_CONTROLLER_POS[side]), s.conj(s.quat(rig.WRIST_TO_CONTROLLER_ROT[side])))
          for side in ("left", "right")}
+
+
+@dataclass(frozen=True)
+class Skeleton:
+    """The bones one solve runs on: the chains CCD bends and the head/neck offsets that walk
+    spine3 back from the headset (``s.Vec``), for ``scale`` (``core.body_scale``)."""
+    scale: body_scale.BodyScale
+    neck: ch.Chain
+    arms: dict[str, ch.Chain]
+    off_head: s.Vec
+    off_neck: s.Vec
+
+    @property
+    def offsets(self) -> np.ndarray:
+        """(24, 3) rest offsets of the whole scaled body."""
+        return body_scale.offsets(self.scale)
+
+
+DEFAULT_SKELETON: Final[Skeleton] = Skeleton(body_scale.DEFAULT, NECK, ARMS, _OFF_HEAD, _OFF_NECK)
+"""The default body: the module constants themselves, so an uncalibrated solve is today's to the bit."""
+
+
+@lru_cache(maxsize=16)
+def skeleton(scale: body_scale.BodyScale) -> Skeleton:
+    """The skeleton of a body scale (built once per scale: a user's calibration changes rarely)."""
+    if scale.is_default:
+        return DEFAULT_SKELETON
+    off = body_scale.offsets(scale)
+    return Skeleton(scale, ch.neck(off), {side: ch.arm(side, off) for side in ("left", "right")},
+                    s.vec(off[J["head"]]), s.vec(off[J["neck"]]))
 
 
 def _detach1(dev_pos: s.Vec, dev_rot: s.Quat, off_pos: s.Vec, off_rot_inv: s.Quat) -> tuple[np.ndarray, np.ndarray]:
@@ -91,16 +128,17 @@ class UpperBody:
     flags: dict[str, bool] = field(default_factory=dict)   # e.g. {"left_unreachable": True}
 
 
-def spine3_from_head(head_pos: np.ndarray, spine3_rot: np.ndarray, neck_local: np.ndarray) -> np.ndarray:
+def spine3_from_head(head_pos: np.ndarray, spine3_rot: np.ndarray, neck_local: np.ndarray,
+                     sk: Skeleton = DEFAULT_SKELETON) -> np.ndarray:
     """spine3 position walked back from the head joint through neck and head offsets."""
     if np.shape(head_pos) == (3,) and np.shape(spine3_rot) == (4,) and np.shape(neck_local) == (4,):
         r = s.quat(np.asarray(spine3_rot, dtype=np.float64))
         gn = s.mul(r, s.quat(np.asarray(neck_local, dtype=np.float64)))
-        neck = s.sub(s.vec(np.asarray(head_pos, dtype=np.float64)), s.rotate(gn, _OFF_HEAD))
-        return np.array(s.sub(neck, s.rotate(r, _OFF_NECK)))
+        neck = s.sub(s.vec(np.asarray(head_pos, dtype=np.float64)), s.rotate(gn, sk.off_head))
+        return np.array(s.sub(neck, s.rotate(r, sk.off_neck)))
     g_neck = quat.mul(spine3_rot, neck_local)
-    neck_pos = head_pos - quat.rotate(g_neck, OFF[J["head"]])
-    return neck_pos - quat.rotate(spine3_rot, OFF[J["neck"]])
+    neck_pos = head_pos - quat.rotate(g_neck, np.array(sk.off_head))
+    return neck_pos - quat.rotate(spine3_rot, np.array(sk.off_neck))
 
 
 def _max_pelvis_height() -> float:
@@ -130,17 +168,18 @@ def pelvis_max_y(floor_y: float, head_height: float = 0.0) -> float:
     return floor_y + PELVIS_MAX_HEIGHT + (max(1.0, scale) - 1.0) * (PELVIS_MAX_HEIGHT + SPINE_LENGTH)
 
 
-def hung_pelvis_y(head_pos: s.Vec, spine3_rot: s.Quat, neck_local: s.Quat) -> float:
+def hung_pelvis_y(head_pos: s.Vec, spine3_rot: s.Quat, neck_local: s.Quat, sk: Skeleton = DEFAULT_SKELETON) -> float:
     """Height of the pelvis hung from the head joint: spine3 through the neck (local
     ``neck_local``), then the fusion's torso below it (``fusion.pelvis``: upright pelvis with
     spine3's heading, spine1..3 sharing the bend)."""
-    s3y = head_pos[1] - s.rotate(spine3_rot, s.add(_OFF_NECK, s.rotate(neck_local, _OFF_HEAD)))[1]
+    s3y = head_pos[1] - s.rotate(spine3_rot, s.add(sk.off_neck, s.rotate(neck_local, sk.off_head)))[1]
     pelvis = s.canonical(s.twist_y(spine3_rot))
     chain, _ = spine_chain(pelvis, *split_spine(pelvis, spine3_rot))
     return s3y - chain[1]
 
 
-def lowered_spine3(head_pos: s.Vec, spine3_rot: s.Quat, neck_local: s.Quat, max_y: float) -> s.Quat | None:
+def lowered_spine3(head_pos: s.Vec, spine3_rot: s.Quat, neck_local: s.Quat, max_y: float,
+                   sk: Skeleton = DEFAULT_SKELETON) -> s.Quat | None:
     """spine3's world rotation with its lean taken back toward upright just so far that the
     pelvis hung from the head (``hung_pelvis_y``) is no higher than ``max_y``; None when it is
     not above it, or no turn toward upright lowers it.
@@ -151,7 +190,7 @@ def lowered_spine3(head_pos: s.Vec, spine3_rot: s.Quat, neck_local: s.Quat, max_
     θ; when upright is too high as well, the lowest of evenly spaced φ is taken (the head is
     where the headset is).
     """
-    if hung_pelvis_y(head_pos, spine3_rot, neck_local) <= max_y:
+    if hung_pelvis_y(head_pos, spine3_rot, neck_local, sk) <= max_y:
         return None
     tw = s.twist_y(spine3_rot)
     sw = s.mul(spine3_rot, s.conj(tw))                  # (x, 0, z, w): a horizontal axis
@@ -167,7 +206,7 @@ def lowered_spine3(head_pos: s.Vec, spine3_rot: s.Quat, neck_local: s.Quat, max_
         return s.normalize(s.mul(s.from_axis_angle(ax, phi), tw))
 
     def height(phi: float) -> float:
-        return hung_pelvis_y(head_pos, at(phi), neck_local)
+        return hung_pelvis_y(head_pos, at(phi), neck_local, sk)
 
     f_lo = height(0.0) - max_y
     if f_lo <= 0.0:
@@ -205,22 +244,22 @@ def lowered_spine3(head_pos: s.Vec, spine3_rot: s.Quat, neck_local: s.Quat, max_
     return at(best)
 
 
-def limit_spine3(ub: UpperBody, t: Targets, max_y: float) -> bool:
+def limit_spine3(ub: UpperBody, t: Targets, max_y: float, sk: Skeleton = DEFAULT_SKELETON) -> bool:
     """Take back a lean that lifts the hung pelvis above ``max_y`` (``lowered_spine3``) before
     the CCD: spine3's rotation and position change, the head stays on the headset.  True
     when it did."""
     head = s.vec(np.asarray(t.head_pos, dtype=np.float64))
     neck = s.quat(np.asarray(ub.local[J["neck"]], dtype=np.float64))
-    r = lowered_spine3(head, s.quat(np.asarray(ub.spine3_rot, dtype=np.float64)), neck, max_y)
+    r = lowered_spine3(head, s.quat(np.asarray(ub.spine3_rot, dtype=np.float64)), neck, max_y, sk)
     if r is None:
         return False
     ub.spine3_rot = np.array(r)
-    ub.spine3_pos = spine3_from_head(t.head_pos, ub.spine3_rot, ub.local[J["neck"]])
+    ub.spine3_pos = spine3_from_head(t.head_pos, ub.spine3_rot, ub.local[J["neck"]], sk)
     return True
 
 
 def from_network(q: np.ndarray, heading: np.ndarray, t: Targets, spine3_rot: np.ndarray | None = None,
-                 spine3_pos: np.ndarray | None = None) -> UpperBody:
+                 spine3_pos: np.ndarray | None = None, sk: Skeleton = DEFAULT_SKELETON) -> UpperBody:
     """Assemble one frame; pass ``spine3_rot/pos`` to align spine3 to ground truth (paper §4)."""
     local = quat.identity((smpl.NUM_JOINTS,))
     q = np.asarray(q, dtype=np.float64)
@@ -231,38 +270,38 @@ def from_network(q: np.ndarray, heading: np.ndarray, t: Targets, spine3_rot: np.
         s3 = np.array(s.normalize(s.mul(s.quat(np.asarray(heading, dtype=np.float64)), s.quat(q[0]))))
     else:
         s3 = spine3_to_world(q[0], heading)
-    pos = spine3_from_head(t.head_pos, s3, local[J["neck"]]) if spine3_pos is None else spine3_pos
+    pos = spine3_from_head(t.head_pos, s3, local[J["neck"]], sk) if spine3_pos is None else spine3_pos
     ub = UpperBody(np.asarray(pos, float), np.asarray(s3, float), local)
-    finish(ub, t)
+    finish(ub, t, sk)
     return ub
 
 
-def finish(ub: UpperBody, t: Targets) -> UpperBody:
+def finish(ub: UpperBody, t: Targets, sk: Skeleton = DEFAULT_SKELETON) -> UpperBody:
     """Head and wrist local rotations from the devices, given the rest of the chain
     (one frame; on tuples)."""
     loc = ub.local.tolist()
     bp, br = s.vec(np.asarray(ub.spine3_pos, dtype=np.float64)), s.quat(np.asarray(ub.spine3_rot, dtype=np.float64))
     g_neck = s.mul(br, tuple(loc[J["neck"]]))
     ub.local[J["head"]] = s.normalize(s.mul(s.conj(g_neck), s.quat(t.head_rot)))
-    for side, sc in _S_ARMS.items():
-        _, rot = ch.forward_scalar(sc, bp, br, [tuple(loc[j]) for j in _ARM_IDX[side]])
+    for side, c in sk.arms.items():
+        _, rot = ch.forward_scalar(ch.scalar_chain(c), bp, br, [tuple(loc[j]) for j in _ARM_IDX[side]])
         ub.local[J[f"{side}_wrist"]] = s.normalize(s.mul(s.conj(rot[-1]), s.quat(t.wrist_rot[side])))
     return ub
 
 
 def refine(ub: UpperBody, t: Targets, tol: float = ccd.DEFAULT_TOL, max_iter: int = ccd.DEFAULT_MAX_ITER,
-           solve: ccd.Solve = ccd.solve) -> UpperBody:
+           solve: ccd.Solve = ccd.solve, sk: Skeleton = DEFAULT_SKELETON) -> UpperBody:
     """CCD: neck so the head joint meets the headset, each arm so the wrist meets its controller
-    (``solve``: ``ccd.solve`` or the compiled one)."""
-    r = solve(NECK, ub.spine3_pos, ub.spine3_rot, ub.local[[J["neck"]]], t.head_pos, tol, max_iter)
+    (``solve``: ``ccd.solve`` or the compiled one), on ``sk``'s bones."""
+    r = solve(sk.neck, ub.spine3_pos, ub.spine3_rot, ub.local[[J["neck"]]], t.head_pos, tol, max_iter)
     ub.local[J["neck"]] = r.local[0]
-    for side, c in ARMS.items():
+    for side, c in sk.arms.items():
         idx = list(c.joints)
         r = solve(c, ub.spine3_pos, ub.spine3_rot, ub.local[idx], t.wrist_pos[side], tol, max_iter)
         ub.local[idx] = r.local
         ub.flags[f"{side}_unreachable"] = not r.reachable
         ub.flags[f"{side}_not_converged"] = r.reachable and not r.converged
-    return finish(ub, t)
+    return finish(ub, t, sk)
 
 
 def upper_fk(spine3_pos: np.ndarray, spine3_rot: np.ndarray, local: np.ndarray) -> np.ndarray:

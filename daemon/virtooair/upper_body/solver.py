@@ -7,8 +7,14 @@ leave the floor (``assemble.limit_spine3``, given the solver's ``floor_y``); hea
 headset; wrists from the controllers with the grip offset; CCD so the head and wrists meet
 the devices).
 
-The record is a complete, self-consistent pose: FK of it puts the head and wrists on the
-devices.  Below spine3 it is a rigid stand-in (pelvis rotation = spine3's world rotation,
+The solve runs on the user's skeleton (``assemble.skeleton``): the sample's calibration
+(arm span, head height: ``core.body_scale``) scales the arm chains CCD bends and the
+head/neck offsets spine3 hangs from, so the hands reach the controllers with the user's own
+arm lengths and the rotations are those of that body.  An uncalibrated sample (the default
+body's span, or 0, and no head height) or a bad span solves on the default skeleton, exactly
+as before.  The record is a complete, self-consistent pose: FK of it on that skeleton
+(``UpperBodySolver.skeleton_of``) puts the head and wrists on the devices; on the default
+skeleton it does so for a default-sized user.  Below spine3 it is a rigid stand-in (pelvis rotation = spine3's world rotation,
 spine1..3 identity, ``root`` the pelvis that implies); fusion re-parents spine3 onto the
 real lower body.  ``valid`` marks the joints this stage estimated (spine3 and its
 subtree); ``src`` says how each was obtained.
@@ -34,7 +40,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..calibration import ARM_SPAN_RANGE
-from ..core import quat, rig, smpl
+from ..core import body_scale, quat, rig, smpl
 from ..core import scalar as sc
 from ..core.hold import HELD_FLAGS, held_confidence, hold_record
 from ..native import upper as native_upper
@@ -154,6 +160,7 @@ class UpperBodySolver:
         # A compiled frame leaves its hands in the kernel's work struct; they are copied
         # into _last_hand only when the Python path next needs them.
         self._hands_in_kernel = False
+        self._skeleton: tuple[tuple[float, float], assemble.Skeleton] = ((0.0, 0.0), assemble.DEFAULT_SKELETON)
 
     # ---- helpers --------------------------------------------------------------------
     def _hold(self, out: np.ndarray, t_sample: int, flags: int) -> None:
@@ -173,6 +180,20 @@ class UpperBodySolver:
         cp, cr, hp, hr, t = last
         inv = quat.conj(hr)
         return quat.rotate(inv, cp - hp), quat.mul(inv, cr), t
+
+    def skeleton_of(self, arm_span: float, head_height: float) -> assemble.Skeleton:
+        """The skeleton a sample with this calibration is solved on: the default one for an
+        unusable span (flagged by the solve) or an uncalibrated sample, else the user's
+        (``core.body_scale.from_calibration``; span 0 = unknown: the head height alone).
+        Cached for the last calibration: it changes rarely."""
+        key = (arm_span, head_height)
+        if self._skeleton[0] == key:
+            return self._skeleton[1]
+        bad = arm_span != 0.0 and not body_scale.usable(arm_span, ARM_SPAN_RANGE)
+        sk = assemble.DEFAULT_SKELETON if bad else \
+            assemble.skeleton(body_scale.from_calibration(arm_span, head_height))
+        self._skeleton = (key, sk)
+        return sk
 
     def reset(self) -> None:
         """Forget held state (after the warm-up)."""
@@ -212,12 +233,17 @@ class UpperBodySolver:
                 or not out.flags.c_contiguous:
             return None
         if type(sample) is np.ndarray and sample.flags.c_contiguous and sample.dtype is layouts.TRACKER_SAMPLE:
-            status = k.prepare(sample.ctypes.data)
+            addr: int | None = sample.ctypes.data
         elif sample.dtype is layouts.TRACKER_SAMPLE or sample.dtype == layouts.TRACKER_SAMPLE:
             k.sample[...] = sample
-            status = k.prepare(None)
+            addr = None
         else:
             return None
+        status = k.prepare(addr)
+        if status == native_upper.RESCALE:        # another calibration: its skeleton, once
+            span, hh = sample["arm_span"], sample["head_height"]
+            k.set_skeleton(self.skeleton_of(float(span), float(hh)), span, hh)
+            status = k.prepare(addr)
         if status:
             return None
         self._hands_in_kernel = True
@@ -260,6 +286,7 @@ class UpperBodySolver:
             return info
         hmd_pos, hmd_rot = hmd
         span = float(sample["arm_span"])
+        sk = self.skeleton_of(span, float(sample["head_height"]))
         if span == 0.0:
             span = self.default_span
         elif not (math.isfinite(span) and ARM_SPAN_RANGE[0] <= span <= ARM_SPAN_RANGE[1]):
@@ -292,12 +319,12 @@ class UpperBodySolver:
         # skips predict()'s re-checks.  The graph normalises the quaternions.
         q = self.model.run(x.reshape(1, -1))[0].reshape(-1, 4)
         targets = assemble.device_targets(hmd_pos, hmd_rot, ctrl_pos, ctrl_rot)
-        ub = assemble.from_network(q, heading, targets)
+        ub = assemble.from_network(q, heading, targets, sk=sk)
         if self.floor_y is not None:
             info.lowered = assemble.limit_spine3(ub, targets,
-                                                 assemble.pelvis_max_y(self.floor_y, float(sample["head_height"])))
+                                                 assemble.pelvis_max_y(self.floor_y, float(sample["head_height"])), sk)
         net_local = ub.local.copy()
-        assemble.refine(ub, targets, self.tol, self.max_iter)
+        assemble.refine(ub, targets, self.tol, self.max_iter, sk=sk)
         if not math.isfinite(float(ub.local.sum()) + float(ub.spine3_pos.sum())):     # NaN/inf anywhere
             info.errors.append("solver produced non-finite values")
             info.held = True

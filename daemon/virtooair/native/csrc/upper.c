@@ -11,6 +11,11 @@
  *                   writing of UpperBodySolver.solve (root, canonical float32 quats, src
  *                   with the CCD-moved test, conf, valid, flags)
  *
+ * The skeleton (neck and arm chains, head and neck offsets) is the user's, set from Python
+ * for one calibration (UpperBodySolver.skeleton_of): vt_ub_prepare hands a sample whose
+ * arm span / head height differ (bit for bit) from the ones the params hold back to Python
+ * (VT_UB_RESCALE), which sets the skeleton and calls again.
+ *
  * Anything else (a lost or broken device, a bad span, a non-finite result) is left to
  * the Python reference, which also owns the held-pose state: these functions only write
  * the work struct, the record and the copy of the last good record.
@@ -25,9 +30,9 @@
 #define N_TARGETS 8
 
 typedef struct {
-    vt_chain neck;                   /* assemble.NECK */
-    vt_chain arm[2];                 /* assemble.ARMS left, right */
-    double off_head[3], off_neck[3]; /* smpl offsets of head and neck */
+    vt_chain neck;                   /* assemble.Skeleton.neck of the calibration below */
+    vt_chain arm[2];                 /* its arms, left, right */
+    double off_head[3], off_neck[3]; /* its offsets of head and neck */
     double hmd_pos[3], hmd_rot_inv[4];           /* rig.HEAD_TO_HMD_POS, conj(HEAD_TO_HMD_ROT) */
     double ctrl_pos[2][3], ctrl_rot_inv[2][4];   /* rig.WRIST_TO_CONTROLLER_*, rotation conjugated */
     double hmd_off_inv[4];           /* features._HMD_OFF_INV */
@@ -47,6 +52,8 @@ typedef struct {
     int32_t smp_t, smp_flags, smp_dev_valid, smp_dev_pos, smp_dev_rot, smp_arm_span;   /* TRACKER_SAMPLE offsets */
     int32_t smp_head_height;
     int32_t limit_spine3;            /* 0: UpperBodySolver.floor_y is None */
+    int32_t skel_set;                /* 0: no skeleton set yet */
+    uint32_t skel_span, skel_head_height;   /* the sample fields' float32 bits the skeleton is for */
     int32_t pose_t, pose_flags, pose_root, pose_quats, pose_src, pose_conf, pose_valid, pose_size;  /* POSE */
     uint32_t flag_ground_truth, flag_out_of_reach[2];
     float conf_template[NJ];         /* solver._CONF_TEMPLATE */
@@ -70,6 +77,7 @@ typedef struct {
 } vt_ub_work;
 
 #define VT_UB_PYTHON 1               /* vt_ub_prepare: leave this sample to the reference */
+#define VT_UB_RESCALE 2              /* vt_ub_prepare: set the skeleton for this calibration, call again */
 #define VT_UB_UNREACHABLE_L 1        /* vt_ub_finish bits */
 #define VT_UB_UNREACHABLE_R 2
 #define VT_UB_NOT_CONVERGED_L 4
@@ -123,6 +131,10 @@ int vt_ub_prepare(const vt_ub_params *P, const uint8_t *smp, vt_ub_work *w, int 
     double span = (double)span32;
     if (span == 0.0) span = P->default_span;
     else if (!(isfinite(span) && P->span_lo <= span && span <= P->span_hi)) return VT_UB_PYTHON;
+    uint32_t span_bits, hh_bits;
+    memcpy(&span_bits, smp + P->smp_arm_span, sizeof span_bits);
+    memcpy(&hh_bits, smp + P->smp_head_height, sizeof hh_bits);
+    if (!P->skel_set || span_bits != P->skel_span || hh_bits != P->skel_head_height) return VT_UB_RESCALE;
     for (int d = 0; d < 3; d++)
         if (!check_device(P, raw_pos[d], raw_rot[d], pos[d], rot[d])) return VT_UB_PYTHON;
     memcpy(w->hmd_pos, pos[0], sizeof w->hmd_pos);
