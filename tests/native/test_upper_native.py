@@ -322,3 +322,21 @@ def test_the_compiled_structs_match_the_library(lib):
     p = nu.solver_params()
     assert p["arm"][0]["k"] == 3 and p["arm"][0]["hinge"] == 2 and p["neck"]["k"] == 1
     assert tuple(p["neck"]["joints"][:1]) == (smpl.J["neck"],) and p["neck"]["end"] == smpl.J["head"]
+
+
+@needs_model
+def test_solver_equals_the_reference_at_the_users_scale(model, lib):
+    """Calibrated users (issue 28): the compiled path solves on the same scaled skeleton,
+    the calibration changing mid-stream (bit patterns the kernel has not seen yet, bad and
+    unknown spans and head heights among them), with the spine3 limit on."""
+    records = damaged(synthetic(1500, 17, False), 6)
+    rng = np.random.default_rng(8)
+    cal = (1.7, 1.75)
+    for i, r in enumerate(records):
+        if i % 150 == 0:
+            cal = (float(rng.uniform(1.3, 2.1)), float(rng.choice([0.0, rng.uniform(1.3, 2.0), np.nan])))
+        span = float(r["arm_span"])
+        if np.isfinite(span) and 0.0 < span < 3.0:          # damaged() left this one's span alone
+            r["arm_span"], r["head_height"] = cal
+    seen = compare(model, lib, records, floor_y=0.0)
+    assert seen["compiled"] > 500 and seen["unreachable"] > 10, seen

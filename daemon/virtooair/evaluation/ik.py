@@ -9,10 +9,15 @@ head-rotation heuristic (spine3 turned like the head, neck straight).
 
 ``evaluate_scaled`` replays the same motions with differently built people: every test
 motion gets its own body with each limb scaled by U(1 − spread, 1 + spread)
-(``training.body``); the devices follow that body, the arm span is what calibration
-would measure on it, and the solvers keep the default SMPL body as the live stage does.
-Rotation errors compare like with like (the pose is the same); position errors place
-the predicted rotations on the true body.
+(``training.body``); the devices follow that body, and each body is calibrated as a live
+user is: ``calibration.measure`` on the virtual devices of that body holding a still T-pose
+on the floor (``calibrate``), its arm span and head height carried as float32 the way a
+tracker sample carries them.  The learned + CCD rows then solve on the skeleton that
+calibration gives (``core.body_scale``, as the live stage does); the analytic baselines
+keep the default body, and a "default body" row shows the learned + CCD solve without the
+calibrated skeleton (what the live stage did before issue 28).  Rotation errors compare
+like with like (the pose is the same); position errors place the predicted rotations on
+the true body.
 """
 from __future__ import annotations
 
@@ -24,7 +29,8 @@ from pathlib import Path
 
 import numpy as np
 
-from ..core import fk, quat, smpl
+from .. import calibration
+from ..core import body_scale, fk, quat, smpl
 from ..ik import ccd
 from ..ik import chain as ch
 from ..ik.baselines import fabrik, limb
@@ -56,9 +62,10 @@ class Row:
 class _Frame:
     """One test frame's inputs, handed to a method."""
 
-    def __init__(self, sig: Signals, i: int, span: float) -> None:
+    def __init__(self, sig: Signals, i: int, span: float, sk: asm.Skeleton = asm.DEFAULT_SKELETON) -> None:
         self.index = i
         self.span = span                    # the arm span calibration reports for this person
+        self.sk = sk                        # the skeleton that person's calibration gives
         self.hmd_pos, self.hmd_rot = sig.hmd_pos[i], sig.hmd_rot[i]
         self.ctrl_pos, self.ctrl_rot = sig.ctrl_pos[i], sig.ctrl_rot[i]
         self.s3_pos, self.s3_rot = sig.gpos[i, J["spine3"]], sig.grot[i, J["spine3"]]
@@ -98,17 +105,19 @@ def _solver_method(kind: str, solve: ccd.Solve = ccd.solve) -> Method:
 
 
 def _learned_method(model: IKModel, with_ccd: bool, windows: np.ndarray | None = None,
-                    span_reach: bool = False, solve: ccd.Solve = ccd.solve) -> Method:
+                    span_reach: bool = False, solve: ccd.Solve = ccd.solve, default_body: bool = False) -> Method:
     """``windows``: a window model's inputs per evaluated frame (``window_inputs``).
-    ``span_reach``: CCD aims at the wrist targets pulled toward spine3 by default span /
-    calibrated span — the default body solving a pose of someone built bigger or smaller
-    (not what the live stage does: there the hands stay on the controllers)."""
+    CCD solves on the frame's calibrated skeleton (the live stage's), or with
+    ``default_body`` on the default one.  ``span_reach``: the default body, CCD aiming at
+    the wrist targets pulled toward spine3 by default span / calibrated span — the issue 17
+    approximation of solving at the user's scale (evaluation only)."""
     default_span = default_arm_span()
 
     def run(f: _Frame, prev: np.ndarray | None) -> asm.UpperBody:
         x, h = build_inputs(f.hmd_pos, f.hmd_rot, f.ctrl_pos[0], f.ctrl_pos[1], f.span, model.input_frame)
         q = model.predict(x if windows is None else windows[f.index])
-        ub = asm.from_network(q, h, f.t, spine3_rot=f.s3_rot, spine3_pos=f.s3_pos)
+        sk = asm.DEFAULT_SKELETON if default_body or span_reach else f.sk
+        ub = asm.from_network(q, h, f.t, spine3_rot=f.s3_rot, spine3_pos=f.s3_pos, sk=sk)
         if not with_ccd:
             return ub
         t = f.t
@@ -116,7 +125,7 @@ def _learned_method(model: IKModel, with_ccd: bool, windows: np.ndarray | None =
             k = default_span / f.span
             t = asm.Targets(t.head_pos, t.head_rot, {s: f.s3_pos + (w - f.s3_pos) * k for s, w in t.wrist_pos.items()},
                             t.wrist_rot)
-        return asm.refine(ub, t, solve=solve)
+        return asm.refine(ub, t, solve=solve, sk=sk)
     return run
 
 
@@ -157,7 +166,9 @@ def _metrics(pred_local: np.ndarray, data: IKData, sig: Signals,
 
 
 def run_method(name: str, method: Method, data: IKData, sig: Signals, note: str = "",
-               spans: np.ndarray | None = None, offsets: np.ndarray | None = None) -> Row:
+               spans: np.ndarray | None = None, offsets: np.ndarray | None = None,
+               skeletons: list[asm.Skeleton] | None = None) -> Row:
+    """``skeletons``: each frame's calibrated skeleton (None: the default body's)."""
     n = len(data)
     spans = np.full(n, default_arm_span()) if spans is None else spans
     out = np.empty((n, smpl.NUM_JOINTS, 4))
@@ -166,7 +177,7 @@ def run_method(name: str, method: Method, data: IKData, sig: Signals, note: str 
     for i in range(n):
         if i > 0 and data.motion[i] != data.motion[i - 1]:
             prev = None
-        f = _Frame(sig, i, float(spans[i]))
+        f = _Frame(sig, i, float(spans[i]), asm.DEFAULT_SKELETON if skeletons is None else skeletons[i])
         t0 = time.perf_counter()
         ub = method(f, prev)
         times[i] = time.perf_counter() - t0
@@ -250,9 +261,10 @@ def evaluate(data: IKData, models: dict[str, Path], best: str, paper: str = "pap
         bodies = bodies[keep] if bodies is not None else None
     sig = virtual_vive(data.root, data.local, bodies) if bodies is not None else data.signals()
     spans = body.arm_span(bodies) if bodies is not None else None
+    skeletons = calibrated_skeletons(bodies) if bodies is not None else None
 
     def row(name: str, method: Method, note: str = "") -> Row:
-        return run_method(name, method, data, sig, note, spans, bodies)
+        return run_method(name, method, data, sig, note, spans, bodies, skeletons)
     rows = [
         row("Limb (analytic two-bone)", _solver_method("limb", solve),
             "closed form; pole down/back/out in the torso frame"),
@@ -269,7 +281,10 @@ def evaluate(data: IKData, models: dict[str, Path], best: str, paper: str = "pap
     if bodies is not None:
         rows.append(row(f"best ({best}) + CCD, reach ÷ span", _learned_method(loaded[best], True, windows.get(best),
                                                                              span_reach=True, solve=solve),
-                        "wrist targets scaled toward spine3 by default/calibrated span (not live)"))
+                        "default body, wrist targets scaled toward spine3 by default/calibrated span (not live)"))
+        rows.append(row(f"best ({best}) + CCD, default body", _learned_method(loaded[best], True, windows.get(best),
+                                                                             solve=solve, default_body=True),
+                        "CCD on the default skeleton, as live before issue 28"))
     return {"frames": len(data), "motions": int(len(np.unique(data.motion))),
             "subjects": sorted(int(s) for s in np.unique(data.subject)), "people": _people(data),
             "joints": list(asm.EVAL_JOINTS),
@@ -283,6 +298,31 @@ def _people(data: IKData) -> dict[str, str]:
     used = {int(m) for m in np.unique(data.motion)}
     return {str(r["subject"]): str(r["person"]) for i, r in enumerate(recs)
             if i in used and r.get("person") and "subject" in r}
+
+
+def calibrate(b: np.ndarray) -> calibration.Calibration:
+    """What ``calibration.measure`` reads on body ``b`` (24, 3) holding a still T-pose,
+    standing on the floor (``core.body_scale.standing_pelvis_height``): its virtual
+    headset and controllers."""
+    root = np.array([[0.0, float(body_scale.standing_pelvis_height(b)), 0.0]])
+    sig = virtual_vive(root, quat.identity((1, smpl.NUM_JOINTS)), b[None])
+    return calibration.measure(sig.hmd_pos, sig.ctrl_pos[:, 0], sig.ctrl_pos[:, 1], source="evaluation T-pose")
+
+
+def calibrated_skeleton(b: np.ndarray) -> asm.Skeleton:
+    """The skeleton the live solver takes for the person with body ``b``: ``calibrate``,
+    the values as float32 as a tracker sample carries them, ``body_scale.from_calibration``."""
+    cal = calibrate(b)
+    return asm.skeleton(body_scale.from_calibration(float(np.float32(cal.arm_span)),
+                                                    float(np.float32(cal.head_height))))
+
+
+def calibrated_skeletons(bodies: np.ndarray) -> list[asm.Skeleton]:
+    """``calibrated_skeleton`` of every frame's body (N, 24, 3), once per distinct body."""
+    flat = bodies.reshape(len(bodies), -1)
+    uniq, inv = np.unique(flat, axis=0, return_inverse=True)
+    sks = [calibrated_skeleton(u.reshape(smpl.NUM_JOINTS, 3)) for u in uniq]
+    return [sks[k] for k in np.asarray(inv).reshape(-1)]
 
 
 def test_bodies(data: IKData, spread: float, seed: int = 0) -> np.ndarray:
@@ -308,7 +348,7 @@ def evaluate_scaled(data: IKData, models: dict[str, Path], best: str, paper: str
 def uniform_rows(data: IKData, model: Path, name: str, stride: int = 1,
                  scales: tuple[float, ...] = (0.85, 1.15), solve: ccd.Solve = ccd.solve) -> list[dict]:
     """The best model + CCD on people built like the default body but ``scales`` times its
-    size (every limb alike), as live and with the span-scaled reach."""
+    size (every limb alike), as live (their calibrated skeleton) and with the span-scaled reach."""
     m = IKModel(model)
     sub = data.subset(np.arange(len(data)) % max(1, stride) == 0) if stride > 1 else data
     out = []
@@ -316,11 +356,12 @@ def uniform_rows(data: IKData, model: Path, name: str, stride: int = 1,
         b = np.broadcast_to(body.scaled(np.full(len(body.LIMB_GROUPS), sc)), (len(sub), smpl.NUM_JOINTS, 3)).copy()
         sig = virtual_vive(sub.root, sub.local, b)
         spans = body.arm_span(b)
+        sks = [calibrated_skeleton(b[0])] * len(sub)
         for reach in (False, True):
             if m.window > 1:
                 continue            # window inputs per body are not built here
             r = run_method(f"best ({name}) + CCD" + (", reach ÷ span" if reach else ""),
-                           _learned_method(m, True, None, reach, solve), sub, sig, "", spans, b)
+                           _learned_method(m, True, None, reach, solve), sub, sig, "", spans, b, sks)
             out.append({"scale": sc, "arm_span_m": float(spans[0]), **r.__dict__})
     return out
 
@@ -343,7 +384,8 @@ def markdown(res: dict) -> str:
         lines += ["", f"### Same motions on bodies scaled ±{100 * sc['spread']:g} % per limb", "",
                   f"One body per motion, every limb group scaled by U({1 - sc['spread']:g}, {1 + sc['spread']:g}) "
                   f"(seed {sc['seed']}); calibrated arm spans {lo:.2f} / {med:.2f} / {hi:.2f} m (min / median / max; "
-                  f"default body {default_arm_span():.2f} m); the solvers keep the default body.", ""]
+                  f"default body {default_arm_span():.2f} m); each body calibrated from its T-pose, the learned + CCD rows "
+                  "solve on the skeleton that calibration gives (the analytic baselines on the default body).", ""]
         lines += _tables(sc)
         if sc.get("uniform"):
             lines += ["", "People built like the default body at another size (every limb alike):", "",
