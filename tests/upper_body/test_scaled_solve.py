@@ -3,10 +3,10 @@
 untouched, bad calibrations never NaN."""
 import math
 
+import committed
 import numpy as np
 import pytest
-
-import committed
+from ik.helpers import random_poses
 
 from virtooair import calibration
 from virtooair.core import body_scale, fk, rig, smpl
@@ -20,8 +20,6 @@ from virtooair.upper_body import assemble
 from virtooair.upper_body.features import default_arm_span
 from virtooair.upper_body.onnx_model import IKModel
 from virtooair.upper_body.solver import UpperBodySolver
-
-from ik.helpers import random_poses
 
 J = smpl.J
 SPINE = [J["spine1"], J["spine2"], J["spine3"]]
@@ -120,7 +118,7 @@ def test_hands_reach_the_controllers_of_a_scaled_body(model, native_on, scale):
     sk = solver.skeleton_of(float(records[0]["arm_span"]), float(records[0]["head_height"]))
     assert abs(sk.scale.arm - scale.arm) < 1e-6 and abs(sk.scale.height - scale.height) < 1e-6
     err_user, err_default, head = [], [], []
-    for i, r in enumerate(records):
+    for r in records:
         info = solver.solve(r, out)
         assert not info.errors and not info.held and not info.bad_span
         assert np.all(np.isfinite(out["root"])) and np.all(np.isfinite(out["quats"]))

@@ -384,8 +384,9 @@ def markdown(res: dict) -> str:
         lines += ["", f"### Same motions on bodies scaled ±{100 * sc['spread']:g} % per limb", "",
                   f"One body per motion, every limb group scaled by U({1 - sc['spread']:g}, {1 + sc['spread']:g}) "
                   f"(seed {sc['seed']}); calibrated arm spans {lo:.2f} / {med:.2f} / {hi:.2f} m (min / median / max; "
-                  f"default body {default_arm_span():.2f} m); each body calibrated from its T-pose, the learned + CCD rows "
-                  "solve on the skeleton that calibration gives (the analytic baselines on the default body).", ""]
+                  f"default body {default_arm_span():.2f} m); each body calibrated from its T-pose, the learned "
+                  "+ CCD rows solve on the skeleton that calibration gives (the analytic baselines on the default "
+                  "body).", ""]
         lines += _tables(sc)
         if sc.get("uniform"):
             lines += ["", "People built like the default body at another size (every limb alike):", "",

@@ -13,11 +13,11 @@ head/neck offsets spine3 hangs from, so the hands reach the controllers with the
 arm lengths and the rotations are those of that body.  An uncalibrated sample (the default
 body's span, or 0, and no head height) or a bad span solves on the default skeleton, exactly
 as before.  The record is a complete, self-consistent pose: FK of it on that skeleton
-(``UpperBodySolver.skeleton_of``) puts the head and wrists on the devices; on the default
-skeleton it does so for a default-sized user.  Below spine3 it is a rigid stand-in (pelvis rotation = spine3's world rotation,
-spine1..3 identity, ``root`` the pelvis that implies); fusion re-parents spine3 onto the
-real lower body.  ``valid`` marks the joints this stage estimated (spine3 and its
-subtree); ``src`` says how each was obtained.
+(``UpperBodySolver.skeleton_of``) puts the head and wrists on the devices (on the default
+skeleton only for a user of the default size).  Below spine3 it is a rigid stand-in on the
+default torso (pelvis rotation = spine3's world rotation, spine1..3 identity, ``root`` the
+pelvis that implies); fusion re-parents spine3 onto the real lower body.  ``valid`` marks
+the joints this stage estimated (spine3 and its subtree); ``src`` says how each was obtained.
 
 Bad input never raises: a lost or broken headset holds the whole last good pose, a lost
 or broken controller holds that hand where it last was relative to the headset, and a
@@ -241,7 +241,7 @@ class UpperBodySolver:
             return None
         status = k.prepare(addr)
         if status == native_upper.RESCALE:        # another calibration: its skeleton, once
-            span, hh = sample["arm_span"], sample["head_height"]
+            span, hh = np.float32(sample["arm_span"]), np.float32(sample["head_height"])
             k.set_skeleton(self.skeleton_of(float(span), float(hh)), span, hh)
             status = k.prepare(addr)
         if status:
