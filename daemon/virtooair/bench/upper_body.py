@@ -140,7 +140,42 @@ def bench_solve(model: IKModel, recs: list[np.ndarray]) -> list[Result]:
     p50 = float(np.median(ts["compiled"]))
     return [python, Result(G_SOLVE, "solve (whole upper body), compiled", "us", ts["compiled"],
                            target="p50 <= 50 us", target_ok=p50 <= 50.0, baseline="solve (whole upper body)",
-                           extra={"records_equal_python": same})]
+                           extra={"records_equal_python": same}),
+            _bench_calibrated(model, lib, recs)]
+
+
+CALIBRATED = (1.75, 1.80)
+"""A user's calibration (arm span, head height, m) for the scaled-skeleton row."""
+
+
+def _bench_calibrated(model: IKModel, lib, recs: list[np.ndarray]) -> Result:
+    """The compiled solve of a calibrated user (issue 28: the user's skeleton; the kernel
+    sets it on the first sample, then only compares the calibration's bits), alternating
+    sample by sample with the uncalibrated compiled solve (same machine state)."""
+    solver, plain = UpperBodySolver(model, native=lib), UpperBodySolver(model, native=lib)
+    out = np.zeros((), layouts.POSE)
+    cal = []
+    for r in recs:
+        c = r.copy()
+        c["arm_span"], c["head_height"] = CALIBRATED
+        cal.append(c)
+    for r, c in zip(recs[:30], cal[:30], strict=True):
+        plain.solve(r, out)
+        solver.solve(c, out)
+    ts, tp = np.empty(len(cal)), np.empty(len(cal))
+    for i, (r, c) in enumerate(zip(recs, cal, strict=True)):
+        t0 = time.perf_counter_ns()
+        plain.solve(r, out)
+        t1 = time.perf_counter_ns()
+        solver.solve(c, out)
+        ts[i], tp[i] = (time.perf_counter_ns() - t1) * 1e-3, (t1 - t0) * 1e-3
+    p50 = float(np.median(ts))
+    sk = solver.skeleton_of(float(np.float32(CALIBRATED[0])), float(np.float32(CALIBRATED[1])))
+    return Result(G_SOLVE, "solve (whole upper body), compiled, calibrated user", "us", ts,
+                  target="p50 <= 40 us", target_ok=p50 <= 40.0, baseline="solve (whole upper body), compiled",
+                  extra={"arm_span_m": CALIBRATED[0], "head_height_m": CALIBRATED[1],
+                         "height_scale": sk.scale.height, "arm_scale": sk.scale.arm,
+                         "uncalibrated_p50_us_same_loop": float(np.median(tp))})
 
 
 def bench_live(secs: float) -> list[Result]:
