@@ -74,15 +74,24 @@ def test_round_trip_through_the_bvh_package(tmp_path):
 
 
 def test_calibrated_skeleton_scales_height_and_arms():
-    base = bvh.skeleton()
-    np.testing.assert_allclose(base, smpl.DEFAULT_OFFSETS)
-    tall = bvh.skeleton(bvh.default_head_height() * 1.1)
-    np.testing.assert_allclose(tall, smpl.DEFAULT_OFFSETS * 1.1, atol=1e-12)
+    """The skeleton the live upper body solves on (core.body_scale): its T-pose has the
+    calibration's head height and arm span (the devices' mounting offsets not scaled)."""
+    from virtooair.core.rig import default_head_height
+    from virtooair.evaluation.ik import calibrate
     from virtooair.upper_body.features import default_arm_span
-    wide = bvh.skeleton(bvh.default_head_height(), default_arm_span() * 1.2)
+    base = bvh.skeleton()
+    np.testing.assert_array_equal(base, smpl.DEFAULT_OFFSETS)
+    np.testing.assert_array_equal(bvh.skeleton(default_head_height(), default_arm_span()), smpl.DEFAULT_OFFSETS)
+    tall = bvh.skeleton(default_head_height() * 1.1)
+    h = tall[smpl.J["left_knee"], 1] / smpl.DEFAULT_OFFSETS[smpl.J["left_knee"], 1]
+    assert 1.1 < h < 1.11                                  # the whole body, arms alike
+    np.testing.assert_allclose(tall, smpl.DEFAULT_OFFSETS * h, atol=1e-12)
+    assert calibrate(tall).head_height == pytest.approx(default_head_height() * 1.1, abs=1e-9)
+    wide = bvh.skeleton(default_head_height(), default_arm_span() * 1.2)
     arm = smpl.J["left_elbow"]
-    assert wide[arm] == pytest.approx(smpl.DEFAULT_OFFSETS[arm] * 1.2)
+    assert wide[arm][0] > smpl.DEFAULT_OFFSETS[arm][0] * 1.2    # the arm bones make up the whole span
     assert wide[smpl.J["left_knee"]] == pytest.approx(smpl.DEFAULT_OFFSETS[smpl.J["left_knee"]])
+    assert calibrate(wide).arm_span == pytest.approx(default_arm_span() * 1.2, abs=1e-9)
 
 
 def test_missing_frames_are_filled_by_the_frame_before():

@@ -17,12 +17,8 @@ from typing import Final
 import numpy as np
 from numpy.typing import ArrayLike
 
-from ..core import quat, smpl
-from ..core.rig import default_head_height
+from ..core import body_scale, quat, smpl
 
-ARMS: Final[frozenset[int]] = frozenset(smpl.J[f"{s}_{j}"] for s in ("left", "right")
-                                        for j in ("shoulder", "elbow", "wrist", "hand"))
-"""Joints whose offsets the arm span scales (the upper arm to the hand)."""
 _END_SITES: Final[dict[int, tuple[float, float, float]]] = {
     # where a leaf's bone ends (cosmetic: importers draw the last bone to it)
     smpl.J["head"]: (0.0, smpl.HEAD_TOP_ABOVE_HEAD_JOINT, 0.0),
@@ -40,16 +36,11 @@ ORDER: Final[tuple[int, ...]] = _depth_first()
 
 
 def skeleton(head_height: float = 0.0, arm_span: float = 0.0) -> np.ndarray:
-    """Rest offsets (24, 3): the default skeleton, scaled by head height (everything)
-    and arm span (the arms, on top) when they are known (> 0)."""
-    from ..upper_body.features import default_arm_span
-    off = np.array(smpl.DEFAULT_OFFSETS, dtype=np.float64)
-    s = head_height / default_head_height() if head_height > 0 else 1.0
-    off *= s
-    if arm_span > 0:
-        arms = sorted(ARMS)
-        off[arms] *= arm_span / (default_arm_span() * s)
-    return off
+    """Rest offsets (24, 3): the default skeleton, or the calibrated user's when head height
+    and/or arm span are known (> 0) — the skeleton the live upper body solves on
+    (``core.body_scale``: head height scales the whole body, the arm span the arm bones so
+    the T-pose span is the measured one)."""
+    return body_scale.offsets(body_scale.from_calibration(arm_span, head_height))
 
 
 def write(path: Path, root: np.ndarray, quats: np.ndarray, frame_time: float,
