@@ -142,6 +142,13 @@ def test_the_solve_follows_a_new_calibration(model):
     from virtooair import native
     lib = native.load("on")
     ref, com = UpperBodySolver(model), UpperBodySolver(model, native=lib)
+    sets = []
+    set_skeleton = com._kernel.set_skeleton
+
+    def counted(sk, span, hh):
+        sets.append((float(span), float(hh)))
+        set_skeleton(sk, span, hh)
+    com._kernel.set_skeleton = counted
     a, b = np.zeros((), layouts.POSE), np.zeros((), layouts.POSE)
     recs = sample_records(60, 3, False)
     for i, r in enumerate(recs):
@@ -153,6 +160,7 @@ def test_the_solve_follows_a_new_calibration(model):
         want = ref.skeleton_of(float(r["arm_span"]), float(r["head_height"]))
         assert (want is assemble.DEFAULT_SKELETON) == (i < 20)
         np.testing.assert_array_equal(com._kernel.params["arm"][0]["offsets"][:3], want.arms["left"].offsets)
+    assert len(sets) == 3                          # once per calibration, not per sample
 
 
 def test_bad_spans_solve_on_the_default_body_and_never_nan(model):

@@ -81,8 +81,8 @@ def scalar_chain(c: Chain) -> ScalarChain:
         return hit[1]
     sc = ScalarChain(s.vec(c.root_offset), tuple(s.vec(o) for o in c.offsets),
                      {i: s.unit(s.vec(a)) for i, a in c.hinge.items()})
-    if len(_SCALAR) > 64:               # chains are module constants; this only bounds tests
-        _SCALAR.clear()
+    if len(_SCALAR) > 256:              # module constants and the calibrated users' chains
+        _SCALAR.clear()                 # (assemble.skeleton); this only bounds tests and evaluations
     _SCALAR[id(c)] = (c, sc)            # holding c keeps its id from being reused
     return sc
 
