@@ -64,6 +64,8 @@ def test_the_default_calibration_is_the_default_body_bit_for_bit():
     assert np.array_equal(body_scale.offsets(body_scale.DEFAULT), smpl.DEFAULT_OFFSETS)
     assert assemble.DEFAULT_SKELETON.arms is assemble.ARMS and assemble.DEFAULT_SKELETON.neck is assemble.NECK
     assert evik.calibrated_skeleton(smpl.DEFAULT_OFFSETS) is assemble.DEFAULT_SKELETON
+    assert body_scale.describe(body_scale.from_calibration(span, hh)) == "solved on the default skeleton"
+    assert "×1.091 (arm bones ×1.175)" in body_scale.describe(body_scale.from_calibration(1.8, 1.75))
 
 
 @pytest.mark.parametrize("span,hh", [(0.0, 1.8), (float("nan"), 1.8), (5.0, 1.8), (-1.0, 1.8), (1e30, 1.8),

@@ -19,6 +19,7 @@ import numpy as np
 
 from .. import calibration as calib
 from .. import config, exit_codes
+from ..core import body_scale
 from . import _config_args
 
 log = logging.getLogger("virtooair")
@@ -108,7 +109,8 @@ def main(args: argparse.Namespace) -> int:
             print(e)
             return exit_codes.FAIL
         print(f"{path}: arm span {c.arm_span:.3f} m, head height {c.head_height:.3f} m "
-              f"(measured {c.measured_at or '?'}, {c.source or '?'})")
+              f"(measured {c.measured_at or '?'}, {c.source or '?'}); "
+              f"{body_scale.describe(body_scale.from_calibration(c.arm_span, c.head_height))}")
         return 0
     if args.arm_span is not None:
         if args.head_height is None:
@@ -126,7 +128,8 @@ def main(args: argparse.Namespace) -> int:
             print(f"no calibration after {args.timeout:.0f} s (run `virtooair doctor` to see what is missing)")
             return exit_codes.FAIL
         cal = got
-    print(f"arm span {cal.arm_span:.3f} m, head height {cal.head_height:.3f} m")
+    print(f"arm span {cal.arm_span:.3f} m, head height {cal.head_height:.3f} m; "
+          f"{body_scale.describe(body_scale.from_calibration(cal.arm_span, cal.head_height))}")
     for role, off in cal.trackers.items():
         print(f"tracker {role}: {100 * float(np.linalg.norm(off['pos'])):.1f} cm from its joint")
     for problem in cal.problems:

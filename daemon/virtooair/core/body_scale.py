@@ -87,6 +87,13 @@ def from_calibration(arm_span: float, head_height: float) -> BodyScale:
     return BodyScale(h, a)
 
 
+def describe(scale: BodyScale) -> str:
+    """What the solve makes of a calibration, for people (``virtooair calibrate``, doctor)."""
+    if scale.is_default:
+        return "solved on the default skeleton"
+    return f"solved on the default skeleton scaled ×{scale.height:.3f} (arm bones ×{scale.arm:.3f})"
+
+
 def offsets(scale: BodyScale) -> np.ndarray:
     """The scaled body's rest offsets (24, 3); the default body's own array values when
     ``scale`` is the default."""
