@@ -8,8 +8,8 @@ above the floor and the controller-to-controller distance.  The model:
   measured height (the headset's mounting on the head, ``rig.HEAD_TO_HMD_POS``, is the
   device's and is not scaled; the pelvis stands h × ``smpl.PELVIS_HEIGHT`` above the floor);
 - ``arm``: the arm bones from collar to hand (the collar→shoulder, upper-arm, forearm and
-  hand offsets, both sides alike) ×a on top of nothing else, so that the scaled body's
-  T-pose span is exactly the measured one (the controller grip offsets,
+  hand offsets, both sides alike) ×a of the default body's (a replaces h there), so that
+  the scaled body's T-pose span is exactly the measured one (the controller grip offsets,
   ``rig.WRIST_TO_CONTROLLER_POS``, are the device's).  The spine3→collar offset belongs to
   the torso (×h).
 
