@@ -171,10 +171,13 @@ def test_state_copy_and_restore_give_the_same_continuation(lib, model, devices_o
 
 
 def test_floor_penetration_and_a_raised_floor(lib, model, devices_only):
-    for floor in (0.08, -0.25):               # feet through the floor (planted) / far above it (free)
+    # feet through the floor (planted) / far above it (free) / the whole body below it (a wrong
+    # floor: grounded on a floor sunk with the body, flagged DEGRADED)
+    for floor in (0.08, -0.25, 2.5):
         ref, got = _pair(lib, model, FusionConfig(floor_y=floor))
         outs = _run(lib, devices_only[:600], ref, got, f"floor {floor}")
         assert any(o.flags & Flag.FEET_GROUNDED for o in outs) == (floor > 0)
+        assert all(bool(o.flags & Flag.DEGRADED) == (floor > 2) for o in outs)
 
 
 def test_with_camera_model_and_no_grounding(lib, model, devices_only):
@@ -220,6 +223,21 @@ def test_learned_contacts_drive_the_grounding_in_both(lib, model, devices_only, 
     assert ref.ground.contacts() == pytest.approx(want, abs=1e-6)
     assert got.ground.contacts() == pytest.approx(want, abs=1e-6)
     assert any(o.flags & Flag.FEET_GROUNDED for o in outs)
+
+
+@pytest.mark.parametrize("with_camera", [False, True])
+def test_a_recurrent_model_in_python_and_compiled(lib, devices_only, tmp_path, with_camera):
+    """A stateful lower body (``training.lower_body_gru``): the compiled frame binds its state too,
+    steps it once per sample and keeps it where Python keeps it (pre-warm included)."""
+    from lower_body import tiny_gru
+    _, _, path = tiny_gru.make(tmp_path)
+    gru = LowerBodyModel(path)
+    ref, got = _pair(lib, gru, with_camera=with_camera, always=True)
+    _run(lib, devices_only[:300], ref, got, f"recurrent with_camera={with_camera}", camera=_camera(5))
+    assert got.native_frames == 300 + 150
+    a, b = ref.learned.state.recurrent, got.learned.state.recurrent
+    assert a is not None and b is not None and a[0] == b[0]
+    np.testing.assert_allclose(a[1], b[1], atol=1e-6)
 
 
 def test_trackers_blend_in_and_out(lib, model, solver):

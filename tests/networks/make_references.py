@@ -44,7 +44,15 @@ def run_network(path: Path, x: np.ndarray) -> np.ndarray:
     opts = ort.SessionOptions()
     opts.intra_op_num_threads = opts.inter_op_num_threads = 1
     sess = ort.InferenceSession(str(path), opts, providers=["CPUExecutionProvider"])
-    (out,) = sess.run(None, {sess.get_inputs()[0].name: x.astype(np.float32)})
+    ins = sess.get_inputs()
+    if len(ins) == 2:                     # a stateful model: the rows are one sequence from a zero state
+        h = np.zeros((1, int(ins[1].shape[-1])), np.float32)
+        rows = []
+        for row in x.astype(np.float32):
+            y, h = sess.run(None, {ins[0].name: row[None], ins[1].name: h})
+            rows.append(y[0])
+        return np.asarray(rows, np.float64)
+    (out,) = sess.run(None, {ins[0].name: x.astype(np.float32)})
     return np.asarray(out, np.float64)
 
 

@@ -127,10 +127,17 @@ def test_lower_body_cards_validation_number_reproduced_from_the_onnx_file(tmp_pa
     data = L.load_data([ref.CMU], ref.ROOT / ".cache" / "ik")
     _, val, subjects = ik.split_parts(data)
     assert subjects == IK_VALIDATION_SUBJECTS
-    s = L.build_samples(val, int(m.metadata["seed"]) + 1000, passes=1)
-    y = m.run(s.x)
+    seed = int(m.metadata["seed"]) + 1000
+    if m.stateful:       # the recurrent model: each validation motion run whole from a zero state
+        from virtooair.training import lower_body_gru as G
+        seqs = G.motion_sequences(val, seed, 1, residual=False)
+        xs, targets = [q["x"] for q in seqs], np.concatenate([q["q"] for q in seqs])
+        y = np.concatenate([m.run(x) for x in xs])
+    else:
+        s = L.build_samples(val, seed, passes=1)
+        y, targets = m.run(s.x), s.q
     q = y[:, :4 * F.N_QUATS].reshape(-1, F.N_QUATS, 4).astype(np.float64)
-    got = float(np.rad2deg(quat.geodesic_angle(q, s.q)).mean())
+    got = float(np.rad2deg(quat.geodesic_angle(q, targets)).mean())
     want = float(m.metadata["val_mean_angle_deg"])
     assert got == pytest.approx(want, abs=0.01), (got, want)
     assert f"{want:.2f}" in (ref.MODELS / "lower_body.md").read_text()

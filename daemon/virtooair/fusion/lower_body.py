@@ -162,7 +162,7 @@ class LowerBodyFuser:
         if native is not None and learned is not None:
             learned.use_native(native)
             params = fusion_native.fusion_params(
-                pelvis_tilt=learned.pelvis_tilt, smooth_s=learned.smooth_s, camera_weight=learned.camera_weight,
+                floor_y=fusion_cfg.floor_y, pelvis_tilt=learned.pelvis_tilt, smooth_s=learned.smooth_s, camera_weight=learned.camera_weight,
                 blend_s=fusion_cfg.legs_blend_s,
                 learned_conf=LEARNED_CONFIDENCE, with_camera=learned.with_camera,
                 learned_contact=learned.learned_contact)
@@ -460,6 +460,8 @@ class LowerBodyFuser:
             if hip[0] >= 0.5:
                 src[0] = _TRACKER
 
+        if s3_pos[1] < self.ground.floor_y:      # spine3 below the floor: a wrong floor, a headset through it
+            flags |= _DEGRADED
         if self.cfg.ground_feet:
             contact = learned.contact if learned is not None and self.learned is not None \
                 and self.learned.learned_contact else None

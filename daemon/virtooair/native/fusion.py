@@ -41,7 +41,7 @@ class FusionParams(ctypes.Structure):
                 ("with_camera", c_int32), ("learned_contact", c_int32), ("src_gt", c_int32), ("src_camera", c_int32),
                 ("src_fallback", c_int32), ("src_tracker", c_int32), ("src_learned", c_int32),
                 ("flag_gt", c_int64), ("flag_person", c_int64), ("flag_camera_ok", c_int64),
-                ("flag_legs_fallback", c_int64), ("flag_grounded", c_int64)]
+                ("flag_legs_fallback", c_int64), ("flag_grounded", c_int64), ("flag_degraded", c_int64)]
 
 
 class GroundParams(ctypes.Structure):
@@ -78,6 +78,7 @@ def fusion_params(*, floor_y: float = 0.0, step_ns: int = 0, pelvis_tilt: float 
     p.src_tracker, p.src_learned = int(JointSource.TRACKER), int(JointSource.LEARNED_IK)
     p.flag_gt, p.flag_person, p.flag_camera_ok = int(Flag.GROUND_TRUTH), int(Flag.PERSON_VISIBLE), int(Flag.CAMERA_OK)
     p.flag_legs_fallback, p.flag_grounded = int(Flag.LEGS_FALLBACK), int(Flag.FEET_GROUNDED)
+    p.flag_degraded = int(Flag.DEGRADED)
     return p
 
 

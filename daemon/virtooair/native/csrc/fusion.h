@@ -38,7 +38,7 @@ enum { PELVIS = 0, L_HIP = 1, R_HIP = 2, SPINE1 = 3, L_KNEE = 4, R_KNEE = 5, SPI
 typedef struct {
     double off[NJ][3];           /* smpl.DEFAULT_OFFSETS: spine chain (fusion.pelvis), devices (live) */
     double hmd_pos[3], hmd_rot[4], ctrl_pos[2][3];   /* core.rig head -> headset, wrists -> controllers */
-    double window_floor_y;       /* live.Window.floor_y */
+    double window_floor_y;       /* live.Window.floor_y (= the fuser's floor) */
     double max_age_s;            /* features.MAX_AGE_S */
     double base_min_conf;        /* features.BASE_MIN_CONFIDENCE */
     double pelvis_tilt, smooth_s, camera_weight;   /* LearnedLegs */
@@ -48,7 +48,7 @@ typedef struct {
     int32_t with_camera;
     int32_t learned_contact;     /* the model's contact head drives the grounding (LearnedLegs.contacts) */
     int32_t src_gt, src_camera, src_fallback, src_tracker, src_learned;
-    int64_t flag_gt, flag_person, flag_camera_ok, flag_legs_fallback, flag_grounded;
+    int64_t flag_gt, flag_person, flag_camera_ok, flag_legs_fallback, flag_grounded, flag_degraded;
 } vt_fusion_params;
 
 /* fusion/grounding.py Grounding's constants (ContactParams) */

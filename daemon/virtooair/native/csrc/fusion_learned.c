@@ -336,6 +336,7 @@ int vt_fusion_learned_frame(const vt_fusion_params *P, const vt_ground_params *G
     vt_vec p1 = spine3_world(P, r0, q[PELVIS], q[SPINE1], q[SPINE2], q[SPINE3], &rot);
     vt_vec r = vt_vec3(r0.x + (s3_pos.x - p1.x), r0.y + (s3_pos.y - p1.y), r0.z + (s3_pos.z - p1.z));
     vt_v_store(root_out, r);
+    if (s3_pos.y < P->window_floor_y) flags |= P->flag_degraded;   /* spine3 below the floor: a wrong floor */
     if (feet) {
         double contact[2] = {y[N_OUTPUTS - 2], y[N_OUTPUTS - 1]};
         if (vt_fusion_ground_quats(G, r, q, t, feet, P->learned_contact ? contact : NULL)) flags |= P->flag_grounded;
