@@ -162,7 +162,8 @@ class LowerBodyFuser:
         if native is not None and learned is not None:
             learned.use_native(native)
             params = fusion_native.fusion_params(
-                floor_y=fusion_cfg.floor_y, pelvis_tilt=learned.pelvis_tilt, smooth_s=learned.smooth_s, camera_weight=learned.camera_weight,
+                floor_y=fusion_cfg.floor_y, pelvis_tilt=learned.pelvis_tilt, smooth_s=learned.smooth_s,
+                camera_weight=learned.camera_weight,
                 blend_s=fusion_cfg.legs_blend_s,
                 learned_conf=LEARNED_CONFIDENCE, with_camera=learned.with_camera,
                 learned_contact=learned.learned_contact)
