@@ -207,7 +207,7 @@ def test_camera_legs_on_and_off(lib, model, devices_only, with_camera):
     outs = _run(lib, devices_only[:700], ref, got, f"camera with_camera={with_camera}", camera=_camera(1))
     assert any(o.flags & Flag.PERSON_VISIBLE for o in outs)
     assert got.native_frames == 700 + 350        # every frame and pre-warm compiled, fresh camera or not
-    assert any((o.src[LEG] == JointSource.CAMERA).any() for o in outs) != with_camera   # the camera's own legs
+    assert any((o.src[LEG] == JointSource.CAMERA).any() for o in outs)   # the joints the camera drives, either mode
     assert any(o.src[0] == JointSource.CAMERA for o in outs)                             # its hips tilt the pelvis
 
 

@@ -397,14 +397,14 @@ class LowerBodyFuser:
         src, conf, flags = pose.src.copy(), pose.conf.copy(), pose.flags
         src[LEG] = np.where(w < 0.5, _CAMERA, _FALLBACK) if learned is None else _LEARNED
         conf[LEG] = (1.0 - w) * (track.conf if fresh else 0.0) + w * 0.3
-        if stage_first:
+        if learned is not None:
+            # either mode: a joint the fresh, confident camera drives is CAMERA, one it has lost
+            # (blending to the learned legs alone) LEARNED_IK and flagged LEGS_FALLBACK below
             src[LEG] = np.where(camera_w < 0.5, _CAMERA, _LEARNED)
             conf[LEG] = (1.0 - camera_w) * (track.conf if fresh else 0.0) + camera_w * LEARNED_CONFIDENCE
-        elif learned is not None:
-            conf[LEG] = np.maximum(conf[LEG], LEARNED_CONFIDENCE)
         flags = int(flags) & (~_GT_FLAG if not gt_lower else ~0)
         flags |= track.flags & (_CAMERA_OK | _PERSON)
-        if w.max() > 0 or (stage_first and camera_w.max() > 0):   # the learned legs stand in for the camera
+        if w.max() > 0 or (learned is not None and camera_w.max() > 0):   # the learned legs stand in for the camera
             flags |= _LEGS_FALLBACK
         else:
             flags &= ~_LEGS_FALLBACK

@@ -287,21 +287,15 @@ int vt_fusion_learned_frame(const vt_fusion_params *P, const vt_ground_params *G
     int stage_first = !P->with_camera;
     vt_quat q[NJ];
     for (int j = 0; j < NJ; j++) q[j] = vt_q(quats_in + 4 * j);
-    for (int i = 0; i < N_LEG; i++) {
+    for (int i = 0; i < N_LEG; i++) {          /* either mode: the camera's joints CAMERA, lost ones LEARNED */
         int j = LEG[i];
         double seen = fresh ? track_conf[i] : 0.0;
-        if (stage_first) {
-            src[j] = (uint8_t)(cw[i] < 0.5 ? P->src_camera : P->src_learned);
-            conf[j] = (1.0 - cw[i]) * seen + cw[i] * P->learned_conf;
-        } else {
-            src[j] = (uint8_t)P->src_learned;
-            double c = (1.0 - 0.0) * seen + 0.0 * 0.3;              /* w is zero */
-            conf[j] = isnan(c) || c >= P->learned_conf ? c : P->learned_conf;   /* np.maximum */
-        }
+        src[j] = (uint8_t)(cw[i] < 0.5 ? P->src_camera : P->src_learned);
+        conf[j] = (1.0 - cw[i]) * seen + cw[i] * P->learned_conf;
     }
     int64_t flags = *flags_io & (gt_lower ? ~(int64_t)0 : ~P->flag_gt);
     flags |= track_flags & (P->flag_camera_ok | P->flag_person);
-    if (stage_first && !cw_nan && cw_max > 0)   /* a NaN max compares false */ flags |= P->flag_legs_fallback;
+    if (!cw_nan && cw_max > 0)   /* a NaN max compares false */ flags |= P->flag_legs_fallback;
     else flags &= ~P->flag_legs_fallback;
 
     vt_quat cp = vt_q(cam_pelvis), pelvis, legs[N_LEG];
