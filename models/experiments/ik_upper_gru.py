@@ -46,7 +46,9 @@ def turned(d: dict[str, np.ndarray], rng: np.random.Generator) -> dict[str, np.n
 
 
 def main() -> None:
-    data = dataset.load_cached(Path("../shared/data/cmu"), Path(".cache/ik"), fps=30.0)
+    # one yaw per motion: the IK data set turns every frame by its own yaw (right for the frame-by-frame
+    # network), which makes a sequence jump about the room from frame to frame
+    data = dataset.load_cached(Path("../shared/data/cmu"), Path(".cache/ik"), fps=30.0, yaw_per="motion")
     fit_d, val_d, _ = ik.split_parts(data)
     t0 = time.time()
     d = sequences.chunks([{"x": x, "y": y} for x, y in per_motion(fit_d) + per_motion(fit_d.mirrored())],
