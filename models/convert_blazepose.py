@@ -471,7 +471,7 @@ def fetch_test_assets(dest: Path) -> None:
 
 def _blazepose(model: str = "full"):
     sys.path.insert(0, str(MODELS_DIR.parent / "daemon"))
-    from virtooair.legs.vision.blazepose import BlazePose
+    from virtooair.camera_legs.vision.blazepose import BlazePose
     return BlazePose(MODELS_DIR, intra_op_threads=1, segmentation=False, model=model)
 
 
@@ -503,7 +503,7 @@ def landmark_crops(frames: list[tuple[str, np.ndarray]], augment: bool) -> list[
     versions of the tracking crop (calibration must see the ranges the camera produces)."""
     import itertools
 
-    from virtooair.legs.vision.roi import RotatedRect
+    from virtooair.camera_legs.vision.roi import RotatedRect
     bp = _blazepose()
     out = []
     for name, im in frames:
@@ -554,7 +554,7 @@ def float32_weights(src: Path, dst: Path) -> None:
 def int8_weights(w: np.ndarray) -> np.ndarray:
     """What ``quantize_static(per_channel=True, weight_type=QInt8)`` makes of a Conv weight,
     dequantised: symmetric, one scale per output channel, max |w| -> 127 (checked against
-    the quantised file by tests/legs/vision/test_int8.py)."""
+    the quantised file by tests/camera_legs/vision/test_int8.py)."""
     r = np.abs(w.reshape(w.shape[0], -1)).max(axis=1)
     scale = np.where(r > 0, r / 127.0, 1.0).astype(np.float32).reshape((-1,) + (1,) * (w.ndim - 1))
     return (np.clip(np.round(w / scale), -127, 127) * scale).astype(np.float32)
@@ -739,7 +739,7 @@ def agreement(ref_path: Path, test_path: Path, crops: list[tuple[str, np.ndarray
     sys.path.insert(0, str(MODELS_DIR.parent / "daemon"))
     import onnx
 
-    from virtooair.legs.vision.blazepose import L, _session
+    from virtooair.camera_legs.vision.blazepose import L, _session
     ref = _session(ref_path, 1)
     test = _plain_session(onnx.load(str(test_path))) if plain else _session(test_path, 1)
     legs = [L[f"{s}_{p}"] for s in ("left", "right") for p in LEG_POINTS]
@@ -773,7 +773,7 @@ def time_ms(paths: dict[str, Path], x: np.ndarray, rounds: int = 5, runs: int = 
     slow spells hit every file alike)."""
     import time
     sys.path.insert(0, str(MODELS_DIR.parent / "daemon"))
-    from virtooair.legs.vision.blazepose import _session
+    from virtooair.camera_legs.vision.blazepose import _session
     sessions = {k: _session(p, 1) for k, p in paths.items()}
     ts: dict[str, list[float]] = {k: [] for k in paths}
     for s in sessions.values():

@@ -4,8 +4,8 @@ import pytest
 
 import committed
 
-from virtooair.lower_body import features as LF
-from virtooair.lower_body.model import LowerBodyModel
+from virtooair.learned_legs import features as LF
+from virtooair.learned_legs.model import LowerBodyModel
 from virtooair.upper_body.onnx_model import IKModel
 
 

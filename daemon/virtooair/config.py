@@ -336,7 +336,7 @@ class PriorityConfig:
     camera_path: Literal["auto", "configured"] = "auto"
     """auto: while the chain runs real-time (it preempts everything else anyway) the camera
     and legs processes run at normal priority instead of camera.nice / legs.nice, so a busy
-    game does not starve them; their frame budget (legs.adapt) makes them yield by doing
+    game does not starve them; their frame budget (camera_legs.adapt) makes them yield by doing
     less | configured: always camera.nice / legs.nice."""
 
 

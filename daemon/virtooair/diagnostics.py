@@ -431,7 +431,7 @@ def check_native(cfg: Any) -> list[Finding]:
 def check_legs_provider(cfg: Any, have: list[str] | None = None) -> list[Finding]:
     """``legs.provider``: which onnxruntime execution providers the installed build has and
     which one the pose models will get (``have``: the available ones, for tests)."""
-    from .legs.vision import providers as pv
+    from .camera_legs.vision import providers as pv
     cam = getattr(cfg, "camera", None)
     requested = getattr(getattr(cfg, "legs", None), "provider", "auto")
     try:

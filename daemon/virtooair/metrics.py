@@ -41,8 +41,8 @@ from .shm.telemetry import BUCKETS, COUNTERS, HISTOGRAMS, State, Telemetry, stat
 if TYPE_CHECKING:
     from wsgiref.types import StartResponse, WSGIApplication, WSGIEnvironment
 
+    from .camera_legs.adapt import Rung
     from .config import MetricsConfig
-    from .legs.adapt import Rung
 
 _CLK_TCK = os.sysconf("SC_CLK_TCK") if hasattr(os, "sysconf") else 100
 _PAGE = os.sysconf("SC_PAGE_SIZE") if hasattr(os, "sysconf") else 4096
@@ -93,7 +93,8 @@ class DaemonCollector(Collector):
         self.sup_pid = supervisor_pid
         self.restarts = stage_restarts
         self.legs_ladder = legs_ladder
-        """The legs stages' frame-budget rungs (``legs.adapt.ladder_for``): names the rung index in their rows."""
+        """The legs stages' frame-budget rungs (``camera_legs.adapt.ladder_for``): names the rung index in
+        their rows."""
 
     def _budget(self, rows: list) -> Iterator:
         rung = GaugeMetricFamily("virtooair_legs_budget_rung", "A legs stage's frame-budget rung (0 = the "

@@ -26,8 +26,8 @@ from pathlib import Path
 from prometheus_client.exposition import ThreadingWSGIServer
 
 from . import exit_codes, pipeline, priority
+from .camera_legs.adapt import ladder_for
 from .config import Config, to_dict
-from .legs.adapt import ladder_for
 from .metrics import DaemonCollector, make_registry
 from .metrics import serve as serve_metrics
 from .native import NativeUnavailable

@@ -17,9 +17,9 @@ import time
 from pathlib import Path
 
 import numpy as np
-from virtooair.lower_body import features as F
+from virtooair.learned_legs import features as F
 from virtooair.training import dataset, fit, ik, losses, models, sequences
-from virtooair.training import lower_body as L
+from virtooair.training import learned_legs as L
 from virtooair.training.jaxenv import jax, jnp
 
 T = int(sys.argv[1]) if len(sys.argv) > 1 else 64

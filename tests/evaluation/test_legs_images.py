@@ -1,5 +1,5 @@
 """`eval legs --images`: the ground-truth reader, joint orders, metrics and scoring, on
-fixtures generated here (no pose model runs in this file; tests/legs/vision/
+fixtures generated here (no pose model runs in this file; tests/camera_legs/vision/
 test_eval_images.py runs the real camera path on a photograph)."""
 from __future__ import annotations
 
@@ -12,8 +12,8 @@ from virtooair.evaluation import joint_orders as jo
 from virtooair.evaluation import legs_images as li
 from virtooair.evaluation import pose_metrics as pm
 from virtooair.evaluation import pose_npz
-from virtooair.legs import solver
-from virtooair.legs import synthetic as syn
+from virtooair.camera_legs import solver
+from virtooair.camera_legs import synthetic as syn
 
 
 def _rot(axis, deg):
@@ -135,7 +135,7 @@ def test_solved_legs_posed_on_smpl_match_exact_landmarks():
     for s in "lr":
         for j in ("hip", "knee", "ankle"):                        # SMPL proportions are the landmarks' own
             assert np.linalg.norm(legs[f"{s}_{j}"] - pts[f"{s}_{j}"]) < 1e-3, (s, j)
-        # The sole's direction is solved, its roll is not (legs.solver): compare directions.
+        # The sole's direction is solved, its roll is not (camera_legs.solver): compare directions.
         assert pm.angle_deg(legs[f"{s}_toe"] - legs[f"{s}_heel"], pts[f"{s}_toe"] - pts[f"{s}_heel"]) < 0.5
 
 

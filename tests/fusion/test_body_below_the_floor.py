@@ -11,7 +11,7 @@ from virtooair.fusion.lower_body import LEG, LowerBodyFuser
 from virtooair.model_files import model_path
 from virtooair.protocol.v1 import Flag, JointSource
 
-from lower_body.motions import walk
+from learned_legs.motions import walk
 
 N = 450
 

@@ -9,7 +9,7 @@ from virtooair.core import quat, smpl
 from virtooair.fusion import learned_legs as LL
 from virtooair.fusion.compose import ComposedPose
 from virtooair.fusion.lower_body import LowerBodyFuser
-from virtooair.lower_body import features as F
+from virtooair.learned_legs import features as F
 from virtooair.protocol.v1 import JointSource
 
 DT_NS = round(1e9 / 90)

@@ -9,8 +9,8 @@ from virtooair.fusion.compose import ComposedPose
 from virtooair.fusion.grounding import ANKLE_REST_HEIGHT
 from virtooair.fusion.lower_body import LEG, LowerBodyFuser
 from virtooair.fusion.stance import stance_legs
-from virtooair.legs import record
-from virtooair.legs.from_camera import LegsEstimate
+from virtooair.camera_legs import record
+from virtooair.camera_legs.from_camera import LegsEstimate
 from virtooair.protocol.v1 import Flag, JointSource
 from virtooair.shm import layouts
 from virtooair.shm.layouts import LegsState
@@ -41,7 +41,7 @@ def upper_pose(t_ns: int, lean: float = 0.3) -> ComposedPose:
 
 def write_legs(r: Ring, t_ns: int, legs: np.ndarray, visible: bool = True, conf: float = 0.9,
                hip: np.ndarray | None = None) -> None:
-    """One legs-stage record: the legs (and the hip centre it located, legs.extrinsics)
+    """One legs-stage record: the legs (and the hip centre it located, camera_legs.extrinsics)
     when the person is in view, else a no-person frame."""
     e = LegsEstimate(LegsState.OK if visible else LegsState.NO_PERSON, legs if visible else None,
                      np.full(len(LEG), conf if visible else 0.0), hip_world=hip, hip_confidence=conf)

@@ -24,8 +24,8 @@ from virtooair.fusion.compose import ComposedPose, compose_upper
 from virtooair.fusion.grounding import Grounding
 from virtooair.fusion.learned_legs import LearnedLegs
 from virtooair.fusion.lower_body import LEG, LowerBodyFuser
-from virtooair.lower_body import features as F
-from virtooair.lower_body.model import LowerBodyModel
+from virtooair.learned_legs import features as F
+from virtooair.learned_legs.model import LowerBodyModel
 from virtooair.model_files import model_path
 from virtooair.native import fusion as native_fusion
 from virtooair.protocol.v1 import Flag, JointSource
@@ -227,9 +227,9 @@ def test_learned_contacts_drive_the_grounding_in_both(lib, model, devices_only, 
 
 @pytest.mark.parametrize("with_camera", [False, True])
 def test_a_recurrent_model_in_python_and_compiled(lib, devices_only, tmp_path, with_camera):
-    """A stateful lower body (``training.lower_body_gru``): the compiled frame binds its state too,
+    """A stateful lower body (``training.learned_legs_gru``): the compiled frame binds its state too,
     steps it once per sample and keeps it where Python keeps it (pre-warm included)."""
-    from lower_body import tiny_gru
+    from learned_legs import tiny_gru
     _, _, path = tiny_gru.make(tmp_path)
     gru = LowerBodyModel(path)
     ref, got = _pair(lib, gru, with_camera=with_camera, always=True)

@@ -89,7 +89,7 @@ def ik_subset(cache: Path) -> dict:
 
 def legs_subset() -> dict:
     from virtooair.evaluation import legs as evlegs
-    from virtooair.lower_body.model import LowerBodyModel
+    from virtooair.learned_legs.model import LowerBodyModel
     from virtooair.mocap.loader import load_all
     seqs: dict[str, tuple] = {}
     for m in load_all(CMU, subjects={SUBJECT}, target_fps=90.0):      # one per id, as cmu_sequences

@@ -118,10 +118,10 @@ def test_lower_body_cards_validation_number_reproduced_from_the_onnx_file(tmp_pa
     seed + 1000) rebuilt, run through onnxruntime as the fusion runs it, scored with the
     trainer's targets."""
     from virtooair.core import quat
-    from virtooair.lower_body import features as F
-    from virtooair.lower_body.model import LowerBodyModel
+    from virtooair.learned_legs import features as F
+    from virtooair.learned_legs.model import LowerBodyModel
     from virtooair.training import dataset, ik
-    from virtooair.training import lower_body as L
+    from virtooair.training import learned_legs as L
     m = LowerBodyModel(ref.MODELS / "lower_body.onnx")
     # the whole data set: the samples are seeded by each motion's index in it
     data = L.load_data([ref.CMU], ref.ROOT / ".cache" / "ik")
@@ -129,7 +129,7 @@ def test_lower_body_cards_validation_number_reproduced_from_the_onnx_file(tmp_pa
     assert subjects == IK_VALIDATION_SUBJECTS
     seed = int(m.metadata["seed"]) + 1000
     if m.stateful:       # the recurrent model: each validation motion run whole from a zero state
-        from virtooair.training import lower_body_gru as G
+        from virtooair.training import learned_legs_gru as G
         seqs = G.motion_sequences(val, seed, 1, residual=False)
         xs, targets = [q["x"] for q in seqs], np.concatenate([q["q"] for q in seqs])
         y = np.concatenate([m.run(x) for x in xs])

@@ -1,5 +1,5 @@
 """Camera -> legs -> fusion in the real daemon, fed by a video file made from a real
-photograph (fetched at test time, see tests/legs/vision/conftest.py), and bad video."""
+photograph (fetched at test time, see tests/camera_legs/vision/conftest.py), and bad video."""
 import time
 from pathlib import Path
 
@@ -11,7 +11,7 @@ import harness
 from virtooair.core import smpl
 from virtooair.protocol import v1
 
-from legs.vision.conftest import fetch_bus_photo
+from camera_legs.vision.conftest import fetch_bus_photo
 
 pytestmark = pytest.mark.timeout(180)
 LEG = list(smpl.LOWER_BODY)
@@ -108,7 +108,7 @@ def test_black_video_degrades_to_stance_without_crashing(tmp_path):
 def test_camera_commands_record_background_and_probe(tmp_path):
     import subprocess
     import sys
-    from virtooair.legs.vision.background import EmptySceneModel
+    from virtooair.camera_legs.vision.background import EmptySceneModel
     video = _video(tmp_path / "empty.avi", [np.full((480, 640, 3), 100, np.uint8)] * 20)
     common = ["--set", 'camera.source="video"', "--set", f'camera.video_path="{video}"']
     out = tmp_path / "bg.npz"

@@ -1,7 +1,7 @@
 """The legs stage's frame budget in a real daemon: a camera faster than any pose model can
 follow (240 fps of noise: the person detector runs on every frame) makes the legs stage
 step down, visibly in the status frame and in /metrics, and its estimates keep coming.
-(The stepping logic itself: tests/legs/test_adapt.py.)"""
+(The stepping logic itself: tests/camera_legs/test_adapt.py.)"""
 import time
 import urllib.request
 
@@ -9,7 +9,7 @@ import cv2
 import harness
 import numpy as np
 import pytest
-from virtooair.legs.adapt import ladder
+from virtooair.camera_legs.adapt import ladder
 
 pytestmark = pytest.mark.timeout(150)
 

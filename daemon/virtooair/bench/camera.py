@@ -177,7 +177,7 @@ def run(opts: BenchOptions) -> list[Result]:
 def per_model(video: Path, secs: float, what: str) -> list[Result]:
     """The default configuration (1 thread, nice +10) with each pose model (legs.model),
     one daemon after the other on the same video."""
-    from ..legs.vision.blazepose import LANDMARK_MODELS
+    from ..camera_legs.vision.blazepose import LANDMARK_MODELS
     out = []
     for model in LANDMARK_MODELS:
         out += _one(video, secs, 1, 10, what, model)

@@ -12,7 +12,7 @@ from ..core import quat, smpl
 from ..fusion.compose import ComposedPose
 from ..fusion.learned_legs import LearnedLegs
 from ..fusion.lower_body import LEG, LowerBodyFuser
-from ..lower_body.model import LowerBodyModel, LowerBodyModelError
+from ..learned_legs.model import LowerBodyModel, LowerBodyModelError
 from ..model_files import model_path
 from ..protocol.v1 import Flag, JointSource
 from . import BenchOptions, Result

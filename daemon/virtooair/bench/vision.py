@@ -68,7 +68,7 @@ def _interleaved(fns: dict[str, Callable[[], object]], n: int, warmup: int = 3) 
 
 def int8_files() -> dict[str, Path]:
     """Int8 landmark models to time: models/ first, else the converter's work folder."""
-    from ..legs.vision.blazepose import LANDMARK_MODELS, landmark_file
+    from ..camera_legs.vision.blazepose import LANDMARK_MODELS, landmark_file
     from ..model_files import models_dir
     out = {}
     for m in LANDMARK_MODELS:
@@ -82,9 +82,9 @@ def int8_files() -> dict[str, Path]:
 
 def per_model(frame: np.ndarray, n: int) -> list[Result]:
     """Landmark inference and tracking step of lite / full / heavy on the same frame and ROI."""
-    from ..legs.vision.blazepose import LANDMARK_MODELS, BlazePose
-    from ..legs.vision.roi import RotatedRect
-    from ..legs.vision.roi_tracker import RoiTracker
+    from ..camera_legs.vision.blazepose import LANDMARK_MODELS, BlazePose
+    from ..camera_legs.vision.roi import RotatedRect
+    from ..camera_legs.vision.roi_tracker import RoiTracker
 
     group = f"{GROUP}, per pose model (legs.model), 1 thread"
     models = {m: BlazePose(intra_op_threads=1, model=m) for m in LANDMARK_MODELS}
@@ -94,7 +94,7 @@ def per_model(frame: np.ndarray, n: int) -> list[Result]:
     trackers = {m: RoiTracker(bp) for m, bp in models.items()}
     for t in trackers.values():
         t.step(frame)
-    from ..legs.vision.blazepose import _session
+    from ..camera_legs.vision.blazepose import _session
     int8 = {m + "_int8": _session(p, 1) for m, p in int8_files().items()}
     runs: dict[str, Callable[[], object]] = {
         m: partial(bp.landmarker.run, None, {"input_1": inputs[m]}) for m, bp in models.items()}
@@ -121,11 +121,11 @@ def per_model(frame: np.ndarray, n: int) -> list[Result]:
 
 
 def run(opts: BenchOptions) -> list[Result]:
-    from ..legs import solver
-    from ..legs.vision.background import AdaptiveBackground, EmptySceneModel
-    from ..legs.vision.blazepose import BlazePose
-    from ..legs.vision.frame_quality import FrameQuality
-    from ..legs.vision.roi_tracker import RoiTracker
+    from ..camera_legs import solver
+    from ..camera_legs.vision.background import AdaptiveBackground, EmptySceneModel
+    from ..camera_legs.vision.blazepose import BlazePose
+    from ..camera_legs.vision.frame_quality import FrameQuality
+    from ..camera_legs.vision.roi_tracker import RoiTracker
 
     n = 20 if opts.quick else max(50, min(300, opts.samples // 10))
     frame = _frame()
@@ -136,7 +136,7 @@ def run(opts: BenchOptions) -> list[Result]:
         det_x, _ = bp.detector_input(frame)
         dets = bp.detect(frame)
         if not dets:
-            from ..legs.vision.roi import RotatedRect
+            from ..camera_legs.vision.roi import RotatedRect
             roi = RotatedRect(320, 240, 400, 400)
         else:
             roi = bp.roi_from_detection(dets[0])

@@ -60,7 +60,7 @@ def _frames(args: argparse.Namespace, seconds: float):
 
 
 def background(args: argparse.Namespace) -> int:
-    from ..legs.vision.background import EmptySceneModel
+    from ..camera_legs.vision.background import EmptySceneModel
     print(f"Step out of the camera's view: recording the empty scene in {args.delay:.0f} s ...", flush=True)
     time.sleep(max(0.0, args.delay))
     cfg, got = _frames(args, args.seconds)

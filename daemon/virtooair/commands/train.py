@@ -31,7 +31,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     legs = tsub.add_parser("legs", help="learned lower body from the devices and the camera legs")
     _add_common(legs, "residual256,direct256,residual128x3,nohistory",
                 "comma list of variants: residual256, direct256, residual128x3, nohistory (gru256: the recurrent one) "
-                "(virtooair.training.lower_body.VARIANTS)",
+                "(virtooair.training.learned_legs.VARIANTS)",
                 "where lower_body.onnx is written ('' = don't ship)", many_data=True)
     add_import_options(legs)
     legs.add_argument("--passes", type=int, default=2, help="camera draws per training motion")
@@ -132,21 +132,21 @@ def _run_ik(args: argparse.Namespace) -> int:
 
 
 def _run_legs(args: argparse.Namespace) -> int:
-    from ..training import lower_body
+    from ..training import learned_legs
     names = [v.strip() for v in args.variants.split(",") if v.strip()]
-    unknown = [v for v in names if v not in lower_body.VARIANTS]
+    unknown = [v for v in names if v not in learned_legs.VARIANTS]
     if not names or unknown:
-        log.error("unknown variant(s) %s; known: %s", unknown, ", ".join(lower_body.VARIANTS))
+        log.error("unknown variant(s) %s; known: %s", unknown, ", ".join(learned_legs.VARIANTS))
         return 2
     try:
         options, split = import_options(args)
-        data = lower_body.load_data(args.data or [Path("../shared/data/cmu")], args.cache, options=options)
+        data = learned_legs.load_data(args.data or [Path("../shared/data/cmu")], args.cache, options=options)
     except (FileNotFoundError, ValueError, RuntimeError) as e:
         log.error("%s", e)
         return exit_codes.CONFIG
     ship = Path(args.models) if args.models else None     # Path("") would be "." (the cwd)
     try:
-        s = lower_body.run(data, names, args.out, seed=args.seed, epochs=args.epochs, ship_dir=ship,
+        s = learned_legs.run(data, names, args.out, seed=args.seed, epochs=args.epochs, ship_dir=ship,
                            passes=args.passes, resume=args.resume, split_file=split)
     except RuntimeError as e:       # e.g. no training subjects in the folder
         log.error("%s", e)
@@ -159,7 +159,7 @@ def _run_legs(args: argparse.Namespace) -> int:
         print(f"{k:>10}: best val {h['best_val_deg']:.2f}° (epoch {h['best_epoch']}; camera {cam:.2f}°, "
               f"devices only {dev:.2f}°), {v['params']} params, {v['bytes']} bytes, "
               f"|ORT−JAX| {v['ort_max_diff']:.1e}, {h['seconds']:.0f} s")
-    print(f"best on validation: {s['best']}" + (f" → {ship}/lower_body.onnx" if ship else ""))
+    print(f"best on validation: {s['best']}" + (f" → {ship}/learned_legs.onnx" if ship else ""))
     return 0
 
 

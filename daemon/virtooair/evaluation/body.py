@@ -19,7 +19,7 @@ Inputs (the protocols of `eval ik` and `eval legs`):
   user's facing and a second one at 90° to a random side, 2.5–4 m away, 30 fps (the
   second a fusion frame later), landmarks synthesised with each view's own occlusion
   and noise, each estimate reaching the fusion 40 ms after its capture; each view learns
-  its extrinsics online from the *published* body (``legs.from_camera.solve_landmarks``);
+  its extrinsics online from the *published* body (``camera_legs.from_camera.solve_landmarks``);
 * trackers (``evaluation.legs``' tracker rows): simulated Vive trackers (2 mm / 0.5°
   jitter, 100 ms dropouts) with mountings measured by a simulated T-pose calibration.
 
@@ -58,8 +58,8 @@ from typing import Any
 import numpy as np
 
 from .. import exit_codes
+from ..camera_legs import synthetic as syn
 from ..core import fk, quat, smpl
-from ..legs import synthetic as syn
 from . import legs as L
 from . import legs_metrics as M
 from . import legs_views as V
@@ -110,11 +110,11 @@ class _Daemon:
     legs ring per camera written as the legs stage writes it."""
 
     def __init__(self, cfg, ik, lower, lib, floor_y: float, n_views: int, trackers=None) -> None:
+        from ..camera_legs.record import LEGS
         from ..fusion.inputs import SolvedInput
         from ..fusion.learned_legs import LearnedLegs
         from ..fusion.lower_body import LowerBodyFuser
         from ..fusion.trackers import TrackerFusion
-        from ..legs.record import LEGS
         from ..shm import layouts
         from ..shm.ring import Ring
         from ..stages.upper_body import new_solver
@@ -169,8 +169,8 @@ class _Daemon:
         """One camera frame's landmarks through the legs stage's code into its legs ring.
         The person counts as seen when every leg joint has some confidence (the eval legs
         protocol); otherwise the frame says nobody is in view."""
-        from ..legs.from_camera import LegsEstimate, solve_landmarks
-        from ..legs.record import write_legs
+        from ..camera_legs.from_camera import LegsEstimate, solve_landmarks
+        from ..camera_legs.record import write_legs
         from ..shm.layouts import LegsState
         from ..stages.legs import body_at
         sol, hip = solve_landmarks(ext, world, vis, body_at(self.fused, t_capture), self.per_leg_hips)
@@ -251,7 +251,7 @@ def with_trackers(samples: np.ndarray, worn: tuple[np.ndarray, np.ndarray, tuple
 def run_row(spec: RowSpec, inp: MotionInputs, cfg, ik, lower, lib, fps: float) -> tuple[np.ndarray, np.ndarray, int]:
     """One row on one motion: (published roots (T, 3), local rotations (T, 24, 4), bad-input
     messages of the upper body)."""
-    from ..legs.extrinsics import CameraExtrinsics
+    from ..camera_legs.extrinsics import CameraExtrinsics
     trk, samples = None, inp.samples
     if spec.trackers is not None:
         trk, worn = inp.trackers[spec.trackers]
@@ -534,7 +534,7 @@ def load_pipeline(args: argparse.Namespace) -> Pipeline:
     """The daemon's configuration, models and library; ValueError with the message when one
     cannot be used."""
     from .. import config, native
-    from ..lower_body.model import LowerBodyModel, LowerBodyModelError
+    from ..learned_legs.model import LowerBodyModel, LowerBodyModelError
     from ..model_files import model_path
     from ..stages.base import StageConfigError
     from ..stages.upper_body import load_native

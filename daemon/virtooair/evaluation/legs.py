@@ -5,7 +5,7 @@ actor; ``training.split``, as `eval ik`) retargeted to SMPL (virtooair.mocap) at
 fusion rate); the virtual webcam sees every third frame (30 fps).
 Every 10 s a new virtual webcam is drawn in front of the user (±60° yaw, 2.5–4 m,
 0.8–2 m high, 56–77° horizontal field of view, 640 x 480); landmarks are synthesised from the SMPL pose
-(legs.synthetic: joints, heel and toe on the foot), expressed as BlazePose world
+(camera_legs.synthetic: joints, heel and toe on the foot), expressed as BlazePose world
 landmarks in that camera, and corrupted (image-plane / depth noise, per-window bias,
 self-occlusion, out-of-frame, 5 % dropouts with low visibility).  The solver then
 recovers the leg rotations, which are posed with the true bone lengths and the true
@@ -14,7 +14,7 @@ root *position*, in two pelvis variants (the solver protocol):
 * ``camera``: pelvis orientation from the landmarks too (the camera alone);
 * ``fused``: the true pelvis orientation, related to the camera by extrinsics learned
   causally from the upper body in the frames so far of the current camera
-  (legs.extrinsics).
+  (camera_legs.extrinsics).
 
 and ``stage``: what a user sees — the legs stage's and the fusion stage's own code on
 the true upper body, nothing of the lower body given (``_StageFusion``).
@@ -47,9 +47,9 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from .. import exit_codes
+from ..camera_legs import extrinsics, solver
+from ..camera_legs import synthetic as syn
 from ..core import fk, quat, smpl
-from ..legs import extrinsics, solver
-from ..legs import synthetic as syn
 from . import legs_metrics as M
 
 if TYPE_CHECKING:       # the eval command registers this module: keep the mocap/training imports lazy
@@ -150,7 +150,7 @@ def evaluate_motion(root: np.ndarray, local: np.ndarray, rng: np.random.Generato
         est_cam[:, 0] = quat.from_matrix(r_world)
         p_cam, _ = fk.forward_kinematics(root[cams], est_cam, offsets)
         # Fused (solver protocol): the true pelvis, through camera extrinsics learned
-        # causally from the upper body (legs.extrinsics), as the legs stage does.
+        # causally from the upper body (camera_legs.extrinsics), as the legs stage does.
         r_cw, _, _ = extrinsics.batch_causal(world, gpos[cams], vis)
         fused = solver.solve(world, vis, pelvis_camera=quat.mul(quat.conj(r_cw), grot[cams, 0]))
         for i, j in enumerate(solver.LEG_JOINTS):
@@ -238,7 +238,7 @@ def _score(a: SystemAcc, p: np.ndarray, q: np.ndarray, gt: np.ndarray, gt_pelvis
 
 class _StageFusion:
     """What a user would see: the legs stage and the fusion stage's own code
-    (``legs.extrinsics`` learned online from the upper body, the legs solved relative
+    (``camera_legs.extrinsics`` learned online from the upper body, the legs solved relative
     to the *published* pelvis, ``fusion.lower_body``: alpha-beta prediction, per-joint
     stance fallback, the pelvis hung where the camera sees the hips, spine split, foot
     grounding), with the true upper body, at the fusion rate.  A camera frame captured
@@ -538,7 +538,7 @@ def main(args: argparse.Namespace) -> int:
     noise = None if args.noise == "none" else syn.NoiseModel()
     learned = None
     if getattr(args, "model", ""):
-        from ..lower_body.model import LowerBodyModel, LowerBodyModelError
+        from ..learned_legs.model import LowerBodyModel, LowerBodyModelError
         from ..model_files import model_path
         try:
             learned = LowerBodyModel(model_path(args.model))

@@ -3,7 +3,7 @@ with 3-D ground truth, per pose model (lite / full / heavy) side by side.
 
 Per image and model: the person detector (the detection nearest the file's ``center``
 when given, else the best), its ROI, the landmark model, the lower-body solver
-(legs.solver) — what the legs stage does on a frame where tracking (re)starts — and
+(camera_legs.solver) — what the legs stage does on a frame where tracking (re)starts — and
 the solved legs posed on the SMPL rest skeleton in the camera's axes, hip-centred.
 
 Metrics (ground truth: pose_npz; joint orders: joint_orders):
@@ -33,9 +33,9 @@ from typing import Any
 import numpy as np
 
 from .. import exit_codes
+from ..camera_legs import landmarks as lm
+from ..camera_legs import solver
 from ..core import fk, quat, smpl
-from ..legs import landmarks as lm
-from ..legs import solver
 from . import joint_orders as jo
 from . import pose_metrics as pm
 from . import pose_npz
@@ -117,7 +117,7 @@ class ImageLegs:
     """The per-frame camera path on one still image with one pose model (a BlazePose)."""
 
     def __init__(self, pose: Any) -> None:
-        from ..legs.vision.roi import RotatedRect  # cv2: imported only when evaluating
+        from ..camera_legs.vision.roi import RotatedRect  # cv2: imported only when evaluating
         self.pose = pose
         # The first inferences of a session allocate its buffers: keep them out of the timings.
         blank = np.zeros((256, 256, 3), np.uint8)
@@ -245,7 +245,7 @@ def format_table(res: dict[str, Any]) -> str:
 
 # ---------------------------------------------------------------- CLI
 def _models_list(text: str) -> tuple[str, ...]:
-    from ..legs.vision.blazepose import ALL_MODELS
+    from ..camera_legs.vision.blazepose import ALL_MODELS
     items = tuple(x.strip() for x in text.split(",") if x.strip())
     bad = [x for x in items if x not in ALL_MODELS]
     if bad or not items:
@@ -274,7 +274,7 @@ def main(args: argparse.Namespace) -> int:
     except jo.JointOrderError as e:
         print(f"eval legs --joints: {e}")
         return exit_codes.CONFIG
-    from ..legs.vision.blazepose import BlazePose, ModelMissingError
+    from ..camera_legs.vision.blazepose import BlazePose, ModelMissingError
     t0 = time.perf_counter()
     models: dict[str, Callable[..., Estimate | None]] = {}
     load_problems = []

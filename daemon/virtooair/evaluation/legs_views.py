@@ -19,9 +19,9 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..camera_legs import extrinsics, solver
+from ..camera_legs import synthetic as syn
 from ..core import fk, quat
-from ..legs import extrinsics, solver
-from ..legs import synthetic as syn
 from . import legs as L
 
 VIEW_ROWS: dict[str, tuple[str, ...]] = {

@@ -1,4 +1,4 @@
-"""The learned lower body inside the fusion path (``lower_body`` model, onnxruntime, 1 thread).
+"""The learned lower body inside the fusion path (``learned_legs`` model, onnxruntime, 1 thread).
 
 At every tracker sample the headset and controllers are recovered from the composed
 upper body (the upper-body solver put the head and wrists on them; ``core.rig`` gives
@@ -22,9 +22,9 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..core import scalar as S
-from ..lower_body import features as F
-from ..lower_body import live
-from ..lower_body.model import LowerBodyModel, LowerBodyModelError
+from ..learned_legs import features as F
+from ..learned_legs import live
+from ..learned_legs.model import LowerBodyModel, LowerBodyModelError
 from ..native import fusion as fusion_native
 from ..protocol.v1 import Flag
 

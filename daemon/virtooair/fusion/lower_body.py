@@ -45,9 +45,9 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from ..camera_legs.record import read_legs
 from ..core import quat, smpl
 from ..core import scalar as S
-from ..legs.record import read_legs
 from ..native import fusion as fusion_native
 from ..protocol.v1 import Flag, JointSource
 from ..shm.ring import Ring
@@ -81,7 +81,7 @@ def _bound_run(model, x: np.ndarray, y: np.ndarray, state: np.ndarray,
     """The lower-body model from ``x`` (and a stateful one's ``state``) into ``y`` (and
     ``state_out``) in place; a model whose ``run`` is not LowerBodyModel's (a test double) keeps
     its own ``run``."""
-    from ..lower_body.model import LowerBodyModel
+    from ..learned_legs.model import LowerBodyModel
     if type(model).run is LowerBodyModel.run:
         return model.bound(x, y, state, state_out) if model.stateful else model.bound(x, y)
 

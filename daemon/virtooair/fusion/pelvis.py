@@ -2,7 +2,7 @@
 so the hips hang where the camera sees them once it can.
 
 The headset and the learned IK fix spine3; the pelvis is not observed by them.  The
-legs stage locates the hip centre in the universe (``legs.extrinsics``: the landmarks'
+legs stage locates the hip centre in the universe (``camera_legs.extrinsics``: the landmarks'
 origin is the hip centre, the camera calibrated on the upper body); here that point,
 kept as an offset from spine3 in spine3's heading frame (so it follows the user for the
 40–70 ms until the next camera estimate), turns the pelvis about its own heading until

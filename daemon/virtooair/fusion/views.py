@@ -46,7 +46,7 @@ class ViewEstimate:
     flags: int                       # protocol Flag bits (CAMERA_OK, PERSON_VISIBLE)
     hip: np.ndarray | None = None    # (3,) hip centre in the universe
     hip_confidence: float = 0.0
-    trust: float = 1.0               # upper-body fit of the view (legs.extrinsics)
+    trust: float = 1.0               # upper-body fit of the view (camera_legs.extrinsics)
 
 
 @dataclass

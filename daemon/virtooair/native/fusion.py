@@ -20,7 +20,7 @@ from ctypes import c_double, c_int, c_int32, c_int64, c_void_p
 import numpy as np
 
 from ..core import rig, smpl
-from ..lower_body import features as F
+from ..learned_legs import features as F
 from ..protocol.v1 import Flag, JointSource
 from ..shm import layouts
 from . import address
@@ -97,7 +97,7 @@ def _check_layout(lib) -> None:
     Python modules' (once per library): a drift is a clear error, not wrong numbers."""
     if id(lib) in _checked:
         return
-    from ..lower_body import live
+    from ..learned_legs import live
     layout = np.zeros(50, np.int64)
     g = lib.vt_fusion_layout
     g.argtypes, g.restype = [_P], None
@@ -172,7 +172,7 @@ def composer(lib) -> Composer:
 
 # ---- state held in arrays ---------------------------------------------------------------------
 class NativeWindowState:
-    """``lower_body.live.WindowState`` in arrays: ``ts`` (cap,) sample times, ``v`` (cap, 13)
+    """``learned_legs.live.WindowState`` in arrays: ``ts`` (cap,) sample times, ``v`` (cap, 13)
     headset position + rotation and controller positions, ``n[0]`` how many are held."""
 
     def __init__(self, cap: int = 256) -> None:
@@ -208,7 +208,7 @@ class NativeWindowState:
 
 
 def pack_camera(cam) -> np.ndarray:
-    """A ``lower_body.live.Camera`` as ``csrc/fusion_learned.c`` reads it (made once per estimate)."""
+    """A ``learned_legs.live.Camera`` as ``csrc/fusion_learned.c`` reads it (made once per estimate)."""
     return np.array([*cam.conf, *cam.thighs[0], *cam.thighs[1], *(v for r in cam.rest for v in r), *cam.rest6],
                     np.float64)
 

@@ -78,7 +78,7 @@ class LegsState(enum.IntEnum):
     OK = 0
     NO_PERSON = 1       # nobody in view
     LOST = 2            # the tracked person was lost this frame (re-acquiring)
-    BLACK = 3           # unusable frames (``legs.vision.frame_quality``)
+    BLACK = 3           # unusable frames (``camera_legs.vision.frame_quality``)
     OVEREXPOSED = 4
     FROZEN = 5
     INVALID = 6
@@ -107,7 +107,7 @@ LEGS: Final[np.dtype] = np.dtype([
     ("flags", "<u4"),               # protocol Flag bits the camera knows (CAMERA_OK, PERSON_VISIBLE)
     ("state", "u1"),                # LegsState; legs present only when OK
     ("hip_valid", "u1"),            # hip_world located (the camera is calibrated on the upper body)
-    ("hip_world", "<f8", (3,)),     # hip centre in the universe (legs.extrinsics)
+    ("hip_world", "<f8", (3,)),     # hip centre in the universe (camera_legs.extrinsics)
     ("hip_confidence", "<f4"),
     ("local", "<f4", (LOWER_BODY_JOINTS, 4)),   # SMPL local rotations of smpl.LOWER_BODY
     ("confidence", "<f4", (LOWER_BODY_JOINTS,)),

@@ -69,7 +69,7 @@ ROW: Final[np.dtype] = np.dtype([
     ("view_weight", "<f4"),         # its share of the combined legs, last combination (0..1)
     ("view_dropped", "<u8"),        # estimates dropped: disagreeing with the other views and the body
     ("view_rejected", "<u8"),       # estimates rejected: upper-body misfit (another person, a moved camera)
-    ("budget_rung", "u1"),          # a legs stage's frame budget: index into legs.adapt.ladder_for (0 = best)
+    ("budget_rung", "u1"),          # a legs stage's frame budget: index into camera_legs.adapt.ladder_for (0 = best)
 ], align=True)
 
 

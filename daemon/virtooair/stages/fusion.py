@@ -20,12 +20,12 @@ import time
 
 import numpy as np
 
+from ..camera_legs.adapt import ladder_for
 from ..core.hold import HeldPose
 from ..fusion import learned_legs, trackers
 from ..fusion.compose import ComposedPose
 from ..fusion.inputs import SolvedInput, TrackerInput, UpperInput, make_input
 from ..fusion.lower_body import LowerBodyFuser
-from ..legs.adapt import ladder_for
 from ..pipeline import camera_index
 from ..publish.zmq_publisher import BindError, PosePublisher
 from ..shm.ring import Ring, segment_name

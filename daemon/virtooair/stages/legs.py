@@ -17,11 +17,11 @@ from pathlib import Path
 import numpy as np
 
 from .. import priority
+from ..camera_legs.adapt import BudgetController, Rung, adapting, ladder_for
+from ..camera_legs.record import write_legs
+from ..camera_legs.vision.blazepose import ModelMissingError
 from ..config import background_file_for
 from ..core import fk
-from ..legs.adapt import BudgetController, Rung, adapting, ladder_for
-from ..legs.record import write_legs
-from ..legs.vision.blazepose import ModelMissingError
 from ..pipeline import camera_index
 from ..shm.layouts import LegsState
 from ..shm.ring import Overrun
@@ -90,7 +90,7 @@ class LegsStage(Stage):
         self._rung = budget.index
 
     def run(self) -> int:
-        from ..legs.from_camera import CameraLegs
+        from ..camera_legs.from_camera import CameraLegs
         lower_priority(priority.camera_path_nice(self.cfg, self.cfg.legs.nice))
         c = self.cfg.legs
         try:

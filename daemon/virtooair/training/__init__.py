@@ -6,5 +6,5 @@ kinematics, contact cross-entropy); the loop (``fit``: optax AdamW, cosine sched
 checkpoints, best-on-validation; ``sequences``: motions cut into burn-in chunks for stateful
 models); the trained weights as numpy (``mlp``); ONNX export and
 its checks (``export``).  The networks: ``ik`` (upper-body IK, `virtooair train ik`) and
-``lower_body`` (the learned lower body, `virtooair train legs`).  JAX is imported through
+``learned_legs`` (the learned lower body, `virtooair train legs`).  JAX is imported through
 ``jaxenv``, which pins it to one CPU thread (reproducible, and polite to the test suite)."""

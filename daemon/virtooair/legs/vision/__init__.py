@@ -1,3 +1,0 @@
-"""Camera vision for the legs: BlazePose (ONNX) person detection and landmarks, background
-masks, ROI tracking and frame-quality checks.  Each module has one responsibility;
-``legs.from_camera`` (run by the legs stage) composes them."""
