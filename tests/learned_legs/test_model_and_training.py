@@ -14,21 +14,13 @@ from virtooair.protocol.v1 import Flag, JointSource
 from virtooair.training import dataset, learned_legs as L, mlp
 
 from conftest import SHARED_CMU
-from .motions import walk
-
-
-def _data(n_motions: int = 2, n: int = 450) -> dataset.IKData:
-    parts = [walk(n, cadence_hz=0.7 + 0.4 * k, turn=0.2 * (k + 1)) for k in range(n_motions)]
-    return dataset.IKData(np.concatenate([np.full(n, 40 + k, np.int16) for k in range(n_motions)]),
-                          np.concatenate([np.full(n, k, np.int32) for k in range(n_motions)]),
-                          np.concatenate([p[0] for p in parts]), np.concatenate([p[1] for p in parts]),
-                          [f"{40 + k}_01" for k in range(n_motions)])
+from .motions import walk, walks
 
 
 @pytest.fixture(scope="module")
 def tiny(tmp_path_factory):
     """A small model trained on procedural walks, exported to ONNX."""
-    s = L.build_samples(_data(), seed=0)
+    s = L.build_samples(walks(), seed=0)
     v = L.Variant("tiny", (32,), epochs=4, lr=3e-3, batch=64)
     net, hist = L.train(v, s, s, seed=0, progress=False)
     path = L.save(net, tmp_path_factory.mktemp("lb") / "lower_body.onnx", {"variant": "tiny"})
@@ -36,7 +28,7 @@ def tiny(tmp_path_factory):
 
 
 def test_samples_follow_the_camera_protocol():
-    s = L.build_samples(_data(), seed=3)
+    s = L.build_samples(walks(), seed=3)
     assert s.x.shape[1] == F.N_INPUTS and s.q.shape[1:] == (F.N_QUATS, 4) and np.isfinite(s.x).all()
     present = s.x[:, F.CAMERA_OFFSET] > 0
     assert 0.2 < present.mean() < 0.95                       # camera gaps and masked samples both occur
@@ -61,7 +53,7 @@ def test_onnx_equals_numpy_forward(tiny):
 
 
 def test_direct_model_onnx_equals_numpy_too(tmp_path):
-    s = L.build_samples(_data(1, 200), seed=1)
+    s = L.build_samples(walks(1, 200), seed=1)
     net, _ = L.train(L.Variant("d", (16,), epochs=1, batch=64, residual=False), s, s, progress=False)
     path = L.save(net, tmp_path / "d.onnx")
     assert L.max_difference(net, path, s.x[:256]) < 1e-5
@@ -218,7 +210,7 @@ def test_fresh_camera_joints_take_the_camera_weight(tiny):
 
 
 def test_time_warp_replays_a_motion_faster_or_slower():
-    data = _data(1, 91)
+    data = walks(1, 91)
     same = L.time_warp(data, 1.0)
     assert len(same) == 90 and np.allclose(same.root, data.root[:90])
     fast = L.time_warp(data, 2.0)
