@@ -182,6 +182,23 @@ def test_contact_from_elsewhere_drives_the_pin():
             assert not any(planted.values())
 
 
+def test_a_given_contact_never_plants_a_foot_the_legs_hold_in_the_air():
+    """Bad input (issue 27, item 7): the contact head says planted while the legs (the camera)
+    hold the foot 20 cm up: the foot stays where the legs put it, never pulled to the floor."""
+    g = grounding.Grounding()
+    root, local = _standing()
+    up = local.copy()
+    up[J["left_hip"]] = quat.from_axis_angle([1, 0, 0], -1.2)
+    up[J["left_knee"]] = quat.from_axis_angle([1, 0, 0], 1.6)
+    h = _joints(root, up, "left_ankle")[0, 1] - grounding.ANKLE_REST_HEIGHT
+    assert h > grounding.ContactParams().height_hi
+    for i in range(40):
+        out, planted = g(root, up, i / FPS, (1.0, 1.0))
+        assert not planted["left"] and planted["right"]
+    assert g.contacts()[0] == 0.0 and g.contacts()[1] == 1.0
+    np.testing.assert_allclose(_joints(root, out, "left_ankle")[0], _joints(root, up, "left_ankle")[0], atol=1e-9)
+
+
 def test_loss_blend_reaches_stance_within_half_a_second():
     b = stance.LossBlend(0.5)
     legs = quat.normalize(np.random.default_rng(1).normal(size=(8, 4)))

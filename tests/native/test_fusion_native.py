@@ -219,9 +219,11 @@ def test_learned_contacts_drive_the_grounding_in_both(lib, model, devices_only, 
     outs = _run(lib, devices_only[:400], ref, got, f"learned contacts with_camera={with_camera}", camera=_camera(3))
     assert got.native_frames == 400 + 200
     y = got._frame.y                                        # the last frame's model output
-    want = tuple(min(1.0, max(0.0, float(v))) for v in y[F.CONTACT_COLUMN:])
-    assert ref.ground.contacts() == pytest.approx(want, abs=1e-6)
-    assert got.ground.contacts() == pytest.approx(want, abs=1e-6)
+    head = tuple(min(1.0, max(0.0, float(v))) for v in y[F.CONTACT_COLUMN:])
+    assert got.ground.contacts() == pytest.approx(ref.ground.contacts(), abs=1e-6)
+    # the head's probabilities, gated by the shown ankle's height (1 for a foot near the floor)
+    assert all(c <= w + 1e-9 for c, w in zip(ref.ground.contacts(), head, strict=True))
+    assert any(c == pytest.approx(w, abs=1e-6) and c > 0 for c, w in zip(ref.ground.contacts(), head, strict=True))
     assert any(o.flags & Flag.FEET_GROUNDED for o in outs)
 
 

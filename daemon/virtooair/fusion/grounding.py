@@ -188,7 +188,7 @@ class Grounding:
                  contact: tuple[float, float] | None = None) -> tuple[np.ndarray, dict[str, bool]]:
         """Grounded local rotations (24, 4) and which feet are planted.  ``t``: the sample
         clock (s); ``contact``: (left, right) contact probabilities from elsewhere (a learned
-        contact head), None: estimated here from the pose.
+        contact head; gated by the ankle's height, ``_given``), None: estimated here from the pose.
 
         Per leg on Python floats (one pose, a few dozen quaternion products: numpy's
         per-call overhead would cost ~0.5 ms a frame on the publish path)."""
@@ -207,7 +207,7 @@ class Grounding:
         feet = self.state.feet
         legs = [_leg(q, r0, off, *(J[f"{s}_{n}"] for n in ("hip", "knee", "ankle"))) for s in SIDES]
         probs = self._estimate(legs[0].p_ankle, legs[1].p_ankle, t) if contact is None else \
-            (_unit(contact[0]), _unit(contact[1]))
+            self._given(contact, legs[0].p_ankle, legs[1].p_ankle)
         for k, s in enumerate(SIDES):
             hip, knee, ankle, toe = (J[f"{s}_{n}"] for n in ("hip", "knee", "ankle", "foot"))
             leg, f = legs[k], feet[s]
@@ -225,6 +225,15 @@ class Grounding:
             # the toe joint keeps its local rotation; the legs' locals are re-derived
             out[hip], out[knee], out[ankle] = _bent_locals(pelvis, leg, k_new, a_new, g_ankle)
         return quat.canonical(out), planted
+
+    def _given(self, contact: tuple[float, float], left: S.Vec, right: S.Vec) -> tuple[float, float]:
+        """Contact probabilities from elsewhere (a learned contact head), clamped to [0, 1] (NaN: 0)
+        and gated by the shown ankle's height: a foot the incoming legs hold in the air (the
+        camera sees it lifted, ``height_hi`` above its standing height) is never planted, so a
+        contact head and the camera that disagree cannot pin a lifted foot to the floor (a pop)."""
+        p = self.p
+        return (_unit(contact[0]) * _ramp(left[1] - self.ankle_h, p.height_lo, p.height_hi),
+                _unit(contact[1]) * _ramp(right[1] - self.ankle_h, p.height_lo, p.height_hi))
 
     def _estimate(self, left: S.Vec, right: S.Vec, t: float) -> tuple[float, float]:
         """(left, right) contact probabilities estimated from the incoming ankles (causal:

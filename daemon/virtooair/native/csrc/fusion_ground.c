@@ -154,8 +154,12 @@ int vt_fusion_ground_quats(const vt_ground_params *G, vt_vec root, vt_quat *quat
         ankles[s] = legs[s].p_ankle;
     }
     double probs[2];
-    if (contact) { probs[0] = unit_p(contact[0]); probs[1] = unit_p(contact[1]); }
-    else ground_estimate(G, feet, ankles, t, probs);
+    if (contact) {   /* Grounding._given: a foot the shown leg holds in the air is not planted */
+        for (int s = 0; s < 2; s++)
+            probs[s] = unit_p(contact[s]) * ramp(ankles[s].y - G->ankle_h, G->height_lo, G->height_hi);
+    } else {
+        ground_estimate(G, feet, ankles, t, probs);
+    }
     int planted = 0;
     for (int s = 0; s < 2; s++) {
         int hip = SIDE[s][0], knee = SIDE[s][1], ankle = SIDE[s][2], toe = SIDE[s][3];
