@@ -145,15 +145,21 @@ def test_lifted_foot_is_released_and_stays_lifted():
     assert got[1] > grounding.ANKLE_REST_HEIGHT + 0.05
 
 
+def _left_leg_up(hip: float, knee: float) -> tuple[np.ndarray, np.ndarray, float]:
+    """The standing pose with the left thigh raised by ``hip`` and the knee bent by ``knee`` (rad):
+    (root, local, the left ankle's height above its standing height)."""
+    root, local = _standing()
+    up = local.copy()
+    up[J["left_hip"]] = quat.from_axis_angle([1, 0, 0], -hip)
+    up[J["left_knee"]] = quat.from_axis_angle([1, 0, 0], knee)
+    return root, up, float(_joints(root, up, "left_ankle")[0, 1] - grounding.ANKLE_REST_HEIGHT)
+
+
 def test_a_foot_on_a_step_is_pinned_where_it_stands():
     """Stairs / uneven floors: a still foot 10 cm above the floor plane is planted at its own
     height, not pulled down to the plane."""
     g = grounding.Grounding()
-    root, local = _standing()
-    up = local.copy()
-    up[J["left_hip"]] = quat.from_axis_angle([1, 0, 0], -0.6)
-    up[J["left_knee"]] = quat.from_axis_angle([1, 0, 0], 1.0)
-    h = _joints(root, up, "left_ankle")[0, 1] - grounding.ANKLE_REST_HEIGHT
+    root, up, h = _left_leg_up(0.6, 1.0)
     assert 0.08 < h < 0.14
     for i in range(40):
         out, planted = g(root, up, i / FPS)
@@ -186,11 +192,7 @@ def test_a_given_contact_never_plants_a_foot_the_legs_hold_in_the_air():
     """Bad input (issue 27, item 7): the contact head says planted while the legs (the camera)
     hold the foot 20 cm up: the foot stays where the legs put it, never pulled to the floor."""
     g = grounding.Grounding()
-    root, local = _standing()
-    up = local.copy()
-    up[J["left_hip"]] = quat.from_axis_angle([1, 0, 0], -1.2)
-    up[J["left_knee"]] = quat.from_axis_angle([1, 0, 0], 1.6)
-    h = _joints(root, up, "left_ankle")[0, 1] - grounding.ANKLE_REST_HEIGHT
+    root, up, h = _left_leg_up(1.2, 1.6)
     assert h > grounding.ContactParams().height_hi
     for i in range(40):
         out, planted = g(root, up, i / FPS, (1.0, 1.0))

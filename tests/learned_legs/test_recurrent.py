@@ -45,7 +45,7 @@ def test_the_exported_step_equals_jax_with_its_state_fed_back(gru):
         m.bound(np.zeros(F.N_INPUTS, np.float32), np.zeros(F.N_OUTPUTS, np.float32))
 
 
-def test_the_state_is_kept_restarted_after_a_gap_and_dropped_when_not_finite(gru):
+def test_the_state_is_kept_restarted_after_a_gap_and_dropped_when_not_finite(gru, caplog):
     _, _, path = gru
     root, local = walk(40)
     ll = LL.LearnedLegs(path, 0.0)
@@ -62,6 +62,8 @@ def test_the_state_is_kept_restarted_after_a_gap_and_dropped_when_not_finite(gru
     assert st.state_before(late, zero) is zero                           # a gap: start again
     assert not st.took_state(late, np.full((1, tiny_gru.HIDDEN), np.nan, np.float32))
     assert st.recurrent is None and st.resets == 1
+    assert not st.took_state(late, np.full((1, tiny_gru.HIDDEN), np.inf, np.float32)) and st.resets == 2
+    assert sum("non-finite" in r.getMessage() for r in caplog.records) == 1     # logged once
 
 
 def test_prewarm_leaves_the_state_and_the_outputs_alone(gru):

@@ -96,6 +96,9 @@ class LearnedState:
         if not np.isfinite(state).all():
             self.recurrent = None
             self.resets += 1
+            if self.resets == 1:
+                log.warning("learned lower body: its recurrent state became non-finite; starting it again "
+                            "from zeros (counted, logged once)")
             return False
         self.recurrent = (int(t_ns), state)
         return True
