@@ -1,4 +1,5 @@
 import numpy as np
+import pytest
 
 from virtooair.core import fk, quat, smpl
 from virtooair.fusion import grounding, stance
@@ -259,3 +260,44 @@ def test_planted_sole_keeps_its_heading_and_turns_without_a_snap():
     steps = np.abs(np.diff(np.unwrap(np.radians([headings[-1]] + turns))))
     assert np.degrees(steps).max() <= 1.5 + 1e-6      # it follows, never snaps
     assert abs(np.degrees(np.unwrap(np.radians([headings[-1], turns[-1]])))[1] - headings[-1]) > 50.0
+
+
+def _shown_weights(g: grounding.Grounding, contacts: list[float]) -> np.ndarray:
+    """Drive the left foot with given contacts while the body, knees bent, glides forward 1 m/s
+    (the free ankle moves, so a pin opens a gap the leg can reach); per frame the share of the pinned point the shown
+    ankle takes, from positions: |shown - free| / |pinned point - free| (0 where free)."""
+    root, local = _standing(smpl.PELVIS_HEIGHT - 0.06)
+    lock, out_w = None, []
+    for i, c in enumerate(contacts):
+        r = root + np.array([0.0, 0.0, i / FPS])
+        out, planted = g(r, local, i / FPS, (c, 0.0))
+        free = _joints(r, local, "left_ankle")[0]
+        shown = _joints(r, out, "left_ankle")[0]
+        if planted["left"] and (lock is None or c > 0 and contacts[i - 1] <= 0):
+            lock = shown if g.state.feet["left"].w < 1.0 and lock is not None else free
+        gap = np.linalg.norm((lock - free)[[0, 2]]) if lock is not None else 0.0
+        out_w.append(np.linalg.norm((shown - free)[[0, 2]]) / gap if gap > 1e-9 else 0.0)
+    return np.array(out_w)
+
+
+@pytest.mark.parametrize("compiled", [False, True])
+def test_the_pin_eases_in_fast_and_lets_go_slowly_without_a_jump(compiled):
+    """Touch-down shows most of the pin early (the shown foot stops), lift-off starts slowly
+    (the estimate often lifts before the real foot) and ends smoothly; a lift-off in the middle
+    of a touch-down goes on from the weight shown.  Python and compiled alike."""
+    from virtooair import native
+    g = grounding.Grounding(native=native.load("on") if compiled else None)
+    n = BLEND_FRAMES
+    contacts = [0.0] * 3 + [1.0] * 12 + [0.0] * 20 + [1.0] * (n // 2) + [0.0] * 20
+    w = _shown_weights(g, contacts)
+    lin = 1.0 / n                                                    # a linear blend's step
+    down = 3                                                         # the first touch-down frame
+    assert w[down + 1] > 2 * lin                                     # fast in ...
+    assert w[down + n + 1] > 0.999                                   # ... and pinned within the blend
+    up = 3 + 12
+    assert 1.0 - w[up] < 0.5 * lin                                   # the release starts slowly
+    assert w[up + n] < 1e-6                                          # and is over within the blend
+    assert np.abs(np.diff(w[up:up + n + 1])).max() <= 1.5 * lin + 1e-6   # smoothstep's steepest step
+    mid = up + 20 + n // 2                                           # lifted in the middle of a touch-down
+    assert 0.2 < w[mid - 1] < 1.0
+    assert abs(w[mid] - w[mid - 1]) <= 1.5 * lin + 1e-6              # no jump at the switch

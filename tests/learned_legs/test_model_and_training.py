@@ -277,3 +277,48 @@ def test_stage_first_shows_the_camera_stage_while_it_sees_and_the_model_when_los
     assert not mixed[89].flags & Flag.LEGS_FALLBACK
     assert np.all(today[-1].src[LEG] == JointSource.FALLBACK)
     assert not np.allclose(np.abs(np.sum(lost.quats[LEG] * today[-1].quats[LEG], axis=-1)), 1.0, atol=1e-3)
+
+
+def _steps(path, root, local, camera_at: dict[int, np.ndarray], frames: int) -> np.ndarray:
+    """The model's leg rotations (frames, 8, 4) for a body held still, a camera estimate of the
+    legs given at the frames of ``camera_at`` (frame -> (8, 4) legs)."""
+    ll = LearnedLegs(path, 0.0, smooth_s=0.0, camera_weight=0.0, with_camera=True)
+    out = []
+    for i in range(frames):
+        t = 10**9 + int(round(i * 1e9 / 90))
+        if i in camera_at:
+            assert ll.observe(t, camera_at[i], np.ones(F.N_LEG), int(Flag.PERSON_VISIBLE | Flag.CAMERA_OK))
+        d = ll.step(t, root, local)
+        assert d is not None
+        ll.attach(d, None, t)
+        out.append(d.legs)
+    return np.array(out)
+
+
+def test_a_new_camera_estimate_is_handed_over_not_stepped(tiny, monkeypatch):
+    """The step a new camera estimate makes in the model's output is shown spread over
+    HANDOVER_S (no jump), ends exactly where the bare output is, and nothing changes without
+    a camera (what the devices drive is not delayed)."""
+    import virtooair.fusion.learned_legs as LL
+    _, _, _, path = tiny
+    root, local = walk(1)
+    root, local = root[0], local[0].astype(np.float64)
+    legs = local[list(smpl.LOWER_BODY)]
+    bent = legs.copy()
+    for j in (2, 3):                                  # both knees bent 40° more
+        bent[j] = quat.mul(legs[j], quat.from_axis_angle(np.array([1.0, 0.0, 0.0]), np.deg2rad(40.0)))
+    cams = {3: legs, 30: bent}
+    n = 60
+    spread = _steps(path, root, local, cams, n)
+    alone = _steps(path, root, local, {}, n)
+    frames = int(np.ceil(LL.HANDOVER_S * 90))
+    monkeypatch.setattr(LL, "HANDOVER_S", 0.0)
+    bare = _steps(path, root, local, cams, n)
+    np.testing.assert_array_equal(_steps(path, root, local, {}, n), alone)   # no camera: no handover at all
+    ang = lambda a, b: np.rad2deg(quat.geodesic_angle(a, b)).max()  # noqa: E731
+    jump = ang(bare[30], bare[29])
+    assert jump > 5.0                                 # the bare output steps at the new estimate
+    steps = [ang(spread[i], spread[i - 1]) for i in range(30, 40)]
+    assert max(steps) < 0.5 * jump                    # spread: no frame takes half the step
+    assert ang(spread[30 + frames], bare[30 + frames]) < 1e-3   # handed over within HANDOVER_S
+    assert ang(spread[29], bare[29]) < 1e-3           # before it, the same

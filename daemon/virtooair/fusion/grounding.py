@@ -267,12 +267,14 @@ class Grounding:
             lifted = p < self.p.exit_p or math.hypot(free[0] - f.lock[0], free[2] - f.lock[2]) > self.p.leash
             if lifted:
                 f.planted = False
+                f.w = _release_phase(_ease(f.w, True))
         elif p >= self.p.enter_p:
             f.planted = True
             if f.w > 0.0 and f.sole is not None:
                 # touch-down while the last pin is still letting go: pin where the foot is shown
-                f.lock = _lerp(free, f.lock, f.w)
-                f.sole = S.slerp_q(free_rot, f.sole, f.w)
+                shown = _ease(f.w, False)
+                f.lock = _lerp(free, f.lock, shown)
+                f.sole = S.slerp_q(free_rot, f.sole, shown)
                 f.w = 1.0
             else:
                 y = self.ankle_h if free[1] - self.ankle_h < self.p.snap_height else free[1]
@@ -282,7 +284,7 @@ class Grounding:
             return free, free_rot
         if f.planted:
             f.sole = self._turn(f.sole, S.twist_y(free_rot))
-        w = f.w
+        w = _ease(f.w, f.planted)
         return _lerp(free, f.lock, w), (f.sole if w >= 1.0 else S.slerp_q(free_rot, f.sole, w))
 
     def _turn(self, sole: S.Quat, heading: S.Quat) -> S.Quat:
@@ -296,6 +298,24 @@ class Grounding:
             return sole
         turn = ang - math.copysign(lim, ang)
         return S.normalize(S.mul((0.0, math.sin(turn / 2), 0.0, math.cos(turn / 2)), sole))
+
+
+def _ease(w: float, planted: bool) -> float:
+    """How much of the pinned point is shown at pin phase ``w`` (0 free .. 1 pinned; the phase
+    moves linearly, so either blend ends within ``blend_s``).  Touch-down (``planted``):
+    1 - (1 - w)³, steep at first, so the shown foot stops early in the blend.  Lift-off:
+    smoothstep 3w² - 2w³, so the release starts slowly (the real foot is often still down when
+    the estimate lifts) and ends without a jerk.  Against a linear blend this takes about a
+    sixth off the skating (``models/lower_body.md``); the shown weight stays continuous."""
+    if planted:
+        return 1.0 - (1.0 - w) ** 3
+    return w * w * (3.0 - 2.0 * w)
+
+
+def _release_phase(shown: float) -> float:
+    """The release phase whose smoothstep is ``shown`` (the inverse of ``_ease(w, False)``), so a
+    lift-off in the middle of a touch-down blend goes on from the weight shown (no pop)."""
+    return 0.5 - math.sin(math.asin(min(1.0, max(-1.0, 1.0 - 2.0 * shown))) / 3.0)
 
 
 def _lerp(a: S.Vec, b: S.Vec, w: float) -> S.Vec:

@@ -17,6 +17,7 @@ from __future__ import annotations
 import logging
 import math
 from collections import deque
+from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -42,6 +43,11 @@ input changes in 30 Hz steps, which the bare output would show as jerks."""
 CAMERA_WEIGHT = 0.4
 """Share of a fresh, confident camera joint (the alpha-beta prediction of the camera
 stage) in the shown rotation; the model gives the rest and everything else."""
+HANDOVER_S = 0.05
+"""When the model takes a new camera estimate, the step that makes in its output is shown spread
+over this long (a smoothstep) instead of at once: the camera's 30 Hz steps were most of the
+jitter with the camera.  What the devices drive is not delayed; the camera's share is, by at most
+this (chosen on the validation people by the user score: ``models/lower_body.md``)."""
 PELVIS_TILT = 0.5
 """Share of the model's pelvis tilt (its swing off the vertical) that is used when the
 model places the pelvis without a camera.  The root hangs from spine3 through the spine split in thirds,
@@ -77,10 +83,16 @@ class LearnedState:
     """A recurrent model's (t_ns, state (1, H) float32) after its last sample; replaced, not changed."""
     resets: int = 0
     """Times a recurrent state was dropped for being non-finite."""
+    used: live.Camera | None = None
+    """The camera estimate the model's last row was made with (None: none)."""
+    handover: tuple[int, list[S.Quat], float] | None = None
+    """(t_ns it began, per output quaternion the offset still to hand over, the height's): the
+    step a new camera estimate made, shown spread over ``HANDOVER_S``; replaced, not changed."""
 
     def copy(self) -> LearnedState:
         return LearnedState(self.window.copy(), self.cam, self.ignored, self.prev,
-                            deque(self.published, maxlen=PUBLISHED_KEPT), self.recurrent, self.resets)
+                            deque(self.published, maxlen=PUBLISHED_KEPT), self.recurrent, self.resets, self.used,
+                            self.handover)
 
     def state_before(self, t_ns: int, initial: np.ndarray) -> np.ndarray:
         """The recurrent state to step the sample at ``t_ns`` from: the last one, or ``initial``
@@ -217,16 +229,21 @@ class LearnedLegs:
         if self.model is None:
             return None
         x, h = self.inputs(t_ns, root, local)
-        if getattr(self.model, "stateful", False):   # (a test double may be a bare run())
-            y_arr, state = self.model.step(x, self._state.state_before(int(t_ns), self.model.initial_state()))
+        model = self.model
+        if getattr(model, "stateful", False):   # (a test double may be a bare run())
+            before = self._state.state_before(int(t_ns), model.initial_state())
+            y_arr, state = model.step(x, before)
+            run_old: Callable[[np.ndarray], np.ndarray] = lambda xo: model.step(xo, before)[0][0]  # noqa: E731
             if not self._state.took_state(int(t_ns), state):
                 return None
             y = y_arr[0].tolist()
         else:
-            y = self.model.run(x)[0].tolist()
+            y = model.run(x)[0].tolist()
+            run_old = lambda xo: model.run(xo)[0]  # noqa: E731
         if not all(map(math.isfinite, y)):
             return None
-        q = [S.normalize(tuple(y[4 * i:4 * i + 4])) for i in range(F.N_QUATS)]
+        y = self.hand_over(int(t_ns), x, h, y, run_old)
+        q = [_quat_at(y, i) for i in range(F.N_QUATS)]
         # without a camera the tilt is scaled (PELVIS_TILT); with one, the camera pelvis
         # (fusion.pelvis) tilts fully and the model's pelvis stands in for it between
         pelvis = q[0] if x[0, F.CAMERA_OFFSET] > 0 else scaled_tilt(q[0], self.pelvis_tilt)
@@ -234,6 +251,31 @@ class LearnedLegs:
         legs = [S.mul(pc, q[1]), S.mul(pc, q[2]), *q[3:]]
         return F.Decoded(np.array(S.canonical(S.mul(h, pelvis))), np.array([S.canonical(r) for r in legs]),
                          y[F.HEIGHT_COLUMN], (y[F.CONTACT_COLUMN], y[F.CONTACT_COLUMN + 1]))
+
+    def hand_over(self, t_ns: int, x: np.ndarray, h: S.Quat, y: list[float],
+                  run: Callable[[np.ndarray], np.ndarray]) -> list[float]:
+        """The model output ``y`` (of the row ``x``, heading ``h``) with the step a new camera
+        estimate made in it spread over ``HANDOVER_S``: when the row holds another camera
+        estimate than the last one did, the model also runs (``run``) on this row with the last
+        estimate's features, and the difference between the two outputs (what the last frame
+        showed of it) is handed over by a smoothstep.  What the devices change is not delayed."""
+        st = self._state
+        cam = st.cam
+        if cam is not st.used and HANDOVER_S > 0:
+            old = st.used
+            feats = old.features(t_ns, h) if old is not None else live.absent()
+            x_old = x.copy()
+            x_old[0, F.CAMERA_OFFSET:F.CAMERA_OFFSET + len(feats)] = feats
+            y_old = [float(v) for v in run(x_old)]
+            if all(map(math.isfinite, y_old)):
+                shown = _handed(st.handover, t_ns, y_old)
+                offsets = [S.mul(_quat_at(shown, i), S.conj(_quat_at(y, i))) for i in range(F.N_QUATS)]
+                st.handover = (t_ns, offsets, shown[F.HEIGHT_COLUMN] - y[F.HEIGHT_COLUMN])
+        st.used = cam
+        if st.handover is not None and t_ns - st.handover[0] >= HANDOVER_S * 1e9:
+            st.handover = None
+        # float32, as the model's output buffer holds it (the compiled frame decodes from there)
+        return np.array(_handed(st.handover, t_ns, y), np.float32).tolist()
 
     def attach(self, d: F.Decoded, camera_pelvis: S.Quat | None, t_ns: int,
                camera_legs: np.ndarray | None = None, camera_ok: np.ndarray | None = None,
@@ -272,6 +314,26 @@ class LearnedLegs:
         pelvis = out[0]
         self._state.published.append((int(t_ns), pelvis))
         return pelvis, np.array([S.canonical(r) for r in out[1:]])
+
+
+def _quat_at(y: list[float], i: int) -> S.Quat:
+    return S.normalize((y[4 * i], y[4 * i + 1], y[4 * i + 2], y[4 * i + 3]))
+
+
+def _handed(handover: tuple[int, list[S.Quat], float] | None, t_ns: int, y: list[float]) -> list[float]:
+    """``y`` with what is left at ``t_ns`` of a handover's offsets put on its quaternions and height."""
+    if handover is None:
+        return y
+    t0, offsets, dh = handover
+    u = min(max((t_ns - t0) * 1e-9 / HANDOVER_S, 0.0), 1.0)
+    k = 1.0 - u * u * (3.0 - 2.0 * u)
+    if k <= 0.0:
+        return y
+    out = list(y)
+    for i, o in enumerate(offsets):
+        out[4 * i:4 * i + 4] = S.mul(S.slerp_from_identity(o, k), _quat_at(y, i))
+    out[F.HEIGHT_COLUMN] = y[F.HEIGHT_COLUMN] + k * dh
+    return out
 
 
 def scaled_tilt(q: S.Quat, k: float) -> S.Quat:

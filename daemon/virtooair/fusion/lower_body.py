@@ -301,6 +301,11 @@ class LowerBodyFuser:
             return None
         if not np.isfinite(fr.y).all():
             return None
+        ls = learned.state
+        if ls.cam is not ls.used or ls.handover is not None:   # a camera step to spread (as step does)
+            model, before = learned.model, self._state_in.copy()
+            run_old = (lambda xo: model.step(xo, before)[0][0]) if stateful else (lambda xo: model.run(xo)[0])
+            fr.y[:] = learned.hand_over(t, x, S.quat(inp.aux[11:15].tolist()), fr.y.tolist(), run_old)
         a = inp.aux.tolist()
         s3_pos, s3_rot, heading = (a[0], a[1], a[2]), (a[3], a[4], a[5], a[6]), (a[7], a[8], a[9], a[10])
         from_camera, cam_pelvis = False, heading
@@ -308,7 +313,7 @@ class LowerBodyFuser:
             cam_pelvis, from_camera = self.pelvis.pelvis(t, heading, s3_rot)
             self.pelvis.remember(t, s3_pos, heading)
         fr.cam_pelvis[:] = cam_pelvis
-        bs, ls = self.blend.state, learned.state
+        bs = self.blend.state
         took = legs is not None and learned.took(self._track.t)
         if legs is not None:                    # the camera filter's legs (fresh)
             fr.camera_legs[:] = legs

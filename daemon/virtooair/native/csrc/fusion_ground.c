@@ -104,6 +104,20 @@ static vt_quat ground_turn(const vt_ground_params *G, vt_quat sole, vt_quat head
     return vt_normalize(vt_mul(vt_quat4(0.0, sin(turn / 2), 0.0, cos(turn / 2)), sole));
 }
 
+/* grounding._ease: the shown share of the pinned point at pin phase w; touch-down 1 - (1 - w)^3,
+ * lift-off smoothstep */
+static double ground_ease(double w, int planted) {
+    if (planted) { double r = 1.0 - w; return 1.0 - r * r * r; }
+    return w * w * (3.0 - 2.0 * w);
+}
+
+/* grounding._release_phase: the inverse of the lift-off smoothstep */
+static double ground_release_phase(double shown) {
+    double x = 1.0 - 2.0 * shown;
+    x = x < -1.0 ? -1.0 : x > 1.0 ? 1.0 : x;
+    return 0.5 - sin(asin(x) / 3.0);
+}
+
 /* Grounding._pin: contact state and pin weight; the ankle target and global rotation */
 static void ground_pin(const vt_ground_params *G, vt_foot *f, double p, vt_vec free_p, vt_quat free_rot, double t,
                        vt_vec *target, vt_quat *rot) {
@@ -113,12 +127,16 @@ static void ground_pin(const vt_ground_params *G, vt_foot *f, double p, vt_vec f
     f->p = p;
     double step = G->blend_s > 0 ? dt / G->blend_s : 1.0;
     if (f->planted != 0.0) {
-        if (p < G->exit_p || hypot(free_p.x - f->lock[0], free_p.z - f->lock[2]) > G->leash) f->planted = 0.0;
+        if (p < G->exit_p || hypot(free_p.x - f->lock[0], free_p.z - f->lock[2]) > G->leash) {
+            f->planted = 0.0;
+            f->w = ground_release_phase(ground_ease(f->w, 1));
+        }
     } else if (p >= G->enter_p) {
         f->planted = 1.0;
         if (f->w > 0.0 && f->has_sole != 0.0) {
-            vt_v_store(f->lock, lerp3(free_p, vt_v(f->lock), f->w));
-            vt_q_store(f->sole, vt_slerp_q(free_rot, vt_q(f->sole), f->w));
+            double shown = ground_ease(f->w, 0);
+            vt_v_store(f->lock, lerp3(free_p, vt_v(f->lock), shown));
+            vt_q_store(f->sole, vt_slerp_q(free_rot, vt_q(f->sole), shown));
             f->w = 1.0;
         } else {
             double y = free_p.y - G->ankle_h < G->snap_height ? G->ankle_h : free_p.y;
@@ -132,7 +150,7 @@ static void ground_pin(const vt_ground_params *G, vt_foot *f, double p, vt_vec f
     else f->w = 0.0 > f->w - step ? 0.0 : f->w - step;
     if (f->w <= 0.0 || f->has_sole == 0.0) { *target = free_p; *rot = free_rot; return; }
     if (f->planted != 0.0) vt_q_store(f->sole, ground_turn(G, vt_q(f->sole), vt_twist_y(free_rot)));
-    double w = f->w;
+    double w = ground_ease(f->w, f->planted != 0.0);
     *target = lerp3(free_p, vt_v(f->lock), w);
     *rot = w >= 1.0 ? vt_q(f->sole) : vt_slerp_q(free_rot, vt_q(f->sole), w);
 }
