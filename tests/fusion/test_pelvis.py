@@ -88,3 +88,34 @@ def test_spine_split_reaches_spine3_in_equal_parts_under_an_upright_pelvis():
         # the float version is the array one
         ref = quat.slerp(quat.identity(), quat.mul(quat.conj(pelvis), s3), 1 / 3)
         assert quat.geodesic_angle(s1, ref) < 1e-9
+
+
+def test_a_new_hip_observation_is_handed_over_not_stepped():
+    """The hips seen at a new tilt: the shown pelvis turns there by a smoothstep over
+    ``handover_s`` (no frame takes more than smoothstep's steepest share of the step) and
+    then stays exactly on it; with no handover it steps in one frame."""
+    spine3 = S.from_axis_angle((1.0, 0.0, 0.0), 0.4)
+    dt = int(1e9 / 90)
+
+    def tilts(handover_s: float) -> list[float]:
+        cp = pv.CameraPelvis(blend_s=0.0, max_age_s=0.25, alpha=1.0, handover_s=handover_s)
+        out = []
+        for i in range(60):
+            t = i * dt
+            truth = S.from_axis_angle((1.0, 0.0, 0.0), 0.1 if i < 30 else 0.3)
+            hip, top = _hips_and_spine3(np.array(truth), np.array(spine3))
+            cp.remember(t, tuple(top), S.IDENTITY)
+            if i % 3 == 0 and i >= 3:                      # the camera every 3rd frame
+                cp.observe(t, tuple(hip))
+            p, _ = cp.pelvis(t, S.IDENTITY, spine3)
+            out.append(pv.tilt_of(p, S.IDENTITY))
+        return out
+
+    bare, spread = tilts(0.0), tilts(0.05)
+    step = bare[30] - bare[29]
+    assert abs(step - 0.2) < 0.01                          # the bare pelvis steps at the new observation
+    n = math.ceil(0.05 * 90)
+    assert max(np.diff(spread[29:30 + n + 1])) <= 1.5 * step / (0.05 * 90) + 1e-3
+    assert abs(spread[30 + n] - bare[30 + n]) < 1e-9       # handed over within handover_s
+    assert spread[3] == bare[3]                            # the first observation: nothing shown before
+    assert np.allclose(spread[10:30], bare[10:30], atol=1e-12)   # the same hips again: nothing to hand over

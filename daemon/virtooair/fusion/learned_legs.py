@@ -28,6 +28,8 @@ from ..learned_legs import live
 from ..learned_legs.model import LowerBodyModel, LowerBodyModelError
 from ..native import fusion as fusion_native
 from ..protocol.v1 import Flag
+from . import handover
+from .handover import Step
 
 log = logging.getLogger(__name__)
 _PERSON = int(Flag.PERSON_VISIBLE)
@@ -43,11 +45,9 @@ input changes in 30 Hz steps, which the bare output would show as jerks."""
 CAMERA_WEIGHT = 0.4
 """Share of a fresh, confident camera joint (the alpha-beta prediction of the camera
 stage) in the shown rotation; the model gives the rest and everything else."""
-HANDOVER_S = 0.05
-"""When the model takes a new camera estimate, the step that makes in its output is shown spread
-over this long (a smoothstep) instead of at once: the camera's 30 Hz steps were most of the
-jitter with the camera.  What the devices drive is not delayed; the camera's share is, by at most
-this (chosen on the validation people by the user score: ``models/lower_body.md``)."""
+HANDOVER_S = handover.SPAN_S
+"""When the model takes a new camera estimate, the step that makes in its output is handed over
+within this (``fusion.handover``) instead of shown at once."""
 PELVIS_TILT = 0.5
 """Share of the model's pelvis tilt (its swing off the vertical) that is used when the
 model places the pelvis without a camera.  The root hangs from spine3 through the spine split in thirds,
@@ -85,9 +85,9 @@ class LearnedState:
     """Times a recurrent state was dropped for being non-finite."""
     used: live.Camera | None = None
     """The camera estimate the model's last row was made with (None: none)."""
-    handover: tuple[int, list[S.Quat], float] | None = None
-    """(t_ns it began, per output quaternion the offset still to hand over, the height's): the
-    step a new camera estimate made, shown spread over ``HANDOVER_S``; replaced, not changed."""
+    handover: tuple[Step[tuple[list[S.Quat], float]], ...] = ()
+    """New camera estimates' steps in the model output still fading (``fusion.handover``): per
+    output quaternion old ⊗ new⁻¹, and the height's old - new; replaced, not changed."""
 
     def copy(self) -> LearnedState:
         return LearnedState(self.window.copy(), self.cam, self.ignored, self.prev,
@@ -254,11 +254,10 @@ class LearnedLegs:
 
     def hand_over(self, t_ns: int, x: np.ndarray, h: S.Quat, y: list[float],
                   run: Callable[[np.ndarray], np.ndarray]) -> list[float]:
-        """The model output ``y`` (of the row ``x``, heading ``h``) with the step a new camera
-        estimate made in it spread over ``HANDOVER_S``: when the row holds another camera
-        estimate than the last one did, the model also runs (``run``) on this row with the last
-        estimate's features, and the difference between the two outputs (what the last frame
-        showed of it) is handed over by a smoothstep.  What the devices change is not delayed."""
+        """The model output ``y`` (of the row ``x``, heading ``h``) with the steps new camera
+        estimates made in it handed over (``fusion.handover``, ``HANDOVER_S``): when the row holds
+        another camera estimate than the last one did, the model also runs (``run``) on this row
+        with the last estimate's features, and the difference of the two outputs fades out."""
         st = self._state
         cam = st.cam
         if cam is not st.used and HANDOVER_S > 0:
@@ -268,14 +267,23 @@ class LearnedLegs:
             x_old[0, F.CAMERA_OFFSET:F.CAMERA_OFFSET + len(feats)] = feats
             y_old = [float(v) for v in run(x_old)]
             if all(map(math.isfinite, y_old)):
-                shown = _handed(st.handover, t_ns, y_old)
-                offsets = [S.mul(_quat_at(shown, i), S.conj(_quat_at(y, i))) for i in range(F.N_QUATS)]
-                st.handover = (t_ns, offsets, shown[F.HEIGHT_COLUMN] - y[F.HEIGHT_COLUMN])
+                d = [S.mul(_quat_at(y_old, i), S.conj(_quat_at(y, i))) for i in range(F.N_QUATS)]
+                st.handover = (*st.handover, Step(t_ns, (d, y_old[F.HEIGHT_COLUMN] - y[F.HEIGHT_COLUMN])))
         st.used = cam
-        if st.handover is not None and t_ns - st.handover[0] >= HANDOVER_S * 1e9:
-            st.handover = None
+        if not st.handover:
+            return y
+        st.handover, shown = handover.live(st.handover, t_ns, HANDOVER_S)
+        if not shown:
+            return y
+        out = list(y)
+        for i in range(F.N_QUATS):
+            q = _quat_at(y, i)
+            for k, (d, _) in shown:                  # newest first: the innermost factor
+                q = S.mul(S.slerp_from_identity(d[i], k), q)
+            out[4 * i:4 * i + 4] = q
+        out[F.HEIGHT_COLUMN] = y[F.HEIGHT_COLUMN] + sum(k * dh for k, (_, dh) in shown)
         # float32, as the model's output buffer holds it (the compiled frame decodes from there)
-        return np.array(_handed(st.handover, t_ns, y), np.float32).tolist()
+        return np.array(out, np.float32).tolist()
 
     def attach(self, d: F.Decoded, camera_pelvis: S.Quat | None, t_ns: int,
                camera_legs: np.ndarray | None = None, camera_ok: np.ndarray | None = None,
@@ -318,22 +326,6 @@ class LearnedLegs:
 
 def _quat_at(y: list[float], i: int) -> S.Quat:
     return S.normalize((y[4 * i], y[4 * i + 1], y[4 * i + 2], y[4 * i + 3]))
-
-
-def _handed(handover: tuple[int, list[S.Quat], float] | None, t_ns: int, y: list[float]) -> list[float]:
-    """``y`` with what is left at ``t_ns`` of a handover's offsets put on its quaternions and height."""
-    if handover is None:
-        return y
-    t0, offsets, dh = handover
-    u = min(max((t_ns - t0) * 1e-9 / HANDOVER_S, 0.0), 1.0)
-    k = 1.0 - u * u * (3.0 - 2.0 * u)
-    if k <= 0.0:
-        return y
-    out = list(y)
-    for i, o in enumerate(offsets):
-        out[4 * i:4 * i + 4] = S.mul(S.slerp_from_identity(o, k), _quat_at(y, i))
-    out[F.HEIGHT_COLUMN] = y[F.HEIGHT_COLUMN] + k * dh
-    return out
 
 
 def scaled_tilt(q: S.Quat, k: float) -> S.Quat:

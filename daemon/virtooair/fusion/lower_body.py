@@ -302,7 +302,7 @@ class LowerBodyFuser:
         if not np.isfinite(fr.y).all():
             return None
         ls = learned.state
-        if ls.cam is not ls.used or ls.handover is not None:   # a camera step to spread (as step does)
+        if ls.cam is not ls.used or ls.handover:   # a camera step to hand over (as step does)
             model, before = learned.model, self._state_in.copy()
             run_old = (lambda xo: model.step(xo, before)[0][0]) if stateful else (lambda xo: model.run(xo)[0])
             fr.y[:] = learned.hand_over(t, x, S.quat(inp.aux[11:15].tolist()), fr.y.tolist(), run_old)

@@ -19,7 +19,9 @@ from dataclasses import dataclass, field
 from ..core import scalar as S
 from ..core import smpl
 from ..native import fusion as fusion_native
+from . import handover
 from .grounding import _bent_locals, _Leg, _two_bone
+from .handover import Step
 
 J = smpl.J
 _OFF = {j: S.vec(smpl.DEFAULT_OFFSETS[j]) for j in (J["spine1"], J["spine2"], J["spine3"])}
@@ -108,21 +110,24 @@ class PelvisState:
     weight: float = 0.0              # 0 = upright pelvis, 1 = camera pelvis
     t: int | None = None             # sample time of the last ``pelvis`` call
     last: S.Quat | None = None       # the last camera pelvis (blended out from)
+    used: S.Vec | None = None        # the observed offset the last ``pelvis`` call showed (None: none)
+    handover: tuple[Step[S.Vec], ...] = ()   # new observations' steps still fading (``fusion.handover``)
 
     def copy(self) -> PelvisState:
         # everything but the deque is immutable (floats, tuples)
         return PelvisState(deque(self.torso, maxlen=self.torso.maxlen), self.offset, self.t_obs, self.weight,
-                           self.t, self.last)
+                           self.t, self.last, self.used, self.handover)
 
 
 class CameraPelvis:
     """Per published frame: ``remember`` the torso, ``pelvis`` to get the one to show;
     per camera estimate with a hip centre: ``observe``."""
 
-    def __init__(self, blend_s: float = 0.5, max_age_s: float = 0.25, alpha: float = 0.5, native=None) -> None:
+    def __init__(self, blend_s: float = 0.5, max_age_s: float = 0.25, alpha: float = 0.5, native=None,
+                 handover_s: float = handover.SPAN_S) -> None:
         """``native``: the compiled library (``virtooair.native.load``) for ``pelvis_toward``,
         None: this module's Python."""
-        self.blend_s, self.max_age_s, self.alpha = blend_s, max_age_s, alpha
+        self.blend_s, self.max_age_s, self.alpha, self.handover_s = blend_s, max_age_s, alpha, handover_s
         self.state = PelvisState()
         self._toward = pelvis_toward if native is None else fusion_native.PelvisToward(native)
 
@@ -159,6 +164,23 @@ class CameraPelvis:
             st.offset = S.add(S.scale(st.offset, 1 - a), S.scale(off, a))
         st.t_obs = t_ns
 
+    def _shown_offset(self, t_ns: int) -> S.Vec:
+        """The hip offset to use at ``t_ns``: a new observation's step from the last one is
+        handed over (``fusion.handover``, ``handover_s``), as the learned legs hand over a new
+        camera estimate, so the pelvis does not tilt in the camera's 30 Hz steps."""
+        st = self.state
+        assert st.offset is not None
+        if st.offset is not st.used:
+            if st.used is not None and self.handover_s > 0:
+                st.handover = (*st.handover, Step(t_ns, S.sub(st.used, st.offset)))
+            st.used = st.offset
+        off = st.offset
+        if st.handover:
+            st.handover, shown = handover.live(st.handover, t_ns, self.handover_s)
+            for k, d in shown:
+                off = S.add(off, S.scale(d, k))
+        return off
+
     def pelvis(self, t_ns: int, heading: S.Quat, spine3: S.Quat) -> tuple[S.Quat, bool]:
         """(pelvis to show, from the camera?) at sample time ``t_ns``."""
         st = self.state
@@ -166,8 +188,10 @@ class CameraPelvis:
         st.t = t_ns
         step = dt / self.blend_s if self.blend_s > 0 else 1.0
         target = None
-        if st.offset is not None and t_ns - st.t_obs <= self.max_age_s * 1e9:
-            up = S.scale(S.rotate(heading, st.offset), -1.0)
+        if st.offset is None or t_ns - st.t_obs > self.max_age_s * 1e9:
+            st.used, st.handover = None, ()          # nothing shown to hand over from
+        else:
+            up = S.scale(S.rotate(heading, self._shown_offset(t_ns)), -1.0)
             if 0.7 * _REACH <= S.norm(up) <= 1.4 * _REACH:          # a plausible torso length
                 cand = self._toward(heading, spine3, up)
                 if tilt_of(cand, heading) <= MAX_TILT:
