@@ -12,7 +12,7 @@ from __future__ import annotations
 from typing import Generic, NamedTuple, TypeVar
 
 P = TypeVar("P")
-SPAN_S = 0.05
+SPAN_S = 0.075
 """How long a step is handed over, for the learned legs and the camera pelvis alike (chosen on
 the validation people by `eval legs`' user score: ``models/lower_body.md``, "Round 4")."""
 
