@@ -65,6 +65,7 @@ test-py: $(STAMP) native test-assets
 	@$(MAKE) --no-print-directory deps-apt APT="prometheus" || echo "prometheus not installed: tests/integration/test_prometheus.py skips"
 	@$(MAKE) --no-print-directory deps-apt APT="chromium" || echo "chromium not installed: tests/view/test_view_browser.py skips"
 	@$(MAKE) --no-print-directory deps-apt APT="openssl" || echo "openssl not installed: tests/test_metrics_remote.py skips"
+	@$(MAKE) --no-print-directory deps-apt APT="buildah" || echo "buildah not installed: tests/integration/test_docker_files.py's engine check skips"
 	@mkdir -p out; echo "$(PY) -m pytest -q -rs -m 'not soak' tests"; set -o pipefail; \
 	$(PY) -m pytest -q -rs -m "not soak" tests 2>&1 | tee out/pytest.log; rc=$$?; \
 	if [ $$rc -eq 5 ]; then echo "FAILED: pytest collected no tests" >&2; fi; \
