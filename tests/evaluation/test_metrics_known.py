@@ -296,3 +296,19 @@ def test_per_motion_type_means_weight_every_sample():
     assert row["by_type"]["walk"]["foot"] == pytest.approx(10.0) and row["by_type"]["run"]["foot"] == pytest.approx(40.0)
     assert row["by_type"]["run"]["samples"] == 2 * 30
     assert row["foot"]["mean"] == pytest.approx(20.0)
+
+
+def test_skating_per_motion_type_is_the_speed_over_that_types_planted_frames():
+    # both feet planted in the truth; the shown feet glide at 0.1 m/s in the walk window and 0.4 m/s
+    # in the run window: per type 10 and 40 cm/s, the row's mean frame-weighted (60*10 + 30*40) / 90 = 20
+    a = ev_legs.SystemAcc()
+    for frames, v, mtype in ((60, 0.1, "walk"), (30, 0.4, "run")):
+        gt = _standing(frames)
+        local = np.repeat(quat.identity((1, 24)), frames, 0)
+        shown = gt.copy()
+        shown[:, :, 2] += (v * np.arange(frames) / FPS)[:, None]
+        ev_legs._score(a, shown, local, gt, local[:, 0], local, np.ones(frames, bool), FPS, mtype)
+    row = ev_legs.summarize_row(a)
+    assert row["by_type"]["walk"]["skate"] == pytest.approx(10.0)
+    assert row["by_type"]["run"]["skate"] == pytest.approx(40.0)
+    assert row["skate_cm_s"] == pytest.approx(20.0)

@@ -218,7 +218,7 @@ def _tracker_rows(items: tuple[str, ...], gpos: np.ndarray, grot: np.ndarray, fl
 def _score(a: SystemAcc, p: np.ndarray, q: np.ndarray, gt: np.ndarray, gt_pelvis: np.ndarray, gt_local: np.ndarray,
            view: np.ndarray, fps: float, mtype: str) -> None:
     """Add one window of a system's output (positions (T, 24, 3), local quats (T, 24, 4))."""
-    t = a.by_type.setdefault(mtype, {k: [0.0, 0.0] for k in JOINT_TYPES})
+    t = a.by_type.setdefault(mtype, {k: [0.0, 0.0] for k in (*JOINT_TYPES, "skate")})
     for kind in JOINT_TYPES:
         e = np.linalg.norm(p[:, _joint_ids(kind)] - gt[:, _joint_ids(kind)], axis=-1)[view]
         a.pos[kind].append(e)
@@ -234,6 +234,8 @@ def _score(a: SystemAcc, p: np.ndarray, q: np.ndarray, gt: np.ndarray, gt_pelvis
     plant = M.planted(gt, fps) & view[:, None]
     a.skate.append(M.foot_speed(p, fps)[plant])
     a.skate_gt.append(M.foot_speed(gt, fps)[plant])
+    t["skate"][0] += float(a.skate[-1].sum())
+    t["skate"][1] += a.skate[-1].size
 
 
 class _StageFusion:
@@ -371,7 +373,9 @@ def summarize_row(a: SystemAcc) -> dict:
     score = M.user_score((row["knee"] or {}).get("mean"), (row["foot"] or {}).get("mean"), row["jitter_ratio"],
                          row["skate_cm_s"])
     row["score"] = None if score is None else _f(score)
-    row["by_type"] = {t: {k: (_f(1e3 * v[0] / v[1]) if v[1] else None) for k, v in d.items()}
+    # per type: joint errors in mm, "skate" in cm/s over that type's truly planted foot frames
+    row["by_type"] = {t: {k: (_f((1e2 if k == "skate" else 1e3) * v[0] / v[1]) if v[1] else None)
+                          for k, v in d.items()}
                       | {"samples": int(d["knee"][1])} for t, d in sorted(a.by_type.items())}
     return row
 
@@ -387,16 +391,17 @@ def format_systems(systems: dict, types: dict[str, int]) -> str:
                      f"{_nan(r['jitter_ratio']):>8.2f} {_nan(r['skate_cm_s']):>5.1f} "
                      f"(gt {_nan(r['skate_gt_cm_s']):.1f}) {_nan(r.get('score')):>5.2f}")
     names = list(systems)
-    lines += ["", "per motion type, knee / foot mean mm (motions):",
-              f"{'type':12} " + " ".join(f"{n:>16}" for n in names)]
+    lines += ["", "per motion type, knee / foot mean mm, skating cm/s (motions):",
+              f"{'type':12} " + " ".join(f"{n:>22}" for n in names)]
     for t in M.MOTION_TYPES:
         if t not in types:
             continue
         cells = []
         for n in names:
             d = systems[n]["by_type"].get(t)
-            cells.append(f"{_nan(d and d['knee']):7.1f}/{_nan(d and d['foot']):<8.1f}")
-        lines.append(f"{t + f' ({types[t]})':12} " + " ".join(f"{c:>16}" for c in cells))
+            cells.append(f"{_nan(d and d['knee']):6.1f}/{_nan(d and d['foot']):<6.1f}"
+                         f"{_nan(d and d.get('skate')):6.1f}")
+        lines.append(f"{t + f' ({types[t]})':12} " + " ".join(f"{c:>22}" for c in cells))
     lines.append("stance = camera lost (today's standing fallback); learned-devices = the learned lower body, "
                  "camera masked; stage = today's camera legs stage; learned+camera = the learned lower body "
                  "with the camera legs (fresh confident joints blended with the stage's prediction); "
