@@ -1,3 +1,5 @@
+import dataclasses
+
 import numpy as np
 import pytest
 
@@ -301,3 +303,30 @@ def test_the_pin_eases_in_fast_and_lets_go_slowly_without_a_jump(compiled):
     mid = up + 20 + n // 2                                           # lifted in the middle of a touch-down
     assert 0.2 < w[mid - 1] < 1.0
     assert abs(w[mid] - w[mid - 1]) <= 1.5 * lin + 1e-6              # no jump at the switch
+
+
+@pytest.mark.parametrize("compiled", [False, True])
+def test_a_planted_foot_lifts_off_on_the_exit_speed_ramp(compiled):
+    """The estimate's ankle slides while the real foot is down: a planted foot lifts off on its
+    speed only past ``exit_speed_*``, while a free foot at that speed is not planted (the entry
+    ramp).  Python and compiled alike."""
+    from virtooair import native
+    params = grounding.ContactParams(speed_tau_s=0.02, speed_lo=0.6, speed_hi=1.2, exit_speed_lo=1.2,
+                                     exit_speed_hi=2.4, leash=0.5)
+    root, local = _standing()
+    glide = np.array([0.0, 0.0, -1.15 / FPS])              # 1.15 m/s: past the entry ramp, below the exit's
+
+    def run(p: grounding.ContactParams, still: int, lifted: int = 0) -> list[bool]:
+        g = grounding.Grounding(params=p, native=native.load("on") if compiled else None)
+        out = []
+        for i in range(still + 20):
+            r = root + glide * max(0, i - still) + (0.0, 0.25 if i < lifted else 0.0, 0.0)
+            out.append(g(r, local, i / FPS)[1]["left"])
+        return out
+
+    held = run(params, 30)
+    assert all(held[5:])                                    # planted while still, and kept through the glide
+    same = dataclasses.replace(params, exit_speed_lo=0.6, exit_speed_hi=1.2)
+    assert not all(run(same, 30)[30:])                      # the entry ramp alone lets it go
+    # a foot that comes down onto the floor at that speed (held 25 cm up, gliding from the start) is not planted
+    assert not any(run(params, 0, lifted=10))

@@ -34,9 +34,11 @@ class ContactParams:
     planted foot is pinned.  A foot's contact probability is high when its ankle is near its
     standing height and its (smoothed) horizontal speed is low; hysteresis between
     ``enter_p`` and ``exit_p`` makes the contact state."""
-    speed_tau_s: float = 0.10    # the ankle's horizontal position is smoothed this much before its speed
+    speed_tau_s: float = 0.05    # the ankle's horizontal position is smoothed this much before its speed
     speed_lo: float = 0.60       # m/s: at or below, speed says "planted" ...
     speed_hi: float = 1.20       # ... at or above, "in the air" (linear between)
+    exit_speed_lo: float = 1.20  # the speed ramp for a foot already planted: the estimate's ankle slides
+    exit_speed_hi: float = 2.40  # while the real foot is down, so lifting off takes more speed than landing
     height_lo: float = 0.08      # m above the ankle's standing height: at or below, height says "planted" ...
     height_hi: float = 0.16      # ... at or above, "in the air"
     enter_p: float = 0.5         # contact probability at which a foot is planted ...
@@ -238,7 +240,7 @@ class Grounding:
     def _estimate(self, left: S.Vec, right: S.Vec, t: float) -> tuple[float, float]:
         """(left, right) contact probabilities estimated from the incoming ankles (causal:
         this frame and the smoothed past): each foot's height and speed
-        (``contact_probability``)."""
+        (``contact_probability``; a planted foot's speed on the exit ramp)."""
         feet = self.state.feet
         for f, ankle in ((feet["left"], left), (feet["right"], right)):
             xz = (ankle[0], ankle[2])
@@ -250,9 +252,11 @@ class Grounding:
                 prev = f.smooth_xz
                 f.smooth_xz = (prev[0] + a * (xz[0] - prev[0]), prev[1] + a * (xz[1] - prev[1]))
                 f.speed = math.hypot(f.smooth_xz[0] - prev[0], f.smooth_xz[1] - prev[1]) / dt
+        p = self.p
         out = []
-        for ankle, v in ((left, feet["left"].speed), (right, feet["right"].speed)):
-            out.append(contact_probability(self.p, ankle[1] - self.ankle_h, v))
+        for ankle, f in ((left, feet["left"]), (right, feet["right"])):
+            lo, hi = (p.exit_speed_lo, p.exit_speed_hi) if f.planted else (p.speed_lo, p.speed_hi)
+            out.append(_ramp(ankle[1] - self.ankle_h, p.height_lo, p.height_hi) * _ramp(f.speed, lo, hi))
         return out[0], out[1]
 
     def _pin(self, f: _Foot, p: float, free: S.Vec, free_rot: S.Quat, t: float) -> tuple[S.Vec, S.Quat]:

@@ -49,7 +49,8 @@ class GroundParams(ctypes.Structure):
     _fields_ = [("off", c_double * 3 * _NJ), ("ankle_h", c_double), ("toe_h", c_double),
                 ("speed_tau_s", c_double), ("speed_lo", c_double), ("speed_hi", c_double), ("height_lo", c_double),
                 ("height_hi", c_double), ("enter_p", c_double), ("exit_p", c_double), ("leash", c_double),
-                ("blend_s", c_double), ("snap_height", c_double), ("pivot_rad", c_double)]
+                ("blend_s", c_double), ("snap_height", c_double), ("pivot_rad", c_double),
+                ("exit_speed_lo", c_double), ("exit_speed_hi", c_double)]
 
 
 def _fill(dst, values) -> None:
@@ -287,6 +288,7 @@ def ground_params(offsets: np.ndarray, ankle_h: float, toe_h: float, p) -> Groun
     g.speed_tau_s, g.speed_lo, g.speed_hi = p.speed_tau_s, p.speed_lo, p.speed_hi
     g.height_lo, g.height_hi, g.enter_p, g.exit_p = p.height_lo, p.height_hi, p.enter_p, p.exit_p
     g.leash, g.blend_s, g.snap_height, g.pivot_rad = p.leash, p.blend_s, p.snap_height, math.radians(p.pivot_deg)
+    g.exit_speed_lo, g.exit_speed_hi = p.exit_speed_lo, p.exit_speed_hi
     return g
 
 

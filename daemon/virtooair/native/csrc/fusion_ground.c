@@ -89,8 +89,11 @@ static void ground_estimate(const vt_ground_params *G, vt_foot feet[2], const vt
             f->speed = hypot(f->smooth_xz[0] - px, f->smooth_xz[1] - pz) / dt;
         }
     }
-    for (int s = 0; s < 2; s++)
-        out[s] = ramp(ankle[s].y - G->ankle_h, G->height_lo, G->height_hi) * ramp(feet[s].speed, G->speed_lo, G->speed_hi);
+    for (int s = 0; s < 2; s++) {
+        int planted = feet[s].planted != 0.0;   /* a planted foot's speed goes on the exit ramp */
+        out[s] = ramp(ankle[s].y - G->ankle_h, G->height_lo, G->height_hi) *
+                 ramp(feet[s].speed, planted ? G->exit_speed_lo : G->speed_lo, planted ? G->exit_speed_hi : G->speed_hi);
+    }
 }
 
 /* Grounding._turn: the pinned sole turned about y to stay within pivot of the leg's heading */
