@@ -330,3 +330,27 @@ def test_a_planted_foot_lifts_off_on_the_exit_speed_ramp(compiled):
     assert not all(run(same, 30)[30:])                      # the entry ramp alone lets it go
     # a foot that comes down onto the floor at that speed (held 25 cm up, gliding from the start) is not planted
     assert not any(run(params, 0, lifted=10))
+
+
+@pytest.mark.parametrize("compiled", [False, True])
+def test_the_leash_is_shorter_while_a_fresh_camera_drives_the_legs(compiled):
+    """A planted foot whose estimate creeps 25 cm away (slowly, at floor height: the contact
+    estimate keeps it planted) lifts off on the camera's 20 cm leash, not on the devices-only
+    30 cm one.  Python and compiled alike."""
+    from virtooair import native
+    p = grounding.ContactParams()
+    assert p.leash_camera < 0.25 < p.leash
+    root, local = _standing()
+
+    def planted(camera: bool) -> list[bool]:
+        g = grounding.Grounding(native=native.load("on") if compiled else None)
+        out = []
+        for i in range(30 + 90):
+            creep = min(max(0, i - 30), 90) * 0.25 / 90          # 25 cm in 1 s: 0.25 m/s
+            out.append(g(root + (0.0, 0.0, -creep), local, i / FPS, camera=camera)[1]["left"])
+        return out
+
+    assert all(planted(camera=False)[5:])
+    cam = planted(camera=True)
+    # held until the estimate is 20 cm off (frame 102), then let go (and planted again where it stands)
+    assert all(cam[5:30 + 70]) and not all(cam[30 + 70:])

@@ -45,6 +45,8 @@ class ContactParams:
     exit_p: float = 0.2          # ... and below which it lifts off
     leash: float = 0.30          # the free ankle this far (m, horizontal) from the pinned point: a step the
     #                              estimate took while pinned -> lift off (blended, never a jump)
+    leash_camera: float = 0.20   # the leash while a fresh camera estimate drives the legs: nearer the real
+    #                              foot than the devices-only estimate, so a step it takes is believed sooner
     blend_s: float = 0.1         # touch-down pins and lift-off releases the foot within this (no pop)
     snap_height: float = 0.05    # a foot planted within this of the floor is pinned on it; higher: where it is (a step)
     pivot_deg: float = 30.0      # the pinned sole turns with the leg once the leg's heading is this far from it
@@ -187,16 +189,18 @@ class Grounding:
         return feet["left"].p, feet["right"].p
 
     def __call__(self, root: np.ndarray, local: np.ndarray, t: float,
-                 contact: tuple[float, float] | None = None) -> tuple[np.ndarray, dict[str, bool]]:
+                 contact: tuple[float, float] | None = None,
+                 camera: bool = False) -> tuple[np.ndarray, dict[str, bool]]:
         """Grounded local rotations (24, 4) and which feet are planted.  ``t``: the sample
         clock (s); ``contact``: (left, right) contact probabilities from elsewhere (a learned
-        contact head; gated by the ankle's height, ``_given``), None: estimated here from the pose.
+        contact head; gated by the ankle's height, ``_given``), None: estimated here from the pose;
+        ``camera``: a fresh camera estimate drives the legs this frame (the shorter ``leash_camera``).
 
         Per leg on Python floats (one pose, a few dozen quaternion products: numpy's
         per-call overhead would cost ~0.5 ms a frame on the publish path)."""
         if self.native is not None:
             assert isinstance(self.state, fusion_native.NativeGroundingState)
-            bits = self.native(root, local, t, self.state, contact)
+            bits = self.native(root, local, t, self.state, contact, camera)
             return self.native.local.copy(), {s: bool(bits >> i & 1) for i, s in enumerate(SIDES)}
         assert isinstance(self.state, GroundingState)
         out = quat.normalize(np.array(local, dtype=np.float64, copy=True))
@@ -210,10 +214,11 @@ class Grounding:
         legs = [_leg(q, r0, off, *(J[f"{s}_{n}"] for n in ("hip", "knee", "ankle"))) for s in SIDES]
         probs = self._estimate(legs[0].p_ankle, legs[1].p_ankle, t) if contact is None else \
             self._given(contact, legs[0].p_ankle, legs[1].p_ankle)
+        leash = self.p.leash_camera if camera else self.p.leash
         for k, s in enumerate(SIDES):
             hip, knee, ankle, toe = (J[f"{s}_{n}"] for n in ("hip", "knee", "ankle", "foot"))
             leg, f = legs[k], feet[s]
-            target, g_ankle = self._pin(f, probs[k], leg.p_ankle, leg.g_ankle, t)
+            target, g_ankle = self._pin(f, probs[k], leg.p_ankle, leg.g_ankle, t, leash)
             planted[s] = f.planted
             # no foot below the floor: the ankle at least at its standing height, and raised
             # further where the toe would go through
@@ -259,7 +264,8 @@ class Grounding:
             out.append(_ramp(ankle[1] - self.ankle_h, p.height_lo, p.height_hi) * _ramp(f.speed, lo, hi))
         return out[0], out[1]
 
-    def _pin(self, f: _Foot, p: float, free: S.Vec, free_rot: S.Quat, t: float) -> tuple[S.Vec, S.Quat]:
+    def _pin(self, f: _Foot, p: float, free: S.Vec, free_rot: S.Quat, t: float,
+             leash: float) -> tuple[S.Vec, S.Quat]:
         """The contact state and pin weight for this frame; (ankle target, ankle global rotation).
         A pinned point the leg cannot reach drags the foot (as far as the leg goes) rather
         than lifting it off: on the CMU test motions that slides less than letting go."""
@@ -268,7 +274,7 @@ class Grounding:
         f.p = p
         step = dt / self.p.blend_s if self.p.blend_s > 0 else 1.0
         if f.planted:
-            lifted = p < self.p.exit_p or math.hypot(free[0] - f.lock[0], free[2] - f.lock[2]) > self.p.leash
+            lifted = p < self.p.exit_p or math.hypot(free[0] - f.lock[0], free[2] - f.lock[2]) > leash
             if lifted:
                 f.planted = False
                 f.w = _release_phase(_ease(f.w, True))

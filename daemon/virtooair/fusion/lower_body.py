@@ -471,7 +471,7 @@ class LowerBodyFuser:
         if self.cfg.ground_feet:
             contact = learned.contact if learned is not None and self.learned is not None \
                 and self.learned.learned_contact else None
-            quats, planted = self.ground(root, quats, t * 1e-9, contact)
+            quats, planted = self.ground(root, quats, t * 1e-9, contact, camera=fresh)
             if any(planted.values()):
                 flags |= _GROUNDED
         if self.trackers is not None:   # foot trackers: measured, so they win over grounding

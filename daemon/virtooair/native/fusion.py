@@ -50,7 +50,7 @@ class GroundParams(ctypes.Structure):
                 ("speed_tau_s", c_double), ("speed_lo", c_double), ("speed_hi", c_double), ("height_lo", c_double),
                 ("height_hi", c_double), ("enter_p", c_double), ("exit_p", c_double), ("leash", c_double),
                 ("blend_s", c_double), ("snap_height", c_double), ("pivot_rad", c_double),
-                ("exit_speed_lo", c_double), ("exit_speed_hi", c_double)]
+                ("exit_speed_lo", c_double), ("exit_speed_hi", c_double), ("leash_camera", c_double)]
 
 
 def _fill(dst, values) -> None:
@@ -288,7 +288,7 @@ def ground_params(offsets: np.ndarray, ankle_h: float, toe_h: float, p) -> Groun
     g.speed_tau_s, g.speed_lo, g.speed_hi = p.speed_tau_s, p.speed_lo, p.speed_hi
     g.height_lo, g.height_hi, g.enter_p, g.exit_p = p.height_lo, p.height_hi, p.enter_p, p.exit_p
     g.leash, g.blend_s, g.snap_height, g.pivot_rad = p.leash, p.blend_s, p.snap_height, math.radians(p.pivot_deg)
-    g.exit_speed_lo, g.exit_speed_hi = p.exit_speed_lo, p.exit_speed_hi
+    g.exit_speed_lo, g.exit_speed_hi, g.leash_camera = p.exit_speed_lo, p.exit_speed_hi, p.leash_camera
     return g
 
 
@@ -296,7 +296,7 @@ class Ground:
     """``Grounding.__call__`` on a (24, 4) array."""
 
     def __init__(self, lib, params: GroundParams) -> None:
-        self._f = _sig(lib, "vt_fusion_ground", _P, _P, _P, c_double, _P, _P)
+        self._f = _sig(lib, "vt_fusion_ground", _P, _P, _P, c_double, _P, _P, ctypes.c_int32)
         self.params = params
         self._ap = ctypes.addressof(params)
         self.root, self.local, self.contact = np.zeros(3), np.zeros((_NJ, 4)), np.zeros(2)
@@ -310,16 +310,17 @@ class Ground:
         return self._a_buf
 
     def __call__(self, root, local, t: float, st: NativeGroundingState,
-                 contact: tuple[float, float] | None = None) -> int:
+                 contact: tuple[float, float] | None = None, camera: bool = False) -> int:
         """Grounds ``local`` (copied into ``self.local``, the result there); the planted bits.
-        ``contact``: (left, right) contact probabilities, None: estimated from the pose."""
+        ``contact``: (left, right) contact probabilities, None: estimated from the pose; ``camera``:
+        a fresh camera drives the legs (the shorter leash)."""
         self.root[:] = root
         self.local[:] = local
         c = None
         if contact is not None:
             self.contact[:] = contact
             c = self._a_contact
-        return self._f(self._ap, self._a_root, self._a_local, t, self.state_address(st), c)
+        return self._f(self._ap, self._a_root, self._a_local, t, self.state_address(st), c, int(camera))
 
 
 class FrameArgs(ctypes.Structure):

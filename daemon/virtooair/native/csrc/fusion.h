@@ -56,7 +56,7 @@ typedef struct {
     double off[NJ][3];
     double ankle_h, toe_h;
     double speed_tau_s, speed_lo, speed_hi, height_lo, height_hi, enter_p, exit_p, leash, blend_s, snap_height,
-        pivot_rad, exit_speed_lo, exit_speed_hi;
+        pivot_rad, exit_speed_lo, exit_speed_hi, leash_camera;
 } vt_ground_params;
 
 /* One foot of GroundingState (fusion/grounding.py _Foot), as doubles. */
@@ -109,6 +109,6 @@ static inline void store_f32_canonical(float *p, vt_quat q) {
 
 /* Grounding.__call__ on 24 local rotations in place (fusion_ground.c); the planted bits. */
 int vt_fusion_ground_quats(const vt_ground_params *G, vt_vec root, vt_quat *quats, double t, vt_foot feet[2],
-                           const double *contact);
+                           const double *contact, int camera);
 
 #endif

@@ -123,14 +123,14 @@ static double ground_release_phase(double shown) {
 
 /* Grounding._pin: contact state and pin weight; the ankle target and global rotation */
 static void ground_pin(const vt_ground_params *G, vt_foot *f, double p, vt_vec free_p, vt_quat free_rot, double t,
-                       vt_vec *target, vt_quat *rot) {
+                       double leash, vt_vec *target, vt_quat *rot) {
     double dt = (f->has_last == 0.0 || !(t > f->last_t)) ? 0.0 : t - f->last_t;
     f->has_last = 1.0;
     f->last_t = t;
     f->p = p;
     double step = G->blend_s > 0 ? dt / G->blend_s : 1.0;
     if (f->planted != 0.0) {
-        if (p < G->exit_p || hypot(free_p.x - f->lock[0], free_p.z - f->lock[2]) > G->leash) {
+        if (p < G->exit_p || hypot(free_p.x - f->lock[0], free_p.z - f->lock[2]) > leash) {
             f->planted = 0.0;
             f->w = ground_release_phase(ground_ease(f->w, 1));
         }
@@ -160,9 +160,10 @@ static void ground_pin(const vt_ground_params *G, vt_foot *f, double p, vt_vec f
 
 /* Grounding.__call__ on ``quats`` (24 local rotations, replaced by the grounded, canonical ones);
  * ``feet`` the GroundingState (left, right); ``contact`` (left, right) probabilities from elsewhere,
- * NULL: estimated from the pose.  Returns the planted bits (1 left, 2 right). */
+ * NULL: estimated from the pose; ``camera``: a fresh camera drives the legs (leash_camera).  Returns the
+ * planted bits (1 left, 2 right). */
 int vt_fusion_ground_quats(const vt_ground_params *G, vt_vec root, vt_quat *quats, double t, vt_foot feet[2],
-                           const double *contact) {
+                           const double *contact, int camera) {
     static const int SIDE[2][4] = {{L_HIP, L_KNEE, L_ANKLE, L_FOOT}, {R_HIP, R_KNEE, R_ANKLE, R_FOOT}};
     vt_quat q[NJ];
     for (int j = 0; j < NJ; j++) quats[j] = q[j] = row_normalize(quats[j]);
@@ -187,7 +188,8 @@ int vt_fusion_ground_quats(const vt_ground_params *G, vt_vec root, vt_quat *quat
         const leg_fk *leg = &legs[s];
         vt_vec target;
         vt_quat g_ankle;
-        ground_pin(G, &feet[s], probs[s], leg->p_ankle, leg->g_ankle, t, &target, &g_ankle);
+        ground_pin(G, &feet[s], probs[s], leg->p_ankle, leg->g_ankle, t, camera ? G->leash_camera : G->leash,
+                   &target, &g_ankle);
         if (feet[s].planted != 0.0) planted |= 1 << s;
         double toe_y = target.y + vt_rotate(g_ankle, off_of(G->off, toe)).y;
         double lift = G->ankle_h - target.y;
@@ -209,10 +211,10 @@ int vt_fusion_ground_quats(const vt_ground_params *G, vt_vec root, vt_quat *quat
 
 /* Grounding.__call__ on a (24, 4) float64 array in place; ``contact`` as above; returns the planted bits. */
 int vt_fusion_ground(const vt_ground_params *G, const double *root, double *local, double t, vt_foot *feet,
-                     const double *contact) {
+                     const double *contact, int32_t camera) {
     vt_quat q[NJ];
     for (int j = 0; j < NJ; j++) q[j] = vt_q(local + 4 * j);
-    int planted = vt_fusion_ground_quats(G, vt_v(root), q, t, feet, contact);
+    int planted = vt_fusion_ground_quats(G, vt_v(root), q, t, feet, contact, camera);
     for (int j = 0; j < NJ; j++) vt_q_store(local + 4 * j, q[j]);
     return planted;
 }

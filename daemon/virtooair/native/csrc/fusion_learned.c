@@ -333,7 +333,7 @@ int vt_fusion_learned_frame(const vt_fusion_params *P, const vt_ground_params *G
     if (s3_pos.y < P->window_floor_y) flags |= P->flag_degraded;   /* spine3 below the floor: a wrong floor */
     if (feet) {
         double contact[2] = {y[N_OUTPUTS - 2], y[N_OUTPUTS - 1]};
-        if (vt_fusion_ground_quats(G, r, q, t, feet, P->learned_contact ? contact : NULL)) flags |= P->flag_grounded;
+        if (vt_fusion_ground_quats(G, r, q, t, feet, P->learned_contact ? contact : NULL, fresh)) flags |= P->flag_grounded;
     }
     for (int j = 0; j < NJ; j++) store_f32_canonical(quats_out + 4 * j, q[j]);
     *flags_io = flags;
