@@ -144,10 +144,12 @@ def _ramp(x: float, lo: float, hi: float) -> float:
     return 1.0 if x <= lo else 0.0 if x >= hi else (hi - x) / (hi - lo)
 
 
-def contact_probability(p: ContactParams, height: float, speed: float) -> float:
+def contact_probability(p: ContactParams, height: float, speed: float, planted: bool = False) -> float:
     """A foot's contact probability from its ankle's height above its standing height (m)
-    and its smoothed horizontal speed (m/s): the product of two ramps."""
-    return _ramp(height, p.height_lo, p.height_hi) * _ramp(speed, p.speed_lo, p.speed_hi)
+    and its smoothed horizontal speed (m/s): the product of two ramps; a foot already
+    ``planted`` has its speed on the exit ramp (``exit_speed_lo`` .. ``exit_speed_hi``)."""
+    lo, hi = (p.exit_speed_lo, p.exit_speed_hi) if planted else (p.speed_lo, p.speed_hi)
+    return _ramp(height, p.height_lo, p.height_hi) * _ramp(speed, lo, hi)
 
 
 class Grounding:
@@ -245,7 +247,7 @@ class Grounding:
     def _estimate(self, left: S.Vec, right: S.Vec, t: float) -> tuple[float, float]:
         """(left, right) contact probabilities estimated from the incoming ankles (causal:
         this frame and the smoothed past): each foot's height and speed
-        (``contact_probability``; a planted foot's speed on the exit ramp)."""
+        (``contact_probability``)."""
         feet = self.state.feet
         for f, ankle in ((feet["left"], left), (feet["right"], right)):
             xz = (ankle[0], ankle[2])
@@ -257,11 +259,8 @@ class Grounding:
                 prev = f.smooth_xz
                 f.smooth_xz = (prev[0] + a * (xz[0] - prev[0]), prev[1] + a * (xz[1] - prev[1]))
                 f.speed = math.hypot(f.smooth_xz[0] - prev[0], f.smooth_xz[1] - prev[1]) / dt
-        p = self.p
-        out = []
-        for ankle, f in ((left, feet["left"]), (right, feet["right"])):
-            lo, hi = (p.exit_speed_lo, p.exit_speed_hi) if f.planted else (p.speed_lo, p.speed_hi)
-            out.append(_ramp(ankle[1] - self.ankle_h, p.height_lo, p.height_hi) * _ramp(f.speed, lo, hi))
+        out = [contact_probability(self.p, ankle[1] - self.ankle_h, f.speed, f.planted)
+               for ankle, f in ((left, feet["left"]), (right, feet["right"]))]
         return out[0], out[1]
 
     def _pin(self, f: _Foot, p: float, free: S.Vec, free_rot: S.Quat, t: float,
