@@ -35,5 +35,5 @@ def fade(step_t_ns: int, t_ns: int, span_s: float) -> float:
 
 def live(steps: tuple[Step[P], ...], t_ns: int, span_s: float) -> tuple[tuple[Step[P], ...], list[tuple[float, P]]]:
     """(the steps still fading at ``t_ns``, their (share shown, offset) newest first)."""
-    kept = tuple(s for s in steps if fade(s.t_ns, t_ns, span_s) > 0.0)
-    return kept, [(fade(s.t_ns, t_ns, span_s), s.offset) for s in reversed(kept)]
+    faded = [(k, s) for s in steps if (k := fade(s.t_ns, t_ns, span_s)) > 0.0]
+    return tuple(s for _, s in faded), [(k, s.offset) for k, s in reversed(faded)]
