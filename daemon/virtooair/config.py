@@ -100,6 +100,9 @@ class UpperBodyConfig:
     prewarm_lead_ms: Annotated[float, Range(0.0, 20.0)] = 1.0
     """Re-run the solve on the previous sample this long before the next is due, so the real
     one finds warm caches (0 = off)."""
+    chest_smoothing_ms: Annotated[float, Range(0.0, 1000.0)] = 160.0
+    """Time constant of the chest's low-pass relative to the head's heading (``upper_body.chest``:
+    turning stays immediate, the network's wobble goes; 0 = off, the network's spine3 frame by frame)."""
 
 
 @dataclass

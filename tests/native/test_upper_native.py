@@ -340,3 +340,23 @@ def test_solver_equals_the_reference_at_the_users_scale(model, lib):
             r["arm_span"], r["head_height"] = cal
     seen = compare(model, lib, records, floor_y=0.0)
     assert seen["compiled"] > 500 and seen["unreachable"] > 10, seen
+
+
+@needs_model
+def test_the_chest_smoothing_equals_the_reference_through_pauses_and_time_going_back(model, lib):
+    """``upper_body.chest`` in C (``smooth_chest``) and Python: a pause past ``chest.GAP_S`` and
+    time going back (a replay seek) restart both alike; smoothing off is the network as it is."""
+    recs = synthetic(400, 7, False)
+    seq = recs[:150] + recs[250:320] + recs[100:160]       # a 1.1 s pause, then 2.3 s back in time
+    seen = compare(model, lib, seq)
+    assert seen["frames"] == seen["compiled"] == len(seq)
+    off = compare(model, lib, seq, chest_tau_s=0.0)
+    assert off["frames"] == off["compiled"] == len(seq)
+    smoothed, plain = UpperBodySolver(model, native=lib), UpperBodySolver(model, native=lib, chest_tau_s=0.0)
+    a, b = np.zeros((), layouts.POSE), np.zeros((), layouts.POSE)
+    differ = 0
+    for r in seq:
+        smoothed.solve(r, a)
+        plain.solve(r, b)
+        differ += not np.array_equal(a["quats"][0], b["quats"][0])
+    assert differ > len(seq) // 2                          # the compiled path does smooth

@@ -7,7 +7,6 @@ both agree.
 """
 from __future__ import annotations
 
-import math
 from collections import deque
 from dataclasses import dataclass, field
 
@@ -15,6 +14,7 @@ import numpy as np
 
 from ..core import rig, smpl
 from ..core import scalar as S
+from ..upper_body.features import heading_scalar as heading
 from . import features as F
 
 _OFF = [S.vec(o) for o in np.asarray(smpl.DEFAULT_OFFSETS, np.float64)]
@@ -36,16 +36,6 @@ def six_d(q: S.Quat) -> tuple[float, ...]:
     """First two matrix columns (``features._six_d``)."""
     m = matrix(q)
     return (m[0], m[3], m[6], m[1], m[4], m[7])
-
-
-def heading(q: S.Quat) -> S.Quat:
-    """``upper_body.features.heading`` for one rotation."""
-    q = S.normalize(q)
-    fwd = S.rotate(q, (0.0, 0.0, -1.0))
-    up = S.rotate(q, (0.0, 1.0, 0.0))
-    d = S.sub(fwd, S.scale(up, fwd[1]))
-    yaw = math.atan2(d[0], d[2])
-    return (0.0, math.sin(0.5 * yaw), 0.0, math.cos(0.5 * yaw))
 
 
 def devices(root, local) -> tuple[S.Vec, S.Quat, S.Vec, S.Vec, S.Quat]:

@@ -51,19 +51,20 @@ PARAMS = np.dtype([
     ("off_spine", "<f8", (3, 3)),
     ("target_index", "<i4", (8,)), ("spine3", "<i4"), ("slot", "<i4", (3,)),
     ("smp_t", "<i4"), ("smp_flags", "<i4"), ("smp_dev_valid", "<i4"), ("smp_dev_pos", "<i4"), ("smp_dev_rot", "<i4"),
-    ("smp_arm_span", "<i4"), ("smp_head_height", "<i4"), ("limit_spine3", "<i4"),
+    ("smp_arm_span", "<i4"), ("smp_head_height", "<i4"), ("smp_t_clock", "<i4"), ("limit_spine3", "<i4"),
     ("skel_set", "<i4"), ("skel_span", "<u4"), ("skel_head_height", "<u4"),
     ("pose_t", "<i4"), ("pose_flags", "<i4"), ("pose_root", "<i4"), ("pose_quats", "<i4"), ("pose_src", "<i4"),
     ("pose_conf", "<i4"), ("pose_valid", "<i4"), ("pose_size", "<i4"),
     ("flag_ground_truth", "<u4"), ("flag_out_of_reach", "<u4", (2,)),
     ("conf_template", "<f4", (24,)), ("src_template", "u1", (24,)), ("valid_template", "u1", (24,)),
-    ("src_ccd", "u1"), ("src_learned", "u1"),
+    ("src_ccd", "u1"), ("src_learned", "u1"), ("chest_tau_s", "<f8"), ("chest_gap_ns", "<i8"),
 ], align=True)
 WORK = np.dtype([
     ("t", "<i8"), ("hmd_pos", "<f8", (3,)), ("hmd_rot", "<f8", (4,)),
     ("ctrl_pos", "<f8", (2, 3)), ("ctrl_rot", "<f8", (2, 4)), ("heading", "<f8", (4,)), ("span", "<f8"),
     ("max_y", "<f8"),
     ("residual", "<f8", (3,)), ("ccd", "<i4", (3,)), ("flags", "<u4"), ("x", "<f4", (10,)), ("y", "<f4", (32,)),
+    ("clock", "<i8"), ("chest", "<f8", (4,)), ("chest_t", "<i8"), ("chest_set", "<i4"),
 ], align=True)
 
 # vt_ccd_run's bits (csrc/vt_ccd.h) and vt_ub_finish's (csrc/upper.c).
@@ -172,11 +173,12 @@ def set_skeleton(p: np.ndarray, sk: assemble.Skeleton, arm_span: np.float32, hea
     p["skel_set"] = 1
 
 
-def solver_params(floor_y: float | None = None) -> np.ndarray:
+def solver_params(floor_y: float | None = None, chest_tau_s: float = 0.0) -> np.ndarray:
     """The ``vt_ub_params`` of ``UpperBodySolver``: its chains, rig, limits, templates and the
-    record layouts; ``floor_y`` its floor (None: spine3 unlimited).  The skeleton is the
+    record layouts; ``floor_y`` its floor (None: spine3 unlimited), ``chest_tau_s`` its chest
+    smoothing (``upper_body.chest``; 0: off).  The skeleton is the
     default one, not yet bound to a calibration (``set_skeleton``)."""
-    from ..upper_body import assemble, features
+    from ..upper_body import assemble, chest, features
     from ..upper_body import solver as sv
     p = np.zeros((), PARAMS)
     sk = assemble.DEFAULT_SKELETON
@@ -203,7 +205,7 @@ def solver_params(floor_y: float | None = None) -> np.ndarray:
     p["target_index"] = features.TARGET_INDICES
     p["spine3"] = smpl.J["spine3"]
     p["slot"] = (layouts.HMD, layouts.LEFT, layouts.RIGHT)
-    for name in ("t", "flags", "dev_valid", "dev_pos", "dev_rot", "arm_span", "head_height"):
+    for name in ("t", "flags", "dev_valid", "dev_pos", "dev_rot", "arm_span", "head_height", "t_clock"):
         p[f"smp_{name}"] = _field(layouts.TRACKER_SAMPLE, "t_sample" if name == "t" else name)[1]
     for name in ("t", "flags", "root", "quats", "src", "conf", "valid"):
         p[f"pose_{name}"] = _field(layouts.POSE, "t_sample" if name == "t" else name)[1]
@@ -212,6 +214,8 @@ def solver_params(floor_y: float | None = None) -> np.ndarray:
     p["conf_template"], p["src_template"], p["valid_template"] = sv._CONF_TEMPLATE, sv._SRC_TEMPLATE, \
         sv._VALID_TEMPLATE
     p["src_ccd"], p["src_learned"] = int(S.CCD), int(S.LEARNED_IK)
+    p["chest_tau_s"] = chest_tau_s
+    p["chest_gap_ns"] = int(round(chest.GAP_S * 1e9))
     return p
 
 
@@ -226,7 +230,7 @@ def _field(dt: np.dtype, name: str) -> tuple[np.dtype, int]:
 def _check_layouts() -> None:
     """The C code reads these fields with these types; a changed layout must fail here."""
     want = {"t_sample": "<i8", "flags": "<u4", "dev_valid": "|u1", "dev_pos": "<f8", "dev_rot": "<f8",
-            "arm_span": "<f4", "head_height": "<f4"}
+            "arm_span": "<f4", "head_height": "<f4", "t_clock": "<i8"}
     for name, code in want.items():
         if _field(layouts.TRACKER_SAMPLE, name)[0].base.str != code:
             raise OSError(f"TRACKER_SAMPLE.{name} is not {code}: the compiled upper body needs updating")
@@ -243,9 +247,10 @@ def _check_layouts() -> None:
 class UpperBodyKernel:
     """One solver's compiled state: its parameters, work struct and a copy of the sample."""
 
-    def __init__(self, lib: ctypes.CDLL, heading_frame: bool, floor_y: float | None = None) -> None:
+    def __init__(self, lib: ctypes.CDLL, heading_frame: bool, floor_y: float | None = None,
+                 chest_tau_s: float = 0.0) -> None:
         bind(lib)
-        self.params = solver_params(floor_y)
+        self.params = solver_params(floor_y, chest_tau_s)
         self.work = np.zeros((), WORK)
         self.sample = np.zeros((), layouts.TRACKER_SAMPLE)
         self.last = np.zeros((), layouts.POSE)     # the last good record, written by finish

@@ -27,6 +27,7 @@ its value for the default SMPL body the model was trained on.
 """
 from __future__ import annotations
 
+import math
 from functools import lru_cache
 from typing import Final, Literal
 
@@ -34,6 +35,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from ..core import fk, quat, rig, smpl
+from ..core import scalar as sc
 
 InputFrame = Literal["world", "heading"]
 INPUT_FRAMES: Final[tuple[str, ...]] = ("world", "heading")
@@ -77,6 +79,17 @@ def heading(hmd_rot: ArrayLike) -> np.ndarray:
     d = fwd - fwd[..., 1:2] * up
     yaw = np.arctan2(d[..., 0], d[..., 2])
     return quat.from_axis_angle(_UP, yaw)
+
+
+def heading_scalar(hmd_rot: tuple[float, float, float, float]) -> tuple[float, float, float, float]:
+    """``heading`` for one rotation on Python floats (the per-sample paths: a numpy call
+    per sample costs more than the arithmetic)."""
+    q = sc.normalize(hmd_rot)
+    fwd = sc.rotate(q, (0.0, 0.0, -1.0))
+    up = sc.rotate(q, (0.0, 1.0, 0.0))
+    d = sc.sub(fwd, sc.scale(up, fwd[1]))
+    yaw = math.atan2(d[0], d[2])
+    return (0.0, math.sin(0.5 * yaw), 0.0, math.cos(0.5 * yaw))
 
 
 MAX_REACH: Final[float] = 0.62

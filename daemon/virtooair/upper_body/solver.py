@@ -49,6 +49,7 @@ from ..protocol.v1 import JointSource as S
 from ..shm import layouts
 from ..shm.ring import Record
 from . import assemble, features
+from .chest import TAU_S, Chest
 from .onnx_model import IKModel
 
 J = smpl.J
@@ -140,11 +141,14 @@ class SolveInfo:
 
 class UpperBodySolver:
     def __init__(self, model: IKModel, ccd_tol_m: float = 5e-4, ccd_max_iter: int = 40,
-                 hold_decay_s: float = 0.5, native: ctypes.CDLL | None = None, floor_y: float | None = None) -> None:
+                 hold_decay_s: float = 0.5, native: ctypes.CDLL | None = None, floor_y: float | None = None,
+                 chest_tau_s: float = TAU_S) -> None:
         """``native``: the compiled library (``native.load``) for the common case, or None
         for the Python reference throughout.  ``floor_y``: the floor the legs stand on —
         spine3 is kept within what they allow (``assemble.limit_spine3``); None: no limit
-        (the network's spine3 as it is, as the evaluation of the network alone wants)."""
+        (the network's spine3 as it is, as the evaluation of the network alone wants).
+        ``chest_tau_s``: the chest's smoothing (``upper_body.chest``; 0 = the network's
+        spine3 as it is, frame by frame)."""
         self.model = model
         self.tol, self.max_iter, self.decay = ccd_tol_m, ccd_max_iter, hold_decay_s
         self.floor_y = floor_y
@@ -154,8 +158,10 @@ class UpperBodySolver:
         # Last good controller pose with the headset pose of the same sample, per side.
         self._last_hand: dict[str, tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, int] | None] = \
             {s: None for s in SIDES}
-        self._kernel = native_upper.UpperBodyKernel(native, model.input_frame == "heading", floor_y) \
+        self._kernel = native_upper.UpperBodyKernel(native, model.input_frame == "heading", floor_y, chest_tau_s) \
             if native is not None else None
+        # One filter state for both paths: in the kernel's work struct when there is one.
+        self.chest = Chest(chest_tau_s, self._kernel.work if self._kernel is not None else None)
         self._run_bound: Callable[[], None] | None = None   # the model bound to the kernel's buffers
         # A compiled frame leaves its hands in the kernel's work struct; they are copied
         # into _last_hand only when the Python path next needs them.
@@ -201,6 +207,7 @@ class UpperBodySolver:
         self._last_t = 0
         self._last_hand = {s: None for s in SIDES}
         self._hands_in_kernel = False
+        self.chest.reset()
 
     def hold_into(self, sample: Record, out: np.ndarray) -> None:
         """Write the held pose for ``sample`` (when solving it failed)."""
@@ -319,7 +326,9 @@ class UpperBodySolver:
         # skips predict()'s re-checks.  The graph normalises the quaternions.
         q = self.model.run(x.reshape(1, -1))[0].reshape(-1, 4)
         targets = assemble.device_targets(hmd_pos, hmd_rot, ctrl_pos, ctrl_rot)
-        ub = assemble.from_network(q, heading, targets, sk=sk)
+        s3 = sc.normalize(sc.mul(sc.quat(heading), sc.quat(q[0])))       # spine3_to_world on floats
+        s3 = self.chest.smooth(s3, sc.quat(hmd_rot), layouts.sample_clock(sample))
+        ub = assemble.from_network(q, heading, targets, spine3_rot=np.array(s3), sk=sk)
         if self.floor_y is not None:
             info.lowered = assemble.limit_spine3(ub, targets,
                                                  assemble.pelvis_max_y(self.floor_y, float(sample["head_height"])), sk)

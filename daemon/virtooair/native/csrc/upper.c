@@ -50,7 +50,7 @@ typedef struct {
     int32_t spine3;
     int32_t slot[3];                 /* layouts.HMD, LEFT, RIGHT */
     int32_t smp_t, smp_flags, smp_dev_valid, smp_dev_pos, smp_dev_rot, smp_arm_span;   /* TRACKER_SAMPLE offsets */
-    int32_t smp_head_height;
+    int32_t smp_head_height, smp_t_clock;
     int32_t limit_spine3;            /* 0: UpperBodySolver.floor_y is None */
     int32_t skel_set;                /* 0: no skeleton set yet */
     uint32_t skel_span, skel_head_height;   /* the sample fields' float32 bits the skeleton is for */
@@ -59,6 +59,8 @@ typedef struct {
     float conf_template[NJ];         /* solver._CONF_TEMPLATE */
     uint8_t src_template[NJ], valid_template[NJ];   /* solver._SRC/_VALID_TEMPLATE */
     uint8_t src_ccd, src_learned;    /* JointSource.CCD / LEARNED_IK */
+    double chest_tau_s;              /* chest.Chest's time constant (0: off) */
+    int64_t chest_gap_ns;            /* chest.GAP_S: a longer pause starts it afresh */
 } vt_ub_params;
 
 typedef struct {
@@ -74,6 +76,10 @@ typedef struct {
     uint32_t flags;                  /* the sample's flags without GROUND_TRUTH */
     float x[10];                     /* network input */
     float y[32];                     /* network output, copied in by the caller */
+    int64_t clock;                   /* layouts.sample_clock of that sample: what the chest filter runs on */
+    double chest[4];                 /* chest.Chest's state: the smoothed spine3 relative to the heading, */
+    int64_t chest_t;                 /* the sample clock it is of, */
+    int32_t chest_set;               /* 0: none yet (the Python path shares these fields) */
 } vt_ub_work;
 
 #define VT_UB_PYTHON 1               /* vt_ub_prepare: leave this sample to the reference */
@@ -148,6 +154,9 @@ int vt_ub_prepare(const vt_ub_params *P, const uint8_t *smp, vt_ub_work *w, int 
     memcpy(&t, smp + P->smp_t, sizeof t);
     memcpy(&flags, smp + P->smp_flags, sizeof flags);
     w->t = t;
+    int64_t clock;
+    memcpy(&clock, smp + P->smp_t_clock, sizeof clock);
+    w->clock = clock != 0 ? clock : t;     /* layouts.sample_clock */
     w->flags = flags & ~P->flag_ground_truth;
     w->span = span;
     /* assemble.pelvis_max_y */
@@ -280,6 +289,29 @@ static int lowered_spine3(const vt_ub_params *P, vt_vec head_pos, vt_quat s3r, v
     return 1;
 }
 
+/* chest.Chest.smooth: the network's spine3 (world) low-passed relative to the headset's heading. */
+static vt_quat smooth_chest(const vt_ub_params *P, vt_ub_work *w, vt_quat s3r) {
+    vt_quat hh = heading(P, vt_q(w->hmd_rot));
+    vt_quat rel = vt_normalize(vt_mul(vt_conj(hh), s3r));
+    int64_t dt = w->clock - w->chest_t;
+    if (!w->chest_set || dt < 0 || dt > P->chest_gap_ns) {
+        w->chest[0] = rel.x; w->chest[1] = rel.y; w->chest[2] = rel.z; w->chest[3] = rel.w;
+        w->chest_t = w->clock;
+        w->chest_set = 1;
+        return s3r;
+    }
+    vt_quat prev = vt_q(w->chest);
+    if (dt == 0) return vt_normalize(vt_mul(hh, prev));
+    if (prev.x * rel.x + prev.y * rel.y + prev.z * rel.z + prev.w * rel.w < 0.0)
+        rel = vt_quat4(-rel.x, -rel.y, -rel.z, -rel.w);
+    double a = 1.0 - exp(-(double)dt * 1e-9 / P->chest_tau_s);
+    vt_quat f = vt_normalize(vt_quat4(prev.x + a * (rel.x - prev.x), prev.y + a * (rel.y - prev.y),
+                                      prev.z + a * (rel.z - prev.z), prev.w + a * (rel.w - prev.w)));
+    w->chest[0] = f.x; w->chest[1] = f.y; w->chest[2] = f.z; w->chest[3] = f.w;
+    w->chest_t = w->clock;
+    return vt_normalize(vt_mul(hh, f));
+}
+
 /* assemble.spine3_from_head */
 static vt_vec spine3_from_head(const vt_ub_params *P, vt_vec head_pos, vt_quat s3r, vt_quat neck_local) {
     vt_quat gn = vt_mul(s3r, neck_local);
@@ -313,6 +345,7 @@ int vt_ub_finish(const vt_ub_params *P, vt_ub_work *w, double tol, int max_iter,
                                              (double)w->y[4 * i + 3]);
     vt_quat q0 = vt_quat4((double)w->y[0], (double)w->y[1], (double)w->y[2], (double)w->y[3]);
     vt_quat s3r = vt_normalize(vt_mul(vt_q(w->heading), q0));
+    if (P->chest_tau_s > 0.0) s3r = smooth_chest(P, w, s3r);
     vt_vec s3p = spine3_from_head(P, head_pos, s3r, local[P->neck.joints[0]]);
     int status = 0;
     /* assemble.limit_spine3 */

@@ -1,0 +1,157 @@
+"""The chest's smoothing (``upper_body.chest``): turning with the head is not delayed, the
+network's wobble relative to the head is, by the stated time constant; the same sample
+again, time going back and pauses; the solver keeps the hands on the controllers with it
+and is the network frame by frame without it."""
+from __future__ import annotations
+
+import math
+
+import committed
+import numpy as np
+import pytest
+
+from virtooair.core import fk, quat, smpl
+from virtooair.core import scalar as S
+from virtooair.fusion.compose import compose_upper
+from virtooair.shm import layouts
+from virtooair.sources.driver_synthetic import sample_records
+from virtooair.upper_body import features
+from virtooair.upper_body.chest import GAP_S, TAU_S, Chest
+from virtooair.upper_body.features import heading_scalar
+from virtooair.upper_body.onnx_model import IKModel
+from virtooair.upper_body.solver import UpperBodySolver
+
+DT = 1_000_000_000 // 90
+UP = (0.0, 1.0, 0.0)
+
+
+def yaw(a: float) -> S.Quat:
+    return (0.0, math.sin(0.5 * a), 0.0, math.cos(0.5 * a))
+
+
+def axis_angle(axis, a: float) -> S.Quat:
+    return tuple(float(v) for v in quat.from_axis_angle(np.array(axis, float), a))
+
+
+def angle(a: S.Quat, b: S.Quat) -> float:
+    return float(quat.geodesic_angle(np.array(a), np.array(b)))
+
+
+def test_the_heading_scalar_is_the_batch_heading():
+    rng = np.random.default_rng(0)
+    q = quat.normalize(rng.normal(size=(200, 4)))
+    from virtooair.upper_body.features import heading
+    want = heading(q)
+    got = np.array([heading_scalar(tuple(r)) for r in q.tolist()])
+    assert np.allclose(np.abs(np.sum(want * got, axis=-1)), 1.0, atol=1e-12)
+
+
+def test_turning_with_the_head_is_not_delayed():
+    """The chest keeps its pose relative to the head while the user turns at 3 rad/s: the
+    shown chest is the network's at every sample (a world-frame filter would trail ~0.5 rad)."""
+    c = Chest()
+    lean = axis_angle((1.0, 0.0, 0.2), 0.3)
+    head_tilt = axis_angle((1.0, 0.0, 0.0), -0.2)
+    worst = 0.0
+    for i in range(180):
+        h = yaw(3.0 * i / 90)
+        hmd = S.mul(h, head_tilt)
+        s3 = S.mul(h, lean)
+        worst = max(worst, angle(c.smooth(s3, hmd, i * DT), s3))
+    assert worst < 1e-9
+
+
+def test_wobble_relative_to_the_head_is_smoothed_by_the_time_constant():
+    c = Chest()
+    hmd = yaw(1.0)
+    base = axis_angle((1.0, 0.0, 0.0), 0.2)
+    # ±3° alternating every sample (45 Hz): the network's frame-to-frame wobble
+    out = []
+    for i in range(270):
+        s3 = S.mul(yaw(1.0), S.mul(base, axis_angle((0.0, 1.0, 0.0), math.radians(3.0) * (-1) ** i)))
+        out.append(c.smooth(s3, hmd, i * DT))
+    tail = [angle(o, S.mul(yaw(1.0), base)) for o in out[90:]]
+    assert max(tail) < math.radians(3.0) / 10          # first-order low-pass at 45 Hz, τ 0.16 s: ≈ 1/30
+
+    # a step of 20° relative to the head: 1 − e^(−t/τ) of it after t (an exponential on the sample clock)
+    c = Chest()
+    a0, a1 = axis_angle((1.0, 0.0, 0.0), 0.0), axis_angle((1.0, 0.0, 0.0), math.radians(20.0))
+    c.smooth(S.mul(hmd, a0), hmd, 0)
+    k = round(TAU_S * 90)
+    for i in range(1, k + 1):
+        got = c.smooth(S.mul(hmd, a1), hmd, i * DT)
+    covered = angle(got, S.mul(hmd, a0)) / math.radians(20.0)
+    assert covered == pytest.approx(1.0 - math.exp(-k * DT * 1e-9 / TAU_S), abs=0.01)
+
+
+def test_the_same_sample_again_time_going_back_and_pauses():
+    c = Chest()
+    hmd = yaw(0.5)
+    a = S.mul(hmd, axis_angle((1.0, 0.0, 0.0), 0.1))
+    b = S.mul(hmd, axis_angle((1.0, 0.0, 0.0), 0.6))
+    c.smooth(a, hmd, 10 * DT)
+    first = c.smooth(b, hmd, 11 * DT)
+    state = c.state.copy()
+    assert c.smooth(b, hmd, 11 * DT) == pytest.approx(first, abs=1e-15)      # re-solved: same chest
+    assert c.state.tobytes() == state.tobytes()                               # and no step taken
+    assert c.smooth(b, hmd, 5 * DT) == b                                      # time went back: afresh
+    c.smooth(a, hmd, 6 * DT)
+    assert c.smooth(b, hmd, 6 * DT + int(GAP_S * 1e9) + 1) == b              # after a pause: afresh
+    c.reset()
+    assert c.smooth(a, hmd, 0) == a
+    assert Chest(0.0).smooth(b, hmd, 1) == b and Chest(0.0).smooth(a, hmd, 2) == a   # off
+    with pytest.raises(ValueError):
+        Chest(-1.0)
+
+
+@pytest.fixture(scope="module")
+def model():
+    return IKModel(committed.model("ik_upper.onnx"))
+
+
+def test_the_solver_smooths_the_chest_and_keeps_the_hands_on_the_controllers(model):
+    recs = sample_records(600, 3, True)
+    solvers = {"smooth": UpperBodySolver(model), "plain": UpperBodySolver(model, chest_tau_s=0.0)}
+    out = np.zeros((), layouts.POSE)
+    hands = [smpl.J["left_wrist"], smpl.J["right_wrist"]]
+    chest: dict[str, list] = {k: [] for k in solvers}
+    for r in recs:
+        gt, _ = fk.forward_kinematics(r["gt_root"], r["gt_quats"])
+        for name, solver in solvers.items():
+            info = solver.solve(r, out)
+            p = compose_upper(r, out)
+            gp, _ = fk.forward_kinematics(p.root, p.quats)
+            if not (info.unreachable or info.not_converged):          # CCD puts the hands on the controllers
+                assert np.max(np.linalg.norm(gp[hands] - gt[hands], axis=-1)) < 1e-3
+            chest[name].append(out["quats"][0].astype(np.float64))
+            if name == "plain":                                         # the network's spine3 as it is
+                x, h = features.build_inputs(r["dev_pos"][layouts.HMD], r["dev_rot"][layouts.HMD],
+                                             r["dev_pos"][layouts.LEFT], r["dev_pos"][layouts.RIGHT],
+                                             features.default_arm_span(), model.input_frame)
+                net = features.spine3_to_world(model.predict(x)[0], h)
+                assert angle(tuple(net), tuple(chest[name][-1])) < 1e-5
+    wobble = {k: np.mean(quat.geodesic_angle(np.array(v[1:]), np.array(v[:-1]))) for k, v in chest.items()}
+    assert wobble["smooth"] < wobble["plain"]
+
+
+@pytest.mark.parametrize("compiled", [False, True])
+def test_the_chest_runs_on_the_recorded_sample_clock(model, compiled):
+    """A replay stamps ``t_sample`` by the host's schedule and carries the recorded time in
+    ``t_clock``: the chest must come out the same however the samples were stamped."""
+    from virtooair import native
+    lib = native.load("on") if compiled else None
+    recs = sample_records(300, 4, False)
+    rng = np.random.default_rng(1)
+    runs = []
+    for jitter in (0, 4_000_000):
+        solver = UpperBodySolver(model, native=lib)
+        out = np.zeros((), layouts.POSE)
+        chest = []
+        for i, r in enumerate(recs):
+            r = r.copy()
+            r["t_clock"] = int(recs[i]["t_sample"])
+            r["t_sample"] = int(recs[i]["t_sample"]) + 10**12 + int(rng.integers(0, jitter + 1))
+            solver.solve(r, out)
+            chest.append(out["quats"][0].copy())
+        runs.append(np.array(chest))
+    assert np.array_equal(runs[0], runs[1])
