@@ -39,6 +39,7 @@ from ..training import body, dataset
 from ..training.dataset import IKData, Signals, virtual_vive
 from ..training.split import SplitFile, frames_with, motion_roles
 from ..upper_body import assemble as asm
+from ..upper_body import chest
 from ..upper_body.features import build_inputs, default_arm_span, stack_window
 from ..upper_body.onnx_model import IKModel
 
@@ -217,8 +218,10 @@ def window_inputs(model: IKModel, full: IKData, sig: Signals | None = None,
 
 
 def root_rows(models: dict[str, IKModel], data: IKData, sig: Signals,
-              windows: dict[str, np.ndarray] | None = None, spans: np.ndarray | None = None) -> list[dict]:
-    """spine3 position (mm) and rotation (deg) error: learned models vs head heuristic."""
+              windows: dict[str, np.ndarray] | None = None, spans: np.ndarray | None = None,
+              fps: float = dataset.DEFAULT_FPS) -> list[dict]:
+    """spine3 position (mm) and rotation (deg) error: learned models (each also with the live
+    solver's chest smoothing, frames ``fps`` apart) vs head heuristic."""
     s3p, s3r = sig.gpos[:, J["spine3"]], sig.grot[:, J["spine3"]]
     t = asm.device_targets(sig.hmd_pos, sig.hmd_rot, sig.ctrl_pos, sig.ctrl_rot)
     rows = []
@@ -231,11 +234,28 @@ def root_rows(models: dict[str, IKModel], data: IKData, sig: Signals,
         rot = quat.normalize(quat.mul(h, q[:, 0]))
         pos = asm.spine3_from_head(t.head_pos, rot, q[:, 1])
         rows.append(_root_row(name, pos, rot, s3p, s3r))
+        rot = smoothed_chest(rot, sig.hmd_rot, data.motion, fps)
+        pos = asm.spine3_from_head(t.head_pos, rot, q[:, 1])
+        rows.append(_root_row(f"{name} + chest smoothing", pos, rot, s3p, s3r))
     # Heuristic: spine3 turned like the head, neck straight.
     rot = t.head_rot
     pos = asm.spine3_from_head(t.head_pos, rot, quat.identity((len(data),)))
     rows.append(_root_row("head-rotation heuristic", pos, rot, s3p, s3r))
     return rows
+
+
+def smoothed_chest(rot: np.ndarray, hmd_rot: np.ndarray, motion: np.ndarray, fps: float,
+                   tau_s: float = chest.TAU_S) -> np.ndarray:
+    """The network's spine3 (N, 4) as the live solver shows it (``upper_body.chest``), each
+    motion's frames in order at ``fps`` from a fresh filter.  The evaluation's random yaw per
+    frame does not matter: the filter runs relative to the headset's heading, which turns
+    with the frame."""
+    out = np.empty_like(rot)
+    for m in np.unique(motion):
+        c = chest.Chest(tau_s)
+        for k, i in enumerate(np.flatnonzero(motion == m).tolist()):
+            out[i] = c.smooth(tuple(rot[i].tolist()), tuple(hmd_rot[i].tolist()), int(round(k * 1e9 / fps)))
+    return out
 
 
 def _root_row(name: str, pos: np.ndarray, rot: np.ndarray, gp: np.ndarray, gr: np.ndarray) -> dict:
@@ -262,6 +282,7 @@ def evaluate(data: IKData, models: dict[str, Path], best: str, paper: str = "pap
     sig = virtual_vive(data.root, data.local, bodies) if bodies is not None else data.signals()
     spans = body.arm_span(bodies) if bodies is not None else None
     skeletons = calibrated_skeletons(bodies) if bodies is not None else None
+    fps = float(data.meta.get("fps", dataset.DEFAULT_FPS)) / max(1, stride)     # the evaluated frames' rate
 
     def row(name: str, method: Method, note: str = "") -> Row:
         return run_method(name, method, data, sig, note, spans, bodies, skeletons)
@@ -288,7 +309,7 @@ def evaluate(data: IKData, models: dict[str, Path], best: str, paper: str = "pap
     return {"frames": len(data), "motions": int(len(np.unique(data.motion))),
             "subjects": sorted(int(s) for s in np.unique(data.subject)), "people": _people(data),
             "joints": list(asm.EVAL_JOINTS),
-            "table1": [r.__dict__ for r in rows], "root": root_rows(loaded, data, sig, windows, spans),
+            "table1": [r.__dict__ for r in rows], "root": root_rows(loaded, data, sig, windows, spans, fps),
             "stride": stride, "models": {k: str(p) for k, p in models.items()}}
 
 
