@@ -155,3 +155,20 @@ def test_the_chest_runs_on_the_recorded_sample_clock(model, compiled):
             chest.append(out["quats"][0].copy())
         runs.append(np.array(chest))
     assert np.array_equal(runs[0], runs[1])
+
+
+def test_walking_the_root_follows_the_head_without_lag(model):
+    """At constant velocity (1.4 m/s, the devices carried along) the smoothed chest adds no
+    lag: the root keeps its offset from the headset at every sample."""
+    rec = sample_records(1, 3, False)[0]
+    solver = UpperBodySolver(model)
+    out = np.zeros((), layouts.POSE)
+    slots = [layouts.HMD, layouts.LEFT, layouts.RIGHT]
+    offsets = []
+    for i in range(90):
+        r = rec.copy()
+        r["dev_pos"][slots] += np.array([0.0, 0.0, 1.4 * i / 90])
+        r["t_sample"] = 10**9 + i * DT
+        solver.solve(r, out)
+        offsets.append(out["root"] - r["dev_pos"][layouts.HMD])
+    np.testing.assert_allclose(np.array(offsets), np.array(offsets)[:1].repeat(90, 0), atol=1e-5)
