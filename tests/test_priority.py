@@ -2,10 +2,12 @@
 stage processes (and their threads) of a running daemon really get."""
 import logging
 import os
+import time
 from pathlib import Path
 
 import harness
 import pytest
+
 from virtooair import priority
 
 pytestmark = pytest.mark.timeout(120)
@@ -64,6 +66,22 @@ def _stages(pid: int) -> dict[str, int]:
     return out
 
 
+def _settled(pid: int, chain: tuple[str, ...], wait_s: float = 20.0) -> dict[str, int]:
+    """The stage processes once every chain stage's threads are all SCHED_FIFO, or after
+    ``wait_s``.  A stage process found while it starts (the fusion's hot standby is spawned
+    after the active one is up) has its command line before it has applied the policy; on
+    a loaded machine that window is seconds long."""
+    end = time.monotonic() + wait_s
+    while True:
+        stages = _stages(pid)
+        try:
+            if all(_policies(stages[n]) == {os.SCHED_FIFO} for n in chain if n in stages) or time.monotonic() > end:
+                return stages
+        except FileNotFoundError:      # a process went away between the listing and the look
+            pass
+        time.sleep(0.2)
+
+
 def _running(daemon, *args: str):
     """A daemon started with ``args`` once it publishes, and its stage processes' pids."""
     d = daemon(*args)
@@ -93,6 +111,7 @@ def test_daemon_chain_runs_realtime_and_camera_path_does_not(daemon, tmp_path):
     d, stages = _running(daemon, "--set", "camera.enabled=true", "--set", 'camera.source="video"', "--set",
                          f'camera.video_path="{video}"', "--set", "camera.width=64", "--set", "camera.height=48")
     assert {"tracking", "fusion", "camera", "legs"} <= set(stages), (stages, d.log())
+    stages = _settled(d.proc.pid, ("tracking", "upper_body", "fusion"))
     for name in ("tracking", "upper_body", "fusion"):
         if name in stages:      # every thread (ZeroMQ's, onnxruntime's) inherited the policy
             assert _policies(stages[name]) == {os.SCHED_FIFO}, (name, d.log())
