@@ -6,6 +6,7 @@ VENV := .venv
 PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed
 CMU ?= ../shared/data/cmu
+HDM05 ?= ../shared/data/hdm05
 ARGS ?=
 
 .PHONY: help run test lint test-py test-assets test-unity native bench train eval replay demo-session soak fuzz clean deps-apt view screenshot image
@@ -81,10 +82,13 @@ bench: $(STAMP) native ## benchmarks: terminal tables + out/bench.json (+ C# cli
 	VIRTOOAIR_PYTHON=$(abspath $(PY)) tests/unity/bench.sh out/bench_unity.json
 
 # JAX on one CPU thread (training/jaxenv.py): the same machine and pins give the same files.
-train: $(STAMP) ## train both networks on $(CMU) → models/ik_upper*.onnx, models/lower_body.onnx (JAX, ~5 min)
+# The lower body: CMU + HDM05 (actor bd trains, bk validates, mm is the test person), the shipped
+# variant only (chosen by the validation people's user score in eval legs: models/lower_body.md);
+# `virtooair train legs` without --variants trains the four of the ablation.
+train: $(STAMP) ## train both networks (IK on $(CMU), legs on $(CMU) + $(HDM05)) → models/*.onnx (JAX, ~5 min)
 	$(PY) -m pip install -q -e 'daemon[train]'
 	$(VENV)/bin/virtooair train ik --data $(CMU) --out out/train --models models $(ARGS)
-	$(VENV)/bin/virtooair train legs --data $(CMU) --out out/train --models models $(ARGS)
+	$(VENV)/bin/virtooair train legs --data $(CMU) --data $(HDM05) --variants residual256 --out out/train --models models $(ARGS)
 	@sha256sum models/ik_upper.onnx models/ik_upper_paper.onnx models/lower_body.onnx
 
 eval: $(STAMP) ## Table 1 (upper-body IK) on the CMU test subjects → out/eval/eval_ik.{md,json}

@@ -35,6 +35,9 @@ ALLOWED: tuple[Allowed, ...] = (
     Allowed(r"CMU data not (at|found at)|CMU mocap data not at|no 60 fps BVH motion in this copy",
             "the CMU mocap copy (../shared/data) is not part of the repository (licence): only "
             "developer machines that have it run these", True),
+    Allowed(r"HDM05 data not (at|found at)",
+            "the HDM05 copy (../shared/data/hdm05) is not part of the repository (licence): only machines "
+            "that have it run these", True),
     Allowed(r"SCHED_FIFO not permitted for this user",
             "real-time priority needs CAP_SYS_NICE or an rtprio limit, which containers usually withhold", True),
     Allowed(r"no SCHED_FIFO on this OS|no sched_getscheduler on this OS",

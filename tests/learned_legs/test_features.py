@@ -1,6 +1,7 @@
 """Learned lower body: input features (shapes, heading normalisation, camera masking,
 the live device window = the training one)."""
 import numpy as np
+import pytest
 
 from virtooair.core import quat, smpl
 from virtooair.fusion.learned_legs import LearnedLegs, valid_camera_legs
@@ -64,8 +65,13 @@ def test_camera_features_masked_when_absent_or_too_old():
     assert np.allclose(b[0, 3], [0, 0, 0, 1]) and np.allclose(b[1:], [0, 0, 0, 1])
 
 
-def test_live_window_equals_the_training_window():
+@pytest.mark.parametrize("sink_m", [0.0, 2.0])
+def test_live_window_equals_the_training_window(sink_m):
+    """Also with the body sinking 2 m through the floor (a wrong floor): both keep the headset
+    ``HEAD_MIN_M`` over the floor the window is measured from."""
     root, local = walk(300)
+    root = root.copy()
+    root[:, 1] -= np.linspace(0.0, sink_m, 300)
     hp, hr, cp = _devices(root, local)
     batch = F.device_window(hp, hr, cp, 0.05, F.window_frames(300, 90.0), np.arange(300))
     ll = LearnedLegs("/nonexistent/lower_body.onnx", floor_y=0.05)
@@ -133,3 +139,15 @@ def test_live_camera_features_equal_the_training_ones():
     np.testing.assert_allclose(got, want[0], atol=1e-5)
     np.testing.assert_allclose(live.absent(), F.camera_features(None, None, None)[0])
     assert cam.features(10**9 + int(1e9 * (F.MAX_AGE_S + 0.01)), (0.0, 0.0, 0.0, 1.0)) == live.absent()
+
+
+def test_the_window_never_shows_the_headset_below_its_minimum_height():
+    root, local = walk(120)
+    hp, hr, cp = _devices(root, local)
+    low = hp.copy()
+    low[:, 1] = -0.5                                  # the headset half a metre under the floor
+    x = F.device_window(low, hr, cp, 0.0, F.window_frames(120, 90.0), np.arange(120))
+    head_y = x.reshape(120, F.WINDOW, F.DEVICE_FEATURES)[:, 0, 1]
+    np.testing.assert_allclose(head_y, F.HEAD_MIN_M, atol=1e-6)
+    x = F.device_window(hp, hr, cp, 0.0, F.window_frames(120, 90.0), np.arange(120))     # standing: untouched
+    np.testing.assert_allclose(x.reshape(120, F.WINDOW, F.DEVICE_FEATURES)[:, 0, 1], hp[:, 1], atol=1e-6)

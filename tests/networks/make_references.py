@@ -27,6 +27,7 @@ HERE = Path(__file__).resolve().parent
 ROOT = HERE.parents[1]
 MODELS = ROOT / "models"
 CMU = ROOT.parent / "shared" / "data" / "cmu"
+HDM05 = ROOT.parent / "shared" / "data" / "hdm05"
 NETWORKS = ("ik_upper.onnx", "ik_upper_paper.onnx", "lower_body.onnx")
 ROWS = 6
 SUBJECT = 9

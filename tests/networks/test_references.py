@@ -112,21 +112,22 @@ def test_ik_cards_validation_numbers_reproduced_from_the_onnx_files(tmp_path):
 
 
 @needs_cmu
+@pytest.mark.skipif(not ref.HDM05.is_dir(), reason=f"HDM05 data not at {ref.HDM05} (the lower body trains on it)")
 def test_lower_body_cards_validation_number_reproduced_from_the_onnx_file(tmp_path):
     """The shipped lower body's validation angle (metadata and card) from the ONNX file alone:
-    the trainer's validation samples (5 held-out subjects, the eval legs camera protocol,
-    seed + 1000) rebuilt, run through onnxruntime as the fusion runs it, scored with the
-    trainer's targets."""
+    the trainer's validation samples (CMU's 5 held-out subjects and HDM05's validation actor,
+    the eval legs camera protocol, seed + 1000) rebuilt, run through onnxruntime as the fusion
+    runs it, scored with the trainer's targets."""
     from virtooair.core import quat
     from virtooair.learned_legs import features as F
     from virtooair.learned_legs.model import LowerBodyModel
-    from virtooair.training import dataset, ik
+    from virtooair.training import ik
     from virtooair.training import learned_legs as L
     m = LowerBodyModel(ref.MODELS / "lower_body.onnx")
     # the whole data set: the samples are seeded by each motion's index in it
-    data = L.load_data([ref.CMU], ref.ROOT / ".cache" / "ik")
+    data = L.load_data([ref.CMU, ref.HDM05], ref.ROOT / ".cache" / "ik")
     _, val, subjects = ik.split_parts(data)
-    assert subjects == IK_VALIDATION_SUBJECTS
+    assert IK_VALIDATION_SUBJECTS < subjects and len(subjects) == len(IK_VALIDATION_SUBJECTS) + 1   # + HDM05's bk
     seed = int(m.metadata["seed"]) + 1000
     if m.stateful:       # the recurrent model: each validation motion run whole from a zero state
         from virtooair.training import learned_legs_gru as G

@@ -159,7 +159,7 @@ def _run_legs(args: argparse.Namespace) -> int:
         print(f"{k:>10}: best val {h['best_val_deg']:.2f}° (epoch {h['best_epoch']}; camera {cam:.2f}°, "
               f"devices only {dev:.2f}°), {v['params']} params, {v['bytes']} bytes, "
               f"|ORT−JAX| {v['ort_max_diff']:.1e}, {h['seconds']:.0f} s")
-    print(f"best on validation: {s['best']}" + (f" → {ship}/learned_legs.onnx" if ship else ""))
+    print(f"best on validation: {s['best']}" + (f" → {ship}/lower_body.onnx" if ship else ""))
     return 0
 
 

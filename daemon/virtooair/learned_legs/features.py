@@ -63,6 +63,10 @@ LAYOUT = (f"devices{WINDOW}x{DEVICE_FEATURES}@{STEP_S:.5f}s+torso{TORSO_FEATURES
           f"+base{BASE_FEATURES}->quat{N_QUATS}+height+contact{N_CONTACTS};hips=heading")
 
 """Written into the ONNX metadata: a model trained on other features is refused."""
+HEAD_MIN_M = 0.2
+"""The model never sees the headset lower than this over the floor (``window_floor``): a headset pushed
+through the floor (a wrong floor calibration) is far outside anything it was trained on, and its
+output flipped between poses there (a pop of the legs); people lying on the floor are at 0.1–0.2 m."""
 MAX_AGE_S = 0.5
 """Camera estimates older than this are masked (the model was trained with ages below it)."""
 
@@ -73,6 +77,13 @@ def _six_d(q: np.ndarray) -> np.ndarray:
     return np.concatenate((m[..., :, 0], m[..., :, 1]), axis=-1)
 
 
+def window_floor(floor_y: float | np.ndarray, head_y: float | np.ndarray) -> float | np.ndarray:
+    """The floor height the device window is measured from: the floor, lowered to keep the
+    headset ``HEAD_MIN_M`` above it."""
+    return np.minimum(floor_y, np.asarray(head_y) - HEAD_MIN_M) if isinstance(head_y, np.ndarray) else \
+        min(floor_y, head_y - HEAD_MIN_M)
+
+
 def device_window(hmd_pos: np.ndarray, hmd_rot: np.ndarray, ctrl_pos: np.ndarray, floor_y: float,
                   frames: np.ndarray, now: np.ndarray) -> np.ndarray:
     """Device features (N, WINDOW·15) for the samples ``now`` (N,), whose window frames
@@ -81,7 +92,7 @@ def device_window(hmd_pos: np.ndarray, hmd_rot: np.ndarray, ctrl_pos: np.ndarray
     h = heading(hmd_rot[now])                                     # (N, 4)
     hc = quat.conj(h)[:, None, :]
     origin = hmd_pos[now].copy()
-    origin[:, 1] = floor_y
+    origin[:, 1] = window_floor(floor_y, hmd_pos[now][:, 1])
     o = origin[:, None, :]
     p = quat.rotate(hc, hmd_pos[frames] - o)                      # (N, W, 3)
     r = _six_d(quat.mul(np.broadcast_to(hc, frames.shape + (4,)), hmd_rot[frames]))

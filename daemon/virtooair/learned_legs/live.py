@@ -90,7 +90,8 @@ class Window:
             st.v.popleft()
         h = heading(hr)
         hc = S.conj(h)
-        o = (hp[0], self.floor_y, hp[2])
+        fy = self.floor_y if hp[1] - F.HEAD_MIN_M >= self.floor_y else hp[1] - F.HEAD_MIN_M   # F.window_floor
+        o = (hp[0], fy, hp[2])
         times = st.t
         out: list[float] = []
         k = len(times) - 1

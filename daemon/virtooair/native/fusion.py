@@ -41,7 +41,8 @@ class FusionParams(ctypes.Structure):
                 ("with_camera", c_int32), ("learned_contact", c_int32), ("src_gt", c_int32), ("src_camera", c_int32),
                 ("src_fallback", c_int32), ("src_tracker", c_int32), ("src_learned", c_int32),
                 ("flag_gt", c_int64), ("flag_person", c_int64), ("flag_camera_ok", c_int64),
-                ("flag_legs_fallback", c_int64), ("flag_grounded", c_int64), ("flag_degraded", c_int64)]
+                ("flag_legs_fallback", c_int64), ("flag_grounded", c_int64), ("flag_degraded", c_int64),
+                ("head_min_m", c_double)]
 
 
 class GroundParams(ctypes.Structure):
@@ -71,6 +72,7 @@ def fusion_params(*, floor_y: float = 0.0, step_ns: int = 0, pelvis_tilt: float 
     p.hmd_rot[:] = np.asarray(rig.HEAD_TO_HMD_ROT, np.float64).tolist()
     _fill(p.ctrl_pos, [rig.WRIST_TO_CONTROLLER_POS[s] for s in ("left", "right")])
     p.window_floor_y, p.max_age_s, p.base_min_conf = floor_y, F.MAX_AGE_S, F.BASE_MIN_CONFIDENCE
+    p.head_min_m = F.HEAD_MIN_M
     p.pelvis_tilt, p.smooth_s, p.camera_weight = pelvis_tilt, smooth_s, camera_weight
     p.blend_s, p.learned_conf = blend_s, learned_conf
     p.step_ns, p.with_camera, p.learned_contact = step_ns, int(with_camera), int(learned_contact)

@@ -49,6 +49,7 @@ typedef struct {
     int32_t learned_contact;     /* the model's contact head drives the grounding (LearnedLegs.contacts) */
     int32_t src_gt, src_camera, src_fallback, src_tracker, src_learned;
     int64_t flag_gt, flag_person, flag_camera_ok, flag_legs_fallback, flag_grounded, flag_degraded;
+    double head_min_m;           /* features.HEAD_MIN_M */
 } vt_fusion_params;
 
 /* fusion/grounding.py Grounding's constants (ContactParams) */

@@ -82,7 +82,9 @@ static vt_quat window_push(const vt_fusion_params *P, int64_t t_ns, vt_vec hp, v
     }
     *n = m;
     vt_quat h = heading(hr), hc = vt_conj(h);
-    vt_vec o = vt_vec3(hp.x, P->window_floor_y, hp.z);
+    /* features.window_floor: the model never sees the headset lower than head_min_m over the floor */
+    double fy = hp.y - P->head_min_m < P->window_floor_y ? hp.y - P->head_min_m : P->window_floor_y;
+    vt_vec o = vt_vec3(hp.x, fy, hp.z);
     int64_t k = m - 1;
     for (int w = 0; w < WINDOW; w++) {
         int64_t want = t_ns - w * step;
