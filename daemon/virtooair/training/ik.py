@@ -199,7 +199,9 @@ def demo_reach_misses(path: Path, frames: int = 240, seed: int = 3) -> int:
     from ..sources.driver_synthetic import SyntheticSource
     from ..upper_body.onnx_model import IKModel
     from ..upper_body.solver import UpperBodySolver
-    solver = UpperBodySolver(IKModel(path, warmup=0))
+    # the network's own chest, frame by frame: the live chest smoothing (upper_body.chest) would
+    # hide a network that turns the chest out of the arms' reach, and lag is no cure for it
+    solver = UpperBodySolver(IKModel(path, warmup=0), chest_tau_s=0.0)
     src = SyntheticSource(seed)
     rec = np.zeros((), layouts.TRACKER_SAMPLE)
     out = np.zeros((), layouts.POSE)
