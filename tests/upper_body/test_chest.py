@@ -172,3 +172,19 @@ def test_walking_the_root_follows_the_head_without_lag(model):
         solver.solve(r, out)
         offsets.append(out["root"] - r["dev_pos"][layouts.HMD])
     np.testing.assert_allclose(np.array(offsets), np.array(offsets)[:1].repeat(90, 0), atol=1e-5)
+
+
+def test_the_ik_shipping_gate_judges_the_network_unsmoothed(model, monkeypatch):
+    """`train ik` ships no network whose own chest turns the demo's arms out of reach; with the
+    live smoothing in the gate, `make train` once shipped such a network (ensemble4)."""
+    from virtooair.training import ik
+    from virtooair.upper_body import solver as sv
+    seen = []
+
+    class Recording(sv.UpperBodySolver):
+        def __init__(self, *a, **k):
+            seen.append(k.get("chest_tau_s", TAU_S))
+            super().__init__(*a, **k)
+    monkeypatch.setattr(sv, "UpperBodySolver", Recording)
+    assert ik.demo_reach_misses(model.path, frames=40) == 0          # the shipped network passes
+    assert seen == [0.0]
