@@ -36,6 +36,7 @@ on: the toe near its lowest height and nearly still).
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
@@ -77,11 +78,13 @@ def _six_d(q: np.ndarray) -> np.ndarray:
     return np.concatenate((m[..., :, 0], m[..., :, 1]), axis=-1)
 
 
-def window_floor(floor_y: float | np.ndarray, head_y: float | np.ndarray) -> float | np.ndarray:
+def window_floor(floor_y: float, head_y: Any) -> Any:
     """The floor height the device window is measured from: the floor, lowered to keep the
-    headset ``HEAD_MIN_M`` above it."""
-    return np.minimum(floor_y, np.asarray(head_y) - HEAD_MIN_M) if isinstance(head_y, np.ndarray) else \
-        min(floor_y, head_y - HEAD_MIN_M)
+    headset ``HEAD_MIN_M`` above it (per sample for an array of headset heights; a Python
+    float for one, as the live window wants)."""
+    if isinstance(head_y, np.ndarray):
+        return np.minimum(floor_y, head_y - HEAD_MIN_M)
+    return min(floor_y, head_y - HEAD_MIN_M)
 
 
 def device_window(hmd_pos: np.ndarray, hmd_rot: np.ndarray, ctrl_pos: np.ndarray, floor_y: float,

@@ -90,8 +90,7 @@ class Window:
             st.v.popleft()
         h = heading(hr)
         hc = S.conj(h)
-        fy = self.floor_y if hp[1] - F.HEAD_MIN_M >= self.floor_y else hp[1] - F.HEAD_MIN_M   # F.window_floor
-        o = (hp[0], fy, hp[2])
+        o = (hp[0], F.window_floor(self.floor_y, hp[1]), hp[2])
         times = st.t
         out: list[float] = []
         k = len(times) - 1
