@@ -31,9 +31,13 @@ Steps (each checked, the script stops on the first failure):
    weights behind DEQUANTIZE ops, which tf2onnx expands to float32): each such
    initializer becomes float16 plus a ``Cast`` to float32, which ONNX Runtime folds
    at load time, so the files halve while the outputs stay those of float32 weights.
-6. Compare ONNX Runtime against the TFLite interpreter on real photographs (ROI crops
+6. Drop the landmark models' segmentation output (``Identity_2``) and the nodes only it
+   needs (``drop_outputs``): no stage uses the person mask, and its decoder is ~45 % of
+   each model's inference time.  The other outputs stay bit-identical; the files before
+   and after this step are pinned (``CONVERTED_SHA256``, ``ONNX_SHA256``).
+7. Compare ONNX Runtime against the TFLite interpreter on real photographs (ROI crops
    for the landmark models, letterboxed frames for the detector) and print max |diff|.
-7. ``--fp16``: also write float16-compute encodings of the landmark models (float32
+8. ``--fp16``: also write float16-compute encodings of the landmark models (float32
    inputs and outputs kept) to the work folder, with the same comparison, for measuring
    them (on ONNX Runtime's CPU provider they are slower and less exact: not shipped).
 
@@ -95,18 +99,26 @@ SAMPLE_SHA256 = {
     "ultralytics/assets/bus.jpg": "c02019c4979c191eb739ddd944445ef408dad5679acab6fd520ef9d434bfbc63",
     "ultralytics/assets/zidane.jpg": "16d73869e3267a7d4ed00de8e860833bd1657c1b252e94c0c348277adc7b6edb",
 }
-# The committed float models the int8 ones are made from (models/blazepose.md).
-ONNX_SHA256 = {
+# The landmark models as tf2onnx + float16 storage (steps 4-5) write them, with the
+# segmentation output: the conversion stops when they differ.
+CONVERTED_SHA256 = {
     "lite": "86b167b9b6621daa348652f8cecbcf8e4665104453ad1529ffcf9b636b5fd5f2",
     "full": "8f8e04b0ee8fc1c3359e151fb00d26030030d61b02ed41ec00ae44d9c972f1be",
     "heavy": "0452b15fce4ac66e28c67cc1f002c44e558f31c914013533c25d1758785ee220",
 }
+# The committed float landmark models (step 6 drops the segmentation output), which the
+# int8 ones are made from (models/blazepose.md).
+ONNX_SHA256 = {
+    "lite": "bbe47b5da365bd354053e4363cd219964be077b436df5b618f96d750942bf1b9",
+    "full": "f9537ae586857b9841a4a93ad15a97beac3ab9039050dfc813476431dd43107b",
+    "heavy": "f5b147e6484284cecbe810a6d47d8adaaded9a9ff75ffb2c12708238d9edde5b",
+}
 # The int8 files this script made with onnxruntime 1.32.0 from the inputs above (the
 # quantiser is deterministic for fixed inputs; another onnxruntime may write other bytes).
 INT8_SHA256 = {
-    "lite": "330589884ffc662382420bc9f9e2acecfbb5b634c24ecf3d5bd926894b52a97b",
-    "full": "fe487ac5f22b8ba0eb2301208b03393df97063b0df9b0544f2163ac060679a81",
-    "heavy": "0827072f7a58542d16ebc09170dcc0e12bc6333e2bfc69bf27b105a19dc70207",
+    "lite": "415097ad5609ed3959a97b5297e022f5ba34be15eea866592f4abfe40f9c2b78",
+    "full": "c99408cd5184d60e347e2e1ff48eb152f792e83888c6bf2690abfee88476435f",
+    "heavy": "5baa826c102ac96f41e1a673e0485c49720c7cea284e0d39df5ceb066e2607f4",
 }
 # Calibration photographs: OpenCV's sample data as Debian ships it (opencv-doc), people in
 # an office, a footballer mid-kick and a pedestrian scene; none of them is committed.
@@ -356,7 +368,10 @@ def verify(tfl: Path, onnx_path: Path, inputs: list[np.ndarray]) -> dict[str, fl
         got = dict(zip(out_names, sess.run(None, {sess.get_inputs()[0].name: x}), strict=True))
         for d in tfl_outs:
             ref = it.get_tensor(d["index"])
-            key = next(k for k in got if k.split(":")[0] == d["name"])
+            key = next((k for k in got if k.split(":")[0] == d["name"]), None)
+            if key is None:                 # an output the file dropped (step 6)
+                worst[d["name"] + "_dropped"] = 1.0
+                continue
             diff = float(np.max(np.abs(ref - got[key])))
             worst[d["name"]] = max(worst.get(d["name"], 0.0), diff)
             # Logit outputs (scores, flag, segmentation, visibility) matter after the sigmoid.
@@ -392,6 +407,43 @@ def fp16_storage(path: Path) -> int:
     onnx.checker.check_model(model)
     onnx.save(model, str(path))
     return len(casts)
+
+
+SEGMENTATION_OUTPUT = "Identity_2"
+"""The landmark models' segmentation logits ([1, 256, 256, 1]).  No stage uses them, and
+their decoder (upsampling back to the crop's full 256 x 256) is ~45 % of each model's
+inference time (models/blazepose.md "Run time"), so the shipped files drop it."""
+
+
+def drop_outputs(path: Path, drop: set[str]) -> int:
+    """Rewrite ``path`` without the graph outputs ``drop`` and without every node, initializer
+    and value_info only they needed; the other outputs are computed by the same nodes with
+    the same weights (bit-identical), and the model's opsets, producer and metadata are
+    kept.  Returns how many nodes were removed."""
+    import onnx
+    model = onnx.load(str(path))
+    g = model.graph
+    names = {o.name for o in g.output}
+    if not drop <= names:
+        raise RuntimeError(f"{path}: no output(s) {sorted(drop - names)} to drop (outputs {sorted(names)})")
+    keep_out = [o for o in g.output if o.name not in drop]
+    needed = {o.name for o in keep_out}
+    keep_nodes = []
+    for node in reversed(g.node):            # nodes are stored in topological order
+        if any(t in needed for t in node.output):
+            keep_nodes.append(node)
+            needed.update(t for t in node.input if t)
+    keep_nodes.reverse()
+    removed = len(g.node) - len(keep_nodes)
+    inits = [i for i in g.initializer if i.name in needed]
+    infos = [v for v in g.value_info if v.name in needed]
+    for field, items in (("node", keep_nodes), ("initializer", inits), ("value_info", infos), ("output", keep_out)):
+        kept = list(items)
+        g.ClearField(field)
+        getattr(g, field).extend(kept)
+    onnx.checker.check_model(model)
+    onnx.save(model, str(path))
+    return removed
 
 
 def to_fp16(src: Path, dst: Path) -> None:
@@ -472,7 +524,7 @@ def fetch_test_assets(dest: Path) -> None:
 def _blazepose(model: str = "full"):
     sys.path.insert(0, str(MODELS_DIR.parent / "daemon"))
     from virtooair.camera_legs.vision.blazepose import BlazePose
-    return BlazePose(MODELS_DIR, intra_op_threads=1, segmentation=False, model=model)
+    return BlazePose(MODELS_DIR, intra_op_threads=1, model=model)
 
 
 def _frames(files: dict[str, Path]) -> list[tuple[str, np.ndarray]]:
@@ -746,11 +798,11 @@ def agreement(ref_path: Path, test_path: Path, crops: list[tuple[str, np.ndarray
     rows: dict[str, list[float]] = {k: [] for k in ("px", "legs_px", "world_mm", "flag", "leg_visibility",
                                                     "thigh_deg", "shin_deg", "foot_deg")}
     for _, x in crops:
-        a, b = ref.run(None, {"input_1": x}), test.run(None, {"input_1": x})
+        a, b = (s.run(["Identity", "Identity_1", "Identity_4"], {"input_1": x}) for s in (ref, test))
         if float(a[1].ravel()[0]) < 0.5:
             continue
         la, lb = a[0].reshape(39, 5)[:33], b[0].reshape(39, 5)[:33]
-        wa, wb = a[4].reshape(39, 3)[:33], b[4].reshape(39, 3)[:33]
+        wa, wb = a[2].reshape(39, 3)[:33], b[2].reshape(39, 3)[:33]
         d = np.linalg.norm(la[:, :2] - lb[:, :2], axis=1)
         rows["px"].append(float(d.mean()))
         rows["legs_px"].append(float(d[legs].mean()))
@@ -878,6 +930,15 @@ def main() -> int:
         full32 = work / f"{name}_float32.onnx"
         full32.write_bytes(dst.read_bytes())
         print(name, "float16-stored initializers:", fp16_storage(dst))
+        if kind == "landmark":
+            m = name.removeprefix("pose_landmark_")
+            if sha256(dst) != CONVERTED_SHA256[m]:
+                raise RuntimeError(f"{dst}: sha256 {sha256(dst)}, expected {CONVERTED_SHA256[m]} "
+                                   "(another tensorflow / tf2onnx / onnx?)")
+            print(name, "nodes only the segmentation needed, dropped:", drop_outputs(dst, {SEGMENTATION_OUTPUT}))
+            drop_outputs(full32, {SEGMENTATION_OUTPUT})      # compared below: the same outputs
+            if sha256(dst) != ONNX_SHA256[m]:
+                raise RuntimeError(f"{dst}: sha256 {sha256(dst)}, expected {ONNX_SHA256[m]}")
         results[name] = {"tflite_sha256": sha256(ref), "onnx_sha256": sha256(dst), "bytes": dst.stat().st_size,
                          "max_abs_diff": verify(ref, dst, inputs[kind]), "n_inputs": len(inputs[kind]),
                          "max_abs_diff_vs_float32_weights": ort_diff(full32, dst, inputs[kind])}

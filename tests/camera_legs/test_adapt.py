@@ -2,9 +2,18 @@
 it steps down when the pose model stops fitting the camera's period, back up when it
 fits again, and does not oscillate."""
 import pytest
+from virtooair.camera_legs import adapt
 from virtooair.camera_legs.adapt import BudgetConfig, BudgetController, Rung, ladder
 
 QUIET_MS = {"lite": 6.0, "full": 13.0, "heavy": 40.0}   # wall ms per frame, background model off
+
+
+@pytest.fixture(autouse=True)
+def _scenario_costs(monkeypatch):
+    """The first-guess costs of these scenarios (the ladder's logic, not today's measured ratios):
+    lite far cheaper than full, each int8 just under its float model except lite."""
+    monkeypatch.setattr(adapt, "_DEFAULT_RATIO", {"lite": 0.45, "full": 1.0, "heavy": 3.0,
+                                                  "lite_int8": 0.49, "full_int8": 0.94, "heavy_int8": 1.65})
 
 
 def test_ladder_orders_from_configured_best_down():

@@ -1,7 +1,7 @@
 """Camera-side per-frame costs at 640 x 480: BlazePose detector and landmark model
 (ONNX Runtime, 1 and 2 intra-op threads; 1 thread is the baseline), the whole
-tracking-path step (crop -> landmarks -> heatmap refinement -> back-projection ->
-segmentation warp), the leg solver, frame-quality and background masks; then the
+tracking-path step (crop -> landmarks -> heatmap refinement -> back-projection),
+the leg solver, frame-quality and background masks; then the
 landmark inference and tracking step of each pose model (legs.model), 1 thread, timed
 in turns so that the machine's load drifts alike for all three (full is the baseline),
 and each int8 encoding found (``int8_files``: models/, or the converter's work folder

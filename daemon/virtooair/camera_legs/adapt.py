@@ -38,12 +38,13 @@ ACCURACY_ORDER = ("lite_int8", "full_int8", "heavy_int8", "lite", "full", "heavy
 photographs (models/blazepose.md: lite_int8 and full_int8 disagree with heavy more than float
 lite does; heavy_int8's thighs and shins are closer than float lite's (6.0 / 7.8° vs 10.6 /
 11.7°) but its feet are farther than full's (26.7° vs 19.9°), so it stays below the floats)."""
-_DEFAULT_RATIO = {"lite": 0.45, "full": 1.0, "heavy": 3.0,
-                  "lite_int8": 0.49, "full_int8": 0.94, "heavy_int8": 1.65}
+_DEFAULT_RATIO = {"lite": 0.83, "full": 1.0, "heavy": 2.2,
+                  "lite_int8": 0.67, "full_int8": 0.64, "heavy_int8": 0.97}
 """Cost of a frame relative to full before a model's own cost is measured (a first guess,
-replaced by the measured moving average as soon as that rung has run).  The int8 ones:
-landmark inference int8 / float on the development machine's CPU (AVX-512 VNNI, ONNX
-Runtime 1.32; models/blazepose.md) times the float model's ratio."""
+replaced by the measured moving average as soon as that rung has run): the legs process's
+CPU per estimate in ``bench --only camera`` (models/blazepose.md, the files without
+segmentation).  The int8 ones: landmark inference int8 / float on the development machine's
+CPU (AVX-512 VNNI, ONNX Runtime 1.32) times the float model's ratio."""
 
 
 @dataclass(frozen=True)

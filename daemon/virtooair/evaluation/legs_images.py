@@ -280,7 +280,7 @@ def main(args: argparse.Namespace) -> int:
     load_problems = []
     for name in args.models:
         try:
-            models[name] = ImageLegs(BlazePose(intra_op_threads=1, segmentation=False, model=name))
+            models[name] = ImageLegs(BlazePose(intra_op_threads=1, model=name))
         except (ModelMissingError, OSError) as e:
             load_problems.append(f"model {name}: {e}")
     if not models:

@@ -74,3 +74,14 @@ def basketball_photos() -> list[np.ndarray]:
 def blazepose():
     from virtooair.camera_legs.vision.blazepose import BlazePose
     return BlazePose(intra_op_threads=2)
+
+
+@pytest.fixture(scope="session")
+def convert():
+    """models/convert_blazepose.py as a module (its recipes and pins)."""
+    import importlib.util
+    spec = importlib.util.spec_from_file_location("convert_blazepose", ROOT / "models" / "convert_blazepose.py")
+    assert spec and spec.loader
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod

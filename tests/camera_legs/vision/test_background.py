@@ -1,7 +1,7 @@
 import numpy as np
 import pytest
 
-from virtooair.camera_legs.vision.background import AdaptiveBackground, EmptySceneModel, refine
+from virtooair.camera_legs.vision.background import AdaptiveBackground, EmptySceneModel
 
 H, W = 240, 320
 BOX = (120, 40, 180, 220)   # the "person"
@@ -48,15 +48,3 @@ def test_adaptive_model_absorbs_moved_object_but_sees_person():
     assert res.box is not None and abs(res.box[0] - BOX[0]) <= 3 and abs(res.box[2] - BOX[2]) <= 3
     with pytest.raises(ValueError):
         AdaptiveBackground("nope")
-
-
-def test_refine_with_segmentation():
-    rng = np.random.default_rng(2)
-    model = EmptySceneModel.record([_scene(rng, person=False) for _ in range(5)])
-    res = model.mask(_scene(rng, chair=True))       # chair larger than nothing, person largest
-    seg = np.zeros((H, W), np.float32)
-    x0, y0, x1, y1 = BOX
-    seg[y0:y1 - 60, x0:x1] = 0.95                      # model sees the upper body only
-    out = refine(res, seg)
-    assert out.box is not None and out.box[1] <= y0 + 2 and out.box[3] >= y1 - 62
-    assert refine(res, None) is res

@@ -48,9 +48,6 @@ def test_leg_landmarks_fall_on_the_legs(bus_photo, blazepose):
         shin = np.linalg.norm(w[L[f"{side}_ankle"]] - w[L[f"{side}_knee"]])
         assert 0.3 < thigh < 0.55 and 0.3 < shin < 0.55
         assert w[L[f"{side}_ankle"], 1] > w[L[f"{side}_knee"], 1] > w[L[f"{side}_hip"], 1]
-    # Segmentation: the person's own pixels are "person", the sky-side facade is not.
-    assert res.mask is not None and res.mask.shape == bus_photo.shape[:2]
-    assert res.mask[560, 120] > 0.5 and res.mask[60, 600] < 0.1
     # The solver turns it into a confident standing pose: knees nearly straight.
     sol = solver.solve(res.world, res.visibility)
     assert np.all(sol.confidence > 0.5)
@@ -159,14 +156,11 @@ def test_onnx_matches_tflite_on_real_photographs(bus_photo, basketball_photos, b
         it.invoke()
         ref = {d["name"]: it.get_tensor(d["index"]) for d in it.get_output_details()}
         got = dict(zip(names, blazepose.landmarker.run(None, {"input_1": x}), strict=True))
-        assert set(ref) == set(got)
+        assert set(ref) - set(got) == {"Identity_2"}    # the shipped files drop the segmentation only
         assert np.max(np.abs(ref["Identity"] - got["Identity"])) < 0.01            # landmarks, crop px
         assert np.max(np.abs(ref["Identity_4"] - got["Identity_4"])) < 1e-4          # world landmarks, m
         assert np.max(np.abs(ref["Identity_1"] - got["Identity_1"])) < 1e-4          # pose flag
         assert np.max(np.abs(ref["Identity_3"] - got["Identity_3"])) < 5e-3          # heatmap logits
-        ref_seg, got_seg = (np.clip(a["Identity_2"], -80.0, 80.0) for a in (ref, got))
-        seg = np.abs(1 / (1 + np.exp(-ref_seg)) - 1 / (1 + np.exp(-got_seg)))
-        assert np.max(seg) < 1e-2                                                   # segmentation, after sigmoid
 
 
 def test_basketball_player_stands_on_both_legs(basketball_photos, blazepose):
@@ -247,10 +241,10 @@ def _refine_reference(xy, heatmap, kernel=7, min_conf=0.5):
 
 
 def test_heatmap_refinement_matches_the_calculator_loop(bus_photo, blazepose):
-    from virtooair.camera_legs.vision.blazepose import refine_from_heatmap
+    from virtooair.camera_legs.vision.blazepose import LANDMARK_OUTPUTS, refine_from_heatmap
     roi = blazepose.roi_from_detection(blazepose.detect(bus_photo)[0])
     x, _ = blazepose.landmark_input(bus_photo, roi)
-    raw, _, _, heat, _ = blazepose.landmarker.run(None, {"input_1": x})
+    raw, _, heat, _ = blazepose.landmarker.run(LANDMARK_OUTPUTS, {"input_1": x})
     xy = raw.reshape(39, 5)[:, :2] / 256.0
     assert np.allclose(refine_from_heatmap(xy, heat[0]), _refine_reference(xy, heat[0]), atol=1e-6)
     rng = np.random.default_rng(4)

@@ -4,25 +4,11 @@ weights, and it still finds the person.  How far int8 is from float (too far to 
 models/blazepose.md) is measured by the script; here only what a broken recipe would miss."""
 from __future__ import annotations
 
-import importlib.util
-from pathlib import Path
-
 import numpy as np
 import pytest
 
 from virtooair.camera_legs.vision.blazepose import BlazePose, L, _session, landmark_file
 from virtooair.model_files import models_dir
-
-ROOT = Path(__file__).resolve().parents[3]
-
-
-@pytest.fixture(scope="module")
-def convert():
-    spec = importlib.util.spec_from_file_location("convert_blazepose", ROOT / "models" / "convert_blazepose.py")
-    assert spec and spec.loader
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
-    return mod
 
 
 @pytest.fixture(scope="module")
@@ -67,8 +53,8 @@ def test_int8_still_finds_the_person_on_a_held_out_photograph(lite_int8, basketb
     import shutil
     d = lite_int8.parent                                        # holds pose_landmark_lite_int8.onnx
     shutil.copyfile(models_dir() / "pose_detection.onnx", d / "pose_detection.onnx")
-    q = BlazePose(d, intra_op_threads=1, segmentation=False, model="lite_int8")
-    f = BlazePose(intra_op_threads=1, segmentation=False, model="lite")
+    q = BlazePose(d, intra_op_threads=1, model="lite_int8")
+    f = BlazePose(intra_op_threads=1, model="lite")
     img = basketball_photos[1]
     roi = f.roi_from_detection(max(f.detect(img), key=lambda x: x.score))
     a, b = f.landmarks(img, roi), q.landmarks(img, roi)
@@ -109,7 +95,7 @@ def test_bias_correction_removes_most_of_the_weight_rounding_error(convert, lite
     with the corrected biases the landmarks stay far closer to float than without (on the
     committed recipe's photographs 1.0 vs 4.4 px: models/blazepose.md)."""
     d = lite_int8.parent
-    f = BlazePose(intra_op_threads=1, segmentation=False, model="lite")
+    f = BlazePose(intra_op_threads=1, model="lite")
     img = basketball_photos[1]
     roi = f.roi_from_detection(max(f.detect(img), key=lambda x: x.score))
     track = f.roi_from_landmarks(f.landmarks(img, roi))
@@ -127,7 +113,7 @@ def test_fake_quant_at_8_bits_is_the_int8_file(convert, lite_int8, basketball_ph
     """The error budget's emulation is faithful: rounding every activation to 8 bits on the
     file's own ranges gives exactly what the int8 file computes (both without graph rewrites)."""
     import onnx
-    f = BlazePose(intra_op_threads=1, segmentation=False, model="lite")
+    f = BlazePose(intra_op_threads=1, model="lite")
     img = basketball_photos[1]
     x = f.landmark_input(img, f.roi_from_detection(max(f.detect(img), key=lambda x: x.score)))[0]
     convert.fake_quant(lite_int8.parent / "pose_landmark_lite_pre.onnx", lite_int8, tmp_path / "fq8.onnx", 8)

@@ -85,7 +85,7 @@ def test_blazepose_asked_for_a_provider_this_build_lacks_runs_on_the_cpu(caplog)
     from virtooair.camera_legs.vision.blazepose import BlazePose, RotatedRect
     missing = next(p for p in ("cuda", "directml", "coreml") if p not in pv.available())
     with caplog.at_level(logging.WARNING, logger="virtooair.camera_legs.provider"):
-        bp = BlazePose(model="lite", provider=missing, segmentation=False)
+        bp = BlazePose(model="lite", provider=missing)
         bp.use_model("full")
     assert bp.provider == "cpu" and pv.used(bp.detector) == "cpu"
     assert len(caplog.records) == 1 and pv.PROVIDERS[missing] in caplog.records[0].getMessage()

@@ -8,7 +8,6 @@
 * ``AdaptiveBackground`` — OpenCV MOG2 (or bgsegm CNT), which absorbs moved furniture
   and slow light changes; learning slows down while a person is tracked so a user
   standing still is not learnt into the background.
-* ``refine`` — combine a background mask with BlazePose's segmentation probability.
 """
 from __future__ import annotations
 
@@ -139,17 +138,3 @@ class AdaptiveBackground:
         m = clean(raw)
         box, area, blob = largest_blob(m)
         return MaskResult(blob, box, area)
-
-
-def refine(mask: MaskResult, seg_prob: np.ndarray | None, seg_weight: float = 0.6) -> MaskResult:
-    """Blend the background mask with the model's person probability: pixels count as
-    person when the weighted evidence exceeds 0.5, so a shadow or moved chair (mask
-    only) or the model's halo (probability ~0.5 only) alone is not enough."""
-    if seg_prob is None:
-        return mask
-    if seg_prob.shape != mask.mask.shape:
-        raise ValueError("segmentation and mask differ in size")
-    score = seg_weight * seg_prob + (1.0 - seg_weight) * (mask.mask > 0)
-    m = clean(np.where(score > 0.5, 255, 0).astype(np.uint8))
-    box, area, blob = largest_blob(m)
-    return MaskResult(blob, box, area, mask.gain)

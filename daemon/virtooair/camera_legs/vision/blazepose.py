@@ -1,5 +1,5 @@
 """BlazePose GHUM (lite, full or heavy) on ONNX Runtime: person detection, landmarks,
-world landmarks, visibility/presence, pose flag and segmentation mask for one camera frame.
+world landmarks, visibility/presence and pose flag for one camera frame.
 The three landmark models share inputs, outputs and post-processing; they differ in size
 (cost per frame) and accuracy (models/blazepose.md).
 
@@ -8,7 +8,8 @@ Pre/post-processing follows the graphs decoded from the mediapipe 0.10.14 wheel
 border; landmark input 256x256 rotated square ROI crop, RGB in [0, 1], replicated
 border; 39 landmarks x (x, y, z, visibility, presence) in crop pixels, sigmoid on the
 last two, heatmap refinement (kernel 7), world landmarks rotated by the ROI angle, pose
-flag threshold 0.5, sigmoid segmentation warped back to the image.
+flag threshold 0.5.  The shipped landmark files have no segmentation output: nothing here
+uses the person mask, and its decoder was ~45 % of a model's time (models/blazepose.md).
 """
 from __future__ import annotations
 
@@ -30,6 +31,9 @@ NUM_LANDMARKS = 33
 NUM_ALL = 39           # 33 pose + 2 auxiliary (ROI) + 4 unused
 HEATMAP_KERNEL = 7
 POSE_FLAG_THRESHOLD = 0.5
+LANDMARK_OUTPUTS = ["Identity", "Identity_1", "Identity_3", "Identity_4"]
+"""What a landmark model's run returns: landmarks (1, 195), pose flag (1, 1), heatmap logits
+(1, 64, 64, 39), world landmarks (1, 117)."""
 HEATMAP_MIN_CONFIDENCE = 0.5  # RefineLandmarksFromHeatmapCalculatorOptions default
 
 LANDMARK_NAMES: tuple[str, ...] = (
@@ -80,23 +84,6 @@ class PoseResult:
     presence: np.ndarray              # (33,) in [0, 1]
     aux_px: np.ndarray                # (2, 2) ROI alignment points for the next frame
     timings_ms: dict[str, float] = field(default_factory=dict)
-    seg_logits: np.ndarray | None = None  # (256, 256) segmentation logits in the ROI crop
-    seg_to_image: np.ndarray | None = None  # (2, 3) affine: crop pixels -> image pixels
-    image_size: tuple[int, int] = (0, 0)  # (w, h)
-
-    @property
-    def mask(self) -> np.ndarray | None:
-        """(H, W) float32 person probability in the image, or None.  Computed on first
-        use (a full-frame warp costs ~1 ms, and the legs path does not need it)."""
-        if self.seg_logits is None or self.seg_to_image is None:
-            return None
-        cached = self.__dict__.get("_mask")
-        if cached is None:
-            prob = _sigmoid(self.seg_logits).astype(np.float32)
-            cached = cv2.warpAffine(prob, self.seg_to_image, self.image_size, flags=cv2.INTER_LINEAR,
-                                    borderMode=cv2.BORDER_CONSTANT, borderValue=0.0)
-            self.__dict__["_mask"] = cached
-        return cached
 
 
 def _session(path: Path, threads: int, provider: str = "cpu"):
@@ -163,7 +150,7 @@ class BlazePose:
 
     def __init__(self, model_dir: Path | None = None, intra_op_threads: int = 1,
                  min_detection_score: float = detector_decode.MIN_SCORE,
-                 segmentation: bool = True, model: str = "full", provider: str = "cpu") -> None:
+                 model: str = "full", provider: str = "cpu") -> None:
         """``provider``: ``legs.provider`` (camera_legs.vision.providers; the CPU when the build
         lacks the one asked for)."""
         d = Path(model_dir) if model_dir else models_dir()
@@ -175,7 +162,6 @@ class BlazePose:
         self._det_in = self.detector.get_inputs()[0].name
         self._lmk_in = self.landmarker.get_inputs()[0].name
         self.min_detection_score = min_detection_score
-        self.segmentation = segmentation
 
     @property
     def provider(self) -> str:
@@ -232,7 +218,8 @@ class BlazePose:
     def landmarks(self, frame_bgr: np.ndarray, roi: RotatedRect) -> PoseResult:
         t0 = time.perf_counter()
         x, m = self.landmark_input(frame_bgr, roi)
-        raw, flag, seg, heat, world = self.landmarker.run(None, {self._lmk_in: x})
+        # By name: a file of one's own conversion may still have the segmentation output.
+        raw, flag, heat, world = self.landmarker.run(LANDMARK_OUTPUTS, {self._lmk_in: x})
         t1 = time.perf_counter()
         raw = raw.reshape(NUM_ALL, 5)
         xy = raw[:, :2] / LANDMARK_SIZE
@@ -245,7 +232,6 @@ class BlazePose:
         wx, wy = c * wl[:, 0] - s * wl[:, 1], s * wl[:, 0] + c * wl[:, 1]
         world_rot = np.stack((wx, wy, wl[:, 2]), axis=-1)
         score = float(np.asarray(flag).ravel()[0])
-        h, w = frame_bgr.shape[:2]
         t2 = time.perf_counter()
         return PoseResult(
             present=score >= POSE_FLAG_THRESHOLD and bool(np.all(np.isfinite(pts))),
@@ -256,7 +242,6 @@ class BlazePose:
             presence=_sigmoid(raw[:NUM_LANDMARKS, 4]).astype(np.float64),
             aux_px=pts[NUM_LANDMARKS:NUM_LANDMARKS + 2].copy(),
             timings_ms={"landmark_ms": 1e3 * (t1 - t0), "landmark_post_ms": 1e3 * (t2 - t1)},
-            seg_logits=seg[0, :, :, 0] if self.segmentation else None, seg_to_image=inv, image_size=(w, h),
         )
 
     @staticmethod
