@@ -39,10 +39,11 @@ STATE_RESET_S = 0.5
 (tracking lost, a paused replay): the state describes motion that is no longer going on."""
 PUBLISHED_KEPT = 45
 """Published pelvis rotations kept (0.5 s at 90 Hz: more than the camera's latency)."""
-SMOOTH_S = 0.03
+SMOOTH_S = 0.035
 """Time constant of the exponential smoothing of the shown pelvis and legs: the camera
-input changes in 30 Hz steps, which the bare output would show as jerks."""
-CAMERA_WEIGHT = 0.4
+input changes in 30 Hz steps, which the bare output would show as jerks.  35 ms is the
+longest whose ramp lag (29.7 ms at 90 Hz) stays within issue 27's 30 ms."""
+CAMERA_WEIGHT = 0.2
 """Share of a fresh, confident camera joint (the alpha-beta prediction of the camera
 stage) in the shown rotation; the model gives the rest and everything else."""
 HANDOVER_S = handover.SPAN_S
