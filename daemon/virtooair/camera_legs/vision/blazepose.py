@@ -9,7 +9,7 @@ border; landmark input 256x256 rotated square ROI crop, RGB in [0, 1], replicate
 border; 39 landmarks x (x, y, z, visibility, presence) in crop pixels, sigmoid on the
 last two, heatmap refinement (kernel 7), world landmarks rotated by the ROI angle, pose
 flag threshold 0.5.  The shipped landmark files have no segmentation output: nothing here
-uses the person mask, and its decoder was ~45 % of a model's time (models/blazepose.md).
+uses the person mask, and its decoder was the largest part of a model's time (models/blazepose.md).
 """
 from __future__ import annotations
 
