@@ -38,6 +38,26 @@ def test_from_matrix_matches_scipy_and_is_canonical():
         assert np.allclose(np.abs(quat.dot(quat.from_matrix(m180), R.from_matrix(m180).as_quat())), 1.0)
 
 
+def test_one_matrix_is_bit_identical_to_the_batch():
+    """A single matrix takes a plain-float path (quat._from_one_matrix): every branch of
+    Shepperd's choice, ties, non-orthonormal and degenerate matrices give the batch's bits."""
+    ms = [R.from_quat(q).as_matrix() for q in rand_q(400)]
+    ms += [R.from_rotvec(a * np.pi).as_matrix() for a in np.eye(3)]            # the three non-trace branches
+    ms += [R.from_rotvec(a * t).as_matrix() for a in np.eye(3) for t in (0.0, np.pi / 2, 2.5)]
+    ms += [np.eye(3), -np.eye(3), np.zeros((3, 3)), np.diag([1.0, 1.0, -1.0]),  # ties and the identity
+           RNG.normal(size=(3, 3)), 3.0 * RNG.normal(size=(3, 3))]              # not rotations at all
+    batch = quat.from_matrix(np.stack(ms))
+    chosen = set()
+    for m, want in zip(ms, batch, strict=True):
+        got = quat.from_matrix(m)
+        assert got.shape == (4,) and np.array_equal(got, want), (m, got, want)
+        tr = np.trace(m)
+        chosen.add(int(np.argmax([tr, m[0, 0], m[1, 1], m[2, 2]])))
+    assert chosen == {0, 1, 2, 3}
+    nan = np.full((3, 3), np.nan)
+    assert np.array_equal(quat.from_matrix(nan), quat.from_matrix(nan[None])[0], equal_nan=True)
+
+
 def test_inverse_and_conj():
     q = rand_q(200)
     assert np.allclose(quat.inverse(q), R.from_quat(q).inv().as_quat() * np.sign(

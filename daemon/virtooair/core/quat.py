@@ -115,6 +115,8 @@ def from_matrix(m: ArrayLike) -> F:
     divisor never gets small.
     """
     m = np.asarray(m, dtype=np.float64)
+    if m.shape == (3, 3) and np.isfinite(m).all():
+        return _from_one_matrix(m)
     shape = m.shape[:-2]
     m = m.reshape(-1, 3, 3)
     m00, m11, m22 = m[:, 0, 0], m[:, 1, 1], m[:, 2, 2]
@@ -138,6 +140,29 @@ def from_matrix(m: ArrayLike) -> F:
     q[c] = np.stack(((m[c, 0, 2] + m[c, 2, 0]) / s, (m[c, 1, 2] + m[c, 2, 1]) / s, 0.25 * s,
                      (m[c, 1, 0] - m[c, 0, 1]) / s), axis=-1)
     return canonical(normalize(q)).reshape(shape + (4,))
+
+
+def _from_one_matrix(m: F) -> F:
+    """``from_matrix`` of one finite matrix on plain floats: the same operations in the same
+    order (bit-identical), without the per-case masks that make the array path ~20x slower
+    for a single matrix (the camera legs solver converts several per frame)."""
+    (m00, m01, m02), (m10, m11, m12), (m20, m21, m22) = m.tolist()
+    tr = m00 + m11 + m22
+    cand = (tr, m00, m11, m22)
+    choice = cand.index(max(cand))           # the first maximum, as np.argmax
+    if choice == 0:
+        s = math.sqrt(max(tr + 1.0, _EPS)) * 2.0
+        q = ((m21 - m12) / s, (m02 - m20) / s, (m10 - m01) / s, 0.25 * s)
+    elif choice == 1:
+        s = math.sqrt(max(1.0 + m00 - m11 - m22, _EPS)) * 2.0
+        q = (0.25 * s, (m01 + m10) / s, (m02 + m20) / s, (m21 - m12) / s)
+    elif choice == 2:
+        s = math.sqrt(max(1.0 + m11 - m00 - m22, _EPS)) * 2.0
+        q = ((m01 + m10) / s, 0.25 * s, (m12 + m21) / s, (m02 - m20) / s)
+    else:
+        s = math.sqrt(max(1.0 + m22 - m00 - m11, _EPS)) * 2.0
+        q = ((m02 + m20) / s, (m12 + m21) / s, 0.25 * s, (m10 - m01) / s)
+    return canonical(normalize(np.array(q)))
 
 
 def from_axis_angle(axis: ArrayLike, angle: ArrayLike) -> F:
