@@ -88,7 +88,7 @@ bench: $(STAMP) native ## benchmarks: terminal tables + out/bench.json (+ C# cli
 train: $(STAMP) ## train both networks (IK on $(CMU), legs on $(CMU) + $(HDM05)) → models/*.onnx (JAX, ~5 min)
 	$(PY) -m pip install -q -e 'daemon[train]'
 	$(VENV)/bin/virtooair train ik --data $(CMU) --out out/train --models models $(ARGS)
-	$(VENV)/bin/virtooair train legs --data $(CMU) --data $(HDM05) --variants residual256 --out out/train --models models $(ARGS)
+	$(VENV)/bin/virtooair train legs --data $(CMU) --data $(HDM05) --variants residual256pos --out out/train --models models $(ARGS)
 	@sha256sum models/ik_upper.onnx models/ik_upper_paper.onnx models/lower_body.onnx
 
 eval: $(STAMP) ## Table 1 (upper-body IK) on the CMU test subjects → out/eval/eval_ik.{md,json}

@@ -322,3 +322,35 @@ def test_a_new_camera_estimate_is_handed_over_not_stepped(tiny, monkeypatch):
     assert max(steps) < 0.5 * jump                    # spread: no frame takes half the step
     assert ang(spread[30 + frames], bare[30 + frames]) < 1e-3   # handed over within HANDOVER_S
     assert ang(spread[29], bare[29]) < 1e-3           # before it, the same
+
+
+def test_leg_positions_are_the_forward_kinematics_of_the_model_layout():
+    """The position loss's JAX kinematics (pelvis in the heading frame, hips already in it, the
+    rest local) put the joints where ``core.fk`` puts them for the same pose."""
+    from virtooair.core import fk
+    rng = np.random.default_rng(4)
+    n = 16
+    local = quat.normalize(rng.normal(size=(n, smpl.NUM_JOINTS, 4)))
+    local[:, 0] = quat.normalize(local[:, 0] * [0.3, 1.0, 0.3, 1.0])
+    hmd = quat.normalize(np.concatenate((np.zeros((n, 1)), rng.normal(size=(n, 1)), np.zeros((n, 1)),
+                                         np.abs(rng.normal(size=(n, 1))) + 0.5), axis=1))
+    gpos, _ = fk.forward_kinematics(np.zeros((n, 3)), local)
+    q, _ = F.targets(local[:, 0], local[:, list(smpl.LOWER_BODY)], np.zeros(n), np.zeros((n, 3)), hmd)
+    got = np.asarray(L.leg_positions(np.asarray(q, np.float32)))
+    want = quat.rotate(quat.conj(F.heading(hmd))[:, None], gpos[:, list(smpl.LOWER_BODY)])
+    assert got.shape == (n, 8, 3)
+    assert np.abs(got - want).max() < 1e-5
+
+
+def test_the_position_loss_puts_the_joints_nearer_than_the_angles_alone():
+    s = L.build_samples(walks(), seed=0)
+    truth = np.asarray(L.leg_positions(s.q.astype(np.float32)))
+    err = {}
+    for w in (0.0, L.POSITION_WEIGHT):
+        v = L.Variant("tinypos", (32,), epochs=3, lr=3e-3, batch=64, position_weight=w)
+        net, hist = L.train(v, s, s, seed=0, progress=False)
+        assert hist.train_loss[-1] < hist.train_loss[0]
+        pred = quat.normalize(L.predict(net, s.x)[:, :4 * F.N_QUATS].reshape(-1, F.N_QUATS, 4))
+        err[w] = float(np.linalg.norm(np.asarray(L.leg_positions(pred.astype(np.float32))) - truth,
+                                      axis=-1).mean())
+    assert err[L.POSITION_WEIGHT] < err[0.0], err

@@ -30,7 +30,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     ik.set_defaults(func=_run_ik)
     legs = tsub.add_parser("legs", help="learned lower body from the devices and the camera legs")
     _add_common(legs, "residual256,direct256,residual128x3,nohistory",
-                "comma list of variants: residual256, direct256, residual128x3, nohistory (gru256: the recurrent one) "
+                "comma list of variants: residual256, direct256, residual128x3, nohistory (residual256pos: with the "
+                "position loss, the one `make train` ships; gru256: the recurrent one) "
                 "(virtooair.training.learned_legs.VARIANTS)",
                 "where lower_body.onnx is written ('' = don't ship)", many_data=True)
     add_import_options(legs)

@@ -12,8 +12,9 @@ whole training subjects held out (``dataset.validation_subjects``).
 
 Loss: geodesic angle of the pelvis (heading frame) and the eight leg rotations
 (``losses.geodesic``), plus the squared root-height error, plus the binary cross-entropy of
-the contact head against the truth's planted feet (``contact_labels``); trained on JAX
-(``training.fit``).
+the contact head against the truth's planted feet (``contact_labels``), and for ``residual256pos`` (shipped) the mean
+distance of the leg joints from the truth's through forward kinematics (``leg_positions``);
+trained on JAX (``training.fit``).
 """
 from __future__ import annotations
 
@@ -37,7 +38,7 @@ from ..learned_legs import features as F
 from ..mocap.loader import DEFAULT_IMPORT, ImportOptions
 from . import dataset, export, fit, models
 from .jaxenv import jax, jnp
-from .losses import bce_with_logits, geodesic
+from .losses import bce_with_logits, geodesic, position_error, quat_rotate
 from .mlp import MLP
 from .split import SplitFile
 
@@ -47,6 +48,9 @@ CAMERA_FPS = 30.0
 CAMERA_WINDOW_S = 10.0
 HEIGHT_WEIGHT = 10.0
 CONTACT_WEIGHT = 0.2
+POSITION_WEIGHT = 20.0
+"""Weight of the position loss (m: ~0.05 at the end of training) of ``residual256pos``: 5–100 all beat the
+angle alone on the validation people's user score, 20 best with the camera (models/lower_body.md)."""
 """Weight of the contact cross-entropy (nats) beside the mean angle (rad, ~0.2 at the end)."""
 CONTACT_HEIGHT_M = 0.05
 CONTACT_SPEED_MS = 0.25
@@ -253,6 +257,8 @@ class Variant:
     speeds: tuple[float, ...] = ()  # time-warp augmentation: the fitted motions also replayed at these speeds
     contact_weight: float = CONTACT_WEIGHT  # weight of the contact head's cross-entropy
     recurrent: int = 0              # > 0: a GRU of this state size (``learned_legs_gru``), ``hidden`` its head
+    position_weight: float = 0.0    # > 0: + this × the mean distance (m) of the hips, knees, ankles and toes
+    #                                 from the pelvis (forward kinematics, ``leg_positions``) to the truth's
     description: str = ""
 
 
@@ -268,6 +274,9 @@ VARIANTS: dict[str, Variant] = {
     "gru256": Variant("gru256", (256,), epochs=16, batch=64, history=False, recurrent=256,
                       description="recurrent: 216 → GRU 256 → 256 → 39, residual, the state instead of the "
                                   "device window, one step per 90 Hz sample"),
+    "residual256pos": Variant("residual256pos", (256, 256), position_weight=POSITION_WEIGHT,
+                              description="residual256 with a position loss: + 20 × the mean distance (m) "
+                                          "of the legs' joints from the truth's, through forward kinematics"),
     "residual256warp": Variant("residual256warp", (256, 256), speeds=(0.8, 1.25),
                                description="residual256 with time-warp augmentation: the fitted motions "
                                            "also at 0.8× and 1.25× speed"),
@@ -306,6 +315,36 @@ def _angles_height(params: list[dict], x: jax.Array, q: jax.Array) -> tuple[jax.
     return geodesic(models.normalise_quats(out[:, :nq]), q), out[:, F.HEIGHT_COLUMN], out[:, F.CONTACT_COLUMN:]
 
 
+_LEG_OFFSETS = np.asarray(smpl.DEFAULT_OFFSETS, np.float32)
+
+
+def leg_positions(q: jax.Array) -> jax.Array:
+    """(..., 8, 3) positions of both hips, knees, ankles and toes (``smpl.LOWER_BODY`` order)
+    relative to the pelvis, in the heading frame, from the model's 9 rotations (..., 9, 4):
+    the pelvis, the hips already in the heading frame, the knees, ankles and toes local to
+    their parents (``features.targets``).  The default SMPL bone offsets: a loss on where
+    the joints end up weighs each rotation by the lever it moves, as the mm metrics do."""
+    off = jnp.asarray(_LEG_OFFSETS)
+    out = []
+    for side in range(2):
+        g_hip = q[..., 1 + side, :]
+        hip = quat_rotate(q[..., 0, :], jnp.broadcast_to(off[smpl.LOWER_BODY[side]], q.shape[:-2] + (3,)))
+        knee = hip + quat_rotate(g_hip, jnp.broadcast_to(off[smpl.LOWER_BODY[2 + side]], hip.shape))
+        g_knee = models.quat_mul(g_hip, q[..., 3 + side, :])
+        ankle = knee + quat_rotate(g_knee, jnp.broadcast_to(off[smpl.LOWER_BODY[4 + side]], hip.shape))
+        g_ankle = models.quat_mul(g_knee, q[..., 5 + side, :])
+        toe = ankle + quat_rotate(g_ankle, jnp.broadcast_to(off[smpl.LOWER_BODY[6 + side]], hip.shape))
+        out.append((hip, knee, ankle, toe))
+    return jnp.stack([out[s][k] for k in range(4) for s in range(2)], axis=-2)
+
+
+def _bases_jax(x: jax.Array) -> jax.Array:
+    """``features.bases`` in JAX: (N, 9, 4), the identity for the pelvis, then the camera's legs."""
+    b = x[:, F.BASE_OFFSET:F.BASE_OFFSET + F.BASE_FEATURES].reshape(-1, F.N_LEG, 4)
+    ident = jnp.broadcast_to(jnp.asarray([0.0, 0.0, 0.0, 1.0], jnp.float32), (b.shape[0], 1, 4))
+    return jnp.concatenate((ident, b), axis=1)
+
+
 def loss_fn(variant: Variant, mask: np.ndarray) -> fit.LossFn:
     """Weighted geodesic angle of the 9 rotations + ``HEIGHT_WEIGHT`` × squared height error
     (m²) + ``contact_weight`` × the contacts' cross-entropy, on inputs with Gaussian noise of std
@@ -321,10 +360,18 @@ def loss_fn(variant: Variant, mask: np.ndarray) -> fit.LossFn:
         x = batch["x"] * mask_j
         if variant.input_noise > 0:
             x = x + noise * jax.random.normal(key, x.shape, jnp.float32)
-        ang, h, c = _angles_height(params, x, batch["q"])
-        d = h - batch["h"]
-        return (jnp.mean(ang * w) + HEIGHT_WEIGHT * jnp.mean(d * d)
-                + variant.contact_weight * bce_with_logits(c, batch["c"]))
+        out = models.mlp(params, x)
+        pred = models.normalise_quats(out[:, :4 * F.N_QUATS])
+        d = out[:, F.HEIGHT_COLUMN] - batch["h"]
+        total = (jnp.mean(geodesic(pred, batch["q"]) * w) + HEIGHT_WEIGHT * jnp.mean(d * d)
+                 + variant.contact_weight * bce_with_logits(out[:, F.CONTACT_COLUMN:], batch["c"]))
+        if variant.position_weight > 0:
+            true = batch["q"]
+            if variant.residual:  # the targets are conj(base) ⊗ truth: both back to base ⊗ ...
+                base = _bases_jax(batch["x"])
+                pred, true = models.quat_mul(base, pred), models.quat_mul(base, true)
+            total = total + variant.position_weight * position_error(leg_positions(pred), leg_positions(true))
+        return total
     return loss
 
 
