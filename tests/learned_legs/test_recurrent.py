@@ -89,3 +89,35 @@ def test_a_recurrent_model_differs_from_running_each_sample_from_zero(gru):
     cold, _ = m.step(x[-1:], m.initial_state())
     assert not np.allclose(warm, cold[0], atol=1e-4)
     assert math.isfinite(float(warm.sum()))
+
+
+def test_the_position_loss_adds_exactly_the_legs_joint_distances(gru):
+    """With ``position_weight`` the recurrent loss grows by that weight times the mean distance of
+    the legs' joints (the window MLP's ``leg_positions`` on the same outputs, the camera base put
+    back on both sides); without input noise the two losses differ by nothing else."""
+    import dataclasses
+
+    import jax
+    import jax.numpy as jnp
+    from virtooair.core import quat
+    from virtooair.training import learned_legs as L
+    from virtooair.training import models, sequences
+    seqs, params, _ = gru
+    v0 = L.Variant("tinygru", (16,), history=False, recurrent=tiny_gru.HIDDEN, input_noise=0.0)
+    v1 = dataclasses.replace(v0, position_weight=7.0)
+    mask = L.input_mask(v0)
+    b = {k: jnp.asarray(a[:3]) for k, a in sequences.chunks(seqs, G.CHUNK, G.BURN_IN).items()}
+    p = jax.tree_util.tree_map(jnp.asarray, params)
+    key = jax.random.PRNGKey(0)
+    extra = float(G.loss_fn(v1, mask)(p, b, key)) - float(G.loss_fn(v0, mask)(p, b, key))
+    out, _ = models.gru_scan(p, jnp.swapaxes(b["x"] * jnp.asarray(mask), 0, 1),
+                             jnp.zeros((3, tiny_gru.HIDDEN), jnp.float32))
+    y = np.asarray(jnp.swapaxes(out, 0, 1))
+    x, q, m = (np.asarray(b[k], np.float64) for k in ("x", "q", sequences.MASK))
+    base = F.bases(x.reshape(-1, F.N_INPUTS)).reshape(x.shape[:2] + (F.N_QUATS, 4))
+    pred = quat.mul(base, quat.normalize(y[..., :4 * F.N_QUATS].reshape(y.shape[:2] + (F.N_QUATS, 4))))
+    true = quat.mul(base, q)
+    d = np.linalg.norm(np.asarray(L.leg_positions(pred.astype(np.float32)))
+                       - np.asarray(L.leg_positions(true.astype(np.float32))), axis=-1).mean(-1)
+    want = 7.0 * float((d * m).sum() / m.sum())
+    assert want > 0.01 and extra == pytest.approx(want, rel=1e-3)

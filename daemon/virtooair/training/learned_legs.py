@@ -339,10 +339,21 @@ def leg_positions(q: jax.Array) -> jax.Array:
 
 
 def _bases_jax(x: jax.Array) -> jax.Array:
-    """``features.bases`` in JAX: (N, 9, 4), the identity for the pelvis, then the camera's legs."""
-    b = x[:, F.BASE_OFFSET:F.BASE_OFFSET + F.BASE_FEATURES].reshape(-1, F.N_LEG, 4)
-    ident = jnp.broadcast_to(jnp.asarray([0.0, 0.0, 0.0, 1.0], jnp.float32), (b.shape[0], 1, 4))
-    return jnp.concatenate((ident, b), axis=1)
+    """``features.bases`` in JAX: (..., 9, 4) of inputs (..., N_INPUTS), the identity for the
+    pelvis, then the camera's legs."""
+    b = x[..., F.BASE_OFFSET:F.BASE_OFFSET + F.BASE_FEATURES].reshape(x.shape[:-1] + (F.N_LEG, 4))
+    ident = jnp.broadcast_to(jnp.asarray([0.0, 0.0, 0.0, 1.0], jnp.float32), x.shape[:-1] + (1, 4))
+    return jnp.concatenate((ident, b), axis=-2)
+
+
+def absolute_rotations(pred: jax.Array, target: jax.Array, x: jax.Array,
+                       residual: bool) -> tuple[jax.Array, jax.Array]:
+    """(pred, target) (..., 9, 4) as the model's own rotations: a residual model's targets are
+    ``conj(base) ⊗ truth``, so both go back to ``base ⊗ ...`` (``base`` from the inputs ``x``)."""
+    if not residual:
+        return pred, target
+    base = _bases_jax(x)
+    return models.quat_mul(base, pred), models.quat_mul(base, target)
 
 
 def loss_fn(variant: Variant, mask: np.ndarray) -> fit.LossFn:
@@ -366,11 +377,8 @@ def loss_fn(variant: Variant, mask: np.ndarray) -> fit.LossFn:
         total = (jnp.mean(geodesic(pred, batch["q"]) * w) + HEIGHT_WEIGHT * jnp.mean(d * d)
                  + variant.contact_weight * bce_with_logits(out[:, F.CONTACT_COLUMN:], batch["c"]))
         if variant.position_weight > 0:
-            true = batch["q"]
-            if variant.residual:  # the targets are conj(base) ⊗ truth: both back to base ⊗ ...
-                base = _bases_jax(batch["x"])
-                pred, true = models.quat_mul(base, pred), models.quat_mul(base, true)
-            total = total + variant.position_weight * position_error(leg_positions(pred), leg_positions(true))
+            pa, ta = absolute_rotations(pred, batch["q"], batch["x"], variant.residual)
+            total = total + variant.position_weight * position_error(leg_positions(pa), leg_positions(ta))
         return total
     return loss
 

@@ -9,8 +9,8 @@ input weights on export, so the live window's full row can be fed as it is).  Ea
 into chunks (``sequences.chunks``: ``CHUNK`` steps with a ``BURN_IN`` of state warm-up and no
 loss); validation runs each whole validation motion from a zero state, as the fusion starts.
 
-Loss, weights, residual targets and noise as the window MLP (``learned_legs.loss_fn``), per step,
-plus the contact head's cross-entropy.  Exported by ``export.gru_step_model`` with this model's
+Loss, weights, residual targets and noise as the window MLP (``learned_legs.loss_fn``, the
+position loss too when the variant has one), per step, plus the contact head's cross-entropy.  Exported by ``export.gru_step_model`` with this model's
 head (``learned_legs.head_nodes``): ``inputs`` (1, N_INPUTS) and ``state`` (1, H) → ``outputs``
 (1, N_OUTPUTS) and ``state_out``.
 """
@@ -25,7 +25,7 @@ from ..learned_legs import features as F
 from . import dataset, export, fit, models, sequences
 from . import learned_legs as L
 from .jaxenv import jax, jnp
-from .losses import geodesic
+from .losses import distances, geodesic
 
 CHUNK = 128          # 1.4 s at 90 Hz
 BURN_IN = 32         # 0.36 s of state warm-up per chunk (the first chunk of a motion starts at zero, as live)
@@ -63,11 +63,15 @@ def loss_fn(variant: L.Variant, mask: np.ndarray) -> fit.LossFn:
             x = x + noise * jax.random.normal(key, x.shape, jnp.float32)
         out, _ = models.gru_scan(p, jnp.swapaxes(x, 0, 1), jnp.zeros((x.shape[0], hid), jnp.float32))
         out = jnp.swapaxes(out, 0, 1)                                    # (B, T, N_OUTPUTS)
-        ang = geodesic(models.normalise_quats(out[..., :nq]), b["q"])
+        pred = models.normalise_quats(out[..., :nq])
+        ang = geodesic(pred, b["q"])
         dh = out[..., F.HEIGHT_COLUMN] - b["h"]
         lg = out[..., F.CONTACT_COLUMN:]
         bce = jnp.mean(jnp.maximum(lg, 0.0) - lg * b["c"] + jnp.log1p(jnp.exp(-jnp.abs(lg))), axis=-1)
         per = jnp.mean(ang * w, axis=-1) + L.HEIGHT_WEIGHT * dh * dh + variant.contact_weight * bce
+        if variant.position_weight > 0:
+            pa, ta = L.absolute_rotations(pred, b["q"], b["x"], variant.residual)
+            per = per + variant.position_weight * jnp.mean(distances(L.leg_positions(pa), L.leg_positions(ta)), -1)
         m = b[sequences.MASK]
         return jnp.sum(per * m) / jnp.maximum(jnp.sum(m), 1.0)
     return loss

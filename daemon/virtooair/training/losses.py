@@ -62,6 +62,11 @@ def forward_kinematics(root_pos: jax.Array, local: jax.Array,
     return jnp.stack(pos, axis=-2), jnp.stack(rot, axis=-2)
 
 
+def distances(pred: jax.Array, true: jax.Array) -> jax.Array:
+    """Euclidean distances (..., J) (m) of (..., J, 3) positions, with a finite gradient at 0."""
+    return _safe_norm(pred - true)
+
+
 def position_error(pred: jax.Array, true: jax.Array) -> jax.Array:
     """Mean Euclidean distance (m) of (..., J, 3) positions."""
-    return jnp.mean(_safe_norm(pred - true))
+    return jnp.mean(distances(pred, true))
