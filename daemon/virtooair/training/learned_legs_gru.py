@@ -10,9 +10,9 @@ into chunks (``sequences.chunks``: ``CHUNK`` steps with a ``BURN_IN`` of state w
 loss); validation runs each whole validation motion from a zero state, as the fusion starts.
 
 Loss, weights, residual targets and noise as the window MLP (``learned_legs.loss_fn``, the
-position loss too when the variant has one), per step, plus the contact head's cross-entropy.  Exported by ``export.gru_step_model`` with this model's
-head (``learned_legs.head_nodes``): ``inputs`` (1, N_INPUTS) and ``state`` (1, H) → ``outputs``
-(1, N_OUTPUTS) and ``state_out``.
+position loss too when the variant has one), per step, plus the contact head's cross-entropy.
+Exported by ``export.gru_step_model`` with this model's head (``learned_legs.head_nodes``):
+``inputs`` (1, N_INPUTS) and ``state`` (1, H) → ``outputs`` (1, N_OUTPUTS) and ``state_out``.
 """
 from __future__ import annotations
 
