@@ -274,6 +274,10 @@ VARIANTS: dict[str, Variant] = {
     "gru256": Variant("gru256", (256,), epochs=16, batch=64, history=False, recurrent=256,
                       description="recurrent: 216 → GRU 256 → 256 → 39, residual, the state instead of the "
                                   "device window, one step per 90 Hz sample"),
+    "gru256pos": Variant("gru256pos", (256,), epochs=16, batch=64, history=False, recurrent=256,
+                         position_weight=POSITION_WEIGHT,
+                         description="gru256 with residual256pos's position loss (not shipped: models/lower_body.md, "
+                                     "round 8)"),
     "residual256pos": Variant("residual256pos", (256, 256), position_weight=POSITION_WEIGHT,
                               description="residual256 with a position loss: + 20 × the mean distance (m) "
                                           "of the legs' joints from the truth's, through forward kinematics"),
