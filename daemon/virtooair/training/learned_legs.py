@@ -12,9 +12,9 @@ whole training subjects held out (``dataset.validation_subjects``).
 
 Loss: geodesic angle of the pelvis (heading frame) and the eight leg rotations
 (``losses.geodesic``), plus the squared root-height error, plus the binary cross-entropy of
-the contact head against the truth's planted feet (``contact_labels``), and for ``residual256pos`` (shipped) the mean
-distance of the leg joints from the truth's through forward kinematics (``leg_positions``);
-trained on JAX (``training.fit``).
+the contact head against the truth's planted feet (``contact_labels``), and for
+``residual256pos`` (shipped) the mean distance of the leg joints from the truth's through
+forward kinematics (``leg_positions``); trained on JAX (``training.fit``).
 """
 from __future__ import annotations
 
@@ -48,10 +48,10 @@ CAMERA_FPS = 30.0
 CAMERA_WINDOW_S = 10.0
 HEIGHT_WEIGHT = 10.0
 CONTACT_WEIGHT = 0.2
+"""Weight of the contact cross-entropy (nats) beside the mean angle (rad, ~0.2 at the end)."""
 POSITION_WEIGHT = 20.0
 """Weight of the position loss (m: ~0.05 at the end of training) of ``residual256pos``: 5–100 all beat the
 angle alone on the validation people's user score, 20 best with the camera (models/lower_body.md)."""
-"""Weight of the contact cross-entropy (nats) beside the mean angle (rad, ~0.2 at the end)."""
 CONTACT_HEIGHT_M = 0.05
 CONTACT_SPEED_MS = 0.25
 CONTACT_SMOOTH_FRAMES = 5
@@ -362,7 +362,8 @@ def absolute_rotations(pred: jax.Array, target: jax.Array, x: jax.Array,
 
 def loss_fn(variant: Variant, mask: np.ndarray) -> fit.LossFn:
     """Weighted geodesic angle of the 9 rotations + ``HEIGHT_WEIGHT`` × squared height error
-    (m²) + ``contact_weight`` × the contacts' cross-entropy, on inputs with Gaussian noise of std
+    (m²) + ``contact_weight`` × the contacts' cross-entropy (+ ``position_weight`` × the legs'
+    mean joint distance, m, when the variant has one), on inputs with Gaussian noise of std
     ``input_noise`` on the device features.
     A residual model's targets are ``conj(base) ⊗ target`` (``residual_targets``): the
     angle is the same as that of ``base ⊗ output`` against the target, without the product."""
