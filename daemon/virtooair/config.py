@@ -25,6 +25,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Annotated, Any, Literal, get_args, get_origin, get_type_hints
 
+from .fusion import one_euro
+
 
 class ConfigError(ValueError):
     """Bad configuration; the message names the key."""
@@ -214,6 +216,12 @@ class FusionConfig:
     extrapolate 40-70 ms well); a still joint's noise variance falls to 43 %."""
     predict_horizon_s: Annotated[float, Range(0.0, 0.5)] = 0.1
     """Camera joints are extrapolated to the tracker sample's time, at most this far."""
+    tracker_smoothing_hz: Annotated[float, Range(0.0, 30.0)] = one_euro.Params.min_cutoff_hz
+    """One-Euro filter of the Vive trackers' joints (fusion.one_euro): the cutoff of a still
+    tracker (lower smooths its jitter more; 0 = off, the trackers as measured) ..."""
+    tracker_smoothing_beta: Annotated[float, Range(0.0, 1000.0)] = one_euro.Params.beta
+    """... plus this many Hz per m/s of the tracker's speed (higher follows a moving tracker
+    closer): it lags 1 / (2π (hz + beta · speed)) (``models/legs.md``, Vive trackers)."""
     hold_publish: bool = True
     """When input stops (a stage restarting, a stalled source), keep publishing the last
     pose at the sample rate, flagged STALE_INPUT | DEGRADED, joints HELD."""

@@ -58,3 +58,23 @@ def test_the_pelvis_follows_the_head_without_lag():
         out = f(ComposedPose(t_sample=10**9 + i * DT_NS, root=root, quats=q, src=src, conf=np.ones(24), flags=0))
         roots.append(out.root - root)
     np.testing.assert_allclose(np.array(roots), np.array(roots)[:1].repeat(60, 0), atol=1e-9)
+
+
+def test_the_trackers_smoothing_adds_less_than_30_ms_at_walking_speed():
+    """A hip tracker carried at walking speed (1.3 m/s): the filtered pelvis (``fusion.one_euro``
+    with the default parameters) settles to a lag under 30 ms, as ``one_euro.lag_s`` says."""
+    from virtooair.fusion import one_euro
+    from virtooair.fusion import trackers as T
+    f = T.TrackerFusion()
+    off = T.DEFAULT_OFFSETS["hip"]
+    v = 1.3
+    for i in range(180):
+        x = v * i / 90
+        joint = np.array([x, smpl.PELVIS_HEIGHT, 0.0])
+        rot = np.array(off.rot)                   # the pelvis turned as the identity
+        f.update(10**9 + i * DT_NS, {"hip": np.concatenate((joint + np.array(off.pos), rot))})
+    shown = f.state.roles["hip"].pos
+    assert shown is not None
+    lag = (v * 179 / 90 - shown[0]) / v
+    assert 0 < lag <= MAX_LAG_S
+    assert abs(lag - one_euro.lag_s(T.SMOOTHING, v)) < 0.1 * lag

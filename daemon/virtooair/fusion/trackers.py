@@ -27,6 +27,7 @@ import numpy as np
 
 from ..core import fk, quat, rig, smpl
 from ..core import scalar as S
+from . import one_euro
 from .grounding import _bent_locals, _leg, _two_bone
 
 J = smpl.J
@@ -34,6 +35,10 @@ ROLE_JOINT: dict[str, int] = {"hip": 0, "left_foot": J["left_ankle"], "right_foo
 """Tracker roles that drive a joint, and the joint each is mounted on."""
 FOOT_SIDE = {"left_foot": "left", "right_foot": "right"}
 BLEND_S = 0.3
+SMOOTHING = one_euro.Params()
+"""The One-Euro filter on each tracked joint (``fusion.one_euro``; chosen in ``models/lower_body.md``,
+trackers): a Vive tracker's jitter of a millimetre or two, shown as is on a planted foot, is
+what the foot-speed and jitter scores see."""
 _RY180 = (0.0, 1.0, 0.0, 0.0)
 
 
@@ -90,6 +95,7 @@ class RoleTrack:
     weight: float = 0.0              # 0 = the rest of the fusion, 1 = the tracker
     pos: S.Vec | None = None         # the joint's last tracked world position ...
     rot: S.Quat | None = None        # ... and rotation (held while the weight falls)
+    filt: one_euro.PoseFilter | None = None   # the joint pose's One-Euro filter (None: restarts)
 
 
 @dataclass
@@ -106,9 +112,12 @@ class TrackerFusion:
     toward) and, after grounding, ``place_feet``."""
 
     def __init__(self, offsets: Mapping[str, Offset] | None = None, blend_s: float = BLEND_S,
-                 bone_offsets: np.ndarray = smpl.DEFAULT_OFFSETS) -> None:
+                 bone_offsets: np.ndarray = smpl.DEFAULT_OFFSETS,
+                 smoothing: one_euro.Params | None = SMOOTHING) -> None:
+        """``smoothing``: the One-Euro filter on each tracked joint's pose (None: as measured)."""
         self.offsets = {**DEFAULT_OFFSETS, **(offsets or {})}
         self.blend_s = blend_s
+        self.smoothing = smoothing
         self._off = [S.vec(o) for o in np.asarray(bone_offsets, dtype=np.float64)]
         self.state = TrackerState()
 
@@ -126,7 +135,11 @@ class TrackerFusion:
             pose = joint_from_tracker(got, self.offsets[role]) if got is not None else None
             if pose is None:
                 rt.weight = max(0.0, rt.weight - step)
+                rt.filt = None
                 continue
+            if self.smoothing is not None:
+                rt.filt = one_euro.step(rt.filt, t_ns, *pose, self.smoothing)
+                pose = rt.filt.pos, rt.filt.rot
             rt.pos, rt.rot = pose
             rt.weight = min(1.0, rt.weight + step)
 
@@ -258,4 +271,7 @@ def from_config(cfg) -> TrackerFusion:
         offsets = calib.tracker_offsets(calib.load(path)) if path.exists() else {}
     except calib.CalibrationError:
         offsets = {}
-    return TrackerFusion(offsets)
+    f = cfg.fusion
+    smoothing = one_euro.Params(f.tracker_smoothing_hz, f.tracker_smoothing_beta) if f.tracker_smoothing_hz > 0 \
+        else None
+    return TrackerFusion(offsets, smoothing=smoothing)
