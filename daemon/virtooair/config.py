@@ -103,8 +103,9 @@ class UpperBodyConfig:
     """Re-run the solve on the previous sample this long before the next is due, so the real
     one finds warm caches (0 = off)."""
     chest_smoothing_ms: Annotated[float, Range(0.0, 1000.0)] = 160.0
-    """Time constant of the chest's low-pass relative to the head's heading (``upper_body.chest``:
-    turning stays immediate, the network's wobble goes; 0 = off, the network's spine3 frame by frame)."""
+    """Time constant of the chest's low-pass relative to the head's heading, and of the neck's that
+    hangs spine3 below the head (``upper_body.chest``: turning stays immediate, the network's wobble
+    goes; 0 = off, the network's spine3 and neck frame by frame)."""
 
 
 @dataclass

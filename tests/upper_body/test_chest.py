@@ -37,6 +37,39 @@ def angle(a: S.Quat, b: S.Quat) -> float:
     return float(quat.geodesic_angle(np.array(a), np.array(b)))
 
 
+NECK = (0.0, 0.0, 0.0, 1.0)
+
+
+def sm(c: Chest, s3: S.Quat, hmd: S.Quat, t_ns: int) -> S.Quat:
+    """The shown chest (with a still neck)."""
+    return c.smooth(s3, NECK, hmd, t_ns)[0]
+
+
+def test_the_neck_is_smoothed_with_the_chest_and_does_not_turn_with_the_head():
+    """The network's neck wobbles ±3° from sample to sample while the user turns at 3 rad/s:
+    the shown neck (local to spine3) keeps its mean, the wobble falls by the same low-pass as
+    the chest's, and a step follows 1 − e^(−t/τ) on the sample clock."""
+    c = Chest()
+    bend = axis_angle((1.0, 0.0, 0.0), 0.25)
+    necks = []
+    for i in range(270):
+        h = yaw(3.0 * i / 90)
+        n = S.mul(bend, axis_angle((0.0, 0.0, 1.0), math.radians(3.0) * (-1) ** i))
+        _, shown = c.smooth(h, n, h, i * DT)
+        necks.append(shown)
+    assert max(angle(n, bend) for n in necks[90:]) < math.radians(3.0) / 10
+    c = Chest()
+    a0, a1 = axis_angle((1.0, 0.0, 0.0), 0.0), axis_angle((1.0, 0.0, 0.0), math.radians(20.0))
+    c.smooth(NECK, a0, NECK, 0)
+    k = round(TAU_S * 90)
+    for i in range(1, k + 1):
+        _, got = c.smooth(NECK, a1, NECK, i * DT)
+    assert angle(got, a0) / math.radians(20.0) == pytest.approx(1.0 - math.exp(-k * DT * 1e-9 / TAU_S), abs=0.01)
+    again = c.smooth(NECK, a0, NECK, k * DT)[1]                  # the same sample again: the same neck
+    assert again == pytest.approx(got, abs=1e-15)
+    assert Chest(0.0).smooth(NECK, a1, NECK, 5)[1] == a1          # off: as given
+
+
 def test_the_heading_scalar_is_the_batch_heading():
     rng = np.random.default_rng(0)
     q = quat.normalize(rng.normal(size=(200, 4)))
@@ -57,7 +90,7 @@ def test_turning_with_the_head_is_not_delayed():
         h = yaw(3.0 * i / 90)
         hmd = S.mul(h, head_tilt)
         s3 = S.mul(h, lean)
-        worst = max(worst, angle(c.smooth(s3, hmd, i * DT), s3))
+        worst = max(worst, angle(sm(c, s3, hmd, i * DT), s3))
     assert worst < 1e-9
 
 
@@ -69,17 +102,17 @@ def test_wobble_relative_to_the_head_is_smoothed_by_the_time_constant():
     out = []
     for i in range(270):
         s3 = S.mul(yaw(1.0), S.mul(base, axis_angle((0.0, 1.0, 0.0), math.radians(3.0) * (-1) ** i)))
-        out.append(c.smooth(s3, hmd, i * DT))
+        out.append(sm(c, s3, hmd, i * DT))
     tail = [angle(o, S.mul(yaw(1.0), base)) for o in out[90:]]
     assert max(tail) < math.radians(3.0) / 10          # first-order low-pass at 45 Hz, τ 0.16 s: ≈ 1/30
 
     # a step of 20° relative to the head: 1 − e^(−t/τ) of it after t (an exponential on the sample clock)
     c = Chest()
     a0, a1 = axis_angle((1.0, 0.0, 0.0), 0.0), axis_angle((1.0, 0.0, 0.0), math.radians(20.0))
-    c.smooth(S.mul(hmd, a0), hmd, 0)
+    sm(c, S.mul(hmd, a0), hmd, 0)
     k = round(TAU_S * 90)
     for i in range(1, k + 1):
-        got = c.smooth(S.mul(hmd, a1), hmd, i * DT)
+        got = sm(c, S.mul(hmd, a1), hmd, i * DT)
     covered = angle(got, S.mul(hmd, a0)) / math.radians(20.0)
     assert covered == pytest.approx(1.0 - math.exp(-k * DT * 1e-9 / TAU_S), abs=0.01)
 
@@ -89,17 +122,17 @@ def test_the_same_sample_again_time_going_back_and_pauses():
     hmd = yaw(0.5)
     a = S.mul(hmd, axis_angle((1.0, 0.0, 0.0), 0.1))
     b = S.mul(hmd, axis_angle((1.0, 0.0, 0.0), 0.6))
-    c.smooth(a, hmd, 10 * DT)
-    first = c.smooth(b, hmd, 11 * DT)
+    sm(c, a, hmd, 10 * DT)
+    first = sm(c, b, hmd, 11 * DT)
     state = c.state.copy()
-    assert c.smooth(b, hmd, 11 * DT) == pytest.approx(first, abs=1e-15)      # re-solved: same chest
+    assert sm(c, b, hmd, 11 * DT) == pytest.approx(first, abs=1e-15)      # re-solved: same chest
     assert c.state.tobytes() == state.tobytes()                               # and no step taken
-    assert c.smooth(b, hmd, 5 * DT) == b                                      # time went back: afresh
-    c.smooth(a, hmd, 6 * DT)
-    assert c.smooth(b, hmd, 6 * DT + int(GAP_S * 1e9) + 1) == b              # after a pause: afresh
+    assert sm(c, b, hmd, 5 * DT) == b                                      # time went back: afresh
+    sm(c, a, hmd, 6 * DT)
+    assert sm(c, b, hmd, 6 * DT + int(GAP_S * 1e9) + 1) == b              # after a pause: afresh
     c.reset()
-    assert c.smooth(a, hmd, 0) == a
-    assert Chest(0.0).smooth(b, hmd, 1) == b and Chest(0.0).smooth(a, hmd, 2) == a   # off
+    assert sm(c, a, hmd, 0) == a
+    assert sm(Chest(0.0), b, hmd, 1) == b and sm(Chest(0.0), a, hmd, 2) == a   # off
     with pytest.raises(ValueError):
         Chest(-1.0)
 

@@ -234,8 +234,8 @@ def root_rows(models: dict[str, IKModel], data: IKData, sig: Signals,
         rot = quat.normalize(quat.mul(h, q[:, 0]))
         pos = asm.spine3_from_head(t.head_pos, rot, q[:, 1])
         rows.append(_root_row(name, pos, rot, s3p, s3r))
-        rot = smoothed_chest(rot, sig.hmd_rot, data.motion, fps)
-        pos = asm.spine3_from_head(t.head_pos, rot, q[:, 1])
+        rot, neck = smoothed_chest(rot, q[:, 1], sig.hmd_rot, data.motion, fps)
+        pos = asm.spine3_from_head(t.head_pos, rot, neck)
         rows.append(_root_row(f"{name} + chest smoothing", pos, rot, s3p, s3r))
     # Heuristic: spine3 turned like the head, neck straight.
     rot = t.head_rot
@@ -244,18 +244,19 @@ def root_rows(models: dict[str, IKModel], data: IKData, sig: Signals,
     return rows
 
 
-def smoothed_chest(rot: np.ndarray, hmd_rot: np.ndarray, motion: np.ndarray, fps: float,
-                   tau_s: float = chest.TAU_S) -> np.ndarray:
-    """The network's spine3 (N, 4) as the live solver shows it (``upper_body.chest``), each
-    motion's frames in order at ``fps`` from a fresh filter.  The evaluation's random yaw per
-    frame does not matter: the filter runs relative to the headset's heading, which turns
-    with the frame."""
-    out = np.empty_like(rot)
+def smoothed_chest(rot: np.ndarray, neck: np.ndarray, hmd_rot: np.ndarray, motion: np.ndarray, fps: float,
+                   tau_s: float = chest.TAU_S) -> tuple[np.ndarray, np.ndarray]:
+    """The network's spine3 and neck (N, 4 each) as the live solver shows them
+    (``upper_body.chest``), each motion's frames in order at ``fps`` from a fresh filter.  The
+    evaluation's random yaw per frame does not matter: the filter runs relative to the
+    headset's heading, which turns with the frame, and the neck is local to spine3."""
+    out, out_neck = np.empty_like(rot), np.empty_like(neck)
     for m in np.unique(motion):
         c = chest.Chest(tau_s)
         for k, i in enumerate(np.flatnonzero(motion == m).tolist()):
-            out[i] = c.smooth(tuple(rot[i].tolist()), tuple(hmd_rot[i].tolist()), int(round(k * 1e9 / fps)))
-    return out
+            out[i], out_neck[i] = c.smooth(tuple(rot[i].tolist()), tuple(neck[i].tolist()),
+                                           tuple(hmd_rot[i].tolist()), int(round(k * 1e9 / fps)))
+    return out, out_neck
 
 
 def _root_row(name: str, pos: np.ndarray, rot: np.ndarray, gp: np.ndarray, gr: np.ndarray) -> dict:

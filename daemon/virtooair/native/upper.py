@@ -64,7 +64,7 @@ WORK = np.dtype([
     ("ctrl_pos", "<f8", (2, 3)), ("ctrl_rot", "<f8", (2, 4)), ("heading", "<f8", (4,)), ("span", "<f8"),
     ("max_y", "<f8"),
     ("residual", "<f8", (3,)), ("ccd", "<i4", (3,)), ("flags", "<u4"), ("x", "<f4", (10,)), ("y", "<f4", (32,)),
-    ("clock", "<i8"), ("chest", "<f8", (4,)), ("chest_t", "<i8"), ("chest_set", "<i4"),
+    ("clock", "<i8"), ("chest", "<f8", (4,)), ("neck", "<f8", (4,)), ("chest_t", "<i8"), ("chest_set", "<i4"),
 ], align=True)
 
 # vt_ccd_run's bits (csrc/vt_ccd.h) and vt_ub_finish's (csrc/upper.c).

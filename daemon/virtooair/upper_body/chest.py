@@ -1,4 +1,5 @@
-"""The chest's smoothing: the network's spine3, low-passed relative to where the head faces.
+"""The chest's smoothing: the network's spine3, low-passed relative to where the head faces,
+and its neck, which places spine3 below the head.
 
 The frame-by-frame network's spine3 wobbles from one sample to the next (ReLU kinks in
 a 10-input regression); the pelvis and the legs hang from it, so its wobble was the
@@ -29,8 +30,9 @@ TAU_S = 0.16
 """Time constant (s) of the shipped smoothing (``upper_body.chest_smoothing_ms``)."""
 GAP_S = 0.25
 """A pause in the samples longer than this (a lost headset, a replay seek) starts afresh."""
-STATE = np.dtype([("chest", "<f8", (4,)), ("chest_t", "<i8"), ("chest_set", "<i4")])
-"""The filter's state: the smoothed spine3 relative to the heading, its sample clock, 0 = none yet."""
+STATE = np.dtype([("chest", "<f8", (4,)), ("neck", "<f8", (4,)), ("chest_t", "<i8"), ("chest_set", "<i4")])
+"""The filter's state: the smoothed spine3 relative to the heading and the smoothed neck (local),
+their sample clock, 0 = none yet."""
 
 
 class Chest:
@@ -47,29 +49,40 @@ class Chest:
     def reset(self) -> None:
         self.state["chest_set"] = 0
 
-    def smooth(self, s3r: S.Quat, hmd_rot: S.Quat, t_ns: int) -> S.Quat:
-        """The shown spine3 (world) for the network's ``s3r`` at sample clock ``t_ns``, the
-        headset's unit rotation ``hmd_rot``; updates the state.  The same sample again
-        (``t_ns`` unchanged) gives the same chest; time going back or a gap starts afresh."""
+    def smooth(self, s3r: S.Quat, neck: S.Quat, hmd_rot: S.Quat, t_ns: int) -> tuple[S.Quat, S.Quat]:
+        """(the shown spine3 (world), the shown neck (local)) for the network's ``s3r`` and ``neck``
+        at sample clock ``t_ns``, the headset's unit rotation ``hmd_rot``; updates the state.  The
+        neck is low-passed as it is (it is relative to spine3 already): spine3 hangs below the
+        head by it, so its wobble moved the torso and everything below (``models/ik_upper.md``).
+        The same sample again (``t_ns`` unchanged) gives the same result; time going back or a
+        gap starts afresh."""
         if self.tau_s <= 0.0:
-            return s3r
+            return s3r, neck
         st = self.state
         hh = heading_scalar(hmd_rot)
         rel = S.normalize(S.mul(S.conj(hh), s3r))
+        neck = S.normalize(neck)
         dt = int(t_ns) - int(st["chest_t"])
         if not st["chest_set"] or dt < 0 or dt > self.gap_ns:
             st["chest"] = rel
+            st["neck"] = neck
             st["chest_t"] = int(t_ns)
             st["chest_set"] = 1
-            return s3r
-        prev = S.quat(st["chest"])
+            return s3r, neck
+        prev, prev_neck = S.quat(st["chest"]), S.quat(st["neck"])
         if dt == 0:
-            return S.normalize(S.mul(hh, prev))
-        if prev[0] * rel[0] + prev[1] * rel[1] + prev[2] * rel[2] + prev[3] * rel[3] < 0.0:
-            rel = (-rel[0], -rel[1], -rel[2], -rel[3])
+            return S.normalize(S.mul(hh, prev)), prev_neck
         a = 1.0 - math.exp(-float(dt) * 1e-9 / self.tau_s)
-        f = S.normalize((prev[0] + a * (rel[0] - prev[0]), prev[1] + a * (rel[1] - prev[1]),
-                         prev[2] + a * (rel[2] - prev[2]), prev[3] + a * (rel[3] - prev[3])))
+        f, n = _nlerp(prev, rel, a), _nlerp(prev_neck, neck, a)
         st["chest"] = f
+        st["neck"] = n
         st["chest_t"] = int(t_ns)
-        return S.normalize(S.mul(hh, f))
+        return S.normalize(S.mul(hh, f)), n
+
+
+def _nlerp(prev: S.Quat, q: S.Quat, a: float) -> S.Quat:
+    """One low-pass step from ``prev`` toward ``q`` (the nearer sign), normalised."""
+    if prev[0] * q[0] + prev[1] * q[1] + prev[2] * q[2] + prev[3] * q[3] < 0.0:
+        q = (-q[0], -q[1], -q[2], -q[3])
+    return S.normalize((prev[0] + a * (q[0] - prev[0]), prev[1] + a * (q[1] - prev[1]),
+                        prev[2] + a * (q[2] - prev[2]), prev[3] + a * (q[3] - prev[3])))

@@ -327,7 +327,9 @@ class UpperBodySolver:
         q = self.model.run(x.reshape(1, -1))[0].reshape(-1, 4)
         targets = assemble.device_targets(hmd_pos, hmd_rot, ctrl_pos, ctrl_rot)
         s3 = sc.normalize(sc.mul(sc.quat(heading), sc.quat(q[0])))       # spine3_to_world on floats
-        s3 = self.chest.smooth(s3, sc.quat(hmd_rot), layouts.sample_clock(sample))
+        s3, neck = self.chest.smooth(s3, sc.quat(q[1]), sc.quat(hmd_rot), layouts.sample_clock(sample))
+        q = q.astype(np.float64)                           # not the session's output buffer
+        q[1] = neck
         ub = assemble.from_network(q, heading, targets, spine3_rot=np.array(s3), sk=sk)
         if self.floor_y is not None:
             info.lowered = assemble.limit_spine3(ub, targets,

@@ -78,7 +78,8 @@ typedef struct {
     float y[32];                     /* network output, copied in by the caller */
     int64_t clock;                   /* layouts.sample_clock of that sample: what the chest filter runs on */
     double chest[4];                 /* chest.Chest's state: the smoothed spine3 relative to the heading, */
-    int64_t chest_t;                 /* the sample clock it is of, */
+    double neck[4];                  /* the smoothed neck (local), */
+    int64_t chest_t;                 /* the sample clock they are of, */
     int32_t chest_set;               /* 0: none yet (the Python path shares these fields) */
 } vt_ub_work;
 
@@ -289,26 +290,44 @@ static int lowered_spine3(const vt_ub_params *P, vt_vec head_pos, vt_quat s3r, v
     return 1;
 }
 
-/* chest.Chest.smooth: the network's spine3 (world) low-passed relative to the headset's heading. */
-static vt_quat smooth_chest(const vt_ub_params *P, vt_ub_work *w, vt_quat s3r) {
+/* chest._nlerp: one low-pass step from prev toward q (the nearer sign), normalised. */
+static vt_quat nlerp_step(vt_quat prev, vt_quat q, double a) {
+    if (prev.x * q.x + prev.y * q.y + prev.z * q.z + prev.w * q.w < 0.0) q = vt_quat4(-q.x, -q.y, -q.z, -q.w);
+    return vt_normalize(vt_quat4(prev.x + a * (q.x - prev.x), prev.y + a * (q.y - prev.y),
+                                 prev.z + a * (q.z - prev.z), prev.w + a * (q.w - prev.w)));
+}
+
+static void store4(double *d, vt_quat q) {
+    d[0] = q.x; d[1] = q.y; d[2] = q.z; d[3] = q.w;
+}
+
+/* chest.Chest.smooth: the network's spine3 (world) low-passed relative to the headset's heading,
+   and its neck (local) as it is; *neck in and out. */
+static vt_quat smooth_chest(const vt_ub_params *P, vt_ub_work *w, vt_quat s3r, vt_quat *neck) {
     vt_quat hh = heading(P, vt_q(w->hmd_rot));
     vt_quat rel = vt_normalize(vt_mul(vt_conj(hh), s3r));
+    vt_quat n = vt_normalize(*neck);
     int64_t dt = w->clock - w->chest_t;
     if (!w->chest_set || dt < 0 || dt > P->chest_gap_ns) {
-        w->chest[0] = rel.x; w->chest[1] = rel.y; w->chest[2] = rel.z; w->chest[3] = rel.w;
+        store4(w->chest, rel);
+        store4(w->neck, n);
         w->chest_t = w->clock;
         w->chest_set = 1;
+        *neck = n;
         return s3r;
     }
     vt_quat prev = vt_q(w->chest);
-    if (dt == 0) return vt_normalize(vt_mul(hh, prev));
-    if (prev.x * rel.x + prev.y * rel.y + prev.z * rel.z + prev.w * rel.w < 0.0)
-        rel = vt_quat4(-rel.x, -rel.y, -rel.z, -rel.w);
+    if (dt == 0) {
+        *neck = vt_q(w->neck);
+        return vt_normalize(vt_mul(hh, prev));
+    }
     double a = 1.0 - exp(-(double)dt * 1e-9 / P->chest_tau_s);
-    vt_quat f = vt_normalize(vt_quat4(prev.x + a * (rel.x - prev.x), prev.y + a * (rel.y - prev.y),
-                                      prev.z + a * (rel.z - prev.z), prev.w + a * (rel.w - prev.w)));
-    w->chest[0] = f.x; w->chest[1] = f.y; w->chest[2] = f.z; w->chest[3] = f.w;
+    vt_quat f = nlerp_step(prev, rel, a);
+    n = nlerp_step(vt_q(w->neck), n, a);
+    store4(w->chest, f);
+    store4(w->neck, n);
     w->chest_t = w->clock;
+    *neck = n;
     return vt_normalize(vt_mul(hh, f));
 }
 
@@ -345,7 +364,7 @@ int vt_ub_finish(const vt_ub_params *P, vt_ub_work *w, double tol, int max_iter,
                                              (double)w->y[4 * i + 3]);
     vt_quat q0 = vt_quat4((double)w->y[0], (double)w->y[1], (double)w->y[2], (double)w->y[3]);
     vt_quat s3r = vt_normalize(vt_mul(vt_q(w->heading), q0));
-    if (P->chest_tau_s > 0.0) s3r = smooth_chest(P, w, s3r);
+    if (P->chest_tau_s > 0.0) s3r = smooth_chest(P, w, s3r, &local[P->neck.joints[0]]);
     vt_vec s3p = spine3_from_head(P, head_pos, s3r, local[P->neck.joints[0]]);
     int status = 0;
     /* assemble.limit_spine3 */
