@@ -144,3 +144,18 @@ def test_broadcasting_shapes(shape):
     assert quat.rotate(q, v).shape == shape + (3,)
     assert quat.to_matrix(q).shape == shape + (3, 3)
     assert quat.from_matrix(quat.to_matrix(q)).shape == shape + (4,)
+
+
+def test_scalar_lerp_and_rotvec_match_the_batch_routines():
+    from virtooair.core import scalar as S
+    rng = np.random.default_rng(7)
+    qs = quat.normalize(rng.normal(size=(200, 4)))
+    qs[0] = (0.0, 0.0, 0.0, 1.0)                         # identity
+    qs[1] = (0.0, 0.0, 0.0, -1.0)                        # the same, other sign
+    qs[2] = quat.from_axis_angle(np.array([0.0, 1.0, 0.0]), 1e-10)
+    want = quat.to_rotvec(qs)
+    got = np.array([S.to_rotvec(tuple(q)) for q in qs.tolist()])
+    np.testing.assert_allclose(got, want, atol=1e-12)
+    a, b = (1.0, -2.0, 0.5), (3.0, 0.0, -1.5)
+    assert S.lerp(a, b, 0.0) == a and S.lerp(a, b, 1.0) == b
+    assert S.lerp(a, b, 0.25) == pytest.approx((1.5, -1.5, 0.0), abs=1e-15)

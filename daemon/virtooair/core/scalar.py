@@ -146,3 +146,17 @@ def twist_y(q: Quat) -> Quat:
 def slerp_q(a: Quat, b: Quat, t: float) -> Quat:
     """``core.quat.slerp(a, b, t)``: from a (t = 0) to b (t = 1) along the shorter arc."""
     return normalize(mul(a, slerp_from_identity(mul(conj(a), b), t)))
+
+
+def lerp(a: Vec, b: Vec, w: float) -> Vec:
+    """a + w (b - a)."""
+    return (a[0] + w * (b[0] - a[0]), a[1] + w * (b[1] - a[1]), a[2] + w * (b[2] - a[2]))
+
+
+def to_rotvec(q: Quat) -> Vec:
+    """``core.quat.to_rotvec`` of one unit quaternion: its rotation vector (rad), the shorter way round."""
+    if q[3] < 0.0:
+        q = (-q[0], -q[1], -q[2], -q[3])
+    s = math.sqrt(q[0] * q[0] + q[1] * q[1] + q[2] * q[2])
+    k = 2.0 if s < 1e-9 else 2.0 * math.atan2(s, q[3]) / s
+    return (k * q[0], k * q[1], k * q[2])

@@ -282,7 +282,7 @@ class Grounding:
             if f.w > 0.0 and f.sole is not None:
                 # touch-down while the last pin is still letting go: pin where the foot is shown
                 shown = _ease(f.w, False)
-                f.lock = _lerp(free, f.lock, shown)
+                f.lock = S.lerp(free, f.lock, shown)
                 f.sole = S.slerp_q(free_rot, f.sole, shown)
                 f.w = 1.0
             else:
@@ -294,7 +294,7 @@ class Grounding:
         if f.planted:
             f.sole = self._turn(f.sole, S.twist_y(free_rot))
         w = _ease(f.w, f.planted)
-        return _lerp(free, f.lock, w), (f.sole if w >= 1.0 else S.slerp_q(free_rot, f.sole, w))
+        return S.lerp(free, f.lock, w), (f.sole if w >= 1.0 else S.slerp_q(free_rot, f.sole, w))
 
     def _turn(self, sole: S.Quat, heading: S.Quat) -> S.Quat:
         """The pinned sole turned about the vertical just enough to stay within ``pivot_deg``
@@ -325,10 +325,6 @@ def _release_phase(shown: float) -> float:
     """The release phase whose smoothstep is ``shown`` (the inverse of ``_ease(w, False)``), so a
     lift-off in the middle of a touch-down blend goes on from the weight shown (no pop)."""
     return 0.5 - math.sin(math.asin(min(1.0, max(-1.0, 1.0 - 2.0 * shown))) / 3.0)
-
-
-def _lerp(a: S.Vec, b: S.Vec, w: float) -> S.Vec:
-    return (a[0] + w * (b[0] - a[0]), a[1] + w * (b[1] - a[1]), a[2] + w * (b[2] - a[2]))
 
 
 def _unit(x: float) -> float:

@@ -61,21 +61,6 @@ def _alpha(cutoff_hz: float, dt: float) -> float:
     return 1.0 / (1.0 + 1.0 / (2.0 * math.pi * cutoff_hz * dt))
 
 
-def _lerp(a: S.Vec, b: S.Vec, w: float) -> S.Vec:
-    return (a[0] + w * (b[0] - a[0]), a[1] + w * (b[1] - a[1]), a[2] + w * (b[2] - a[2]))
-
-
-def _rotvec(q: S.Quat) -> S.Vec:
-    """The rotation vector (rad) of a unit quaternion, the shorter way round."""
-    if q[3] < 0.0:
-        q = (-q[0], -q[1], -q[2], -q[3])
-    s = math.sqrt(q[0] * q[0] + q[1] * q[1] + q[2] * q[2])
-    if s < 1e-12:
-        return (2.0 * q[0], 2.0 * q[1], 2.0 * q[2])
-    a = 2.0 * math.atan2(s, q[3]) / s
-    return (a * q[0], a * q[1], a * q[2])
-
-
 def step(prev: PoseFilter | None, t_ns: int, pos: S.Vec, rot: S.Quat, p: Params) -> PoseFilter:
     """The filter after the pose (``pos``, unit ``rot``) sampled at ``t_ns``."""
     if prev is None:
@@ -84,11 +69,11 @@ def step(prev: PoseFilter | None, t_ns: int, pos: S.Vec, rot: S.Quat, p: Params)
     if not 0.0 < dt <= MAX_GAP_S:
         return PoseFilter(t_ns, pos, rot, pos, rot)
     ad = _alpha(p.d_cutoff_hz, dt)
-    vel = _lerp(prev.vel, S.scale(S.sub(pos, prev.raw_pos), 1.0 / dt), ad)
-    ang_vel = _lerp(prev.ang_vel, S.scale(_rotvec(S.mul(rot, S.conj(prev.raw_rot))), 1.0 / dt), ad)
+    vel = S.lerp(prev.vel, S.scale(S.sub(pos, prev.raw_pos), 1.0 / dt), ad)
+    ang_vel = S.lerp(prev.ang_vel, S.scale(S.to_rotvec(S.mul(rot, S.conj(prev.raw_rot))), 1.0 / dt), ad)
     a = _alpha(p.min_cutoff_hz + p.beta * S.norm(vel), dt)
     ar = _alpha(p.min_cutoff_hz + p.beta_rot * S.norm(ang_vel), dt)
-    return PoseFilter(t_ns, _lerp(prev.pos, pos, a), S.normalize(S.slerp_q(prev.rot, rot, ar)), pos, rot,
+    return PoseFilter(t_ns, S.lerp(prev.pos, pos, a), S.normalize(S.slerp_q(prev.rot, rot, ar)), pos, rot,
                       vel, ang_vel)
 
 
