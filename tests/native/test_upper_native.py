@@ -360,3 +360,23 @@ def test_the_chest_smoothing_equals_the_reference_through_pauses_and_time_going_
         plain.solve(r, b)
         differ += not np.array_equal(a["quats"][0], b["quats"][0])
     assert differ > len(seq) // 2                          # the compiled path does smooth
+
+
+@needs_model
+@pytest.mark.parametrize("arm_swivel", [0.0, 0.25, 1.0])
+def test_the_arm_swivel_equals_the_reference(model, lib, arm_swivel):
+    """``upper_body.swivel`` in C (``swivel_arm``) and Python, off, shipped and all the way, on
+    synthetic motion with bad input; and the compiled path does turn the arms."""
+    recs = damaged(synthetic(600, 11, False), 12)
+    seen = compare(model, lib, recs, arm_swivel=arm_swivel)
+    assert seen["frames"] == len(recs) and seen["compiled"] > len(recs) // 3   # damaged ones run Python
+    turned, plain = UpperBodySolver(model, native=lib, arm_swivel=arm_swivel), \
+        UpperBodySolver(model, native=lib, arm_swivel=0.0)
+    a, b = np.zeros((), layouts.POSE), np.zeros((), layouts.POSE)
+    differ = 0
+    sh = smpl.J["left_shoulder"]
+    for r in recs[:200]:
+        turned.solve(r, a)
+        plain.solve(r, b)
+        differ += not np.array_equal(a["quats"][sh], b["quats"][sh])
+    assert (differ > 100) == (arm_swivel > 0.0)

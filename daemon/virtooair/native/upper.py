@@ -58,6 +58,7 @@ PARAMS = np.dtype([
     ("flag_ground_truth", "<u4"), ("flag_out_of_reach", "<u4", (2,)),
     ("conf_template", "<f4", (24,)), ("src_template", "u1", (24,)), ("valid_template", "u1", (24,)),
     ("src_ccd", "u1"), ("src_learned", "u1"), ("chest_tau_s", "<f8"), ("chest_gap_ns", "<i8"),
+    ("swivel_prior", "<f8", (2, 4)), ("swivel_shrink", "<f8"), ("swivel_fade_cos", "<f8"),
 ], align=True)
 WORK = np.dtype([
     ("t", "<i8"), ("hmd_pos", "<f8", (3,)), ("hmd_rot", "<f8", (4,)),
@@ -173,12 +174,13 @@ def set_skeleton(p: np.ndarray, sk: assemble.Skeleton, arm_span: np.float32, hea
     p["skel_set"] = 1
 
 
-def solver_params(floor_y: float | None = None, chest_tau_s: float = 0.0) -> np.ndarray:
+def solver_params(floor_y: float | None = None, chest_tau_s: float = 0.0, arm_swivel: float = 0.0) -> np.ndarray:
     """The ``vt_ub_params`` of ``UpperBodySolver``: its chains, rig, limits, templates and the
     record layouts; ``floor_y`` its floor (None: spine3 unlimited), ``chest_tau_s`` its chest
-    smoothing (``upper_body.chest``; 0: off).  The skeleton is the
+    smoothing (``upper_body.chest``; 0: off), ``arm_swivel`` its arms' swivel from the hands
+    (``upper_body.swivel``; 0: off).  The skeleton is the
     default one, not yet bound to a calibration (``set_skeleton``)."""
-    from ..upper_body import assemble, chest, features
+    from ..upper_body import assemble, chest, features, swivel
     from ..upper_body import solver as sv
     p = np.zeros((), PARAMS)
     sk = assemble.DEFAULT_SKELETON
@@ -216,6 +218,9 @@ def solver_params(floor_y: float | None = None, chest_tau_s: float = 0.0) -> np.
     p["src_ccd"], p["src_learned"] = int(S.CCD), int(S.LEARNED_IK)
     p["chest_tau_s"] = chest_tau_s
     p["chest_gap_ns"] = int(round(chest.GAP_S * 1e9))
+    p["swivel_prior"] = (swivel.PRIOR["left"], swivel.PRIOR["right"])
+    p["swivel_shrink"] = arm_swivel
+    p["swivel_fade_cos"] = swivel.FADE_COS
     return p
 
 
@@ -248,9 +253,9 @@ class UpperBodyKernel:
     """One solver's compiled state: its parameters, work struct and a copy of the sample."""
 
     def __init__(self, lib: ctypes.CDLL, heading_frame: bool, floor_y: float | None = None,
-                 chest_tau_s: float = 0.0) -> None:
+                 chest_tau_s: float = 0.0, arm_swivel: float = 0.0) -> None:
         bind(lib)
-        self.params = solver_params(floor_y, chest_tau_s)
+        self.params = solver_params(floor_y, chest_tau_s, arm_swivel)
         self.work = np.zeros((), WORK)
         self.sample = np.zeros((), layouts.TRACKER_SAMPLE)
         self.last = np.zeros((), layouts.POSE)     # the last good record, written by finish

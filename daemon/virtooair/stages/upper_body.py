@@ -127,7 +127,7 @@ def new_solver(cfg: Config, model: IKModel, lib: ctypes.CDLL | None, floor_y: fl
     # one decay for every held pose (core.hold)
     return UpperBodySolver(model, ub.ccd_tol_mm * 1e-3, ub.ccd_max_iter, cfg.fusion.hold_decay_s, native=lib,
                            floor_y=cfg.fusion.floor_y if floor_y is None else floor_y,
-                           chest_tau_s=ub.chest_smoothing_ms * 1e-3)
+                           chest_tau_s=ub.chest_smoothing_ms * 1e-3, arm_swivel=ub.arm_swivel)
 
 
 def load_native(mode: str) -> ctypes.CDLL | None:

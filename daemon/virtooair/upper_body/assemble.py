@@ -42,6 +42,7 @@ from ..fusion.grounding import ANKLE_REST_HEIGHT
 from ..fusion.pelvis import spine_chain, split_spine
 from ..ik import ccd
 from ..ik import chain as ch
+from . import swivel
 from .features import TARGET_INDICES, spine3_to_world
 
 J = smpl.J
@@ -290,15 +291,23 @@ def finish(ub: UpperBody, t: Targets, sk: Skeleton = DEFAULT_SKELETON) -> UpperB
 
 
 def refine(ub: UpperBody, t: Targets, tol: float = ccd.DEFAULT_TOL, max_iter: int = ccd.DEFAULT_MAX_ITER,
-           solve: ccd.Solve = ccd.solve, sk: Skeleton = DEFAULT_SKELETON) -> UpperBody:
+           solve: ccd.Solve = ccd.solve, sk: Skeleton = DEFAULT_SKELETON,
+           arm_swivel: float = swivel.SHRINK) -> UpperBody:
     """CCD: neck so the head joint meets the headset, each arm so the wrist meets its controller
-    (``solve``: ``ccd.solve`` or the compiled one), on ``sk``'s bones."""
+    (``solve``: ``ccd.solve`` or the compiled one), on ``sk``'s bones; then each arm turned about
+    its shoulder → wrist line ``arm_swivel`` of the way toward what the hand's rotation says
+    (``upper_body.swivel``; 0 = CCD's arm as it is)."""
     r = solve(sk.neck, ub.spine3_pos, ub.spine3_rot, ub.local[[J["neck"]]], t.head_pos, tol, max_iter)
     ub.local[J["neck"]] = r.local[0]
+    bp, br = s.vec(np.asarray(ub.spine3_pos, dtype=np.float64)), s.quat(np.asarray(ub.spine3_rot, dtype=np.float64))
     for side, c in sk.arms.items():
         idx = list(c.joints)
         r = solve(c, ub.spine3_pos, ub.spine3_rot, ub.local[idx], t.wrist_pos[side], tol, max_iter)
         ub.local[idx] = r.local
+        if arm_swivel > 0.0:
+            ub.local[idx[1]] = swivel.turn(ch.scalar_chain(c), bp, br, [s.quat(q) for q in r.local.tolist()],
+                                           s.quat(np.asarray(t.wrist_rot[side], dtype=np.float64)),
+                                           swivel.PRIOR[side], arm_swivel)
         ub.flags[f"{side}_unreachable"] = not r.reachable
         ub.flags[f"{side}_not_converged"] = r.reachable and not r.converged
     return finish(ub, t, sk)

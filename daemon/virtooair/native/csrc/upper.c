@@ -7,7 +7,8 @@
  *                   features.heading
  *   vt_ub_finish    assemble.device_targets, assemble.from_network, assemble.limit_spine3
  *                   (when the solver has a floor), assemble.refine (CCD of
- *                   the neck and both arms, ccd.c), assemble.finish, and the POSE record
+ *                   the neck and both arms, ccd.c; the arms' swivel, swivel.turn),
+ *                   assemble.finish, and the POSE record
  *                   writing of UpperBodySolver.solve (root, canonical float32 quats, src
  *                   with the CCD-moved test, conf, valid, flags)
  *
@@ -61,6 +62,9 @@ typedef struct {
     uint8_t src_ccd, src_learned;    /* JointSource.CCD / LEARNED_IK */
     double chest_tau_s;              /* chest.Chest's time constant (0: off) */
     int64_t chest_gap_ns;            /* chest.GAP_S: a longer pause starts it afresh */
+    double swivel_prior[2][4];       /* swivel.PRIOR (left, right) */
+    double swivel_shrink;            /* the solver's arm_swivel (0: off) */
+    double swivel_fade_cos;          /* swivel.FADE_COS */
 } vt_ub_params;
 
 typedef struct {
@@ -338,6 +342,29 @@ static vt_vec spine3_from_head(const vt_ub_params *P, vt_vec head_pos, vt_quat s
     return vt_sub(neck, vt_rotate(s3r, vt_v(P->off_neck)));
 }
 
+/* swivel.turn: the shoulder's local rotation once the arm (collar, shoulder, elbow in ``l``) is turned
+ * about its shoulder -> wrist line toward the swivel that gives the wrist its mean local rotation. */
+static vt_quat swivel_arm(const vt_ub_params *P, const vt_chain *c, vt_vec bp, vt_quat br, const vt_quat *l,
+                          vt_quat hand_rot, const double *m) {
+    vt_vec pos[VT_CCD_MAX_K + 1];
+    vt_quat rot[VT_CCD_MAX_K];
+    vt_ccd_forward(c, bp, br, l, pos, rot);
+    vt_vec d = vt_sub(pos[3], pos[1]);
+    double n = vt_norm(d);
+    if (P->swivel_shrink <= 0.0 || !(n > 1e-9)) return l[1];
+    vt_vec a = vt_scale(d, 1.0 / n);
+    vt_quat inv_e = vt_conj(rot[2]);
+    vt_quat x0 = vt_mul(inv_e, hand_rot);
+    vt_quat x1 = vt_mul(inv_e, vt_mul(vt_quat4(-a.x, -a.y, -a.z, 0.0), hand_rot));
+    double A = x0.x * m[0] + x0.y * m[1] + x0.z * m[2] + x0.w * m[3];
+    double B = x1.x * m[0] + x1.y * m[1] + x1.z * m[2] + x1.w * m[3];
+    double fade = vt_py_min(1.0, fabs(A) / P->swivel_fade_cos);
+    double sign = A >= 0.0 ? 1.0 : -1.0;
+    double u = P->swivel_shrink * fade * atan2(sign * B, sign * A);
+    vt_quat r = vt_quat4(a.x * sin(u), a.y * sin(u), a.z * sin(u), cos(u));
+    return vt_normalize(vt_mul(vt_conj(rot[0]), vt_mul(r, rot[1])));
+}
+
 /* assemble.refine's CCD of one chain on the 24 local rotations. */
 static int refine_chain(const vt_chain *c, vt_vec bp, vt_quat br, vt_quat *local, vt_vec target, double tol,
                         int max_iter, double *residual) {
@@ -382,6 +409,12 @@ int vt_ub_finish(const vt_ub_params *P, vt_ub_work *w, double tol, int max_iter,
     for (int s = 0; s < 2; s++) {
         int r = refine_chain(&P->arm[s], s3p, s3r, local, wrist_pos[s], tol, max_iter, &w->residual[1 + s]);
         w->ccd[1 + s] = r;
+        if (P->swivel_shrink > 0.0) {   /* assemble.refine: the arm's swivel from the hand */
+            const vt_chain *c = &P->arm[s];
+            vt_quat l[VT_CCD_MAX_K];
+            for (int i = 0; i < c->k; i++) l[i] = local[c->joints[i]];
+            local[c->joints[1]] = swivel_arm(P, c, s3p, s3r, l, wrist_rot[s], P->swivel_prior[s]);
+        }
         if (!(r & VT_CCD_REACHABLE)) status |= s == 0 ? VT_UB_UNREACHABLE_L : VT_UB_UNREACHABLE_R;
         else if (!(r & VT_CCD_CONVERGED)) status |= s == 0 ? VT_UB_NOT_CONVERGED_L : VT_UB_NOT_CONVERGED_R;
     }

@@ -1,0 +1,79 @@
+"""The arm's swivel from the hand: after CCD has put the wrist on the controller, each arm is
+turned about its shoulder → wrist line toward the swivel that gives the wrist its typical
+local rotation.
+
+CCD places the wrist joint, not the arm's plane: turning the whole arm about the line from the
+shoulder to the wrist keeps the wrist where it is, so the network's guess of that swivel stays,
+and the network never sees the controllers' rotations.  The hand's rotation is known (the
+controller's), and a wrist bends little next to what the arm can swivel: the swivel that leaves
+the wrist's local rotation nearest the training people's mean (``PRIOR``) is the hand's vote.
+It is taken ``SHRINK`` of the way from the network's swivel (a shrinkage toward the network:
+a Gaussian prior on the swivel, whose width was chosen on the validation people), and faded out
+where the wrist would have to turn past ``FADE_DEG`` to reach the mean (the closed form flips
+between its two solutions there; faded, the arm moves continuously).  The elbow's bend, the
+wrist's position and the hand's rotation are unchanged; the shoulder's rotation changes and
+the wrist's local rotation follows from the hand's (``assemble.finish``).
+
+Closed form: with the forearm's global rotation ``G_e``, the hand's ``G_h`` and the swivel
+axis ``a``, the wrist after a swivel by 2u is ``conj(G_e) (cos u − sin u a) G_h``, so its
+inner product with the mean ``m`` is ``A cos u + B sin u``, largest at ``u = atan(B / A)``.
+The compiled twin is ``swivel_arm`` in ``native/csrc/upper.c``.  Measurements:
+``models/ik_upper.md`` "The arm's swivel from the hand".
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from ..core import quat, smpl
+from ..core import scalar as S
+from ..ik import chain as ch
+
+SHRINK = 0.25
+"""How far toward the hand's swivel the network's arm is turned (``upper_body.arm_swivel``;
+0 = off, 1 = all the way).  Chosen on the validation people: 0.25 (λ = 3 in the card)."""
+FADE_DEG = 120.0
+"""Beyond this turn of the wrist to the mean the swivel fades to nothing (at 180° it flips)."""
+PRIOR: dict[str, S.Quat] = {
+    "left": (-0.011434, -0.072084, 0.078608, 0.99423),
+    "right": (-0.018568, 0.054754, -0.101652, 0.993139),
+}
+"""The wrists' mean local rotation (x y z w) over the CMU training subjects (31–144 without the
+validation people 38, 60, 90, 120, 138; 49,021 frames at 30 fps): ``fit_prior``, checked
+against the data by ``tests/upper_body/test_swivel.py``."""
+FADE_COS = math.cos(math.radians(FADE_DEG) / 2.0)
+"""|A| (the cosine of half the wrist's turn to the mean) below which the swivel fades."""
+
+
+def fit_prior(local: np.ndarray) -> dict[str, S.Quat]:
+    """``PRIOR`` from SMPL local rotations (N, 24, 4): each wrist's normalised sign-aligned mean."""
+    out = {}
+    for side in ("left", "right"):
+        q = quat.canonical(np.asarray(local, dtype=np.float64)[:, smpl.J[f"{side}_wrist"]])
+        m = quat.normalize(q.mean(axis=0))
+        out[side] = (float(m[0]), float(m[1]), float(m[2]), float(m[3]))
+    return out
+
+
+def turn(sc: ch.ScalarChain, base_pos: S.Vec, base_rot: S.Quat, local: list[S.Quat], hand_rot: S.Quat,
+         prior: S.Quat, shrink: float = SHRINK) -> S.Quat:
+    """The shoulder's new local rotation for the arm ``local`` (collar, shoulder, elbow) on
+    chain ``sc`` from ``base_pos`` / ``base_rot`` (spine3), the hand's global rotation
+    ``hand_rot`` and the wrist's mean local rotation ``prior``.  ``shrink`` 0: unchanged."""
+    pos, rot = ch.forward_scalar(sc, base_pos, base_rot, local)
+    d = S.sub(pos[3], pos[1])
+    n = S.norm(d)
+    if shrink <= 0.0 or not n > 1e-9:
+        return local[1]
+    a = S.scale(d, 1.0 / n)
+    inv_e = S.conj(rot[2])
+    x0 = S.mul(inv_e, hand_rot)
+    x1 = S.mul(inv_e, S.mul((-a[0], -a[1], -a[2], 0.0), hand_rot))
+    A = x0[0] * prior[0] + x0[1] * prior[1] + x0[2] * prior[2] + x0[3] * prior[3]
+    B = x1[0] * prior[0] + x1[1] * prior[1] + x1[2] * prior[2] + x1[3] * prior[3]
+    fade = min(1.0, abs(A) / FADE_COS)
+    sign = 1.0 if A >= 0.0 else -1.0      # atan(B / A): the solution within a quarter turn
+    u = shrink * fade * math.atan2(sign * B, sign * A)
+    r = (a[0] * math.sin(u), a[1] * math.sin(u), a[2] * math.sin(u), math.cos(u))
+    return S.normalize(S.mul(S.conj(rot[0]), S.mul(r, rot[1])))
