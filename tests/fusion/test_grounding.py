@@ -354,3 +354,38 @@ def test_the_leash_is_shorter_while_a_fresh_camera_drives_the_legs(compiled):
     cam = planted(camera=True)
     # held until the estimate is 20 cm off (frame 102), then let go (and planted again where it stands)
     assert all(cam[5:30 + 70]) and not all(cam[30 + 70:])
+
+
+@pytest.mark.parametrize("compiled", [False, True])
+def test_a_foot_its_leash_lets_go_steps_instead_of_being_dragged(compiled):
+    """The estimate's foot glides away at floor height (the contact estimate keeps it planted): once
+    the leash lets the pin go, the shown foot steps to the estimate and is planted there, instead of
+    being planted again a frame later near the old pin and dragged at leash length.  With
+    ``replant_w`` 1 (the old behaviour) it trails by the leash.  Python and compiled alike."""
+    from virtooair import native
+    root, local = _standing()
+    glide = np.array([0.0, 0.0, -0.9 / FPS])           # 0.9 m/s: below the planted foot's exit ramp
+
+    def trail(p: grounding.ContactParams) -> tuple[np.ndarray, list[bool]]:
+        g = grounding.Grounding(params=p, native=native.load("on") if compiled else None)
+        gap, planted = [], []
+        for i in range(30 + 90):
+            r = root + glide * max(0, i - 30)
+            out, pl = g(r, local, i / FPS)
+            shown = _joints(r, out, "left_ankle")[0]
+            free = _joints(r, local, "left_ankle")[0]
+            gap.append(float(np.hypot(*(shown - free)[[0, 2]])))
+            planted.append(pl["left"])
+        return np.array(gap), planted
+
+    p = grounding.ContactParams()
+    assert p.replant_w < 1.0
+    gap, planted = trail(p)
+    assert all(planted[5:30]) and not all(planted[30:])
+    assert gap[30:].max() <= p.leash + 0.9 / FPS + 1e-6      # never further behind than the leash
+    tripped = 30 + int(np.argmax(gap[30:] > p.leash - 0.02))
+    # within the release the foot has caught up with most of the leash, and is planted there again
+    assert gap[tripped + BLEND_FRAMES] < 0.5 * p.leash
+    assert any(planted[tripped + 2:tripped + 2 * BLEND_FRAMES])
+    dragged, _ = trail(dataclasses.replace(p, replant_w=1.0))
+    assert dragged[-30:].min() > 0.8 * p.leash                # the old way: it trails by the leash

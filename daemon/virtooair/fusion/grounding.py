@@ -47,6 +47,9 @@ class ContactParams:
     #                              estimate took while pinned -> lift off (blended, never a jump)
     leash_camera: float = 0.20   # the leash while a fresh camera estimate drives the legs: nearer the real
     #                              foot than the devices-only estimate, so a step it takes is believed sooner
+    replant_w: float = 0.7       # a foot its leash let go is planted again only once its lift-off phase is down
+    #                              to this (a step: the foot moves toward the estimate first); 1: at once, so
+    #                              the pin was dragged at leash length
     blend_s: float = 0.1         # touch-down pins and lift-off releases the foot within this (no pop)
     snap_height: float = 0.05    # a foot planted within this of the floor is pinned on it; higher: where it is (a step)
     pivot_deg: float = 30.0      # the pinned sole turns with the leg once the leg's heading is this far from it
@@ -62,6 +65,7 @@ class _Foot:
     speed: float = 0.0               # its speed (m/s)
     p: float = 0.0                   # the last contact probability
     last_t: float | None = None
+    stepping: bool = False           # let go by the leash, not yet planted again (``ContactParams.replant_w``)
 
 
 def _two_bone(hip: S.Vec, knee: S.Vec, ankle: S.Vec, target: S.Vec, forward: S.Vec,
@@ -267,18 +271,23 @@ class Grounding:
              leash: float) -> tuple[S.Vec, S.Quat]:
         """The contact state and pin weight for this frame; (ankle target, ankle global rotation).
         A pinned point the leg cannot reach drags the foot (as far as the leg goes) rather
-        than lifting it off: on the CMU test motions that slides less than letting go."""
+        than lifting it off: on the CMU test motions that slides less than letting go.  A foot
+        the leash let go while its contact probability stays high is planted again only once its
+        release is down to ``replant_w``: it steps toward the estimate instead of being re-pinned
+        a frame later near the old point (dragged at leash length, ``models/lower_body.md`` round 10)."""
         dt = 0.0 if f.last_t is None or not t > f.last_t else t - f.last_t
         f.last_t = t
         f.p = p
         step = dt / self.p.blend_s if self.p.blend_s > 0 else 1.0
         if f.planted:
-            lifted = p < self.p.exit_p or math.hypot(free[0] - f.lock[0], free[2] - f.lock[2]) > leash
-            if lifted:
+            low = p < self.p.exit_p
+            if low or math.hypot(free[0] - f.lock[0], free[2] - f.lock[2]) > leash:
                 f.planted = False
                 f.w = _release_phase(_ease(f.w, True))
-        elif p >= self.p.enter_p:
+                f.stepping = not low
+        elif p >= self.p.enter_p and not (f.stepping and f.w > self.p.replant_w):
             f.planted = True
+            f.stepping = False
             if f.w > 0.0 and f.sole is not None:
                 # touch-down while the last pin is still letting go: pin where the foot is shown
                 shown = _ease(f.w, False)

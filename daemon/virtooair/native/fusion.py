@@ -26,8 +26,8 @@ from ..shm import layouts
 from . import address
 
 _NJ = smpl.NUM_JOINTS
-_FOOT_FIELDS = 17   # csrc/fusion.h vt_foot: planted, w, lock[3], has_sole, sole[4], has_smooth, smooth_xz[2], speed,
-#                     p, has_last, last_t
+_FOOT_FIELDS = 18   # csrc/fusion.h vt_foot: planted, w, lock[3], has_sole, sole[4], has_smooth, smooth_xz[2], speed,
+#                     p, has_last, last_t, stepping
 CAM_SIZE = 76       # csrc/fusion_learned.c: conf[8], thighs[2][4], rest[6][4], rest6[36]
 AUX_SIZE = 16
 
@@ -51,7 +51,8 @@ class GroundParams(ctypes.Structure):
                 ("speed_tau_s", c_double), ("speed_lo", c_double), ("speed_hi", c_double), ("height_lo", c_double),
                 ("height_hi", c_double), ("enter_p", c_double), ("exit_p", c_double), ("leash", c_double),
                 ("blend_s", c_double), ("snap_height", c_double), ("pivot_rad", c_double),
-                ("exit_speed_lo", c_double), ("exit_speed_hi", c_double), ("leash_camera", c_double)]
+                ("exit_speed_lo", c_double), ("exit_speed_hi", c_double), ("leash_camera", c_double),
+                ("replant_w", c_double)]
 
 
 def _fill(dst, values) -> None:
@@ -278,7 +279,7 @@ class NativeGroundingState:
             out[s] = _Foot(planted=bool(b[0]), w=b[1], lock=(b[2], b[3], b[4]),
                            sole=(b[6], b[7], b[8], b[9]) if b[5] else None,
                            smooth_xz=(b[11], b[12]) if b[10] else None, speed=b[13], p=b[14],
-                           last_t=b[16] if b[15] else None)
+                           last_t=b[16] if b[15] else None, stepping=bool(b[17]))
         return out
 
 
@@ -291,6 +292,7 @@ def ground_params(offsets: np.ndarray, ankle_h: float, toe_h: float, p) -> Groun
     g.height_lo, g.height_hi, g.enter_p, g.exit_p = p.height_lo, p.height_hi, p.enter_p, p.exit_p
     g.leash, g.blend_s, g.snap_height, g.pivot_rad = p.leash, p.blend_s, p.snap_height, math.radians(p.pivot_deg)
     g.exit_speed_lo, g.exit_speed_hi, g.leash_camera = p.exit_speed_lo, p.exit_speed_hi, p.leash_camera
+    g.replant_w = p.replant_w
     return g
 
 

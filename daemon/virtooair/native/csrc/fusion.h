@@ -57,12 +57,12 @@ typedef struct {
     double off[NJ][3];
     double ankle_h, toe_h;
     double speed_tau_s, speed_lo, speed_hi, height_lo, height_hi, enter_p, exit_p, leash, blend_s, snap_height,
-        pivot_rad, exit_speed_lo, exit_speed_hi, leash_camera;
+        pivot_rad, exit_speed_lo, exit_speed_hi, leash_camera, replant_w;
 } vt_ground_params;
 
 /* One foot of GroundingState (fusion/grounding.py _Foot), as doubles. */
 typedef struct {
-    double planted, w, lock[3], has_sole, sole[4], has_smooth, smooth_xz[2], speed, p, has_last, last_t;
+    double planted, w, lock[3], has_sole, sole[4], has_smooth, smooth_xz[2], speed, p, has_last, last_t, stepping;
 } vt_foot;
 
 static inline vt_vec off_of(const double off[NJ][3], int j) { return vt_v(off[j]); }

@@ -130,12 +130,15 @@ static void ground_pin(const vt_ground_params *G, vt_foot *f, double p, vt_vec f
     f->p = p;
     double step = G->blend_s > 0 ? dt / G->blend_s : 1.0;
     if (f->planted != 0.0) {
-        if (p < G->exit_p || hypot(free_p.x - f->lock[0], free_p.z - f->lock[2]) > leash) {
+        int low = p < G->exit_p;
+        if (low || hypot(free_p.x - f->lock[0], free_p.z - f->lock[2]) > leash) {
             f->planted = 0.0;
             f->w = ground_release_phase(ground_ease(f->w, 1));
+            f->stepping = low ? 0.0 : 1.0;
         }
-    } else if (p >= G->enter_p) {
+    } else if (p >= G->enter_p && !(f->stepping != 0.0 && f->w > G->replant_w)) {
         f->planted = 1.0;
+        f->stepping = 0.0;
         if (f->w > 0.0 && f->has_sole != 0.0) {
             double shown = ground_ease(f->w, 0);
             vt_v_store(f->lock, lerp3(free_p, vt_v(f->lock), shown));
