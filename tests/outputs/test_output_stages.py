@@ -82,11 +82,13 @@ def test_outputs_send_survive_a_gone_receiver_and_restart_without_touching_the_s
         vmt.take()
         d.stop()
         assert d.proc.returncode == 0 and d.segments() == [], d.log()
-        time.sleep(0.2)
         last = {}
-        for _, args in vmt.take():
-            last[args[0]] = args[1]
-        assert last == dict.fromkeys(range(8), 0), last  # every tracker's last message disables it
+
+        def disabled() -> bool:      # the receiver thread may still be decoding what was sent before the exit
+            for _, args in vmt.take():
+                last[args[0]] = args[1]
+            return last == dict.fromkeys(range(8), 0)
+        assert _wait(disabled, 10), last  # every tracker's last message disables it
     finally:
         sub.close()
         vmc.close()
