@@ -124,3 +124,17 @@ def test_the_solver_refuses_a_swivel_outside_0_to_1():
     for bad in (-0.1, 1.5, float("nan")):
         with pytest.raises(ValueError):
             UpperBodySolver(m, arm_swivel=bad)
+
+
+def test_the_config_reaches_the_solver_and_refuses_a_bad_share():
+    """``[upper_body] arm_swivel`` is what the stage's solver (``stages.upper_body.new_solver``) turns by;
+    a share outside 0..1 is a configuration error."""
+    from virtooair import config
+    from virtooair import model_files as paths
+    from virtooair.stages.upper_body import new_solver
+    from virtooair.upper_body.onnx_model import IKModel
+    m = IKModel(paths.model_path("ik_upper.onnx"))
+    assert new_solver(config.from_dict({}), m, None).arm_swivel == swivel.SHRINK
+    assert new_solver(config.from_dict({"upper_body": {"arm_swivel": 0.0}}), m, None).arm_swivel == 0.0
+    with pytest.raises(Exception, match="arm_swivel"):
+        config.from_dict({"upper_body": {"arm_swivel": 1.5}})
