@@ -149,3 +149,27 @@ def test_the_shared_copy_splits_by_actor():
         assert got == want, purpose
     ids = [mid for mid, _, _ in evlegs.test_sequences(SHARED_HDM05, limit=3)]
     assert len(ids) == 3 and all(i.startswith("mm/HDM_mm_") for i in ids)
+
+
+
+def test_two_processes_building_one_cache_both_succeed(tmp_path, monkeypatch):
+    # Two evaluations started together used to share one temporary file: the second one's
+    # rename found it gone and crashed.  Here the other process builds the same cache right
+    # after this one has written its temporary file, before this one renames it.
+    import subprocess
+    import sys
+    gen.folder(tmp_path / "hdm", {"bd": {"squat1Reps": 2}, "bk": {"squat1Reps": 1}})
+    real = np.savez_compressed
+    other = ("from pathlib import Path; from virtooair.training import dataset; "
+             f"print(len(dataset.load_cached(Path({str(tmp_path / 'hdm')!r}), Path({str(tmp_path / 'cache')!r}))))")
+
+    def write_then_race(*args, **kw):
+        real(*args, **kw)
+        done = subprocess.run([sys.executable, "-c", other], capture_output=True, text=True, timeout=120)
+        assert done.returncode == 0, done.stderr
+        write_then_race.n = int(done.stdout)
+
+    monkeypatch.setattr(dataset.np, "savez_compressed", write_then_race)
+    n = len(dataset.load_cached(tmp_path / "hdm", tmp_path / "cache"))
+    assert n == write_then_race.n > 0
+    assert [p.suffix for p in (tmp_path / "cache").iterdir()] == [".npz"]     # one cache, no leftovers

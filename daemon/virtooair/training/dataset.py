@@ -16,6 +16,7 @@ from __future__ import annotations
 import hashlib
 import json
 import logging
+import os
 import zlib
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -229,7 +230,9 @@ def load_cached(data_dir: Path, cache_dir: Path = Path(".cache/ik"), subjects: s
     data = build(data_dir, subjects, fps, seed, options=options, yaw_per=yaw_per)
     f.parent.mkdir(parents=True, exist_ok=True)
     meta = dict(data.meta, motion_ids=data.motion_ids)
-    tmp = f.with_suffix(".tmp.npz")
+    # One temporary file per process: two evaluations building the same cache at once each
+    # write their own, and the second rename replaces the first's identical file.
+    tmp = f.with_name(f"{f.stem}.{os.getpid()}.tmp.npz")
     np.savez_compressed(tmp, subject=data.subject, motion=data.motion, root=data.root,
                         local=data.local.astype(np.float64), meta=json.dumps(meta))
     tmp.replace(f)

@@ -15,6 +15,7 @@ epochs raises ``Interrupted`` naming the checkpoint; ``resume=True`` continues f
 from __future__ import annotations
 
 import json
+import os
 import sys
 import time
 from collections.abc import Callable, Mapping
@@ -89,7 +90,7 @@ def _save(path: Path, params: Params, state: Any, best: Params, hist: History, e
         for k, leaf in enumerate(jax.tree_util.tree_leaves(tree)):
             leaves[f"{tag}{k}"] = np.asarray(leaf)
     path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(path.name + ".tmp.npz")
+    tmp = path.with_name(f"{path.name}.{os.getpid()}.tmp.npz")     # per process: see dataset.load_cached
     np.savez(tmp, **leaves, meta=json.dumps({"epoch": epoch, "fingerprint": fingerprint,
                                              "history": asdict(hist)}))
     tmp.replace(path)
