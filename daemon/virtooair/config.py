@@ -106,10 +106,11 @@ class UpperBodyConfig:
     """Time constant of the chest's low-pass relative to the head's heading, and of the neck's that
     hangs spine3 below the head (``upper_body.chest``: turning stays immediate, the network's wobble
     goes; 0 = off, the network's spine3 and neck frame by frame)."""
-    arm_swivel: Annotated[float, Range(0.0, 1.0)] = 0.25
-    """How far each arm turns about its shoulder → wrist line toward the swivel that gives the wrist
-    its typical bend for the controller's rotation (``upper_body.swivel``; the hands stay on the
-    controllers; 0 = CCD's arm as it is, 1 = all the way)."""
+    arm_swivel: Annotated[float, Range(0.0, 1.0)] = 1.0
+    """The share of the learned swivel each arm turns by about its shoulder → wrist line, after CCD
+    (``upper_body.swivel``: fitted with the network by ``train ik`` from the controller's rotation and
+    the solved arm; a network without it: a quarter of the hand's vote).  The hands stay on the
+    controllers; 0 = CCD's arm as it is, 1 = all of the learned turn."""
 
 
 @dataclass

@@ -118,7 +118,7 @@ class HeadingModel:
     compare the two paths on that frame's input building)."""
 
     def __init__(self, m: IKModel) -> None:
-        self.m, self.input_frame = m, "heading"
+        self.m, self.input_frame, self.swivel = m, "heading", m.swivel
 
     def run(self, x):
         return self.m.run(x)
@@ -128,7 +128,7 @@ class FlakyModel:
     """NaN outputs on every 7th call: the non-finite result path."""
 
     def __init__(self, m: IKModel) -> None:
-        self.m, self.input_frame, self.n = m, m.input_frame, 0
+        self.m, self.input_frame, self.n, self.swivel = m, m.input_frame, 0, m.swivel
 
     def run(self, x):
         self.n += 1
@@ -380,3 +380,31 @@ def test_the_arm_swivel_equals_the_reference(model, lib, arm_swivel):
         plain.solve(r, b)
         differ += not np.array_equal(a["quats"][sh], b["quats"][sh])
     assert (differ > 100) == (arm_swivel > 0.0)
+
+
+class SwivelModel:
+    """The shipped network with other swivel weights (None: the hand vote)."""
+
+    def __init__(self, m: IKModel, weights) -> None:
+        self.m, self.input_frame, self.swivel = m, m.input_frame, weights
+
+    def run(self, x):
+        return self.m.run(x)
+
+    def bound(self, x, y):
+        return self.m.bound(x, y)
+
+
+@needs_model
+@pytest.mark.parametrize("weights", ["hand vote", "random"])
+def test_the_learned_swivel_equals_the_reference_for_any_weights(model, lib, weights):
+    """The hand vote (a network without fitted weights) and random weights large enough that the
+    turn is clipped at ``swivel.MAX_TURN`` on many frames: C and Python agree."""
+    from virtooair.upper_body import swivel
+    rng = np.random.default_rng(13)
+    w = None if weights == "hand vote" else \
+        {side: tuple(rng.normal(0, 0.6, swivel.N_WEIGHTS)) for side in ("left", "right")}
+    m = SwivelModel(model, w)
+    recs = damaged(synthetic(400, 14, False), 15)
+    seen = compare(m, lib, recs)
+    assert seen["frames"] == len(recs) and seen["compiled"] > len(recs) // 3

@@ -34,5 +34,9 @@ def test_retraining_the_paper_network_gives_the_shipped_weights_bit_for_bit(tmp_
     for k in a:
         assert a[k].tobytes() == b[k].tobytes(), f"initializer {k} differs"
     got = {p.key: p.value for p in mine.metadata_props}
-    assert {k: v for k, v in got.items() if k != "data_key"} == {k: v for k, v in meta.items() if k != "data_key"}
+    # run alone, paper is this run's best and carries the swivel fitted to it (training.swivel);
+    # the shipped paper file is not the best of `make train` and has none
+    assert "arm_swivel" in got and "arm_swivel" not in meta
+    drop = {"data_key", "arm_swivel"}
+    assert {k: v for k, v in got.items() if k not in drop} == {k: v for k, v in meta.items() if k not in drop}
     assert json.loads(got["val_mean_angle_deg"]) == json.loads(meta["val_mean_angle_deg"])

@@ -99,7 +99,7 @@ def test_head_too_high_for_any_lean_gives_the_lowest_pelvis():
 
 def test_limit_spine3_moves_spine3_and_keeps_the_head():
     rot = _lean(55, -20)
-    t = assemble.Targets(np.array([0.1, 1.56, 0.0]), quat.identity(), {}, {})
+    t = assemble.Targets(np.array([0.1, 1.56, 0.0]), quat.identity(), {}, {}, quat.identity())
     local = quat.identity((24,))
     ub = assemble.UpperBody(assemble.spine3_from_head(t.head_pos, rot, local[J["neck"]]), rot, local)
     y0 = _pelvis_y(t.head_pos, rot, local[J["neck"]])

@@ -134,7 +134,111 @@ def test_the_config_reaches_the_solver_and_refuses_a_bad_share():
     from virtooair.stages.upper_body import new_solver
     from virtooair.upper_body.onnx_model import IKModel
     m = IKModel(paths.model_path("ik_upper.onnx"))
-    assert new_solver(config.from_dict({}), m, None).arm_swivel == swivel.SHRINK
+    assert new_solver(config.from_dict({}), m, None).arm_swivel == 1.0
     assert new_solver(config.from_dict({"upper_body": {"arm_swivel": 0.0}}), m, None).arm_swivel == 0.0
     with pytest.raises(Exception, match="arm_swivel"):
         config.from_dict({"upper_body": {"arm_swivel": 1.5}})
+
+
+# ---- the learned swivel ---------------------------------------------------------------------
+
+def _turn_angle(sc, bp, br, local, new_shoulder) -> float:
+    """The signed turn (rad) about the shoulder → wrist line between two shoulders' arms."""
+    pos, rot = ch.forward_scalar(sc, bp, br, local)
+    a = np.array(S.unit(S.sub(pos[3], pos[1])))
+    g_old, g_new = np.array(rot[1]), np.array(S.mul(rot[0], new_shoulder))
+    d = quat.mul(g_new, quat.conj(g_old))
+    d = d if d[3] >= 0 else -d
+    assert np.allclose(np.cross(d[:3], a), 0.0, atol=1e-9)           # a turn about that line only
+    return float(2.0 * math.atan2(float(d[:3] @ a), float(d[3])))
+
+
+def test_expand_is_the_features_and_their_products():
+    rng = np.random.default_rng(4)
+    x = tuple(rng.normal(size=swivel.N_FEATURES - 1)) + (1.0,)
+    e = swivel.expand(x)
+    assert len(e) == swivel.N_WEIGHTS == 136
+    assert e[:swivel.N_FEATURES] == x
+    assert e[swivel.N_FEATURES] == x[0] * x[0] and e[swivel.N_FEATURES + 1] == x[0] * x[1]
+    assert e[-1] == x[14] * x[14]
+    batch = swivel.expand_batch(np.array([x, x]))
+    assert np.array_equal(batch[0], np.array(e)) and np.array_equal(batch[1], np.array(e))
+
+
+def test_the_hand_vote_weights_are_the_quarter_turn():
+    rng = np.random.default_rng(5)
+    for side in ("left", "right"):
+        for _ in range(50):
+            sc, bp, br, local, hand = arm_case(rng, side)
+            heading = S.quat(quat.from_axis_angle([0, 1, 0], rng.uniform(-3, 3)))
+            a = swivel.turn(sc, bp, br, local, hand, swivel.PRIOR[side], swivel.SHRINK)
+            b = swivel.turn(sc, bp, br, local, hand, swivel.PRIOR[side], 1.0, heading, swivel.HAND_VOTE[side])
+            assert np.allclose(a, b, atol=1e-14)
+
+
+def test_a_learned_turn_is_its_weights_times_the_features_shared_and_clipped():
+    """Weights of a bias alone turn every arm by that many radians (× the share), never past
+    ``MAX_TURN``; the first weight alone is the hand's vote."""
+    rng = np.random.default_rng(6)
+    bias = swivel.N_FEATURES - 1
+    for _ in range(50):
+        sc, bp, br, local, hand = arm_case(rng)
+        prior = swivel.PRIOR["left"]
+        for c, share, want in ((0.3, 1.0, 0.3), (-0.5, 0.5, -0.25), (2.5, 1.0, swivel.MAX_TURN),
+                               (-4.0, 0.5, -0.5 * swivel.MAX_TURN)):
+            w = [0.0] * swivel.N_WEIGHTS
+            w[bias] = c
+            q = swivel.turn(sc, bp, br, local, hand, prior, share, S.IDENTITY, tuple(w))
+            assert math.isclose(_turn_angle(sc, bp, br, local, q), want, abs_tol=1e-9)
+        x = swivel.features(sc, bp, br, local, hand, S.IDENTITY, prior)
+        w = [0.0] * swivel.N_WEIGHTS
+        w[0] = 1.0
+        q = swivel.turn(sc, bp, br, local, hand, prior, 1.0, S.IDENTITY, tuple(w))
+        assert math.isclose(_turn_angle(sc, bp, br, local, q), max(-swivel.MAX_TURN, min(swivel.MAX_TURN, x[0])),
+                            abs_tol=1e-9)
+
+
+def test_the_features_do_not_depend_on_where_the_user_faces():
+    """Turning the whole scene about the vertical (spine3, hand and headset alike) leaves every
+    feature as it was: the hand and the arm's line are seen in the headset's heading frame."""
+    rng = np.random.default_rng(7)
+    for _ in range(50):
+        sc, bp, br, local, hand = arm_case(rng, "right")
+        heading = S.quat(quat.from_axis_angle([0, 1, 0], rng.uniform(-3, 3)))
+        x = swivel.features(sc, bp, br, local, hand, heading, swivel.PRIOR["right"])
+        yaw = S.quat(quat.from_axis_angle([0, 1, 0], rng.uniform(-3, 3)))
+        y = swivel.features(sc, S.rotate(yaw, bp), S.mul(yaw, br), local, S.mul(yaw, hand), S.mul(yaw, heading),
+                            swivel.PRIOR["right"])
+        assert x is not None and y is not None
+        assert np.allclose(x, y, atol=1e-9)
+        assert 0.0 < x[11] <= 1.0 + 1e-12                   # the reach: shoulder → wrist ÷ the arm's length
+        assert x[-1] == 1.0
+
+
+def test_the_shipped_network_carries_its_swivel_and_the_paper_one_none():
+    from virtooair import model_files as paths
+    from virtooair.upper_body.onnx_model import IKModel
+    m = IKModel(paths.model_path("ik_upper.onnx"), warmup=0)
+    assert m.swivel is not None
+    assert set(m.swivel) == {"left", "right"} and all(len(w) == swivel.N_WEIGHTS for w in m.swivel.values())
+    assert all(np.all(np.isfinite(w)) for w in m.swivel.values())
+    assert IKModel(paths.model_path("ik_upper_paper.onnx"), warmup=0).swivel is None
+
+
+@pytest.mark.parametrize("value, why", [
+    ("{", "bad arm_swivel"),
+    ('{"features": ["vote"], "left": [], "right": []}', "features"),
+    ('{"features": %s, "left": [0.0], "right": [0.0]}' % list(swivel.FEATURES), "136 finite"),
+    ('{"features": %s, "left": %s, "right": %s}' % (list(swivel.FEATURES), [float("nan")] * 136, [0.0] * 136),
+     "finite"),
+])
+def test_a_network_with_a_broken_swivel_is_refused(tmp_path, value, why):
+    import onnx
+    from virtooair import model_files as paths
+    from virtooair.upper_body.onnx_model import IKModel, IKModelError
+    proto = onnx.load(str(paths.model_path("ik_upper_paper.onnx")))
+    proto.metadata_props.add(key="arm_swivel", value=value.replace("'", '"').replace("nan", "NaN"))
+    f = tmp_path / "broken.onnx"
+    onnx.save(proto, str(f))
+    with pytest.raises(IKModelError, match=why):
+        IKModel(f, warmup=0)

@@ -125,8 +125,8 @@ def _learned_method(model: IKModel, with_ccd: bool, windows: np.ndarray | None =
         if span_reach:
             k = default_span / f.span
             t = asm.Targets(t.head_pos, t.head_rot, {s: f.s3_pos + (w - f.s3_pos) * k for s, w in t.wrist_pos.items()},
-                            t.wrist_rot)
-        return asm.refine(ub, t, solve=solve, sk=sk)
+                            t.wrist_rot, t.heading)
+        return asm.refine(ub, t, solve=solve, sk=sk, swivel_weights=model.swivel)
     return run
 
 

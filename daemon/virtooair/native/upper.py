@@ -59,6 +59,7 @@ PARAMS = np.dtype([
     ("conf_template", "<f4", (24,)), ("src_template", "u1", (24,)), ("valid_template", "u1", (24,)),
     ("src_ccd", "u1"), ("src_learned", "u1"), ("chest_tau_s", "<f8"), ("chest_gap_ns", "<i8"),
     ("swivel_prior", "<f8", (2, 4)), ("swivel_shrink", "<f8"), ("swivel_fade_cos", "<f8"),
+    ("swivel_w", "<f8", (2, 136)), ("swivel_max_turn", "<f8"),
 ], align=True)
 WORK = np.dtype([
     ("t", "<i8"), ("hmd_pos", "<f8", (3,)), ("hmd_rot", "<f8", (4,)),
@@ -174,11 +175,12 @@ def set_skeleton(p: np.ndarray, sk: assemble.Skeleton, arm_span: np.float32, hea
     p["skel_set"] = 1
 
 
-def solver_params(floor_y: float | None = None, chest_tau_s: float = 0.0, arm_swivel: float = 0.0) -> np.ndarray:
+def solver_params(floor_y: float | None = None, chest_tau_s: float = 0.0, arm_swivel: float = 0.0,
+                  swivel_weights: dict[str, tuple[float, ...]] | None = None) -> np.ndarray:
     """The ``vt_ub_params`` of ``UpperBodySolver``: its chains, rig, limits, templates and the
     record layouts; ``floor_y`` its floor (None: spine3 unlimited), ``chest_tau_s`` its chest
-    smoothing (``upper_body.chest``; 0: off), ``arm_swivel`` its arms' swivel from the hands
-    (``upper_body.swivel``; 0: off).  The skeleton is the
+    smoothing (``upper_body.chest``; 0: off), ``arm_swivel`` its share of the arms' learned swivel
+    (``upper_body.swivel``; 0: off) with ``swivel_weights`` (None: the hand vote).  The skeleton is the
     default one, not yet bound to a calibration (``set_skeleton``)."""
     from ..upper_body import assemble, chest, features, swivel
     from ..upper_body import solver as sv
@@ -221,6 +223,11 @@ def solver_params(floor_y: float | None = None, chest_tau_s: float = 0.0, arm_sw
     p["swivel_prior"] = (swivel.PRIOR["left"], swivel.PRIOR["right"])
     p["swivel_shrink"] = arm_swivel
     p["swivel_fade_cos"] = swivel.FADE_COS
+    if p["swivel_w"].shape[1] != swivel.N_WEIGHTS or swivel.N_FEATURES != 16:
+        raise OSError(f"swivel has {swivel.N_FEATURES} features: the compiled upper body needs updating")
+    w = swivel.HAND_VOTE if swivel_weights is None else swivel_weights
+    p["swivel_w"] = (w["left"], w["right"])
+    p["swivel_max_turn"] = swivel.MAX_TURN
     return p
 
 
@@ -253,9 +260,10 @@ class UpperBodyKernel:
     """One solver's compiled state: its parameters, work struct and a copy of the sample."""
 
     def __init__(self, lib: ctypes.CDLL, heading_frame: bool, floor_y: float | None = None,
-                 chest_tau_s: float = 0.0, arm_swivel: float = 0.0) -> None:
+                 chest_tau_s: float = 0.0, arm_swivel: float = 0.0,
+                 swivel_weights: dict[str, tuple[float, ...]] | None = None) -> None:
         bind(lib)
-        self.params = solver_params(floor_y, chest_tau_s, arm_swivel)
+        self.params = solver_params(floor_y, chest_tau_s, arm_swivel, swivel_weights)
         self.work = np.zeros((), WORK)
         self.sample = np.zeros((), layouts.TRACKER_SAMPLE)
         self.last = np.zeros((), layouts.POSE)     # the last good record, written by finish

@@ -19,8 +19,9 @@ from pathlib import Path
 import numpy as np
 
 from ..core import quat
+from ..ik import ccd
 from ..upper_body.features import TARGET_JOINTS, InputFrame, default_arm_span
-from . import dataset, export, fit, models
+from . import dataset, export, fit, models, swivel
 from .jaxenv import jax, jnp
 from .losses import geodesic
 from .mlp import MLP, combine
@@ -213,6 +214,17 @@ def demo_reach_misses(path: Path, frames: int = 240, seed: int = 3) -> int:
             misses += bool(solver.solve(rec, out).unreachable)
     return misses
 
+def _compiled_ccd() -> ccd.Solve:
+    """The compiled CCD where the library builds (the fit solves ~16 k frames), else Python's:
+    the two agree to rounding (``tests/native``)."""
+    from .. import native
+    lib = native.load("auto")
+    if lib is None:
+        return ccd.solve
+    from ..native.upper import CompiledCCD
+    return CompiledCCD(lib).solve
+
+
 def split(data: dataset.IKData, mirror: bool = True,
           split_file: SplitFile | None = None) -> tuple[dataset.IKData, dataset.IKData, set[int]]:
     """(fitted, validation, validation subjects); the fitted part doubled by its left/right
@@ -247,6 +259,7 @@ def run(data: dataset.IKData, variants: list[str], out_dir: Path, seed: int = 0,
     fit_d, va, val_subj = split_parts(data, split_file)
     fps = float(data.meta.get("fps", dataset.DEFAULT_FPS))
     results: dict[str, dict] = {}
+    exported: dict[str, tuple[MLP, dict]] = {}
     for name in variants:
         v = VARIANTS[name]
         x, y = fit_arrays(fit_d, v, mirror)
@@ -261,6 +274,7 @@ def run(data: dataset.IKData, variants: list[str], out_dir: Path, seed: int = 0,
                 "window": v.window, "window_dt_s": round(v.window_step / fps, 6) if v.window > 1 else 0.0,
                 "producer": "virtooair train ik (jax)"}
         path = export.save(net, out_dir / f"ik_upper_{name}.onnx", meta)
+        exported[name] = (net, meta)
         diff = export.max_difference(net, path, xv[:4096])
         if diff > ORT_TOLERANCE:
             raise RuntimeError(f"{path}: onnxruntime differs from JAX by {diff:.2e} > {ORT_TOLERANCE}")
@@ -276,6 +290,13 @@ def run(data: dataset.IKData, variants: list[str], out_dir: Path, seed: int = 0,
     # the lowest validation angle among the models that pass the demo's reach gate (all fail: the lowest)
     gated = [k for k in results if results[k]["demo_reach_misses"] == 0] or list(results)
     best = min(gated, key=lambda k: results[k]["history"]["best_val_deg"])
+    if VARIANTS[best].window == 1:
+        # the shipped network carries the arms' swivel fitted to its own errors (training.swivel)
+        weights, frames = swivel.fit_network(Path(results[best]["path"]), fit_d, _compiled_ccd())
+        net, meta = exported[best]
+        path = export.save(net, Path(results[best]["path"]), dict(meta, arm_swivel=swivel.to_metadata(weights, frames)))
+        results[best]["sha256"] = hashlib.sha256(path.read_bytes()).hexdigest()
+        results[best]["swivel_frames"] = frames
     sources = sorted({str(m.get("source", "")) for m in data.meta.get("motions", [])} - {""})
     summary = {"date": time.strftime("%Y-%m-%d"), "seed": seed, "best": best, "fps": fps, "mirror": mirror,
                "data": sources, "split_file": str(split_file.path) if split_file and split_file.path else None,

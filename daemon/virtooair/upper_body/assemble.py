@@ -43,7 +43,8 @@ from ..fusion.pelvis import spine_chain, split_spine
 from ..ik import ccd
 from ..ik import chain as ch
 from . import swivel
-from .features import TARGET_INDICES, spine3_to_world
+from .features import TARGET_INDICES, heading_scalar, spine3_to_world
+from .features import heading as hmd_heading
 
 J = smpl.J
 OFF = smpl.DEFAULT_OFFSETS
@@ -103,6 +104,7 @@ class Targets:
     head_rot: np.ndarray
     wrist_pos: dict[str, np.ndarray]
     wrist_rot: dict[str, np.ndarray]
+    heading: np.ndarray                   # the headset's heading (features.heading): the swivel's frame
 
 
 def device_targets(hmd_pos: np.ndarray, hmd_rot: np.ndarray, ctrl_pos: np.ndarray, ctrl_rot: np.ndarray) -> Targets:
@@ -112,13 +114,14 @@ def device_targets(hmd_pos: np.ndarray, hmd_rot: np.ndarray, ctrl_pos: np.ndarra
         hp1, hr1 = _detach1(s.vec(np.asarray(hmd_pos, dtype=np.float64)), s.quat(np.asarray(hmd_rot, dtype=np.float64)),
                             _HMD_POS, _HMD_ROT_INV)
         w1 = {side: _detach1(tuple(cp[k]), tuple(cr[k]), *_CTRL[side]) for k, side in enumerate(("left", "right"))}
-        return Targets(hp1, hr1, {k: v[0] for k, v in w1.items()}, {k: v[1] for k, v in w1.items()})
+        return Targets(hp1, hr1, {k: v[0] for k, v in w1.items()}, {k: v[1] for k, v in w1.items()},
+                       np.array(heading_scalar(s.quat(np.asarray(hmd_rot, dtype=np.float64)))))
     hp, hr = rig.detach(hmd_pos, hmd_rot, rig.HEAD_TO_HMD_POS, rig.HEAD_TO_HMD_ROT)
     wp, wr = {}, {}
     for k, side in enumerate(("left", "right")):
         wp[side], wr[side] = rig.detach(ctrl_pos[..., k, :], ctrl_rot[..., k, :],
                                         rig.WRIST_TO_CONTROLLER_POS[side], rig.WRIST_TO_CONTROLLER_ROT[side])
-    return Targets(hp, hr, wp, wr)
+    return Targets(hp, hr, wp, wr, hmd_heading(hmd_rot))
 
 
 @dataclass
@@ -292,11 +295,13 @@ def finish(ub: UpperBody, t: Targets, sk: Skeleton = DEFAULT_SKELETON) -> UpperB
 
 def refine(ub: UpperBody, t: Targets, tol: float = ccd.DEFAULT_TOL, max_iter: int = ccd.DEFAULT_MAX_ITER,
            solve: ccd.Solve = ccd.solve, sk: Skeleton = DEFAULT_SKELETON,
-           arm_swivel: float = swivel.SHRINK) -> UpperBody:
+           arm_swivel: float = 1.0, swivel_weights: dict[str, swivel.Weights] | None = None) -> UpperBody:
     """CCD: neck so the head joint meets the headset, each arm so the wrist meets its controller
     (``solve``: ``ccd.solve`` or the compiled one), on ``sk``'s bones; then each arm turned about
-    its shoulder → wrist line ``arm_swivel`` of the way toward what the hand's rotation says
-    (``upper_body.swivel``; 0 = CCD's arm as it is)."""
+    its shoulder → wrist line by ``arm_swivel`` × the learned swivel (``upper_body.swivel``:
+    ``swivel_weights``, the network's fitted ones, ``IKModel.swivel``; None: the plain hand
+    vote, ``swivel.HAND_VOTE``; ``arm_swivel`` 0 = CCD's arm as it is)."""
+    weights = swivel.HAND_VOTE if swivel_weights is None else swivel_weights
     r = solve(sk.neck, ub.spine3_pos, ub.spine3_rot, ub.local[[J["neck"]]], t.head_pos, tol, max_iter)
     ub.local[J["neck"]] = r.local[0]
     bp, br = s.vec(np.asarray(ub.spine3_pos, dtype=np.float64)), s.quat(np.asarray(ub.spine3_rot, dtype=np.float64))
@@ -307,7 +312,8 @@ def refine(ub: UpperBody, t: Targets, tol: float = ccd.DEFAULT_TOL, max_iter: in
         if arm_swivel > 0.0:
             ub.local[idx[1]] = swivel.turn(ch.scalar_chain(c), bp, br, [s.quat(q) for q in r.local.tolist()],
                                            s.quat(np.asarray(t.wrist_rot[side], dtype=np.float64)),
-                                           swivel.PRIOR[side], arm_swivel)
+                                           swivel.PRIOR[side], arm_swivel,
+                                           s.quat(np.asarray(t.heading, dtype=np.float64)), weights[side])
         ub.flags[f"{side}_unreachable"] = not r.reachable
         ub.flags[f"{side}_not_converged"] = r.reachable and not r.converged
     return finish(ub, t, sk)

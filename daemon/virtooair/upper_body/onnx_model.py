@@ -21,11 +21,30 @@ from typing import cast
 import numpy as np
 
 from ..onnx_session import open_session
+from . import swivel as sw
 from .features import INPUT_FRAMES, N_INPUTS, N_OUTPUTS, TARGET_JOINTS, InputFrame
 
 
 class IKModelError(RuntimeError):
     """The model file is missing, unreadable, or not an IK model of this layout."""
+
+
+def _swivel(path: Path, text: str | None) -> dict[str, sw.Weights] | None:
+    """The arms' swivel weights fitted with this network (``training.swivel``; metadata key
+    ``arm_swivel``), or None when it carries none (the solver then takes the hand vote)."""
+    if text is None:
+        return None
+    try:
+        d = json.loads(text)
+        if tuple(d["features"]) != sw.FEATURES:
+            raise ValueError(f"features {d['features']} are not {list(sw.FEATURES)}")
+        out = {side: tuple(float(v) for v in d[side]) for side in ("left", "right")}
+    except (ValueError, KeyError, TypeError) as e:
+        raise IKModelError(f"IK model {path}: bad arm_swivel metadata: {e}") from e
+    for side, w in out.items():
+        if len(w) != sw.N_WEIGHTS or not all(np.isfinite(w)):
+            raise IKModelError(f"IK model {path}: arm_swivel {side} needs {sw.N_WEIGHTS} finite weights")
+    return out
 
 
 class IKModel:
@@ -57,6 +76,7 @@ class IKModel:
         if tuple(joints) != TARGET_JOINTS:
             raise IKModelError(f"IK model {self.path}: outputs joints {joints}, expected {TARGET_JOINTS}")
         self.variant = meta.get("variant", "unknown").strip('"')
+        self.swivel = _swivel(self.path, meta.get("arm_swivel"))
         x = np.zeros((1, self.n_inputs), np.float32)
         x[0, 3::N_INPUTS] = 1.0
         for _ in range(warmup):

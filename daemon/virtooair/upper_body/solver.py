@@ -48,7 +48,7 @@ from ..protocol.v1 import Flag
 from ..protocol.v1 import JointSource as S
 from ..shm import layouts
 from ..shm.ring import Record
-from . import assemble, features, swivel
+from . import assemble, features
 from .chest import TAU_S, Chest
 from .onnx_model import IKModel
 
@@ -142,14 +142,15 @@ class SolveInfo:
 class UpperBodySolver:
     def __init__(self, model: IKModel, ccd_tol_m: float = 5e-4, ccd_max_iter: int = 40,
                  hold_decay_s: float = 0.5, native: ctypes.CDLL | None = None, floor_y: float | None = None,
-                 chest_tau_s: float = TAU_S, arm_swivel: float = swivel.SHRINK) -> None:
+                 chest_tau_s: float = TAU_S, arm_swivel: float = 1.0) -> None:
         """``native``: the compiled library (``native.load``) for the common case, or None
         for the Python reference throughout.  ``floor_y``: the floor the legs stand on —
         spine3 is kept within what they allow (``assemble.limit_spine3``); None: no limit
         (the network's spine3 as it is, as the evaluation of the network alone wants).
         ``chest_tau_s``: the chest's smoothing (``upper_body.chest``; 0 = the network's
-        spine3 as it is, frame by frame); ``arm_swivel``: how far the arms turn toward the swivel
-        the hands' rotations say (``upper_body.swivel``; 0 = CCD's arms as they are)."""
+        spine3 as it is, frame by frame); ``arm_swivel``: the share of the learned swivel the arms
+        are turned by (``upper_body.swivel``: the weights fitted with the network,
+        ``model.swivel``, else the hand vote; 0 = CCD's arms as they are, 1 = all of it)."""
         if not (0.0 <= arm_swivel <= 1.0):
             raise ValueError(f"arm swivel must be within 0..1, got {arm_swivel!r}")
         self.arm_swivel = arm_swivel
@@ -163,7 +164,7 @@ class UpperBodySolver:
         self._last_hand: dict[str, tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, int] | None] = \
             {s: None for s in SIDES}
         self._kernel = native_upper.UpperBodyKernel(native, model.input_frame == "heading", floor_y, chest_tau_s,
-                                                    arm_swivel) \
+                                                    arm_swivel, model.swivel) \
             if native is not None else None
         # One filter state for both paths: in the kernel's work struct when there is one.
         self.chest = Chest(chest_tau_s, self._kernel.work if self._kernel is not None else None)
@@ -340,7 +341,8 @@ class UpperBodySolver:
             info.lowered = assemble.limit_spine3(ub, targets,
                                                  assemble.pelvis_max_y(self.floor_y, float(sample["head_height"])), sk)
         net_local = ub.local.copy()
-        assemble.refine(ub, targets, self.tol, self.max_iter, sk=sk, arm_swivel=self.arm_swivel)
+        assemble.refine(ub, targets, self.tol, self.max_iter, sk=sk, arm_swivel=self.arm_swivel,
+                        swivel_weights=self.model.swivel)
         if not math.isfinite(float(ub.local.sum()) + float(ub.spine3_pos.sum())):     # NaN/inf anywhere
             info.errors.append("solver produced non-finite values")
             info.held = True

@@ -23,6 +23,7 @@ The compiled twin is ``swivel_arm`` in ``native/csrc/upper.c``.  Measurements:
 from __future__ import annotations
 
 import math
+from typing import Final
 
 import numpy as np
 
@@ -56,16 +57,39 @@ def fit_prior(local: np.ndarray) -> dict[str, S.Quat]:
     return out
 
 
-def turn(sc: ch.ScalarChain, base_pos: S.Vec, base_rot: S.Quat, local: list[S.Quat], hand_rot: S.Quat,
-         prior: S.Quat, shrink: float = SHRINK) -> S.Quat:
-    """The shoulder's new local rotation for the arm ``local`` (collar, shoulder, elbow) on
-    chain ``sc`` from ``base_pos`` / ``base_rot`` (spine3), the hand's global rotation
-    ``hand_rot`` and the wrist's mean local rotation ``prior``.  ``shrink`` 0: unchanged."""
+FEATURES: Final[tuple[str, ...]] = (
+    "vote", "vote_weight",                                   # the hand's vote ψ0 (rad, faded) and |A|
+    "hand_xx", "hand_xy", "hand_yx", "hand_yy", "hand_zx", "hand_zy",   # hand rotation, heading frame (6D)
+    "axis_x", "axis_y", "axis_z",                            # shoulder → wrist line, heading frame
+    "reach",                                                 # shoulder → wrist ÷ upper arm + forearm
+    "wrist_x", "wrist_y", "wrist_z",                         # the wrist's local rotation vector at no turn
+    "bias")
+"""What the learned swivel sees, per arm, after CCD (``features``): all of it from the devices
+and the solved arm, nothing from the truth.  The heading frame is the headset's
+(``features.heading``): the same whichever spine3 the solve has."""
+N_FEATURES: Final[int] = len(FEATURES)
+N_WEIGHTS: Final[int] = N_FEATURES + (N_FEATURES - 1) * N_FEATURES // 2
+"""The learned turn is quadratic in the features: ``expand`` appends every product of two of
+them but the bias (i ≤ j, row by row); a linear one left a third more error on the validation
+people (card)."""
+MAX_TURN: Final[float] = math.pi / 2.0
+"""rad: a learned turn is clipped to this (the range its targets were searched over)."""
+Weights = tuple[float, ...]
+"""One arm's swivel weights (``N_WEIGHTS``): turn ψ = weights · expand(features) (rad)."""
+HAND_VOTE: Final[dict[str, Weights]] = {side: (SHRINK,) + (0.0,) * (N_WEIGHTS - 1) for side in ("left", "right")}
+"""The weights of the plain hand vote: ``SHRINK`` of ψ0 — for a network that carries no
+fitted swivel (``onnx_model.IKModel.swivel``; ``ik_upper_paper.onnx``)."""
+
+
+def _vote(sc: ch.ScalarChain, base_pos: S.Vec, base_rot: S.Quat, local: list[S.Quat], hand_rot: S.Quat,
+          prior: S.Quat) -> tuple[float, float, S.Vec, list[S.Vec], list[S.Quat], S.Quat] | None:
+    """(ψ0, |A|, axis, joint positions, global rotations, wrist at no turn) of the arm; None when
+    the shoulder and wrist coincide (no axis)."""
     pos, rot = ch.forward_scalar(sc, base_pos, base_rot, local)
     d = S.sub(pos[3], pos[1])
     n = S.norm(d)
-    if shrink <= 0.0 or not n > 1e-9:
-        return local[1]
+    if not n > 1e-9:
+        return None
     a = S.scale(d, 1.0 / n)
     inv_e = S.conj(rot[2])
     x0 = S.mul(inv_e, hand_rot)
@@ -74,6 +98,66 @@ def turn(sc: ch.ScalarChain, base_pos: S.Vec, base_rot: S.Quat, local: list[S.Qu
     B = x1[0] * prior[0] + x1[1] * prior[1] + x1[2] * prior[2] + x1[3] * prior[3]
     fade = min(1.0, abs(A) / FADE_COS)
     sign = 1.0 if A >= 0.0 else -1.0      # atan(B / A): the solution within a quarter turn
-    u = shrink * fade * math.atan2(sign * B, sign * A)
+    return 2.0 * fade * math.atan2(sign * B, sign * A), abs(A), a, pos, rot, x0
+
+
+def _features(v: tuple[float, float, S.Vec, list[S.Vec], list[S.Quat], S.Quat], hand_rot: S.Quat,
+              heading: S.Quat) -> tuple[float, ...]:
+    psi0, w, a, pos, _, x0 = v
+    hc = S.conj(heading)
+    h = S.mul(hc, hand_rot)
+    c0, c1 = S.rotate(h, (1.0, 0.0, 0.0)), S.rotate(h, (0.0, 1.0, 0.0))
+    ax = S.rotate(hc, a)
+    span = S.dist(pos[1], pos[2]) + S.dist(pos[2], pos[3])
+    reach = S.dist(pos[1], pos[3]) / span if span > 1e-9 else 0.0
+    r = S.to_rotvec(x0)
+    return (psi0, w, c0[0], c1[0], c0[1], c1[1], c0[2], c1[2], ax[0], ax[1], ax[2], reach, r[0], r[1], r[2], 1.0)
+
+
+def expand(x: tuple[float, ...]) -> tuple[float, ...]:
+    """``x`` (``FEATURES``) and its pairwise products but the bias's: ``N_WEIGHTS`` values."""
+    n = N_FEATURES - 1
+    return x + tuple(x[i] * x[j] for i in range(n) for j in range(i, n))
+
+
+def expand_batch(x: np.ndarray) -> np.ndarray:
+    """``expand`` of (N, N_FEATURES) rows."""
+    z = np.asarray(x, dtype=np.float64)[:, :-1]
+    i, j = np.triu_indices(z.shape[1])
+    return np.concatenate([x, z[:, i] * z[:, j]], axis=1)
+
+
+def features(sc: ch.ScalarChain, base_pos: S.Vec, base_rot: S.Quat, local: list[S.Quat], hand_rot: S.Quat,
+             heading: S.Quat, prior: S.Quat) -> tuple[float, ...] | None:
+    """``FEATURES`` of the arm ``local`` (collar, shoulder, elbow) on chain ``sc`` from spine3's
+    ``base_pos`` / ``base_rot``, the hand's global rotation and the headset's heading; None
+    when the arm has no shoulder → wrist line."""
+    v = _vote(sc, base_pos, base_rot, local, hand_rot, prior)
+    return None if v is None else _features(v, hand_rot, heading)
+
+
+def turn(sc: ch.ScalarChain, base_pos: S.Vec, base_rot: S.Quat, local: list[S.Quat], hand_rot: S.Quat,
+         prior: S.Quat, shrink: float = SHRINK, heading: S.Quat = S.IDENTITY,
+         weights: Weights | None = None) -> S.Quat:
+    """The shoulder's new local rotation for the arm ``local`` (collar, shoulder, elbow) on
+    chain ``sc`` from ``base_pos`` / ``base_rot`` (spine3), the hand's global rotation
+    ``hand_rot`` and the wrist's mean local rotation ``prior``: turned by ``shrink`` × ψ, ψ the
+    hand's vote ψ0 (``weights`` None) or the learned ψ = ``weights`` · ``expand(features)`` (within
+    ±``MAX_TURN``; the features need the headset's ``heading``).  ``shrink`` 0: unchanged."""
+    if shrink <= 0.0:
+        return local[1]
+    v = _vote(sc, base_pos, base_rot, local, hand_rot, prior)
+    if v is None:
+        return local[1]
+    if weights is None:
+        psi = v[0]
+    else:
+        x = expand(_features(v, hand_rot, heading))
+        psi = 0.0
+        for w, f in zip(weights, x, strict=True):      # in order, as the compiled twin sums
+            psi += w * f
+        psi = max(-MAX_TURN, min(MAX_TURN, psi))
+    a, rot = v[2], v[4]
+    u = 0.5 * shrink * psi
     r = (a[0] * math.sin(u), a[1] * math.sin(u), a[2] * math.sin(u), math.cos(u))
     return S.normalize(S.mul(S.conj(rot[0]), S.mul(r, rot[1])))

@@ -65,6 +65,8 @@ typedef struct {
     double swivel_prior[2][4];       /* swivel.PRIOR (left, right) */
     double swivel_shrink;            /* the solver's arm_swivel (0: off) */
     double swivel_fade_cos;          /* swivel.FADE_COS */
+    double swivel_w[2][136];         /* the learned swivel's weights (left, right): swivel.expand(FEATURES) */
+    double swivel_max_turn;          /* swivel.MAX_TURN */
 } vt_ub_params;
 
 typedef struct {
@@ -343,9 +345,10 @@ static vt_vec spine3_from_head(const vt_ub_params *P, vt_vec head_pos, vt_quat s
 }
 
 /* swivel.turn: the shoulder's local rotation once the arm (collar, shoulder, elbow in ``l``) is turned
- * about its shoulder -> wrist line toward the swivel that gives the wrist its mean local rotation. */
+ * about its shoulder -> wrist line by the share of the learned swivel, weights ``w`` . swivel.FEATURES
+ * (``hh``: the headset's heading; ``m``: the wrist's mean local rotation). */
 static vt_quat swivel_arm(const vt_ub_params *P, const vt_chain *c, vt_vec bp, vt_quat br, const vt_quat *l,
-                          vt_quat hand_rot, const double *m) {
+                          vt_quat hand_rot, vt_quat hh, const double *m, const double *w) {
     vt_vec pos[VT_CCD_MAX_K + 1];
     vt_quat rot[VT_CCD_MAX_K];
     vt_ccd_forward(c, bp, br, l, pos, rot);
@@ -360,7 +363,25 @@ static vt_quat swivel_arm(const vt_ub_params *P, const vt_chain *c, vt_vec bp, v
     double B = x1.x * m[0] + x1.y * m[1] + x1.z * m[2] + x1.w * m[3];
     double fade = vt_py_min(1.0, fabs(A) / P->swivel_fade_cos);
     double sign = A >= 0.0 ? 1.0 : -1.0;
-    double u = P->swivel_shrink * fade * atan2(sign * B, sign * A);
+    /* swivel._features */
+    vt_quat hc = vt_conj(hh);
+    vt_quat h = vt_mul(hc, hand_rot);
+    vt_vec c0 = vt_rotate(h, vt_vec3(1.0, 0.0, 0.0)), c1 = vt_rotate(h, vt_vec3(0.0, 1.0, 0.0));
+    vt_vec ax = vt_rotate(hc, a);
+    double span = vt_norm(vt_sub(pos[1], pos[2])) + vt_norm(vt_sub(pos[2], pos[3]));
+    double reach = span > 1e-9 ? vt_norm(vt_sub(pos[1], pos[3])) / span : 0.0;
+    vt_quat q = x0.w < 0.0 ? vt_quat4(-x0.x, -x0.y, -x0.z, -x0.w) : x0;     /* scalar.to_rotvec */
+    double qs = sqrt(q.x * q.x + q.y * q.y + q.z * q.z);
+    double k = qs < 1e-9 ? 2.0 : 2.0 * atan2(qs, q.w) / qs;
+    double f[16] = {2.0 * fade * atan2(sign * B, sign * A), fabs(A), c0.x, c1.x, c0.y, c1.y, c0.z, c1.z,
+                    ax.x, ax.y, ax.z, reach, k * q.x, k * q.y, k * q.z, 1.0};
+    double psi = 0.0;
+    for (int i = 0; i < 16; i++) psi += w[i] * f[i];
+    int at = 16;                                 /* swivel.expand: products i <= j, the bias left out */
+    for (int i = 0; i < 15; i++)
+        for (int j = i; j < 15; j++) psi += w[at++] * (f[i] * f[j]);
+    psi = vt_py_max(-P->swivel_max_turn, vt_py_min(P->swivel_max_turn, psi));
+    double u = 0.5 * P->swivel_shrink * psi;
     vt_quat r = vt_quat4(a.x * sin(u), a.y * sin(u), a.z * sin(u), cos(u));
     return vt_normalize(vt_mul(vt_conj(rot[0]), vt_mul(r, rot[1])));
 }
@@ -406,6 +427,7 @@ int vt_ub_finish(const vt_ub_params *P, vt_ub_work *w, double tol, int max_iter,
     memcpy(net, local, sizeof net);
     /* assemble.refine */
     w->ccd[0] = refine_chain(&P->neck, s3p, s3r, local, head_pos, tol, max_iter, &w->residual[0]);
+    vt_quat hh = heading(P, vt_q(w->hmd_rot));   /* assemble.device_targets: the swivel's frame */
     for (int s = 0; s < 2; s++) {
         int r = refine_chain(&P->arm[s], s3p, s3r, local, wrist_pos[s], tol, max_iter, &w->residual[1 + s]);
         w->ccd[1 + s] = r;
@@ -413,7 +435,8 @@ int vt_ub_finish(const vt_ub_params *P, vt_ub_work *w, double tol, int max_iter,
             const vt_chain *c = &P->arm[s];
             vt_quat l[VT_CCD_MAX_K];
             for (int i = 0; i < c->k; i++) l[i] = local[c->joints[i]];
-            local[c->joints[1]] = swivel_arm(P, c, s3p, s3r, l, wrist_rot[s], P->swivel_prior[s]);
+            local[c->joints[1]] = swivel_arm(P, c, s3p, s3r, l, wrist_rot[s], hh, P->swivel_prior[s],
+                                             P->swivel_w[s]);
         }
         if (!(r & VT_CCD_REACHABLE)) status |= s == 0 ? VT_UB_UNREACHABLE_L : VT_UB_UNREACHABLE_R;
         else if (!(r & VT_CCD_CONVERGED)) status |= s == 0 ? VT_UB_NOT_CONVERGED_L : VT_UB_NOT_CONVERGED_R;
