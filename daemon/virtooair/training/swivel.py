@@ -32,7 +32,8 @@ from ..upper_body import assemble as asm
 from ..upper_body import swivel
 from ..upper_body.features import build_inputs, default_arm_span
 from ..upper_body.onnx_model import IKModel
-from .dataset import IKData
+from . import body
+from .dataset import IKData, virtual_vive
 
 log = logging.getLogger(__name__)
 J = smpl.J
@@ -62,11 +63,18 @@ class Arm:
         return Arm(*(getattr(self, f)[keep] for f in self.__dataclass_fields__))
 
 
-def solve_arms(model: IKModel, data: IKData, solve: ccd.Solve = ccd.solve) -> dict[str, Arm]:
+def solve_arms(model: IKModel, data: IKData, solve: ccd.Solve = ccd.solve,
+               bodies: np.ndarray | None = None) -> dict[str, Arm]:
     """Every frame of ``data`` through the network and CCD (swivel off), as ``eval ik`` solves it;
-    the arms' features and rotations.  Frames whose arm has no shoulder → wrist line are left out."""
-    sig = data.signals()
-    span = default_arm_span()
+    the arms' features and rotations.  ``bodies`` (N, 24, 3): each frame's body (rest offsets),
+    its devices, arm span and calibrated skeleton as ``eval ik --scaled`` has them (None: the
+    default body).  Frames whose arm has no shoulder → wrist line are left out."""
+    from ..evaluation.ik import calibrated_skeletons     # here: evaluation imports training
+    if bodies is None:
+        sig, span, sks = data.signals(), default_arm_span(), None
+    else:
+        sig = virtual_vive(data.root, data.local, bodies)
+        span, sks = body.arm_span(bodies), calibrated_skeletons(bodies)
     x, h = build_inputs(sig.hmd_pos, sig.hmd_rot, sig.ctrl_pos[:, 0], sig.ctrl_pos[:, 1], span, model.input_frame)
     q = model.predict(x) if model.window == 1 else None
     if q is None:
@@ -74,12 +82,14 @@ def solve_arms(model: IKModel, data: IKData, solve: ccd.Solve = ccd.solve) -> di
     rows: dict[str, list[list]] = {side: [] for side in SIDES}
     for i in range(len(data)):
         t = asm.device_targets(sig.hmd_pos[i], sig.hmd_rot[i], sig.ctrl_pos[i], sig.ctrl_rot[i])
-        ub = asm.from_network(q[i], h[i], t, spine3_rot=sig.grot[i, J["spine3"]], spine3_pos=sig.gpos[i, J["spine3"]])
-        asm.refine(ub, t, solve=solve, arm_swivel=0.0)
+        sk = asm.DEFAULT_SKELETON if sks is None else sks[i]
+        ub = asm.from_network(q[i], h[i], t, spine3_rot=sig.grot[i, J["spine3"]], spine3_pos=sig.gpos[i, J["spine3"]],
+                              sk=sk)
+        asm.refine(ub, t, solve=solve, sk=sk, arm_swivel=0.0)
         bp, br = S.vec(ub.spine3_pos), S.quat(ub.spine3_rot)
         hh = S.quat(t.heading)
         for side in SIDES:
-            c = asm.ARMS[side]
+            c = sk.arms[side]
             sc = ch.scalar_chain(c)
             local = [S.quat(ub.local[j]) for j in c.joints]
             hand = S.quat(np.asarray(t.wrist_rot[side], dtype=np.float64))
