@@ -118,7 +118,7 @@ class HeadingModel:
     compare the two paths on that frame's input building)."""
 
     def __init__(self, m: IKModel) -> None:
-        self.m, self.input_frame, self.swivel = m, "heading", m.swivel
+        self.m, self.input_frame, self.swivel, self.hands = m, "heading", m.swivel, m.hands
 
     def run(self, x):
         return self.m.run(x)
@@ -128,7 +128,7 @@ class FlakyModel:
     """NaN outputs on every 7th call: the non-finite result path."""
 
     def __init__(self, m: IKModel) -> None:
-        self.m, self.input_frame, self.n, self.swivel = m, m.input_frame, 0, m.swivel
+        self.m, self.input_frame, self.n, self.swivel, self.hands = m, m.input_frame, 0, m.swivel, m.hands
 
     def run(self, x):
         self.n += 1
@@ -233,6 +233,17 @@ def test_spine3_limit_equals_the_reference(model, lib, floor_y):
     seen = compare(model, lib, records, floor_y=floor_y)
     assert seen["compiled"] > 300, seen
     assert seen["lowered"] > (100 if floor_y else 0)
+
+
+@pytest.mark.parametrize("name", ["ik_upper.onnx", "ik_upper_paper.onnx"])
+def test_solver_equals_the_reference_with_and_without_the_hand_inputs(lib, name):
+    """The shipped network takes the controllers' rotations (features.build_inputs, 22 inputs), the
+    paper's does not (10): the compiled inputs are Python's for both, with bad input too."""
+    import committed
+    m = IKModel(committed.model(name))
+    assert m.hands == (name == "ik_upper.onnx")
+    seen = compare(m, lib, damaged(synthetic(1200, 21, False), 22))
+    assert seen["compiled"] > 400 and seen["held_hands"] > 10
 
 
 @needs_model
@@ -386,7 +397,7 @@ class SwivelModel:
     """The shipped network with other swivel weights (None: the hand vote)."""
 
     def __init__(self, m: IKModel, weights) -> None:
-        self.m, self.input_frame, self.swivel = m, m.input_frame, weights
+        self.m, self.input_frame, self.swivel, self.hands = m, m.input_frame, weights, m.hands
 
     def run(self, x):
         return self.m.run(x)

@@ -95,13 +95,10 @@ def test_ik_cards_validation_numbers_reproduced_from_the_onnx_files(tmp_path):
     from virtooair.upper_body.onnx_model import IKModel
     data = dataset.load_cached(ref.CMU, tmp_path / "cache", subjects=IK_VALIDATION_SUBJECTS)
     assert len(data) == IK_VALIDATION_FRAMES
-    sig = data.signals()
     card = (ref.MODELS / "ik_upper.md").read_text()
     for name in ("ik_upper.onnx", "ik_upper_paper.onnx"):
         m = IKModel(ref.MODELS / name)
-        x, h = features.build_inputs(sig.hmd_pos, sig.hmd_rot, sig.ctrl_pos[:, 0], sig.ctrl_pos[:, 1],
-                                     features.default_arm_span(), m.input_frame)
-        y = features.targets_from_pose(data.local, sig.grot, h if m.input_frame == "heading" else None)
+        x, y = data.arrays(m.input_frame, hands=m.hands)      # the trainer's validation arrays
         if m.window > 1:
             x = features.stack_window(x, data.motion, m.window, 1)
         q = m.predict(x).reshape(len(x), 8, 4)

@@ -158,9 +158,10 @@ def test_the_solver_smooths_the_chest_and_keeps_the_hands_on_the_controllers(mod
                 assert np.max(np.linalg.norm(gp[hands] - gt[hands], axis=-1)) < 1e-3
             chest[name].append(out["quats"][0].astype(np.float64))
             if name == "plain":                                         # the network's spine3 as it is
-                x, h = features.build_inputs(r["dev_pos"][layouts.HMD], r["dev_rot"][layouts.HMD],
-                                             r["dev_pos"][layouts.LEFT], r["dev_pos"][layouts.RIGHT],
-                                             features.default_arm_span(), model.input_frame)
+                x, h = model.build_inputs(r["dev_pos"][layouts.HMD], r["dev_rot"][layouts.HMD],
+                                          r["dev_pos"][[layouts.LEFT, layouts.RIGHT]],
+                                          r["dev_rot"][[layouts.LEFT, layouts.RIGHT]],
+                                          float(r["arm_span"]) or features.default_arm_span())     # the solver's span
                 net = features.spine3_to_world(model.predict(x)[0], h)
                 assert angle(tuple(net), tuple(chest[name][-1])) < 1e-5
     wobble = {k: np.mean(quat.geodesic_angle(np.array(v[1:]), np.array(v[:-1]))) for k, v in chest.items()}

@@ -64,16 +64,17 @@ def run(opts: BenchOptions) -> list[Result]:
     paper_t: list[float] = []
     starts = []
     for i in range(n):
-        x, h = build_inputs(sig.hmd_pos[i], sig.hmd_rot[i], sig.ctrl_pos[i, 0], sig.ctrl_pos[i, 1], span,
-                            model.input_frame if model else "world")
+        x, h = model.build_inputs(sig.hmd_pos[i], sig.hmd_rot[i], sig.ctrl_pos[i], sig.ctrl_rot[i], span) \
+            if model is not None else build_inputs(sig.hmd_pos[i], sig.hmd_rot[i], sig.ctrl_pos[i, 0],
+                                                   sig.ctrl_pos[i, 1], span, "world")
         t = asm.device_targets(sig.hmd_pos[i], sig.hmd_rot[i], sig.ctrl_pos[i], sig.ctrl_rot[i])
         if model is not None:
             x1 = np.ascontiguousarray(x.reshape(1, -1))
             calls = [(model, x1, net_t)]
             if paper is not None:                       # interleaved, order alternating: same machine state
-                xp = x1 if paper.input_frame == model.input_frame else np.ascontiguousarray(
-                    build_inputs(sig.hmd_pos[i], sig.hmd_rot[i], sig.ctrl_pos[i, 0], sig.ctrl_pos[i, 1], span,
-                                 paper.input_frame)[0].reshape(1, -1))
+                xp = x1 if (paper.input_frame, paper.hands) == (model.input_frame, model.hands) else \
+                    np.ascontiguousarray(paper.build_inputs(sig.hmd_pos[i], sig.hmd_rot[i], sig.ctrl_pos[i],
+                                                            sig.ctrl_rot[i], span)[0].reshape(1, -1))
                 calls.append((paper, xp, paper_t))
             for m, xi, times in (calls if i % 2 == 0 else calls[::-1]):
                 t0 = time.perf_counter()
@@ -108,8 +109,7 @@ def run(opts: BenchOptions) -> list[Result]:
     if model is not None:
         for i in range(n):
             t0 = time.perf_counter()
-            x, h = build_inputs(sig.hmd_pos[i], sig.hmd_rot[i], sig.ctrl_pos[i, 0], sig.ctrl_pos[i, 1], span,
-                                model.input_frame)
+            x, h = model.build_inputs(sig.hmd_pos[i], sig.hmd_rot[i], sig.ctrl_pos[i], sig.ctrl_rot[i], span)
             q = model.predict(x)
             t = asm.device_targets(sig.hmd_pos[i], sig.hmd_rot[i], sig.ctrl_pos[i], sig.ctrl_rot[i])
             asm.refine(asm.from_network(q, h, t), t)

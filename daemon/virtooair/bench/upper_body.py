@@ -18,7 +18,7 @@ from ..model_files import model_path
 from ..native.upper import CompiledCCD
 from ..shm import layouts
 from ..sources.driver_synthetic import sample_records
-from ..upper_body import assemble, features
+from ..upper_body import assemble
 from ..upper_body.onnx_model import IKModel
 from ..upper_body.solver import UpperBodySolver
 from . import BenchOptions, Result, hot_path
@@ -33,8 +33,8 @@ def _samples(n: int, seed: int = 0) -> list[np.ndarray]:
 
 
 def bench_network(model: IKModel, recs: list[np.ndarray]) -> list[Result]:
-    xs = [features.build_inputs(r["dev_pos"][0], r["dev_rot"][0], r["dev_pos"][1], r["dev_pos"][2],
-                                float(r["arm_span"]), model.input_frame)[0].reshape(1, -1) for r in recs]
+    xs = [model.build_inputs(r["dev_pos"][0], r["dev_rot"][0], r["dev_pos"][1:3], r["dev_rot"][1:3],
+                             float(r["arm_span"]))[0].reshape(1, -1) for r in recs]
     raw, pred = np.empty(len(xs)), np.empty(len(xs))
     for i, x in enumerate(xs):
         t0 = time.perf_counter_ns()
@@ -63,8 +63,8 @@ def bench_ccd(model: IKModel, recs: list[np.ndarray]) -> list[Result]:
     unconverged = unreachable = 0
     max_diff = 0.0
     for r in recs:
-        x, h = features.build_inputs(r["dev_pos"][0], r["dev_rot"][0], r["dev_pos"][1], r["dev_pos"][2],
-                                     float(r["arm_span"]), model.input_frame)
+        x, h = model.build_inputs(r["dev_pos"][0], r["dev_rot"][0], r["dev_pos"][1:3], r["dev_rot"][1:3],
+                                  float(r["arm_span"]))
         t = assemble.device_targets(r["dev_pos"][0], r["dev_rot"][0], r["dev_pos"][1:3], r["dev_rot"][1:3])
         ub = assemble.from_network(model.predict(x), h, t)
         for side, c in assemble.ARMS.items():

@@ -115,7 +115,7 @@ def _learned_method(model: IKModel, with_ccd: bool, windows: np.ndarray | None =
     default_span = default_arm_span()
 
     def run(f: _Frame, prev: np.ndarray | None) -> asm.UpperBody:
-        x, h = build_inputs(f.hmd_pos, f.hmd_rot, f.ctrl_pos[0], f.ctrl_pos[1], f.span, model.input_frame)
+        x, h = model.build_inputs(f.hmd_pos, f.hmd_rot, f.ctrl_pos, f.ctrl_rot, f.span)
         q = model.predict(x if windows is None else windows[f.index])
         sk = asm.DEFAULT_SKELETON if default_body or span_reach else f.sk
         ub = asm.from_network(q, h, f.t, spine3_rot=f.s3_rot, spine3_pos=f.s3_pos, sk=sk)
@@ -226,8 +226,8 @@ def root_rows(models: dict[str, IKModel], data: IKData, sig: Signals,
     t = asm.device_targets(sig.hmd_pos, sig.hmd_rot, sig.ctrl_pos, sig.ctrl_rot)
     rows = []
     for name, model in models.items():
-        x, h = build_inputs(sig.hmd_pos, sig.hmd_rot, sig.ctrl_pos[:, 0], sig.ctrl_pos[:, 1],
-                            default_arm_span() if spans is None else spans, model.input_frame)
+        x, h = model.build_inputs(sig.hmd_pos, sig.hmd_rot, sig.ctrl_pos, sig.ctrl_rot,
+                                  default_arm_span() if spans is None else spans)
         if windows and name in windows:
             x = windows[name]
         q = model.predict(x).astype(np.float64)

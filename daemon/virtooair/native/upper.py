@@ -59,13 +59,13 @@ PARAMS = np.dtype([
     ("conf_template", "<f4", (24,)), ("src_template", "u1", (24,)), ("valid_template", "u1", (24,)),
     ("src_ccd", "u1"), ("src_learned", "u1"), ("chest_tau_s", "<f8"), ("chest_gap_ns", "<i8"),
     ("swivel_prior", "<f8", (2, 4)), ("swivel_shrink", "<f8"), ("swivel_fade_cos", "<f8"),
-    ("swivel_w", "<f8", (2, 136)), ("swivel_max_turn", "<f8"),
+    ("swivel_w", "<f8", (2, 136)), ("swivel_max_turn", "<f8"), ("hand_inputs", "<i4"),
 ], align=True)
 WORK = np.dtype([
     ("t", "<i8"), ("hmd_pos", "<f8", (3,)), ("hmd_rot", "<f8", (4,)),
     ("ctrl_pos", "<f8", (2, 3)), ("ctrl_rot", "<f8", (2, 4)), ("heading", "<f8", (4,)), ("span", "<f8"),
     ("max_y", "<f8"),
-    ("residual", "<f8", (3,)), ("ccd", "<i4", (3,)), ("flags", "<u4"), ("x", "<f4", (10,)), ("y", "<f4", (32,)),
+    ("residual", "<f8", (3,)), ("ccd", "<i4", (3,)), ("flags", "<u4"), ("x", "<f4", (22,)), ("y", "<f4", (32,)),
     ("clock", "<i8"), ("chest", "<f8", (4,)), ("neck", "<f8", (4,)), ("chest_t", "<i8"), ("chest_set", "<i4"),
 ], align=True)
 
@@ -176,11 +176,12 @@ def set_skeleton(p: np.ndarray, sk: assemble.Skeleton, arm_span: np.float32, hea
 
 
 def solver_params(floor_y: float | None = None, chest_tau_s: float = 0.0, arm_swivel: float = 0.0,
-                  swivel_weights: dict[str, tuple[float, ...]] | None = None) -> np.ndarray:
+                  swivel_weights: dict[str, tuple[float, ...]] | None = None, hands: bool = False) -> np.ndarray:
     """The ``vt_ub_params`` of ``UpperBodySolver``: its chains, rig, limits, templates and the
     record layouts; ``floor_y`` its floor (None: spine3 unlimited), ``chest_tau_s`` its chest
     smoothing (``upper_body.chest``; 0: off), ``arm_swivel`` its share of the arms' learned swivel
-    (``upper_body.swivel``; 0: off) with ``swivel_weights`` (None: the hand vote).  The skeleton is the
+    (``upper_body.swivel``; 0: off) with ``swivel_weights`` (None: the hand vote), ``hands`` whether
+    its network takes the controllers' rotations (``features.build_inputs``).  The skeleton is the
     default one, not yet bound to a calibration (``set_skeleton``)."""
     from ..upper_body import assemble, chest, features, swivel
     from ..upper_body import solver as sv
@@ -228,6 +229,9 @@ def solver_params(floor_y: float | None = None, chest_tau_s: float = 0.0, arm_sw
     w = swivel.HAND_VOTE if swivel_weights is None else swivel_weights
     p["swivel_w"] = (w["left"], w["right"])
     p["swivel_max_turn"] = swivel.MAX_TURN
+    if WORK["x"].shape[0] != features.N_INPUTS + features.N_HAND_INPUTS:
+        raise OSError("features.N_HAND_INPUTS changed: the compiled upper body needs updating")
+    p["hand_inputs"] = int(hands)
     return p
 
 
@@ -261,13 +265,14 @@ class UpperBodyKernel:
 
     def __init__(self, lib: ctypes.CDLL, heading_frame: bool, floor_y: float | None = None,
                  chest_tau_s: float = 0.0, arm_swivel: float = 0.0,
-                 swivel_weights: dict[str, tuple[float, ...]] | None = None) -> None:
+                 swivel_weights: dict[str, tuple[float, ...]] | None = None, hands: bool = False) -> None:
         bind(lib)
-        self.params = solver_params(floor_y, chest_tau_s, arm_swivel, swivel_weights)
+        self.params = solver_params(floor_y, chest_tau_s, arm_swivel, swivel_weights, hands)
         self.work = np.zeros((), WORK)
         self.sample = np.zeros((), layouts.TRACKER_SAMPLE)
         self.last = np.zeros((), layouts.POSE)     # the last good record, written by finish
-        self.x = self.work["x"].reshape(1, 10)     # views into work: the ONNX input / output
+        n = 22 if hands else 10
+        self.x = self.work["x"][:n].reshape(1, n)  # views into work: the ONNX input / output
         self.y = self.work["y"]
         self.heading = 1 if heading_frame else 0
         self._prepare, self._finish = lib.vt_ub_prepare, lib.vt_ub_finish

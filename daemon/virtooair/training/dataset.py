@@ -124,12 +124,13 @@ class IKData:
         return virtual_vive(self.root, self.local)
 
     def arrays(self, frame: features.InputFrame, sig: Signals | None = None, window: int = 1,
-               step: int = 1) -> tuple[np.ndarray, np.ndarray]:
+               step: int = 1, hands: bool = False) -> tuple[np.ndarray, np.ndarray]:
         """(inputs (N, 10·window) float32, targets (N, 8, 4)) for one input frame;
-        ``window`` > 1 stacks earlier frames of the same motion (``features.stack_window``)."""
+        ``window`` > 1 stacks earlier frames of the same motion (``features.stack_window``);
+        ``hands``: the controllers' rotations too (N, 22)."""
         sig = sig or self.signals()
         x, h = features.build_inputs(sig.hmd_pos, sig.hmd_rot, sig.ctrl_pos[:, 0], sig.ctrl_pos[:, 1],
-                                     features.default_arm_span(), frame)
+                                     features.default_arm_span(), frame, sig.ctrl_rot if hands else None)
         y = features.targets_from_pose(self.local, sig.grot, h if frame == "heading" else None)
         if window > 1:
             x = features.stack_window(x, self.motion, window, step)

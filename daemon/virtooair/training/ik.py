@@ -20,7 +20,7 @@ import numpy as np
 
 from ..core import quat
 from ..ik import ccd
-from ..upper_body.features import TARGET_JOINTS, InputFrame, default_arm_span
+from ..upper_body.features import N_INPUTS, TARGET_JOINTS, InputFrame, default_arm_span
 from . import dataset, export, fit, models, swivel
 from .jaxenv import jax, jnp
 from .losses import geodesic
@@ -49,10 +49,13 @@ class Variant:
     members: int = 1               # > 1: an ensemble of that many seeds, exported as one MLP
     root_weight: float = 1.0       # weight of spine3's angle in the loss (the others weigh 1)
     out_scale: float = 0.1         # initial scale of the output layer (see models.mlp_init)
+    hands: bool = False            # the controllers' rotations as inputs too (features.build_inputs)
 
     def __post_init__(self) -> None:
         if self.window > 1 and self.frame != "heading":
             raise ValueError(f"{self.name}: temporal windows need the heading input frame")
+        if self.window > 1 and self.hands:
+            raise ValueError(f"{self.name}: temporal windows take the paper's inputs only")
 
 
 VARIANTS: dict[str, Variant] = {
@@ -77,6 +80,10 @@ VARIANTS: dict[str, Variant] = {
     "ensemble4r": Variant("ensemble4r", (64, 64), "world", epochs=40, input_noise=0.02, members=4, root_weight=4.0,
                           description="ensemble4 with spine3's angle weighted ×4 in the loss (the chest turns the "
                                       "whole avatar)"),
+    "ensemble4rh": Variant("ensemble4rh", (64, 64), "world", epochs=40, input_noise=0.02, members=4, root_weight=4.0,
+                           hands=True,
+                           description="ensemble4r that also sees the controllers' rotations (22 → 256 → 256 → 32): "
+                                       "the hands say where the chest faces (issue 28)"),
 }
 
 
@@ -91,6 +98,8 @@ def yaw_augment(x: np.ndarray, y: np.ndarray, rng: np.random.Generator) -> tuple
     xo[:, 0:4] = quat.canonical(quat.mul(yaw, xo[:, 0:4]))
     xo[:, 4:7] = quat.rotate(yaw, xo[:, 4:7])
     xo[:, 7:10] = quat.rotate(yaw, xo[:, 7:10])
+    if x.shape[1] > N_INPUTS:                      # the hands' 6D: four column vectors, turned alike
+        xo[:, N_INPUTS:] = quat.rotate(yaw[:, None, :], xo[:, N_INPUTS:].reshape(-1, 4, 3)).reshape(-1, 12)
     yo = y.copy()
     yo[:, 0] = quat.canonical(quat.mul(yaw, y[:, 0]))
     return xo.astype(np.float32), yo.astype(np.float32)
@@ -247,7 +256,8 @@ def split_parts(data: dataset.IKData,
 def fit_arrays(fit_d: dataset.IKData, v: Variant, mirror: bool) -> tuple[np.ndarray, np.ndarray]:
     """Training arrays; the mirror half built on its own so windows never span the join."""
     parts = [fit_d, fit_d.mirrored()] if mirror else [fit_d]
-    xs, ys = zip(*(p.arrays(v.frame, window=v.window, step=v.window_step) for p in parts), strict=True)
+    xs, ys = zip(*(p.arrays(v.frame, window=v.window, step=v.window_step, hands=v.hands) for p in parts),
+                 strict=True)
     return np.concatenate(xs), np.concatenate(ys)
 
 
@@ -263,7 +273,7 @@ def run(data: dataset.IKData, variants: list[str], out_dir: Path, seed: int = 0,
     for name in variants:
         v = VARIANTS[name]
         x, y = fit_arrays(fit_d, v, mirror)
-        xv, yv = va.arrays(v.frame, window=v.window, step=v.window_step)
+        xv, yv = va.arrays(v.frame, window=v.window, step=v.window_step, hands=v.hands)
         net, hist = train(v, x, y, xv, yv, seed=seed, epochs=epochs, progress=progress,
                           checkpoint=out_dir / f"ckpt_ik_{name}.npz", resume=resume)
         meta = {"variant": name, "input_frame": v.frame, "hidden": list(v.hidden), "seed": seed,
@@ -273,6 +283,8 @@ def run(data: dataset.IKData, variants: list[str], out_dir: Path, seed: int = 0,
                 "data_key": data.meta.get("key", ""), "data_fps": fps, "mirror": mirror,
                 "window": v.window, "window_dt_s": round(v.window_step / fps, 6) if v.window > 1 else 0.0,
                 "producer": "virtooair train ik (jax)"}
+        if v.hands:
+            meta["inputs"] = "hands"       # absent: the paper's 10 (the files before issue 28's hands)
         path = export.save(net, out_dir / f"ik_upper_{name}.onnx", meta)
         exported[name] = (net, meta)
         diff = export.max_difference(net, path, xv[:4096])

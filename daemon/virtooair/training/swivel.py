@@ -30,7 +30,7 @@ from ..ik import ccd
 from ..ik import chain as ch
 from ..upper_body import assemble as asm
 from ..upper_body import swivel
-from ..upper_body.features import build_inputs, default_arm_span
+from ..upper_body.features import default_arm_span
 from ..upper_body.onnx_model import IKModel
 from . import body
 from .dataset import IKData, virtual_vive
@@ -69,13 +69,15 @@ def solve_arms(model: IKModel, data: IKData, solve: ccd.Solve = ccd.solve,
     the arms' features and rotations.  ``bodies`` (N, 24, 3): each frame's body (rest offsets),
     its devices, arm span and calibrated skeleton as ``eval ik --scaled`` has them (None: the
     default body).  Frames whose arm has no shoulder → wrist line are left out."""
-    from ..evaluation.ik import calibrated_skeletons     # here: evaluation imports training
+    from ..evaluation.ik import calibrated_skeletons  # here: evaluation imports training
+    span: float | np.ndarray = default_arm_span()
+    sks = None
     if bodies is None:
-        sig, span, sks = data.signals(), default_arm_span(), None
+        sig = data.signals()
     else:
         sig = virtual_vive(data.root, data.local, bodies)
         span, sks = body.arm_span(bodies), calibrated_skeletons(bodies)
-    x, h = build_inputs(sig.hmd_pos, sig.hmd_rot, sig.ctrl_pos[:, 0], sig.ctrl_pos[:, 1], span, model.input_frame)
+    x, h = model.build_inputs(sig.hmd_pos, sig.hmd_rot, sig.ctrl_pos, sig.ctrl_rot, span)
     q = model.predict(x) if model.window == 1 else None
     if q is None:
         raise ValueError("the learned swivel is fitted to frame-by-frame networks only")

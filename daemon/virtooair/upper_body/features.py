@@ -3,6 +3,12 @@
 Inputs (paper §3.2): the headset's global quaternion and the two head→controller
 vectors divided by the user's arm span, 10 numbers ``[q_hmd(4), v_left(3), v_right(3)]``.
 
+Networks that take the hands (``inputs = "hands"`` in the ONNX metadata; issue 28) get 12 more:
+each controller's rotation as the first two columns of its rotation matrix (6D, continuous;
+left then right), in the same input frame — 22 numbers.  The hands' orientation says where
+the chest faces: on the validation people one network member's spine3 error fell 14.4° → 12.3°
+with them (``models/ik_upper.md``).
+
 Outputs: 8 quaternions ``TARGET_JOINTS``: spine3's global rotation, then the local
 rotations of neck, collars, shoulders and elbows (SMPL joint frames).
 
@@ -40,6 +46,10 @@ from ..core import scalar as sc
 InputFrame = Literal["world", "heading"]
 INPUT_FRAMES: Final[tuple[str, ...]] = ("world", "heading")
 N_INPUTS: Final[int] = 10
+"""The paper's inputs (``build_inputs`` without the hands)."""
+N_HAND_INPUTS: Final[int] = 12
+"""The controllers' rotations, 6D each, after the paper's inputs (``inputs = "hands"``)."""
+INPUT_SETS: Final[tuple[str, ...]] = ("paper", "hands")
 TARGET_JOINTS: Final[tuple[str, ...]] = (
     "spine3", "neck", "left_collar", "right_collar", "left_shoulder", "right_shoulder",
     "left_elbow", "right_elbow")
@@ -112,8 +122,10 @@ def clamp_reach(v: np.ndarray) -> np.ndarray:
 
 
 def build_inputs(hmd_pos: ArrayLike, hmd_rot: ArrayLike, left_pos: ArrayLike, right_pos: ArrayLike,
-                 arm_span: float | ArrayLike, frame: InputFrame = "world") -> tuple[np.ndarray, np.ndarray]:
-    """Network inputs (..., 10) float32 and the heading used (..., 4).
+                 arm_span: float | ArrayLike, frame: InputFrame = "world",
+                 ctrl_rot: ArrayLike | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """Network inputs (..., 10) float32 and the heading used (..., 4); with ``ctrl_rot``
+    (..., 2, 4: left, right) the hands' 12 after them, (..., 22).
 
     hmd_pos/left_pos/right_pos (..., 3) in metres (tracking frame, y up), hmd_rot (..., 4)
     (x, y, z, w).  ``frame="world"`` returns the identity as heading.
@@ -140,7 +152,14 @@ def build_inputs(hmd_pos: ArrayLike, hmd_rot: ArrayLike, left_pos: ArrayLike, ri
         vl, vr = quat.rotate(hi, vl), quat.rotate(hi, vr)
     else:
         h = quat.identity(q.shape[:-1])
-    x = np.concatenate((quat.canonical(q), vl, vr), axis=-1).astype(np.float32)
+    parts = [quat.canonical(q), vl, vr]
+    if ctrl_rot is not None:
+        c = quat.normalize(ctrl_rot)
+        if frame == "heading":
+            c = quat.mul(quat.conj(h)[..., None, :], c)
+        m = quat.to_matrix(c)                                      # (..., 2, 3, 3)
+        parts.append(np.concatenate([m[..., 0, :, 0], m[..., 0, :, 1], m[..., 1, :, 0], m[..., 1, :, 1]], axis=-1))
+    x = np.concatenate(parts, axis=-1).astype(np.float32)
     return x, h
 
 

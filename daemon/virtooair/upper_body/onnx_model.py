@@ -3,7 +3,7 @@
 Usage (live stage)::
 
     model = IKModel("models/ik_upper.onnx")          # raises IKModelError if unusable
-    x, h = features.build_inputs(hmd_pos, hmd_rot, left_pos, right_pos, span, model.input_frame)
+    x, h = model.build_inputs(hmd_pos, hmd_rot, ctrl_pos, ctrl_rot, span)   # features.build_inputs
     q = model.predict(x)                              # (8, 4) unit quaternions
     # window models (model.window > 1): feed features.InputHistory(model.window,
     # model.window_dt_s).push(t_ns, x) instead of x
@@ -22,7 +22,16 @@ import numpy as np
 
 from ..onnx_session import open_session
 from . import swivel as sw
-from .features import INPUT_FRAMES, N_INPUTS, N_OUTPUTS, TARGET_JOINTS, InputFrame
+from .features import (
+    INPUT_FRAMES,
+    INPUT_SETS,
+    N_HAND_INPUTS,
+    N_INPUTS,
+    N_OUTPUTS,
+    TARGET_JOINTS,
+    InputFrame,
+    build_inputs,
+)
 
 
 class IKModelError(RuntimeError):
@@ -62,7 +71,13 @@ class IKModel:
             self.window_dt_s = float(meta.get("window_dt_s", "0"))
         except ValueError as e:
             raise IKModelError(f"IK model {self.path}: bad window metadata: {e}") from e
-        self.n_inputs = N_INPUTS * self.window
+        inputs = meta.get("inputs", "paper").strip('"')
+        if inputs not in INPUT_SETS:
+            raise IKModelError(f"IK model {self.path}: unknown inputs {inputs!r} (known: {', '.join(INPUT_SETS)})")
+        self.hands = inputs == "hands"         # the controllers' rotations too (build_inputs(ctrl_rot=))
+        if self.hands and self.window > 1:
+            raise IKModelError(f"IK model {self.path}: window models take the paper's inputs only")
+        self.n_inputs = (N_INPUTS + N_HAND_INPUTS * self.hands) * self.window
         if session.n_in != self.n_inputs or session.n_out != N_OUTPUTS:
             raise IKModelError(f"IK model {self.path} has {session.describe()}; expected (N, {self.n_inputs}) → "
                                f"(N, {N_OUTPUTS})")
@@ -78,9 +93,17 @@ class IKModel:
         self.variant = meta.get("variant", "unknown").strip('"')
         self.swivel = _swivel(self.path, meta.get("arm_swivel"))
         x = np.zeros((1, self.n_inputs), np.float32)
-        x[0, 3::N_INPUTS] = 1.0
+        x[0, 3:N_INPUTS * self.window:N_INPUTS] = 1.0
         for _ in range(warmup):
             self._sess.run([self._out], {self._in: x})
+
+    def build_inputs(self, hmd_pos: np.ndarray, hmd_rot: np.ndarray, ctrl_pos: np.ndarray, ctrl_rot: np.ndarray,
+                     span: float | np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """``features.build_inputs`` for this network (its input frame; the hands' rotations if it
+        takes them): ``ctrl_pos`` (..., 2, 3), ``ctrl_rot`` (..., 2, 4), left then right."""
+        ctrl_pos = np.asarray(ctrl_pos)
+        return build_inputs(hmd_pos, hmd_rot, ctrl_pos[..., 0, :], ctrl_pos[..., 1, :], span, self.input_frame,
+                            ctrl_rot if self.hands else None)
 
     def run(self, x: np.ndarray) -> np.ndarray:
         """Raw ONNX call: (N, n_inputs) float32 → (N, 32) float32 (already normalised)."""
@@ -93,7 +116,7 @@ class IKModel:
 
     def predict(self, x: np.ndarray) -> np.ndarray:
         """(n_inputs,) → (8, 4) or (N, n_inputs) → (N, 8, 4) unit quaternions in TARGET_JOINTS order
-        (n_inputs = 10 · window; 10 for frame-by-frame models).
+        (n_inputs = 10 · window; 10 for frame-by-frame models, 22 for those with the hands).
 
         Non-finite inputs raise ValueError (the caller holds its last good pose).
         """

@@ -164,7 +164,7 @@ class UpperBodySolver:
         self._last_hand: dict[str, tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, int] | None] = \
             {s: None for s in SIDES}
         self._kernel = native_upper.UpperBodyKernel(native, model.input_frame == "heading", floor_y, chest_tau_s,
-                                                    arm_swivel, model.swivel) \
+                                                    arm_swivel, model.swivel, model.hands) \
             if native is not None else None
         # One filter state for both paths: in the kernel's work struct when there is one.
         self.chest = Chest(chest_tau_s, self._kernel.work if self._kernel is not None else None)
@@ -326,8 +326,8 @@ class UpperBodySolver:
                 ctrl_rot[k] = quat.normalize(quat.mul(hmd_rot, rr))
         info.held_hands = tuple(held_hands)
 
-        x, heading = features.build_inputs(hmd_pos, hmd_rot, ctrl_pos[0], ctrl_pos[1], span,
-                                           self.model.input_frame)
+        x, heading = features.build_inputs(hmd_pos, hmd_rot, ctrl_pos[0], ctrl_pos[1], span, self.model.input_frame,
+                                           ctrl_rot if self.model.hands else None)
         # Inputs are finite by construction (devices and span checked above): the raw call
         # skips predict()'s re-checks.  The graph normalises the quaternions.
         q = self.model.run(x.reshape(1, -1))[0].reshape(-1, 4)

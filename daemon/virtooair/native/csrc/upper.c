@@ -67,6 +67,7 @@ typedef struct {
     double swivel_fade_cos;          /* swivel.FADE_COS */
     double swivel_w[2][136];         /* the learned swivel's weights (left, right): swivel.expand(FEATURES) */
     double swivel_max_turn;          /* swivel.MAX_TURN */
+    int32_t hand_inputs;             /* the network takes the controllers' rotations (inputs = "hands") */
 } vt_ub_params;
 
 typedef struct {
@@ -80,7 +81,7 @@ typedef struct {
     double residual[3];              /* CCD of neck, left, right (diagnostics, tests) */
     int32_t ccd[3];                  /* their vt_ccd_run bits */
     uint32_t flags;                  /* the sample's flags without GROUND_TRUTH */
-    float x[10];                     /* network input */
+    float x[22];                     /* network input: the paper's 10, the hands' 12 (hand_inputs) */
     float y[32];                     /* network output, copied in by the caller */
     int64_t clock;                   /* layouts.sample_clock of that sample: what the chest filter runs on */
     double chest[4];                 /* chest.Chest's state: the smoothed spine3 relative to the heading, */
@@ -198,6 +199,18 @@ int vt_ub_prepare(const vt_ub_params *P, const uint8_t *smp, vt_ub_work *w, int 
     x[0] = (float)q.x; x[1] = (float)q.y; x[2] = (float)q.z; x[3] = (float)q.w;
     x[4] = (float)vl.x; x[5] = (float)vl.y; x[6] = (float)vl.z;
     x[7] = (float)vr.x; x[8] = (float)vr.y; x[9] = (float)vr.z;
+    if (P->hand_inputs) {               /* each controller's rotation, the first two matrix columns */
+        for (int k = 0; k < 2; k++) {
+            vt_quat c = vt_normalize(vt_q(w->ctrl_rot[k]));
+            if (heading_frame) c = vt_mul(vt_conj(h), c);
+            c = vt_normalize(c);                                    /* core.quat.to_matrix */
+            double xx = c.x * c.x, yy = c.y * c.y, zz = c.z * c.z, xy = c.x * c.y, xz = c.x * c.z, yz = c.y * c.z;
+            double wx = c.w * c.x, wy = c.w * c.y, wz = c.w * c.z;
+            float *o = x + 10 + 6 * k;
+            o[0] = (float)(1 - 2 * (yy + zz)); o[1] = (float)(2 * (xy + wz)); o[2] = (float)(2 * (xz - wy));
+            o[3] = (float)(2 * (xy - wz)); o[4] = (float)(1 - 2 * (xx + zz)); o[5] = (float)(2 * (yz + wx));
+        }
+    }
     return 0;
 }
 
