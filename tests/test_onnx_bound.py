@@ -13,7 +13,7 @@ from virtooair.upper_body.onnx_model import IKModel
 def test_bound_run_reads_and_writes_the_callers_buffers(kind):
     path = committed.model("ik_upper.onnx" if kind == "ik" else "lower_body.onnx")
     m = IKModel(path, warmup=1) if kind == "ik" else LowerBodyModel(path, warmup=1)
-    n_in = 10 if kind == "ik" else LF.N_INPUTS
+    n_in = m.n_inputs if kind == "ik" else LF.N_INPUTS
     x = np.zeros(n_in, np.float32)
     y = np.zeros(32 if kind == "ik" else LF.N_OUTPUTS, np.float32)
     run = m.bound(x, y)
@@ -28,6 +28,8 @@ def test_bind_refuses_buffers_it_cannot_share():
     path = committed.model("ik_upper.onnx")
     m = IKModel(path, warmup=1)
     with pytest.raises(ValueError, match="float32"):
-        m.bound(np.zeros(10), np.zeros(32, np.float32))
+        m.bound(np.zeros(m.n_inputs), np.zeros(32, np.float32))
+    with pytest.raises(ValueError, match=f"holds 10 values; the model wants {m.n_inputs}"):
+        m.bound(np.zeros(10, np.float32), np.zeros(32, np.float32))      # a 10-input buffer for the hands network
     with pytest.raises(ValueError, match="contiguous"):
-        m.bound(np.zeros(20, np.float32)[::2], np.zeros(32, np.float32))
+        m.bound(np.zeros(2 * m.n_inputs, np.float32)[::2], np.zeros(32, np.float32))

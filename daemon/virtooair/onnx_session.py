@@ -47,6 +47,9 @@ class Session:
             if not (isinstance(a, np.ndarray) and a.dtype == np.float32 and a.flags["C_CONTIGUOUS"]):
                 raise ValueError("bound buffers must be C-contiguous float32 numpy arrays")
             bufs.append(a.reshape(1, -1))      # a view: ORT reads and writes the caller's memory
+        for name, buf, want in (("input", bufs[0], self.n_in), ("output", bufs[1], self.n_out)):
+            if isinstance(want, int) and buf.shape[1] != want:     # else ORT fails only at the first run
+                raise ValueError(f"bound {name} buffer holds {buf.shape[1]} values; the model wants {want}")
         binding = self.sess.io_binding()
         binding.bind_ortvalue_input(self.input, ort.OrtValue.ortvalue_from_numpy(bufs[0]))
         binding.bind_ortvalue_output(self.output, ort.OrtValue.ortvalue_from_numpy(bufs[1]))
