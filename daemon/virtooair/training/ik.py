@@ -84,6 +84,10 @@ VARIANTS: dict[str, Variant] = {
                            hands=True,
                            description="ensemble4r that also sees the controllers' rotations (22 → 256 → 256 → 32): "
                                        "the hands say where the chest faces (issue 28)"),
+    "deep96h": Variant("deep96h", (96, 96, 96), "world", epochs=60, input_noise=0.02, root_weight=4.0, hands=True,
+                       description="one 22 → 96 → 96 → 96 → 32 network with the hands, 60 epochs: deeper instead of "
+                                   "an ensemble (a third of ensemble4rh's weights; measured, not in make train: "
+                                   "models/ik_upper.md)"),
 }
 
 
