@@ -173,3 +173,27 @@ def test_two_processes_building_one_cache_both_succeed(tmp_path, monkeypatch):
     n = len(dataset.load_cached(tmp_path / "hdm", tmp_path / "cache"))
     assert n == write_then_race.n > 0
     assert [p.suffix for p in (tmp_path / "cache").iterdir()] == [".npz"]     # one cache, no leftovers
+
+
+def test_training_on_other_bodies_doubles_the_frames_with_the_same_targets(tmp_path):
+    """``Variant.body_spread``: the fitted frames once more, each motion on its own random body
+    (seeded by the motion: the same body whichever other motions are there); the targets are
+    the same rotations, the inputs are that body's devices and arm span."""
+    from dataclasses import replace
+    from virtooair.training import body, ik
+    gen.folder(tmp_path / "hdm", {"bd": {"squat1Reps": 1, "kickLFront1Reps": 1}})
+    d = dataset.load_cached(tmp_path / "hdm", tmp_path / "cache")
+    v = ik.VARIANTS["ensemble4rhb"]
+    x, y = ik.fit_arrays(d, v, mirror=False)
+    x0, y0 = ik.fit_arrays(d, replace(v, body_spread=0.0), mirror=False)
+    n = len(d)
+    assert x.shape == (2 * n, 22) and np.array_equal(x[:n], x0) and np.array_equal(y[:n], y0)
+    assert np.array_equal(y[n:], y0)                                   # the same rotations ...
+    assert not np.allclose(x[n:, 4:10], x0[:, 4:10], atol=1e-3)        # ... reached by other bodies
+    b = body.per_motion(d.motion_ids, d.motion, 0.15, ik.BODY_SEED)
+    assert np.array_equal(b, body.per_motion(d.motion_ids, d.motion, 0.15, ik.BODY_SEED))
+    first = {m: b[np.argmax(d.motion == m)] for m in np.unique(d.motion)}
+    assert all(np.array_equal(b[i], first[m]) for i, m in enumerate(d.motion))        # one body per motion
+    assert not np.allclose(*first.values())
+    one = d.subset(d.motion == d.motion[0])
+    assert np.array_equal(body.per_motion(one.motion_ids, one.motion, 0.15, ik.BODY_SEED)[0], b[0])

@@ -21,7 +21,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     ik = tsub.add_parser("ik", help="upper-body IK network (paper §3.2)")
     _add_common(ik, "paper,ensemble4,ensemble4r,ensemble4rh",
                 "comma list of variants: paper, paper-heading, wide, mid, temporal3, world64, "
-                "world128, ensemble4, ensemble4r, ensemble4rh, deep96h (virtooair.training.ik.VARIANTS)",
+                "world128, ensemble4, ensemble4r, ensemble4rh, ensemble4rhb, deep96h (virtooair.training.ik.VARIANTS)",
                 "where ik_upper.onnx / ik_upper_paper.onnx are written ('' = don't ship)", many_data=True)
     ik.add_argument("--fps", type=float, default=30.0,
                     help="resample every motion to this rate (dataset cache per rate)")

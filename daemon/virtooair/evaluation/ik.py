@@ -350,9 +350,7 @@ def calibrated_skeletons(bodies: np.ndarray) -> list[asm.Skeleton]:
 def test_bodies(data: IKData, spread: float, seed: int = 0) -> np.ndarray:
     """One random body per motion (``training.body.random_bodies``, seeded per motion id so
     a motion's body does not depend on which others are evaluated), per frame (N, 24, 3)."""
-    per_motion = np.stack([body.random_bodies(1, np.random.default_rng([seed, *map(ord, mid)]), spread)[0]
-                           for mid in data.motion_ids])
-    return per_motion[data.motion]
+    return body.per_motion(data.motion_ids, data.motion, spread, seed)
 
 
 def evaluate_scaled(data: IKData, models: dict[str, Path], best: str, paper: str = "paper", stride: int = 1,

@@ -49,6 +49,15 @@ def random_bodies(n: int, rng: np.random.Generator, spread: float = 0.15) -> np.
     return scaled(rng.uniform(1.0 - spread, 1.0 + spread, size=(n, len(LIMB_GROUPS))))
 
 
+def per_motion(motion_ids: list[str], motion: np.ndarray, spread: float, seed: int = 0) -> np.ndarray:
+    """One ``random_bodies`` body per motion, seeded by the motion's id (so a motion's body does
+    not depend on which others are present), per frame (N, 24, 3); ``motion`` indexes
+    ``motion_ids`` per frame."""
+    bodies = np.stack([random_bodies(1, np.random.default_rng([seed, *map(ord, mid)]), spread)[0]
+                       for mid in motion_ids])
+    return bodies[np.asarray(motion)]
+
+
 def arm_span(offsets: np.ndarray) -> np.ndarray:
     """Controller-to-controller distance in the T-pose of each body (...,)."""
     p = fk.rest_positions(offsets)

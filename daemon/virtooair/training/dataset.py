@@ -124,13 +124,19 @@ class IKData:
         return virtual_vive(self.root, self.local)
 
     def arrays(self, frame: features.InputFrame, sig: Signals | None = None, window: int = 1,
-               step: int = 1, hands: bool = False) -> tuple[np.ndarray, np.ndarray]:
+               step: int = 1, hands: bool = False, bodies: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
         """(inputs (N, 10·window) float32, targets (N, 8, 4)) for one input frame;
         ``window`` > 1 stacks earlier frames of the same motion (``features.stack_window``);
-        ``hands``: the controllers' rotations too (N, 22)."""
+        ``hands``: the controllers' rotations too (N, 22); ``bodies`` (N, 24, 3): each frame's
+        body (rest offsets) — its devices and the arm span its calibration gives (default: the
+        default body)."""
+        span: float | np.ndarray = features.default_arm_span()
+        if bodies is not None:
+            from . import body
+            sig, span = virtual_vive(self.root, self.local, bodies), body.arm_span(bodies)
         sig = sig or self.signals()
         x, h = features.build_inputs(sig.hmd_pos, sig.hmd_rot, sig.ctrl_pos[:, 0], sig.ctrl_pos[:, 1],
-                                     features.default_arm_span(), frame, sig.ctrl_rot if hands else None)
+                                     span, frame, sig.ctrl_rot if hands else None)
         y = features.targets_from_pose(self.local, sig.grot, h if frame == "heading" else None)
         if window > 1:
             x = features.stack_window(x, self.motion, window, step)

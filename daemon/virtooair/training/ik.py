@@ -21,7 +21,7 @@ import numpy as np
 from ..core import quat
 from ..ik import ccd
 from ..upper_body.features import N_INPUTS, TARGET_JOINTS, InputFrame, default_arm_span
-from . import dataset, export, fit, models, swivel
+from . import body, dataset, export, fit, models, swivel
 from .jaxenv import jax, jnp
 from .losses import geodesic
 from .mlp import MLP, combine
@@ -29,6 +29,7 @@ from .split import SplitFile, frames_with, motion_roles
 
 log = logging.getLogger(__name__)
 ORT_TOLERANCE = 1e-5
+BODY_SEED = 7           # the training bodies' seed (``Variant.body_spread``; eval ik --scaled draws with 0)
 
 _UP = np.array([0.0, 1.0, 0.0])
 
@@ -50,6 +51,7 @@ class Variant:
     root_weight: float = 1.0       # weight of spine3's angle in the loss (the others weigh 1)
     out_scale: float = 0.1         # initial scale of the output layer (see models.mlp_init)
     hands: bool = False            # the controllers' rotations as inputs too (features.build_inputs)
+    body_spread: float = 0.0       # > 0: the fitted frames once more on bodies scaled ±this per limb
 
     def __post_init__(self) -> None:
         if self.window > 1 and self.frame != "heading":
@@ -84,6 +86,11 @@ VARIANTS: dict[str, Variant] = {
                            hands=True,
                            description="ensemble4r that also sees the controllers' rotations (22 → 256 → 256 → 32): "
                                        "the hands say where the chest faces (issue 28)"),
+    "ensemble4rhb": Variant("ensemble4rhb", (64, 64), "world", epochs=40, input_noise=0.02, members=4, root_weight=4.0,
+                            hands=True, body_spread=0.15,
+                            description="ensemble4rh trained on the default body and as many frames on bodies "
+                                        "scaled ±15 % per limb (one per motion): people of other proportions "
+                                        "(measured, not in make train: models/ik_upper.md)"),
     "deep96h": Variant("deep96h", (96, 96, 96), "world", epochs=60, input_noise=0.02, root_weight=4.0, hands=True,
                        description="one 22 → 96 → 96 → 96 → 32 network with the hands, 60 epochs: deeper instead of "
                                    "an ensemble (a third of ensemble4rh's weights; measured, not in make train: "
@@ -260,8 +267,13 @@ def split_parts(data: dataset.IKData,
 def fit_arrays(fit_d: dataset.IKData, v: Variant, mirror: bool) -> tuple[np.ndarray, np.ndarray]:
     """Training arrays; the mirror half built on its own so windows never span the join."""
     parts = [fit_d, fit_d.mirrored()] if mirror else [fit_d]
-    xs, ys = zip(*(p.arrays(v.frame, window=v.window, step=v.window_step, hands=v.hands) for p in parts),
-                 strict=True)
+    arrays = [p.arrays(v.frame, window=v.window, step=v.window_step, hands=v.hands) for p in parts]
+    if v.body_spread > 0.0:
+        # each part again, one random body per motion (seeded by the part): people of other proportions
+        arrays += [p.arrays(v.frame, window=v.window, step=v.window_step, hands=v.hands,
+                            bodies=body.per_motion(p.motion_ids, p.motion, v.body_spread, BODY_SEED + k))
+                   for k, p in enumerate(parts)]
+    xs, ys = zip(*arrays, strict=True)
     return np.concatenate(xs), np.concatenate(ys)
 
 
