@@ -271,7 +271,8 @@ class UpperBodyKernel:
         self.work = np.zeros((), WORK)
         self.sample = np.zeros((), layouts.TRACKER_SAMPLE)
         self.last = np.zeros((), layouts.POSE)     # the last good record, written by finish
-        n = 22 if hands else 10
+        from ..upper_body import features
+        n = features.N_INPUTS + features.N_HAND_INPUTS * hands
         self.x = self.work["x"][:n].reshape(1, n)  # views into work: the ONNX input / output
         self.y = self.work["y"]
         self.heading = 1 if heading_frame else 0

@@ -6,11 +6,12 @@ CCD places the wrist joint, not the arm's plane: turning the whole arm about the
 shoulder to the wrist keeps the wrist where it is, so the network's guess of that swivel stays,
 and the network never sees the controllers' rotations.  The hand's rotation is known (the
 controller's), and a wrist bends little next to what the arm can swivel: the swivel that leaves
-the wrist's local rotation nearest the training people's mean (``PRIOR``) is the hand's vote.
-It is taken ``SHRINK`` of the way from the network's swivel (a shrinkage toward the network:
-a Gaussian prior on the swivel, whose width was chosen on the validation people), and faded out
-where the wrist would have to turn past ``FADE_DEG`` to reach the mean (the closed form flips
-between its two solutions there; faded, the arm moves continuously).  The elbow's bend, the
+the wrist's local rotation nearest the training people's mean (``PRIOR``) is the hand's vote ψ0,
+faded out where the wrist would have to turn past ``FADE_DEG`` to reach the mean (the closed form
+flips between its two solutions there; faded, the arm moves continuously).  The turn is learned:
+weights fitted with the network by ``train ik`` (``training.swivel``) times ``expand(FEATURES)``
+— the vote among them — clipped to ±``MAX_TURN``; a network without them turns ``SHRINK`` × ψ0
+(``HAND_VOTE``).  The elbow's bend, the
 wrist's position and the hand's rotation are unchanged; the shoulder's rotation changes and
 the wrist's local rotation follows from the hand's (``assemble.finish``).
 
@@ -32,8 +33,8 @@ from ..core import scalar as S
 from ..ik import chain as ch
 
 SHRINK = 0.25
-"""How far toward the hand's swivel the network's arm is turned (``upper_body.arm_swivel``;
-0 = off, 1 = all the way).  Chosen on the validation people: 0.25 (λ = 3 in the card)."""
+"""The hand vote's share of ψ0 (``HAND_VOTE``: a network without fitted weights).  Chosen on the
+validation people before the learned swivel: 0.25 (λ = 3 in the card)."""
 FADE_DEG = 120.0
 """Beyond this turn of the wrist to the mean the swivel fades to nothing (at 180° it flips)."""
 PRIOR: dict[str, S.Quat] = {
