@@ -85,10 +85,10 @@ bench: $(STAMP) native ## benchmarks: terminal tables + out/bench.json (+ C# cli
 # The lower body: CMU + HDM05 (actor bd trains, bk validates, mm is the test person), the shipped
 # variant only (chosen by the validation people's user score in eval legs: models/lower_body.md);
 # `virtooair train legs` without --variants trains the four of the ablation.
-train: $(STAMP) ## train both networks (IK on $(CMU), legs on $(CMU) + $(HDM05)) → models/*.onnx (JAX, ~5 min)
+train: $(STAMP) ## train both networks (IK on $(CMU), legs on $(CMU) + $(HDM05)) → models/*.onnx (JAX, ~25 min)
 	$(PY) -m pip install -q -e 'daemon[train]'
 	$(VENV)/bin/virtooair train ik --data $(CMU) --out out/train --models models $(ARGS)
-	$(VENV)/bin/virtooair train legs --data $(CMU) --data $(HDM05) --variants residual256pos --out out/train --models models $(ARGS)
+	$(VENV)/bin/virtooair train legs --data $(CMU) --data $(HDM05) --variants gru256lostw --out out/train --models models $(ARGS)
 	@sha256sum models/ik_upper.onnx models/ik_upper_paper.onnx models/lower_body.onnx
 
 eval: $(STAMP) ## Table 1 (upper-body IK) on the CMU test subjects → out/eval/eval_ik.{md,json}

@@ -37,6 +37,23 @@ def test_samples_follow_the_camera_protocol():
     assert np.allclose(np.linalg.norm(s.q, axis=-1), 1.0)
 
 
+def test_the_camera_is_masked_in_stretches_for_a_recurrent_model():
+    """A recurrent model must see the camera lost for seconds on end (Protocol.masked_stretch_s), a
+    window MLP's protocol (sample by sample) stays as it was."""
+    proto = L.Protocol(masked_stretch_s=10.0)
+    rng = np.random.default_rng(5)
+    seqs = [L.masked_stretches(9000, 1 / 90, proto, rng) for _ in range(20)]
+    assert abs(np.concatenate(seqs).mean() - proto.masked) < 0.08   # the same share as sample by sample
+    runs = np.concatenate([np.diff(np.flatnonzero(np.diff(m.astype(np.int8)) != 0)) for m in seqs])
+    assert runs.min() >= 90 - 1 and np.median(runs) > 2 * 90        # stretches of 1 s or more, not flicker
+    root, local = walk(n=2700)
+    x1, *_ = L.motion_samples(root, local, np.random.default_rng(2), proto, every=1)
+    masked = x1[:, F.CAMERA_OFFSET] == 0
+    x0, *_ = L.motion_samples(root, local, np.random.default_rng(2), L.Protocol(), every=1)
+    flips = lambda m: int(np.count_nonzero(np.diff(m.astype(np.int8))))   # noqa: E731
+    assert flips(masked) < flips(x0[:, F.CAMERA_OFFSET] == 0) / 4   # few long gaps, not per-sample holes
+
+
 def test_tiny_training_decreases_the_loss(tiny):
     _, _, hist, _ = tiny
     assert hist.train_loss[-1] < hist.train_loss[0]

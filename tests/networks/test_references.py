@@ -128,7 +128,8 @@ def test_lower_body_cards_validation_number_reproduced_from_the_onnx_file(tmp_pa
     seed = int(m.metadata["seed"]) + 1000
     if m.stateful:       # the recurrent model: each validation motion run whole from a zero state
         from virtooair.training import learned_legs_gru as G
-        seqs = G.motion_sequences(val, seed, 1, residual=False)
+        proto = L.Protocol(masked_stretch_s=float(m.metadata.get("masked_stretch_s", 0.0)))   # round 11's stretches
+        seqs = G.motion_sequences(val, seed, 1, residual=False, proto=proto)
         xs, targets = [q["x"] for q in seqs], np.concatenate([q["q"] for q in seqs])
         y = np.concatenate([m.run(x) for x in xs])
     else:

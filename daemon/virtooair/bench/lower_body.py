@@ -46,12 +46,17 @@ def bench_model(model: LowerBodyModel, poses: list[ComposedPose]) -> list[Result
     ll = LearnedLegs(None, model=model)
     xs = [ll.inputs(p.t_sample, p.root, p.quats.astype(np.float64))[0] for p in poses]
     ts = np.empty(len(xs))
+    h = model.initial_state()
     for i, x in enumerate(xs):
         t0 = time.perf_counter_ns()
-        model.run(x)
+        if model.stateful:            # a recurrent model: one step, its state fed back (as the fusion runs it)
+            _, h = model.step(x, h)
+        else:
+            model.run(x)
         ts[i] = (time.perf_counter_ns() - t0) * 1e-3
     p50 = float(np.median(ts))
-    return [Result(G_MODEL, "model.run", "us", ts, target="p50 <= 100 us", target_ok=p50 <= 100.0)]
+    name = "model.step (state fed back)" if model.stateful else "model.run"
+    return [Result(G_MODEL, name, "us", ts, target="p50 <= 100 us", target_ok=p50 <= 100.0)]
 
 
 def bench_frame(model: LowerBodyModel, poses: list[ComposedPose]) -> list[Result]:

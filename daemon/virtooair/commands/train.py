@@ -31,7 +31,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     legs = tsub.add_parser("legs", help="learned lower body from the devices and the camera legs")
     _add_common(legs, "residual256,direct256,residual128x3,nohistory",
                 "comma list of variants: residual256, direct256, residual128x3, nohistory (residual256pos: with the "
-                "position loss, the one `make train` ships; gru256, gru256pos: the recurrent ones) "
+                "position loss; gru256, gru256pos, gru256lost, gru256lostw: the recurrent ones, gru256lostw the "
+                "one `make train` ships) "
                 "(virtooair.training.learned_legs.VARIANTS)",
                 "where lower_body.onnx is written ('' = don't ship)", many_data=True)
     add_import_options(legs)

@@ -13,8 +13,10 @@ whole training subjects held out (``dataset.validation_subjects``).
 Loss: geodesic angle of the pelvis (heading frame) and the eight leg rotations
 (``losses.geodesic``), plus the squared root-height error, plus the binary cross-entropy of
 the contact head against the truth's planted feet (``contact_labels``), and for
-``residual256pos`` (shipped) the mean distance of the leg joints from the truth's through
-forward kinematics (``leg_positions``); trained on JAX (``training.fit``).
+``residual256pos`` and the recurrent ``gru256pos``/``gru256lost*`` the mean distance of the leg
+joints from the truth's through forward kinematics (``leg_positions``); trained on JAX
+(``training.fit``).  Shipped since round 11: ``gru256lostw`` (``learned_legs_gru``: the window's
+inputs and a GRU state, the camera lost in stretches, ``Protocol.masked_stretch_s``).
 """
 from __future__ import annotations
 
@@ -72,6 +74,12 @@ class Protocol:
     drop: float = 0.10               # share of camera frames lost
     gap_per_s: float = 0.15          # chance that a whole second has no camera
     masked: float = 0.25             # share of samples with the camera masked entirely
+    # > 0: the camera is masked in whole stretches (each 1 s to this long, masked with the chance
+    # ``masked``) instead of sample by sample.  A window MLP sees one sample at a time, so a
+    # masked sample is a lost camera to it; a recurrent model's state would still hold the
+    # camera of a sample ago and never learn to run for seconds without one (models/lower_body.md,
+    # round 11).
+    masked_stretch_s: float = 0.0
     pelvis_noise_deg: float = 8.0    # error of the published pelvis the legs are solved against ...
     pelvis_lookup_deg: float = 2.0   # ... and of the one the fusion puts back (``features.camera_features``)
     noise: syn.NoiseModel = syn.NoiseModel()
@@ -174,6 +182,19 @@ def camera_track(root: np.ndarray, local: np.ndarray, gpos: np.ndarray, grot: np
             np.concatenate(conf)[ok][order], np.concatenate(known)[ok][order])
 
 
+def masked_stretches(n: int, dt: float, proto: Protocol, rng: np.random.Generator) -> np.ndarray:
+    """(n,) bool: the samples (``dt`` s apart) with the camera masked, in consecutive stretches of
+    1 s to ``proto.masked_stretch_s`` (uniform), each masked with the chance ``proto.masked``."""
+    out = np.zeros(n, bool)
+    i = 0
+    while i < n:
+        k = max(1, int(round(rng.uniform(1.0, max(1.0, proto.masked_stretch_s)) / dt)))
+        if rng.random() < proto.masked:
+            out[i:i + k] = True
+        i += k
+    return out
+
+
 def motion_samples(root: np.ndarray, local: np.ndarray, rng: np.random.Generator, proto: Protocol,
                    every: int = 2, fps: float = FPS) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """(inputs, quaternion targets, height targets, contact labels) of every ``every``-th sample of
@@ -189,7 +210,9 @@ def motion_samples(root: np.ndarray, local: np.ndarray, rng: np.random.Generator
     has = k >= 0
     kk = np.clip(k, 0, None)
     age = np.where(has, t - frames[kk] / fps if len(frames) else np.nan, np.nan)
-    age = np.where(rng.random(len(idx)) < proto.masked, np.nan, age)
+    lost = (masked_stretches(len(idx), every / fps, proto, rng) if proto.masked_stretch_s > 0
+            else rng.random(len(idx)) < proto.masked)
+    age = np.where(lost, np.nan, age)
     if len(frames):
         cam = F.camera_features(legs[kk], conf[kk], age, known[kk], sig.hmd_rot[idx])
     else:
@@ -259,6 +282,7 @@ class Variant:
     recurrent: int = 0              # > 0: a GRU of this state size (``learned_legs_gru``), ``hidden`` its head
     position_weight: float = 0.0    # > 0: + this × the mean distance (m) of the hips, knees, ankles and toes
     #                                 from the pelvis (forward kinematics, ``leg_positions``) to the truth's
+    masked_stretch_s: float = 0.0   # > 0: the camera masked in stretches up to this long (``Protocol``)
     description: str = ""
 
 
@@ -278,6 +302,14 @@ VARIANTS: dict[str, Variant] = {
                          position_weight=POSITION_WEIGHT,
                          description="gru256 with residual256pos's position loss (not shipped: models/lower_body.md, "
                                      "round 8)"),
+    "gru256lost": Variant("gru256lost", (256,), epochs=16, batch=64, history=False, recurrent=256,
+                          position_weight=POSITION_WEIGHT, masked_stretch_s=10.0,
+                          description="gru256pos with the camera masked in stretches of 1–10 s instead of "
+                                      "sample by sample (round 11)"),
+    "gru256lostw": Variant("gru256lostw", (256,), epochs=16, batch=64, history=True, recurrent=256,
+                           position_weight=POSITION_WEIGHT, masked_stretch_s=10.0,
+                           description="gru256lost with the device window (8 frames, 0.62 s) as inputs "
+                                       "besides the state (round 11)"),
     "residual256pos": Variant("residual256pos", (256, 256), position_weight=POSITION_WEIGHT,
                               description="residual256 with a position loss: + 20 × the mean distance (m) "
                                           "of the legs' joints from the truth's, through forward kinematics"),
@@ -574,14 +606,14 @@ def max_difference(net: MLP, path: Path, x: np.ndarray) -> float:
 # --- the run ----------------------------------------------------------------------------------
 
 def recurrent_data(fit_data: dataset.IKData, val_data: dataset.IKData, seed: int, passes: int, mirror: bool,
-                   residual: bool) -> tuple[list, list]:
+                   residual: bool, proto: Protocol = Protocol()) -> tuple[list, list]:
     """(training, validation) sequences of a recurrent variant, seeded as the window MLP's samples."""
     from . import learned_legs_gru as G
     t0 = time.perf_counter()
-    fit_s = G.motion_sequences(fit_data, seed, passes, residual)
+    fit_s = G.motion_sequences(fit_data, seed, passes, residual, proto)
     if mirror:
-        fit_s += G.motion_sequences(fit_data.mirrored(), seed + 500, passes, residual)
-    val_s = G.motion_sequences(val_data, seed + 1000, 1, residual)
+        fit_s += G.motion_sequences(fit_data.mirrored(), seed + 500, passes, residual, proto)
+    val_s = G.motion_sequences(val_data, seed + 1000, 1, residual, proto)
     log.info("sequences: %d fit (%d steps), %d validation (%.0f s)", len(fit_s), sum(len(q["x"]) for q in fit_s),
              len(val_s), time.perf_counter() - t0)
     return fit_s, val_s
@@ -597,6 +629,7 @@ def _run_recurrent(v: Variant, fit_s: list, val_s: list, out_dir: Path, seed: in
     meta = {"variant": v.name, "hidden": list(v.hidden), "recurrent": v.recurrent, "seed": seed,
             "best_epoch": hist.best_epoch, "residual": v.residual, "val_mean_angle_deg": round(hist.best_val_deg, 3),
             "data_fps": FPS, "data_key": data_key, "chunk": G.CHUNK, "burn_in": G.BURN_IN,
+            "masked_stretch_s": v.masked_stretch_s,
             "producer": "virtooair train legs (jax)"}
     path = export.write(G.to_onnx(params, v.residual, meta), out_dir / f"lower_body_{v.name}.onnx")
     longest = max(val_s, key=lambda q: len(q["x"]))["x"][:900]
@@ -632,13 +665,15 @@ def run(data: dataset.IKData, variants: list[str], out_dir: Path, seed: int = 0,
     val_cam = val.x[:, F.CAMERA_OFFSET] > 0
     results: dict[str, dict] = {}
     warped: dict[float, Samples] = {}
-    seqs: dict[bool, tuple[list, list]] = {}
+    seqs: dict[tuple[bool, float], tuple[list, list]] = {}
     for name in variants:
         v = VARIANTS[name]
         if v.recurrent:
-            if v.residual not in seqs:
-                seqs[v.residual] = recurrent_data(fit_data, val_data, seed, passes, mirror, v.residual)
-            results[name] = _run_recurrent(v, *seqs[v.residual], out_dir, seed, epochs, progress, resume,
+            key = (v.residual, v.masked_stretch_s)
+            if key not in seqs:
+                seqs[key] = recurrent_data(fit_data, val_data, seed, passes, mirror, v.residual,
+                                           Protocol(masked_stretch_s=v.masked_stretch_s))
+            results[name] = _run_recurrent(v, *seqs[key], out_dir, seed, epochs, progress, resume,
                                            data.meta.get("key", ""))
             continue
         for sp in v.speeds:

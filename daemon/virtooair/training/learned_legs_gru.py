@@ -3,9 +3,12 @@ window MLP's 8 device frames, run once per 90 Hz sample live (``lower_body.model
 fed back).
 
 Same samples as the window MLP (``learned_legs.motion_samples`` with the camera protocol), but
-every 90 Hz sample of each motion in order (``every=1``: the live rate), the older device frames
-masked (the newest frame, the torso and the camera are the inputs; the mask is folded into the
-input weights on export, so the live window's full row can be fed as it is).  Each motion is cut
+every 90 Hz sample of each motion in order (``every=1``: the live rate).  A variant without
+``history`` masks the older device frames (the newest frame, the torso and the camera are the
+inputs; the mask is folded into the input weights on export, so the live window's full row can be
+fed as it is); the shipped ``gru256lostw`` keeps the whole window.  A variant with
+``masked_stretch_s`` loses the camera for seconds at a time (``Protocol.masked_stretch_s``), as
+live; with the camera masked sample by sample the state always held a camera a sample old.  Each motion is cut
 into chunks (``sequences.chunks``: ``CHUNK`` steps with a ``BURN_IN`` of state warm-up and no
 loss); validation runs each whole validation motion from a zero state, as the fusion starts.
 
