@@ -1,6 +1,7 @@
 """The recurrent lower body (``training.learned_legs_gru``): its export, and the fusion keeping its
 state — stepped once per sample, restarted after a gap, dropped when not finite, left alone by
 pre-warm."""
+import json
 import math
 
 import numpy as np
@@ -121,3 +122,34 @@ def test_the_position_loss_adds_exactly_the_legs_joint_distances(gru):
                        - np.asarray(L.leg_positions(true.astype(np.float32))), axis=-1).mean(-1)
     want = 7.0 * float((d * m).sum() / m.sum())
     assert want > 0.01 and extra == pytest.approx(want, rel=1e-3)
+
+
+def test_an_ensemble_variant_trains_each_member_on_its_own_seed_and_ships_their_mean(tmp_path):
+    """``members`` = 2: member k is the single variant trained with seed + k on seed + k's
+    sequences; the shipped graph keeps both states (2 × 16) and its validation angle is the
+    one the card's reference test recomputes from the file (each motion run whole through
+    onnxruntime)."""
+    from virtooair.training import learned_legs as L
+
+    from .motions import walks
+    seqs = {s: G.motion_sequences(walks(), s, 1, residual=True) for s in (5, 6)}
+    asked: list[int] = []
+
+    def member_data(s: int):
+        asked.append(s)
+        return seqs[s], seqs[s]
+    v = L.Variant("tinyens", (16,), epochs=1, lr=3e-3, batch=4, history=False, recurrent=tiny_gru.HIDDEN, members=2)
+    res = L._run_ensemble(v, member_data, tmp_path, 5, None, False, False, "key")
+    assert set(asked) == {5, 6}
+    assert res["ort_max_diff"] < 1e-5 and len(res["members"]) == 2
+    assert res["members"][0]["sha256"] != res["members"][1]["sha256"]
+    m = LowerBodyModel(res["path"])
+    assert m.stateful and m.state_size == 2 * tiny_gru.HIDDEN
+    assert json.loads(m.metadata["member_seeds"]) == [5, 6] and m.metadata["seed"] == "5"
+    overall, with_cam, without, _ = L.ensemble_scores(res["path"], seqs[5])
+    assert float(m.metadata["val_mean_angle_deg"]) == round(overall, 3) == round(res["history"]["best_val_deg"], 3)
+    assert with_cam is not None and without is not None
+    # the mean of two members is not either member
+    y = m.run(seqs[5][0]["x"][:40])
+    y0 = LowerBodyModel(res["members"][0]["path"]).run(seqs[5][0]["x"][:40])
+    assert not np.allclose(y, y0, atol=1e-4)

@@ -265,3 +265,71 @@ def test_sequence_chunks_score_every_step_once_and_warm_up_the_rest():
     assert scored.tolist() == list(range(10))
     with pytest.raises(ValueError):
         sequences.chunks(seqs, length=4, burn_in=4)
+
+
+def _random_gru(seed: int, n_in: int, hid: int, n_quats: int, n_rest: int) -> dict:
+    p = models.to_numpy(models.gru_init(jax.random.PRNGKey(seed), n_in, hid, (8,), 4 * n_quats + n_rest,
+                                        quat_outputs=n_quats))
+    for k in ("bx", "bh"):       # non-zero biases: a wrong slice of the state shows
+        p[k] = np.random.default_rng(seed).normal(0.0, 0.3, p[k].shape).astype(np.float32)
+    return p
+
+
+def _steps(path, xs: np.ndarray, hid: int) -> tuple[np.ndarray, np.ndarray]:
+    import onnxruntime as ort
+    sess = ort.InferenceSession(str(path), providers=["CPUExecutionProvider"])
+    h = np.zeros((1, hid), np.float32)
+    ys, hs = [], []
+    for x in xs:
+        y, h = sess.run(None, {export.INPUT_NAME: x[None], export.STATE_IN: h})
+        ys.append(y[0])
+        hs.append(h[0])
+    return np.array(ys, np.float64), np.array(hs)
+
+
+def test_a_stateful_ensemble_is_its_members_mean_with_their_states_side_by_side(tmp_path):
+    """Known answers: a member and its sign-flipped twin (every quaternion −q: the same rotations)
+    average to the member itself, not to zero; two different members (state sizes 6 and 10)
+    give the hemisphere-aligned, renormalised mean of their quaternions, the mean of the rest,
+    and the concatenation of their states, step by step with the state fed back."""
+    n_in, nq, n_rest = 5, 2, 3
+    xs = np.random.default_rng(3).normal(size=(12, n_in)).astype(np.float32)
+    pa, pb = _random_gru(0, n_in, 6, nq, n_rest), _random_gru(1, n_in, 10, nq, n_rest)
+    flip = {**pa, "head": [dict(layer) for layer in pa["head"]]}
+    last = flip["head"][-1]
+    last["W"], last["b"] = last["W"].copy(), last["b"].copy()
+    last["W"][:, :4 * nq] *= -1.0
+    last["b"][:4 * nq] *= -1.0
+    a, b, f = (export.gru_step_model(p, nq, "m") for p in (pa, pb, flip))
+    ya, ha = _steps(export.write(a, tmp_path / "a.onnx"), xs, 6)
+    yb, hb = _steps(export.write(b, tmp_path / "b.onnx"), xs, 10)
+    yf, _ = _steps(export.write(f, tmp_path / "f.onnx"), xs, 6)
+    np.testing.assert_allclose(yf[:, :4 * nq], -ya[:, :4 * nq], atol=1e-6)      # the twin: −q, same rest
+
+    twin = export.write(export.stateful_ensemble([a, f], nq, "ens", {"variant": "twin"}), tmp_path / "twin.onnx")
+    yt, _ = _steps(twin, xs, 12)
+    np.testing.assert_allclose(yt, ya, atol=1e-6)
+
+    ens = export.stateful_ensemble([a, b], nq, "ens", {"variant": "pair"})
+    meta = {p.key: p.value for p in ens.metadata_props}
+    assert meta["state_size"] == "16" and meta["members"] == "2" and meta["member_state_sizes"] == "[6, 10]"
+    ye, he = _steps(export.write(ens, tmp_path / "ens.onnx"), xs, 16)
+    qa, qb = ya[:, :4 * nq].reshape(-1, nq, 4), yb[:, :4 * nq].reshape(-1, nq, 4)
+    qb = np.where(np.sum(qa * qb, axis=-1, keepdims=True) < 0, -qb, qb)
+    want_q = quat.normalize(qa + qb).reshape(-1, 4 * nq)
+    np.testing.assert_allclose(ye[:, :4 * nq], want_q, atol=1e-6)
+    np.testing.assert_allclose(ye[:, 4 * nq:], (ya[:, 4 * nq:] + yb[:, 4 * nq:]) / 2, atol=1e-6)
+    np.testing.assert_allclose(he, np.concatenate([ha, hb], axis=1), atol=1e-6)
+
+
+def test_a_stateful_ensemble_refuses_members_that_do_not_fit_together():
+    n_in = 4
+    a = export.gru_step_model(_random_gru(0, n_in, 6, 1, 2), 1, "m")
+    with pytest.raises(ValueError, match="two members"):
+        export.stateful_ensemble([a], 1, "ens")
+    wider = export.gru_step_model(_random_gru(1, n_in, 6, 1, 3), 1, "m")
+    with pytest.raises(ValueError, match="width"):
+        export.stateful_ensemble([a, wider], 1, "ens")
+    stateless = export.to_onnx(mlp.MLP([np.zeros((n_in, 32), np.float32)], [np.zeros(32, np.float32)], {}))
+    with pytest.raises(ValueError, match="one-step graph"):
+        export.stateful_ensemble([a, stateless], 1, "ens")

@@ -32,7 +32,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     _add_common(legs, "residual256,direct256,residual128x3,nohistory",
                 "comma list of variants: residual256, direct256, residual128x3, nohistory (residual256pos: with the "
                 "position loss; gru256, gru256pos, gru256lost, gru256lostw: the recurrent ones, gru256lostw the "
-                "one `make train` ships) "
+                "one `make train` ships; gru256lostwc: 5 × the contact weight; gru256lostw2: two seeds' ensemble) "
                 "(virtooair.training.learned_legs.VARIANTS)",
                 "where lower_body.onnx is written ('' = don't ship)", many_data=True)
     add_import_options(legs)

@@ -138,7 +138,6 @@ def quat_head_nodes(raw: str, n_quats: int, n_rest: int, out_name: str, prefix: 
     nq = 4 * n_quats
     inits = [numpy_helper.from_array(np.array([0], np.int64), f"{prefix}s0"),
              numpy_helper.from_array(np.array([nq], np.int64), f"{prefix}s1"),
-             numpy_helper.from_array(np.array([nq + n_rest], np.int64), f"{prefix}s2"),
              numpy_helper.from_array(np.array([1], np.int64), f"{prefix}axis1"),
              numpy_helper.from_array(np.array([-1, n_quats, 4], np.int64), f"{prefix}shape_q"),
              numpy_helper.from_array(np.array([-1, nq], np.int64), f"{prefix}shape_flat"),
@@ -154,6 +153,7 @@ def quat_head_nodes(raw: str, n_quats: int, n_rest: int, out_name: str, prefix: 
              helper.make_node("Div", [f"{p}q", f"{p}nsafe"], [f"{p}qn"]),
              helper.make_node("Reshape", [f"{p}qn", f"{p}shape_flat"], [f"{p}qflat"])]
     if n_rest:
+        inits.append(numpy_helper.from_array(np.array([nq + n_rest], np.int64), f"{p}s2"))
         nodes += [helper.make_node("Slice", [raw, f"{p}s1", f"{p}s2", f"{p}axis1"], [f"{p}rest"]),
                   helper.make_node("Concat", [f"{p}qflat", f"{p}rest"], [out_name], axis=1)]
     else:
@@ -199,6 +199,15 @@ def gru_step_model(params: dict, n_quats: int, graph_name: str, meta: dict[str, 
         else head_nodes(raw, output)
     nodes += qn
     inits += qi
+    return _step_model(nodes, inits, graph_name, (n_in, hid, n_out), output,
+                       {"stateful": "gru", "state_size": hid, **(meta or {})})
+
+
+def _step_model(nodes: list, inits: list, graph_name: str, widths: tuple[int, int, int], output: str,
+                meta: dict[str, object]) -> onnx.ModelProto:
+    """The checked opset-``OPSET`` one-step graph ``INPUT_NAME`` + ``STATE_IN`` → ``output`` +
+    ``STATE_OUT`` (``widths`` = inputs, state, outputs), ``meta`` as its metadata (non-strings as JSON)."""
+    n_in, hid, n_out = widths
     graph = helper.make_graph(
         nodes, graph_name,
         [helper.make_tensor_value_info(INPUT_NAME, TensorProto.FLOAT, ["batch", n_in]),
@@ -208,7 +217,7 @@ def gru_step_model(params: dict, n_quats: int, graph_name: str, meta: dict[str, 
     model = helper.make_model(graph, opset_imports=[helper.make_opsetid("", OPSET)],
                               producer_name="virtooair.training.export")
     model.ir_version = 8
-    for key, val in sorted({"stateful": "gru", "state_size": hid, **(meta or {})}.items()):
+    for key, val in sorted(meta.items()):
         prop = model.metadata_props.add()
         prop.key, prop.value = key, val if isinstance(val, str) else json.dumps(val)
     onnx.checker.check_model(model)
@@ -237,3 +246,85 @@ def gru_step_difference(params: dict, n_quats: int, path: Path, xs: np.ndarray) 
     ref = np.concatenate((np.asarray(normalise_quats(jnp.asarray(ys[..., :nq]))).reshape(ys.shape[:-1] + (nq,)),
                           ys[..., nq:]), axis=-1)
     return float(np.max(np.abs(np.stack(outs) - ref)))
+
+
+def stateful_ensemble(members: list[onnx.ModelProto], n_quats: int, graph_name: str,
+                      meta: dict[str, object] | None = None, output: str = "outputs") -> onnx.ModelProto:
+    """One step graph that runs every member of ``members`` (``gru_step_model``s with the same
+    inputs and output layout: ``n_quats`` unit quaternions, then plain numbers) side by side:
+    the ensemble's state is the members' states one after the other (zeros = a motion's start
+    for each), its output the members' mean — each quaternion turned into the first member's
+    hemisphere before the sum (q and −q are one rotation), then renormalised; the rest
+    (heights, probabilities) averaged.  Why in the graph: the fusion keeps one state and makes
+    one onnxruntime call per sample, whatever the model holds."""
+    if len(members) < 2:
+        raise ValueError("an ensemble needs two members or more")
+    from onnx import compose
+    sizes, n_in, n_out = [], None, None
+    for m in members:
+        ins = {i.name: [d.dim_value for d in i.type.tensor_type.shape.dim] for i in m.graph.input}
+        outs = {o.name: [d.dim_value for d in o.type.tensor_type.shape.dim] for o in m.graph.output}
+        if set(ins) != {INPUT_NAME, STATE_IN} or set(outs) != {output, STATE_OUT}:
+            raise ValueError(f"an ensemble member must be a one-step graph ({INPUT_NAME}, {STATE_IN} → "
+                             f"{output}, {STATE_OUT}); got {sorted(ins)} → {sorted(outs)}")
+        if (n_in or ins[INPUT_NAME][1]) != ins[INPUT_NAME][1] or (n_out or outs[output][1]) != outs[output][1]:
+            raise ValueError("the ensemble's members differ in their input or output width")
+        n_in, n_out = ins[INPUT_NAME][1], outs[output][1]
+        sizes.append(ins[STATE_IN][1])
+    assert n_in is not None and n_out is not None
+    nq, n_rest = 4 * n_quats, n_out - 4 * n_quats
+    k = len(members)
+    p = "ens_"
+    inits = [numpy_helper.from_array(np.array([1], np.int64), f"{p}axis1"),
+             numpy_helper.from_array(np.array([-1], np.int64), f"{p}axis_last"),
+             numpy_helper.from_array(np.array([0], np.int64), f"{p}q_lo"),
+             numpy_helper.from_array(np.array([nq], np.int64), f"{p}q_hi"),
+             numpy_helper.from_array(np.array([n_out], np.int64), f"{p}rest_hi"),
+             numpy_helper.from_array(np.array([-1, n_quats, 4], np.int64), f"{p}shape_q"),
+             numpy_helper.from_array(np.array([-1, nq], np.int64), f"{p}shape_flat"),
+             numpy_helper.from_array(np.array(0.0, np.float32), f"{p}zero"),
+             numpy_helper.from_array(np.array(1.0, np.float32), f"{p}one"),
+             numpy_helper.from_array(np.array(-1.0, np.float32), f"{p}minus_one"),
+             numpy_helper.from_array(np.array(1.0 / k, np.float32), f"{p}inv_k")]
+    nodes: list = []
+    lo = 0
+    for i, (m, size) in enumerate(zip(members, sizes, strict=True)):
+        g = compose.add_prefix_graph(m.graph, f"m{i}_")
+        inits += list(g.initializer)
+        inits += [numpy_helper.from_array(np.array([lo], np.int64), f"{p}state_lo{i}"),
+                  numpy_helper.from_array(np.array([lo + size], np.int64), f"{p}state_hi{i}")]
+        nodes += [helper.make_node("Identity", [INPUT_NAME], [f"m{i}_{INPUT_NAME}"]),
+                  helper.make_node("Slice", [STATE_IN, f"{p}state_lo{i}", f"{p}state_hi{i}", f"{p}axis1"],
+                                   [f"m{i}_{STATE_IN}"])]
+        nodes += list(g.node)
+        y = f"m{i}_{output}"
+        nodes += [helper.make_node("Slice", [y, f"{p}q_lo", f"{p}q_hi", f"{p}axis1"], [f"{p}qraw{i}"]),
+                  helper.make_node("Reshape", [f"{p}qraw{i}", f"{p}shape_q"], [f"{p}q{i}"])]
+        if n_rest:
+            nodes.append(helper.make_node("Slice", [y, f"{p}q_hi", f"{p}rest_hi", f"{p}axis1"], [f"{p}rest{i}"]))
+        if i:
+            # the member's quaternion in the first member's hemisphere: × −1 where q0 · qi < 0
+            nodes += [helper.make_node("Mul", [f"{p}q0", f"{p}q{i}"], [f"{p}prod{i}"]),
+                      helper.make_node("ReduceSum", [f"{p}prod{i}", f"{p}axis_last"], [f"{p}dot{i}"], keepdims=1),
+                      helper.make_node("Less", [f"{p}dot{i}", f"{p}zero"], [f"{p}flip{i}"]),
+                      helper.make_node("Where", [f"{p}flip{i}", f"{p}minus_one", f"{p}one"], [f"{p}sign{i}"]),
+                      helper.make_node("Mul", [f"{p}q{i}", f"{p}sign{i}"], [f"{p}qa{i}"])]
+        lo += size
+    qs = [f"{p}q0"] + [f"{p}qa{i}" for i in range(1, k)]
+    nodes += [helper.make_node("Sum", qs, [f"{p}qsum"]),
+              helper.make_node("Reshape", [f"{p}qsum", f"{p}shape_flat"], [f"{p}qsum_flat"])]
+    norm_nodes, norm_inits = quat_head_nodes(f"{p}qsum_flat", n_quats, 0, f"{p}qflat", prefix=f"{p}norm_")
+    nodes += norm_nodes
+    inits += norm_inits
+    if n_rest:
+        nodes += [helper.make_node("Sum", [f"{p}rest{i}" for i in range(k)], [f"{p}rest_sum"]),
+                  helper.make_node("Mul", [f"{p}rest_sum", f"{p}inv_k"], [f"{p}rest_mean"]),
+                  helper.make_node("Concat", [f"{p}qflat", f"{p}rest_mean"], [output], axis=1)]
+    else:
+        nodes.append(helper.make_node("Identity", [f"{p}qflat"], [output]))
+    nodes.append(helper.make_node("Concat", [f"m{i}_{STATE_OUT}" for i in range(k)], [STATE_OUT], axis=1))
+    hid = sum(sizes)
+    base = {q.key: q.value for q in members[0].metadata_props}
+    return _step_model(nodes, inits, graph_name, (n_in, hid, n_out), output,
+                       {**base, "stateful": "gru", "state_size": hid, "members": k, "member_state_sizes": sizes,
+                        **(meta or {})})

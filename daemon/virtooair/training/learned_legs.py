@@ -25,7 +25,8 @@ import json
 import logging
 import math
 import time
-from dataclasses import asdict, dataclass
+from collections.abc import Callable
+from dataclasses import asdict, dataclass, replace
 from pathlib import Path
 
 import numpy as np
@@ -283,6 +284,8 @@ class Variant:
     position_weight: float = 0.0    # > 0: + this × the mean distance (m) of the hips, knees, ankles and toes
     #                                 from the pelvis (forward kinematics, ``leg_positions``) to the truth's
     masked_stretch_s: float = 0.0   # > 0: the camera masked in stretches up to this long (``Protocol``)
+    members: int = 1                # > 1 (recurrent only): an ensemble, member k trained as this variant with
+    #                                 seed + k (its own camera draws too), run side by side in one graph
     description: str = ""
 
 
@@ -310,6 +313,12 @@ VARIANTS: dict[str, Variant] = {
                            position_weight=POSITION_WEIGHT, masked_stretch_s=10.0,
                            description="gru256lost with the device window (8 frames, 0.62 s) as inputs "
                                        "besides the state (round 11)"),
+    "gru256lostwc": Variant("gru256lostwc", (256,), epochs=16, batch=64, history=True, recurrent=256,
+                            position_weight=POSITION_WEIGHT, masked_stretch_s=10.0, contact_weight=1.0,
+                            description="gru256lostw with 5 × the contact head's weight (1.0; round 12)"),
+    "gru256lostw2": Variant("gru256lostw2", (256,), epochs=16, batch=64, history=True, recurrent=256,
+                            position_weight=POSITION_WEIGHT, masked_stretch_s=10.0, members=2,
+                            description="two gru256lostw, seeds s and s + 1, their mean in one graph (round 12)"),
     "residual256pos": Variant("residual256pos", (256, 256), position_weight=POSITION_WEIGHT,
                               description="residual256 with a position loss: + 20 × the mean distance (m) "
                                           "of the legs' joints from the truth's, through forward kinematics"),
@@ -517,6 +526,9 @@ def train(variant: Variant, fit_s: Samples, val: Samples, seed: int = 0, epochs:
     return net, hist
 
 
+GRAPH_NAME = "virtooair_lower_body"
+
+
 # --- export -----------------------------------------------------------------------------------
 
 def head_nodes(raw: str, output: str, residual: bool) -> tuple[list, list]:
@@ -586,7 +598,7 @@ def to_onnx(net: MLP, metadata: dict[str, object] | None = None) -> onnx.ModelPr
     the two contact probabilities (sigmoid)."""
     nodes, inits, h = export.mlp_nodes(net, export.INPUT_NAME)
     hn, hi = head_nodes(h, "outputs", bool(net.meta.get("residual")))
-    return export.checked_model(nodes + hn, inits + hi, "virtooair_lower_body", F.N_INPUTS, ("outputs", F.N_OUTPUTS),
+    return export.checked_model(nodes + hn, inits + hi, GRAPH_NAME, F.N_INPUTS, ("outputs", F.N_OUTPUTS),
                                 "virtooair.training.learned_legs", _metadata(metadata))
 
 
@@ -620,18 +632,19 @@ def recurrent_data(fit_data: dataset.IKData, val_data: dataset.IKData, seed: int
 
 
 def _run_recurrent(v: Variant, fit_s: list, val_s: list, out_dir: Path, seed: int, epochs: int | None,
-                   progress: bool, resume: bool, data_key: str) -> dict:
-    """Train, export and check one recurrent variant: its entry of ``run``'s results."""
+                   progress: bool, resume: bool, data_key: str, suffix: str = "") -> dict:
+    """Train, export and check one recurrent network (``v`` with ``seed``; ``suffix`` names a
+    member's files): its entry of ``run``'s results."""
     from . import learned_legs_gru as G
     params, hist = G.train(v, fit_s, val_s, seed=seed, epochs=epochs, progress=progress,
-                           checkpoint=out_dir / f"ckpt_legs_{v.name}.npz", resume=resume)
+                           checkpoint=out_dir / f"ckpt_legs_{v.name}{suffix}.npz", resume=resume)
     with_cam, without = G.split_deg(params, val_s, v.recurrent)
     meta = {"variant": v.name, "hidden": list(v.hidden), "recurrent": v.recurrent, "seed": seed,
             "best_epoch": hist.best_epoch, "residual": v.residual, "val_mean_angle_deg": round(hist.best_val_deg, 3),
             "data_fps": FPS, "data_key": data_key, "chunk": G.CHUNK, "burn_in": G.BURN_IN,
             "masked_stretch_s": v.masked_stretch_s,
             "producer": "virtooair train legs (jax)"}
-    path = export.write(G.to_onnx(params, v.residual, meta), out_dir / f"lower_body_{v.name}.onnx")
+    path = export.write(G.to_onnx(params, v.residual, meta), out_dir / f"lower_body_{v.name}{suffix}.onnx")
     longest = max(val_s, key=lambda q: len(q["x"]))["x"][:900]
     diff = G.max_difference(params, v.residual, path, longest)
     if diff > ORT_TOLERANCE:
@@ -640,8 +653,81 @@ def _run_recurrent(v: Variant, fit_s: list, val_s: list, out_dir: Path, seed: in
            "bytes": path.stat().st_size, "description": v.description, "val_deg_with_camera": with_cam,
            "val_deg_devices_only": without, "val_contact": G.contact_scores(params, val_s, v.recurrent),
            "sha256": hashlib.sha256(path.read_bytes()).hexdigest()}
-    log.info("%s: best val %.2f° (camera %.2f°, devices only %.2f°) at epoch %d; contacts %s", v.name,
+    log.info("%s%s: best val %.2f° (camera %.2f°, devices only %.2f°) at epoch %d; contacts %s", v.name, suffix,
              hist.best_val_deg, with_cam or float("nan"), without or float("nan"), hist.best_epoch, res["val_contact"])
+    return res
+
+
+def ensemble_scores(path: Path, val_s: list) -> tuple[float, float | None, float | None, dict[str, float]]:
+    """(mean angle (°) of every validation step, of those with the camera, of those without;
+    the contact head's agreement) of an exported stateful model, each validation motion run
+    whole from a zero state through onnxruntime, as the fusion runs it."""
+    from ..learned_legs.model import LowerBodyModel
+    m = LowerBodyModel(path, warmup=0)
+    ys = [m.run(q["x"]) for q in val_s]
+    y = np.concatenate(ys)
+    q = y[:, :4 * F.N_QUATS].reshape(-1, F.N_QUATS, 4).astype(np.float64)
+    a = np.rad2deg(quat.geodesic_angle(q, np.concatenate([s["q"] for s in val_s]))).mean(axis=1)
+    cam = np.concatenate([s["x"][:, F.CAMERA_OFFSET] > 0 for s in val_s])
+    return (float(a.mean()), float(a[cam].mean()) if cam.any() else None,
+            float(a[~cam].mean()) if (~cam).any() else None,
+            contact_agreement(y[:, F.CONTACT_COLUMN:], np.concatenate([s["c"] for s in val_s])))
+
+
+def ensemble_difference(path: Path, member_paths: list[Path], seq: np.ndarray) -> float:
+    """|ensemble graph − the members' mean| over one sequence (T, N_INPUTS): the members run
+    one by one through onnxruntime, their quaternions turned into the first's hemisphere,
+    summed and normalised in numpy, the rest averaged."""
+    from ..learned_legs.model import LowerBodyModel
+    ys = [LowerBodyModel(p, warmup=0).run(seq).astype(np.float64) for p in member_paths]
+    nq = 4 * F.N_QUATS
+    q0 = ys[0][:, :nq].reshape(-1, F.N_QUATS, 4)
+    qsum = q0.copy()
+    for y in ys[1:]:
+        q = y[:, :nq].reshape(-1, F.N_QUATS, 4)
+        qsum += np.where(np.sum(q0 * q, axis=-1, keepdims=True) < 0, -q, q)
+    qsum /= np.maximum(np.linalg.norm(qsum, axis=-1, keepdims=True), 1e-9)
+    want = np.concatenate([qsum.reshape(-1, nq), np.mean([y[:, nq:] for y in ys], axis=0)], axis=1)
+    got = LowerBodyModel(path, warmup=0).run(seq).astype(np.float64)
+    return float(np.max(np.abs(got - want)))
+
+
+def _run_ensemble(v: Variant, member_data: Callable[[int], tuple[list, list]], out_dir: Path, seed: int,
+                  epochs: int | None, progress: bool, resume: bool, data_key: str) -> dict:
+    """``v.members`` networks, member k trained with seed + k on ``member_data(seed + k)``'s
+    sequences, exported one by one and then as one graph (``export.stateful_ensemble``); the
+    ensemble scored on member 0's validation sequences (seed + 1000: what the card's reference
+    test rebuilds from the shipped file's seed)."""
+    single = replace(v, members=1)
+    members = [_run_recurrent(single, *member_data(seed + k), out_dir, seed + k, epochs, progress, resume,
+                              data_key, suffix=f".m{k}") for k in range(v.members)]
+    val_s = member_data(seed)[1]
+    paths = [Path(r["path"]) for r in members]
+    meta = {"variant": v.name, "hidden": list(v.hidden), "recurrent": v.recurrent, "seed": seed,
+            "best_epoch": [r["history"]["best_epoch"] for r in members], "residual": v.residual,
+            "data_fps": FPS, "data_key": data_key, "masked_stretch_s": v.masked_stretch_s,
+            "member_seeds": [seed + k for k in range(v.members)],
+            "member_val_mean_angle_deg": [round(r["history"]["best_val_deg"], 3) for r in members],
+            "producer": "virtooair train legs (jax)"}
+    path = out_dir / f"lower_body_{v.name}.onnx"
+    nets = [onnx.load(str(p)) for p in paths]
+    export.write(export.stateful_ensemble(nets, F.N_QUATS, GRAPH_NAME, _metadata(meta)), path)
+    overall, with_cam, without, contacts = ensemble_scores(path, val_s)
+    meta["val_mean_angle_deg"] = round(overall, 3)
+    export.write(export.stateful_ensemble(nets, F.N_QUATS, GRAPH_NAME, _metadata(meta)), path)
+    longest = max(val_s, key=lambda q: len(q["x"]))["x"][:900]
+    diff = ensemble_difference(path, paths, longest)
+    if diff > ORT_TOLERANCE:
+        raise RuntimeError(f"{path}: the ensemble differs from its members' mean by {diff:.2e} > {ORT_TOLERANCE}")
+    hist = {"best_val_deg": overall, "best_epoch": meta["best_epoch"],
+            "seconds": sum(r["history"].get("seconds", 0.0) for r in members)}
+    res = {"path": str(path), "history": hist, "ort_max_diff": diff,
+           "params": sum(r["params"] for r in members), "bytes": path.stat().st_size,
+           "description": v.description, "val_deg_with_camera": with_cam, "val_deg_devices_only": without,
+           "val_contact": contacts, "members": members, "sha256": hashlib.sha256(path.read_bytes()).hexdigest()}
+    log.info("%s: ensemble of %d: val %.2f° (camera %.2f°, devices only %.2f°; members %s)", v.name, v.members,
+             overall, with_cam or float("nan"), without or float("nan"),
+             ", ".join(f"{r['history']['best_val_deg']:.2f}" for r in members))
     return res
 
 
@@ -665,16 +751,22 @@ def run(data: dataset.IKData, variants: list[str], out_dir: Path, seed: int = 0,
     val_cam = val.x[:, F.CAMERA_OFFSET] > 0
     results: dict[str, dict] = {}
     warped: dict[float, Samples] = {}
-    seqs: dict[tuple[bool, float], tuple[list, list]] = {}
+    seqs: dict[tuple[bool, float, int], tuple[list, list]] = {}
     for name in variants:
         v = VARIANTS[name]
         if v.recurrent:
-            key = (v.residual, v.masked_stretch_s)
-            if key not in seqs:
-                seqs[key] = recurrent_data(fit_data, val_data, seed, passes, mirror, v.residual,
-                                           Protocol(masked_stretch_s=v.masked_stretch_s))
-            results[name] = _run_recurrent(v, *seqs[key], out_dir, seed, epochs, progress, resume,
-                                           data.meta.get("key", ""))
+            def sequences_of(s: int, v: Variant = v) -> tuple[list, list]:
+                key = (v.residual, v.masked_stretch_s, s)
+                if key not in seqs:
+                    seqs[key] = recurrent_data(fit_data, val_data, s, passes, mirror, v.residual,
+                                               Protocol(masked_stretch_s=v.masked_stretch_s))
+                return seqs[key]
+            if v.members > 1:
+                results[name] = _run_ensemble(v, sequences_of, out_dir, seed, epochs, progress, resume,
+                                              data.meta.get("key", ""))
+            else:
+                results[name] = _run_recurrent(v, *sequences_of(seed), out_dir, seed, epochs, progress, resume,
+                                               data.meta.get("key", ""))
             continue
         for sp in v.speeds:
             if sp not in warped:

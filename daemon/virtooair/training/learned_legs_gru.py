@@ -146,7 +146,7 @@ def contact_scores(params: dict, val_seqs: list[dict[str, np.ndarray]], hid: int
 
 def to_onnx(params: dict, residual: bool, metadata: dict[str, object] | None = None) -> onnx.ModelProto:
     """The one-step graph: ``inputs`` + ``state`` → ``outputs`` + ``state_out``."""
-    return export.gru_step_model(params, F.N_QUATS, "virtooair_lower_body", L._metadata(metadata), "outputs",
+    return export.gru_step_model(params, F.N_QUATS, L.GRAPH_NAME, L._metadata(metadata), "outputs",
                                  head_nodes=lambda raw, out: L.head_nodes(raw, out, residual))
 
 
