@@ -146,8 +146,12 @@ def test_an_ensemble_variant_trains_each_member_on_its_own_seed_and_ships_their_
     m = LowerBodyModel(res["path"])
     assert m.stateful and m.state_size == 2 * tiny_gru.HIDDEN
     assert json.loads(m.metadata["member_seeds"]) == [5, 6] and m.metadata["seed"] == "5"
-    overall, with_cam, without, _ = L.ensemble_scores(res["path"], seqs[5])
+    # scored as the card's reference test scores the shipped file: the finished rotations against the
+    # truth's (the training sequences hold a residual model's targets, conj(camera) ⊗ truth)
+    truth = G.motion_sequences(walks(), 5, 1, residual=False)
+    overall, with_cam, without, _ = L.ensemble_scores(res["path"], truth, residual=False)
     assert float(m.metadata["val_mean_angle_deg"]) == round(overall, 3) == round(res["history"]["best_val_deg"], 3)
+    assert L.ensemble_scores(res["path"], seqs[5], residual=True)[0] == pytest.approx(overall, abs=1e-6)
     assert with_cam is not None and without is not None
     # the mean of two members is not either member
     y = m.run(seqs[5][0]["x"][:40])

@@ -658,16 +658,21 @@ def _run_recurrent(v: Variant, fit_s: list, val_s: list, out_dir: Path, seed: in
     return res
 
 
-def ensemble_scores(path: Path, val_s: list) -> tuple[float, float | None, float | None, dict[str, float]]:
+def ensemble_scores(path: Path, val_s: list, residual: bool) -> tuple[float, float | None, float | None,
+                                                                    dict[str, float]]:
     """(mean angle (°) of every validation step, of those with the camera, of those without;
     the contact head's agreement) of an exported stateful model, each validation motion run
-    whole from a zero state through onnxruntime, as the fusion runs it."""
+    whole from a zero state through onnxruntime, as the fusion runs it.  ``residual``: the
+    sequences' targets ``q`` are a residual model's (``residual_targets``); the file's outputs
+    are the finished rotations, so they are scored against base ⊗ q, the truth."""
     from ..learned_legs.model import LowerBodyModel
     m = LowerBodyModel(path, warmup=0)
     ys = [m.run(q["x"]) for q in val_s]
     y = np.concatenate(ys)
     q = y[:, :4 * F.N_QUATS].reshape(-1, F.N_QUATS, 4).astype(np.float64)
-    a = np.rad2deg(quat.geodesic_angle(q, np.concatenate([s["q"] for s in val_s]))).mean(axis=1)
+    truth = np.concatenate([quat.mul(F.bases(s["x"]), s["q"].astype(np.float64)) if residual else s["q"]
+                            for s in val_s])
+    a = np.rad2deg(quat.geodesic_angle(q, truth)).mean(axis=1)
     cam = np.concatenate([s["x"][:, F.CAMERA_OFFSET] > 0 for s in val_s])
     return (float(a.mean()), float(a[cam].mean()) if cam.any() else None,
             float(a[~cam].mean()) if (~cam).any() else None,
@@ -712,7 +717,7 @@ def _run_ensemble(v: Variant, member_data: Callable[[int], tuple[list, list]], o
     path = out_dir / f"lower_body_{v.name}.onnx"
     nets = [onnx.load(str(p)) for p in paths]
     export.write(export.stateful_ensemble(nets, F.N_QUATS, GRAPH_NAME, _metadata(meta)), path)
-    overall, with_cam, without, contacts = ensemble_scores(path, val_s)
+    overall, with_cam, without, contacts = ensemble_scores(path, val_s, v.residual)
     meta["val_mean_angle_deg"] = round(overall, 3)
     export.write(export.stateful_ensemble(nets, F.N_QUATS, GRAPH_NAME, _metadata(meta)), path)
     longest = max(val_s, key=lambda q: len(q["x"]))["x"][:900]
