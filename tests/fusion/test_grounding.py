@@ -82,8 +82,10 @@ def _walk(n: int, speed: float = 1.2):
 
 def test_touch_down_and_lift_off_blend_without_a_pop():
     """A walk: feet plant and lift many times; the shown feet never jump more in a frame
-    than the incoming ones did plus what one frame of the blend may move (the leash over
-    the blend's frames); each pin reaches full weight within the blend time (100 ms)."""
+    than the incoming ones did plus what one frame of the release may move (the release is a
+    smoothstep, whose steepest frame moves 1.5 × the gap over the blend's frames, and the gap is
+    at most the leash; touch-down stops the foot where it is shown); each pin reaches full
+    weight within the blend time (100 ms)."""
     p = grounding.ContactParams()
     g = grounding.Grounding(params=p)
     roots, locs = _walk(540)
@@ -98,7 +100,7 @@ def test_touch_down_and_lift_off_blend_without_a_pop():
     shown, free, ws, plants = map(np.array, (shown, free, ws, plants))
     step_shown = np.linalg.norm(np.diff(shown, axis=0), axis=-1)
     step_free = np.linalg.norm(np.diff(free, axis=0), axis=-1)
-    bound = step_free.max() + p.leash / (p.blend_s * FPS) + 0.005
+    bound = step_free.max() + 1.5 * p.leash / (p.blend_s * FPS) + 0.005
     assert step_shown.max() <= bound, (step_shown.max(), bound)
     for k in range(2):
         starts = np.flatnonzero(np.diff(plants[:, k].astype(int)) == 1) + 1
@@ -284,9 +286,10 @@ def _shown_weights(g: grounding.Grounding, contacts: list[float]) -> np.ndarray:
 
 @pytest.mark.parametrize("compiled", [False, True])
 def test_the_pin_eases_in_fast_and_lets_go_slowly_without_a_jump(compiled):
-    """Touch-down shows most of the pin early (the shown foot stops), lift-off starts slowly
-    (the estimate often lifts before the real foot) and ends smoothly; a lift-off in the middle
-    of a touch-down goes on from the weight shown.  Python and compiled alike."""
+    """Touch-down stops the shown foot at once horizontally (it is pinned where it was shown, so
+    nothing jumps), lift-off starts slowly (the estimate often lifts before the real foot) and ends
+    smoothly; a lift-off in the middle of a touch-down goes on from where the foot stood.  Python
+    and compiled alike."""
     from virtooair import native
     g = grounding.Grounding(native=native.load("on") if compiled else None)
     n = BLEND_FRAMES
@@ -294,15 +297,54 @@ def test_the_pin_eases_in_fast_and_lets_go_slowly_without_a_jump(compiled):
     w = _shown_weights(g, contacts)
     lin = 1.0 / n                                                    # a linear blend's step
     down = 3                                                         # the first touch-down frame
-    assert w[down + 1] > 2 * lin                                     # fast in ...
-    assert w[down + n + 1] > 0.999                                   # ... and pinned within the blend
+    assert np.all(w[down + 1:down + 12] > 1.0 - 1e-9)                # stopped at once, and held
     up = 3 + 12
     assert 1.0 - w[up] < 0.5 * lin                                   # the release starts slowly
     assert w[up + n] < 1e-6                                          # and is over within the blend
     assert np.abs(np.diff(w[up:up + n + 1])).max() <= 1.5 * lin + 1e-6   # smoothstep's steepest step
     mid = up + 20 + n // 2                                           # lifted in the middle of a touch-down
-    assert 0.2 < w[mid - 1] < 1.0
-    assert abs(w[mid] - w[mid - 1]) <= 1.5 * lin + 1e-6              # no jump at the switch
+    assert w[mid - 1] > 1.0 - 1e-9
+    assert abs(w[mid] - w[mid - 1]) <= 0.5 * lin                     # no jump at the switch: a slow start
+
+
+@pytest.mark.parametrize("compiled", [False, True])
+def test_a_touch_down_blends_the_height_in_and_a_lift_off_mid_blend_goes_on_from_it(compiled):
+    """A foot that touches down 4 cm above its standing height (within ``snap_height``: pinned on
+    the floor) while the body glides on: from the first planted frame the shown ankle stands still
+    horizontally; its height comes down to the floor within the blend, never jumping; lifted again
+    in the middle of that blend, the shown ankle goes on from the height it had (no pop) and follows
+    the estimate once released.  Python and compiled alike."""
+    from virtooair import native
+    p = grounding.ContactParams()
+    g = grounding.Grounding(params=p, native=native.load("on") if compiled else None)
+    root, local = _standing()
+    local[J["left_hip"]] = quat.from_axis_angle([1, 0, 0], -0.3)
+    local[J["left_knee"]] = quat.from_axis_angle([1, 0, 0], 0.6)    # the knee bent: the floor is within reach
+    lift = 0.04
+    root[1] += grounding.ANKLE_REST_HEIGHT + lift - _joints(root, local, "left_ankle")[0][1]
+    lift_root = root.copy()
+    n = BLEND_FRAMES
+    contacts = [0.0] * 3 + [1.0] * (n + 5) + [0.0] * (2 * n) + [1.0] * (n // 2) + [0.0] * (2 * n)
+    shown, free = [], []
+    for i, c in enumerate(contacts):
+        r = lift_root + np.array([0.0, 0.0, 0.3 * i / FPS])         # 0.3 m/s: within the leash for a while
+        out, _ = g(r, local, i / FPS, (c, 0.0))
+        shown.append(_joints(r, out, "left_ankle")[0])
+        free.append(_joints(r, local, "left_ankle")[0])
+    shown, free = np.array(shown), np.array(free)
+    floor = grounding.ANKLE_REST_HEIGHT
+    down = 3
+    assert np.abs(shown[down:down + n + 5, [0, 2]] - shown[down, [0, 2]]).max() < 1e-9   # still at once
+    assert abs(shown[down + n, 1] - floor) < 1e-6                    # on the floor within the blend
+    dy = np.diff(shown[down - 1:down + n + 1, 1])
+    assert np.all(dy <= 1e-12) and -dy.max() <= lift * 3.0 / n + 1e-9   # down, never faster than the ease's start
+    second = down + n + 5 + 2 * n
+    mid = second + n // 2
+    assert shown[mid - 1, 1] < free[mid - 1, 1] - 0.005              # the height was still blending in
+    step = np.linalg.norm(np.diff(shown[second:], axis=0), axis=-1)
+    free_step = np.linalg.norm(np.diff(free[second:], axis=0), axis=-1)
+    assert step.max() <= free_step.max() + 1.5 * 0.3 * (mid - second) / FPS / n + lift / n + 1e-6   # no pop
+    assert np.linalg.norm(shown[-1] - free[-1]) < 1e-9               # released: the estimate again
 
 
 @pytest.mark.parametrize("compiled", [False, True])

@@ -50,7 +50,7 @@ class ContactParams:
     replant_w: float = 0.7       # a foot its leash let go is planted again only once its lift-off phase is down
     #                              to this (a step: the foot moves toward the estimate first); 1: at once, so
     #                              the pin was dragged at leash length
-    blend_s: float = 0.1         # touch-down pins and lift-off releases the foot within this (no pop)
+    blend_s: float = 0.1         # touch-down blends the height and sole in, lift-off releases the foot, within this
     snap_height: float = 0.05    # a foot planted within this of the floor is pinned on it; higher: where it is (a step)
     pivot_deg: float = 30.0      # the pinned sole turns with the leg once the leg's heading is this far from it
 
@@ -160,8 +160,9 @@ class Grounding:
     """Contacts drive the feet.  Per frame and foot: a contact probability (given, e.g. by a
     learned contact head, or estimated causally from the incoming pose: ankle height above
     the floor and smoothed horizontal speed), with hysteresis a contact state; a planted foot
-    is pinned to its floor point (the pin weight rises to 1 within ``blend_s`` at touch-down
-    and falls to 0 within ``blend_s`` at lift-off, so neither pops) and the leg reaches it by
+    is pinned to its floor point (it stops horizontally where it touched down at once; its height
+    and sole blend in within ``blend_s``, and at lift-off the pin weight falls to 0 within
+    ``blend_s``, so nothing pops) and the leg reaches it by
     two-bone IK in the knee's bend plane; a pinned sole lies flat with its heading kept
     (turning with the leg past ``pivot_deg``, never snapping).  No ankle or toe goes below
     the floor.  Foot trackers are applied after this (``fusion.trackers``) and win."""
@@ -283,7 +284,14 @@ class Grounding:
             low = p < self.p.exit_p
             if low or math.hypot(free[0] - f.lock[0], free[2] - f.lock[2]) > leash:
                 f.planted = False
-                f.w = _release_phase(_ease(f.w, True))
+                if f.w < 1.0 and f.sole is not None:
+                    # lifted in the middle of a touch-down: the foot already stood on the pin
+                    # horizontally, its height and sole were still blending in; the release goes on
+                    # from what was shown (no pop)
+                    shown = _ease(f.w, True)
+                    f.lock = (f.lock[0], free[1] + shown * (f.lock[1] - free[1]), f.lock[2])
+                    f.sole = S.slerp_q(free_rot, f.sole, shown)
+                f.w = 1.0
                 f.stepping = not low
         elif p >= self.p.enter_p and not (f.stepping and f.w > self.p.replant_w):
             f.planted = True
@@ -303,7 +311,12 @@ class Grounding:
         if f.planted:
             f.sole = self._turn(f.sole, S.twist_y(free_rot))
         w = _ease(f.w, f.planted)
-        return S.lerp(free, f.lock, w), (f.sole if w >= 1.0 else S.slerp_q(free_rot, f.sole, w))
+        rot = f.sole if w >= 1.0 else S.slerp_q(free_rot, f.sole, w)
+        if f.planted:
+            # touch-down stops the foot at once horizontally: the pin is where the foot was
+            # shown, so nothing jumps; only the height snap and the flat sole blend in
+            return (f.lock[0], free[1] + w * (f.lock[1] - free[1]), f.lock[2]), rot
+        return S.lerp(free, f.lock, w), rot
 
     def _turn(self, sole: S.Quat, heading: S.Quat) -> S.Quat:
         """The pinned sole turned about the vertical just enough to stay within ``pivot_deg``
@@ -320,20 +333,15 @@ class Grounding:
 
 def _ease(w: float, planted: bool) -> float:
     """How much of the pinned point is shown at pin phase ``w`` (0 free .. 1 pinned; the phase
-    moves linearly, so either blend ends within ``blend_s``).  Touch-down (``planted``):
-    1 - (1 - w)³, steep at first, so the shown foot stops early in the blend.  Lift-off:
-    smoothstep 3w² - 2w³, so the release starts slowly (the real foot is often still down when
-    the estimate lifts) and ends without a jerk.  Against a linear blend this takes about a
-    sixth off the skating (``models/lower_body.md``); the shown weight stays continuous."""
+    moves linearly, so either blend ends within ``blend_s``).  Touch-down (``planted``; the
+    height and the sole, the foot stands on the pin horizontally at once): 1 - (1 - w)³, steep
+    at first.  Lift-off: smoothstep 3w² - 2w³, so the release starts slowly (the real foot is
+    often still down when the estimate lifts) and ends without a jerk.  Against a linear blend
+    this took about a sixth off the skating (``models/lower_body.md``); the shown weight stays
+    continuous."""
     if planted:
         return 1.0 - (1.0 - w) ** 3
     return w * w * (3.0 - 2.0 * w)
-
-
-def _release_phase(shown: float) -> float:
-    """The release phase whose smoothstep is ``shown`` (the inverse of ``_ease(w, False)``), so a
-    lift-off in the middle of a touch-down blend goes on from the weight shown (no pop)."""
-    return 0.5 - math.sin(math.asin(min(1.0, max(-1.0, 1.0 - 2.0 * shown))) / 3.0)
 
 
 def _unit(x: float) -> float:

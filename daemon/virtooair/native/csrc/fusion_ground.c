@@ -108,17 +108,10 @@ static vt_quat ground_turn(const vt_ground_params *G, vt_quat sole, vt_quat head
 }
 
 /* grounding._ease: the shown share of the pinned point at pin phase w; touch-down 1 - (1 - w)^3,
- * lift-off smoothstep */
+ * lift-off smoothstep (touch-down: the height and sole; the foot stands on the pin horizontally at once) */
 static double ground_ease(double w, int planted) {
     if (planted) { double r = 1.0 - w; return 1.0 - r * r * r; }
     return w * w * (3.0 - 2.0 * w);
-}
-
-/* grounding._release_phase: the inverse of the lift-off smoothstep */
-static double ground_release_phase(double shown) {
-    double x = 1.0 - 2.0 * shown;
-    x = x < -1.0 ? -1.0 : x > 1.0 ? 1.0 : x;
-    return 0.5 - sin(asin(x) / 3.0);
 }
 
 /* Grounding._pin: contact state and pin weight; the ankle target and global rotation */
@@ -133,7 +126,12 @@ static void ground_pin(const vt_ground_params *G, vt_foot *f, double p, vt_vec f
         int low = p < G->exit_p;
         if (low || hypot(free_p.x - f->lock[0], free_p.z - f->lock[2]) > leash) {
             f->planted = 0.0;
-            f->w = ground_release_phase(ground_ease(f->w, 1));
+            if (f->w < 1.0 && f->has_sole != 0.0) {   /* lifted mid touch-down: go on from what was shown */
+                double shown = ground_ease(f->w, 1);
+                f->lock[1] = free_p.y + shown * (f->lock[1] - free_p.y);
+                vt_q_store(f->sole, vt_slerp_q(free_rot, vt_q(f->sole), shown));
+            }
+            f->w = 1.0;
             f->stepping = low ? 0.0 : 1.0;
         }
     } else if (p >= G->enter_p && !(f->stepping != 0.0 && f->w > G->replant_w)) {
@@ -157,8 +155,12 @@ static void ground_pin(const vt_ground_params *G, vt_foot *f, double p, vt_vec f
     if (f->w <= 0.0 || f->has_sole == 0.0) { *target = free_p; *rot = free_rot; return; }
     if (f->planted != 0.0) vt_q_store(f->sole, ground_turn(G, vt_q(f->sole), vt_twist_y(free_rot)));
     double w = ground_ease(f->w, f->planted != 0.0);
-    *target = lerp3(free_p, vt_v(f->lock), w);
     *rot = w >= 1.0 ? vt_q(f->sole) : vt_slerp_q(free_rot, vt_q(f->sole), w);
+    if (f->planted != 0.0) {   /* touch-down: on the pin horizontally at once, the height blends in */
+        *target = vt_vec3(f->lock[0], free_p.y + w * (f->lock[1] - free_p.y), f->lock[2]);
+        return;
+    }
+    *target = lerp3(free_p, vt_v(f->lock), w);
 }
 
 /* Grounding.__call__ on ``quats`` (24 local rotations, replaced by the grounded, canonical ones);
