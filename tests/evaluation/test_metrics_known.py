@@ -312,3 +312,31 @@ def test_skating_per_motion_type_is_the_speed_over_that_types_planted_frames():
     assert row["by_type"]["walk"]["skate"] == pytest.approx(10.0)
     assert row["by_type"]["run"]["skate"] == pytest.approx(40.0)
     assert row["skate_cm_s"] == pytest.approx(20.0)
+
+
+def test_the_skating_split_by_what_the_grounding_did_with_each_foot():
+    # the truth stands still (both feet planted); the shown left foot slides at 20 cm/s while the
+    # grounding says it is touching down, the right one stands still on its pin for the first half
+    # and is free (not sliding either) for the second: all the skating is the touch-down's
+    from virtooair.fusion.grounding import FOOT_STATES
+    gt = _standing(60)
+    local = np.repeat(quat.identity((1, 24)), 60, 0)
+    p = gt.copy()
+    p[:, M.FEET[0], 2] += 0.2 * np.arange(60) / FPS
+    feet = np.empty((60, 2), np.int8)
+    feet[:, 0] = FOOT_STATES.index("touching down")
+    feet[:30, 1] = FOOT_STATES.index("pinned")
+    feet[30:, 1] = FOOT_STATES.index("free")
+    a = ev_legs.SystemAcc()
+    ev_legs._score(a, p, local, gt, local[:, 0], local, np.ones(60, bool), FPS, "walk", feet)
+    row = ev_legs.summarize_row(a)
+    by = row["skate_by_state"]
+    assert list(by) == list(FOOT_STATES)
+    assert by["touching down"] == {"frames": 0.5, "cm_s": pytest.approx(20.0), "share": 1.0}
+    assert by["pinned"] == {"frames": 0.25, "cm_s": 0.0, "share": 0.0}
+    assert by["free"] == {"frames": 0.25, "cm_s": 0.0, "share": 0.0}
+    assert by["lifting off"] == {"frames": 0.0, "cm_s": None, "share": 0.0}
+    # the frames' mean speed over the states is the row's skating
+    assert sum(d["frames"] * (d["cm_s"] or 0.0) for d in by.values()) == pytest.approx(row["skate_cm_s"])
+    # without the grounding's states there is no split
+    assert "skate_by_state" not in _row(p, local, gt, local)

@@ -431,3 +431,27 @@ def test_a_foot_its_leash_lets_go_steps_instead_of_being_dragged(compiled):
     assert any(planted[tripped + 2:tripped + 2 * BLEND_FRAMES])
     dragged, _ = trail(dataclasses.replace(p, replant_w=1.0))
     assert dragged[-30:].min() > 0.8 * p.leash                # the old way: it trails by the leash
+
+
+@pytest.mark.parametrize("compiled", [False, True])
+def test_foot_states_follow_a_foot_through_a_step(compiled):
+    """``Grounding.foot_states``: a free foot touches down (touching down, then pinned within the
+    blend), lifts off on a low contact (lifting off, then free), is planted again and let go when the
+    estimate glides past the leash (let go by the leash).  Python and compiled alike."""
+    from virtooair import native
+    S = grounding.FOOT_STATES
+    g = grounding.Grounding(native=native.load("on") if compiled else None)
+    root, local = _standing(smpl.PELVIS_HEIGHT - 0.06)
+    n = BLEND_FRAMES
+    seen = []
+    contacts = [0.0] * 3 + [1.0] * (n + 5) + [0.0] * (n + 5) + [1.0] * (2 * n + 60)
+    for i, c in enumerate(contacts):
+        glide = max(0, i - (3 + 2 * (n + 5) + 2 * n)) * 0.8 / FPS       # then 0.8 m/s away from the pin
+        g(root + (0.0, 0.0, glide), local, i / FPS, (c, 0.0))
+        seen.append(S[g.foot_states()[0]])
+    assert seen[0] == "free"
+    assert seen[3] == "touching down" and seen[3 + n] == "pinned"
+    up = 3 + n + 5
+    assert seen[up] == "lifting off" and seen[up + n] == "free"
+    assert "let go by the leash" in seen[up + n + 5:]
+    assert g.foot_states()[1] == S.index("free")                         # the right foot never planted

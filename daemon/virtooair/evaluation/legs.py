@@ -85,6 +85,8 @@ class SystemAcc:
     skate: list[np.ndarray] = field(default_factory=list)
     skate_gt: list[np.ndarray] = field(default_factory=list)
     by_type: dict[str, dict[str, list[float]]] = field(default_factory=dict)
+    # per ``grounding.FOOT_STATES``: [summed speed (m/s), frames] of the truly planted foot-frames
+    by_state: list[list[float]] = field(default_factory=list)
 
 
 @dataclass
@@ -158,12 +160,12 @@ def evaluate_motion(root: np.ndarray, local: np.ndarray, rng: np.random.Generato
         p_fus, _ = fk.forward_kinematics(root[cams], est, offsets)
         p_stage, q_stage, view_all = stage.run(root[sl], local[sl], gpos[sl], world, vis, cams - s, cam)
         _score(acc.systems.setdefault("stage", SystemAcc()), p_stage, q_stage, gpos[sl], grot[sl, 0], local[sl],
-               view_all, fps, mtype)
+               view_all, fps, mtype, stage.feet)
         for name, sys_ in others.items():
             worn = None if name not in trk else (trk[name][1][0][sl], trk[name][1][1][sl], trk[name][1][2])
             p_o, q_o, _ = sys_.run(root[sl], local[sl], gpos[sl], world, vis, cams - s, cam, worn)
             _score(acc.systems.setdefault(name, SystemAcc()), p_o, q_o, gpos[sl], grot[sl, 0], local[sl],
-                   view_all, fps, mtype)
+                   view_all, fps, mtype, sys_.feet)
         for kind in JOINT_TYPES:
             ids = _joint_ids(kind)
             acc.pos_camera[kind].append(np.linalg.norm(p_cam[:, ids] - gpos[cams][:, ids], axis=-1)[in_view])
@@ -216,8 +218,10 @@ def _tracker_rows(items: tuple[str, ...], gpos: np.ndarray, grot: np.ndarray, fl
 
 
 def _score(a: SystemAcc, p: np.ndarray, q: np.ndarray, gt: np.ndarray, gt_pelvis: np.ndarray, gt_local: np.ndarray,
-           view: np.ndarray, fps: float, mtype: str) -> None:
-    """Add one window of a system's output (positions (T, 24, 3), local quats (T, 24, 4))."""
+           view: np.ndarray, fps: float, mtype: str, feet: np.ndarray | None = None) -> None:
+    """Add one window of a system's output (positions (T, 24, 3), local quats (T, 24, 4));
+    ``feet``: (T, 2) what the grounding did with each foot (``grounding.FOOT_STATES`` indices),
+    to split the skating by it."""
     t = a.by_type.setdefault(mtype, {k: [0.0, 0.0] for k in (*JOINT_TYPES, "skate")})
     for kind in JOINT_TYPES:
         e = np.linalg.norm(p[:, _joint_ids(kind)] - gt[:, _joint_ids(kind)], axis=-1)[view]
@@ -236,6 +240,15 @@ def _score(a: SystemAcc, p: np.ndarray, q: np.ndarray, gt: np.ndarray, gt_pelvis
     a.skate_gt.append(M.foot_speed(gt, fps)[plant])
     t["skate"][0] += float(a.skate[-1].sum())
     t["skate"][1] += a.skate[-1].size
+    if feet is not None:
+        from ..fusion.grounding import FOOT_STATES
+        if not a.by_state:
+            a.by_state = [[0.0, 0.0] for _ in FOOT_STATES]
+        speed = M.foot_speed(p, fps)
+        for k, acc in enumerate(a.by_state):
+            m = plant & (feet == k)
+            acc[0] += float(speed[m].sum())
+            acc[1] += int(m.sum())
 
 
 class _StageFusion:
@@ -266,6 +279,8 @@ class _StageFusion:
         self.dt_ns = int(round(1e9 / fps))
         self.t0 = 10**9
         self.frame = 0
+        self.feet: np.ndarray | None = None
+        """(T, 2) ``grounding.FOOT_STATES`` indices of the last ``run``'s frames."""
 
     def run(self, root: np.ndarray, local: np.ndarray, gpos: np.ndarray, world: np.ndarray, vis: np.ndarray,
             cam_idx: np.ndarray, cam: syn.Camera,
@@ -279,6 +294,7 @@ class _StageFusion:
         out = np.empty(root.shape[:-1] + (24, 3))
         out_q = np.empty(root.shape[:-1] + (24, 4))
         shown_pelvis = np.empty((len(root), 4))
+        feet = np.empty((len(root), 2), np.int8)
         src = np.full(24, JointSource.LEARNED_IK, np.uint8)
         pending = 0
         for i in range(len(root)):
@@ -304,7 +320,9 @@ class _StageFusion:
             shown_pelvis[i] = f.quats[0]
             out_q[i] = f.quats
             out[i], _ = fk.forward_kinematics(f.root, f.quats)
+            feet[i] = self.fuser.ground.foot_states()
         self.frame += len(root)
+        self.feet = feet
         return out, out_q, _in_view(cam, gpos[:, 0])
 
 
@@ -377,6 +395,16 @@ def summarize_row(a: SystemAcc) -> dict:
     row["by_type"] = {t: {k: (_f((1e2 if k == "skate" else 1e3) * v[0] / v[1]) if v[1] else None)
                           for k, v in d.items()}
                       | {"samples": int(d["knee"][1])} for t, d in sorted(a.by_type.items())}
+    if a.by_state:
+        from ..fusion.grounding import FOOT_STATES
+        frames = sum(c for _, c in a.by_state)
+        total = sum(v for v, _ in a.by_state)
+        # where the skating is: per state of the foot, its share of the truly planted foot-frames,
+        # the shown foot's mean speed there (cm/s) and its share of all the skating
+        row["skate_by_state"] = {name: {"frames": round(c / frames, 4) if frames else None,
+                                        "cm_s": _f(100 * v / c) if c else None,
+                                        "share": round(v / total, 4) if total > 0 else None}
+                                 for name, (v, c) in zip(FOOT_STATES, a.by_state, strict=True)}
     return row
 
 
@@ -402,6 +430,17 @@ def format_systems(systems: dict, types: dict[str, int]) -> str:
             cells.append(f"{_nan(d and d['knee']):6.1f}/{_nan(d and d['foot']):<6.1f}"
                          f"{_nan(d and d.get('skate')):6.1f}")
         lines.append(f"{t + f' ({types[t]})':12} " + " ".join(f"{c:>22}" for c in cells))
+    by_state = [n for n in names if systems[n].get("skate_by_state")]
+    if by_state:
+        lines += ["", "where the skating is: the grounding's foot on the truly planted foot-frames, "
+                  "share of the frames / cm/s / share of the skating:",
+                  f"{'foot':20} " + " ".join(f"{n:>22}" for n in by_state)]
+        for st in next(iter(systems[n]["skate_by_state"] for n in by_state)):
+            cells = []
+            for n in by_state:
+                d = systems[n]["skate_by_state"][st]
+                cells.append(f"{_nan(d['frames']):5.3f} {_nan(d['cm_s']):7.1f} {_nan(d['share']):5.3f}")
+            lines.append(f"{st:20} " + " ".join(f"{c:>22}" for c in cells))
     lines.append("stance = camera lost (today's standing fallback); learned-devices = the learned lower body, "
                  "camera masked; stage = today's camera legs stage; learned+camera = the learned lower body "
                  "with the camera legs (fresh confident joints blended with the stage's prediction); "

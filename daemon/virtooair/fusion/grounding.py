@@ -26,6 +26,10 @@ _REST = fk.rest_positions()
 ANKLE_REST_HEIGHT = float(_REST[J["left_ankle"], 1] + smpl.PELVIS_HEIGHT)
 TOE_REST_HEIGHT = float(_REST[J["left_foot"], 1] + smpl.PELVIS_HEIGHT)
 SIDES = ("left", "right")
+FOOT_STATES = ("pinned", "touching down", "let go by the leash", "lifting off", "free")
+"""What the grounding does with a foot (``Grounding.foot_states``): fully on its pin; planted, the
+height and sole still blending in; released because the estimate ran past the leash; released
+on a low contact probability; not pinned at all.  `eval legs` splits the skating by them."""
 
 
 @dataclass
@@ -189,6 +193,14 @@ class Grounding:
             self.state.buf[:] = 0.0
         else:
             self.state.feet = GroundingState().feet
+
+    def foot_states(self) -> tuple[int, int]:
+        """(left, right) indices into ``FOOT_STATES`` after the last frame."""
+        out = []
+        for s in SIDES:
+            f = self.state.feet[s]
+            out.append((0 if f.w >= 1.0 else 1) if f.planted else (2 if f.stepping else 3) if f.w > 0.0 else 4)
+        return out[0], out[1]
 
     def contacts(self) -> tuple[float, float]:
         """(left, right) contact probabilities of the last frame."""
