@@ -1,4 +1,5 @@
 import dataclasses
+import math
 
 import numpy as np
 import pytest
@@ -380,12 +381,13 @@ def test_the_leash_is_shorter_while_a_fresh_camera_drives_the_legs(compiled):
     estimate keeps it planted) lifts off on the camera's 20 cm leash, not on the devices-only
     30 cm one.  Python and compiled alike."""
     from virtooair import native
-    p = grounding.ContactParams()
+    # the slow creep at floor height is a drift (``drift_leash``, tested below): here the plain leashes
+    p = grounding.ContactParams(drift_leash=1.0)
     assert p.leash_camera < 0.25 < p.leash
     root, local = _standing()
 
     def planted(camera: bool) -> list[bool]:
-        g = grounding.Grounding(native=native.load("on") if compiled else None)
+        g = grounding.Grounding(params=p, native=native.load("on") if compiled else None)
         out = []
         for i in range(30 + 90):
             creep = min(max(0, i - 30), 90) * 0.25 / 90          # 25 cm in 1 s: 0.25 m/s
@@ -455,3 +457,31 @@ def test_foot_states_follow_a_foot_through_a_step(compiled):
     assert seen[up] == "lifting off" and seen[up + n] == "free"
     assert "let go by the leash" in seen[up + n + 5:]
     assert g.foot_states()[1] == S.index("free")                         # the right foot never planted
+
+
+@pytest.mark.parametrize("compiled", [False, True])
+def test_an_estimate_that_drifts_at_floor_height_is_held_to_the_longer_leash(compiled):
+    """A planted foot's estimate creeps away at 0.25 m/s on the floor (it looks planted itself: a
+    drift): the pin holds past the 30 cm leash, to ``drift_leash`` × it.  The same creep with the
+    estimate lifted 10 cm (a step: above ``height_lo``) lets go at the leash; so does the drift when
+    the contacts come from elsewhere (the grounding tracks no speed then).  Python and compiled alike."""
+    from virtooair import native
+    p = grounding.ContactParams()
+    assert p.drift_leash * p.leash > 0.45 > p.leash
+    root, local = _standing()
+
+    def gap_at_release(lift: float, given: bool = False) -> float:
+        g = grounding.Grounding(params=p, native=native.load("on") if compiled else None)
+        for i in range(30 + 270):
+            creep = max(0, i - 30) * 0.25 / FPS                              # 0.25 m/s for 3 s: 0.75 m
+            r = root + (0.0, lift if i >= 30 else 0.0, -creep)
+            _, pl = g(r, local, i / FPS, (1.0, 1.0) if given else None)
+            if i > 30 and not pl["left"]:
+                return creep
+        return math.inf
+
+    drift = gap_at_release(0.0)
+    assert p.drift_leash * p.leash - 0.01 <= drift <= p.drift_leash * p.leash + 0.01
+    step = gap_at_release(0.10)
+    assert p.leash - 0.01 <= step <= p.leash + 0.01
+    assert p.leash - 0.01 <= gap_at_release(0.0, given=True) <= p.leash + 0.01

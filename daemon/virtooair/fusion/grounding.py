@@ -51,6 +51,8 @@ class ContactParams:
     #                              estimate took while pinned -> lift off (blended, never a jump)
     leash_camera: float = 0.20   # the leash while a fresh camera estimate drives the legs: nearer the real
     #                              foot than the devices-only estimate, so a step it takes is believed sooner
+    drift_leash: float = 2.0     # × the leash while the estimate itself looks planted (its ankle below height_lo,
+    #                              slower than speed_lo): it drifted, it did not step (estimated contacts only)
     replant_w: float = 0.7       # a foot its leash let go is planted again only once its lift-off phase is down
     #                              to this (a step: the foot moves toward the estimate first); 1: at once, so
     #                              the pin was dragged at leash length
@@ -237,7 +239,11 @@ class Grounding:
         for k, s in enumerate(SIDES):
             hip, knee, ankle, toe = (J[f"{s}_{n}"] for n in ("hip", "knee", "ankle", "foot"))
             leg, f = legs[k], feet[s]
-            target, g_ankle = self._pin(f, probs[k], leg.p_ankle, leg.g_ankle, t, leash)
+            # an estimate that itself looks planted has drifted from the pin rather than stepped: on
+            # the validation people the leash's releases were 41 % / 57 % of the skating (round 13)
+            drift = contact is None and leg.p_ankle[1] - self.ankle_h < self.p.height_lo and f.speed < self.p.speed_lo
+            target, g_ankle = self._pin(f, probs[k], leg.p_ankle, leg.g_ankle, t,
+                                        leash * self.p.drift_leash if drift else leash)
             planted[s] = f.planted
             # no foot below the floor: the ankle at least at its standing height, and raised
             # further where the toe would go through

@@ -52,7 +52,7 @@ class GroundParams(ctypes.Structure):
                 ("height_hi", c_double), ("enter_p", c_double), ("exit_p", c_double), ("leash", c_double),
                 ("blend_s", c_double), ("snap_height", c_double), ("pivot_rad", c_double),
                 ("exit_speed_lo", c_double), ("exit_speed_hi", c_double), ("leash_camera", c_double),
-                ("replant_w", c_double)]
+                ("replant_w", c_double), ("drift_leash", c_double)]
 
 
 def _fill(dst, values) -> None:
@@ -292,7 +292,7 @@ def ground_params(offsets: np.ndarray, ankle_h: float, toe_h: float, p) -> Groun
     g.height_lo, g.height_hi, g.enter_p, g.exit_p = p.height_lo, p.height_hi, p.enter_p, p.exit_p
     g.leash, g.blend_s, g.snap_height, g.pivot_rad = p.leash, p.blend_s, p.snap_height, math.radians(p.pivot_deg)
     g.exit_speed_lo, g.exit_speed_hi, g.leash_camera = p.exit_speed_lo, p.exit_speed_hi, p.leash_camera
-    g.replant_w = p.replant_w
+    g.replant_w, g.drift_leash = p.replant_w, p.drift_leash
     return g
 
 

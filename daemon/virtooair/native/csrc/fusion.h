@@ -57,7 +57,7 @@ typedef struct {
     double off[NJ][3];
     double ankle_h, toe_h;
     double speed_tau_s, speed_lo, speed_hi, height_lo, height_hi, enter_p, exit_p, leash, blend_s, snap_height,
-        pivot_rad, exit_speed_lo, exit_speed_hi, leash_camera, replant_w;
+        pivot_rad, exit_speed_lo, exit_speed_hi, leash_camera, replant_w, drift_leash;
 } vt_ground_params;
 
 /* One foot of GroundingState (fusion/grounding.py _Foot), as doubles. */

@@ -193,8 +193,11 @@ int vt_fusion_ground_quats(const vt_ground_params *G, vt_vec root, vt_quat *quat
         const leg_fk *leg = &legs[s];
         vt_vec target;
         vt_quat g_ankle;
-        ground_pin(G, &feet[s], probs[s], leg->p_ankle, leg->g_ankle, t, camera ? G->leash_camera : G->leash,
-                   &target, &g_ankle);
+        double leash = camera ? G->leash_camera : G->leash;
+        /* an estimate that itself looks planted drifted from the pin, it did not step (Grounding.__call__) */
+        if (!contact && leg->p_ankle.y - G->ankle_h < G->height_lo && feet[s].speed < G->speed_lo)
+            leash *= G->drift_leash;
+        ground_pin(G, &feet[s], probs[s], leg->p_ankle, leg->g_ankle, t, leash, &target, &g_ankle);
         if (feet[s].planted != 0.0) planted |= 1 << s;
         double toe_y = target.y + vt_rotate(g_ankle, off_of(G->off, toe)).y;
         double lift = G->ankle_h - target.y;
