@@ -236,7 +236,8 @@ def _score(a: SystemAcc, p: np.ndarray, q: np.ndarray, gt: np.ndarray, gt_pelvis
         dst[0] += js
         dst[1] += jn
     plant = M.planted(gt, fps) & view[:, None]
-    a.skate.append(M.foot_speed(p, fps)[plant])
+    speed = M.foot_speed(p, fps)
+    a.skate.append(speed[plant])
     a.skate_gt.append(M.foot_speed(gt, fps)[plant])
     t["skate"][0] += float(a.skate[-1].sum())
     t["skate"][1] += a.skate[-1].size
@@ -244,7 +245,6 @@ def _score(a: SystemAcc, p: np.ndarray, q: np.ndarray, gt: np.ndarray, gt_pelvis
         from ..fusion.grounding import FOOT_STATES
         if not a.by_state:
             a.by_state = [[0.0, 0.0] for _ in FOOT_STATES]
-        speed = M.foot_speed(p, fps)
         for k, acc in enumerate(a.by_state):
             m = plant & (feet == k)
             acc[0] += float(speed[m].sum())
@@ -435,7 +435,7 @@ def format_systems(systems: dict, types: dict[str, int]) -> str:
         lines += ["", "where the skating is: the grounding's foot on the truly planted foot-frames, "
                   "share of the frames / cm/s / share of the skating:",
                   f"{'foot':20} " + " ".join(f"{n:>22}" for n in by_state)]
-        for st in next(iter(systems[n]["skate_by_state"] for n in by_state)):
+        for st in systems[by_state[0]]["skate_by_state"]:
             cells = []
             for n in by_state:
                 d = systems[n]["skate_by_state"][st]
